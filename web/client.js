@@ -1,0 +1,125 @@
+// The page's side of the compute worker: requests with promises, progress, cancel and recovery.
+//
+// One worker runs at a time and owns the wasm instance. `cancel()` terminates it (a synchronous
+// wasm call cannot be interrupted any other way) and starts a fresh one; so does a fatal error
+// (a trap inside wasm) or a worker that dies. Requests in flight when that happens are rejected
+// with an error whose `kind` is `cancelled` or `crash`.
+
+/** Where the worker script and the wasm come from: served files, or the single-file build. */
+function locateAssets() {
+  const inlineWorker = document.getElementById('magcomp-worker');
+  const inlineWasm = document.getElementById('magcomp-wasm');
+  if (inlineWorker && inlineWasm) {
+    // The single-file build: a module worker from a `data:` URL (Chromium refuses `blob:` module
+    // workers from file://), and the wasm bytes decoded from base64 by fetching a `data:` URL,
+    // which happens off the main thread.
+    const workerUrl = `data:text/javascript;base64,${inlineWorker.textContent.trim()}`;
+    let wasm = null;
+    return {
+      workerUrl,
+      async wasmBytes() {
+        if (!wasm) {
+          const response = await fetch(`data:application/wasm;base64,${inlineWasm.textContent.trim()}`);
+          wasm = await response.arrayBuffer();
+        }
+        return wasm;
+      },
+    };
+  }
+  return { workerUrl: new URL('./worker.js', import.meta.url), async wasmBytes() { return null; } };
+}
+
+export class ComputeError extends Error {
+  constructor(message, kind) {
+    super(message);
+    this.name = 'ComputeError';
+    this.kind = kind;
+  }
+}
+
+export class ComputeClient {
+  constructor({ onProgress = () => {}, onRestart = () => {} } = {}) {
+    this.assets = locateAssets();
+    this.onProgress = onProgress;
+    this.onRestart = onRestart;
+    this.nextId = 1;
+    this.pending = new Map();
+    this.generation = 0;
+    this.start();
+  }
+
+  /** Spawns a worker and sends it the init request; other requests queue behind it. */
+  start() {
+    this.generation += 1;
+    const generation = this.generation;
+    const worker = new Worker(this.assets.workerUrl, { type: 'module', name: 'magcomp-compute' });
+    this.worker = worker;
+    worker.onmessage = (event) => this.receive(event.data);
+    worker.onerror = (event) => {
+      event.preventDefault();
+      if (generation === this.generation) {
+        this.restart('crash', `The compute worker stopped (${event.message || 'no message'}). It has been restarted; try again.`);
+      }
+    };
+    worker.onmessageerror = () => {
+      if (generation === this.generation) this.restart('crash', 'A message from the compute worker could not be read. The worker has been restarted; try again.');
+    };
+    this.ready = this.assets.wasmBytes().then((wasm) => this.send('init', { wasm }, { initialising: true }));
+    // A failed start is reported by the first request that waits on it.
+    this.ready.catch(() => {});
+  }
+
+  /** Rejects everything in flight with `kind`, then starts a fresh worker. */
+  restart(kind, message) {
+    const pending = [...this.pending.values()];
+    this.pending.clear();
+    this.worker.terminate();
+    for (const request of pending) request.reject(new ComputeError(message, kind));
+    this.start();
+    this.onRestart(kind);
+  }
+
+  /** Stops whatever the worker is doing. Resolves once a fresh worker is being started. */
+  cancel() {
+    if (this.pending.size === 0) return false;
+    this.restart('cancelled', 'Cancelled.');
+    return true;
+  }
+
+  get busy() {
+    for (const request of this.pending.values()) if (!request.initialising) return true;
+    return false;
+  }
+
+  send(op, args = {}, { initialising = false } = {}) {
+    const id = this.nextId;
+    this.nextId += 1;
+    return new Promise((resolve, reject) => {
+      this.pending.set(id, { resolve, reject, op, initialising });
+      this.worker.postMessage({ id, op, ...args });
+    });
+  }
+
+  /** Sends a request once the worker is initialised. */
+  async call(op, args = {}) {
+    await this.ready;
+    return this.send(op, args);
+  }
+
+  receive(message) {
+    const request = this.pending.get(message.id);
+    if (!request) return;
+    if (message.type === 'progress') {
+      this.onProgress({ op: request.op, stage: message.stage, message: message.message });
+      return;
+    }
+    this.pending.delete(message.id);
+    if (message.type === 'result') {
+      request.resolve(message.value);
+    } else {
+      const error = new ComputeError(message.message, message.kind);
+      request.reject(error);
+      if (message.fatal) this.restart('crash', `${message.message} The compute worker was restarted.`);
+    }
+  }
+}

@@ -1,0 +1,116 @@
+// The compute worker: it owns the one wasm instance and runs every crate call off the main thread.
+//
+// Protocol (see client.js for the other side). The page sends `{ id, op, ...args }`; the worker
+// answers with any number of `{ id, type: 'progress', stage, message }` followed by exactly one
+// `{ id, type: 'result', value }` or `{ id, type: 'error', message, kind, fatal }`. `fatal` means
+// the wasm instance may be damaged (a Rust panic or an out-of-memory trap): the page then throws
+// this worker away and starts a fresh one.
+//
+// Logs travel as `{ key, blob, name }`. A Blob or File is passed by reference, so sending it with
+// every request is cheap; the worker reads its bytes once and keeps them under `key` until a
+// different log arrives in the same slot.
+
+import init, * as wasm from './pkg/magcomp.js';
+
+let ready = null;
+const slots = new Map();
+
+function post(message, transfer) {
+  self.postMessage(message, transfer || []);
+}
+
+function progress(id, stage, message) {
+  post({ id, type: 'progress', stage, message });
+}
+
+async function bytesOf(id, slot, log) {
+  if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
+  const cached = slots.get(slot);
+  if (cached && cached.key === log.key) return cached.bytes;
+  progress(id, 'reading', `Reading ${log.name} (${formatSize(log.blob.size)})`);
+  const bytes = new Uint8Array(await log.blob.arrayBuffer());
+  slots.set(slot, { key: log.key, bytes });
+  return bytes;
+}
+
+function formatSize(bytes) {
+  if (bytes < 1024) return `${bytes} B`;
+  if (bytes < 1024 * 1024) return `${(bytes / 1024).toFixed(1)} kB`;
+  return `${(bytes / 1024 / 1024).toFixed(1)} MB`;
+}
+
+const operations = {
+  async init(id, { wasm: wasmBytes }) {
+    if (!ready) {
+      // Served pages let the glue fetch `magcomp_bg.wasm` next to itself; the single-file build
+      // hands over the bytes it decoded from the page.
+      ready = wasmBytes ? init({ module_or_path: wasmBytes }) : init();
+    }
+    await ready;
+    return { version: typeof wasm.version === 'function' ? wasm.version() : null };
+  },
+
+  async simulate(id, { request }) {
+    progress(id, 'simulating', 'Simulating a flight with the default scenario');
+    const simulation = wasm.simulate(request || {});
+    // The CSV goes back as a Blob so that the page can offer it for download and send it back for
+    // fitting without copying the text through the main thread.
+    const blob = new Blob([simulation.csv], { type: 'text/csv' });
+    delete simulation.csv;
+    simulation.blob = blob;
+    return simulation;
+  },
+
+  async inspect(id, { log, read }) {
+    const bytes = await bytesOf(id, 'main', log);
+    progress(id, 'parsing', `Reading the columns of ${log.name}`);
+    return wasm.inspect(bytes, log.name, read || {});
+  },
+
+  async fit(id, { log, request }) {
+    const bytes = await bytesOf(id, 'main', log);
+    progress(id, 'fitting', `Fitting ${log.name}`);
+    return wasm.fit(bytes, log.name, request || {});
+  },
+
+  async apply(id, { log, slot, model, request }) {
+    const bytes = await bytesOf(id, slot || 'other', log);
+    progress(id, 'applying', `Applying the model to ${log.name}`);
+    const outcome = wasm.apply(bytes, log.name, model, request || {});
+    outcome.blob = new Blob([outcome.csv], { type: 'text/csv' });
+    delete outcome.csv;
+    return outcome;
+  },
+
+  async igrf(id, { request }) {
+    return wasm.igrf(request || {});
+  },
+};
+
+self.onmessage = async (event) => {
+  const { id, op, ...args } = event.data || {};
+  const operation = operations[op];
+  if (!operation) {
+    post({ id, type: 'error', message: `The worker has no operation "${op}".`, kind: 'internal', fatal: false });
+    return;
+  }
+  try {
+    if (op !== 'init') {
+      if (!ready) throw new Error('The compute worker was used before it was initialised.');
+      await ready;
+    }
+    const value = await operation(id, args);
+    post({ id, type: 'result', value });
+  } catch (error) {
+    // A Rust `Error` arrives as a plain JS Error carrying `kind`. A WebAssembly.RuntimeError is a
+    // trap (panic, out of memory): the instance cannot be trusted after it.
+    const fatal = error instanceof WebAssembly.RuntimeError || error instanceof RangeError;
+    post({
+      id,
+      type: 'error',
+      message: String((error && error.message) || error),
+      kind: (error && error.kind) || (fatal ? 'crash' : 'internal'),
+      fatal,
+    });
+  }
+};
