@@ -1,1 +1,693 @@
-//! (module being written)
+//! The inverse-form least-squares estimator of Zhang, Pang & Wan (2016), eqs. 8–14, corrected.
+//!
+//! ## Model
+//! The magnetometer measures `H_o = A_sm · C_bn · H_n + H_p + noise` (eq. 7 with its `+ H_p`),
+//! where `C_bn` takes the earth-frame reference `H_n` into the body frame. With `L = A_sm⁻¹` and
+//! `P = L H_p` (eq. 11 with `H_p`, not `H_n`) the inverse form is, per sample `k`,
+//!
+//! ```text
+//! b_k := C_bn,k H_n,k = L H_o,k − P        (3 equations, 12 unknowns θ = [vec_row(L), −P])
+//! ```
+//!
+//! which is the paper's `H_n = D L H_o − D P = X θ` multiplied by the orthogonal `D⁻¹ = A_g`: the
+//! geographic-frame least squares of eq. 12 and this body-frame one have the same minimiser. The
+//! stacked system `A x = B` with `A` the `3N × 12` matrix of rows `[D_k ⊗ H_o,kᵀ | D_k]` splits
+//! into three 4-parameter regressions sharing one normal matrix:
+//!
+//! ```text
+//! [L | −P] = (Σ b_k z_kᵀ)(Σ z_k z_kᵀ)⁻¹,   z_k = [H_o,k; 1]
+//! ```
+//!
+//! ## Numerics
+//! The accumulation streams over the samples with O(1) state (a 4×4 and a 3×4 matrix), so the
+//! memory for a fit does not grow with N. The magnetometer columns are centred on the first usable
+//! sample before accumulating and the 4×4 system is solved after scaling it to unit diagonal
+//! (raw field columns are ~5e4 nT and the offset column is 1). A second pass computes the
+//! residuals of that solution and applies one step of iterative refinement, so the result is
+//! accurate to rounding even when the normal matrix is poorly conditioned; a third pass scores
+//! the refined solution (per-axis and magnitude residuals).
+//!
+//! ## Identifiability
+//! The twelve parameters are identifiable exactly when the vectors `b_k` do not all lie in one
+//! affine plane. Rotation about a single axis (yaw only, a pure pitch sweep) traces a circle and
+//! leaves three parameters unobservable; with noise such data is numerically full rank, so the
+//! estimator measures excitation from the attitude alone: `λ_min` of the covariance of
+//! `b̂_k = b_k / |b_k|`. The fit is refused below `max(1e-6, 10 σ_att²)` (σ_att the attitude noise
+//! in radians) and warns below `1e-4`. Roughly `λ_min ≈ ½ (tilt · H_horizontal / F)²`.
+//!
+//! ## References
+//! Q. Zhang, H. Pang, C. Wan, Measurement 91 (2016); the corrections are those of the project's
+//! domain brief (eq. 7 ends in `+ H_p`, eq. 11 is `P = A_sm⁻¹ H_p`, eq. 13 row 1 uses `d13`).
+
+use crate::error::{Error, ErrorKind, Result};
+use nalgebra::{
+    Matrix3, Matrix3x4, Matrix4, SMatrix, SymmetricEigen, UnitQuaternion, Vector3, Vector4,
+};
+
+/// Below this excitation the fit warns that some parameters are poorly determined.
+pub const EXCITATION_WARN_BELOW: f64 = 1e-4;
+/// The floor of the rejection threshold, whatever the attitude noise.
+pub const EXCITATION_REJECT_FLOOR: f64 = 1e-6;
+
+/// Settings of the estimator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOptions {
+    /// The attitude noise (one sigma per axis) assumed when judging excitation, radians.
+    pub attitude_sigma_rad: f64,
+}
+
+impl Default for FitOptions {
+    /// Assumes 0.1° of attitude noise, a conservative figure for a tactical INS or an autopilot
+    /// at rest; the rejection threshold is then 10 σ² = 3.0e-5.
+    fn default() -> Self {
+        FitOptions {
+            attitude_sigma_rad: 0.1_f64.to_radians(),
+        }
+    }
+}
+
+/// The reference field for each sample, earth frame NED, nT.
+#[derive(Debug, Clone, Copy)]
+pub enum Reference<'a> {
+    Constant(Vector3<f64>),
+    PerSample(&'a [Vector3<f64>]),
+}
+
+impl Reference<'_> {
+    #[inline]
+    fn at(&self, k: usize) -> Vector3<f64> {
+        match self {
+            Reference::Constant(v) => *v,
+            Reference::PerSample(v) => v[k],
+        }
+    }
+}
+
+/// How well the attitudes excite the twelve parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Excitation {
+    /// Smallest eigenvalue of the covariance of the unit reference directions in the body frame.
+    pub lambda_min: f64,
+    /// All three eigenvalues, ascending.
+    pub eigenvalues: [f64; 3],
+    /// The body-frame direction with the least variation (eigenvector of `lambda_min`).
+    pub weakest_direction_body: Vector3<f64>,
+    /// The fit was refused below this value.
+    pub reject_below: f64,
+    /// The fit warns below this value.
+    pub warn_below: f64,
+}
+
+/// One-sigma standard errors of the parameters, from the residual covariance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StdErrors {
+    pub l: Matrix3<f64>,
+    pub p_nt: Vector3<f64>,
+    pub a_sm: Matrix3<f64>,
+    pub h_p_nt: Vector3<f64>,
+}
+
+/// The fitted model and its diagnostics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fit {
+    /// Combined soft-iron and misalignment matrix, `H_o = A_sm C_bn H_n + H_p`.
+    pub a_sm: Matrix3<f64>,
+    /// Hard-iron field in the body frame, nT.
+    pub h_p_nt: Vector3<f64>,
+    /// `L = A_sm⁻¹`.
+    pub l: Matrix3<f64>,
+    /// `P = L H_p`, nT.
+    pub p_nt: Vector3<f64>,
+    /// RMS of `L H_o − P − C_bn H_n` per body axis, nT.
+    pub residual_rms_body_nt: Vector3<f64>,
+    /// RMS of `|L H_o − P| − |H_n|`, nT.
+    pub residual_rms_magnitude_nt: f64,
+    /// Condition number of the column-scaled regression matrix `[H_o | 1]`.
+    pub condition_number: f64,
+    pub excitation: Excitation,
+    /// `None` when no degrees of freedom are left (exactly four samples).
+    pub std_errors: Option<StdErrors>,
+    pub samples_used: usize,
+    /// Samples with a non-finite magnetometer, attitude or reference value.
+    pub samples_skipped: usize,
+    pub warnings: Vec<String>,
+}
+
+impl Fit {
+    /// The compensated body-frame vector `L H_o − P` of one measurement.
+    pub fn compensate(&self, mag_body_nt: &Vector3<f64>) -> Vector3<f64> {
+        self.l * mag_body_nt - self.p_nt
+    }
+}
+
+/// Running sums of the first pass.
+struct Normal {
+    n: usize,
+    centre: Vector3<f64>,
+    s_zz: Matrix4<f64>,
+    s_bz: Matrix3x4<f64>,
+    // Shifted moments of the unit directions for the excitation measure.
+    dir_shift: Vector3<f64>,
+    s_d: Vector3<f64>,
+    s_dd: Matrix3<f64>,
+}
+
+#[inline]
+fn z_of(h: &Vector3<f64>, centre: &Vector3<f64>) -> Vector4<f64> {
+    let d = h - centre;
+    Vector4::new(d.x, d.y, d.z, 1.0)
+}
+
+#[inline]
+fn usable(h: &Vector3<f64>, q: &UnitQuaternion<f64>, r: &Vector3<f64>) -> bool {
+    h.iter().all(|v| v.is_finite())
+        && q.coords.iter().all(|v| v.is_finite())
+        && r.iter().all(|v| v.is_finite())
+}
+
+/// Fits `A_sm` and `H_p` to body-frame magnetometer samples, attitudes and a reference field.
+///
+/// Non-finite samples are skipped and counted. Refuses with an error that says what to do when
+/// fewer than four samples are usable, when the motion does not excite all twelve parameters, or
+/// when the solution is singular.
+pub fn fit(
+    mag_body_nt: &[Vector3<f64>],
+    q_ned_from_body: &[UnitQuaternion<f64>],
+    reference: Reference<'_>,
+    options: &FitOptions,
+) -> Result<Fit> {
+    let n_total = mag_body_nt.len();
+    if q_ned_from_body.len() != n_total {
+        return Err(Error::invalid(format!(
+            "{} magnetometer samples but {} attitudes; every sample needs one attitude",
+            n_total,
+            q_ned_from_body.len()
+        )));
+    }
+    if let Reference::PerSample(r) = reference {
+        if r.len() != n_total {
+            return Err(Error::invalid(format!(
+                "{} magnetometer samples but {} reference vectors; give one reference per sample or a constant one",
+                n_total,
+                r.len()
+            )));
+        }
+    }
+    let sums = accumulate(mag_body_nt, q_ned_from_body, &reference);
+    let skipped = n_total - sums.n;
+    let mut warnings = Vec::new();
+    if skipped > 0 {
+        warnings.push(format!(
+            "{skipped} of {n_total} samples were skipped because a magnetometer, attitude or reference value is not finite"
+        ));
+    }
+    if sums.n < 4 {
+        return Err(Error::new(
+            ErrorKind::TooFewSamples,
+            format!(
+                "only {} usable samples (of {n_total}{}); the fit needs at least 4, and in practice several hundred spread over many attitudes",
+                sums.n,
+                if skipped > 0 { format!(", {skipped} skipped as non-finite") } else { String::new() }
+            ),
+        ));
+    }
+
+    let excitation = excitation_of(&sums, options);
+    if excitation.lambda_min < excitation.reject_below {
+        return Err(Error::new(
+            ErrorKind::InsufficientExcitation,
+            excitation_message(&excitation, true),
+        ));
+    }
+    if excitation.lambda_min < excitation.warn_below {
+        warnings.push(excitation_message(&excitation, false));
+    }
+
+    // Solve the scaled 4×4 system, then refine once with the residuals of a second pass.
+    let solver = ScaledSolver::new(&sums.s_zz, mag_body_nt)?;
+    let mut theta = solver.solve_rows(&sums.s_bz);
+    let correction = residual_cross(
+        mag_body_nt,
+        q_ned_from_body,
+        &reference,
+        &sums.centre,
+        &theta,
+    );
+    theta += solver.solve_rows(&correction);
+
+    // θ acts on z = [H_o − centre; 1]: b = M (H_o − c) + t, so L = M and P = M c − t.
+    let l: Matrix3<f64> = theta.fixed_view::<3, 3>(0, 0).into_owned();
+    let t = theta.column(3).into_owned();
+    let p_nt = l * sums.centre - t;
+    let det = l.determinant();
+    let scale = l.norm() / 3f64.sqrt();
+    if !det.is_finite() || det.abs() < 1e-9 * scale.powi(3) {
+        return Err(Error::new(
+            ErrorKind::Singular,
+            format!(
+                "the fitted inverse matrix L is singular (det = {det:.3e}); the magnetometer output does not follow the field in all three axes; check for a dead or saturated axis and that the magnetometer and attitude belong to the same vehicle"
+            ),
+        ));
+    }
+    let a_sm = l.try_inverse().ok_or_else(|| {
+        Error::new(
+            ErrorKind::Singular,
+            "the fitted matrix L cannot be inverted; check for a dead magnetometer axis",
+        )
+    })?;
+    let h_p_nt = a_sm * p_nt;
+    if a_sm.determinant() < 0.0 {
+        warnings.push(
+            "det(A_sm) is negative: the magnetometer axes form a left-handed set relative to the attitude's body frame; check the sign and order of the magnetometer axes (or the mounting rotation)".into(),
+        );
+    }
+
+    let score = score(mag_body_nt, q_ned_from_body, &reference, &l, &p_nt);
+    let n = sums.n;
+    let residual_rms_body_nt = score.sum_rr.diagonal().map(|s| (s / n as f64).sqrt());
+    let residual_rms_magnitude_nt = (score.sum_mag2 / n as f64).sqrt();
+
+    // Covariance of the uncentred rows [L_i, −P_i]: Σ_res ⊗ (T S⁻¹ Tᵀ), T = [[I, 0], [−cᵀ, 1]].
+    let mut t_map = Matrix4::identity();
+    for j in 0..3 {
+        t_map[(3, j)] = -sums.centre[j];
+    }
+    let s_inv = solver.inverse();
+    let v = t_map.transpose() * s_inv * t_map;
+    let std_errors = if n > 4 {
+        let sigma = score.sum_rr / (n - 4) as f64;
+        Some(std_errors(&sigma, &v, &a_sm, &h_p_nt))
+    } else {
+        warnings.push("exactly 4 samples: no degrees of freedom are left, so standard errors are not available".into());
+        None
+    };
+
+    let condition_number = condition_number(&sums.s_zz, &sums.centre);
+    if condition_number > 1e6 {
+        warnings.push(format!(
+            "the scaled condition number is {condition_number:.2e}: the solution is sensitive to noise; more varied attitudes will help"
+        ));
+    }
+
+    Ok(Fit {
+        a_sm,
+        h_p_nt,
+        l,
+        p_nt,
+        residual_rms_body_nt,
+        residual_rms_magnitude_nt,
+        condition_number,
+        excitation,
+        std_errors,
+        samples_used: n,
+        samples_skipped: skipped,
+        warnings,
+    })
+}
+
+fn accumulate(
+    mag: &[Vector3<f64>],
+    att: &[UnitQuaternion<f64>],
+    reference: &Reference<'_>,
+) -> Normal {
+    let mut s = Normal {
+        n: 0,
+        centre: Vector3::zeros(),
+        s_zz: Matrix4::zeros(),
+        s_bz: Matrix3x4::zeros(),
+        dir_shift: Vector3::zeros(),
+        s_d: Vector3::zeros(),
+        s_dd: Matrix3::zeros(),
+    };
+    for k in 0..mag.len() {
+        let (h, q, r) = (&mag[k], &att[k], reference.at(k));
+        if !usable(h, q, &r) {
+            continue;
+        }
+        let b = q.inverse_transform_vector(&r);
+        let b_norm = b.norm();
+        if !(b_norm > 0.0) {
+            continue;
+        }
+        let dir = b / b_norm;
+        if s.n == 0 {
+            s.centre = *h;
+            s.dir_shift = dir;
+        }
+        let z = z_of(h, &s.centre);
+        s.s_zz += z * z.transpose();
+        s.s_bz += b * z.transpose();
+        let d = dir - s.dir_shift;
+        s.s_d += d;
+        s.s_dd += d * d.transpose();
+        s.n += 1;
+    }
+    s
+}
+
+/// `Σ (b_k − θ z_k) z_kᵀ`, the right-hand side of the refinement step.
+fn residual_cross(
+    mag: &[Vector3<f64>],
+    att: &[UnitQuaternion<f64>],
+    reference: &Reference<'_>,
+    centre: &Vector3<f64>,
+    theta: &Matrix3x4<f64>,
+) -> Matrix3x4<f64> {
+    let mut acc = Matrix3x4::zeros();
+    for k in 0..mag.len() {
+        let (h, q, r) = (&mag[k], &att[k], reference.at(k));
+        if !usable(h, q, &r) {
+            continue;
+        }
+        let b = q.inverse_transform_vector(&r);
+        if !(b.norm() > 0.0) {
+            continue;
+        }
+        let z = z_of(h, centre);
+        acc += (b - theta * z) * z.transpose();
+    }
+    acc
+}
+
+struct Score {
+    sum_rr: Matrix3<f64>,
+    sum_mag2: f64,
+}
+
+fn score(
+    mag: &[Vector3<f64>],
+    att: &[UnitQuaternion<f64>],
+    reference: &Reference<'_>,
+    l: &Matrix3<f64>,
+    p: &Vector3<f64>,
+) -> Score {
+    let mut sum_rr = Matrix3::zeros();
+    let mut sum_mag2 = 0.0;
+    for k in 0..mag.len() {
+        let (h, q, r) = (&mag[k], &att[k], reference.at(k));
+        if !usable(h, q, &r) {
+            continue;
+        }
+        let b = q.inverse_transform_vector(&r);
+        let r_norm = r.norm();
+        if !(r_norm > 0.0) {
+            continue;
+        }
+        let comp = l * h - p;
+        let e = comp - b;
+        sum_rr += e * e.transpose();
+        let de = comp.norm() - r_norm;
+        sum_mag2 += de * de;
+    }
+    Score { sum_rr, sum_mag2 }
+}
+
+/// Solves `X S = R` for `X` with `S` symmetric positive definite, after scaling `S` to unit diagonal.
+struct ScaledSolver {
+    d: Vector4<f64>,
+    chol: nalgebra::Cholesky<f64, nalgebra::U4>,
+}
+
+impl ScaledSolver {
+    fn new(s_zz: &Matrix4<f64>, mag: &[Vector3<f64>]) -> Result<Self> {
+        let d = s_zz
+            .diagonal()
+            .map(|v| if v > 0.0 { 1.0 / v.sqrt() } else { 0.0 });
+        if let Some(axis) = (0..3).find(|&i| d[i] == 0.0 || !(s_zz[(i, i)] * d[3] * d[3] > 1e-20)) {
+            return Err(dead_axis(axis, mag));
+        }
+        let scaled = Matrix4::from_fn(|i, j| s_zz[(i, j)] * d[i] * d[j]);
+        let chol = nalgebra::Cholesky::new(scaled).ok_or_else(|| {
+            Error::new(
+                ErrorKind::Singular,
+                "the magnetometer samples lie in one plane, so the 4×4 normal matrix is singular; check for a dead axis or a log with a constant magnetometer",
+            )
+        })?;
+        Ok(ScaledSolver { d, chol })
+    }
+
+    /// Solves each row `x_i` of `x S = r`.
+    fn solve_rows(&self, r: &Matrix3x4<f64>) -> Matrix3x4<f64> {
+        // x S = r  ⇔  S xᵀ = rᵀ; with S = D⁻¹ S̃ D⁻¹: xᵀ = D S̃⁻¹ D rᵀ.
+        let mut rhs = r.transpose();
+        for i in 0..4 {
+            for j in 0..3 {
+                rhs[(i, j)] *= self.d[i];
+            }
+        }
+        let mut sol = self.chol.solve(&rhs);
+        for i in 0..4 {
+            for j in 0..3 {
+                sol[(i, j)] *= self.d[i];
+            }
+        }
+        sol.transpose()
+    }
+
+    fn inverse(&self) -> Matrix4<f64> {
+        let inv = self.chol.inverse();
+        Matrix4::from_fn(|i, j| inv[(i, j)] * self.d[i] * self.d[j])
+    }
+}
+
+fn dead_axis(axis: usize, mag: &[Vector3<f64>]) -> Error {
+    let value = mag
+        .iter()
+        .map(|v| v[axis])
+        .find(|v| v.is_finite())
+        .unwrap_or(f64::NAN);
+    Error::new(
+        ErrorKind::Singular,
+        format!(
+            "magnetometer axis {} does not vary (constant at {value:.1} nT): the axis is dead, saturated or not mapped; check the column mapping and the sensor",
+            ["x", "y", "z"][axis]
+        ),
+    )
+}
+
+fn excitation_of(s: &Normal, options: &FitOptions) -> Excitation {
+    let n = s.n as f64;
+    let mean = s.s_d / n;
+    let cov = s.s_dd / n - mean * mean.transpose();
+    let eig = SymmetricEigen::new(cov);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let eigenvalues = [
+        eig.eigenvalues[order[0]].max(0.0),
+        eig.eigenvalues[order[1]].max(0.0),
+        eig.eigenvalues[order[2]].max(0.0),
+    ];
+    let mut weakest = eig.eigenvectors.column(order[0]).into_owned();
+    // Make the largest component positive so the direction prints stably.
+    let imax = weakest.iamax();
+    if weakest[imax] < 0.0 {
+        weakest = -weakest;
+    }
+    let sigma = options.attitude_sigma_rad;
+    Excitation {
+        lambda_min: eigenvalues[0],
+        eigenvalues,
+        weakest_direction_body: weakest,
+        reject_below: EXCITATION_REJECT_FLOOR.max(10.0 * sigma * sigma),
+        warn_below: EXCITATION_WARN_BELOW,
+    }
+}
+
+fn excitation_message(e: &Excitation, refused: bool) -> String {
+    let d = e.weakest_direction_body;
+    let axis = ["x", "y", "z"][d.iamax()];
+    let single_axis = e.eigenvalues[1] > 20.0 * e.lambda_min.max(1e-12);
+    let motion = if single_axis {
+        format!(
+            "the attitudes rotate about nearly one axis (the reference direction never leaves a plane normal to body [{:.2}, {:.2}, {:.2}], close to body {axis})",
+            d.x, d.y, d.z
+        )
+    } else {
+        "the attitudes cover only a small patch of directions".to_string()
+    };
+    if refused {
+        format!(
+            "insufficient excitation: {motion}, so three of the twelve parameters cannot be separated (λ_min = {:.2e}, needs at least {:.1e}). Add rotation about another axis: pitch and roll the vehicle by ±10° or more while turning (figure-eights, banked turns, or tilting the platform on a ramp), then fit again",
+            e.lambda_min, e.reject_below
+        )
+    } else {
+        format!(
+            "weak excitation: {motion} (λ_min = {:.2e}, below {:.0e}); the parameters along that direction are poorly determined; more pitch and roll (±10° or more) would help",
+            e.lambda_min, e.warn_below
+        )
+    }
+}
+
+/// Condition number of the column-scaled uncentred regression matrix `[H_o | 1]`.
+fn condition_number(s_zz: &Matrix4<f64>, centre: &Vector3<f64>) -> f64 {
+    // z_u = U z with U = [[I, c], [0, 1]], so the uncentred normal matrix is U S Uᵀ.
+    let mut u = Matrix4::identity();
+    for j in 0..3 {
+        u[(j, 3)] = centre[j];
+    }
+    let nu = u * s_zz * u.transpose();
+    let d = nu.diagonal().map(|v| 1.0 / v.sqrt());
+    let scaled = Matrix4::from_fn(|i, j| nu[(i, j)] * d[i] * d[j]);
+    let eig = SymmetricEigen::new(scaled).eigenvalues;
+    let max = eig.max();
+    let min = eig.min();
+    if min <= 0.0 {
+        f64::INFINITY
+    } else {
+        (max / min).sqrt()
+    }
+}
+
+/// Standard errors of L, P and, by linear propagation, of A_sm = L⁻¹ and H_p = L⁻¹ P.
+fn std_errors(
+    sigma: &Matrix3<f64>,
+    v: &Matrix4<f64>,
+    a: &Matrix3<f64>,
+    h_p: &Vector3<f64>,
+) -> StdErrors {
+    // Parameter p = 4 i + j: j < 3 is L_ij, j = 3 is −P_i. Cov[(i,j),(k,l)] = Σ_ik V_jl.
+    let cov = SMatrix::<f64, 12, 12>::from_fn(|p, q| sigma[(p / 4, q / 4)] * v[(p % 4, q % 4)]);
+    // Jacobian of [vec_row(A_sm), H_p] with respect to θ: dA = −A dL A, dH_p = −A dL H_p + A dP.
+    let mut jac = SMatrix::<f64, 12, 12>::zeros();
+    for i in 0..3 {
+        for j in 0..3 {
+            for k in 0..3 {
+                for l in 0..3 {
+                    jac[(3 * i + j, 4 * k + l)] = -a[(i, k)] * a[(l, j)];
+                }
+            }
+        }
+        for k in 0..3 {
+            for l in 0..3 {
+                jac[(9 + i, 4 * k + l)] = -a[(i, k)] * h_p[l];
+            }
+            // θ holds −P_k, and ∂H_p,i/∂P_k = A_ik.
+            jac[(9 + i, 4 * k + 3)] = -a[(i, k)];
+        }
+    }
+    let cov_out = jac * cov * jac.transpose();
+    StdErrors {
+        l: Matrix3::from_fn(|i, j| cov[(4 * i + j, 4 * i + j)].max(0.0).sqrt()),
+        p_nt: Vector3::from_fn(|i, _| cov[(4 * i + 3, 4 * i + 3)].max(0.0).sqrt()),
+        a_sm: Matrix3::from_fn(|i, j| cov_out[(3 * i + j, 3 * i + j)].max(0.0).sqrt()),
+        h_p_nt: Vector3::from_fn(|i, _| cov_out[(9 + i, 9 + i)].max(0.0).sqrt()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::attitude::q_from_aerospace;
+
+    fn synthetic(
+        n: usize,
+        a_sm: &Matrix3<f64>,
+        h_p: &Vector3<f64>,
+        h_ned: &Vector3<f64>,
+    ) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>) {
+        let mut mag = Vec::new();
+        let mut att = Vec::new();
+        for k in 0..n {
+            let t = k as f64 / n as f64;
+            let q = q_from_aerospace(
+                0.5 * (std::f64::consts::TAU * 5.0 * t).cos(),
+                0.5 * (std::f64::consts::TAU * 7.0 * t).sin(),
+                std::f64::consts::TAU * 3.0 * t,
+            );
+            mag.push(a_sm * q.inverse_transform_vector(h_ned) + h_p);
+            att.push(q);
+        }
+        (mag, att)
+    }
+
+    #[test]
+    fn recovers_parameters_exactly_without_noise() {
+        let a_sm = Matrix3::new(1.05, 0.03, 0.001, -0.005, 0.97, 0.03, -0.017, 0.0, 1.08);
+        let h_p = Vector3::new(2000.0, -1500.0, 3000.0);
+        let h_ned = Vector3::new(35186.7, -2135.5, 33265.9);
+        let (mag, att) = synthetic(200, &a_sm, &h_p, &h_ned);
+        let fit = fit(
+            &mag,
+            &att,
+            Reference::Constant(h_ned),
+            &FitOptions::default(),
+        )
+        .unwrap();
+        assert!((fit.a_sm - a_sm).abs().max() < 1e-12);
+        assert!((fit.h_p_nt - h_p).abs().max() < 1e-9);
+        assert!(fit.residual_rms_body_nt.max() < 1e-8);
+        assert_eq!(fit.samples_used, 200);
+        assert!(fit.warnings.is_empty(), "{:?}", fit.warnings);
+    }
+
+    #[test]
+    fn skips_non_finite_samples_and_refuses_too_few() {
+        let h_ned = Vector3::new(35186.7, -2135.5, 33265.9);
+        let (mut mag, att) = synthetic(20, &Matrix3::identity(), &Vector3::zeros(), &h_ned);
+        mag[3].x = f64::NAN;
+        let ok = fit(
+            &mag,
+            &att,
+            Reference::Constant(h_ned),
+            &FitOptions::default(),
+        )
+        .unwrap();
+        assert_eq!((ok.samples_used, ok.samples_skipped), (19, 1));
+        assert!(ok.warnings[0].contains("1 of 20 samples were skipped"));
+        let err = fit(
+            &mag[..4],
+            &att[..4],
+            Reference::Constant(h_ned),
+            &FitOptions::default(),
+        )
+        .unwrap_err();
+        assert_eq!(err.kind, ErrorKind::TooFewSamples);
+        assert!(
+            err.message.contains("only 3 usable samples"),
+            "{}",
+            err.message
+        );
+    }
+
+    #[test]
+    fn mismatched_lengths_are_an_error_not_a_panic() {
+        let err = fit(
+            &[Vector3::zeros(); 5],
+            &[UnitQuaternion::identity(); 4],
+            Reference::Constant(Vector3::x()),
+            &FitOptions::default(),
+        )
+        .unwrap_err();
+        assert_eq!(err.kind, ErrorKind::InvalidInput);
+        let err = fit(
+            &[Vector3::zeros(); 5],
+            &[UnitQuaternion::identity(); 5],
+            Reference::PerSample(&[Vector3::x(); 2]),
+            &FitOptions::default(),
+        )
+        .unwrap_err();
+        assert!(err.message.contains("2 reference vectors"));
+    }
+
+    #[test]
+    fn dead_axis_is_named() {
+        let h_ned = Vector3::new(35186.7, -2135.5, 33265.9);
+        let (mut mag, att) = synthetic(100, &Matrix3::identity(), &Vector3::zeros(), &h_ned);
+        for m in &mut mag {
+            m.y = 123.0;
+        }
+        let err = fit(
+            &mag,
+            &att,
+            Reference::Constant(h_ned),
+            &FitOptions::default(),
+        )
+        .unwrap_err();
+        assert_eq!(err.kind, ErrorKind::Singular);
+        assert!(
+            err.message.contains("axis y does not vary"),
+            "{}",
+            err.message
+        );
+    }
+}
