@@ -267,13 +267,14 @@ pub fn fit(
     let residual_rms_body_nt = score.sum_rr.diagonal().map(|s| (s / n as f64).sqrt());
     let residual_rms_magnitude_nt = (score.sum_mag2 / n as f64).sqrt();
 
-    // Covariance of the uncentred rows [L_i, −P_i]: Σ_res ⊗ (T S⁻¹ Tᵀ), T = [[I, 0], [−cᵀ, 1]].
+    // Covariance of the uncentred rows [L_i, −P_i]: Σ_res ⊗ (T S⁻¹ Tᵀ), T = [[I, 0], [−cᵀ, 1]],
+    // because the centred regressor is z = Tᵀ [H_o; 1].
     let mut t_map = Matrix4::identity();
     for j in 0..3 {
         t_map[(3, j)] = -sums.centre[j];
     }
     let s_inv = solver.inverse();
-    let v = t_map.transpose() * s_inv * t_map;
+    let v = t_map * s_inv * t_map.transpose();
     let std_errors = if n > 4 {
         let sigma = score.sum_rr / (n - 4) as f64;
         Some(std_errors(&sigma, &v, &a_sm, &h_p_nt))

@@ -36,6 +36,9 @@
 //! - [`ellipsoid`]: the scalar (ellipsoid) baseline.
 //! - [`simulate`]: deterministic synthetic logs with known truth.
 //! - [`log`]: the input representation and the file readers.
+//! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
+//! - [`series`]: decimated plot series; [`report`]: the JSON report.
+//! - [`pipeline`]: the operations the CLI and the page share.
 
 pub mod attitude;
 pub mod compensate;
@@ -49,6 +52,7 @@ pub mod pipeline;
 pub mod reference;
 pub mod report;
 pub mod rng;
+pub mod series;
 pub mod simulate;
 
 /// The JavaScript boundary: the only module that knows wasm-bindgen.

@@ -1,1 +1,613 @@
-//! (module being written)
+//! The operations the CLI and the page share: simulate, fit a file, apply a model, IGRF.
+//!
+//! Each takes plain bytes and a serde request (every field optional, so `{}` is a valid request)
+//! and returns a serde result, so the command line and the WebAssembly boundary are thin
+//! translations of the same calls. Requests and results are edges of the crate: they carry
+//! degrees and the user's frames, converted here to the internal radians and NED.
+
+use crate::attitude::{enu_from_ned, ned_from_enu};
+use crate::compensate::{before_after, BeforeAfter, Model};
+use crate::decompose;
+use crate::ellipsoid;
+use crate::error::{Error, Parsed, Result, Warning};
+use crate::fit::{self, FitOptions};
+use crate::log::{self, Log, ReadOptions};
+use crate::reference::{self, ReferenceField, ReferenceSpec};
+use crate::report::{
+    self, mat3, vec3, BaselineJson, DecompositionJson, InputJson, MetricsJson, OptionsJson, Report,
+};
+use crate::series::{self, Series};
+use crate::simulate::{self, Convention, Scenario, Trajectory};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+
+/// Every setting of a simulation; absent fields take the default scenario's values.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimulateRequest {
+    /// `random`, `paper`, `yaw_only`, `yaw_tilt` or `headings`.
+    pub trajectory: Option<String>,
+    pub samples: Option<usize>,
+    pub seed: Option<u64>,
+    pub rate_hz: Option<f64>,
+    pub mag_noise_nt: Option<f64>,
+    pub attitude_noise_deg: Option<f64>,
+    /// Tilt amplitude of `yaw_tilt` and `headings`, degrees (default 10).
+    pub tilt_deg: Option<f64>,
+    pub a_s: Option<[[f64; 3]; 3]>,
+    /// `(α0, β0, γ0)` of eq. 2, degrees.
+    pub misalignment_deg: Option<[f64; 3]>,
+    pub h_p_nt: Option<[f64; 3]>,
+    pub reference_enu_nt: Option<[f64; 3]>,
+    /// How the CSV writes the attitude: `paper` (default), `aerospace` or `quaternion`.
+    pub convention: Option<String>,
+    /// Write per-sample reference columns (default true).
+    pub reference_columns: Option<bool>,
+}
+
+/// The truth behind a simulated log.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Truth {
+    pub a_sm: [[f64; 3]; 3],
+    pub h_p: [f64; 3],
+    pub l: [[f64; 3]; 3],
+    pub p: [f64; 3],
+    pub a_s: [[f64; 3]; 3],
+    pub misalignment_deg: [f64; 3],
+    pub reference_ned_nt: [f64; 3],
+    pub reference_enu_nt: [f64; 3],
+    pub trajectory: String,
+    pub samples: usize,
+    pub rate_hz: f64,
+    pub mag_noise_nt: f64,
+    pub attitude_noise_deg: f64,
+    pub seed: u64,
+    pub convention: String,
+}
+
+/// A simulated log as CSV text plus its truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct SimulationOutput {
+    pub file_name: String,
+    pub csv: String,
+    pub truth: Truth,
+}
+
+fn check_positive(name: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::invalid(format!(
+            "{name} must be a finite number ≥ 0, got {v}"
+        )))
+    }
+}
+
+/// The scenario a request describes.
+pub fn scenario(req: &SimulateRequest) -> Result<Scenario> {
+    let mut s = Scenario::default();
+    let tilt_rad = req.tilt_deg.unwrap_or(10.0).to_radians();
+    if let Some(name) = &req.trajectory {
+        s.trajectory = Trajectory::from_name(name, tilt_rad).ok_or_else(|| {
+            Error::invalid(format!(
+                "unknown trajectory '{name}'; choose one of {}",
+                Trajectory::NAMES.join(", ")
+            ))
+        })?;
+    }
+    if let Some(n) = req.samples {
+        if n == 0 || n > 50_000_000 {
+            return Err(Error::invalid(format!(
+                "samples must be between 1 and 50 000 000, got {n}"
+            )));
+        }
+        s.samples = n;
+    }
+    if let Some(seed) = req.seed {
+        s.seed = seed;
+    }
+    if let Some(rate) = req.rate_hz {
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(Error::invalid(format!(
+                "rate_hz must be positive, got {rate}"
+            )));
+        }
+        s.rate_hz = rate;
+    }
+    if let Some(v) = req.mag_noise_nt {
+        s.mag_noise_nt = check_positive("mag_noise_nt", v)?;
+    }
+    if let Some(v) = req.attitude_noise_deg {
+        s.attitude_noise_rad = check_positive("attitude_noise_deg", v)?.to_radians();
+    }
+    if let Some(m) = &req.a_s {
+        s.a_s = report::matrix_from(m);
+    }
+    if let Some([a, b, g]) = req.misalignment_deg {
+        s.misalignment_rad = [a.to_radians(), b.to_radians(), g.to_radians()];
+    }
+    if let Some(h) = req.h_p_nt {
+        s.h_p_nt = Vector3::from(h);
+    }
+    if let Some(r) = req.reference_enu_nt {
+        s.reference_ned_nt = ned_from_enu(&Vector3::from(r));
+    }
+    let all = s
+        .a_s
+        .iter()
+        .chain(s.h_p_nt.iter())
+        .chain(s.reference_ned_nt.iter())
+        .chain(s.misalignment_rad.iter());
+    if !all.copied().all(f64::is_finite) {
+        return Err(Error::invalid(
+            "a_s, misalignment_deg, h_p_nt and reference_enu_nt must be finite numbers",
+        ));
+    }
+    if s.a_sm().determinant().abs() < 1e-9 {
+        return Err(Error::invalid("I + a_s is singular, so no magnetometer could measure this field; use coefficients well below 1"));
+    }
+    Ok(s)
+}
+
+/// The truth of a scenario.
+pub fn truth(s: &Scenario, convention: &str) -> Truth {
+    let a_sm = s.a_sm();
+    let model = Model::from_forward(&a_sm, &s.h_p_nt).unwrap_or(Model {
+        l: Matrix3::identity(),
+        p_nt: Vector3::zeros(),
+    });
+    Truth {
+        a_sm: mat3(&a_sm),
+        h_p: vec3(&s.h_p_nt),
+        l: mat3(&model.l),
+        p: vec3(&model.p_nt),
+        a_s: mat3(&s.a_s),
+        misalignment_deg: s.misalignment_rad.map(f64::to_degrees),
+        reference_ned_nt: vec3(&s.reference_ned_nt),
+        reference_enu_nt: vec3(&enu_from_ned(&s.reference_ned_nt)),
+        trajectory: format!("{:?}", s.trajectory),
+        samples: s.samples,
+        rate_hz: s.rate_hz,
+        mag_noise_nt: s.mag_noise_nt,
+        attitude_noise_deg: s.attitude_noise_rad.to_degrees(),
+        seed: s.seed,
+        convention: convention.to_string(),
+    }
+}
+
+/// Simulates a log and writes it as the canonical CSV.
+pub fn simulate(req: &SimulateRequest) -> Result<SimulationOutput> {
+    let s = scenario(req)?;
+    let convention_name = req.convention.as_deref().unwrap_or("paper");
+    let convention = Convention::from_name(convention_name).ok_or_else(|| {
+        Error::invalid(format!(
+            "unknown convention '{convention_name}'; choose paper, aerospace or quaternion"
+        ))
+    })?;
+    let sim = simulate::simulate(&s);
+    Ok(SimulationOutput {
+        file_name: format!(
+            "magcomp-simulated-{}-seed{}.csv",
+            req.trajectory.as_deref().unwrap_or("random"),
+            s.seed
+        ),
+        csv: simulate::to_csv(&sim.log, convention, req.reference_columns.unwrap_or(true)),
+        truth: truth(&s, convention_name),
+    })
+}
+
+/// Settings of the estimator, in the units people type.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FitSettings {
+    /// Attitude noise assumed when judging excitation, degrees (default 0.1).
+    pub attitude_sigma_deg: Option<f64>,
+}
+
+impl FitSettings {
+    pub fn options(&self) -> Result<FitOptions> {
+        let mut o = FitOptions::default();
+        if let Some(s) = self.attitude_sigma_deg {
+            o.attitude_sigma_rad = check_positive("attitude_sigma_deg", s)?.to_radians();
+        }
+        Ok(o)
+    }
+}
+
+/// A request to read a file, resolve its reference and fit it.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(default)]
+pub struct FitRequest {
+    pub read: ReadOptions,
+    pub reference: ReferenceSpec,
+    pub fit: FitSettings,
+    /// Buckets of the min/max decimation of the plot series (default 1500).
+    pub plot_buckets: Option<usize>,
+}
+
+/// A fit's report, its plot series, and the warnings of reading and reference resolution with
+/// their locations (the report's `warnings` has all warnings as text).
+#[derive(Debug, Clone, Serialize)]
+pub struct FitOutcome {
+    pub report: Report,
+    pub series: Series,
+    pub warnings: Vec<Warning>,
+}
+
+/// Reads a file and resolves its reference: the shared first half of fit and apply.
+fn read_with_reference(
+    bytes: &[u8],
+    file_name: &str,
+    req: &FitRequest,
+) -> Result<(Log, ReferenceField, serde_json::Value, f64, Vec<Warning>)> {
+    let Parsed {
+        value: log,
+        mut warnings,
+    } = log::read_log(bytes, file_name, &req.read)?;
+    let Parsed {
+        value: (field, record),
+        warnings: ref_warnings,
+    } = reference::resolve(&log, &req.reference)?;
+    warnings.extend(ref_warnings);
+    let mean_f_nt = record.mean_f_nt;
+    let record = serde_json::to_value(&record)
+        .map_err(|e| Error::invalid(format!("the reference record cannot be written: {e}")))?;
+    Ok((log, field, record, mean_f_nt, warnings))
+}
+
+fn fit_reference(field: &ReferenceField) -> fit::Reference<'_> {
+    match field {
+        ReferenceField::Constant(v) => fit::Reference::Constant(*v),
+        ReferenceField::PerSample(v) => fit::Reference::PerSample(v),
+    }
+}
+
+/// Fits a log that has been read, with its resolved reference, and assembles the report.
+pub fn fit_log(
+    log: &Log,
+    field: &ReferenceField,
+    reference_record: serde_json::Value,
+    mean_f_nt: f64,
+    settings: &FitSettings,
+    file_name: &str,
+    plot_buckets: usize,
+) -> Result<(Report, Series)> {
+    let options = settings.options()?;
+    let fitted = fit::fit(
+        &log.mag_body_nt,
+        &log.q_ned_from_body,
+        fit_reference(field),
+        &options,
+    )?;
+    let model = Model {
+        l: fitted.l,
+        p_nt: fitted.p_nt,
+    };
+    let reference_at = |k: usize| field.at(k);
+    let mut warnings = fitted.warnings.clone();
+
+    let decomposition = decompose::polar(&fitted.a_sm);
+    if let Some(d) = &decomposition {
+        if d.misalignment_angle_rad.to_degrees() > 10.0 {
+            warnings.push(format!(
+                "the fitted misalignment between magnetometer and attitude axes is {:.1}°: the magnetometer's mounting rotation (or axis order) probably does not match the attitude's body frame; the compensation absorbs it, but check the orientation setting before trusting the raw sensor",
+                d.misalignment_angle_rad.to_degrees()
+            ));
+        }
+    }
+    warnings.extend(inclination_check(log, field));
+
+    let scores = before_after(&model, &log.mag_body_nt, &log.q_ned_from_body, reference_at);
+    let baseline_result = ellipsoid::fit_ellipsoid(&log.mag_body_nt, mean_f_nt).map(|e| {
+        let s = ellipsoid::score_baseline(&e, &log.mag_body_nt, &log.q_ned_from_body, reference_at);
+        (e, s)
+    });
+    let baseline = BaselineJson::from(&baseline_result);
+    let (a_sm, h_p, l, p, std_errors) = Report::parameters(&fitted);
+    let report = Report {
+        schema: report::SCHEMA.into(),
+        magcomp_version: env!("CARGO_PKG_VERSION").into(),
+        a_sm,
+        h_p,
+        l,
+        p,
+        std_errors,
+        residual_rms_nt: Report::residuals(&fitted),
+        condition_number: Report::condition(&fitted),
+        excitation: Report::excitation(&fitted),
+        samples_used: fitted.samples_used,
+        samples_skipped: fitted.samples_skipped,
+        warnings,
+        decomposition: decomposition.as_ref().map(DecompositionJson::from),
+        metrics: MetricsJson {
+            before: scores.before,
+            after: scores.after,
+            baseline: baseline.metrics,
+        },
+        baseline,
+        reference: reference_record,
+        input: InputJson {
+            file_name: file_name.into(),
+            samples: log.len(),
+            time_span_s: log
+                .time_s
+                .first()
+                .zip(log.time_s.last())
+                .map(|(a, b)| [*a, *b]),
+            provenance: log.provenance.clone(),
+        },
+        options: OptionsJson {
+            attitude_sigma_deg: options.attitude_sigma_rad.to_degrees(),
+        },
+    };
+    let series = series::build(
+        &log.time_s,
+        &log.mag_body_nt,
+        &log.q_ned_from_body,
+        reference_at,
+        &model,
+        plot_buckets,
+    );
+    Ok((report, series))
+}
+
+/// Compares the inclination of the raw field rotated into NED with the reference's: a large
+/// difference means the magnetometer axes and the attitude do not belong together.
+fn inclination_check(log: &Log, field: &ReferenceField) -> Option<String> {
+    let (mut sum_raw, mut sum_ref, mut n) = (Vector3::zeros(), Vector3::zeros(), 0usize);
+    for k in 0..log.len() {
+        let raw = log.q_ned_from_body[k] * log.mag_body_nt[k];
+        let r = field.at(k);
+        if raw.iter().chain(r.iter()).all(|v| v.is_finite()) && raw.norm() > 0.0 && r.norm() > 0.0 {
+            sum_raw += raw.normalize();
+            sum_ref += r.normalize();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    let incl = |v: Vector3<f64>| v.z.atan2(v.x.hypot(v.y)).to_degrees();
+    let (i_raw, i_ref) = (incl(sum_raw), incl(sum_ref));
+    ((i_raw - i_ref).abs() > 20.0).then(|| {
+        format!(
+            "the raw magnetometer rotated with the attitude has a mean inclination of {i_raw:.1}° where the reference has {i_ref:.1}°: the magnetometer's axes or mounting rotation do not match the attitude (or the unit/frame mapping is wrong); the fit absorbs a fixed rotation into A_sm, but check the sensor orientation"
+        )
+    })
+}
+
+/// Reads a file, resolves its reference and fits it.
+pub fn fit_bytes(bytes: &[u8], file_name: &str, req: &FitRequest) -> Result<FitOutcome> {
+    let (log, field, record, mean_f_nt, warnings) = read_with_reference(bytes, file_name, req)?;
+    let (mut report, series) = fit_log(
+        &log,
+        &field,
+        record,
+        mean_f_nt,
+        &req.fit,
+        file_name,
+        req.plot_buckets.unwrap_or(1500),
+    )?;
+    let mut all: Vec<String> = warnings.iter().map(|w| w.to_string()).collect();
+    all.append(&mut report.warnings);
+    report.warnings = all;
+    Ok(FitOutcome {
+        report,
+        series,
+        warnings,
+    })
+}
+
+/// The compensated data of a file under a saved model.
+#[derive(Debug, Clone, Serialize)]
+pub struct ApplyOutcome {
+    /// CSV text: the input's columns (for delimited input) or the log's canonical columns,
+    /// followed by the compensated body vector, the compensated NED vector and its magnitude.
+    pub csv: String,
+    pub file_name: String,
+    /// Before/after scores when a reference could be resolved for the file.
+    pub metrics: Option<BeforeAfter>,
+    pub warnings: Vec<Warning>,
+}
+
+/// The columns [`apply_bytes`] adds, in order.
+pub const COMPENSATED_COLUMNS: [&str; 7] = [
+    "comp_x_nt",
+    "comp_y_nt",
+    "comp_z_nt",
+    "comp_n_nt",
+    "comp_e_nt",
+    "comp_d_nt",
+    "comp_f_nt",
+];
+
+/// Applies a saved model (report JSON) to a file.
+pub fn apply_bytes(
+    bytes: &[u8],
+    file_name: &str,
+    model_json: &str,
+    req: &FitRequest,
+) -> Result<ApplyOutcome> {
+    let model = report::model_from_json(model_json)?;
+    let Parsed {
+        value: log,
+        mut warnings,
+    } = log::read_log(bytes, file_name, &req.read)?;
+    let metrics = match reference::resolve(&log, &req.reference) {
+        Ok(Parsed {
+            value: (field, _),
+            warnings: w,
+        }) => {
+            warnings.extend(w);
+            Some(before_after(
+                &model,
+                &log.mag_body_nt,
+                &log.q_ned_from_body,
+                |k| field.at(k),
+            ))
+        }
+        Err(e) => {
+            warnings.push(Warning::new(format!(
+                "no before/after scores: {}",
+                e.message
+            )));
+            None
+        }
+    };
+    let csv = compensated_csv(bytes, &log, &model);
+    let stem = file_name
+        .rsplit_once('.')
+        .map(|(s, _)| s)
+        .unwrap_or(file_name);
+    Ok(ApplyOutcome {
+        csv,
+        file_name: format!("{stem}-compensated.csv"),
+        metrics,
+        warnings,
+    })
+}
+
+/// Writes the compensated columns after the input's own columns.
+fn compensated_csv(bytes: &[u8], log: &Log, model: &Model) -> String {
+    let mut out = String::with_capacity(log.len() * 200);
+    let comp = |out: &mut String, k: usize, sep: char| {
+        let b = model.body(&log.mag_body_nt[k]);
+        let n = log.q_ned_from_body[k] * b;
+        let _ = write!(
+            out,
+            "{sep}{}{sep}{}{sep}{}{sep}{}{sep}{}{sep}{}{sep}{}",
+            b.x,
+            b.y,
+            b.z,
+            n.x,
+            n.y,
+            n.z,
+            b.norm()
+        );
+    };
+    if let (Some(rows), Some((header, sep))) = (&log.source_rows, delimited_header(bytes)) {
+        let lines: Vec<&[u8]> = bytes.split(|&c| c == b'\n').collect();
+        out.push_str(header.trim_end_matches('\r'));
+        for name in COMPENSATED_COLUMNS {
+            out.push(sep);
+            out.push_str(name);
+        }
+        out.push('\n');
+        for (k, &row) in rows.iter().enumerate() {
+            let line = lines
+                .get(row)
+                .map(|l| String::from_utf8_lossy(l))
+                .unwrap_or_default();
+            out.push_str(line.trim_end_matches('\r'));
+            comp(&mut out, k, sep);
+            out.push('\n');
+        }
+        return out;
+    }
+    out.push_str("time_s,mag_x_nt,mag_y_nt,mag_z_nt,qw,qx,qy,qz");
+    for name in COMPENSATED_COLUMNS {
+        out.push(',');
+        out.push_str(name);
+    }
+    out.push('\n');
+    for k in 0..log.len() {
+        let m = &log.mag_body_nt[k];
+        let q = &log.q_ned_from_body[k];
+        let _ = write!(
+            out,
+            "{},{},{},{},{},{},{},{}",
+            log.time_s[k], m.x, m.y, m.z, q.w, q.i, q.j, q.k
+        );
+        comp(&mut out, k, ',');
+        out.push('\n');
+    }
+    out
+}
+
+/// The header line and separator of delimited text: the first line that is neither blank nor a
+/// comment, and the separator that splits it into the most fields.
+fn delimited_header(bytes: &[u8]) -> Option<(String, char)> {
+    let text = std::str::from_utf8(&bytes[..bytes.len().min(1 << 16)])
+        .ok()
+        .or_else(|| std::str::from_utf8(bytes).ok())?;
+    let line = text
+        .lines()
+        .map(str::trim_end)
+        .find(|l| !l.trim().is_empty() && !l.starts_with('#') && !l.starts_with("//"))?;
+    let sep = [',', '\t', ';', '|']
+        .into_iter()
+        .max_by_key(|&c| line.matches(c).count())
+        .filter(|&c| line.contains(c))
+        .unwrap_or(' ');
+    let has_letters = line
+        .chars()
+        .any(|c| c.is_ascii_alphabetic() && c != 'e' && c != 'E');
+    has_letters.then(|| (line.to_string(), sep))
+}
+
+/// A request for the IGRF-14 field at one place and time.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct IgrfRequest {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    #[serde(default)]
+    pub height_m: f64,
+    /// ISO 8601 UTC or a decimal year.
+    pub time: String,
+}
+
+/// The IGRF-14 field in the units people read.
+#[derive(Debug, Clone, Serialize)]
+pub struct IgrfOutput {
+    pub model: String,
+    pub decimal_year: f64,
+    pub ned_nt: [f64; 3],
+    pub enu_nt: [f64; 3],
+    pub f_nt: f64,
+    pub h_nt: f64,
+    pub declination_deg: f64,
+    pub inclination_deg: f64,
+    pub sv_ned_nt_per_year: [f64; 3],
+    pub warnings: Vec<String>,
+}
+
+/// Evaluates IGRF-14 at one place and time.
+pub fn igrf(req: &IgrfRequest) -> Result<IgrfOutput> {
+    let unix_s = crate::igrf::parse_utc(&req.time)?;
+    let decimal_year = crate::igrf::decimal_year_from_unix_s(unix_s);
+    if !(req.lat_deg.abs() <= 90.0 && req.lon_deg.is_finite() && req.height_m.is_finite()) {
+        return Err(Error::invalid(format!(
+            "latitude must be within ±90° and longitude and height finite, got {}, {}, {}",
+            req.lat_deg, req.lon_deg, req.height_m
+        )));
+    }
+    let position = log::Geodetic {
+        lat_rad: req.lat_deg.to_radians(),
+        lon_rad: req.lon_deg.to_radians(),
+        height_m: req.height_m,
+    };
+    let Parsed { value: f, warnings } = crate::igrf::igrf(&position, decimal_year)?;
+    Ok(IgrfOutput {
+        model: "IGRF-14".into(),
+        decimal_year,
+        ned_nt: vec3(&f.b_ned_nt),
+        enu_nt: vec3(&enu_from_ned(&f.b_ned_nt)),
+        f_nt: f.f_nt,
+        h_nt: f.h_nt,
+        declination_deg: f.declination_rad.to_degrees(),
+        inclination_deg: f.inclination_rad.to_degrees(),
+        sv_ned_nt_per_year: vec3(&f.sv_ned_nt_per_year),
+        warnings: warnings.iter().map(|w| w.to_string()).collect(),
+    })
+}
+
+/// Describes what a file contains (the readers' inspection).
+pub fn inspect(
+    bytes: &[u8],
+    file_name: &str,
+    read: &ReadOptions,
+) -> Result<Parsed<log::Inspection>> {
+    log::inspect(bytes, file_name, read)
+}

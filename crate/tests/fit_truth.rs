@@ -1,0 +1,379 @@
+//! The estimator against simulated truth (fixed seeds; each tolerance says why it is what it is).
+//!
+//! Figures from the domain brief §3 (default scenario: random attitudes, N = 1000, 5 nT
+//! magnetometer noise, 0.01° attitude noise): error due to the estimated parameters median
+//! 0.50 nT RMS (99th percentile 0.80), per-sample error about 8.3 nT per component, magnitude about
+//! 4.9 nT, raw error 2600–3200 nT.
+
+use magcomp::attitude::{self, enu_from_ned};
+use magcomp::compensate::Model;
+use magcomp::decompose;
+use magcomp::ellipsoid;
+use magcomp::error::ErrorKind;
+use magcomp::fit::{fit, Fit, FitOptions, Reference};
+use magcomp::rng::Rng;
+use magcomp::simulate::{simulate, true_attitude, Scenario, Simulation, Trajectory};
+use nalgebra::{UnitQuaternion, Vector3};
+
+fn noise_free(trajectory: Trajectory, samples: usize) -> Scenario {
+    Scenario {
+        trajectory,
+        samples,
+        mag_noise_nt: 0.0,
+        attitude_noise_rad: 0.0,
+        ..Scenario::default()
+    }
+}
+
+fn fit_sim(sim: &Simulation, options: &FitOptions) -> magcomp::Result<Fit> {
+    fit(
+        &sim.log.mag_body_nt,
+        &sim.log.q_ned_from_body,
+        Reference::Constant(sim.scenario.reference_ned_nt),
+        options,
+    )
+}
+
+fn relative_error(fit: &Fit, s: &Scenario) -> (f64, f64) {
+    let a_sm = s.a_sm();
+    (
+        (fit.a_sm - a_sm).abs().max() / a_sm.abs().max(),
+        (fit.h_p_nt - s.h_p_nt).abs().max(),
+    )
+}
+
+/// RMS over components of `L̂ H_o − P̂ − C_bn H_n` on clean validation samples: the error the
+/// estimated parameters cause, free of measurement noise.
+fn parameter_error_nt(fit: &Fit, s: &Scenario, seed: u64) -> f64 {
+    let mut rng = Rng::new(seed ^ 0xABCD);
+    let a_sm = s.a_sm();
+    let n = 2000;
+    let mut sum2 = 0.0;
+    for k in 0..n {
+        let q = true_attitude(Trajectory::Random, k, n, &mut rng);
+        let b = q.inverse_transform_vector(&s.reference_ned_nt);
+        let h_o = a_sm * b + s.h_p_nt;
+        sum2 += (fit.compensate(&h_o) - b).norm_squared();
+    }
+    (sum2 / (3 * n) as f64).sqrt()
+}
+
+#[test]
+fn noise_free_recovery_is_exact_on_several_trajectories() {
+    // Rounding alone limits these: f64 with a refinement step reaches ~1e-15 relative on
+    // well-excited data; ±1° tilt is conditioned ~60× worse, hence its looser bound.
+    let cases = [
+        ("random N=100", Trajectory::Random, 100, 1e-12, 1e-9),
+        (
+            "yaw ±30° N=360",
+            Trajectory::YawTilt {
+                tilt_rad: 30f64.to_radians(),
+            },
+            360,
+            1e-12,
+            1e-9,
+        ),
+        (
+            "yaw ±1° N=360",
+            Trajectory::YawTilt {
+                tilt_rad: 1f64.to_radians(),
+            },
+            360,
+            1e-11,
+            1e-8,
+        ),
+        ("random N=4", Trajectory::Random, 4, 1e-12, 1e-9),
+        (
+            "paper sweep N=1000",
+            Trajectory::PaperSweep,
+            1000,
+            1e-12,
+            1e-9,
+        ),
+        (
+            "headings ±30° N=240",
+            Trajectory::Headings {
+                tilt_rad: 30f64.to_radians(),
+            },
+            240,
+            1e-12,
+            1e-9,
+        ),
+    ];
+    for (name, trajectory, n, tol_a, tol_h) in cases {
+        let s = noise_free(trajectory, n);
+        let f = fit_sim(&simulate(&s), &FitOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let (ea, eh) = relative_error(&f, &s);
+        println!(
+            "{name}: relative A_sm error {ea:.2e}, H_p error {eh:.2e} nT, condition {:.1}",
+            f.condition_number
+        );
+        assert!(ea < tol_a, "{name}: A_sm relative error {ea:e}");
+        assert!(eh < tol_h, "{name}: H_p error {eh:e} nT");
+    }
+}
+
+#[test]
+fn default_scenario_accuracy_over_20_seeds() {
+    let mut param_errors = Vec::new();
+    for seed in 1..=20u64 {
+        let s = Scenario {
+            seed,
+            ..Scenario::default()
+        };
+        let sim = simulate(&s);
+        let f = fit_sim(&sim, &FitOptions::default()).unwrap();
+        let model = Model {
+            l: f.l,
+            p_nt: f.p_nt,
+        };
+        let param = parameter_error_nt(&f, &s, seed);
+        param_errors.push(param);
+        // The per-sample error a user sees, with the recorded (noisy) attitude, in ENU.
+        let (mut comp2, mut mag2, mut raw2) = (0.0, 0.0, 0.0);
+        let h_enu = enu_from_ned(&s.reference_ned_nt);
+        let f_nt = s.reference_ned_nt.norm();
+        for k in 0..s.samples {
+            let (h_o, q) = (sim.log.mag_body_nt[k], sim.log.q_ned_from_body[k]);
+            let out_enu = enu_from_ned(&model.ned(&h_o, &q));
+            comp2 += (out_enu - h_enu).norm_squared();
+            mag2 += (model.body(&h_o).norm() - f_nt).powi(2);
+            raw2 += (h_o - q.inverse_transform_vector(&s.reference_ned_nt)).norm_squared();
+        }
+        let n = s.samples as f64;
+        let per_component = (comp2 / (3.0 * n)).sqrt();
+        let magnitude = (mag2 / n).sqrt();
+        let raw = (raw2 / (3.0 * n)).sqrt();
+        // Bounds from the issue: the brief's 8.3 and 4.9 nT are the expected values, the
+        // intervals allow for the scatter of N = 1000 samples (≈ 2.2 % of the RMS) with margin.
+        assert!(
+            param < 1.5,
+            "seed {seed}: parameter-induced error {param:.3} nT"
+        );
+        assert!(
+            (7.5..=9.5).contains(&per_component),
+            "seed {seed}: per-component {per_component:.2} nT"
+        );
+        assert!(
+            (4.5..=5.5).contains(&magnitude),
+            "seed {seed}: magnitude {magnitude:.2} nT"
+        );
+        assert!(raw > 1000.0, "seed {seed}: raw {raw:.0} nT");
+        assert!(f.warnings.is_empty(), "seed {seed}: {:?}", f.warnings);
+    }
+    param_errors.sort_by(f64::total_cmp);
+    let median = 0.5 * (param_errors[9] + param_errors[10]);
+    println!(
+        "parameter-induced error: median {median:.3} nT, max {:.3} nT",
+        param_errors[19]
+    );
+    // The brief measured a median of 0.50 nT over 200 runs; 20 runs scatter by about ±0.05 nT.
+    assert!((0.35..0.7).contains(&median), "median {median}");
+}
+
+#[test]
+fn standard_errors_match_the_scatter_over_seeds() {
+    // The reported 1σ of H_p should match the empirical spread across seeds within the
+    // sampling error of a 30-run standard deviation (±13 % at 1σ; we allow ±40 %).
+    let mut values = Vec::new();
+    let mut reported = Vec::new();
+    for seed in 100..130u64 {
+        let s = Scenario {
+            seed,
+            ..Scenario::default()
+        };
+        let f = fit_sim(&simulate(&s), &FitOptions::default()).unwrap();
+        values.push(f.h_p_nt - s.h_p_nt);
+        reported.push(f.std_errors.unwrap().h_p_nt);
+    }
+    for axis in 0..3 {
+        let spread =
+            (values.iter().map(|v| v[axis] * v[axis]).sum::<f64>() / values.len() as f64).sqrt();
+        let sigma = reported.iter().map(|v| v[axis]).sum::<f64>() / reported.len() as f64;
+        println!("H_p axis {axis}: empirical {spread:.3} nT, reported {sigma:.3} nT");
+        assert!(
+            (spread / sigma - 1.0).abs() < 0.4,
+            "axis {axis}: empirical {spread}, reported {sigma}"
+        );
+    }
+}
+
+#[test]
+fn paper_sweep_accuracy() {
+    // The brief: parameter-induced 0.90 nT median for the paper-like trajectory; 10 seeds.
+    let mut errors: Vec<f64> = (1..=10u64)
+        .map(|seed| {
+            let s = Scenario {
+                seed,
+                trajectory: Trajectory::PaperSweep,
+                ..Scenario::default()
+            };
+            parameter_error_nt(
+                &fit_sim(&simulate(&s), &FitOptions::default()).unwrap(),
+                &s,
+                seed,
+            )
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let median = 0.5 * (errors[4] + errors[5]);
+    println!("paper sweep: median parameter-induced error {median:.3} nT");
+    assert!((0.5..1.5).contains(&median), "median {median}");
+}
+
+#[test]
+fn error_falls_as_one_over_root_n() {
+    let mean_error = |n: usize| -> f64 {
+        (1..=12u64)
+            .map(|seed| {
+                let s = Scenario {
+                    seed,
+                    samples: n,
+                    ..Scenario::default()
+                };
+                parameter_error_nt(
+                    &fit_sim(&simulate(&s), &FitOptions::default()).unwrap(),
+                    &s,
+                    seed,
+                )
+            })
+            .sum::<f64>()
+            / 12.0
+    };
+    let (e250, e1000, e4000) = (mean_error(250), mean_error(1000), mean_error(4000));
+    println!("parameter-induced error: N=250 {e250:.3}, N=1000 {e1000:.3}, N=4000 {e4000:.3} nT");
+    // Each quadrupling of N should halve the error; 12 seeds leave about ±15 % scatter per ratio.
+    for ratio in [e250 / e1000, e1000 / e4000] {
+        assert!((1.5..2.7).contains(&ratio), "ratio {ratio}");
+    }
+}
+
+#[test]
+fn single_axis_rotation_is_refused_with_and_without_noise() {
+    let yaw_clean = noise_free(Trajectory::YawOnly, 360);
+    let yaw_noisy = Scenario {
+        trajectory: Trajectory::YawOnly,
+        samples: 360,
+        ..Scenario::default()
+    };
+    let yaw_very_noisy = Scenario {
+        attitude_noise_rad: 0.5f64.to_radians(),
+        ..yaw_noisy.clone()
+    };
+    for (name, s, sigma_deg) in [
+        ("clean", &yaw_clean, 0.1),
+        ("5 nT, 0.01°", &yaw_noisy, 0.1),
+        ("0.5° attitude noise", &yaw_very_noisy, 0.5),
+    ] {
+        let options = FitOptions {
+            attitude_sigma_rad: f64::to_radians(sigma_deg),
+        };
+        let err = fit_sim(&simulate(s), &options).unwrap_err();
+        assert_eq!(err.kind, ErrorKind::InsufficientExcitation, "{name}: {err}");
+        assert!(
+            err.message.contains("rotate about nearly one axis"),
+            "{name}: {err}"
+        );
+        assert!(err.message.contains("close to body z"), "{name}: {err}");
+        assert!(err.message.contains("pitch and roll"), "{name}: {err}");
+    }
+    // A pure pitch sweep is a single-axis rotation too (about body x of the paper's frame).
+    let n = 360;
+    let att: Vec<UnitQuaternion<f64>> = (0..n)
+        .map(|k| attitude::q_from_paper(0.3, (k as f64 / n as f64 * 6.28).sin(), 0.0))
+        .collect();
+    let s = Scenario::default();
+    let mag: Vec<Vector3<f64>> = att
+        .iter()
+        .map(|q| s.a_sm() * q.inverse_transform_vector(&s.reference_ned_nt) + s.h_p_nt)
+        .collect();
+    let err = fit(
+        &mag,
+        &att,
+        Reference::Constant(s.reference_ned_nt),
+        &FitOptions::default(),
+    )
+    .unwrap_err();
+    assert_eq!(err.kind, ErrorKind::InsufficientExcitation);
+}
+
+#[test]
+fn three_samples_are_refused_also_with_noise() {
+    for noise in [0.0, 5.0] {
+        let s = Scenario {
+            samples: 3,
+            mag_noise_nt: noise,
+            ..Scenario::default()
+        };
+        let err = fit_sim(&simulate(&s), &FitOptions::default()).unwrap_err();
+        assert_eq!(err.kind, ErrorKind::TooFewSamples);
+        assert!(err.message.contains("at least 4"));
+    }
+}
+
+#[test]
+fn weak_tilt_warns_and_excitation_follows_the_rule_of_thumb() {
+    for (tilt_deg, expect_warning) in [(1.0, true), (5.0, false), (30.0, false)] {
+        let tilt = f64::to_radians(tilt_deg);
+        let s = Scenario {
+            trajectory: Trajectory::YawTilt { tilt_rad: tilt },
+            samples: 2000,
+            ..Scenario::default()
+        };
+        let f = fit_sim(&simulate(&s), &FitOptions::default()).unwrap();
+        let h = s.reference_ned_nt;
+        let rule = 0.5 * (tilt * h.x.hypot(h.y) / h.norm()).powi(2);
+        println!(
+            "±{tilt_deg}° tilt: λ_min {:.2e} (rule of thumb {rule:.2e}), condition {:.1} (2.5/tilt = {:.1})",
+            f.excitation.lambda_min,
+            f.condition_number,
+            2.5 / tilt
+        );
+        // The rule of thumb is an approximation for small tilt; a factor of 2 either way.
+        assert!(f.excitation.lambda_min / rule > 0.5 && f.excitation.lambda_min / rule < 2.0);
+        let warned = f.warnings.iter().any(|w| w.contains("weak excitation"));
+        assert_eq!(warned, expect_warning, "±{tilt_deg}°: {:?}", f.warnings);
+    }
+}
+
+#[test]
+fn polar_split_recovers_soft_iron_and_misalignment() {
+    let s = noise_free(Trajectory::Random, 500);
+    let f = fit_sim(&simulate(&s), &FitOptions::default()).unwrap();
+    let d = decompose::polar(&f.a_sm).unwrap();
+    assert!((d.a_s - s.a_s).abs().max() < 1e-10);
+    for i in 0..3 {
+        assert!((d.misalignment_rad[i] - s.misalignment_rad[i]).abs() < 1e-10);
+    }
+}
+
+#[test]
+fn ellipsoid_baseline_gets_the_magnitude_but_not_the_vector() {
+    let s = Scenario {
+        samples: 2000,
+        ..Scenario::default()
+    };
+    let sim = simulate(&s);
+    let e = ellipsoid::fit_ellipsoid(&sim.log.mag_body_nt, s.reference_ned_nt.norm()).unwrap();
+    let scores =
+        ellipsoid::score_baseline(&e, &sim.log.mag_body_nt, &sim.log.q_ned_from_body, |_| {
+            s.reference_ned_nt
+        });
+    let rotated = scores.ellipsoid_rotated.unwrap();
+    println!(
+        "ellipsoid: magnitude RMS {:.2} nT, vector RMS {:.1} nT; rotated vector RMS {:.2} nT; rotation {:.3}°",
+        scores.ellipsoid.magnitude.rms,
+        scores.ellipsoid.vector_rms,
+        rotated.vector_rms,
+        scores.rotation_angle_rad.unwrap().to_degrees()
+    );
+    // The brief: magnitude 4.85 nT, vector 547 nT per component, rotation 1.377°. Scored here
+    // against the recorded (noisy) attitude, so the rotated baseline keeps the ~8 nT per-component
+    // floor of 0.01° attitude noise instead of the brief's 4.83 nT against the true attitude.
+    let per_component = |m: &magcomp::compensate::Metrics| m.vector_rms / 3f64.sqrt();
+    assert!(scores.ellipsoid.magnitude.rms < 6.0);
+    assert!((450.0..650.0).contains(&per_component(&scores.ellipsoid)));
+    assert!(per_component(&rotated) < 10.0);
+    assert!((scores.rotation_angle_rad.unwrap().to_degrees() - 1.377).abs() < 0.05);
+}
