@@ -1,12 +1,52 @@
-//! The one input representation every reader produces and the fit consumes.
+//! The one input representation every reader produces and the fit consumes, and the readers.
 //!
 //! A [`Log`] holds magnetometer samples with their attitude, already converted to the crate's
 //! internal frame and units (see the crate docs): nanotesla, radians, seconds, NED earth frame,
 //! attitude as the unit quaternion that rotates body vectors into NED. Readers for each file
 //! format live in the submodules and convert at the edge; nothing downstream knows which format
-//! a log came from except through [`Log::provenance`].
+//! a log came from except through [`Log::provenance`] and [`Log::onboard_calibration`].
+//!
+//! Entry points: [`read_log`] turns the bytes of a file into a [`Log`], [`inspect`] describes a
+//! file without committing to a fit. Both dispatch on content first and the file name second:
+//! ULog files start with the bytes `ULog`, DataFlash files with `0xA3 0x95`, anything else is
+//! read as delimited text. Every guess a reader makes (delimiter, header, column roles, units,
+//! attitude convention, magnetometer instance, attitude source) can be overridden through
+//! [`ReadOptions`].
+//!
+//! Submodules:
+//! - [`delimited`]: CSV, TSV, semicolon- and whitespace-separated text; dialect sniffing, a fast
+//!   numeric row parser, the canonical CSV of the core issue.
+//! - [`mapping`]: guessing which column plays which role from header names and values.
+//! - [`units`]: magnetometer, angle and time units; ISO 8601 date-times.
+//! - [`frames`]: the attitude conventions accepted at the edge (paper eq. 1 ENU, aerospace NED,
+//!   Hamilton quaternions).
+//! - [`align`]: putting attitude, position and regressors on the magnetometer time stamps
+//!   (slerp, unwrapped angles, gap cutting, windows).
+//! - [`ulog`]: PX4 ULog through the `px4-ulog` crate.
+//! - [`dataflash`]: ArduPilot DataFlash `.bin` through the `ardupilot-binlog` crate, with the
+//!   FMTU multipliers applied here and the onboard calibration undone.
+//! - [`inspect`](mod@inspect): the file summary behind `magcomp inspect`.
+//!
+//! References: PX4 ULog file format (docs.px4.io, "ULog File Format"); ArduPilot DataFlash log
+//! messages (ardupilot.org, "Onboard Message Log Messages"); ArduPilot `AP_Compass`
+//! `correct_field` for the order of the onboard correction.
+
+use std::collections::BTreeMap;
 
 use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::error::{Error, ErrorKind, Parsed, Result};
+
+pub mod align;
+pub mod dataflash;
+pub mod delimited;
+pub mod frames;
+pub mod inspect;
+pub mod mapping;
+pub mod ulog;
+pub mod units;
+
+pub use inspect::Inspection;
 
 /// A geodetic WGS84 position.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,6 +63,42 @@ pub struct Regressor {
     /// A name with its unit, for example `battery_current_a`.
     pub name: String,
     pub values: Vec<f64>,
+}
+
+/// Which firmware wrote an onboard calibration that a reader undid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Firmware {
+    ArduPilot,
+    Px4,
+}
+
+/// The onboard calibration a reader removed so that [`Log::mag_body_nt`] is raw data in the body
+/// frame, with the parameters it used. All vectors in nT in the body frame (FRD).
+///
+/// ArduPilot (`AP_Compass::correct_field`): `logged = M · s · (r + ofs) + mot`, with `r` the raw
+/// field already rotated by the orientation into the body frame, `M` the symmetric matrix of
+/// `DIA`/`ODI`, `s` the scale (`COMPASS_SCALE`, 1 when absent), `ofs` the offsets and `mot` the
+/// motor compensation logged per sample (`MOfs`). Undone as `r = (M⁻¹ (logged − mot)) / s − ofs`.
+///
+/// PX4 (`CAL_MAGn_*`, sensors module): `calibrated = R · (S · (raw − off))` with `S` the
+/// symmetric matrix of `XSCALE..`/`XOFF..` and `R` the rotation `CAL_MAGn_ROT`. Undone as
+/// `raw_body = R · (S⁻¹ · R⁻¹ · calibrated) ...`; see [`ulog`] for exactly which frame is kept.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct OnboardCalibration {
+    pub firmware: Firmware,
+    /// The parameter prefix or message the values came from, e.g. `COMPASS_` / `MAG2`.
+    pub source: String,
+    pub offsets_nt: [f64; 3],
+    /// The symmetric soft-iron matrix, row-major (identity when the firmware had none).
+    pub matrix: [[f64; 3]; 3],
+    pub scale: f64,
+    /// Whether a per-sample motor compensation was subtracted (ArduPilot `MOfs`).
+    pub motor_compensation_removed: bool,
+    /// The orientation enum that stays applied (the body frame is the firmware's body frame).
+    pub orientation: Option<i64>,
+    /// The raw parameter values used, by name.
+    pub parameters: BTreeMap<String, f64>,
 }
 
 /// Magnetometer samples with attitude and optional position, time and reference, all aligned to
@@ -45,6 +121,11 @@ pub struct Log {
     pub regressors: Vec<Regressor>,
     /// What the reader found and did, in sentences: source format, streams used, calibration undone.
     pub provenance: Vec<String>,
+    /// For delimited text: per sample, the 0-based physical line index in the file of the row it
+    /// came from (lines split at `\n`, see [`delimited::lines`]). `None` for binary logs.
+    pub source_rows: Option<Vec<usize>>,
+    /// The onboard calibration that was undone, when the reader undid one.
+    pub onboard_calibration: Option<OnboardCalibration>,
 }
 
 impl Log {
@@ -56,4 +137,146 @@ impl Log {
     pub fn is_empty(&self) -> bool {
         self.mag_body_nt.is_empty()
     }
+}
+
+/// The file formats the readers understand.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    /// CSV, TSV, semicolon- or whitespace-separated text.
+    Delimited,
+    /// PX4 ULog (`.ulg`).
+    Ulog,
+    /// ArduPilot DataFlash (`.bin`).
+    Dataflash,
+}
+
+impl Format {
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Delimited => "delimited text",
+            Format::Ulog => "PX4 ULog",
+            Format::Dataflash => "ArduPilot DataFlash",
+        }
+    }
+}
+
+/// How the attitude columns of a delimited file are to be read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Convention {
+    /// The paper's eq. 1: `alpha, beta, gamma`, `A_g = R_x(γ) R_y(β) R_z(α)` maps ENU to body.
+    Paper,
+    /// Roll, pitch, yaw (z-y-x), NED earth frame, FRD body, yaw clockwise from north.
+    Aerospace,
+    /// A Hamilton quaternion rotating body vectors into NED.
+    Quaternion,
+}
+
+/// The order of quaternion components in a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QuatOrder {
+    /// Scalar first: `w, x, y, z` (PX4, ArduPilot, most INS).
+    #[default]
+    Wxyz,
+    /// Scalar last: `x, y, z, w` (ROS, Eigen's storage order).
+    Xyzw,
+}
+
+pub use units::{AngleUnit, MagUnit, TimeUnit};
+
+/// Every override a caller can give the readers. `Default` means "guess everything".
+#[derive(Debug, Clone, Default, serde::Deserialize, serde::Serialize)]
+#[serde(default)]
+pub struct ReadOptions {
+    /// The file format; guessed from the content and the file name when absent.
+    pub format: Option<Format>,
+    /// Delimited text: the field separator (`,`, `\t`, `;`, `|`, or ` ` for runs of whitespace).
+    pub delimiter: Option<char>,
+    /// Delimited text: whether the first non-comment line is a header.
+    pub header: Option<bool>,
+    /// Delimited text: role → column, overriding the guess. Roles: `time`, `time_utc`,
+    /// `mag_x mag_y mag_z`, `alpha beta gamma`, `roll pitch yaw`, `qw qx qy qz`,
+    /// `ref_n ref_e ref_d` or `ref_e ref_n ref_u`, `lat lon height`, `current`, `throttle`.
+    /// A column is a header name or a 1-based index written `#3`. The value `none` unmaps a role.
+    pub columns: BTreeMap<String, String>,
+    /// The magnetometer unit; guessed from names and the median |B| when absent.
+    pub mag_unit: Option<MagUnit>,
+    /// The angle unit of Euler angle columns; guessed from names and ranges when absent.
+    pub angle_unit: Option<AngleUnit>,
+    /// The unit of a numeric time column; guessed from names and values when absent.
+    pub time_unit: Option<TimeUnit>,
+    /// Delimited text: how to read the attitude columns.
+    pub convention: Option<Convention>,
+    /// Delimited text: the order of the quaternion columns when names do not say.
+    pub quat_order: Option<QuatOrder>,
+    /// Binary logs: which magnetometer. ULog: `vehicle_magnetometer`, `sensor_mag`,
+    /// `sensor_mag:1`, `sensor_combined`, or an instance number. DataFlash: `MAG`, `MAG2`,
+    /// `MAG:1`, or an instance number.
+    pub mag_instance: Option<String>,
+    /// Binary logs: which attitude estimate. ULog: `vehicle_attitude` (also `vehicle_attitude:1`).
+    /// DataFlash: `ATT`, `AHR2`, `NKQ1`, `NKQ2`, `XKQ`, `XKQ1`, ….
+    pub attitude_source: Option<String>,
+    /// Keep only samples with `t0 <= time_s <= t1` (seconds on the log's clock).
+    pub window_s: Option<[f64; 2]>,
+    /// The longest gap in attitude (or position) that interpolation may bridge; samples inside a
+    /// longer gap are dropped. Default: 0.5 s, or 10 times the attitude's median interval when
+    /// that is longer.
+    pub max_gap_s: Option<f64>,
+    /// The expected field intensity at the site, nT, for the unit guess (default: 20 000–70 000).
+    pub reference_intensity_nt: Option<f64>,
+    /// Binary logs: keep the onboard calibration instead of undoing it.
+    pub keep_onboard_calibration: bool,
+}
+
+/// Decide the format from the options, the first bytes and the file name.
+pub fn detect_format(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Format {
+    if let Some(format) = options.format {
+        return format;
+    }
+    if bytes.starts_with(b"ULog") {
+        return Format::Ulog;
+    }
+    if bytes.len() >= 2 && bytes[0] == 0xA3 && bytes[1] == 0x95 {
+        return Format::Dataflash;
+    }
+    let lower = file_name.to_ascii_lowercase();
+    if lower.ends_with(".ulg") {
+        Format::Ulog
+    } else if lower.ends_with(".bin") {
+        Format::Dataflash
+    } else {
+        Format::Delimited
+    }
+}
+
+/// Read a log from the bytes of a file, converting everything into the crate's frames and units.
+///
+/// `file_name` is used for the format guess and in messages only. The result's warnings say what
+/// was guessed with less than certainty, what was dropped and where.
+pub fn read_log(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Log>> {
+    let format = detect_format(bytes, file_name, options);
+    let parsed = match format {
+        Format::Delimited => delimited::read(bytes, file_name, options)?,
+        Format::Ulog => ulog::read(bytes, file_name, options)?,
+        Format::Dataflash => dataflash::read(bytes, file_name, options)?,
+    };
+    if parsed.value.is_empty() {
+        return Err(Error::new(
+            ErrorKind::TooFewSamples,
+            format!(
+                "{file_name}: no usable magnetometer sample with attitude was found ({}); run \
+                 `magcomp inspect {file_name}` to see what the file contains",
+                format.name()
+            ),
+        ));
+    }
+    Ok(parsed)
+}
+
+/// Describe what a file contains: streams, rates, duration, time span, position, the mapping
+/// guess and the magnetometer and attitude sources a fit would use.
+pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Inspection>> {
+    inspect::inspect(bytes, file_name, options)
 }

@@ -1,0 +1,375 @@
+//! Time alignment: attitude, position and regressors onto the magnetometer time stamps.
+//!
+//! Conventions: all series are `(time_s, value)` pairs on the log's own clock, sorted in time.
+//! Interpolation is linear for scalars and vectors, spherical-linear (slerp) for quaternions,
+//! and linear on unwrapped angles for headings. A magnetometer sample is kept only when it lies
+//! between two samples of the interpolated series that are at most `max_gap_s` apart, so a gap
+//! in attitude is cut, never bridged; samples before the first or after the last sample of the
+//! series are dropped too (no extrapolation). A sample that coincides with a series sample (to
+//! 1 µs) uses it directly.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use super::Log;
+use crate::error::{Error, ErrorKind, Result, Warning};
+
+/// The default longest gap that may be bridged: 0.5 s, or ten median intervals when longer.
+pub fn default_max_gap_s(times: &[f64]) -> f64 {
+    let dt = median_interval(times);
+    if dt.is_finite() {
+        (10.0 * dt).max(0.5)
+    } else {
+        0.5
+    }
+}
+
+/// The median interval of a sorted time series (NaN with fewer than two samples).
+pub fn median_interval(times: &[f64]) -> f64 {
+    if times.len() < 2 {
+        return f64::NAN;
+    }
+    let step = (times.len() / 20_000).max(1);
+    let d: Vec<f64> = times
+        .windows(2)
+        .step_by(step)
+        .map(|w| w[1] - w[0])
+        .filter(|d| *d > 0.0)
+        .collect();
+    super::units::median(&d)
+}
+
+/// The rate in Hz of a sorted series from its median interval.
+pub fn rate_hz(times: &[f64]) -> Option<f64> {
+    let dt = median_interval(times);
+    (dt.is_finite() && dt > 0.0).then(|| 1.0 / dt)
+}
+
+/// Where each target time falls in a sorted series: `(i, fraction)` with the value between
+/// samples `i` and `i + 1`, or `None` outside it or across a gap longer than `max_gap_s`.
+pub fn brackets(times: &[f64], at: &[f64], max_gap_s: f64) -> Vec<Option<(usize, f64)>> {
+    const EPS: f64 = 1e-6;
+    let n = times.len();
+    let mut out = Vec::with_capacity(at.len());
+    let mut i = 0usize;
+    for &t in at {
+        if n == 0 || !t.is_finite() {
+            out.push(None);
+            continue;
+        }
+        // `at` is sorted, so the bracket moves forward; restart when it is not.
+        if i > 0 && times[i] > t {
+            i = match times.binary_search_by(|x| x.total_cmp(&t)) {
+                Ok(k) | Err(k) => k.saturating_sub(1),
+            };
+        }
+        while i + 1 < n && times[i + 1] <= t {
+            i += 1;
+        }
+        if (t - times[i]).abs() <= EPS {
+            out.push(Some((i, 0.0)));
+        } else if i + 1 < n && times[i] <= t && t <= times[i + 1] {
+            let span = times[i + 1] - times[i];
+            if span > max_gap_s || span <= 0.0 {
+                out.push(None);
+            } else {
+                out.push(Some((i, (t - times[i]) / span)));
+            }
+        } else if i + 1 < n && (times[i + 1] - t).abs() <= EPS {
+            out.push(Some((i + 1, 0.0)));
+        } else {
+            out.push(None);
+        }
+    }
+    out
+}
+
+/// Slerp of a quaternion series onto target times.
+pub fn interp_quat(
+    times: &[f64],
+    values: &[UnitQuaternion<f64>],
+    at: &[f64],
+    max_gap_s: f64,
+) -> Vec<Option<UnitQuaternion<f64>>> {
+    brackets(times, at, max_gap_s)
+        .into_iter()
+        .map(|b| {
+            let (i, f) = b?;
+            if f == 0.0 {
+                return values.get(i).copied();
+            }
+            let a = values.get(i)?;
+            let b = values.get(i + 1)?;
+            // The shorter arc: q and −q are the same rotation.
+            let b = if a.coords.dot(&b.coords) < 0.0 {
+                UnitQuaternion::new_unchecked(-b.into_inner())
+            } else {
+                *b
+            };
+            Some(a.try_slerp(&b, f, 1e-9).unwrap_or_else(|| {
+                // Nearly opposite is impossible after the sign flip; nearly equal falls back to nlerp.
+                UnitQuaternion::new_normalize(a.into_inner().lerp(&b.into_inner(), f))
+            }))
+        })
+        .collect()
+}
+
+/// Linear interpolation of a scalar series onto target times.
+pub fn interp_scalar(
+    times: &[f64],
+    values: &[f64],
+    at: &[f64],
+    max_gap_s: f64,
+) -> Vec<Option<f64>> {
+    brackets(times, at, max_gap_s)
+        .into_iter()
+        .map(|b| {
+            let (i, f) = b?;
+            let a = *values.get(i)?;
+            if f == 0.0 {
+                return Some(a);
+            }
+            let b = *values.get(i + 1)?;
+            Some(a + (b - a) * f)
+        })
+        .collect()
+}
+
+/// Linear interpolation of a vector series onto target times.
+pub fn interp_vec3(
+    times: &[f64],
+    values: &[Vector3<f64>],
+    at: &[f64],
+    max_gap_s: f64,
+) -> Vec<Option<Vector3<f64>>> {
+    brackets(times, at, max_gap_s)
+        .into_iter()
+        .map(|b| {
+            let (i, f) = b?;
+            let a = *values.get(i)?;
+            if f == 0.0 {
+                return Some(a);
+            }
+            let b = *values.get(i + 1)?;
+            Some(a + (b - a) * f)
+        })
+        .collect()
+}
+
+/// Unwrap an angle series (radians) so consecutive values differ by less than π.
+pub fn unwrap_rad(values: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(values.len());
+    let mut offset = 0.0;
+    let mut prev: Option<f64> = None;
+    for &v in values {
+        if let Some(p) = prev {
+            let d = v - p;
+            if d > std::f64::consts::PI {
+                offset -= std::f64::consts::TAU
+                    * ((d + std::f64::consts::PI) / std::f64::consts::TAU).floor();
+            } else if d < -std::f64::consts::PI {
+                offset += std::f64::consts::TAU
+                    * ((-d + std::f64::consts::PI) / std::f64::consts::TAU).floor();
+            }
+        }
+        prev = Some(v);
+        out.push(v + offset);
+    }
+    out
+}
+
+/// Interpolate angles (radians) on the unwrapped series.
+pub fn interp_angle(
+    times: &[f64],
+    values_rad: &[f64],
+    at: &[f64],
+    max_gap_s: f64,
+) -> Vec<Option<f64>> {
+    let u = unwrap_rad(values_rad);
+    interp_scalar(times, &u, at, max_gap_s)
+}
+
+/// Keep only the samples with `keep[i]`, in every per-sample vector of the log.
+pub fn retain(log: &mut Log, keep: &[bool]) {
+    fn filter<T: Clone>(v: &mut Vec<T>, keep: &[bool]) {
+        if v.len() != keep.len() {
+            return;
+        }
+        let mut k = keep.iter();
+        v.retain(|_| *k.next().unwrap_or(&true));
+    }
+    filter(&mut log.time_s, keep);
+    filter(&mut log.mag_body_nt, keep);
+    filter(&mut log.q_ned_from_body, keep);
+    if let Some(v) = log.reference_ned_nt.as_mut() {
+        filter(v, keep);
+    }
+    if let Some(v) = log.position.as_mut() {
+        filter(v, keep);
+    }
+    if let Some(v) = log.utc_unix_s.as_mut() {
+        filter(v, keep);
+    }
+    if let Some(v) = log.source_rows.as_mut() {
+        filter(v, keep);
+    }
+    for r in log.regressors.iter_mut() {
+        filter(&mut r.values, keep);
+    }
+}
+
+/// Reorder every per-sample vector by `order`.
+fn permute(log: &mut Log, order: &[usize]) {
+    fn p<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
+        if v.len() == order.len() {
+            *v = order.iter().map(|&i| v[i].clone()).collect();
+        }
+    }
+    p(&mut log.time_s, order);
+    p(&mut log.mag_body_nt, order);
+    p(&mut log.q_ned_from_body, order);
+    if let Some(v) = log.reference_ned_nt.as_mut() {
+        p(v, order);
+    }
+    if let Some(v) = log.position.as_mut() {
+        p(v, order);
+    }
+    if let Some(v) = log.utc_unix_s.as_mut() {
+        p(v, order);
+    }
+    if let Some(v) = log.source_rows.as_mut() {
+        p(v, order);
+    }
+    for r in log.regressors.iter_mut() {
+        p(&mut r.values, order);
+    }
+}
+
+/// Make the time stamps non-decreasing: warn where time goes backwards (and sort stably), and
+/// say how many time stamps repeat.
+pub fn order_in_time(log: &mut Log, warnings: &mut Vec<Warning>, _what: &str) {
+    let t = &log.time_s;
+    let mut backwards = 0usize;
+    let mut first_back: Option<usize> = None;
+    let mut duplicates = 0usize;
+    for i in 1..t.len() {
+        if t[i] < t[i - 1] {
+            backwards += 1;
+            first_back.get_or_insert(i);
+        } else if t[i] == t[i - 1] {
+            duplicates += 1;
+        }
+    }
+    let where_ = |i: usize| match &log.source_rows {
+        Some(rows) => format!("line {}", rows.get(i).map(|r| r + 1).unwrap_or(0)),
+        None => format!(
+            "sample {i} (t = {:.6} s)",
+            log.time_s.get(i).copied().unwrap_or(f64::NAN)
+        ),
+    };
+    if let Some(i) = first_back {
+        warnings.push(Warning::at(
+            where_(i),
+            format!(
+                "time goes backwards {backwards} time(s) (first here: {:.6} s after {:.6} s); the \
+                 samples were sorted by time",
+                log.time_s[i],
+                log.time_s[i - 1]
+            ),
+        ));
+        let mut order: Vec<usize> = (0..log.time_s.len()).collect();
+        order.sort_by(|&a, &b| log.time_s[a].total_cmp(&log.time_s[b]));
+        permute(log, &order);
+    }
+    if duplicates > 0 {
+        warnings.push(Warning::new(format!(
+            "{duplicates} samples repeat the time stamp of the sample before; they are kept (the \
+             fit does not need distinct times)"
+        )));
+    }
+}
+
+/// Keep only samples inside `[t0, t1]`; an empty result is an error naming the span there is.
+pub fn apply_window(
+    log: &mut Log,
+    window: Option<[f64; 2]>,
+    warnings: &mut Vec<Warning>,
+) -> Result<()> {
+    let Some([t0, t1]) = window else {
+        return Ok(());
+    };
+    if !(t0 <= t1) {
+        return Err(Error::invalid(format!(
+            "the time window [{t0}, {t1}] is empty or not a number; give --window T0,T1 with T0 ≤ T1 \
+             in seconds"
+        )));
+    }
+    let before = log.len();
+    let span = (
+        log.time_s.first().copied().unwrap_or(f64::NAN),
+        log.time_s.last().copied().unwrap_or(f64::NAN),
+    );
+    let keep: Vec<bool> = log.time_s.iter().map(|t| *t >= t0 && *t <= t1).collect();
+    retain(log, &keep);
+    if log.is_empty() {
+        return Err(Error::new(
+            ErrorKind::TooFewSamples,
+            format!(
+                "no sample lies in the time window [{t0}, {t1}] s; the log spans {:.3} to {:.3} s",
+                span.0, span.1
+            ),
+        ));
+    }
+    log.provenance.push(format!(
+        "time window [{t0}, {t1}] s kept {} of {before} samples",
+        log.len()
+    ));
+    if log.len() < before / 100 {
+        warnings.push(Warning::new(format!(
+            "the time window keeps only {} of {before} samples",
+            log.len()
+        )));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gaps_are_cut() {
+        let t = [0.0, 1.0, 2.0, 10.0, 11.0];
+        let v = [0.0, 1.0, 2.0, 10.0, 11.0];
+        let at = [-0.5, 0.0, 0.5, 1.5, 5.0, 10.5, 11.0, 12.0];
+        let r = interp_scalar(&t, &v, &at, 2.0);
+        assert_eq!(
+            r,
+            vec![
+                None,
+                Some(0.0),
+                Some(0.5),
+                Some(1.5),
+                None,
+                Some(10.5),
+                Some(11.0),
+                None
+            ]
+        );
+    }
+
+    #[test]
+    fn unwrap_and_slerp() {
+        let d = std::f64::consts::PI / 180.0;
+        let u = unwrap_rad(&[170.0 * d, -170.0 * d, -150.0 * d]);
+        assert!((u[1] - 190.0 * d).abs() < 1e-12);
+        let r = interp_angle(&[0.0, 1.0], &[170.0 * d, -170.0 * d], &[0.5], 2.0);
+        assert!((r[0].unwrap() - 180.0 * d).abs() < 1e-12);
+        // Slerp half way between yaw 170° and −170° (and through a sign flip) is yaw 180°.
+        let a = UnitQuaternion::from_euler_angles(0.0, 0.0, 170.0 * d);
+        let b = UnitQuaternion::new_unchecked(
+            -UnitQuaternion::from_euler_angles(0.0, 0.0, -170.0 * d).into_inner(),
+        );
+        let q = interp_quat(&[0.0, 1.0], &[a, b], &[0.5], 2.0)[0].unwrap();
+        assert!((q.euler_angles().2.abs() - 180.0 * d).abs() < 1e-9);
+    }
+}

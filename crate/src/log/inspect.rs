@@ -1,0 +1,266 @@
+//! What a file contains, for `magcomp inspect` and the page: streams with counts and rates, the
+//! time span, position, the mapping guess (delimited text) or the magnetometer and attitude
+//! sources (binary logs), and a summary of the [`Log`] a fit would get with the same options.
+//!
+//! The summary includes the field the magnetometer sees rotated into NED by the attitude: its
+//! median intensity, inclination and declination. A magnetometer whose mounting (orientation)
+//! does not match the attitude shows up here as an inclination far from the site's (for example
+//! −8° where the geomagnetic field dips +75°) and as a large spread of the NED components while
+//! the vehicle turns.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+
+use super::{align, delimited, units, Format, Log, ReadOptions};
+use crate::error::{Parsed, Result, Warning};
+
+/// One message stream (binary logs) or the rows of a delimited file.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Stream {
+    /// `sensor_mag:1`, `MAG2`, `ATT`, or `rows`.
+    pub name: String,
+    pub count: usize,
+    pub rate_hz: Option<f64>,
+    pub first_s: Option<f64>,
+    pub last_s: Option<f64>,
+    /// Field names (up to a few dozen).
+    pub fields: Vec<String>,
+}
+
+/// A candidate magnetometer or attitude source.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Source {
+    /// What to pass to `--mag-instance` / `--attitude-source` to pick it.
+    pub id: String,
+    pub description: String,
+    pub samples: usize,
+    pub rate_hz: Option<f64>,
+    /// The one a fit uses with the given options.
+    pub selected: bool,
+}
+
+/// The first valid position of the log.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PositionSummary {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub height_m: f64,
+    pub samples: usize,
+}
+
+/// What a fit would get: the [`Log`] after reading, aligning and windowing.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LogSummary {
+    pub samples: usize,
+    pub time_span_s: Option<[f64; 2]>,
+    pub rate_hz: Option<f64>,
+    pub median_intensity_nt: f64,
+    /// Median inclination of the measured field rotated into NED, degrees (positive down).
+    pub median_inclination_deg: f64,
+    /// Median declination of the measured field rotated into NED, degrees (east of north).
+    pub median_declination_deg: f64,
+    /// Per-axis standard deviation of the measured field in NED, nT: large while turning when the
+    /// magnetometer and attitude disagree.
+    pub ned_std_nt: [f64; 3],
+    pub has_reference: bool,
+    pub has_position: bool,
+    pub has_utc: bool,
+    pub utc_start: Option<String>,
+    pub regressors: Vec<String>,
+    pub provenance: Vec<String>,
+}
+
+/// The description of a file.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Inspection {
+    pub file_name: String,
+    pub format: Format,
+    pub size_bytes: usize,
+    pub streams: Vec<Stream>,
+    pub duration_s: Option<f64>,
+    pub time_span_s: Option<[f64; 2]>,
+    pub utc_start: Option<String>,
+    pub position: Option<PositionSummary>,
+    /// Delimited text: dialect, columns and the mapping guess with confidences.
+    pub layout: Option<delimited::Layout>,
+    pub magnetometers: Vec<Source>,
+    pub attitude_sources: Vec<Source>,
+    /// Calibration-related parameters found in the log.
+    pub parameters: BTreeMap<String, f64>,
+    /// The log a fit would get, or `None` with the reason in `log_error`.
+    pub log: Option<LogSummary>,
+    pub log_error: Option<String>,
+    pub notes: Vec<String>,
+}
+
+impl Inspection {
+    pub fn empty(file_name: &str, format: Format, size_bytes: usize) -> Self {
+        Inspection {
+            file_name: file_name.to_string(),
+            format,
+            size_bytes,
+            streams: Vec::new(),
+            duration_s: None,
+            time_span_s: None,
+            utc_start: None,
+            position: None,
+            layout: None,
+            magnetometers: Vec::new(),
+            attitude_sources: Vec::new(),
+            parameters: BTreeMap::new(),
+            log: None,
+            log_error: None,
+            notes: Vec::new(),
+        }
+    }
+}
+
+/// Summarise a log: counts, span, rate, and the measured field in NED.
+pub fn summarize(log: &Log) -> LogSummary {
+    let n = log.len();
+    let step = (n / 20_000).max(1);
+    let mut intensity = Vec::new();
+    let mut inclination = Vec::new();
+    let mut declination = Vec::new();
+    let mut sum = Vector3::zeros();
+    let mut sum2 = Vector3::zeros();
+    let mut m = 0.0;
+    for i in (0..n).step_by(step) {
+        let b = log.q_ned_from_body[i] * log.mag_body_nt[i];
+        let h = (b.x * b.x + b.y * b.y).sqrt();
+        intensity.push(b.norm());
+        inclination.push(b.z.atan2(h).to_degrees());
+        declination.push(b.y.atan2(b.x).to_degrees());
+        sum += b;
+        sum2 += b.component_mul(&b);
+        m += 1.0;
+    }
+    let std = if m > 0.0 {
+        let mean = sum / m;
+        let var = sum2 / m - mean.component_mul(&mean);
+        [
+            var.x.max(0.0).sqrt(),
+            var.y.max(0.0).sqrt(),
+            var.z.max(0.0).sqrt(),
+        ]
+    } else {
+        [f64::NAN; 3]
+    };
+    LogSummary {
+        samples: n,
+        time_span_s: (n > 0).then(|| [log.time_s[0], log.time_s[n - 1]]),
+        rate_hz: align::rate_hz(&log.time_s),
+        median_intensity_nt: units::median(&intensity),
+        median_inclination_deg: units::median(&inclination),
+        median_declination_deg: circular_median_deg(&declination),
+        ned_std_nt: std,
+        has_reference: log.reference_ned_nt.is_some(),
+        has_position: log.position.is_some(),
+        has_utc: log.utc_unix_s.is_some(),
+        utc_start: log
+            .utc_unix_s
+            .as_ref()
+            .and_then(|u| u.first())
+            .map(|t| units::format_iso8601(*t)),
+        regressors: log.regressors.iter().map(|r| r.name.clone()).collect(),
+        provenance: log.provenance.clone(),
+    }
+}
+
+/// A median of angles in degrees that copes with wrap-around (rotated to the circular mean).
+fn circular_median_deg(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    let (s, c) = values.iter().fold((0.0, 0.0), |(s, c), v| {
+        (s + v.to_radians().sin(), c + v.to_radians().cos())
+    });
+    let mean = s.atan2(c).to_degrees();
+    let rel: Vec<f64> = values
+        .iter()
+        .map(|v| (v - mean + 540.0).rem_euclid(360.0) - 180.0)
+        .collect();
+    let m = units::median(&rel) + mean;
+    (m + 540.0).rem_euclid(360.0) - 180.0
+}
+
+/// Inspect a file of any supported format.
+pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Inspection>> {
+    let format = super::detect_format(bytes, file_name, options);
+    let mut warnings: Vec<Warning> = Vec::new();
+    let mut ins = match format {
+        Format::Delimited => {
+            let Parsed {
+                value: layout,
+                warnings: w,
+            } = delimited::layout(bytes, options)?;
+            warnings.extend(w);
+            let mut ins = Inspection::empty(file_name, format, bytes.len());
+            let rows = delimited::lines(bytes).count();
+            ins.streams.push(Stream {
+                name: "rows".into(),
+                count: rows.saturating_sub(layout.dialect.first_data_line),
+                rate_hz: None,
+                first_s: None,
+                last_s: None,
+                fields: layout.dialect.names.clone(),
+            });
+            ins.layout = Some(layout);
+            ins
+        }
+        Format::Ulog => super::ulog::inspect_streams(bytes, file_name, options, &mut warnings)?,
+        Format::Dataflash => {
+            super::dataflash::inspect_streams(bytes, file_name, options, &mut warnings)?
+        }
+    };
+    match super::read_log(bytes, file_name, options) {
+        Ok(parsed) => {
+            let s = summarize(&parsed.value);
+            if format == Format::Delimited {
+                if let Some(st) = ins.streams.first_mut() {
+                    st.rate_hz = s.rate_hz;
+                    st.first_s = s.time_span_s.map(|t| t[0]);
+                    st.last_s = s.time_span_s.map(|t| t[1]);
+                }
+                if ins.time_span_s.is_none() {
+                    ins.time_span_s = s.time_span_s;
+                    ins.duration_s = s.time_span_s.map(|t| t[1] - t[0]);
+                }
+                if let Some(p) = parsed.value.position.as_ref().and_then(|p| p.first()) {
+                    ins.position = Some(PositionSummary {
+                        lat_deg: p.lat_rad.to_degrees(),
+                        lon_deg: p.lon_rad.to_degrees(),
+                        height_m: p.height_m,
+                        samples: parsed.value.len(),
+                    });
+                }
+                ins.utc_start = ins.utc_start.clone().or(s.utc_start.clone());
+            }
+            if s.median_inclination_deg.is_finite() && s.has_position {
+                if let Some(p) = &ins.position {
+                    // A dipole gives tan I = 2 tan(latitude): a coarse check only (±15°).
+                    let dipole = (2.0 * p.lat_deg.to_radians().tan()).atan().to_degrees();
+                    if (s.median_inclination_deg - dipole).abs() > 30.0 {
+                        ins.notes.push(format!(
+                            "the measured field rotated into NED dips {:.1}°, but at latitude \
+                             {:.2}° the geomagnetic field dips roughly {:.0}°: the magnetometer's \
+                             orientation (mounting rotation) or the attitude is probably wrong, \
+                             and a fit would absorb the error into A_sm",
+                            s.median_inclination_deg, p.lat_deg, dipole
+                        ));
+                    }
+                }
+            }
+            warnings.extend(parsed.warnings);
+            ins.log = Some(s);
+        }
+        Err(e) => {
+            ins.log_error = Some(e.message.clone());
+        }
+    }
+    Ok(Parsed {
+        value: ins,
+        warnings,
+    })
+}
