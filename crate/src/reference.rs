@@ -31,7 +31,7 @@
 
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use crate::igrf;
-use crate::log::{Geodetic, Log};
+use crate::log::Log;
 use nalgebra::Vector3;
 
 /// How the user chose the reference field. Serialised with a `kind` tag, for example
@@ -218,8 +218,7 @@ pub fn resolve(
                 "a constant reference vector given in ENU: [{:.1}, {:.1}, {:.1}] nT",
                 enu.x, enu.y, enu.z
             );
-            // ENU = [E, N, U] and NED = [N, E, −U].
-            ReferenceField::Constant(Vector3::new(enu.y, enu.x, -enu.z))
+            ReferenceField::Constant(crate::attitude::ned_from_enu(&enu))
         }
         ReferenceChoice::Columns => {
             record.kind = "columns".into();
@@ -260,7 +259,7 @@ pub fn resolve(
         } => {
             record.kind = "igrf_site".into();
             record.model = Some(igrf::MODEL_NAME.into());
-            let position = site_position(*lat_deg, *lon_deg, *height_m)?;
+            let position = igrf::geodetic_from_deg(*lat_deg, *lon_deg, *height_m)?;
             let unix_s = igrf::parse_utc(time)?;
             let year = igrf::decimal_year_from_unix_s(unix_s);
             let evaluated = igrf::igrf(&position, year)?;
@@ -378,31 +377,6 @@ fn constant(v: &[f64; 3], name: &str, axes: &str) -> Result<Vector3<f64>> {
     Ok(v)
 }
 
-/// A site from the user (degrees, metres), checked and converted to radians.
-fn site_position(lat_deg: f64, lon_deg: f64, height_m: f64) -> Result<Geodetic> {
-    if !lat_deg.is_finite() || lat_deg.abs() > 90.0 {
-        return Err(Error::invalid(format!(
-            "the site latitude must be between −90 and 90 degrees, not {lat_deg}"
-        )));
-    }
-    if !lon_deg.is_finite() {
-        return Err(Error::invalid(format!(
-            "the site longitude must be a finite number of degrees, not {lon_deg}"
-        )));
-    }
-    if !height_m.is_finite() {
-        return Err(Error::invalid(format!(
-            "the site height must be a finite number of metres above the WGS84 ellipsoid, not \
-             {height_m}"
-        )));
-    }
-    Ok(Geodetic {
-        lat_rad: lat_deg.to_radians(),
-        lon_rad: lon_deg.to_radians(),
-        height_m,
-    })
-}
-
 /// IGRF per sample along the log's track. Returns the field (non-finite where no reference could
 /// be computed) and the (Unix time, decimal year) of the first and last usable samples.
 #[allow(clippy::type_complexity)]
@@ -440,11 +414,7 @@ fn igrf_track(
     let usable: Vec<bool> = (0..n)
         .map(|k| {
             let p = &positions[k];
-            let position_ok = p.lat_rad.is_finite()
-                && p.lon_rad.is_finite()
-                && p.height_m.is_finite()
-                && p.lat_rad.abs() <= std::f64::consts::FRAC_PI_2 + 1e-12
-                && p.height_m > igrf::MIN_HEIGHT_M;
+            let position_ok = igrf::check_position(p).is_ok();
             let time_ok = years[k].is_finite();
             let in_range = time_ok && igrf::check_date(years[k]).is_ok();
             if !position_ok {
@@ -574,6 +544,7 @@ fn sample_list(indices: &[usize]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::log::Geodetic;
     use nalgebra::UnitQuaternion;
 
     fn log_of(n: usize) -> Log {
