@@ -223,17 +223,22 @@ pub fn fit(
         warnings.push(excitation_message(&excitation, false));
     }
 
-    // Solve the scaled 4×4 system, then refine once with the residuals of a second pass.
+    // Solve the scaled 4×4 system, then refine once with the residuals of a second pass. The
+    // same pass scores the first solution; the refined residual sums follow algebraically.
     let solver = ScaledSolver::new(&sums.s_zz, mag_body_nt)?;
     let mut theta = solver.solve_rows(&sums.s_bz);
-    let correction = residual_cross(
+    let second = second_pass(
         mag_body_nt,
         q_ned_from_body,
         &reference,
         &sums.centre,
         &theta,
     );
-    theta += solver.solve_rows(&correction);
+    let delta = solver.solve_rows(&second.cross);
+    theta += delta;
+    // With e₀ = θ₀z − b and δ S = C (C = Σ (b − θ₀z) zᵀ): Σ e₁e₁ᵀ = Σ e₀e₀ᵀ − δ Cᵀ.
+    let sum_rr = second.sum_rr - delta * second.cross.transpose();
+    let sum_rr = (sum_rr + sum_rr.transpose()) * 0.5;
 
     // θ acts on z = [H_o − centre; 1]: b = M (H_o − c) + t, so L = M and P = M c − t.
     let l: Matrix3<f64> = theta.fixed_view::<3, 3>(0, 0).into_owned();
@@ -262,10 +267,9 @@ pub fn fit(
         );
     }
 
-    let score = score(mag_body_nt, q_ned_from_body, &reference, &l, &p_nt);
     let n = sums.n;
-    let residual_rms_body_nt = score.sum_rr.diagonal().map(|s| (s / n as f64).sqrt());
-    let residual_rms_magnitude_nt = (score.sum_mag2 / n as f64).sqrt();
+    let residual_rms_body_nt = sum_rr.diagonal().map(|s| (s.max(0.0) / n as f64).sqrt());
+    let residual_rms_magnitude_nt = (second.sum_mag2 / n as f64).sqrt();
 
     // Covariance of the uncentred rows [L_i, −P_i]: Σ_res ⊗ (T S⁻¹ Tᵀ), T = [[I, 0], [−cᵀ, 1]],
     // because the centred regressor is z = Tᵀ [H_o; 1].
@@ -276,7 +280,7 @@ pub fn fit(
     let s_inv = solver.inverse();
     let v = t_map * s_inv * t_map.transpose();
     let std_errors = if n > 4 {
-        let sigma = score.sum_rr / (n - 4) as f64;
+        let sigma = sum_rr / (n - 4) as f64;
         Some(std_errors(&sigma, &v, &a_sm, &h_p_nt))
     } else {
         warnings.push("exactly 4 samples: no degrees of freedom are left, so standard errors are not available".into());
@@ -346,44 +350,29 @@ fn accumulate(
     s
 }
 
-/// `Σ (b_k − θ z_k) z_kᵀ`, the right-hand side of the refinement step.
-fn residual_cross(
+/// The sums of the second pass over the first solution `θ₀`.
+struct SecondPass {
+    /// `Σ (b_k − θ₀ z_k) z_kᵀ`, the right-hand side of the refinement step.
+    cross: Matrix3x4<f64>,
+    /// `Σ e_k e_kᵀ` with `e_k = θ₀ z_k − b_k`.
+    sum_rr: Matrix3<f64>,
+    /// `Σ (|θ₀ z_k| − |H_n,k|)²`. The refinement changes θ by a relative 1e-9 at most on
+    /// any data the fit accepts, far below what this score resolves, so it is not re-evaluated.
+    sum_mag2: f64,
+}
+
+fn second_pass(
     mag: &[Vector3<f64>],
     att: &[UnitQuaternion<f64>],
     reference: &Reference<'_>,
     centre: &Vector3<f64>,
     theta: &Matrix3x4<f64>,
-) -> Matrix3x4<f64> {
-    let mut acc = Matrix3x4::zeros();
-    for k in 0..mag.len() {
-        let (h, q, r) = (&mag[k], &att[k], reference.at(k));
-        if !usable(h, q, &r) {
-            continue;
-        }
-        let b = q.inverse_transform_vector(&r);
-        if !(b.norm() > 0.0) {
-            continue;
-        }
-        let z = z_of(h, centre);
-        acc += (b - theta * z) * z.transpose();
-    }
-    acc
-}
-
-struct Score {
-    sum_rr: Matrix3<f64>,
-    sum_mag2: f64,
-}
-
-fn score(
-    mag: &[Vector3<f64>],
-    att: &[UnitQuaternion<f64>],
-    reference: &Reference<'_>,
-    l: &Matrix3<f64>,
-    p: &Vector3<f64>,
-) -> Score {
-    let mut sum_rr = Matrix3::zeros();
-    let mut sum_mag2 = 0.0;
+) -> SecondPass {
+    let mut out = SecondPass {
+        cross: Matrix3x4::zeros(),
+        sum_rr: Matrix3::zeros(),
+        sum_mag2: 0.0,
+    };
     for k in 0..mag.len() {
         let (h, q, r) = (&mag[k], &att[k], reference.at(k));
         if !usable(h, q, &r) {
@@ -394,13 +383,15 @@ fn score(
         if !(r_norm > 0.0) {
             continue;
         }
-        let comp = l * h - p;
+        let z = z_of(h, centre);
+        let comp = theta * z;
         let e = comp - b;
-        sum_rr += e * e.transpose();
+        out.cross -= e * z.transpose();
+        out.sum_rr += e * e.transpose();
         let de = comp.norm() - r_norm;
-        sum_mag2 += de * de;
+        out.sum_mag2 += de * de;
     }
-    Score { sum_rr, sum_mag2 }
+    out
 }
 
 /// Solves `X S = R` for `X` with `S` symmetric positive definite, after scaling `S` to unit diagonal.

@@ -611,3 +611,42 @@ pub fn inspect(
 ) -> Result<Parsed<log::Inspection>> {
     log::inspect(bytes, file_name, read)
 }
+
+/// Timing of [`bench_fit`].
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchFit {
+    pub samples: usize,
+    pub repeats: usize,
+    /// The fastest of the repeats, milliseconds.
+    pub best_ms: f64,
+    pub samples_per_s: f64,
+}
+
+/// Times the fit alone (no parsing) on a simulated log of `samples` random attitudes, best of
+/// `repeats`. `now_ms` is the caller's clock, so the same code runs natively and in WebAssembly.
+pub fn bench_fit(samples: usize, repeats: usize, now_ms: &dyn Fn() -> f64) -> Result<BenchFit> {
+    let sim = simulate::simulate(&Scenario {
+        samples,
+        ..Scenario::default()
+    });
+    let reference = fit::Reference::Constant(sim.scenario.reference_ned_nt);
+    let mut best_ms = f64::INFINITY;
+    for _ in 0..repeats.max(1) {
+        let t0 = now_ms();
+        let f = fit::fit(
+            &sim.log.mag_body_nt,
+            &sim.log.q_ned_from_body,
+            reference,
+            &FitOptions::default(),
+        )?;
+        let elapsed = now_ms() - t0;
+        std::hint::black_box(f);
+        best_ms = best_ms.min(elapsed);
+    }
+    Ok(BenchFit {
+        samples,
+        repeats: repeats.max(1),
+        best_ms,
+        samples_per_s: samples as f64 / (best_ms / 1000.0),
+    })
+}
