@@ -1,0 +1,352 @@
+//! `magcomp`: the command-line interface to the crate.
+//!
+//! Subcommands: `simulate` (a synthetic log with known truth), `fit` (estimate `A_sm` and `H_p`
+//! from a log and write the report), `apply` (compensate a log with a saved model), `igrf` (the
+//! reference field at a place and time) and `inspect` (what a log contains). Every error ends the
+//! program with a non-zero exit code and one line on stderr.
+
+mod igrf_cmd;
+mod read_cmd;
+
+use clap::{Parser, Subcommand};
+use magcomp::error::{Error, ErrorKind, Result};
+use magcomp::pipeline::{self, FitRequest, FitSettings, SimulateRequest};
+use magcomp::report::Report;
+use std::io::Write as _;
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "magcomp",
+    version,
+    about = "Vector compensation of vehicle magnetic interference (Zhang, Pang & Wan 2016)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Write a simulated log (canonical CSV) to stdout, with its truth as JSON.
+    Simulate(SimulateArgs),
+    /// Fit the twelve interference parameters to a log and print a summary.
+    Fit(FitArgs),
+    /// Compensate a log with a saved model; writes CSV to stdout.
+    Apply(ApplyArgs),
+    /// Print the IGRF-14 field at a place and time.
+    Igrf(igrf_cmd::IgrfArgs),
+    /// List what a log contains and how it would be read.
+    Inspect(read_cmd::InspectArgs),
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// random, paper, yaw_only, yaw_tilt or headings.
+    #[arg(long, default_value = "random")]
+    trajectory: String,
+    #[arg(long, default_value_t = 1000)]
+    samples: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long)]
+    rate_hz: Option<f64>,
+    /// Magnetometer noise per axis, nT (default 5).
+    #[arg(long)]
+    mag_noise_nt: Option<f64>,
+    /// Attitude noise per axis, degrees (default 0.01).
+    #[arg(long)]
+    attitude_noise_deg: Option<f64>,
+    /// Tilt amplitude of yaw_tilt and headings, degrees (default 10).
+    #[arg(long)]
+    tilt_deg: Option<f64>,
+    /// Soft-iron matrix A_s as nine numbers, row-major: a11,a12,a13,a21,…,a33.
+    #[arg(long, value_parser = parse_numbers::<9>)]
+    a_s: Option<Vec<f64>>,
+    /// Misalignment α0,β0,γ0 of the paper's eq. 2, degrees.
+    #[arg(long, value_parser = parse_numbers::<3>, allow_hyphen_values = true)]
+    misalignment_deg: Option<Vec<f64>>,
+    /// Hard iron x,y,z, nT.
+    #[arg(long, value_parser = parse_numbers::<3>, allow_hyphen_values = true)]
+    h_p_nt: Option<Vec<f64>>,
+    /// Reference field E,N,U, nT (default: IGRF-14 at Changsha, 2015.0).
+    #[arg(long, value_parser = parse_numbers::<3>, allow_hyphen_values = true)]
+    reference_enu: Option<Vec<f64>>,
+    /// Attitude columns: paper (alpha/beta/gamma, ENU reference), aerospace or quaternion.
+    #[arg(long, default_value = "paper")]
+    convention: String,
+    /// Leave out the per-sample reference columns.
+    #[arg(long)]
+    no_reference_columns: bool,
+    /// Write the truth (A_sm, H_p, A_s, angles, reference, scenario) to this JSON file.
+    #[arg(long)]
+    truth: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct FitArgs {
+    /// The log: .csv/.txt/.tsv, .ulg or .bin.
+    file: PathBuf,
+    #[command(flatten)]
+    read: read_cmd::ReadArgs,
+    #[command(flatten)]
+    reference: igrf_cmd::ReferenceArgs,
+    /// Attitude noise assumed when judging excitation, degrees (default 0.1).
+    #[arg(long)]
+    attitude_sigma_deg: Option<f64>,
+    /// Write the report JSON here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct ApplyArgs {
+    /// A report written by `magcomp fit --out` (or JSON with a_sm and h_p).
+    #[arg(long)]
+    model: PathBuf,
+    /// The log to compensate.
+    file: PathBuf,
+    #[command(flatten)]
+    read: read_cmd::ReadArgs,
+    #[command(flatten)]
+    reference: igrf_cmd::ReferenceArgs,
+}
+
+/// Parses exactly `N` comma-separated numbers.
+fn parse_numbers<const N: usize>(s: &str) -> std::result::Result<Vec<f64>, String> {
+    let values: std::result::Result<Vec<f64>, _> =
+        s.split(',').map(|v| v.trim().parse::<f64>()).collect();
+    match values {
+        Ok(v) if v.len() == N && v.iter().all(|x| x.is_finite()) => Ok(v),
+        Ok(v) => Err(format!(
+            "expected {N} comma-separated numbers, got {}",
+            v.len()
+        )),
+        Err(e) => Err(format!("'{s}' is not a list of {N} numbers: {e}")),
+    }
+}
+
+fn read_file(path: &PathBuf) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| {
+        Error::new(
+            ErrorKind::Io,
+            format!("cannot read {}: {e}", path.display()),
+        )
+    })
+}
+
+fn write_file(path: &PathBuf, text: &str) -> Result<()> {
+    std::fs::write(path, text).map_err(|e| {
+        Error::new(
+            ErrorKind::Io,
+            format!("cannot write {}: {e}", path.display()),
+        )
+    })
+}
+
+fn write_stdout(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        // A reader that stops early (`magcomp apply … | head`) is not an error.
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => {
+            other.map_err(|e| Error::new(ErrorKind::Io, format!("cannot write to stdout: {e}")))
+        }
+    }
+}
+
+fn file_name(path: &std::path::Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
+}
+
+fn json<T: serde::Serialize>(value: &T) -> Result<String> {
+    serde_json::to_string_pretty(value)
+        .map_err(|e| Error::invalid(format!("cannot write JSON: {e}")))
+}
+
+fn simulate(a: &SimulateArgs) -> Result<()> {
+    let m3 = |v: &Vec<f64>| [v[0], v[1], v[2]];
+    let req = SimulateRequest {
+        trajectory: Some(a.trajectory.clone()),
+        samples: Some(a.samples),
+        seed: Some(a.seed),
+        rate_hz: a.rate_hz,
+        mag_noise_nt: a.mag_noise_nt,
+        attitude_noise_deg: a.attitude_noise_deg,
+        tilt_deg: a.tilt_deg,
+        a_s: a
+            .a_s
+            .as_ref()
+            .map(|v| [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]]),
+        misalignment_deg: a.misalignment_deg.as_ref().map(m3),
+        h_p_nt: a.h_p_nt.as_ref().map(m3),
+        reference_enu_nt: a.reference_enu.as_ref().map(m3),
+        convention: Some(a.convention.clone()),
+        reference_columns: Some(!a.no_reference_columns),
+    };
+    let sim = pipeline::simulate(&req)?;
+    if let Some(path) = &a.truth {
+        write_file(path, &json(&sim.truth)?)?;
+    }
+    write_stdout(&sim.csv)
+}
+
+fn fit(a: &FitArgs) -> Result<()> {
+    let bytes = read_file(&a.file)?;
+    let req = FitRequest {
+        read: a.read.to_options()?,
+        reference: a.reference.to_spec()?,
+        fit: FitSettings {
+            attitude_sigma_deg: a.attitude_sigma_deg,
+        },
+        plot_buckets: Some(16),
+    };
+    let outcome = pipeline::fit_bytes(&bytes, &file_name(&a.file), &req)?;
+    if let Some(path) = &a.out {
+        write_file(path, &json(&outcome.report)?)?;
+    }
+    write_stdout(&summary(&outcome.report))
+}
+
+fn apply(a: &ApplyArgs) -> Result<()> {
+    let model = String::from_utf8(read_file(&a.model)?)
+        .map_err(|_| Error::invalid(format!("{} is not a text (JSON) file", a.model.display())))?;
+    let bytes = read_file(&a.file)?;
+    let req = FitRequest {
+        read: a.read.to_options()?,
+        reference: a.reference.to_spec()?,
+        ..FitRequest::default()
+    };
+    let outcome = pipeline::apply_bytes(&bytes, &file_name(&a.file), &model, &req)?;
+    for w in &outcome.warnings {
+        eprintln!("magcomp: warning: {w}");
+    }
+    if let Some(m) = &outcome.metrics {
+        eprintln!(
+            "magcomp: vector RMS error {:.1} nT before, {:.2} nT after; magnitude RMS {:.1} nT before, {:.2} nT after",
+            m.before.vector_rms, m.after.vector_rms, m.before.magnitude.rms, m.after.magnitude.rms
+        );
+    }
+    write_stdout(&outcome.csv)
+}
+
+/// The readable summary `magcomp fit` prints.
+fn summary(r: &Report) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let se = r.std_errors.as_ref();
+    let _ = writeln!(
+        s,
+        "magcomp {} — vector compensation of {}",
+        r.magcomp_version, r.input.file_name
+    );
+    let _ = writeln!(
+        s,
+        "samples: {} used, {} skipped",
+        r.samples_used, r.samples_skipped
+    );
+    let _ = writeln!(s, "\nA_sm (± 1σ):");
+    for i in 0..3 {
+        let _ = write!(s, "  ");
+        for j in 0..3 {
+            let e = se
+                .map(|e| format!(" ± {:.1e}", e.a_sm[i][j]))
+                .unwrap_or_default();
+            let _ = write!(s, "{:>13.9}{e:<11}", r.a_sm[i][j]);
+        }
+        s.push('\n');
+    }
+    let _ = write!(s, "H_p (nT):\n  ");
+    for i in 0..3 {
+        let e = se
+            .map(|e| format!(" ± {:.2}", e.h_p[i]))
+            .unwrap_or_default();
+        let _ = write!(s, "{:>11.2}{e:<10}", r.h_p[i]);
+    }
+    s.push('\n');
+    let res = &r.residual_rms_nt;
+    let _ = writeln!(
+        s,
+        "\nresidual RMS (nT): x {:.2}, y {:.2}, z {:.2}, magnitude {:.2}",
+        res.x, res.y, res.z, res.magnitude
+    );
+    let cond = r
+        .condition_number
+        .map(|c| format!("{c:.1}"))
+        .unwrap_or_else(|| "infinite".into());
+    let _ = writeln!(
+        s,
+        "excitation λ_min {:.2e} ({}), scaled condition number {cond}",
+        r.excitation.lambda_min, r.excitation.verdict
+    );
+    let m = &r.metrics;
+    let _ = writeln!(
+        s,
+        "\nagainst the reference        vector RMS   magnitude RMS (nT)"
+    );
+    let _ = writeln!(
+        s,
+        "  raw                      {:>10.2}   {:>10.2}",
+        m.before.vector_rms, m.before.magnitude.rms
+    );
+    let _ = writeln!(
+        s,
+        "  vector compensation      {:>10.2}   {:>10.2}",
+        m.after.vector_rms, m.after.magnitude.rms
+    );
+    match &r.baseline.metrics {
+        Some(b) => {
+            let _ = writeln!(
+                s,
+                "  ellipsoid baseline       {:>10.2}   {:>10.2}",
+                b.vector_rms, b.magnitude.rms
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "  ellipsoid baseline: {}",
+                r.baseline.error.as_deref().unwrap_or("not fitted")
+            );
+        }
+    }
+    if let Some(d) = &r.decomposition {
+        let a = &d.misalignment_deg;
+        let _ = writeln!(
+            s,
+            "\nmisalignment (α0, β0, γ0) = ({:.3}°, {:.3}°, {:.3}°), {:.3}° in all\n  ({})",
+            a.alpha0, a.beta0, a.gamma0, d.misalignment_angle_deg, d.assumption
+        );
+    }
+    if let Some(d) = r.reference.get("description").and_then(|v| v.as_str()) {
+        let _ = writeln!(s, "\nreference: {d}");
+    }
+    for w in &r.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
+    s
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Simulate(a) => simulate(&a),
+        Command::Fit(a) => fit(&a),
+        Command::Apply(a) => apply(&a),
+        Command::Igrf(a) => igrf_cmd::run(&a),
+        Command::Inspect(a) => read_cmd::run_inspect(&a),
+    }
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        let line = e.message.replace('\n', " ");
+        eprintln!("magcomp: error: {line}");
+        std::process::exit(match e.kind {
+            ErrorKind::Io => 3,
+            _ => 1,
+        });
+    }
+}
