@@ -1,1 +1,144 @@
-//! (module being written)
+//! The JavaScript boundary: the crate's shared operations ([`crate::pipeline`]) for the web page.
+//!
+//! This is the only module that knows wasm-bindgen, and it stays thin: each function deserialises
+//! its options with serde-wasm-bindgen, calls the pipeline, and serialises the result as plain JS
+//! objects (JSON-compatible: maps become objects, `None` becomes `null`). A crate [`Error`]
+//! becomes a JS `Error` with the same message and a `kind` property (`invalid_input`,
+//! `insufficient_excitation`, …, the snake-case [`crate::ErrorKind`]), so the page can show the
+//! message as it is and branch on the kind. Options that cannot be read are reported the same way,
+//! with kind `invalid_input`.
+//!
+//! The fit result also carries `report_json`: the report written by the same `serde_json` call as
+//! the CLI's `--out`, so a report downloaded from the page is the CLI's file byte for byte.
+
+use serde::Serialize;
+use wasm_bindgen::prelude::*;
+
+use crate::error::{Error, ErrorKind};
+use crate::log::ReadOptions;
+use crate::pipeline::{self, FitRequest, IgrfRequest, SimulateRequest};
+
+/// Turns a crate error into a JS `Error` with the same message and a `kind` property.
+fn js_error(error: &Error) -> JsValue {
+    let js = js_sys::Error::new(&error.message);
+    let kind = serde_json::to_value(error.kind)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_owned))
+        .unwrap_or_else(|| format!("{:?}", error.kind));
+    // Setting a property on a fresh Error object cannot fail.
+    let _ = js_sys::Reflect::set(&js, &JsValue::from_str("kind"), &JsValue::from_str(&kind));
+    js.into()
+}
+
+fn to_js<T: Serialize>(value: &T) -> Result<JsValue, JsValue> {
+    value
+        .serialize(&serde_wasm_bindgen::Serializer::json_compatible())
+        .map_err(|e| {
+            js_error(&Error::invalid(format!(
+                "the result could not be passed to JavaScript: {e}"
+            )))
+        })
+}
+
+/// Reads options; `undefined` and `null` mean "all defaults", like `{}`.
+fn from_js<T: serde::de::DeserializeOwned + Default>(
+    value: JsValue,
+    what: &str,
+) -> Result<T, JsValue> {
+    if value.is_undefined() || value.is_null() {
+        return Ok(T::default());
+    }
+    serde_wasm_bindgen::from_value(value).map_err(|e| {
+        js_error(&Error::new(
+            ErrorKind::InvalidInput,
+            format!("the {what} options are not valid: {e}"),
+        ))
+    })
+}
+
+/// The crate's version, for the page footer.
+#[wasm_bindgen]
+pub fn version() -> String {
+    env!("CARGO_PKG_VERSION").to_string()
+}
+
+/// Simulates a log: `{ file_name, csv, truth }`. `request` is a `SimulateRequest` (`{}` for the
+/// default scenario).
+#[wasm_bindgen]
+pub fn simulate(request: JsValue) -> Result<JsValue, JsValue> {
+    let request: SimulateRequest = from_js(request, "simulation")?;
+    let output = pipeline::simulate(&request).map_err(|e| js_error(&e))?;
+    to_js(&output)
+}
+
+/// What a fit returns to the page: the pipeline's outcome plus the report as the CLI writes it.
+#[derive(Serialize)]
+struct FitResult<'a> {
+    #[serde(flatten)]
+    outcome: &'a pipeline::FitOutcome,
+    report_json: String,
+}
+
+/// Reads a file, resolves its reference and fits it: `{ report, series, warnings, report_json }`.
+/// `request` is a `FitRequest` (`{ read, reference, fit, plot_buckets }`, all optional).
+#[wasm_bindgen]
+pub fn fit(bytes: &[u8], file_name: &str, request: JsValue) -> Result<JsValue, JsValue> {
+    let request: FitRequest = from_js(request, "fit")?;
+    let outcome = pipeline::fit_bytes(bytes, file_name, &request).map_err(|e| js_error(&e))?;
+    // The CLI writes `--out` with `serde_json::to_string_pretty` too.
+    let report_json = serde_json::to_string_pretty(&outcome.report).map_err(|e| {
+        js_error(&Error::invalid(format!(
+            "the report could not be written as JSON: {e}"
+        )))
+    })?;
+    to_js(&FitResult {
+        outcome: &outcome,
+        report_json,
+    })
+}
+
+/// Applies a saved model (a report JSON, or any JSON with `a_sm` and `h_p`) to a file:
+/// `{ csv, file_name, metrics, warnings }`.
+#[wasm_bindgen]
+pub fn apply(
+    bytes: &[u8],
+    file_name: &str,
+    model_json: &str,
+    request: JsValue,
+) -> Result<JsValue, JsValue> {
+    let request: FitRequest = from_js(request, "apply")?;
+    let outcome =
+        pipeline::apply_bytes(bytes, file_name, model_json, &request).map_err(|e| js_error(&e))?;
+    to_js(&outcome)
+}
+
+/// What `inspect` returns: the inspection and the warnings collected while making it.
+#[derive(Serialize)]
+struct InspectResult<'a> {
+    inspection: &'a crate::log::Inspection,
+    warnings: &'a [crate::Warning],
+}
+
+/// Describes a file: `{ inspection, warnings }`. `read` is a `ReadOptions` (`{}` to guess all).
+#[wasm_bindgen]
+pub fn inspect(bytes: &[u8], file_name: &str, read: JsValue) -> Result<JsValue, JsValue> {
+    let read: ReadOptions = from_js(read, "read")?;
+    let parsed = pipeline::inspect(bytes, file_name, &read).map_err(|e| js_error(&e))?;
+    to_js(&InspectResult {
+        inspection: &parsed.value,
+        warnings: &parsed.warnings,
+    })
+}
+
+/// Evaluates IGRF-14 at one place and time. `request` is `{ lat_deg, lon_deg, height_m, time }`.
+#[wasm_bindgen]
+pub fn igrf(request: JsValue) -> Result<JsValue, JsValue> {
+    let request: IgrfRequest = serde_wasm_bindgen::from_value(request).map_err(|e| {
+        js_error(&Error::new(
+            ErrorKind::InvalidInput,
+            format!("the IGRF options are not valid: {e}"),
+        ))
+    })?;
+    let output = pipeline::igrf(&request).map_err(|e| js_error(&e))?;
+    to_js(&output)
+}

@@ -1,0 +1,500 @@
+// The page: opens a log, maps it, chooses the reference and the window, fits in the compute
+// worker, and shows and exports the result. Every computation happens in the crate (through the
+// worker, see client.js); this module only moves data between the worker and the page.
+
+import { ComputeClient } from './client.js';
+import { h, $, clear, download, bytes, warningList, baseName, sig, seconds } from './ui.js';
+import { MappingStep, recallMapping, rememberMapping } from './mapping.js';
+import { ReferenceStep } from './reference.js';
+import { showSelection } from './plots.js';
+import {
+  renderParams, renderCompare, renderSummary, renderDiagnostics, renderDecomposition, renderTruth,
+  drawWindowPlot, drawPlots,
+} from './results.js';
+
+const query = new URLSearchParams(location.search);
+const embedded = query.has('embed') && query.get('embed') !== '0';
+if (embedded) document.body.classList.add('embed');
+
+// ---------------------------------------------------------------------------------------------
+// Status: the one place where the page says what it is doing and what went wrong.
+
+const statusBox = $('#status');
+const progressRow = $('#progress-row');
+const progressText = $('#progress-text');
+
+function setStatus(text, state = 'info') {
+  statusBox.textContent = text;
+  statusBox.dataset.state = state;
+}
+
+/** What to do after an error of each kind, added under the crate's own message. */
+const HINTS = {
+  format: 'magcomp reads CSV/TSV text with a header, PX4 .ulg and ArduPilot .bin logs.',
+  too_few_samples: 'Choose a longer window in step 4, or check in step 2 that the magnetometer and attitude columns are the right ones.',
+  insufficient_excitation: 'Fit a part of the log with more pitch and roll (drag across the plot in step 4), or record a calibration run that turns about more than one axis.',
+  singular: 'Check the magnetometer columns and unit in step 2.',
+  out_of_range: 'Check the date and the site of the reference in step 3.',
+  crash: 'The compute engine was restarted; the file is still open, so you can try again.',
+};
+
+function showError(error, doing) {
+  const kind = error && error.kind;
+  if (kind === 'cancelled') {
+    setStatus(`${doing} was cancelled. Change something and fit again when you are ready.`, 'warning');
+    return;
+  }
+  const message = String((error && error.message) || error);
+  const hint = HINTS[kind];
+  setStatus(`${doing} failed: ${message}${hint && !message.includes(hint) ? `\n${hint}` : ''}`, 'error');
+}
+
+window.addEventListener('error', (event) => {
+  event.preventDefault();
+  setStatus(`Something went wrong in the page: ${event.message}. Reload the page if it does not respond.`, 'error');
+});
+window.addEventListener('unhandledrejection', (event) => {
+  event.preventDefault();
+  const reason = event.reason;
+  setStatus(`Something went wrong in the page: ${(reason && reason.message) || reason}. Reload the page if it does not respond.`, 'error');
+});
+
+// ---------------------------------------------------------------------------------------------
+// The compute worker.
+
+let busyCount = 0;
+const client = new ComputeClient({
+  onProgress: ({ message }) => {
+    progressText.textContent = message;
+    setStatus(`${message}…`, 'busy');
+  },
+  onRestart: (kind) => {
+    if (kind === 'crash') setStatus(`${HINTS.crash}`, 'warning');
+  },
+});
+
+/** Runs one worker request with the busy indicators; rethrows errors for the caller. */
+async function work(op, args, label) {
+  busyCount += 1;
+  updateButtons();
+  progressRow.hidden = false;
+  progressText.textContent = label;
+  setStatus(`${label}…`, 'busy');
+  try {
+    return await client.call(op, args);
+  } finally {
+    busyCount -= 1;
+    if (busyCount === 0) progressRow.hidden = true;
+    updateButtons();
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// State.
+
+const state = {
+  log: null, // { key, blob, name, simulated }
+  inspection: null,
+  truth: null,
+  windowS: null,
+  overview: null, // the Series of the last unwindowed fit, for the window plot
+  outcome: null,
+  request: null,
+  fitStale: false,
+};
+let logCounter = 0;
+
+const buttons = {
+  demo: $('#demo-button'),
+  fit: $('#fit-button'),
+  cancel: $('#cancel-button'),
+  report: $('#report-download'),
+  csv: $('#csv-download'),
+  logDownload: $('#log-download'),
+  apply: $('#apply-button'),
+};
+
+function updateButtons() {
+  const busy = busyCount > 0;
+  buttons.cancel.disabled = !busy;
+  buttons.fit.disabled = busy || !state.log || !state.inspection;
+  buttons.demo.disabled = busy;
+  buttons.report.disabled = busy || !state.outcome;
+  buttons.csv.disabled = busy || !state.outcome;
+  buttons.apply.disabled = busy || !($('#apply-model').files.length && $('#apply-log').files.length);
+  buttons.fit.textContent = state.fitStale && state.outcome ? 'Fit again' : 'Fit';
+}
+
+// ---------------------------------------------------------------------------------------------
+// Steps 2 and 3.
+
+const mapping = new MappingStep($('#mapping-form'), () => {
+  markStale();
+  scheduleInspect();
+});
+const reference = new ReferenceStep($('#reference-form'), {
+  onChange: () => {
+    markStale();
+    updateSanity();
+  },
+  igrf: (request) => client.call('igrf', { request }),
+});
+
+function markStale() {
+  state.fitStale = true;
+  updateButtons();
+}
+
+let inspectTimer = null;
+let inspectGeneration = 0;
+function scheduleInspect() {
+  clearTimeout(inspectTimer);
+  inspectTimer = setTimeout(() => reinspect(), 250);
+}
+
+async function reinspect() {
+  if (!state.log) return;
+  const generation = ++inspectGeneration;
+  try {
+    const result = await work('inspect', { log: state.log, read: mapping.readOptions() }, `Reading ${state.log.name} with the new mapping`);
+    if (generation !== inspectGeneration) return;
+    showInspection(result, { rebuild: false });
+    rememberMapping(mapping.columnNames, mapping.readOptions());
+    setStatus(result.inspection.log ? 'Mapping updated. Press Fit to fit with it.' : `With this mapping the file cannot be fitted: ${result.inspection.log_error}`, result.inspection.log ? 'info' : 'error');
+  } catch (error) {
+    showError(error, 'Reading the file');
+  }
+}
+
+function showInspection({ inspection, warnings }, { rebuild, recalled = null }) {
+  state.inspection = inspection;
+  if (rebuild) mapping.build(inspection, recalled);
+  else mapping.update(inspection);
+  reference.adapt(inspection, { keepChoice: !rebuild });
+  $('#step-mapping').hidden = false;
+  $('#step-reference').hidden = false;
+  $('#step-fit').hidden = false;
+  renderFileSummary(inspection);
+  const box = clear($('#mapping-warnings'));
+  const notes = [...(warnings || []), ...(inspection.notes || []).map((note) => ({ message: note }))];
+  if (inspection.log_error) notes.unshift({ location: 'cannot fit yet', message: inspection.log_error });
+  const list = warningList(notes);
+  if (list) box.append(h('h3', {}, 'Warnings from reading the file'), list);
+  updateSanity();
+  updateButtons();
+}
+
+function renderFileSummary(inspection) {
+  const box = clear($('#file-summary'));
+  box.hidden = false;
+  const summary = inspection.log;
+  const parts = [`${inspection.file_name}: ${formatName(inspection.format)}, ${bytes(inspection.size_bytes)}`];
+  if (summary) parts.push(`${summary.samples} samples${summary.rate_hz ? ` at ${sig(summary.rate_hz, 3)} Hz` : ''}${summary.time_span_s ? ` over ${seconds(summary.time_span_s[1] - summary.time_span_s[0])}` : ''}`);
+  box.append(h('p', {}, parts.join('; '), '.'));
+  if (summary && summary.provenance && summary.provenance.length) {
+    box.append(h('details', {}, h('summary', {}, 'What the reader found'), h('ul', {}, summary.provenance.map((line) => h('li', {}, line)))));
+  }
+  if (state.simulatedNote) box.append(h('p', { class: 'hint' }, state.simulatedNote));
+}
+
+function formatName(format) {
+  return { delimited: 'delimited text', ulog: 'PX4 ULog', dataflash: 'ArduPilot DataFlash' }[format] || format;
+}
+
+let sanityGeneration = 0;
+async function updateSanity() {
+  const line = $('#sanity');
+  const inspection = state.inspection;
+  const summary = inspection && inspection.log;
+  if (!summary) {
+    line.textContent = '';
+    return;
+  }
+  const generation = ++sanityGeneration;
+  const unit = mapping.readOptions().mag_unit || summary.mag_unit;
+  const read = `Median |B| ${unit ? `read as ${unitName(unit)}` : 'as read'}: ${sig(summary.median_intensity_nt, 5)} nT, inclination ${sig(summary.median_inclination_deg, 3)}°`;
+  const request = reference.igrfRequest(inspection);
+  let expected = null;
+  if (request) {
+    try {
+      expected = await client.call('igrf', { request });
+    } catch {
+      expected = null;
+    }
+  }
+  if (generation !== sanityGeneration) return;
+  if (!expected) {
+    const plausible = summary.median_intensity_nt > 20000 && summary.median_intensity_nt < 70000;
+    line.dataset.level = plausible ? 'ok' : 'error';
+    line.textContent = `${read}. ${plausible ? 'That is within the earth’s range (about 22 000 to 67 000 nT).' : 'That is outside the earth’s range (about 22 000 to 67 000 nT): the magnetometer unit is probably wrong.'}`;
+    return;
+  }
+  const ratio = summary.median_intensity_nt / expected.f_nt;
+  const dip = Math.abs(summary.median_inclination_deg - expected.inclination_deg);
+  let level = 'ok';
+  let verdict = 'matches.';
+  if (ratio > 3 || ratio < 1 / 3) {
+    level = 'error';
+    verdict = `is ${sig(ratio, 2)} times the expected field: the magnetometer unit is probably wrong (1 mG = 100 nT, 1 µT = 1000 nT, 1 G = 100 000 nT).`;
+  } else if (dip > 20) {
+    level = 'warning';
+    verdict = `has an inclination ${sig(dip, 2)}° away from the expected one: the attitude convention or the magnetometer axes probably do not match.`;
+  } else if (ratio > 1.25 || ratio < 0.8) {
+    level = 'warning';
+    verdict = 'differs by more than 20 %: strong interference, or a wrong unit or reference.';
+  }
+  line.dataset.level = level;
+  line.textContent = `${read}; IGRF-14 expects ${sig(expected.f_nt, 5)} nT, inclination ${sig(expected.inclination_deg, 3)}°. The measured field ${verdict}`;
+}
+
+function unitName(unit) {
+  return { nt: 'nT', ut: 'µT', mg: 'mG', g: 'G', t: 'T' }[unit] || unit;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Step 1: opening a log.
+
+async function openLog(blob, name, { simulated = false, truth = null } = {}) {
+  logCounter += 1;
+  state.log = { key: `log-${logCounter}`, blob, name, simulated };
+  state.truth = truth;
+  state.inspection = null;
+  state.windowS = null;
+  state.overview = null;
+  state.outcome = null;
+  state.simulatedNote = simulated ? 'A simulated flight with known truth: the results below show the true parameters beside the fitted ones.' : null;
+  buttons.logDownload.hidden = !simulated;
+  $('#results-body').hidden = true;
+  $('#results-empty').hidden = false;
+  $('#window-start').value = '';
+  $('#window-end').value = '';
+  clear($('#window-plot'));
+  updateButtons();
+  try {
+    let result = await work('inspect', { log: state.log, read: {} }, `Reading ${name} (${bytes(blob.size)})`);
+    const names = result.inspection.layout ? result.inspection.layout.dialect.names : [result.inspection.format, ...result.inspection.streams.map((s) => s.name)];
+    const recalled = recallMapping(names);
+    if (recalled) {
+      result = await work('inspect', { log: state.log, read: recalled }, `Reading ${name} with the mapping you used last time for these columns`);
+    }
+    showInspection(result, { rebuild: true, recalled });
+    if (!result.inspection.log) {
+      setStatus(`${name} was opened, but it cannot be fitted as it is: ${result.inspection.log_error}\nCorrect the mapping in step 2.`, 'error');
+      return;
+    }
+    if (!reference.complete()) {
+      setStatus(`${name} is open. The log has no reference field, position or UTC time: enter the site and date in step 3 (or another reference), then press Fit.`, 'warning');
+      $('#ref-lat').focus();
+      return;
+    }
+    await fit({ note: recalled ? 'Used the mapping you chose last time for files with these columns.' : '' });
+  } catch (error) {
+    showError(error, `Opening ${name}`);
+  }
+}
+
+$('#file-input').addEventListener('change', (event) => {
+  const file = event.target.files[0];
+  if (file) openLog(file, file.name);
+});
+
+const dropZone = $('#drop-zone');
+document.addEventListener('dragover', (event) => {
+  event.preventDefault();
+  dropZone.classList.add('over');
+});
+document.addEventListener('dragleave', (event) => {
+  if (event.target === document.documentElement || !event.relatedTarget) dropZone.classList.remove('over');
+});
+document.addEventListener('drop', (event) => {
+  event.preventDefault();
+  dropZone.classList.remove('over');
+  const file = event.dataTransfer && event.dataTransfer.files && event.dataTransfer.files[0];
+  if (file) openLog(file, file.name);
+  else setStatus('Nothing to open was dropped: drop a log file (CSV, .ulg or .bin).', 'warning');
+});
+
+async function runDemo() {
+  try {
+    const simulation = await work('simulate', { request: {} }, 'Simulating a flight');
+    await openLog(simulation.blob, simulation.file_name, { simulated: true, truth: simulation.truth });
+  } catch (error) {
+    showError(error, 'The simulation');
+  }
+}
+buttons.demo.addEventListener('click', runDemo);
+
+// ---------------------------------------------------------------------------------------------
+// Step 4: the window and the fit.
+
+function windowChanged(range) {
+  state.windowS = range;
+  $('#window-start').value = range ? String(Number(range[0].toPrecision(8))) : '';
+  $('#window-end').value = range ? String(Number(range[1].toPrecision(8))) : '';
+  markStale();
+  setStatus(range ? `Window ${sig(range[0], 6)} s to ${sig(range[1], 6)} s selected. Press Fit to fit only that part.` : 'The whole log is selected. Press Fit to fit all of it.', 'info');
+}
+
+let windowChart = null;
+function drawWindow() {
+  if (!state.overview) return;
+  windowChart = drawWindowPlot($('#window-plot'), state.overview, {
+    selection: state.windowS,
+    onSelect: (t0, t1) => windowChanged([t0, t1]),
+    onReset: () => windowChanged(null),
+  });
+}
+
+for (const id of ['#window-start', '#window-end']) {
+  $(id).addEventListener('change', () => {
+    const start = $('#window-start').value;
+    const end = $('#window-end').value;
+    if (start === '' && end === '') {
+      windowChanged(null);
+    } else {
+      const span = state.inspection && state.inspection.time_span_s;
+      const range = [start === '' ? (span ? span[0] : -Infinity) : Number(start), end === '' ? (span ? span[1] : Infinity) : Number(end)];
+      state.windowS = range;
+      markStale();
+    }
+    if (windowChart) showSelection(windowChart, state.windowS);
+  });
+}
+$('#window-all').addEventListener('click', () => {
+  windowChanged(null);
+  if (windowChart) showSelection(windowChart, null);
+});
+
+function fitRequest() {
+  const read = mapping.readOptions();
+  if (state.windowS) read.window_s = state.windowS;
+  return { read, reference: reference.spec(), fit: {}, plot_buckets: 1000 };
+}
+
+async function fit({ note = '' } = {}) {
+  if (!state.log) return;
+  const request = fitRequest();
+  try {
+    const outcome = await work('fit', { log: state.log, request }, `Fitting ${state.log.name}`);
+    state.outcome = outcome;
+    state.request = request;
+    state.fitStale = false;
+    if (!request.read.window_s) state.overview = outcome.series;
+    await showResults(outcome);
+    const report = outcome.report;
+    const warned = report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''}: see “Can the result be trusted?”.` : '';
+    setStatus(`Fitted ${report.samples_used} samples: vector error ${sig(report.metrics.before.vector_rms, 4)} → ${sig(report.metrics.after.vector_rms, 3)} nT RMS.${warned}${note ? ` ${note}` : ''}`, report.warnings.length ? 'warning' : 'ok');
+  } catch (error) {
+    showError(error, 'The fit');
+  } finally {
+    updateButtons();
+  }
+}
+buttons.fit.addEventListener('click', () => fit());
+buttons.cancel.addEventListener('click', () => {
+  if (client.cancel()) setStatus('Cancelled. The file is still open; change something and fit again when you are ready.', 'warning');
+});
+
+async function showResults(outcome) {
+  const report = outcome.report;
+  $('#results-empty').hidden = true;
+  $('#results-body').hidden = false;
+  renderSummary($('#summary'), report, outcome.warnings);
+  renderParams($('#params'), report);
+  renderDiagnostics($('#diagnostics'), report);
+  renderCompare($('#compare'), report);
+  renderDecomposition($('#decomposition'), report);
+  $('#truth-card').hidden = !state.truth;
+  if (state.truth) renderTruth($('#truth'), state.truth, report);
+  drawWindow();
+  await drawPlots($('#plots'), outcome.series, {
+    onFirst: () => {
+      document.body.dataset.firstPlot = String(performance.now());
+    },
+  });
+  document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Export.
+
+buttons.report.addEventListener('click', () => {
+  if (!state.outcome) return;
+  download(new Blob([state.outcome.report_json], { type: 'application/json' }), `${baseName(state.log.name)}.report.json`);
+  setStatus('The report was downloaded. `magcomp apply --model` and “Apply a saved model” below read it back.', 'ok');
+});
+
+buttons.csv.addEventListener('click', async () => {
+  if (!state.outcome) return;
+  try {
+    const outcome = await work('apply', { log: state.log, slot: 'main', model: state.outcome.report_json, request: state.request }, 'Writing the compensated data');
+    download(outcome.blob, outcome.file_name);
+    setStatus(`The compensated data was downloaded as ${outcome.file_name}: every input column, then comp_x_nt … comp_f_nt.`, 'ok');
+  } catch (error) {
+    showError(error, 'Writing the compensated data');
+  }
+});
+
+buttons.logDownload.addEventListener('click', () => {
+  if (state.log && state.log.simulated) download(state.log.blob, state.log.name);
+});
+
+for (const id of ['#apply-model', '#apply-log']) $(id).addEventListener('change', updateButtons);
+buttons.apply.addEventListener('click', async () => {
+  const modelFile = $('#apply-model').files[0];
+  const logFile = $('#apply-log').files[0];
+  if (!modelFile || !logFile) return;
+  const box = clear($('#apply-result'));
+  try {
+    const model = await modelFile.text();
+    logCounter += 1;
+    const log = { key: `apply-${logCounter}`, blob: logFile, name: logFile.name };
+    const request = { read: mappingFor(logFile), reference: reference.spec(), fit: {} };
+    const outcome = await work('apply', { log, slot: 'other', model, request }, `Applying ${modelFile.name} to ${logFile.name}`);
+    download(outcome.blob, outcome.file_name);
+    const m = outcome.metrics;
+    box.append(h('p', { 'data-testid': 'apply-summary' }, m
+      ? `Downloaded ${outcome.file_name}. Vector error ${sig(m.before.vector_rms, 4)} → ${sig(m.after.vector_rms, 3)} nT RMS, magnitude ${sig(m.before.magnitude.rms, 4)} → ${sig(m.after.magnitude.rms, 3)} nT RMS.`
+      : `Downloaded ${outcome.file_name}.`));
+    const list = warningList(outcome.warnings);
+    if (list) box.append(h('div', { class: 'warnings' }, list));
+    setStatus(`Applied the model to ${logFile.name}.`, 'ok');
+  } catch (error) {
+    showError(error, 'Applying the model');
+  }
+});
+
+/** The mapping of step 2 when the other log comes from the same logger, else all guesses. */
+function mappingFor() {
+  return state.log ? mapping.readOptions() : {};
+}
+
+// ---------------------------------------------------------------------------------------------
+// Start-up.
+
+function reportHeight() {
+  if (!embedded || window.parent === window) return;
+  window.parent.postMessage({ type: 'magcomp:height', height: document.documentElement.scrollHeight }, '*');
+}
+if (embedded) new ResizeObserver(reportHeight).observe(document.body);
+
+const inline = Boolean(document.getElementById('magcomp-worker'));
+if ('serviceWorker' in navigator && location.protocol.startsWith('http') && !inline) {
+  navigator.serviceWorker.register('sw.js').catch((error) => {
+    $('#build-info').textContent = `Offline use is not available here: ${error.message}`;
+  });
+}
+
+(async () => {
+  try {
+    const ready = await client.ready;
+    const build = document.querySelector('meta[name="magcomp-build"]').content;
+    $('#build-info').textContent = `magcomp ${ready.version || ''} · build ${build}${inline ? '' : ' · served'}`;
+    document.body.dataset.ready = '1';
+    if (!state.log) setStatus('Ready. Open a log, or try a simulated flight.', 'info');
+    updateButtons();
+    if (query.get('demo') === '1') runDemo();
+  } catch (error) {
+    showError(error, 'Starting the compute engine');
+  }
+})();

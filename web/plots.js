@@ -1,0 +1,204 @@
+// Plot helpers on top of the vendored uPlot. The arrays drawn are the crate's own decimated series
+// (min/max per pixel column); nothing here computes on the data beyond handing it to uPlot.
+
+import uPlot from './vendor/uplot/uPlot.esm.js';
+import { h, clear } from './ui.js';
+
+/** Colour-blind safe (Okabe–Ito) colours, each readable on white. */
+export const COLORS = {
+  before: '#c85200',
+  after: '#0b62a4',
+  reference: '#1a1d21',
+  baseline: '#8a5cb8',
+  extra: '#127a5a',
+};
+
+const charts = new Set();
+let observer = null;
+
+function observe(chart, box) {
+  if (!observer) {
+    observer = new ResizeObserver((entries) => {
+      for (const entry of entries) {
+        const target = entry.target.__uplot;
+        if (!target) continue;
+        const width = Math.max(200, Math.floor(entry.contentRect.width));
+        if (Math.abs(width - target.width) > 1) target.setSize({ width, height: target.height });
+      }
+    });
+  }
+  box.__uplot = chart;
+  observer.observe(box);
+}
+
+/** Destroys every chart drawn into `container` (or all charts) and empties it. */
+export function destroyCharts(container) {
+  for (const chart of [...charts]) {
+    if (!container || container.contains(chart.root)) {
+      if (observer && chart.root.parentElement) observer.unobserve(chart.root.parentElement);
+      chart.destroy();
+      charts.delete(chart);
+    }
+  }
+  if (container) clear(container);
+}
+
+function widthOf(box) {
+  return Math.max(240, Math.floor(box.getBoundingClientRect().width || box.parentElement?.getBoundingClientRect().width || 480));
+}
+
+/**
+ * A line chart. `x` is one array, `lines` is `[{ label, values, color, dash, width }]`.
+ * `onSelect(x0, x1)` turns on the drag-to-select brush; `onReset()` is called on double click.
+ */
+export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection }) {
+  const options = {
+    width: widthOf(box),
+    height,
+    legend: { live: true },
+    cursor: { drag: { x: Boolean(onSelect), y: false, setScale: false } },
+    scales: { x: { time: false } },
+    axes: [
+      { label: xLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' } },
+      { label: yLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' }, size: 64 },
+    ],
+    series: [
+      { label: xLabel },
+      ...lines.map((line) => ({
+        label: line.label,
+        stroke: line.color,
+        width: line.width || 1.25,
+        dash: line.dash,
+        points: { show: false },
+        spanGaps: false,
+      })),
+    ],
+    hooks: {},
+  };
+  if (onSelect) {
+    options.hooks.setSelect = [(chart) => {
+      const { left, width } = chart.select;
+      if (width < 3) return;
+      onSelect(chart.posToVal(left, 'x'), chart.posToVal(left + width, 'x'));
+    }];
+    options.hooks.ready = [(chart) => {
+      chart.over.addEventListener('dblclick', () => {
+        chart.setSelect({ left: 0, width: 0, top: 0, height: 0 }, false);
+        if (onReset) onReset();
+      });
+      if (selection) showSelection(chart, selection);
+    }];
+  }
+  const chart = new uPlot(options, [x, ...lines.map((line) => line.values)], box);
+  charts.add(chart);
+  observe(chart, box);
+  return chart;
+}
+
+/** Draws the brush rectangle for `[x0, x1]` without firing the select hook. */
+export function showSelection(chart, selection) {
+  if (!selection) {
+    chart.setSelect({ left: 0, width: 0, top: 0, height: 0 }, false);
+    return;
+  }
+  const left = chart.valToPos(selection[0], 'x');
+  const right = chart.valToPos(selection[1], 'x');
+  chart.setSelect({ left, width: Math.max(0, right - left), top: 0, height: chart.over.clientHeight || chart.bbox.height }, false);
+}
+
+/** A histogram from bin edges or centres and counts, one or more groups drawn as steps. */
+export function histogramChart(box, { x, groups, xLabel, yLabel = 'samples', height = 200 }) {
+  const options = {
+    width: widthOf(box),
+    height,
+    legend: { live: false },
+    cursor: { drag: { x: false, y: false } },
+    scales: { x: { time: false } },
+    axes: [
+      { label: xLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' } },
+      { label: yLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, size: 56 },
+    ],
+    series: [
+      { label: xLabel },
+      ...groups.map((group) => ({
+        label: group.label,
+        stroke: group.color,
+        fill: `${group.color}33`,
+        width: 1.25,
+        paths: uPlot.paths.stepped({ align: 1 }),
+        points: { show: false },
+      })),
+    ],
+  };
+  const chart = new uPlot(options, [x, ...groups.map((group) => group.values)], box);
+  charts.add(chart);
+  observe(chart, box);
+  return chart;
+}
+
+/** Returns a uPlot `paths` function that draws each point of a mode-2 series as a dot. */
+function dots(color, size) {
+  return (chart, seriesIndex) => {
+    const ratio = window.devicePixelRatio || 1;
+    const radius = (size * ratio) / 2;
+    uPlot.orient(chart, seriesIndex, (series, dataX, dataY, scaleX, scaleY, valToPosX, valToPosY, xOff, yOff, xDim, yDim, moveTo, lineTo, rect, arc) => {
+      const [xs, ys] = chart.data[seriesIndex];
+      const path = new Path2D();
+      for (let i = 0; i < xs.length; i += 1) {
+        const x = xs[i];
+        const y = ys[i];
+        if (x < scaleX.min || x > scaleX.max || y < scaleY.min || y > scaleY.max) continue;
+        const cx = valToPosX(x, scaleX, xDim, xOff);
+        const cy = valToPosY(y, scaleY, yDim, yOff);
+        path.moveTo(cx + radius, cy);
+        arc(path, cx, cy, radius, 0, 2 * Math.PI);
+      }
+      chart.ctx.save();
+      chart.ctx.fillStyle = color;
+      chart.ctx.fill(path);
+      chart.ctx.restore();
+    });
+    return null;
+  };
+}
+
+/** A scatter of points (unsorted x), for attitude coverage. */
+export function scatterChart(box, { sets, xLabel, yLabel, height = 240, xRange, yRange }) {
+  const options = {
+    mode: 2,
+    width: widthOf(box),
+    height,
+    legend: { live: false },
+    cursor: { drag: { x: false, y: false }, points: { show: false } },
+    scales: {
+      x: { time: false, auto: !xRange, range: xRange },
+      y: { auto: !yRange, range: yRange },
+    },
+    axes: [
+      { label: xLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' } },
+      { label: yLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, size: 56 },
+    ],
+    series: [
+      {},
+      ...sets.map((set) => ({
+        label: set.label,
+        stroke: set.color,
+        fill: set.color,
+        paths: dots(set.color, set.size || 3),
+        points: { show: false },
+      })),
+    ],
+  };
+  const chart = new uPlot(options, [null, ...sets.map((set) => [set.x, set.y])], box);
+  charts.add(chart);
+  observe(chart, box);
+  return chart;
+}
+
+/** A titled box to hold one chart, with a caption under it. */
+export function plotBox(title, caption, testid) {
+  const plot = h('div', { class: 'plot', role: 'img', 'aria-label': `${title}. ${caption || ''}` });
+  const box = h('figure', { class: 'plot-box', dataset: testid ? { testid } : undefined },
+    h('h3', {}, title), plot, caption ? h('figcaption', { class: 'caption' }, caption) : null);
+  return { box, plot };
+}

@@ -1,0 +1,110 @@
+// Small DOM and formatting helpers shared by the page's modules. Formatting only: every number
+// shown comes from the crate.
+
+/** Creates an element: `h('td', { class: 'x', dataset: { value: '1' } }, 'text', child)`. */
+export function h(tag, attributes = {}, ...children) {
+  const element = document.createElement(tag);
+  for (const [name, value] of Object.entries(attributes || {})) {
+    if (value === undefined || value === null || value === false) continue;
+    if (name === 'class') element.className = value;
+    else if (name === 'dataset') Object.assign(element.dataset, value);
+    else if (name.startsWith('on') && typeof value === 'function') element.addEventListener(name.slice(2), value);
+    else if (value === true) element.setAttribute(name, '');
+    else element.setAttribute(name, String(value));
+  }
+  append(element, children);
+  return element;
+}
+
+function append(element, children) {
+  for (const child of children) {
+    if (child === undefined || child === null || child === false) continue;
+    if (Array.isArray(child)) append(element, child);
+    else element.append(child instanceof Node ? child : document.createTextNode(String(child)));
+  }
+}
+
+export function clear(element) {
+  while (element.firstChild) element.firstChild.remove();
+  return element;
+}
+
+export const $ = (selector, root = document) => root.querySelector(selector);
+
+/** A number with `digits` significant digits, without exponent for ordinary magnitudes. */
+export function sig(value, digits = 4) {
+  if (value === null || value === undefined) return '–';
+  if (typeof value !== 'number') return String(value);
+  if (!Number.isFinite(value)) return Number.isNaN(value) ? 'not a number' : value > 0 ? '∞' : '−∞';
+  if (value === 0) return '0';
+  const magnitude = Math.abs(value);
+  if (magnitude >= 1e6 || magnitude < 1e-4) return scientific(value, digits);
+  return minus(value.toPrecision(digits).replace(/(\.\d*?)0+$/, '$1').replace(/\.$/, ''));
+}
+
+/** A number with a fixed number of decimals. */
+export function fixed(value, decimals = 1) {
+  if (value === null || value === undefined) return '–';
+  if (typeof value !== 'number' || !Number.isFinite(value)) return sig(value);
+  return minus(value.toFixed(decimals));
+}
+
+/** A field value in nT, rounded to what the instrument can mean. */
+export function nt(value, decimals = 1) {
+  return value === null || value === undefined ? '–' : `${fixed(value, decimals)} nT`;
+}
+
+const SUPERSCRIPT = { '-': '⁻', 0: '⁰', 1: '¹', 2: '²', 3: '³', 4: '⁴', 5: '⁵', 6: '⁶', 7: '⁷', 8: '⁸', 9: '⁹' };
+
+/** `1.2 × 10⁻⁴`: readable where `1.2e-4` is easily misread. */
+function scientific(value, digits) {
+  const [mantissa, exponent] = value.toExponential(digits - 1).split('e');
+  const power = String(Number(exponent)).split('').map((c) => SUPERSCRIPT[c]).join('');
+  return `${minus(mantissa.replace(/(\.\d*?)0+$/, '$1').replace(/\.$/, ''))} × 10${power}`;
+}
+
+function minus(text) {
+  return text.replace(/^-/, '−');
+}
+
+export function bytes(size) {
+  if (size < 1024) return `${size} B`;
+  if (size < 1024 * 1024) return `${(size / 1024).toFixed(1)} kB`;
+  return `${(size / 1024 / 1024).toFixed(1)} MB`;
+}
+
+export function seconds(value) {
+  if (value === null || value === undefined || !Number.isFinite(value)) return '–';
+  if (Math.abs(value) < 120) return `${fixed(value, 1)} s`;
+  if (Math.abs(value) < 7200) return `${fixed(value / 60, 1)} min`;
+  return `${fixed(value / 3600, 2)} h`;
+}
+
+/** Offers `blob` as a download named `name` through a temporary link. */
+export function download(blob, name) {
+  const url = URL.createObjectURL(blob);
+  const link = h('a', { href: url, download: name, hidden: true });
+  document.body.append(link);
+  link.click();
+  link.remove();
+  // The browser has taken its own reference by the time the click handler returns.
+  setTimeout(() => URL.revokeObjectURL(url), 60_000);
+}
+
+/** `report.warnings` and reader warnings come as strings or `{ location, message }`. */
+export function warningText(warning) {
+  if (typeof warning === 'string') return { where: null, text: warning };
+  return { where: warning.location || null, text: warning.message || String(warning) };
+}
+
+export function warningList(warnings) {
+  if (!warnings || warnings.length === 0) return null;
+  return h('ul', {}, warnings.map((warning) => {
+    const { where, text } = warningText(warning);
+    return h('li', {}, where ? h('span', { class: 'where' }, `${where}: `) : null, text);
+  }));
+}
+
+export function baseName(name) {
+  return String(name || 'log').replace(/\.[^.]*$/, '') || 'log';
+}
