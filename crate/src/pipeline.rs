@@ -235,27 +235,6 @@ pub struct FitOutcome {
     pub warnings: Vec<Warning>,
 }
 
-/// Reads a file and resolves its reference: the shared first half of fit and apply.
-fn read_with_reference(
-    bytes: &[u8],
-    file_name: &str,
-    req: &FitRequest,
-) -> Result<(Log, ReferenceField, serde_json::Value, f64, Vec<Warning>)> {
-    let Parsed {
-        value: log,
-        mut warnings,
-    } = log::read_log(bytes, file_name, &req.read)?;
-    let Parsed {
-        value: (field, record),
-        warnings: ref_warnings,
-    } = reference::resolve(&log, &req.reference)?;
-    warnings.extend(ref_warnings);
-    let mean_f_nt = record.mean_f_nt;
-    let record = serde_json::to_value(&record)
-        .map_err(|e| Error::invalid(format!("the reference record cannot be written: {e}")))?;
-    Ok((log, field, record, mean_f_nt, warnings))
-}
-
 fn fit_reference(field: &ReferenceField) -> fit::Reference<'_> {
     match field {
         ReferenceField::Constant(v) => fit::Reference::Constant(*v),
@@ -379,7 +358,32 @@ fn inclination_check(log: &Log, field: &ReferenceField) -> Option<String> {
 
 /// Reads a file, resolves its reference and fits it.
 pub fn fit_bytes(bytes: &[u8], file_name: &str, req: &FitRequest) -> Result<FitOutcome> {
-    let (log, field, record, mean_f_nt, warnings) = read_with_reference(bytes, file_name, req)?;
+    fit_bytes_with_progress(bytes, file_name, req, &mut |_, _| {})
+}
+
+/// [`fit_bytes`], reporting each stage (`"reading"`, `"reference"`, `"fitting"`, `"done"`) with
+/// the fraction of the work done before it, so a caller can show progress.
+pub fn fit_bytes_with_progress(
+    bytes: &[u8],
+    file_name: &str,
+    req: &FitRequest,
+    progress: &mut dyn FnMut(&str, f64),
+) -> Result<FitOutcome> {
+    progress("reading", 0.0);
+    let Parsed {
+        value: log,
+        mut warnings,
+    } = log::read_log(bytes, file_name, &req.read)?;
+    progress("reference", 0.5);
+    let Parsed {
+        value: (field, record),
+        warnings: ref_warnings,
+    } = reference::resolve(&log, &req.reference)?;
+    warnings.extend(ref_warnings);
+    let mean_f_nt = record.mean_f_nt;
+    let record = serde_json::to_value(&record)
+        .map_err(|e| Error::invalid(format!("the reference record cannot be written: {e}")))?;
+    progress("fitting", 0.7);
     let (mut report, series) = fit_log(
         &log,
         &field,
@@ -392,6 +396,7 @@ pub fn fit_bytes(bytes: &[u8], file_name: &str, req: &FitRequest) -> Result<FitO
     let mut all: Vec<String> = warnings.iter().map(|w| w.to_string()).collect();
     all.append(&mut report.warnings);
     report.warnings = all;
+    progress("done", 1.0);
     Ok(FitOutcome {
         report,
         series,
@@ -648,5 +653,68 @@ pub fn bench_fit(samples: usize, repeats: usize, now_ms: &dyn Fn() -> f64) -> Re
         repeats: repeats.max(1),
         best_ms,
         samples_per_s: samples as f64 / (best_ms / 1000.0),
+    })
+}
+
+/// The whole log, decimated for the page's time plot and window brush, before any fit.
+#[derive(Debug, Clone, Serialize)]
+pub struct Preview {
+    pub samples: usize,
+    pub decimated: bool,
+    pub time_s: Vec<f64>,
+    /// Raw magnetometer, body x, y, z, nT.
+    pub mag_body_nt: [Vec<f64>; 3],
+    /// `|H_o|`, nT.
+    pub intensity_nt: Vec<f64>,
+    /// Aerospace angles of the attitude, degrees.
+    pub roll_deg: Vec<f64>,
+    pub pitch_deg: Vec<f64>,
+    pub yaw_deg: Vec<f64>,
+}
+
+/// Reads a file ignoring any time window and decimates it for plotting (`buckets` min/max pairs).
+pub fn preview(
+    bytes: &[u8],
+    file_name: &str,
+    read: &ReadOptions,
+    buckets: usize,
+) -> Result<Parsed<Preview>> {
+    let mut read = read.clone();
+    read.window_s = None;
+    let Parsed {
+        value: log,
+        warnings,
+    } = log::read_log(bytes, file_name, &read)?;
+    let (time_s, cols, decimated) =
+        series::decimate(&log.time_s, log.len(), buckets.max(16), |k| {
+            let m = log.mag_body_nt[k];
+            let (r, p, y) = crate::attitude::aerospace_from_q(&log.q_ned_from_body[k]);
+            [
+                m.x,
+                m.y,
+                m.z,
+                m.norm(),
+                r.to_degrees(),
+                p.to_degrees(),
+                y.to_degrees(),
+            ]
+        });
+    let mut it = cols.into_iter();
+    let mut next = || it.next().unwrap_or_default();
+    let mag_body_nt = [next(), next(), next()];
+    let intensity_nt = next();
+    let (roll_deg, pitch_deg, yaw_deg) = (next(), next(), next());
+    Ok(Parsed {
+        value: Preview {
+            samples: log.len(),
+            decimated,
+            time_s,
+            mag_body_nt,
+            intensity_nt,
+            roll_deg,
+            pitch_deg,
+            yaw_deg,
+        },
+        warnings,
     })
 }

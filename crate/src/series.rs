@@ -89,49 +89,7 @@ pub fn build(
             c.norm() - f,
         ]
     };
-    let mut time = Vec::new();
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); SERIES];
-    let decimated = n > 2 * buckets;
-    if !decimated {
-        for k in 0..n {
-            time.push(time_s[k]);
-            for (col, v) in cols.iter_mut().zip(values(k)) {
-                col.push(v);
-            }
-        }
-    } else {
-        for bucket in 0..buckets {
-            let (start, end) = (bucket * n / buckets, (bucket + 1) * n / buckets);
-            if start >= end {
-                continue;
-            }
-            let mut lo = [(f64::INFINITY, 0usize); SERIES];
-            let mut hi = [(f64::NEG_INFINITY, 0usize); SERIES];
-            for k in start..end {
-                for (s, v) in values(k).into_iter().enumerate() {
-                    if v < lo[s].0 {
-                        lo[s] = (v, k);
-                    }
-                    if v > hi[s].0 {
-                        hi[s] = (v, k);
-                    }
-                }
-            }
-            time.push(time_s[start]);
-            time.push(time_s[end - 1]);
-            for s in 0..SERIES {
-                let (first, second) = if lo[s].1 <= hi[s].1 {
-                    (lo[s].0, hi[s].0)
-                } else {
-                    (hi[s].0, lo[s].0)
-                };
-                // A bucket whose values were all non-finite keeps a gap rather than an infinity.
-                let clean = |v: f64| if v.is_finite() { v } else { f64::NAN };
-                cols[s].push(clean(first));
-                cols[s].push(clean(second));
-            }
-        }
-    }
+    let (time, cols, decimated) = decimate(time_s, n, buckets, values);
     let mut it = cols.into_iter();
     let mut take3 = || {
         [
@@ -163,6 +121,63 @@ pub fn build(
             buckets,
         ),
     }
+}
+
+/// Min/max decimation of `K` series sharing one time axis: at most `2 · buckets` points each,
+/// or every sample when there are no more than that. Returns the times, the series and whether
+/// they were decimated. Non-finite values become NaN gaps.
+pub fn decimate<const K: usize>(
+    time_s: &[f64],
+    n: usize,
+    buckets: usize,
+    values: impl Fn(usize) -> [f64; K],
+) -> (Vec<f64>, Vec<Vec<f64>>, bool) {
+    let n = n.min(time_s.len());
+    let buckets = buckets.max(1);
+    let clean = |v: f64| if v.is_finite() { v } else { f64::NAN };
+    let mut time = Vec::new();
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); K];
+    let decimated = n > 2 * buckets;
+    if !decimated {
+        for k in 0..n {
+            time.push(time_s[k]);
+            for (col, v) in cols.iter_mut().zip(values(k)) {
+                col.push(clean(v));
+            }
+        }
+        return (time, cols, false);
+    }
+    for bucket in 0..buckets {
+        let (start, end) = (bucket * n / buckets, (bucket + 1) * n / buckets);
+        if start >= end {
+            continue;
+        }
+        let mut lo = [(f64::INFINITY, 0usize); K];
+        let mut hi = [(f64::NEG_INFINITY, 0usize); K];
+        for k in start..end {
+            for (s, v) in values(k).into_iter().enumerate() {
+                if v < lo[s].0 {
+                    lo[s] = (v, k);
+                }
+                if v > hi[s].0 {
+                    hi[s] = (v, k);
+                }
+            }
+        }
+        time.push(time_s[start]);
+        time.push(time_s[end - 1]);
+        for s in 0..K {
+            // The extremes go out in the order they occur, so the drawn line keeps its shape.
+            let (first, second) = if lo[s].1 <= hi[s].1 {
+                (lo[s].0, hi[s].0)
+            } else {
+                (hi[s].0, lo[s].0)
+            };
+            cols[s].push(clean(first));
+            cols[s].push(clean(second));
+        }
+    }
+    (time, cols, true)
 }
 
 fn histogram(n: usize, values: &impl Fn(usize) -> [f64; SERIES]) -> Histogram {
