@@ -408,23 +408,31 @@ fn igrf_track(
         .iter()
         .map(|&t| igrf::decimal_year_from_unix_s(t))
         .collect();
+    // A receiver without a fix logs 1970-01-01 or the GPS epoch 1980-01-06, which IGRF would
+    // happily evaluate (hundreds of nT off). When some samples carry a later time, the earlier
+    // ones are taken as a clock that was not set yet and left out.
+    let some_clock_set = times.iter().any(|&t| t >= CLOCK_SET_AFTER_UNIX_S);
     let mut bad_position = Vec::new();
     let mut bad_time = Vec::new();
+    let mut clock_unset = Vec::new();
     let mut out_of_range = Vec::new();
     let usable: Vec<bool> = (0..n)
         .map(|k| {
             let p = &positions[k];
             let position_ok = igrf::check_position(p).is_ok();
             let time_ok = years[k].is_finite();
+            let clock_ok = !(some_clock_set && times[k] < CLOCK_SET_AFTER_UNIX_S);
             let in_range = time_ok && igrf::check_date(years[k]).is_ok();
             if !position_ok {
                 bad_position.push(k);
             } else if !time_ok {
                 bad_time.push(k);
+            } else if !clock_ok {
+                clock_unset.push(k);
             } else if !in_range {
                 out_of_range.push(k);
             }
-            position_ok && in_range
+            position_ok && clock_ok && in_range
         })
         .collect();
     if !bad_position.is_empty() {
@@ -445,6 +453,25 @@ fn igrf_track(
                 bad_time.len()
             ),
         ));
+    }
+    if !clock_unset.is_empty() {
+        warnings.push(Warning::at(
+            sample_list(&clock_unset),
+            format!(
+                "{} of {n} samples have a UTC time before 1980-01-07 (the first is {}) while \
+                 later samples have a real date: the receiver's clock was not set yet, so these \
+                 samples are left out of the fit",
+                clock_unset.len(),
+                igrf::format_utc(times[clock_unset[0]])
+            ),
+        ));
+    } else if !some_clock_set && n > 0 {
+        warnings.push(Warning::new(format!(
+            "every UTC time in the log is before 1980-01-07 (the first is {}): if the receiver \
+             had no fix, the IGRF field of that date is wrong by hundreds of nT; give the survey \
+             date with --site LAT,LON,HEIGHT_M --time T instead",
+            igrf::format_utc(times[0])
+        )));
     }
     if !out_of_range.is_empty() {
         let k = out_of_range[0];
@@ -488,6 +515,10 @@ fn igrf_track(
     };
     Ok((values, first_last))
 }
+
+/// One day after the GPS epoch (1980-01-06T00:00Z), Unix seconds: earlier log times are taken as
+/// a receiver clock that was not set.
+const CLOCK_SET_AFTER_UNIX_S: f64 = 315_964_800.0 + 86_400.0;
 
 /// The mean vector and mean magnitude over the usable samples, and how many distinct usable
 /// vectors there are (a finite constant counts once).

@@ -25,9 +25,11 @@
 //!    spare. A run that fails any limit is halved (the middle sample evaluated exactly) until it
 //!    passes or has no samples between its ends. The bounds hold for radii above
 //!    [`REUSE_MIN_RADIUS_M`] (about 70 km below the surface at the equator); deeper samples are
-//!    always evaluated exactly. The constants are the maxima found on a global grid over
-//!    1900–2035 with a safety factor of about two; `tests/igrf.rs` re-checks them on random
-//!    points and measures the end-to-end error on several tracks.
+//!    always evaluated exactly. The constants are the maxima found on a 3° global grid at radii
+//!    6300 km and 6356 km for dates 1900–2035 (`C1` 0.037 nT/m, `C2` 2.7e-8 nT/m², `C_sv` 325
+//!    nT/yr, the last in the 1940s) times a safety factor of about two; `tests/igrf.rs` re-checks
+//!    them on random points and measures the end-to-end error on several tracks. For the default
+//!    0.01 nT the limits are a 775 m chord, 5 cm off the chord and 48 s off the time line.
 
 use super::{check_date, check_position, Ecef, IgrfEpoch, MODEL_NAME};
 use crate::error::{Error, Parsed, Result, Warning};
@@ -42,7 +44,7 @@ pub const GRADIENT_BOUND_NT_PER_M: f64 = 0.07;
 pub const CURVATURE_BOUND_NT_PER_M2: f64 = 6.0e-8;
 
 /// A bound on the magnitude of the secular variation, nT/yr, same domain.
-pub const SV_BOUND_NT_PER_YEAR: f64 = 400.0;
+pub const SV_BOUND_NT_PER_YEAR: f64 = 650.0;
 
 /// Below this geocentric radius every sample is evaluated exactly.
 pub const REUSE_MIN_RADIUS_M: f64 = 6_300_000.0;
@@ -331,7 +333,7 @@ mod tests {
         bad.lat_rad = f64::NAN;
         let e = b_ned_track(&[p, p, bad], &[2020.0; 3]).unwrap_err();
         assert!(e.message.starts_with("sample 2:"), "{}", e.message);
-        let e = b_ned_track(&[p, p, p], &[2020.0, 1970.0, 2020.0]).unwrap_err();
+        let e = b_ned_track(&[p, p, p], &[2020.0, 1850.0, 2020.0]).unwrap_err();
         assert!(e.message.starts_with("sample 1:"), "{}", e.message);
         let w = b_ned_track(&[p, p, p], &[2020.0, 2031.0, 2032.0])
             .unwrap()

@@ -120,7 +120,7 @@ pub struct ReferenceArgs {
     pub igrf_track: bool,
     /// A measured total field F, nT (proton or Overhauser magnetometer): keep the reference's
     /// direction, replace its magnitude.
-    #[arg(long, value_name = "F")]
+    #[arg(long, value_name = "F", allow_hyphen_values = true)]
     pub total_field_nt: Option<f64>,
 }
 
