@@ -132,7 +132,7 @@ fn table(names: &[&str], sep: &str, unit_scale: f64, n: usize, decimal_comma: bo
         let row: Vec<String> = cells
             .iter()
             .map(|v| {
-                let t = format!("{v:.6}");
+                let t = format!("{v}");
                 if decimal_comma {
                     t.replace('.', ",")
                 } else {
@@ -156,6 +156,20 @@ fn check_field(log: &magcomp::log::Log) {
 fn dialects_and_names() {
     let cases: Vec<(Vec<&str>, &str, f64, bool)> = vec![
         (
+            vec![
+                "time [s]",
+                "mag_x [uT]",
+                "mag_y [uT]",
+                "mag_z [uT]",
+                "roll (deg)",
+                "pitch (deg)",
+                "yaw (deg)",
+            ],
+            ",",
+            1e3,
+            false,
+        ),
+        (
             vec!["time", "MagX", "MagY", "MagZ", "Roll", "Pitch", "Yaw"],
             ",",
             1.0,
@@ -178,12 +192,12 @@ fn dialects_and_names() {
         (
             vec![
                 "time",
-                "mag_x [uT]",
-                "mag_y [uT]",
-                "mag_z [uT]",
-                "roll (deg)",
-                "pitch (deg)",
-                "yaw (deg)",
+                "mag_x[uT]",
+                "mag_y[uT]",
+                "mag_z[uT]",
+                "roll(deg)",
+                "pitch(deg)",
+                "yaw(deg)",
             ],
             " ",
             1e3,
@@ -351,7 +365,6 @@ fn broken_files_say_what_and_where() {
         false,
     );
     let mut lines: Vec<String> = good.lines().map(|s| s.to_string()).collect();
-    lines[3] = lines[3].replacen(",", ",abc", 1).replacen("abc", "", 0);
     lines[3] = {
         let mut f: Vec<&str> = lines[3].split(',').collect();
         f[2] = "abc";
@@ -431,5 +444,24 @@ fn random_and_truncated_text_never_panics() {
         };
         let _ = read_log(&bytes, "fuzz.csv", &opts());
         let _ = magcomp::log::inspect(&bytes, "fuzz.csv", &opts());
+    }
+}
+
+#[test]
+fn zz_debug_ulog() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/ulog/sample_log_small.ulg");
+    let Ok(bytes) = std::fs::read(path) else { return };
+    for inst in ["vehicle_magnetometer", "sensor_mag:0", "sensor_mag:1"] {
+        for keep in [true, false] {
+            let mut o = opts();
+            o.mag_instance = Some(inst.into());
+            o.keep_onboard_calibration = keep;
+            let p = read_log(&bytes, "x.ulg", &o).unwrap();
+            let l = &p.value;
+            println!("{inst} keep={keep}");
+            for i in [0, l.len() / 2, l.len() - 1] {
+                println!("  t={:.3} {:?} ned={:?}", l.time_s[i], l.mag_body_nt[i].as_slice(), (l.q_ned_from_body[i] * l.mag_body_nt[i]).as_slice());
+            }
+        }
     }
 }

@@ -91,7 +91,22 @@ pub struct Inspection {
     /// The log a fit would get, or `None` with the reason in `log_error`.
     pub log: Option<LogSummary>,
     pub log_error: Option<String>,
+    /// Binary logs whose onboard calibration was undone: the same log with it kept, i.e. the
+    /// field as the firmware saw it.
+    pub onboard_calibrated_log: Option<LogSummary>,
+    /// IGRF-14 at the first position and time of the log, when it has both.
+    pub igrf: Option<ExpectedField>,
     pub notes: Vec<String>,
+}
+
+/// The field the site should have, for comparison with the measured one.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExpectedField {
+    pub intensity_nt: f64,
+    pub inclination_deg: f64,
+    pub declination_deg: f64,
+    /// Where and when: `lat, lon, height, UTC`.
+    pub at: String,
 }
 
 impl Inspection {
@@ -111,6 +126,8 @@ impl Inspection {
             parameters: BTreeMap::new(),
             log: None,
             log_error: None,
+            onboard_calibrated_log: None,
+            igrf: None,
             notes: Vec::new(),
         }
     }
@@ -237,21 +254,61 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
                 }
                 ins.utc_start = ins.utc_start.clone().or(s.utc_start.clone());
             }
-            if s.median_inclination_deg.is_finite() && s.has_position {
-                if let Some(p) = &ins.position {
-                    // A dipole gives tan I = 2 tan(latitude): a coarse check only (±15°).
-                    let dipole = (2.0 * p.lat_deg.to_radians().tan()).atan().to_degrees();
-                    if (s.median_inclination_deg - dipole).abs() > 30.0 {
+            // The field as the firmware saw it, when a calibration was undone.
+            let calibrated = if parsed.value.onboard_calibration.is_some() {
+                let mut o = options.clone();
+                o.keep_onboard_calibration = true;
+                super::read_log(bytes, file_name, &o)
+                    .ok()
+                    .map(|p| summarize(&p.value))
+            } else {
+                None
+            };
+            // IGRF at the first position and time.
+            let log = &parsed.value;
+            if let (Some(p), Some(u)) = (
+                log.position.as_ref().and_then(|p| p.first()),
+                log.utc_unix_s.as_ref().and_then(|u| u.first()),
+            ) {
+                let year = crate::igrf::decimal_year_from_unix_s(*u);
+                if let Ok(f) = crate::igrf::igrf(p, year) {
+                    ins.igrf = Some(ExpectedField {
+                        intensity_nt: f.value.f_nt,
+                        inclination_deg: f.value.inclination_rad.to_degrees(),
+                        declination_deg: f.value.declination_rad.to_degrees(),
+                        at: format!(
+                            "{:.5}°, {:.5}°, {:.0} m, {}",
+                            p.lat_rad.to_degrees(),
+                            p.lon_rad.to_degrees(),
+                            p.height_m,
+                            units::format_iso8601(*u)
+                        ),
+                    });
+                }
+            }
+            let (expected_incl, what) = match (&ins.igrf, &ins.position) {
+                (Some(e), _) => (Some(e.inclination_deg), "IGRF-14 gives".to_string()),
+                (None, Some(p)) => (
+                    Some((2.0 * p.lat_deg.to_radians().tan()).atan().to_degrees()),
+                    format!("a dipole at latitude {:.2}° gives roughly", p.lat_deg),
+                ),
+                _ => (None, String::new()),
+            };
+            if let Some(expected) = expected_incl {
+                for (label, summary) in [
+                    ("as calibrated onboard", calibrated.as_ref()),
+                    ("as read for the fit", Some(&s)),
+                ] {
+                    let Some(summary) = summary else { continue };
+                    let measured = summary.median_inclination_deg;
+                    if measured.is_finite() && (measured - expected).abs() > 20.0 {
                         ins.notes.push(format!(
-                            "the measured field rotated into NED dips {:.1}°, but at latitude \
-                             {:.2}° the geomagnetic field dips roughly {:.0}°: the magnetometer's \
-                             orientation (mounting rotation) or the attitude is probably wrong, \
-                             and a fit would absorb the error into A_sm",
-                            s.median_inclination_deg, p.lat_deg, dipole
-                        ));
+                            "the measured field {label}, rotated into NED with the attitude, dips {measured:.1}°, but {what} {expected:.1}°: the magnetometer's orientation (mounting rotation) or the attitude is probably wrong; a fit would have to absorb a rotation of that size into A_sm and needs rich attitude changes to do so" ));
+                        break;
                     }
                 }
             }
+            ins.onboard_calibrated_log = calibrated;
             warnings.extend(parsed.warnings);
             ins.log = Some(s);
         }
@@ -259,6 +316,9 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
             ins.log_error = Some(e.message.clone());
         }
     }
+    // The readers run twice (streams, then the log): keep each warning once.
+    let mut seen = std::collections::HashSet::new();
+    warnings.retain(|w| seen.insert(w.to_string()));
     Ok(Parsed {
         value: ins,
         warnings,

@@ -1,21 +1,1198 @@
-//! (being written)
+//! PX4 ULog (`.ulg`) through the `px4-ulog` crate's streaming parser.
+//!
+//! Streams used (topic field names as PX4 logs them):
+//! - magnetometer: `vehicle_magnetometer.magnetometer_ga[0..2]` (calibrated, body frame; the
+//!   default), `sensor_mag.{x,y,z}` per instance with `device_id` and `is_external`, or older
+//!   logs' `sensor_combined.magnetometer_ga[0..2]`; gauss, converted to nT (1 G = 1e5 nT);
+//! - attitude: `vehicle_attitude.q[0..3]`, Hamilton `w, x, y, z`, FRD body → NED;
+//! - position and UTC: `vehicle_gps_position` (`lat`, `lon` × 1e-7 deg, `alt_ellipsoid` mm,
+//!   `time_utc_usec`) or `vehicle_global_position` (`lat`, `lon` deg, `alt` m);
+//! - regressor: `battery_status.current_a`;
+//! - parameters: `CAL_MAGn_ID`, `_ROT`, `_XOFF.._ZOFF`, `_XSCALE.._ZSCALE`, `_XODIAG.._ZODIAG`.
+//!
+//! Calibration. PX4 corrects a magnetometer as `c = R · S · (m − o)` (PX4 ≥ 1.12
+//! `calibration::Magnetometer::Correct`; in 1.11 the driver subtracts `o` and scales by the
+//! diagonal of `S`, and the sensors module rotates by `R`, the same composition), with `o` the
+//! offsets, `S` the symmetric scale matrix of `XSCALE..`/`XODIAG..` and `R` the rotation
+//! `CAL_MAGn_ROT` (the board rotation for internal sensors). To fit raw data in the body frame,
+//! a calibrated topic is undone as `R (S⁻¹ Rᵀ c + o)`: the rotation stays applied, so the body
+//! frame is FRD as the attitude expects and a wrong `CAL_MAGn_ROT` shows up as a disagreement
+//! between the field and the attitude (see [`super::inspect`]). `sensor_mag` samples are rotated
+//! by `R` into the body frame; for PX4 < 1.12 they are already offset-corrected and are undone
+//! the same way.
+//!
+//! Bad input: the byte stream is first walked message by message; the walk stops at a truncated
+//! or malformed message (a warning says at which byte and how much was lost), and only the intact
+//! part is handed to the parser, which keeps the parser's own assumptions from ever panicking.
+//!
+//! Reference: PX4 User Guide, "ULog File Format"; PX4-Autopilot `src/lib/sensor_calibration`.
 
-use super::inspect::Inspection;
-use super::{Format, Log, ReadOptions};
+use std::collections::BTreeMap;
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use px4_ulog::stream_parser::model::{DataMessage, FlattenedFieldType, ParameterMessage};
+use px4_ulog::stream_parser::LogParser;
+
+use super::inspect::{Inspection, PositionSummary, Source, Stream};
+use super::{
+    align, frames, units, Firmware, Format, Geodetic, Log, OnboardCalibration, ReadOptions,
+    Regressor,
+};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
-pub fn read(_bytes: &[u8], file_name: &str, _options: &ReadOptions) -> Result<Parsed<Log>> {
-    Err(Error::new(
-        ErrorKind::Format,
-        format!("{file_name}: this reader is not written yet"),
-    ))
+const MAGIC: [u8; 7] = [0x55, 0x4c, 0x6f, 0x67, 0x01, 0x12, 0x35];
+const GAUSS_TO_NT: f64 = 1e5;
+
+/// The fields read from each topic of interest.
+const TOPICS: &[(&str, &[&str])] = &[
+    (
+        "vehicle_magnetometer",
+        &[
+            "magnetometer_ga[0]",
+            "magnetometer_ga[1]",
+            "magnetometer_ga[2]",
+            "device_id",
+        ],
+    ),
+    (
+        "sensor_mag",
+        &["x", "y", "z", "device_id", "is_external", "error_count"],
+    ),
+    (
+        "sensor_combined",
+        &[
+            "magnetometer_ga[0]",
+            "magnetometer_ga[1]",
+            "magnetometer_ga[2]",
+        ],
+    ),
+    ("vehicle_attitude", &["q[0]", "q[1]", "q[2]", "q[3]"]),
+    (
+        "vehicle_gps_position",
+        &[
+            "lat",
+            "lon",
+            "alt",
+            "alt_ellipsoid",
+            "time_utc_usec",
+            "fix_type",
+        ],
+    ),
+    (
+        "vehicle_global_position",
+        &["lat", "lon", "alt", "alt_ellipsoid"],
+    ),
+    ("battery_status", &["current_a"]),
+    ("sensor_selection", &["mag_device_id"]),
+];
+
+/// One topic instance's samples: time in seconds and the requested fields (NaN when absent).
+#[derive(Debug, Default, Clone)]
+struct Series {
+    t_s: Vec<f64>,
+    cols: Vec<Vec<f64>>,
+    present: Vec<bool>,
 }
 
+/// Per registered msg_id: what to decode.
+struct Decoder {
+    series_key: Option<(usize, u8)>,
+    fields: Vec<Option<(usize, FlattenedFieldType)>>,
+    ts: Option<usize>,
+}
+
+/// Everything collected from one pass over the file.
+#[derive(Default)]
+struct Collected {
+    series: BTreeMap<(usize, u8), Series>,
+    /// Counts, first and last timestamps and field names of every topic instance.
+    streams: BTreeMap<(String, u8), (usize, f64, f64, Vec<String>)>,
+    params: BTreeMap<String, f64>,
+    param_changes: Vec<String>,
+    info: BTreeMap<String, String>,
+    ver_sw_release: Option<u32>,
+    dropouts_ms: u64,
+}
+
+fn read_value(data: &[u8], offset: usize, t: &FlattenedFieldType) -> f64 {
+    let get = |n: usize| data.get(offset..offset + n);
+    macro_rules! le {
+        ($ty:ty, $n:expr) => {
+            get($n)
+                .and_then(|b| b.try_into().ok())
+                .map(|a: [u8; $n]| <$ty>::from_le_bytes(a) as f64)
+                .unwrap_or(f64::NAN)
+        };
+    }
+    match t {
+        FlattenedFieldType::Int8 => le!(i8, 1),
+        FlattenedFieldType::UInt8 | FlattenedFieldType::Char => le!(u8, 1),
+        FlattenedFieldType::Bool => le!(u8, 1),
+        FlattenedFieldType::Int16 => le!(i16, 2),
+        FlattenedFieldType::UInt16 => le!(u16, 2),
+        FlattenedFieldType::Int32 => le!(i32, 4),
+        FlattenedFieldType::UInt32 => le!(u32, 4),
+        FlattenedFieldType::Int64 => le!(i64, 8),
+        FlattenedFieldType::UInt64 => le!(u64, 8),
+        FlattenedFieldType::Float => le!(f32, 4),
+        FlattenedFieldType::Double => le!(f64, 8),
+    }
+}
+
+/// Walk the message framing and return the byte ranges that are safe to parse, with warnings.
+fn intact_ranges(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Vec<(usize, usize)>> {
+    if bytes.len() < 16 || bytes[..7] != MAGIC {
+        return Err(Error::new(
+            ErrorKind::Format,
+            "not a ULog file: the first bytes are not the ULog magic 'ULog\\x01\\x12\\x35'",
+        ));
+    }
+    let mut pos = 16usize;
+    let mut appended: Vec<usize> = Vec::new();
+    let mut formats = 0usize;
+    let mut ranges = Vec::new();
+    let mut start = 0usize;
+    let n = bytes.len();
+    let stop = |pos: usize, why: String, warnings: &mut Vec<Warning>| {
+        warnings.push(Warning::at(
+            format!("byte {pos}"),
+            format!(
+                "{why}; the log is read up to here and the last {} bytes ({:.1} % of the file) are \
+                 ignored",
+                n - pos,
+                100.0 * (n - pos) as f64 / n as f64
+            ),
+        ));
+    };
+    loop {
+        if let Some(&next) = appended.first() {
+            if pos >= next {
+                ranges.push((start, next.min(pos)));
+                appended.remove(0);
+                start = next;
+                pos = next;
+                continue;
+            }
+        }
+        if pos + 3 > n {
+            if pos < n {
+                stop(
+                    pos,
+                    "the file ends inside a message header".into(),
+                    warnings,
+                );
+            }
+            break;
+        }
+        let size = u16::from_le_bytes([bytes[pos], bytes[pos + 1]]) as usize;
+        let kind = bytes[pos + 2];
+        if pos + 3 + size > n {
+            stop(
+                pos,
+                format!(
+                    "the file is truncated: a '{}' message of {size} bytes runs past the end",
+                    kind as char
+                ),
+                warnings,
+            );
+            break;
+        }
+        let p = &bytes[pos + 3..pos + 3 + size];
+        let ok = match kind {
+            b'B' => {
+                if p.len() >= 40 {
+                    for k in 0..3 {
+                        let o = u64::from_le_bytes(
+                            p[16 + 8 * k..24 + 8 * k].try_into().unwrap_or([0; 8]),
+                        );
+                        if o as usize > pos && (o as usize) < n {
+                            appended.push(o as usize);
+                        }
+                    }
+                    appended.sort_unstable();
+                }
+                Ok(())
+            }
+            b'P' => {
+                if p.is_empty() || 1 + p[0] as usize > p.len() {
+                    Err("a parameter message is shorter than its key".to_string())
+                } else {
+                    Ok(())
+                }
+            }
+            b'Q' => {
+                if p.len() < 2 || 2 + p[1] as usize > p.len() {
+                    Err("a parameter-default message is shorter than its key".to_string())
+                } else {
+                    Ok(())
+                }
+            }
+            b'A' => {
+                if p.len() < 3 {
+                    Err("a subscription message is too short".to_string())
+                } else {
+                    Ok(())
+                }
+            }
+            b'F' => {
+                formats += 1;
+                if formats > 2000 {
+                    Err("more than 2000 format definitions".to_string())
+                } else if let Ok(text) = std::str::from_utf8(p) {
+                    // Large arrays of nested types would make flattening explode.
+                    let nested_big = text.split(';').any(|f| {
+                        let ty = f.split(' ').next().unwrap_or("");
+                        let ty = ty.rsplit(':').next().unwrap_or(ty);
+                        match ty.split_once('[') {
+                            Some((base, rest)) => {
+                                let count: i64 = rest.trim_end_matches(']').parse().unwrap_or(0);
+                                !is_primitive(base) && count > 256
+                            }
+                            None => false,
+                        }
+                    });
+                    if nested_big {
+                        Err("a format has an oversized array of nested messages".to_string())
+                    } else {
+                        Ok(())
+                    }
+                } else {
+                    Ok(())
+                }
+            }
+            _ => Ok(()),
+        };
+        if let Err(why) = ok {
+            stop(pos, why, warnings);
+            break;
+        }
+        pos += 3 + size;
+    }
+    ranges.push((start, pos));
+    Ok(ranges)
+}
+
+fn is_primitive(t: &str) -> bool {
+    matches!(
+        t,
+        "int8_t"
+            | "uint8_t"
+            | "int16_t"
+            | "uint16_t"
+            | "int32_t"
+            | "uint32_t"
+            | "int64_t"
+            | "uint64_t"
+            | "float"
+            | "double"
+            | "bool"
+            | "char"
+    )
+}
+
+/// One pass over the file collecting the topics of interest and per-topic statistics.
+fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
+    let ranges = intact_ranges(bytes, warnings)?;
+    let mut c = Collected::default();
+    let mut decoders: Vec<Option<Decoder>> = Vec::new();
+    let mut parse_error: Option<String> = None;
+    {
+        let series = &mut c.series;
+        let streams = &mut c.streams;
+        let mut on_data = |m: &DataMessage| {
+            let id = m.msg_id as usize;
+            if id >= decoders.len() {
+                decoders.resize_with(id + 1, || None);
+            }
+            if decoders[id].is_none() {
+                let name = m.flattened_format.message_name();
+                let topic = TOPICS.iter().position(|(t, _)| *t == name);
+                let lookup = |field: &str| {
+                    m.flattened_format
+                        .fields
+                        .iter()
+                        .find(|f| f.flattened_field_name == field)
+                        .map(|f| (f.offset as usize, f.field_type.clone()))
+                };
+                let fields = match topic {
+                    Some(k) => TOPICS[k].1.iter().map(|f| lookup(f)).collect(),
+                    None => Vec::new(),
+                };
+                let ts = m
+                    .flattened_format
+                    .timestamp_field
+                    .as_ref()
+                    .map(|t| t.offset as usize);
+                decoders[id] = Some(Decoder {
+                    series_key: topic.map(|k| (k, m.multi_id.value())),
+                    fields,
+                    ts,
+                });
+                streams
+                    .entry((name.to_string(), m.multi_id.value()))
+                    .or_insert_with(|| {
+                        (
+                            0,
+                            f64::NAN,
+                            f64::NAN,
+                            m.flattened_format
+                                .fields
+                                .iter()
+                                .map(|f| f.flattened_field_name.clone())
+                                .filter(|f| !f.starts_with("_padding"))
+                                .collect(),
+                        )
+                    });
+            }
+            let Some(d) = decoders[id].as_ref() else {
+                return;
+            };
+            let t_s = match d.ts {
+                Some(o) => read_value(m.data, o, &FlattenedFieldType::UInt64) * 1e-6,
+                None => f64::NAN,
+            };
+            if let Some(st) = streams.get_mut(&(
+                m.flattened_format.message_name().to_string(),
+                m.multi_id.value(),
+            )) {
+                st.0 += 1;
+                if st.0 == 1 {
+                    st.1 = t_s;
+                }
+                st.2 = t_s;
+            }
+            if let Some(key) = d.series_key {
+                let s = series.entry(key).or_insert_with(|| Series {
+                    cols: vec![Vec::new(); d.fields.len()],
+                    present: d.fields.iter().map(|f| f.is_some()).collect(),
+                    ..Series::default()
+                });
+                if s.cols.len() != d.fields.len() {
+                    return;
+                }
+                s.t_s.push(t_s);
+                for (k, f) in d.fields.iter().enumerate() {
+                    s.cols[k].push(match f {
+                        Some((o, ty)) => read_value(m.data, *o, ty),
+                        None => f64::NAN,
+                    });
+                }
+            }
+        };
+        let params = &mut c.params;
+        let changes = &mut c.param_changes;
+        let mut on_param = |p: &ParameterMessage| {
+            let (name, value, stage) = match p {
+                ParameterMessage::Float(n, v, s) => (*n, *v as f64, s),
+                ParameterMessage::Int32(n, v, s) => (*n, *v as f64, s),
+            };
+            if *stage == px4_ulog::stream_parser::LogStage::Data {
+                if name.starts_with("CAL_MAG") && params.get(name) != Some(&value) {
+                    changes.push(format!("{name} = {value}"));
+                }
+                // The first value stays: it is the one the data before the change was made with.
+                params.entry(name.to_string()).or_insert(value);
+            } else {
+                params.insert(name.to_string(), value);
+            }
+        };
+        let info = &mut c.info;
+        let ver = &mut c.ver_sw_release;
+        let mut on_info = |m: &px4_ulog::stream_parser::model::InfoMessage| {
+            if m.type_str.starts_with("char") {
+                info.insert(
+                    m.key.to_string(),
+                    String::from_utf8_lossy(m.value).to_string(),
+                );
+            } else if m.key == "ver_sw_release" && m.value.len() >= 4 {
+                *ver = Some(u32::from_le_bytes([
+                    m.value[0], m.value[1], m.value[2], m.value[3],
+                ]));
+            } else if m.key == "time_ref_utc" && m.value.len() >= 4 {
+                let v = i32::from_le_bytes([m.value[0], m.value[1], m.value[2], m.value[3]]);
+                info.insert("time_ref_utc".into(), v.to_string());
+            }
+        };
+        let dropouts = &mut c.dropouts_ms;
+        let mut on_dropout = |d: &px4_ulog::stream_parser::model::DropoutMessage| {
+            *dropouts += d.duration_ms as u64;
+        };
+        let mut parser = LogParser::default();
+        parser.set_data_message_callback(&mut on_data);
+        parser.set_parameter_message_callback(&mut on_param);
+        parser.set_info_message_callback(&mut on_info);
+        parser.set_dropout_message_callback(&mut on_dropout);
+        for (k, (a, b)) in ranges.iter().enumerate() {
+            if k > 0 {
+                parser.clear_leftover();
+            }
+            if let Err(e) = parser.consume_bytes(&bytes[*a..*b]) {
+                parse_error = Some(e.description.clone());
+                break;
+            }
+        }
+    }
+    if let Some(e) = parse_error {
+        if c.streams.is_empty() && c.params.is_empty() {
+            return Err(Error::new(
+                ErrorKind::Format,
+                format!("the ULog file could not be parsed: {e}"),
+            ));
+        }
+        warnings.push(Warning::new(format!(
+            "the ULog parser stopped early ({e}); the data before that point is used"
+        )));
+    }
+    if !c.param_changes.is_empty() {
+        warnings.push(Warning::new(format!(
+            "magnetometer calibration parameters changed during the log ({}); the values at the \
+             start are used to undo the calibration",
+            c.param_changes.join(", ")
+        )));
+    }
+    if c.dropouts_ms > 0 {
+        warnings.push(Warning::new(format!(
+            "the logger reported {} ms of dropouts (lost data)",
+            c.dropouts_ms
+        )));
+    }
+    Ok(c)
+}
+
+fn topic_index(name: &str) -> usize {
+    TOPICS
+        .iter()
+        .position(|(t, _)| *t == name)
+        .unwrap_or(usize::MAX)
+}
+
+/// PX4/ArduPilot rotation enum → the matrix taking sensor vectors into the body frame.
+pub fn rotation_matrix(rotation: i64) -> Option<Matrix3<f64>> {
+    // (roll, pitch, yaw) in degrees for ROTATION_* 0..=40, as in both firmwares' rotation tables.
+    const TABLE: [(f64, f64, f64); 41] = [
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 45.0),
+        (0.0, 0.0, 90.0),
+        (0.0, 0.0, 135.0),
+        (0.0, 0.0, 180.0),
+        (0.0, 0.0, 225.0),
+        (0.0, 0.0, 270.0),
+        (0.0, 0.0, 315.0),
+        (180.0, 0.0, 0.0),
+        (180.0, 0.0, 45.0),
+        (180.0, 0.0, 90.0),
+        (180.0, 0.0, 135.0),
+        (0.0, 180.0, 0.0),
+        (180.0, 0.0, 225.0),
+        (180.0, 0.0, 270.0),
+        (180.0, 0.0, 315.0),
+        (90.0, 0.0, 0.0),
+        (90.0, 0.0, 45.0),
+        (90.0, 0.0, 90.0),
+        (90.0, 0.0, 135.0),
+        (270.0, 0.0, 0.0),
+        (270.0, 0.0, 45.0),
+        (270.0, 0.0, 90.0),
+        (270.0, 0.0, 135.0),
+        (0.0, 90.0, 0.0),
+        (0.0, 270.0, 0.0),
+        (0.0, 180.0, 90.0),
+        (0.0, 180.0, 270.0),
+        (90.0, 90.0, 0.0),
+        (180.0, 90.0, 0.0),
+        (270.0, 90.0, 0.0),
+        (90.0, 180.0, 0.0),
+        (270.0, 180.0, 0.0),
+        (90.0, 270.0, 0.0),
+        (180.0, 270.0, 0.0),
+        (270.0, 270.0, 0.0),
+        (90.0, 180.0, 90.0),
+        (90.0, 0.0, 270.0),
+        (90.0, 68.8, 293.3),
+        (0.0, 315.0, 0.0),
+        (90.0, 315.0, 0.0),
+    ];
+    let (r, p, y) = *TABLE.get(usize::try_from(rotation).ok()?)?;
+    let d = std::f64::consts::PI / 180.0;
+    let m = *UnitQuaternion::from_euler_angles(r * d, p * d, y * d)
+        .to_rotation_matrix()
+        .matrix();
+    // Snap the exact right angles.
+    Some(m.map(|v| {
+        if (v - v.round()).abs() < 1e-12 {
+            v.round()
+        } else {
+            v
+        }
+    }))
+}
+
+/// The CAL_MAGn index whose `CAL_MAGn_ID` is `device_id`, else `fallback`.
+fn cal_index(params: &BTreeMap<String, f64>, device_id: Option<f64>, fallback: usize) -> usize {
+    if let Some(id) = device_id.filter(|d| d.is_finite() && *d != 0.0) {
+        for k in 0..4 {
+            if params.get(&format!("CAL_MAG{k}_ID")) == Some(&id) {
+                return k;
+            }
+        }
+    }
+    fallback
+}
+
+/// The onboard calibration for CAL_MAGn, when its parameters exist.
+fn px4_calibration(
+    params: &BTreeMap<String, f64>,
+    k: usize,
+    external: Option<bool>,
+) -> Option<(OnboardCalibration, Matrix3<f64>, Matrix3<f64>, Vector3<f64>)> {
+    let p = |s: &str| params.get(&format!("CAL_MAG{k}_{s}")).copied();
+    let off = Vector3::new(p("XOFF")?, p("YOFF")?, p("ZOFF")?);
+    let diag = Vector3::new(
+        p("XSCALE").unwrap_or(1.0),
+        p("YSCALE").unwrap_or(1.0),
+        p("ZSCALE").unwrap_or(1.0),
+    );
+    let od = Vector3::new(
+        p("XODIAG").unwrap_or(0.0),
+        p("YODIAG").unwrap_or(0.0),
+        p("ZODIAG").unwrap_or(0.0),
+    );
+    let s = Matrix3::new(diag.x, od.x, od.y, od.x, diag.y, od.z, od.y, od.z, diag.z);
+    let rot_param = p("ROT");
+    let board = params.get("SENS_BOARD_ROT").copied();
+    // Internal sensors use the board rotation (PX4 sets CAL_MAGn_ROT to -1 for them).
+    let is_internal = external == Some(false) || rot_param.map(|r| r < 0.0).unwrap_or(false);
+    let rot_enum = if is_internal {
+        board.unwrap_or(0.0)
+    } else {
+        rot_param.unwrap_or(0.0)
+    } as i64;
+    let r = rotation_matrix(rot_enum).unwrap_or_else(Matrix3::identity);
+    let mut used = BTreeMap::new();
+    for key in [
+        "ID", "ROT", "XOFF", "YOFF", "ZOFF", "XSCALE", "YSCALE", "ZSCALE", "XODIAG", "YODIAG",
+        "ZODIAG", "PRIO",
+    ] {
+        if let Some(v) = p(key) {
+            used.insert(format!("CAL_MAG{k}_{key}"), v);
+        }
+    }
+    if let Some(b) = board {
+        used.insert("SENS_BOARD_ROT".into(), b);
+    }
+    let cal = OnboardCalibration {
+        firmware: Firmware::Px4,
+        source: format!("CAL_MAG{k}_"),
+        offsets_nt: [
+            off.x * GAUSS_TO_NT,
+            off.y * GAUSS_TO_NT,
+            off.z * GAUSS_TO_NT,
+        ],
+        matrix: [
+            [s[(0, 0)], s[(0, 1)], s[(0, 2)]],
+            [s[(1, 0)], s[(1, 1)], s[(1, 2)]],
+            [s[(2, 0)], s[(2, 1)], s[(2, 2)]],
+        ],
+        scale: 1.0,
+        motor_compensation_removed: false,
+        orientation: Some(rot_enum),
+        parameters: used,
+    };
+    Some((cal, s, r, off))
+}
+
+/// The magnetometer choice: topic index, instance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct MagChoice {
+    topic: usize,
+    instance: u8,
+}
+
+fn mag_candidates(c: &Collected) -> Vec<(MagChoice, String, usize)> {
+    let mut out = Vec::new();
+    for name in ["vehicle_magnetometer", "sensor_mag", "sensor_combined"] {
+        let t = topic_index(name);
+        for ((k, inst), s) in &c.series {
+            if *k != t {
+                continue;
+            }
+            let valid = (0..s.t_s.len())
+                .filter(|&i| {
+                    s.cols[0][i].is_finite()
+                        && s.cols[1][i].is_finite()
+                        && s.cols[2][i].is_finite()
+                        && (s.cols[0][i] != 0.0 || s.cols[1][i] != 0.0 || s.cols[2][i] != 0.0)
+                })
+                .count();
+            if valid == 0 {
+                continue;
+            }
+            let mut desc = match name {
+                "vehicle_magnetometer" => {
+                    "calibrated, body frame (the estimator's input)".to_string()
+                }
+                "sensor_mag" => "raw, per sensor".to_string(),
+                _ => "calibrated, body frame (old logs)".to_string(),
+            };
+            if name == "sensor_mag" {
+                if let Some(id) = s.cols[3].first().filter(|v| v.is_finite()) {
+                    desc += &format!(", device_id {id}");
+                }
+                if let Some(e) = s.cols[4].first().filter(|v| v.is_finite()) {
+                    desc += if *e != 0.0 {
+                        ", external"
+                    } else {
+                        ", internal"
+                    };
+                }
+            }
+            out.push((
+                MagChoice {
+                    topic: t,
+                    instance: *inst,
+                },
+                desc,
+                valid,
+            ));
+        }
+    }
+    out
+}
+
+fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<MagChoice> {
+    let cands = mag_candidates(c);
+    let list = || {
+        cands
+            .iter()
+            .map(|(m, _, n)| format!("{}:{} ({n} samples)", TOPICS[m.topic].0, m.instance))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if cands.is_empty() {
+        let topics: Vec<String> = c.streams.keys().map(|(n, i)| format!("{n}:{i}")).collect();
+        return Err(Error::invalid(format!(
+            "the ULog has no magnetometer data (looked for vehicle_magnetometer, sensor_mag, \
+             sensor_combined.magnetometer_ga); topics are: {}",
+            topics.join(", ")
+        )));
+    }
+    let Some(want) = options.mag_instance.as_deref().map(str::trim) else {
+        return Ok(cands[0].0);
+    };
+    let (name, inst): (&str, Option<u8>) = match want.split_once(':') {
+        Some((n, i)) => (n, i.parse().ok()),
+        None => match want.parse::<u8>() {
+            Ok(i) => ("sensor_mag", Some(i)),
+            Err(_) => (want, None),
+        },
+    };
+    let t = topic_index(name);
+    cands
+        .iter()
+        .find(|(m, _, _)| m.topic == t && inst.map(|i| i == m.instance).unwrap_or(true))
+        .map(|c| c.0)
+        .ok_or_else(|| {
+            Error::invalid(format!(
+                "--mag-instance {want}: no such magnetometer in this log; it has: {}",
+                list()
+            ))
+        })
+}
+
+/// Read a ULog file into a [`Log`].
+pub fn read(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Log>> {
+    let mut warnings = Vec::new();
+    let c = collect(bytes, &mut warnings)?;
+    let log = build_log(&c, file_name, options, &mut warnings)?;
+    Ok(Parsed {
+        value: log,
+        warnings,
+    })
+}
+
+fn version_text(v: u32) -> String {
+    format!("{}.{}.{}", v >> 24, (v >> 16) & 0xff, (v >> 8) & 0xff)
+}
+
+fn build_log(
+    c: &Collected,
+    file_name: &str,
+    options: &ReadOptions,
+    warnings: &mut Vec<Warning>,
+) -> Result<Log> {
+    let choice = choose_mag(c, options)?;
+    let mag = &c.series[&(choice.topic, choice.instance)];
+    let topic_name = TOPICS[choice.topic].0;
+    let mut provenance = vec![format!(
+        "{file_name}: PX4 ULog{}{}",
+        c.ver_sw_release
+            .map(|v| format!(", PX4 {}", version_text(v)))
+            .unwrap_or_default(),
+        c.info
+            .get("ver_hw")
+            .map(|h| format!(", {h}"))
+            .unwrap_or_default()
+    )];
+    // Attitude.
+    let att_name = options
+        .attitude_source
+        .as_deref()
+        .unwrap_or("vehicle_attitude");
+    let (att_topic, att_inst) = match att_name.split_once(':') {
+        Some((n, i)) => (n, i.parse::<u8>().unwrap_or(0)),
+        None => (att_name, 0),
+    };
+    if att_topic != "vehicle_attitude" {
+        return Err(Error::invalid(format!(
+            "--attitude-source {att_name}: a ULog attitude comes from vehicle_attitude (or \
+             vehicle_attitude:N for another instance)"
+        )));
+    }
+    let att = c
+        .series
+        .get(&(topic_index("vehicle_attitude"), att_inst))
+        .ok_or_else(|| {
+            let topics: Vec<String> = c.streams.keys().map(|(n, i)| format!("{n}:{i}")).collect();
+            Error::invalid(format!(
+            "the ULog has no vehicle_attitude:{att_inst} messages, so there is no attitude to fit \
+             against; topics are: {}",
+            topics.join(", ")
+        ))
+        })?;
+    let mut att_t = Vec::with_capacity(att.t_s.len());
+    let mut att_q = Vec::with_capacity(att.t_s.len());
+    for i in 0..att.t_s.len() {
+        if let Some(q) = frames::q_from_components(
+            att.cols[0][i],
+            att.cols[1][i],
+            att.cols[2][i],
+            att.cols[3][i],
+        ) {
+            if att.t_s[i].is_finite() && att_t.last().map(|l| att.t_s[i] > *l).unwrap_or(true) {
+                att_t.push(att.t_s[i]);
+                att_q.push(q);
+            }
+        }
+    }
+    provenance.push(format!(
+        "attitude: vehicle_attitude:{att_inst}.q (Hamilton w, x, y, z, FRD → NED), {} samples at {:.1} Hz",
+        att_t.len(),
+        align::rate_hz(&att_t).unwrap_or(f64::NAN)
+    ));
+
+    // Magnetometer samples in gauss, time-sorted and finite.
+    let mut idx: Vec<usize> = (0..mag.t_s.len())
+        .filter(|&i| mag.t_s[i].is_finite() && (0..3).all(|k| mag.cols[k][i].is_finite()))
+        .collect();
+    idx.sort_by(|&a, &b| mag.t_s[a].total_cmp(&mag.t_s[b]));
+    let device_id = if mag.present.get(3).copied().unwrap_or(false) {
+        mag.cols[3].first().copied()
+    } else {
+        None
+    };
+    let external = if topic_name == "sensor_mag" && mag.present.get(4).copied().unwrap_or(false) {
+        mag.cols[4].first().map(|v| *v != 0.0)
+    } else {
+        None
+    };
+    // Which CAL_MAGn: by device id; vehicle_magnetometer without a device id is the primary
+    // sensor, taken as the instance with the highest priority or CAL_MAG0.
+    // PX4 1.11's vehicle_magnetometer has no device id: the primary magnetometer is named by
+    // sensor_selection.mag_device_id or the parameter CAL_MAG_PRIME.
+    let device_id = device_id
+        .filter(|d| d.is_finite() && *d != 0.0)
+        .or_else(|| {
+            if topic_name == "sensor_mag" {
+                return None;
+            }
+            c.series
+                .get(&(topic_index("sensor_selection"), 0))
+                .and_then(|s| {
+                    s.cols[0]
+                        .iter()
+                        .rev()
+                        .copied()
+                        .find(|v| v.is_finite() && *v != 0.0)
+                })
+                .or_else(|| c.params.get("CAL_MAG_PRIME").copied().filter(|v| *v != 0.0))
+        });
+    let cal_k = cal_index(
+        &c.params,
+        device_id,
+        if topic_name == "sensor_mag" {
+            choice.instance as usize
+        } else {
+            0
+        },
+    );
+    let old_px4 = c
+        .ver_sw_release
+        .map(|v| (v >> 24) == 1 && ((v >> 16) & 0xff) < 12)
+        .unwrap_or(false);
+    let calibrated = topic_name != "sensor_mag" || old_px4;
+    let mut mag_body: Vec<Vector3<f64>> = idx
+        .iter()
+        .map(|&i| Vector3::new(mag.cols[0][i], mag.cols[1][i], mag.cols[2][i]) * GAUSS_TO_NT)
+        .collect();
+    let mut onboard = None;
+    match px4_calibration(&c.params, cal_k, external) {
+        Some((cal, s, r, off)) => {
+            let off_nt = off * GAUSS_TO_NT;
+            if topic_name == "sensor_mag" && !calibrated {
+                for v in mag_body.iter_mut() {
+                    *v = r * *v;
+                }
+                provenance.push(format!(
+                    "magnetometer: sensor_mag:{} (raw), rotated into the body frame by rotation {} ({}); no calibration to undo",
+                    choice.instance, cal.orientation.unwrap_or(0), cal.source
+                ));
+            } else if options.keep_onboard_calibration {
+                if topic_name == "sensor_mag" {
+                    for v in mag_body.iter_mut() {
+                        *v = r * *v;
+                    }
+                }
+                provenance.push(format!(
+                    "magnetometer: {topic_name}:{} with the onboard calibration kept (as asked)",
+                    choice.instance
+                ));
+            } else {
+                let s_inv = s.try_inverse().unwrap_or_else(|| {
+                    warnings.push(Warning::new(format!(
+                        "{}XSCALE.. matrix is singular; only the offsets are undone",
+                        cal.source
+                    )));
+                    Matrix3::identity()
+                });
+                for v in mag_body.iter_mut() {
+                    let c_body = if topic_name == "sensor_mag" {
+                        r * *v
+                    } else {
+                        *v
+                    };
+                    *v = r * (s_inv * (r.transpose() * c_body) + off_nt);
+                }
+                provenance.push(format!(
+                    "magnetometer: {topic_name}:{} (calibrated) with the onboard calibration {} undone: raw_body = R (S⁻¹ Rᵀ c + offsets), offsets {:.0}, {:.0}, {:.0} nT, scale diagonal {:.4}, {:.4}, {:.4}, off-diagonal {:.4}, {:.4}, {:.4}; rotation {} stays applied (body = FRD)",
+                    choice.instance,
+                    cal.source,
+                    off_nt.x, off_nt.y, off_nt.z,
+                    s[(0, 0)], s[(1, 1)], s[(2, 2)], s[(0, 1)], s[(0, 2)], s[(1, 2)],
+                    cal.orientation.unwrap_or(0)
+                ));
+                onboard = Some(cal);
+            }
+        }
+        None => {
+            if calibrated && !options.keep_onboard_calibration {
+                warnings.push(Warning::new(format!(
+                    "no CAL_MAG{cal_k}_* parameters in the log, so the onboard calibration of {topic_name} cannot be undone; the fit sees calibrated data"
+                )));
+            }
+            provenance.push(format!(
+                "magnetometer: {topic_name}:{} as logged (gauss → nT)",
+                choice.instance
+            ));
+        }
+    }
+    let mag_t: Vec<f64> = idx.iter().map(|&i| mag.t_s[i]).collect();
+    provenance.push(format!(
+        "magnetometer samples: {} at {:.1} Hz",
+        mag_t.len(),
+        align::rate_hz(&mag_t).unwrap_or(f64::NAN)
+    ));
+
+    // Align attitude onto the magnetometer.
+    let max_gap = options
+        .max_gap_s
+        .unwrap_or_else(|| align::default_max_gap_s(&att_t));
+    let q_at = align::interp_quat(&att_t, &att_q, &mag_t, max_gap);
+    let mut keep: Vec<bool> = q_at.iter().map(|q| q.is_some()).collect();
+    let cut = keep.iter().filter(|k| !**k).count();
+    if cut > 0 {
+        warnings.push(Warning::new(format!(
+            "{cut} of {} magnetometer samples have no attitude within {max_gap:.3} s on both sides \
+             (outside the attitude's time span or in a gap) and are dropped",
+            mag_t.len()
+        )));
+    }
+
+    // Position and UTC from GPS (or the global position estimate).
+    let mut position = None;
+    let mut utc = None;
+    if let Some(g) = c.series.get(&(topic_index("vehicle_gps_position"), 0)) {
+        let mut t = Vec::new();
+        let mut lat = Vec::new();
+        let mut lon = Vec::new();
+        let mut h = Vec::new();
+        let mut ut = Vec::new();
+        let use_ell = g.present[3];
+        for i in 0..g.t_s.len() {
+            let fix = g.cols[5][i];
+            if !(fix >= 3.0 || (!g.present[5] && g.cols[0][i] != 0.0)) || !g.t_s[i].is_finite() {
+                continue;
+            }
+            if t.last().map(|l| g.t_s[i] <= *l).unwrap_or(false) {
+                continue;
+            }
+            t.push(g.t_s[i]);
+            lat.push(g.cols[0][i] * 1e-7 * std::f64::consts::PI / 180.0);
+            lon.push(g.cols[1][i] * 1e-7 * std::f64::consts::PI / 180.0);
+            h.push(if use_ell { g.cols[3][i] } else { g.cols[2][i] } * 1e-3);
+            ut.push(g.cols[4][i]);
+        }
+        if !t.is_empty() {
+            let gap = options
+                .max_gap_s
+                .unwrap_or(5.0)
+                .max(align::default_max_gap_s(&t));
+            let la = align::interp_scalar(&t, &lat, &mag_t, gap);
+            let lo = align::interp_angle(&t, &lon, &mag_t, gap);
+            let hh = align::interp_scalar(&t, &h, &mag_t, gap);
+            let mut pos = Vec::with_capacity(mag_t.len());
+            let mut missing = 0;
+            for i in 0..mag_t.len() {
+                match (la[i], lo[i], hh[i]) {
+                    (Some(a), Some(b), Some(c)) => pos.push(Geodetic {
+                        lat_rad: a,
+                        lon_rad: b,
+                        height_m: c,
+                    }),
+                    _ => {
+                        // Hold the nearest fix: position changes the field slowly.
+                        let k = nearest(&t, mag_t[i]);
+                        missing += 1;
+                        pos.push(Geodetic {
+                            lat_rad: lat[k],
+                            lon_rad: lon[k],
+                            height_m: h[k],
+                        });
+                    }
+                }
+            }
+            if missing > 0 {
+                warnings.push(Warning::new(format!(
+                    "{missing} magnetometer samples lie outside the GPS fixes (or in gaps); the nearest fix is used for their position"
+                )));
+            }
+            position = Some(pos);
+            provenance.push(format!(
+                "position: vehicle_gps_position, {} fixes (3D), height {}",
+                t.len(),
+                if use_ell {
+                    "above the ellipsoid (alt_ellipsoid)"
+                } else {
+                    "above mean sea level (alt; 2–3 nT difference)"
+                }
+            ));
+            // UTC: the offset between GPS UTC and the boot clock, from the fixes that have it.
+            let offsets: Vec<f64> = (0..t.len())
+                .filter(|&k| ut[k] > 1e15)
+                .map(|k| ut[k] * 1e-6 - t[k])
+                .collect();
+            if !offsets.is_empty() {
+                let off = units::median(&offsets);
+                utc = Some(mag_t.iter().map(|x| x + off).collect::<Vec<f64>>());
+                provenance.push(format!(
+                    "UTC from vehicle_gps_position.time_utc_usec: start {}",
+                    units::format_iso8601(mag_t.first().copied().unwrap_or(0.0) + off)
+                ));
+            }
+        }
+    }
+    if position.is_none() {
+        if let Some(g) = c.series.get(&(topic_index("vehicle_global_position"), 0)) {
+            let idx: Vec<usize> = (0..g.t_s.len())
+                .filter(|&i| {
+                    g.t_s[i].is_finite() && g.cols[0][i].is_finite() && g.cols[0][i] != 0.0
+                })
+                .collect();
+            if !idx.is_empty() {
+                let pos = mag_t
+                    .iter()
+                    .map(|tm| {
+                        let k = idx[nearest_idx(&g.t_s, &idx, *tm)];
+                        let h = if g.present[3] && g.cols[3][k].is_finite() {
+                            g.cols[3][k]
+                        } else {
+                            g.cols[2][k]
+                        };
+                        Geodetic {
+                            lat_rad: g.cols[0][k].to_radians(),
+                            lon_rad: g.cols[1][k].to_radians(),
+                            height_m: h,
+                        }
+                    })
+                    .collect();
+                position = Some(pos);
+                provenance.push("position: vehicle_global_position (nearest estimate)".into());
+            }
+        }
+    }
+    // Battery current.
+    let mut regressors = Vec::new();
+    if let Some(b) = c.series.get(&(topic_index("battery_status"), 0)) {
+        let idx: Vec<usize> = (0..b.t_s.len())
+            .filter(|&i| b.t_s[i].is_finite() && b.cols[0][i].is_finite())
+            .collect();
+        let t: Vec<f64> = idx.iter().map(|&i| b.t_s[i]).collect();
+        let v: Vec<f64> = idx.iter().map(|&i| b.cols[0][i]).collect();
+        if t.len() >= 2 && t.windows(2).all(|w| w[1] > w[0]) {
+            let gap = align::default_max_gap_s(&t).max(options.max_gap_s.unwrap_or(0.0));
+            let at = align::interp_scalar(&t, &v, &mag_t, gap);
+            let missing = at.iter().filter(|x| x.is_none()).count();
+            if missing * 10 < mag_t.len() {
+                for (i, a) in at.iter().enumerate() {
+                    if a.is_none() {
+                        keep[i] = false;
+                    }
+                }
+                regressors.push(Regressor {
+                    name: "battery_current_a".into(),
+                    values: at.iter().map(|x| x.unwrap_or(f64::NAN)).collect(),
+                });
+                provenance.push(format!(
+                    "regressor battery_current_a from battery_status ({} samples)",
+                    t.len()
+                ));
+            }
+        }
+    }
+    let mut log = Log {
+        time_s: mag_t,
+        mag_body_nt: mag_body,
+        q_ned_from_body: q_at
+            .into_iter()
+            .map(|q| q.unwrap_or_else(UnitQuaternion::identity))
+            .collect(),
+        reference_ned_nt: None,
+        position,
+        utc_unix_s: utc,
+        regressors,
+        provenance,
+        source_rows: None,
+        onboard_calibration: onboard,
+    };
+    align::retain(&mut log, &keep);
+    align::apply_window(&mut log, options.window_s, warnings)?;
+    Ok(log)
+}
+
+fn nearest(t: &[f64], x: f64) -> usize {
+    match t.binary_search_by(|v| v.total_cmp(&x)) {
+        Ok(k) => k,
+        Err(0) => 0,
+        Err(k) if k >= t.len() => t.len() - 1,
+        Err(k) => {
+            if (t[k] - x).abs() < (x - t[k - 1]).abs() {
+                k
+            } else {
+                k - 1
+            }
+        }
+    }
+}
+
+fn nearest_idx(t: &[f64], idx: &[usize], x: f64) -> usize {
+    let times: Vec<f64> = idx.iter().map(|&i| t[i]).collect();
+    nearest(&times, x)
+}
+
+/// The inspection of a ULog file: every topic with counts and rates, the candidates.
 pub fn inspect_streams(
     bytes: &[u8],
     file_name: &str,
-    _options: &ReadOptions,
-    _w: &mut Vec<Warning>,
+    options: &ReadOptions,
+    warnings: &mut Vec<Warning>,
 ) -> Result<Inspection> {
-    Ok(Inspection::empty(file_name, Format::Ulog, bytes.len()))
+    let c = collect(bytes, warnings)?;
+    let mut ins = Inspection::empty(file_name, Format::Ulog, bytes.len());
+    let mut t_min = f64::INFINITY;
+    let mut t_max = f64::NEG_INFINITY;
+    for ((name, inst), (count, first, last, fields)) in &c.streams {
+        let rate = if *count > 1 && last > first {
+            Some((*count - 1) as f64 / (last - first))
+        } else {
+            None
+        };
+        if first.is_finite() {
+            t_min = t_min.min(*first);
+            t_max = t_max.max(*last);
+        }
+        ins.streams.push(Stream {
+            name: format!("{name}:{inst}"),
+            count: *count,
+            rate_hz: rate,
+            first_s: first.is_finite().then_some(*first),
+            last_s: last.is_finite().then_some(*last),
+            fields: fields.iter().take(40).cloned().collect(),
+        });
+    }
+    if t_min.is_finite() {
+        ins.time_span_s = Some([t_min, t_max]);
+        ins.duration_s = Some(t_max - t_min);
+    }
+    let chosen = choose_mag(&c, options).ok();
+    for (m, desc, n) in mag_candidates(&c) {
+        let s = &c.series[&(m.topic, m.instance)];
+        ins.magnetometers.push(Source {
+            id: format!("{}:{}", TOPICS[m.topic].0, m.instance),
+            description: desc,
+            samples: n,
+            rate_hz: align::rate_hz(&s.t_s),
+            selected: chosen == Some(m),
+        });
+    }
+    for ((k, inst), s) in &c.series {
+        if *k == topic_index("vehicle_attitude") {
+            ins.attitude_sources.push(Source {
+                id: format!("vehicle_attitude:{inst}"),
+                description: "estimator attitude q (FRD → NED)".into(),
+                samples: s.t_s.len(),
+                rate_hz: align::rate_hz(&s.t_s),
+                selected: *inst == 0
+                    && options
+                        .attitude_source
+                        .as_deref()
+                        .map(|a| a == "vehicle_attitude" || a == "vehicle_attitude:0")
+                        .unwrap_or(true),
+            });
+        }
+    }
+    for (k, v) in &c.params {
+        if k.starts_with("CAL_MAG") || k == "SENS_BOARD_ROT" || k.starts_with("SENS_MAG") {
+            ins.parameters.insert(k.clone(), *v);
+        }
+    }
+    if let Some(g) = c.series.get(&(topic_index("vehicle_gps_position"), 0)) {
+        let valid: Vec<usize> = (0..g.t_s.len()).filter(|&i| g.cols[5][i] >= 3.0).collect();
+        if let Some(&i) = valid.first() {
+            ins.position = Some(PositionSummary {
+                lat_deg: g.cols[0][i] * 1e-7,
+                lon_deg: g.cols[1][i] * 1e-7,
+                height_m: if g.present[3] {
+                    g.cols[3][i]
+                } else {
+                    g.cols[2][i]
+                } * 1e-3,
+                samples: valid.len(),
+            });
+            if g.cols[4][i] > 1e15 {
+                ins.utc_start = Some(units::format_iso8601(
+                    g.cols[4][i] * 1e-6 - g.t_s[i] + t_min,
+                ));
+            }
+        }
+    }
+    if let Some(v) = c.ver_sw_release {
+        ins.notes.push(format!(
+            "PX4 {}{}",
+            version_text(v),
+            c.info
+                .get("ver_hw")
+                .map(|h| format!(" on {h}"))
+                .unwrap_or_default()
+        ));
+    }
+    Ok(ins)
 }

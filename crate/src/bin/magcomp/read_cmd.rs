@@ -375,6 +375,18 @@ pub fn render_text(ins: &Inspection, warnings: &[magcomp::Warning]) -> String {
         (None, Some(e)) => line(format!("a fit could not read this file: {e}")),
         _ => {}
     }
+    if let Some(c) = &ins.onboard_calibrated_log {
+        line(format!(
+            "with the onboard calibration kept: median |B| {:.0} nT, inclination {:.1}°, declination {:.1}°",
+            c.median_intensity_nt, c.median_inclination_deg, c.median_declination_deg
+        ));
+    }
+    if let Some(e) = &ins.igrf {
+        line(format!(
+            "IGRF-14 at {}: |B| {:.0} nT, inclination {:.1}°, declination {:.1}°",
+            e.at, e.intensity_nt, e.inclination_deg, e.declination_deg
+        ));
+    }
     for n in &ins.notes {
         line(format!("NOTE: {n}"));
     }
