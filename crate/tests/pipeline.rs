@@ -1,0 +1,120 @@
+//! The shared pipeline (what the CLI and the page call) on simulated logs.
+
+use magcomp::pipeline::{self, FitRequest, IgrfRequest, SimulateRequest};
+use magcomp::reference::{ReferenceChoice, ReferenceSpec};
+
+#[test]
+fn a_log_simulated_with_igrf_at_a_site_fits_with_the_same_site_and_time() {
+    let site = IgrfRequest {
+        lat_deg: 63.4,
+        lon_deg: 10.4,
+        height_m: 120.0,
+        time: "2026-05-01T12:00Z".into(),
+    };
+    let field = pipeline::igrf(&site).unwrap();
+    let sim = pipeline::simulate(&SimulateRequest {
+        samples: Some(2000),
+        reference_enu_nt: Some(field.enu_nt),
+        reference_columns: Some(false),
+        mag_noise_nt: Some(0.0),
+        attitude_noise_deg: Some(0.0),
+        ..SimulateRequest::default()
+    })
+    .unwrap();
+    let req = FitRequest {
+        reference: ReferenceSpec {
+            choice: ReferenceChoice::IgrfSite {
+                lat_deg: 63.4,
+                lon_deg: 10.4,
+                height_m: 120.0,
+                time: "2026-05-01T12:00Z".into(),
+            },
+            total_field_nt: None,
+        },
+        ..FitRequest::default()
+    };
+    let out = pipeline::fit_bytes(sim.csv.as_bytes(), &sim.file_name, &req).unwrap();
+    for i in 0..3 {
+        for j in 0..3 {
+            // Noise-free: only the CSV's shortest round-trip decimal text (~1e-16) separates them.
+            assert!((out.report.a_sm[i][j] - sim.truth.a_sm[i][j]).abs() < 1e-10);
+        }
+        assert!((out.report.h_p[i] - sim.truth.h_p[i]).abs() < 1e-6);
+    }
+    assert_eq!(out.report.reference["kind"], "igrf_site");
+    assert_eq!(out.report.reference["model"], "IGRF-14");
+}
+
+#[test]
+fn report_survives_json_and_apply_reproduces_the_metrics() {
+    let sim = pipeline::simulate(&SimulateRequest {
+        samples: Some(1500),
+        seed: Some(11),
+        ..SimulateRequest::default()
+    })
+    .unwrap();
+    let out =
+        pipeline::fit_bytes(sim.csv.as_bytes(), &sim.file_name, &FitRequest::default()).unwrap();
+    let json = serde_json::to_string(&out.report).unwrap();
+    let back: magcomp::report::Report = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.a_sm, out.report.a_sm);
+    let applied = pipeline::apply_bytes(
+        sim.csv.as_bytes(),
+        &sim.file_name,
+        &json,
+        &FitRequest::default(),
+    )
+    .unwrap();
+    let m = applied.metrics.unwrap();
+    // The same model on the same samples and reference gives the same scores, to rounding.
+    assert!((m.after.vector_rms - out.report.metrics.after.vector_rms).abs() < 1e-9);
+    assert_eq!(applied.csv.lines().count(), 1501);
+    // The series are decimated to the requested buckets and cover every sample in the histogram.
+    assert!(out.series.time_s.len() <= 2 * 1500);
+    assert_eq!(out.series.histogram.x.iter().sum::<u32>() as usize, 1500);
+}
+
+#[test]
+fn preview_ignores_the_window_and_progress_reports_stages() {
+    let sim = pipeline::simulate(&SimulateRequest {
+        samples: Some(5000),
+        ..SimulateRequest::default()
+    })
+    .unwrap();
+    let mut read = magcomp::log::ReadOptions::default();
+    read.window_s = Some([1.0, 2.0]);
+    let preview = pipeline::preview(sim.csv.as_bytes(), &sim.file_name, &read, 200)
+        .unwrap()
+        .value;
+    assert_eq!(preview.samples, 5000);
+    assert!(preview.decimated && preview.time_s.len() == 400);
+    let mut stages = Vec::new();
+    let req = FitRequest {
+        read,
+        ..FitRequest::default()
+    };
+    let out =
+        pipeline::fit_bytes_with_progress(sim.csv.as_bytes(), &sim.file_name, &req, &mut |s, f| {
+            stages.push((s.to_string(), f))
+        })
+        .unwrap();
+    // The window keeps samples with 1.0 ≤ t ≤ 2.0 s at 100 Hz.
+    assert_eq!(out.report.samples_used, 101);
+    assert_eq!(stages.first().unwrap().0, "reading");
+    assert_eq!(stages.last().unwrap(), &("done".to_string(), 1.0));
+}
+
+#[test]
+fn bad_requests_are_errors_with_reasons() {
+    let e = pipeline::simulate(&SimulateRequest {
+        trajectory: Some("circle".into()),
+        ..SimulateRequest::default()
+    })
+    .unwrap_err();
+    assert!(e.message.contains("unknown trajectory 'circle'"));
+    let e = pipeline::fit_bytes(b"", "empty.csv", &FitRequest::default()).unwrap_err();
+    assert!(!e.message.is_empty());
+    let e = pipeline::apply_bytes(b"a,b\n1,2\n", "x.csv", "not json", &FitRequest::default())
+        .unwrap_err();
+    assert!(e.message.contains("not a magcomp report"));
+}
