@@ -346,8 +346,10 @@ impl Ecef {
     #[inline]
     pub fn geocentric(&self) -> Geocentric {
         let [x, y, z] = self.xyz_m;
-        let rho = x.hypot(y);
-        let r = rho.hypot(z);
+        // Plain square roots: the coordinates are metres near the Earth, far from overflow.
+        let rho2 = x * x + y * y;
+        let rho = rho2.sqrt();
+        let r = (rho2 + z * z).sqrt();
         let cos_colat = z / r;
         let sin_colat = rho / r;
         Geocentric {
@@ -393,12 +395,39 @@ impl Ecef {
 #[derive(Clone)]
 pub struct IgrfEpoch {
     segment: Segment,
+    recursion: &'static Recursion,
+}
+
+/// The constants of the Legendre recursion, computed once.
+struct Recursion {
     /// `(2n − 1) / √(n² − m²)` per slot.
-    rec_a: [f64; NCOEF],
+    a: [f64; NCOEF],
     /// `√((n − 1)² − m²) / √(n² − m²)` per slot.
-    rec_b: [f64; NCOEF],
+    b: [f64; NCOEF],
     /// `R_m^m`, the sectoral polynomials (constants): `P_m^m = R_m^m sin^m θ`.
     sectoral: [f64; NMAX + 1],
+}
+
+fn recursion() -> &'static Recursion {
+    static RECURSION: std::sync::OnceLock<Recursion> = std::sync::OnceLock::new();
+    RECURSION.get_or_init(|| {
+        let mut a = [0.0; NCOEF];
+        let mut b = [0.0; NCOEF];
+        for n in 1..=NMAX {
+            for m in 0..n {
+                let (nf, mf) = (n as f64, m as f64);
+                let d = (nf * nf - mf * mf).sqrt();
+                a[index(n, m)] = (2.0 * nf - 1.0) / d;
+                b[index(n, m)] = ((nf - 1.0) * (nf - 1.0) - mf * mf).max(0.0).sqrt() / d;
+            }
+        }
+        let mut sectoral = [1.0; NMAX + 1];
+        for m in 2..=NMAX {
+            let mf = m as f64;
+            sectoral[m] = sectoral[m - 1] * ((2.0 * mf - 1.0) / (2.0 * mf)).sqrt();
+        }
+        Recursion { a, b, sectoral }
+    })
 }
 
 impl std::fmt::Debug for IgrfEpoch {
@@ -413,27 +442,10 @@ impl IgrfEpoch {
     /// Prepares the piece of the model that holds `decimal_year` (checked as in [`check_date`]).
     pub fn new(decimal_year: f64) -> Result<Parsed<IgrfEpoch>> {
         let warnings = check_date(decimal_year)?;
-        let mut rec_a = [0.0; NCOEF];
-        let mut rec_b = [0.0; NCOEF];
-        for n in 1..=NMAX {
-            for m in 0..n {
-                let (nf, mf) = (n as f64, m as f64);
-                let d = (nf * nf - mf * mf).sqrt();
-                rec_a[index(n, m)] = (2.0 * nf - 1.0) / d;
-                rec_b[index(n, m)] = ((nf - 1.0) * (nf - 1.0) - mf * mf).max(0.0).sqrt() / d;
-            }
-        }
-        let mut sectoral = [1.0; NMAX + 1];
-        for m in 2..=NMAX {
-            let mf = m as f64;
-            sectoral[m] = sectoral[m - 1] * ((2.0 * mf - 1.0) / (2.0 * mf)).sqrt();
-        }
         Ok(Parsed {
             value: IgrfEpoch {
                 segment: Segment::containing(decimal_year, LAST_EXTRAPOLATED_YEAR),
-                rec_a,
-                rec_b,
-                sectoral,
+                recursion: recursion(),
             },
             warnings,
         })
@@ -491,6 +503,11 @@ impl IgrfEpoch {
     /// `P/s = s^(m−1) R`, so no division by `s` occurs. `R` follows the Schmidt recursion in `n`
     /// at fixed `m`: `R_n = a_nm c R_{n−1} − b_nm R_{n−2}`, `R'_n = a_nm (R_{n−1} + c R'_{n−1}) −
     /// b_nm R'_{n−2}`, starting from the constant `R_m^m`.
+    ///
+    /// The loops run over `n` outside and `m` inside, so the inner iterations are independent of
+    /// each other (no serial dependency through the recursion) and the compiler can vectorise
+    /// them; the sums are kept per order `m` and multiplied by `cos mφ`, `sin mφ` and the powers
+    /// of `s` once at the end.
     #[inline]
     pub(crate) fn synthesize<const SV: bool>(
         &self,
@@ -501,16 +518,93 @@ impl IgrfEpoch {
         cl: f64,
         sl: f64,
     ) -> (Vector3<f64>, Vector3<f64>) {
+        const M: usize = NMAX + 1;
         let seg = &self.segment;
+        let rec = self.recursion;
         let dt = decimal_year - seg.start_year;
-        // (a/r)^(n+2) for n = 0..=NMAX.
-        let mut radial = [0.0; NMAX + 1];
+        // The coefficients at this date.
+        let mut g = [0.0; NCOEF];
+        let mut h = [0.0; NCOEF];
+        for i in 0..NCOEF {
+            g[i] = seg.g0[i] + dt * seg.g_rate[i];
+            h[i] = seg.h0[i] + dt * seg.h_rate[i];
+        }
+        // The polynomials R_n^m(c) and their derivatives in c, all degrees and orders.
+        let mut r = [0.0; NCOEF];
+        let mut dr = [0.0; NCOEF];
+        r[0] = 1.0;
+        for n in 1..=NMAX {
+            let base = index(n, 0);
+            let prev = index(n - 1, 0);
+            // For n = 1 the slot of R_{n−2} is unused (b = 0); slot 0 is any finite value.
+            let prev2 = if n >= 2 { index(n - 2, 0) } else { 0 };
+            for m in 0..n {
+                let i = base + m;
+                let (a, b) = (rec.a[i], rec.b[i]);
+                let (r1, dr1) = (r[prev + m], dr[prev + m]);
+                // When m = n − 1 there is no R_{n−2}^m; b is zero and the slot read is finite.
+                let (r2, dr2) = (r[prev2 + m], dr[prev2 + m]);
+                r[i] = a * c * r1 - b * r2;
+                dr[i] = a * (r1 + c * dr1) - b * dr2;
+            }
+            r[base + n] = rec.sectoral[n];
+            dr[base + n] = 0.0;
+        }
+        // (a/r)^(n+2).
+        let mut radial = [0.0; M];
         let mut p = ratio * ratio;
         for slot in radial.iter_mut() {
             *slot = p;
             p *= ratio;
         }
         let s2 = s * s;
+        let mut mc = [0.0; M];
+        for (m, slot) in mc.iter_mut().enumerate() {
+            *slot = m as f64 * c;
+        }
+        // Sums per order m: X parts with g and h, Y parts, Z parts; then the same with the rates.
+        let mut sums = [[0.0; M]; 6];
+        let mut rates = [[0.0; M]; 6];
+        for n in 1..=NMAX {
+            let base = index(n, 0);
+            let w = radial[n];
+            let w1 = w * (n as f64 + 1.0);
+            // Order 0: the X factor is −R' (times s at the end) and there is no h.
+            let wx = -w * dr[base];
+            let wy = w * r[base];
+            let wz = w1 * r[base];
+            sums[0][0] += wx * g[base];
+            sums[2][0] += wy * g[base];
+            sums[4][0] += wz * g[base];
+            if SV {
+                let gr = seg.g_rate[base];
+                rates[0][0] += wx * gr;
+                rates[2][0] += wy * gr;
+                rates[4][0] += wz * gr;
+            }
+            // Orders 1..=n: the X factor is m c R − s² R'.
+            for m in 1..=n {
+                let i = base + m;
+                let wx = w * (mc[m] * r[i] - s2 * dr[i]);
+                let wy = w * r[i];
+                let wz = w1 * r[i];
+                sums[0][m] += wx * g[i];
+                sums[1][m] += wx * h[i];
+                sums[2][m] += wy * g[i];
+                sums[3][m] += wy * h[i];
+                sums[4][m] += wz * g[i];
+                sums[5][m] += wz * h[i];
+                if SV {
+                    let (gr, hr) = (seg.g_rate[i], seg.h_rate[i]);
+                    rates[0][m] += wx * gr;
+                    rates[1][m] += wx * hr;
+                    rates[2][m] += wy * gr;
+                    rates[3][m] += wy * hr;
+                    rates[4][m] += wz * gr;
+                    rates[5][m] += wz * hr;
+                }
+            }
+        }
         let (mut x, mut y, mut z) = (0.0, 0.0, 0.0);
         let (mut dx, mut dy, mut dz) = (0.0, 0.0, 0.0);
         let (mut cos_m, mut sin_m) = (1.0, 0.0);
@@ -525,65 +619,16 @@ impl IgrfEpoch {
             if m >= 2 {
                 s_pow *= s;
             }
-            let mf = m as f64;
-            let mc = mf * c;
-            // R_{n−1}, R_{n−2} and their derivatives in c.
-            let (mut r1, mut dr1) = (self.sectoral[m], 0.0);
-            let (mut r2, mut dr2) = (0.0, 0.0);
-            let (mut xg, mut xh, mut yg, mut yh, mut zg, mut zh) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-            let (mut sxg, mut sxh, mut syg, mut syh, mut szg, mut szh) =
-                (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-            for n in m..=NMAX {
-                let i = index(n, m);
-                let (r, dr) = if n == m {
-                    (r1, dr1)
-                } else {
-                    let (a, b) = (self.rec_a[i], self.rec_b[i]);
-                    let r = a * c * r1 - b * r2;
-                    let dr = a * (r1 + c * dr1) - b * dr2;
-                    r2 = r1;
-                    dr2 = dr1;
-                    r1 = r;
-                    dr1 = dr;
-                    (r, dr)
-                };
-                if n == 0 {
-                    continue;
-                }
-                let w = radial[n];
-                let qx = if m == 0 { -dr } else { mc * r - s2 * dr };
-                let wx = w * qx;
-                let wy = w * r;
-                let wz = wy * (n as f64 + 1.0);
-                let g_rate = seg.g_rate[i];
-                let h_rate = seg.h_rate[i];
-                let g = seg.g0[i] + dt * g_rate;
-                let h = seg.h0[i] + dt * h_rate;
-                xg += wx * g;
-                xh += wx * h;
-                yg += wy * g;
-                yh += wy * h;
-                zg += wz * g;
-                zh += wz * h;
-                if SV {
-                    sxg += wx * g_rate;
-                    sxh += wx * h_rate;
-                    syg += wy * g_rate;
-                    syh += wy * h_rate;
-                    szg += wz * g_rate;
-                    szh += wz * h_rate;
-                }
-            }
             let fx = if m == 0 { s } else { s_pow };
-            let fy = mf * s_pow;
+            let fy = m as f64 * s_pow;
             let fz = if m == 0 { 1.0 } else { s_pow * s };
-            x += fx * (xg * cos_m + xh * sin_m);
-            y += fy * (yg * sin_m - yh * cos_m);
-            z -= fz * (zg * cos_m + zh * sin_m);
+            x += fx * (sums[0][m] * cos_m + sums[1][m] * sin_m);
+            y += fy * (sums[2][m] * sin_m - sums[3][m] * cos_m);
+            z -= fz * (sums[4][m] * cos_m + sums[5][m] * sin_m);
             if SV {
-                dx += fx * (sxg * cos_m + sxh * sin_m);
-                dy += fy * (syg * sin_m - syh * cos_m);
-                dz -= fz * (szg * cos_m + szh * sin_m);
+                dx += fx * (rates[0][m] * cos_m + rates[1][m] * sin_m);
+                dy += fy * (rates[2][m] * sin_m - rates[3][m] * cos_m);
+                dz -= fz * (rates[4][m] * cos_m + rates[5][m] * sin_m);
             }
         }
         (Vector3::new(x, y, z), Vector3::new(dx, dy, dz))
