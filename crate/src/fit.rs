@@ -489,7 +489,13 @@ fn excitation_message(e: &Excitation, refused: bool) -> String {
     let d = e.weakest_direction_body;
     let axis = ["x", "y", "z"][d.iamax()];
     let single_axis = e.eigenvalues[1] > 20.0 * e.lambda_min.max(1e-12);
-    let motion = if single_axis {
+    // A variance of 1e-3 in the unit direction is about 2° of rotation in every direction.
+    let motion = if e.eigenvalues[2] < 1e-3 {
+        let spread_deg = e.eigenvalues[2].sqrt().asin().to_degrees();
+        format!(
+            "the attitude hardly changes during the log (the reference direction moves by about {spread_deg:.1}° in the body frame; was the vehicle standing still?)"
+        )
+    } else if single_axis {
         format!(
             "the attitudes rotate about nearly one axis (the reference direction never leaves a plane normal to body [{:.2}, {:.2}, {:.2}], close to body {axis})",
             d.x, d.y, d.z
@@ -497,9 +503,20 @@ fn excitation_message(e: &Excitation, refused: bool) -> String {
     } else {
         "the attitudes cover only a small patch of directions".to_string()
     };
+    let still = e.eigenvalues[2] < 1e-3;
+    let which = if single_axis && !still {
+        "three of the twelve parameters"
+    } else {
+        "the twelve parameters"
+    };
+    let advice = if still {
+        "Record while the vehicle turns through all headings and pitches and rolls by ±10° or more (figure-eights, banked turns, or a platform tilted on a ramp)"
+    } else {
+        "Add rotation about another axis: pitch and roll the vehicle by ±10° or more while turning (figure-eights, banked turns, or tilting the platform on a ramp)"
+    };
     if refused {
         format!(
-            "insufficient excitation: {motion}, so three of the twelve parameters cannot be separated (λ_min = {:.2e}, needs at least {:.1e}). Add rotation about another axis: pitch and roll the vehicle by ±10° or more while turning (figure-eights, banked turns, or tilting the platform on a ramp), then fit again",
+            "insufficient excitation: {motion}, so {which} cannot be separated (λ_min = {:.2e}, needs at least {:.1e}). {advice}, then fit again",
             e.lambda_min, e.reject_below
         )
     } else {

@@ -253,12 +253,21 @@ pub fn fit_log(
     plot_buckets: usize,
 ) -> Result<(Report, Series)> {
     let options = settings.options()?;
+    // A magnetometer whose axes do not match the attitude is worth saying even when the fit is
+    // refused for another reason, so the check runs first and rides along with any refusal.
+    let inclination = inclination_check(log, field);
     let fitted = fit::fit(
         &log.mag_body_nt,
         &log.q_ned_from_body,
         fit_reference(field),
         &options,
-    )?;
+    )
+    .map_err(|mut e| {
+        if let Some(note) = &inclination {
+            e.message = format!("{}. Also: {note}", e.message);
+        }
+        e
+    })?;
     let model = Model {
         l: fitted.l,
         p_nt: fitted.p_nt,
@@ -275,7 +284,7 @@ pub fn fit_log(
             ));
         }
     }
-    warnings.extend(inclination_check(log, field));
+    warnings.extend(inclination);
 
     let scores = before_after(&model, &log.mag_body_nt, &log.q_ned_from_body, reference_at);
     let baseline_result = ellipsoid::fit_ellipsoid(&log.mag_body_nt, mean_f_nt).map(|e| {

@@ -377,3 +377,24 @@ fn ellipsoid_baseline_gets_the_magnitude_but_not_the_vector() {
     assert!(per_component(&rotated) < 10.0);
     assert!((scores.rotation_angle_rad.unwrap().to_degrees() - 1.377).abs() < 0.05);
 }
+
+#[test]
+fn a_vehicle_standing_still_is_told_so() {
+    let s = Scenario {
+        trajectory: Trajectory::Headings { tilt_rad: 0.0 },
+        samples: 24,
+        ..Scenario::default()
+    };
+    // Only the first pose (heading 0, level) with its attitude noise: one attitude held still.
+    let sim = simulate(&Scenario { samples: 400, ..s });
+    let n = 16;
+    let err = fit(
+        &sim.log.mag_body_nt[..n],
+        &sim.log.q_ned_from_body[..n],
+        Reference::Constant(sim.scenario.reference_ned_nt),
+        &FitOptions::default(),
+    )
+    .unwrap_err();
+    assert_eq!(err.kind, ErrorKind::InsufficientExcitation);
+    assert!(err.message.contains("standing still"), "{err}");
+}
