@@ -1,21 +1,1059 @@
-//! (being written)
+//! ArduPilot DataFlash (`.bin`) through the `ardupilot-binlog` crate, with the units and
+//! multipliers of `FMTU`/`MULT` applied here (the crate does not) and the onboard compass
+//! calibration undone.
+//!
+//! Messages used:
+//! - magnetometer: `MAG` (instanced by `I` in newer logs), `MAG2`, `MAG3` (older logs); fields
+//!   `MagX/Y/Z` (milligauss: unit `G` × multiplier `C`), `OfsX/Y/Z`, `MOfsX/Y/Z`, `Health`;
+//! - attitude: `ATT` (Roll, Pitch, Yaw in degrees; the default), `AHR2` (Q1..Q4 when present,
+//!   else Roll/Pitch/Yaw), `NKQ1`/`NKQ2`/`XKQ*` (Q1..Q4: Hamilton w, x, y, z, body → NED);
+//! - position: `GPS` (Status ≥ 3, Lat/Lng, Alt above mean sea level), else `POS`, else `ORGN`;
+//!   UTC from `GPS.GWk`/`GMS` with the leap seconds removed;
+//! - regressors: `BAT.Curr` (or `CURR.Curr`), amperes;
+//! - parameters: `PARM`.
+//!
+//! Calibration. `AP_Compass` rotates the raw sample into the body frame (driver rotation,
+//! `COMPASS_ORIENTn` for external compasses, `AHRS_ORIENTATION` for internal ones), then corrects
+//! it: `logged = M · s · (r + ofs) + mot`, with `ofs` the offsets (`COMPASS_OFSn_*`, also logged
+//! per sample as `OfsX..`), `s` the scale (`COMPASS_SCALEn`, 1 when absent or 0), `M` the symmetric
+//! matrix of `COMPASS_DIAn_*` (diagonal; 1 when all zero) and `COMPASS_ODIn_*` (off-diagonal),
+//! and `mot` the motor compensation (logged per sample as `MOfsX..`). The reader undoes it as
+//! `r = M⁻¹ (logged − mot) / s − ofs`, keeping the orientation applied so the body frame stays
+//! the vehicle's FRD, and reports the parameters in [`Log::onboard_calibration`] and the
+//! provenance. Instance `n` uses parameter suffix `""`, `2`, `3` for instances 0, 1, 2.
+//!
+//! Bad input: FMT definitions the crate cannot survive (a length below the 3-byte header, or a
+//! redefinition of FMT itself) are blanked out before parsing, and the reader reports when it
+//! stopped before the end of the file.
+//!
+//! Reference: ArduPilot `libraries/AP_Compass/AP_Compass_Backend.cpp` (`rotate_field`,
+//! `correct_field`) and `libraries/AP_Logger/LogStructure.h` (units and multipliers).
 
-use super::inspect::Inspection;
-use super::{Format, Log, ReadOptions};
+use std::collections::BTreeMap;
+use std::io::Read;
+
+use ardupilot_binlog::{Entry, FieldValue, Reader};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+use super::inspect::{Inspection, PositionSummary, Source, Stream};
+use super::{
+    align, frames, units, Firmware, Format, Geodetic, Log, OnboardCalibration, ReadOptions,
+    Regressor,
+};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
-pub fn read(_bytes: &[u8], file_name: &str, _options: &ReadOptions) -> Result<Parsed<Log>> {
-    Err(Error::new(
-        ErrorKind::Format,
-        format!("{file_name}: this reader is not written yet"),
-    ))
+const MILLIGAUSS_NT: f64 = 100.0;
+
+/// Counts the bytes the crate's reader consumed.
+struct Counting<'a> {
+    bytes: &'a [u8],
+    pos: usize,
 }
 
+impl Read for Counting<'_> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = buf.len().min(self.bytes.len() - self.pos);
+        buf[..n].copy_from_slice(&self.bytes[self.pos..self.pos + n]);
+        self.pos += n;
+        Ok(n)
+    }
+}
+
+/// The default multipliers of ArduPilot's `MULT` ids.
+fn default_multiplier(id: char) -> Option<f64> {
+    Some(match id {
+        '2' => 1e2,
+        '1' => 1e1,
+        '0' => 1.0,
+        'A' => 1e-1,
+        'B' => 1e-2,
+        'C' => 1e-3,
+        'D' => 1e-4,
+        'E' => 1e-5,
+        'F' => 1e-6,
+        'G' => 1e-7,
+        'I' => 1e-9,
+        '!' => 3.6,
+        '/' => 3600.0,
+        _ => return None,
+    })
+}
+
+/// A message type's decoded columns.
+#[derive(Debug, Default, Clone)]
+struct Series {
+    labels: Vec<String>,
+    /// The format characters, one per label.
+    format: Vec<char>,
+    t_s: Vec<f64>,
+    /// Values per label, scaled by FMTU multipliers where known.
+    cols: Vec<Vec<f64>>,
+}
+
+impl Series {
+    fn col(&self, label: &str) -> Option<&Vec<f64>> {
+        self.labels
+            .iter()
+            .position(|l| l == label)
+            .map(|i| &self.cols[i])
+    }
+}
+
+#[derive(Default)]
+struct Collected {
+    /// By message name and instance (`I` field, 0 when absent).
+    series: BTreeMap<(String, u8), Series>,
+    counts: BTreeMap<String, usize>,
+    params: BTreeMap<String, f64>,
+    param_changes: Vec<String>,
+    /// Multiplier ids per message type id.
+    fmtu: BTreeMap<u8, (String, String)>,
+    mult: BTreeMap<char, f64>,
+    /// Message types that did not have units when their first sample came.
+    no_units: Vec<String>,
+    messages: usize,
+    firmware: Option<String>,
+}
+
+/// The message types decoded into series (everything is counted).
+const WANTED: &[&str] = &[
+    "MAG", "MAG2", "MAG3", "ATT", "AHR2", "NKQ1", "NKQ2", "NKQ", "XKQ", "XKQ1", "XKQ2", "XKQ3",
+    "GPS", "GPS2", "POS", "ORGN", "BAT", "BAT2", "CURR",
+];
+
+fn sanitize(bytes: &[u8], warnings: &mut Vec<Warning>) -> Option<Vec<u8>> {
+    let mut bad: Vec<usize> = Vec::new();
+    let mut i = 0;
+    while i + 3 + 2 <= bytes.len() {
+        if bytes[i] == 0xA3 && bytes[i + 1] == 0x95 && bytes[i + 2] == 0x80 {
+            let ty = bytes[i + 3];
+            let len = bytes[i + 4];
+            if len < 3 || ty == 0x80 && len != 89 {
+                bad.push(i);
+            }
+        }
+        i += 1;
+    }
+    if bad.is_empty() {
+        return None;
+    }
+    warnings.push(Warning::at(
+        format!("byte {}", bad[0]),
+        format!(
+            "{} FMT definition(s) with an impossible length were ignored (a damaged file?)",
+            bad.len()
+        ),
+    ));
+    let mut copy = bytes.to_vec();
+    for b in bad {
+        copy[b] = 0;
+    }
+    Some(copy)
+}
+
+fn value_f64(v: &FieldValue) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
+    if bytes.len() < 3 || bytes[0] != 0xA3 || bytes[1] != 0x95 {
+        return Err(Error::new(
+            ErrorKind::Format,
+            "not a DataFlash log: the file does not start with the bytes A3 95",
+        ));
+    }
+    let sanitized = sanitize(bytes, warnings);
+    let data: &[u8] = sanitized.as_deref().unwrap_or(bytes);
+    let mut c = Collected::default();
+    let mut counting = Counting {
+        bytes: data,
+        pos: 0,
+    };
+    let mut errors = 0usize;
+    {
+        let mut reader = Reader::new(&mut counting);
+        let mut format_chars: BTreeMap<u8, Vec<char>> = BTreeMap::new();
+        while let Some(item) = reader.next() {
+            let entry: Entry = match item {
+                Ok(e) => e,
+                Err(_) => {
+                    errors += 1;
+                    continue;
+                }
+            };
+            let chars = format_chars.entry(entry.msg_type).or_insert_with(|| {
+                reader
+                    .formats()
+                    .get(&entry.msg_type)
+                    .map(|f| f.format.chars().collect())
+                    .unwrap_or_default()
+            });
+            c.messages += 1;
+            *c.counts.entry(entry.name.clone()).or_insert(0) += 1;
+            match entry.name.as_str() {
+                "FMTU" => {
+                    let ty = entry.get_f64("FmtType").unwrap_or(-1.0);
+                    if (0.0..256.0).contains(&ty) {
+                        c.fmtu.insert(
+                            ty as u8,
+                            (
+                                entry.get_str("UnitIds").unwrap_or("").to_string(),
+                                entry.get_str("MultIds").unwrap_or("").to_string(),
+                            ),
+                        );
+                    }
+                    continue;
+                }
+                "MULT" => {
+                    if let (Some(id), Some(m)) = (entry.get_f64("Id"), entry.get_f64("Mult")) {
+                        if let Some(ch) = char::from_u32(id as u32) {
+                            c.mult.insert(ch, m);
+                        }
+                    }
+                    continue;
+                }
+                "PARM" => {
+                    if let (Some(n), Some(v)) = (entry.get_str("Name"), entry.get_f64("Value")) {
+                        match c.params.get(n) {
+                            Some(old) if *old != v => {
+                                if n.starts_with("COMPASS_")
+                                    && c.series.contains_key(&("MAG".to_string(), 0))
+                                {
+                                    c.param_changes.push(format!("{n} {old} → {v}"));
+                                }
+                            }
+                            Some(_) => {}
+                            None => {
+                                c.params.insert(n.to_string(), v);
+                            }
+                        }
+                    }
+                    continue;
+                }
+                "MSG" => {
+                    if c.firmware.is_none() {
+                        if let Some(m) = entry.get_str("Message") {
+                            if m.starts_with("Ardu") || m.contains(" V") {
+                                c.firmware = Some(m.to_string());
+                            }
+                        }
+                    }
+                    continue;
+                }
+                _ => {}
+            }
+            if !WANTED.contains(&entry.name.as_str()) {
+                continue;
+            }
+            let instance = entry
+                .get_f64("I")
+                .filter(|v| (0.0..16.0).contains(v))
+                .unwrap_or(0.0) as u8;
+            let key = (entry.name.clone(), instance);
+            let fmtu = c.fmtu.get(&entry.msg_type).cloned();
+            let s = c.series.entry(key).or_insert_with(|| Series {
+                labels: entry.labels().to_vec(),
+                cols: vec![Vec::new(); entry.labels().len()],
+                ..Series::default()
+            });
+            if s.format.is_empty() {
+                s.format = chars.clone();
+                if fmtu.is_none() {
+                    c.no_units.push(entry.name.clone());
+                }
+            }
+            if s.cols.len() != entry.len() {
+                continue;
+            }
+            let t = entry
+                .timestamp_usec
+                .map(|t| t as f64 * 1e-6)
+                .unwrap_or(f64::NAN);
+            s.t_s.push(t);
+            for (k, v) in entry.values().iter().enumerate() {
+                let mut x = value_f64(v);
+                if let Some((_, mults)) = &fmtu {
+                    if let Some(id) = mults.chars().nth(k) {
+                        // The standard ids are exact decimals; MULT messages carry them as
+                        // float32 (0.0099999998), so they are used only for other ids. '-' and '?'
+                        // (and a multiplier of 0) mean "no multiplier".
+                        let m = default_multiplier(id)
+                            .or_else(|| c.mult.get(&id).copied())
+                            .filter(|m| *m != 0.0 && id != '-' && id != '?');
+                        if let Some(m) = m {
+                            // c/C/e/E arrive from the crate divided by 100 already.
+                            let centi = matches!(s.format.get(k), Some('c' | 'C' | 'e' | 'E'));
+                            x = if centi { x * 100.0 * m } else { x * m };
+                        }
+                    }
+                }
+                s.cols[k].push(x);
+            }
+        }
+    }
+    if c.messages == 0 {
+        return Err(Error::new(
+            ErrorKind::Format,
+            "the DataFlash file holds no readable message (no FMT definitions were found)",
+        ));
+    }
+    if counting.pos < data.len() {
+        warnings.push(Warning::at(
+            format!("byte {}", counting.pos),
+            format!(
+                "the DataFlash reader stopped here after too many damaged messages; the last {} \
+                 bytes were not read",
+                data.len() - counting.pos
+            ),
+        ));
+    }
+    if errors > 0 {
+        warnings.push(Warning::new(format!(
+            "{errors} DataFlash messages could not be decoded and were skipped"
+        )));
+    }
+    if !c.param_changes.is_empty() {
+        warnings.push(Warning::new(format!(
+            "compass parameters changed during the log ({}); the first values are used",
+            c.param_changes.join(", ")
+        )));
+    }
+    Ok(c)
+}
+
+/// Magnetometer candidates: (message, instance, description, valid samples).
+fn mag_candidates(c: &Collected) -> Vec<(String, u8, String, usize)> {
+    let mut out = Vec::new();
+    for ((name, inst), s) in &c.series {
+        if !name.starts_with("MAG") {
+            continue;
+        }
+        let (Some(x), Some(y), Some(z)) = (s.col("MagX"), s.col("MagY"), s.col("MagZ")) else {
+            continue;
+        };
+        let health = s.col("Health");
+        let valid = (0..x.len())
+            .filter(|&i| {
+                x[i].is_finite()
+                    && y[i].is_finite()
+                    && z[i].is_finite()
+                    && (x[i] != 0.0 || y[i] != 0.0 || z[i] != 0.0)
+            })
+            .count();
+        let healthy = health
+            .map(|h| h.iter().filter(|v| **v != 0.0).count())
+            .unwrap_or(valid);
+        out.push((
+            name.clone(),
+            *inst,
+            format!("{} of {} samples healthy", healthy.min(valid), x.len()),
+            valid,
+        ));
+    }
+    out.sort_by_key(|(n, i, _, _)| (n.clone(), *i));
+    out
+}
+
+fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<(String, u8)> {
+    let cands = mag_candidates(c);
+    if cands.is_empty() {
+        return Err(Error::invalid(format!(
+            "the DataFlash log has no MAG messages with MagX/MagY/MagZ; it has: {}",
+            c.counts
+                .iter()
+                .map(|(n, k)| format!("{n} ({k})"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    let list = || {
+        cands
+            .iter()
+            .map(|(n, i, _, k)| format!("{n}:{i} ({k} samples)"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match options.mag_instance.as_deref().map(str::trim) {
+        None => {
+            // The first healthy one.
+            let pick = cands
+                .iter()
+                .find(|(_, _, d, k)| *k > 0 && !d.starts_with("0 of"))
+                .unwrap_or(&cands[0]);
+            Ok((pick.0.clone(), pick.1))
+        }
+        Some(want) => {
+            let (name, inst) = match want.split_once(':') {
+                Some((n, i)) => (n.to_ascii_uppercase(), i.parse::<u8>().ok()),
+                None => match want.parse::<u8>() {
+                    // A bare number is an instance: MAG:n in new logs, MAG/MAG2/MAG3 in old ones.
+                    Ok(i) => {
+                        if cands.iter().any(|(n, k, _, _)| n == "MAG" && *k == i) {
+                            ("MAG".to_string(), Some(i))
+                        } else {
+                            (
+                                if i == 0 {
+                                    "MAG".to_string()
+                                } else {
+                                    format!("MAG{}", i + 1)
+                                },
+                                Some(0),
+                            )
+                        }
+                    }
+                    Err(_) => (want.to_ascii_uppercase(), None),
+                },
+            };
+            cands
+                .iter()
+                .find(|(n, i, _, _)| *n == name && inst.map(|k| k == *i).unwrap_or(true))
+                .map(|(n, i, _, _)| (n.clone(), *i))
+                .ok_or_else(|| {
+                    Error::invalid(format!(
+                        "--mag-instance {want}: no such magnetometer; the log has: {}",
+                        list()
+                    ))
+                })
+        }
+    }
+}
+
+/// The compass instance index (0, 1, 2) of a MAG message.
+fn compass_index(name: &str, inst: u8) -> usize {
+    match name {
+        "MAG2" => 1,
+        "MAG3" => 2,
+        _ => inst as usize,
+    }
+}
+
+/// The calibration parameters of compass `k`.
+fn ardupilot_calibration(
+    params: &BTreeMap<String, f64>,
+    k: usize,
+) -> (OnboardCalibration, Matrix3<f64>, f64, Vector3<f64>) {
+    let sfx = if k == 0 {
+        String::new()
+    } else {
+        (k + 1).to_string()
+    };
+    let mut used = BTreeMap::new();
+    let mut get = |name: String, default: f64| {
+        let v = params.get(&name).copied();
+        if let Some(v) = v {
+            used.insert(name, v);
+        }
+        v.unwrap_or(default)
+    };
+    let ofs = Vector3::new(
+        get(format!("COMPASS_OFS{sfx}_X"), 0.0),
+        get(format!("COMPASS_OFS{sfx}_Y"), 0.0),
+        get(format!("COMPASS_OFS{sfx}_Z"), 0.0),
+    );
+    let mut dia = Vector3::new(
+        get(format!("COMPASS_DIA{sfx}_X"), 1.0),
+        get(format!("COMPASS_DIA{sfx}_Y"), 1.0),
+        get(format!("COMPASS_DIA{sfx}_Z"), 1.0),
+    );
+    if dia == Vector3::zeros() {
+        dia = Vector3::new(1.0, 1.0, 1.0);
+    }
+    let odi = Vector3::new(
+        get(format!("COMPASS_ODI{sfx}_X"), 0.0),
+        get(format!("COMPASS_ODI{sfx}_Y"), 0.0),
+        get(format!("COMPASS_ODI{sfx}_Z"), 0.0),
+    );
+    let mut scale = get(format!("COMPASS_SCALE{sfx}"), 1.0);
+    if !(scale > 0.0) {
+        scale = 1.0;
+    }
+    let orient = params.get(&format!("COMPASS_ORIENT{sfx}")).copied();
+    if let Some(o) = orient {
+        used.insert(format!("COMPASS_ORIENT{sfx}"), o);
+    }
+    for n in [
+        "COMPASS_EXTERNAL".to_string(),
+        format!("COMPASS_EXTERN{}", k + 1),
+        "AHRS_ORIENTATION".to_string(),
+        format!("COMPASS_MOTCT"),
+    ] {
+        if let Some(v) = params.get(&n) {
+            used.insert(n, *v);
+        }
+    }
+    let m = Matrix3::new(
+        dia.x, odi.x, odi.y, odi.x, dia.y, odi.z, odi.y, odi.z, dia.z,
+    );
+    let cal = OnboardCalibration {
+        firmware: Firmware::ArduPilot,
+        source: format!("COMPASS_*{sfx}"),
+        offsets_nt: [
+            ofs.x * MILLIGAUSS_NT,
+            ofs.y * MILLIGAUSS_NT,
+            ofs.z * MILLIGAUSS_NT,
+        ],
+        matrix: [
+            [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+            [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+            [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+        ],
+        scale,
+        motor_compensation_removed: false,
+        orientation: orient.map(|o| o as i64),
+        parameters: used,
+    };
+    (cal, m, scale, ofs)
+}
+
+/// Read a DataFlash file into a [`Log`].
+pub fn read(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Log>> {
+    let mut warnings = Vec::new();
+    let c = collect(bytes, &mut warnings)?;
+    let log = build_log(&c, file_name, options, &mut warnings)?;
+    Ok(Parsed {
+        value: log,
+        warnings,
+    })
+}
+
+/// Attitude samples (time, q) from the chosen source.
+fn attitude(
+    c: &Collected,
+    options: &ReadOptions,
+) -> Result<(String, Vec<f64>, Vec<UnitQuaternion<f64>>)> {
+    let available: Vec<String> = c
+        .series
+        .keys()
+        .filter(|(n, _)| {
+            matches!(n.as_str(), "ATT" | "AHR2") || n.starts_with("NKQ") || n.starts_with("XKQ")
+        })
+        .map(|(n, i)| {
+            if *i == 0 {
+                n.clone()
+            } else {
+                format!("{n}:{i}")
+            }
+        })
+        .collect();
+    let want = options
+        .attitude_source
+        .clone()
+        .unwrap_or_else(|| "ATT".to_string());
+    let (name, inst) = match want.split_once(':') {
+        Some((n, i)) => (n.to_ascii_uppercase(), i.parse::<u8>().unwrap_or(0)),
+        None => (want.to_ascii_uppercase(), 0),
+    };
+    let s = c.series.get(&(name.clone(), inst)).ok_or_else(|| {
+        Error::invalid(format!(
+            "the DataFlash log has no {want} messages for the attitude; attitude sources in it: {}; choose one with --attitude-source",
+            if available.is_empty() { "none".to_string() } else { available.join(", ") }
+        ))
+    })?;
+    let d = std::f64::consts::PI / 180.0;
+    let mut t = Vec::new();
+    let mut q = Vec::new();
+    let quat = [s.col("Q1"), s.col("Q2"), s.col("Q3"), s.col("Q4")];
+    let euler = [s.col("Roll"), s.col("Pitch"), s.col("Yaw")];
+    for i in 0..s.t_s.len() {
+        let qi = if let [Some(a), Some(b), Some(cc), Some(dd)] = quat {
+            frames::q_from_components(a[i], b[i], cc[i], dd[i])
+        } else if let [Some(r), Some(p), Some(y)] = euler {
+            (r[i].is_finite() && p[i].is_finite() && y[i].is_finite())
+                .then(|| frames::q_from_aerospace(r[i] * d, p[i] * d, y[i] * d))
+        } else {
+            None
+        };
+        if let Some(qi) = qi {
+            if s.t_s[i].is_finite() && t.last().map(|l| s.t_s[i] > *l).unwrap_or(true) {
+                t.push(s.t_s[i]);
+                q.push(qi);
+            }
+        }
+    }
+    let what = if quat.iter().all(|x| x.is_some()) {
+        format!("{name}.Q1..Q4 (Hamilton w, x, y, z, body → NED)")
+    } else {
+        format!("{name}.Roll/Pitch/Yaw (degrees, z-y-x, NED)")
+    };
+    Ok((what, t, q))
+}
+
+fn build_log(
+    c: &Collected,
+    file_name: &str,
+    options: &ReadOptions,
+    warnings: &mut Vec<Warning>,
+) -> Result<Log> {
+    let (name, inst) = choose_mag(c, options)?;
+    let s = &c.series[&(name.clone(), inst)];
+    let mut provenance = vec![format!(
+        "{file_name}: ArduPilot DataFlash{}, {} messages",
+        c.firmware
+            .as_ref()
+            .map(|f| format!(" ({f})"))
+            .unwrap_or_default(),
+        c.messages
+    )];
+    if c.no_units.iter().any(|n| n.starts_with("MAG")) {
+        warnings.push(Warning::at(
+            format!("message {name}"),
+            "the log has no FMTU units for the magnetometer; MagX/Y/Z are read as milligauss (ArduPilot's unit)",
+        ));
+    }
+    let (Some(mx), Some(my), Some(mz)) = (s.col("MagX"), s.col("MagY"), s.col("MagZ")) else {
+        return Err(Error::invalid(format!(
+            "message {name} has no MagX/MagY/MagZ fields"
+        )));
+    };
+    // With FMTU, MagX is in gauss after the multiplier; without, in milligauss.
+    let fmtu_applied = !c.no_units.contains(&name);
+    let to_nt = if fmtu_applied { 1e5 } else { MILLIGAUSS_NT };
+    let ofs_cols = [s.col("OfsX"), s.col("OfsY"), s.col("OfsZ")];
+    let mofs_cols = [s.col("MOfsX"), s.col("MOfsY"), s.col("MOfsZ")];
+    let k = compass_index(&name, inst);
+    let (mut cal, m, scale, ofs_param) = ardupilot_calibration(&c.params, k);
+    let m_inv = m.try_inverse().unwrap_or_else(|| {
+        warnings.push(Warning::new(format!(
+            "the compass matrix {} is singular; it is not undone",
+            cal.source
+        )));
+        Matrix3::identity()
+    });
+    let undo = !options.keep_onboard_calibration;
+    let sfx = if k == 0 {
+        String::new()
+    } else {
+        (k + 1).to_string()
+    };
+    let has_ofs_params = c.params.contains_key(&format!("COMPASS_OFS{sfx}_X"));
+    let mut t = Vec::new();
+    let mut mag = Vec::new();
+    let mut mot_removed = false;
+    let mut logged_ofs_used = false;
+    for i in 0..s.t_s.len() {
+        let v = Vector3::new(mx[i], my[i], mz[i]) * to_nt;
+        if !(v.iter().all(|x| x.is_finite()) && s.t_s[i].is_finite()) || v == Vector3::zeros() {
+            continue;
+        }
+        let out = if undo {
+            let mot = match mofs_cols {
+                [Some(a), Some(b), Some(cc)] => {
+                    mot_removed = true;
+                    Vector3::new(a[i], b[i], cc[i]) * to_nt
+                }
+                _ => Vector3::zeros(),
+            };
+            // The logged offsets are truncated to whole milligauss; the parameters are exact. The parameters
+            // are used unless the logged ones differ by more than the truncation (a calibration
+            // changed during the log).
+            let ofs = match ofs_cols {
+                [Some(a), Some(b), Some(cc)] => {
+                    let logged = Vector3::new(a[i], b[i], cc[i]) * to_nt;
+                    let param = ofs_param * MILLIGAUSS_NT;
+                    if has_ofs_params && (logged - param).amax() <= 1.01 * MILLIGAUSS_NT {
+                        param
+                    } else {
+                        logged_ofs_used = true;
+                        logged
+                    }
+                }
+                _ => ofs_param * MILLIGAUSS_NT,
+            };
+            m_inv * (v - mot) / scale - ofs
+        } else {
+            v
+        };
+        t.push(s.t_s[i]);
+        mag.push(out);
+    }
+    // Sort by time (MAG messages are written in order, but be safe).
+    let mut order: Vec<usize> = (0..t.len()).collect();
+    order.sort_by(|&a, &b| t[a].total_cmp(&t[b]));
+    let t: Vec<f64> = order.iter().map(|&i| t[i]).collect();
+    let mag: Vec<Vector3<f64>> = order.iter().map(|&i| mag[i]).collect();
+    let mut onboard = None;
+    if undo {
+        cal.motor_compensation_removed = mot_removed;
+        if let ([Some(a), Some(b), Some(cc)], true) = (ofs_cols, logged_ofs_used || !has_ofs_params)
+        {
+            // Report the logged offsets when they are what was applied.
+            let last = a.len().saturating_sub(1);
+            if !a.is_empty() {
+                cal.offsets_nt = [a[last] * to_nt, b[last] * to_nt, cc[last] * to_nt];
+            }
+        }
+        provenance.push(format!(
+            "magnetometer: {name}{} (logged after the onboard calibration) with the calibration undone: raw = M⁻¹ (logged − motor) / scale − offsets, offsets {:.0}, {:.0}, {:.0} nT ({}), M diagonal {:.4}, {:.4}, {:.4}, off-diagonal {:.4}, {:.4}, {:.4} ({}DIA/ODI), scale {:.4}, motor compensation {}; orientation {} stays applied (body = FRD)",
+            if inst > 0 { format!(":{inst}") } else { String::new() },
+            cal.offsets_nt[0], cal.offsets_nt[1], cal.offsets_nt[2],
+            if logged_ofs_used { "logged OfsX/Y/Z per sample, as they differ from the parameters" } else { "COMPASS_OFS parameters, matching the logged OfsX/Y/Z" },
+            m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(0, 2)], m[(1, 2)],
+            cal.source.trim_end_matches('*').replace('*', ""),
+            cal.scale,
+            if mot_removed { "removed per sample (logged MOfsX/Y/Z)" } else { "not logged, not removed" },
+            cal.orientation.map(|o| o.to_string()).unwrap_or_else(|| "(parameter not logged)".into())
+        ));
+        onboard = Some(cal);
+    } else {
+        provenance.push(format!(
+            "magnetometer: {name} with the onboard calibration kept (as asked)"
+        ));
+    }
+    provenance.push(format!(
+        "magnetometer samples: {} at {:.2} Hz",
+        t.len(),
+        align::rate_hz(&t).unwrap_or(f64::NAN)
+    ));
+
+    // Attitude.
+    let (what, att_t, att_q) = attitude(c, options)?;
+    provenance.push(format!(
+        "attitude: {what}, {} samples at {:.1} Hz",
+        att_t.len(),
+        align::rate_hz(&att_t).unwrap_or(f64::NAN)
+    ));
+    let max_gap = options
+        .max_gap_s
+        .unwrap_or_else(|| align::default_max_gap_s(&att_t));
+    let q_at = align::interp_quat(&att_t, &att_q, &t, max_gap);
+    let mut keep: Vec<bool> = q_at.iter().map(|q| q.is_some()).collect();
+    let cut = keep.iter().filter(|k| !**k).count();
+    if cut > 0 {
+        warnings.push(Warning::new(format!(
+            "{cut} of {} magnetometer samples have no attitude within {max_gap:.3} s on both sides and are dropped",
+            t.len()
+        )));
+    }
+
+    // Position and UTC.
+    let d = std::f64::consts::PI / 180.0;
+    let mut position = None;
+    let mut utc = None;
+    if let Some(g) = c.series.get(&("GPS".to_string(), 0)) {
+        let (lat, lng, alt, st) = (g.col("Lat"), g.col("Lng"), g.col("Alt"), g.col("Status"));
+        if let (Some(lat), Some(lng), Some(alt)) = (lat, lng, alt) {
+            let mut gt = Vec::new();
+            let mut la = Vec::new();
+            let mut lo = Vec::new();
+            let mut h = Vec::new();
+            let mut utc_off = Vec::new();
+            let wk = g.col("GWk");
+            let ms = g.col("GMS");
+            for i in 0..g.t_s.len() {
+                let ok = st.map(|s| s[i] >= 3.0).unwrap_or(true)
+                    && lat[i] != 0.0
+                    && g.t_s[i].is_finite();
+                if !ok || gt.last().map(|l| g.t_s[i] <= *l).unwrap_or(false) {
+                    continue;
+                }
+                // Lat/Lng are degrees after the multiplier (1e-7) or raw integers without FMTU.
+                let scale = if lat[i].abs() > 1000.0 { 1e-7 } else { 1.0 };
+                gt.push(g.t_s[i]);
+                la.push(lat[i] * scale * d);
+                lo.push(lng[i] * scale * d);
+                h.push(alt[i]);
+                if let (Some(wk), Some(ms)) = (wk, ms) {
+                    if wk[i] > 1000.0 {
+                        utc_off.push(units::gps_to_unix_s(wk[i], ms[i]) - g.t_s[i]);
+                    }
+                }
+            }
+            if !gt.is_empty() {
+                let gap = options
+                    .max_gap_s
+                    .unwrap_or(5.0)
+                    .max(align::default_max_gap_s(&gt));
+                let a = align::interp_scalar(&gt, &la, &t, gap);
+                let b = align::interp_angle(&gt, &lo, &t, gap);
+                let cc = align::interp_scalar(&gt, &h, &t, gap);
+                let mut held = 0;
+                let pos: Vec<Geodetic> = (0..t.len())
+                    .map(|i| match (a[i], b[i], cc[i]) {
+                        (Some(x), Some(y), Some(z)) => Geodetic {
+                            lat_rad: x,
+                            lon_rad: y,
+                            height_m: z,
+                        },
+                        _ => {
+                            held += 1;
+                            let k = nearest(&gt, t[i]);
+                            Geodetic {
+                                lat_rad: la[k],
+                                lon_rad: lo[k],
+                                height_m: h[k],
+                            }
+                        }
+                    })
+                    .collect();
+                if held > 0 {
+                    warnings.push(Warning::new(format!("{held} magnetometer samples lie outside the GPS fixes; the nearest fix gives their position")));
+                }
+                position = Some(pos);
+                provenance.push(format!("position: GPS, {} fixes with 3D lock, height above mean sea level (2–3 nT from the ellipsoid height)", gt.len()));
+                if !utc_off.is_empty() {
+                    let off = units::median(&utc_off);
+                    utc = Some(t.iter().map(|x| x + off).collect::<Vec<f64>>());
+                    provenance.push(format!(
+                        "UTC from GPS week and milliseconds ({} leap seconds removed): start {}",
+                        units::leap_seconds_at_unix(t.first().copied().unwrap_or(0.0) + off),
+                        units::format_iso8601(t.first().copied().unwrap_or(0.0) + off)
+                    ));
+                }
+            }
+        }
+    }
+    if position.is_none() {
+        for src in ["POS", "ORGN"] {
+            if let Some(p) = c.series.get(&(src.to_string(), 0)) {
+                if let (Some(lat), Some(lng), Some(alt)) =
+                    (p.col("Lat"), p.col("Lng"), p.col("Alt"))
+                {
+                    if let Some(i) = (0..lat.len()).find(|&i| lat[i] != 0.0 && lat[i].is_finite()) {
+                        let scale = if lat[i].abs() > 1000.0 { 1e-7 } else { 1.0 };
+                        let g = Geodetic {
+                            lat_rad: lat[i] * scale * d,
+                            lon_rad: lng[i] * scale * d,
+                            height_m: alt[i],
+                        };
+                        position = Some(vec![g; t.len()]);
+                        provenance.push(format!(
+                            "position: {src} (first valid), held for the whole log"
+                        ));
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    // Battery current.
+    let mut regressors = Vec::new();
+    for src in ["BAT", "CURR"] {
+        if let Some(b) = c.series.get(&(src.to_string(), 0)) {
+            if let Some(cur) = b.col("Curr") {
+                let idx: Vec<usize> = (0..cur.len())
+                    .filter(|&i| cur[i].is_finite() && b.t_s[i].is_finite())
+                    .collect();
+                let bt: Vec<f64> = idx.iter().map(|&i| b.t_s[i]).collect();
+                let bv: Vec<f64> = idx.iter().map(|&i| cur[i]).collect();
+                if bt.len() >= 2 && bt.windows(2).all(|w| w[1] > w[0]) {
+                    let gap = align::default_max_gap_s(&bt).max(options.max_gap_s.unwrap_or(0.0));
+                    let at = align::interp_scalar(&bt, &bv, &t, gap);
+                    if at.iter().filter(|x| x.is_none()).count() * 10 < t.len() {
+                        for (i, a) in at.iter().enumerate() {
+                            if a.is_none() {
+                                keep[i] = false;
+                            }
+                        }
+                        regressors.push(Regressor {
+                            name: "battery_current_a".into(),
+                            values: at.iter().map(|x| x.unwrap_or(f64::NAN)).collect(),
+                        });
+                        provenance.push(format!(
+                            "regressor battery_current_a from {src}.Curr ({} samples)",
+                            bt.len()
+                        ));
+                    }
+                }
+                break;
+            }
+        }
+    }
+    let mut log = Log {
+        time_s: t,
+        mag_body_nt: mag,
+        q_ned_from_body: q_at
+            .into_iter()
+            .map(|q| q.unwrap_or_else(UnitQuaternion::identity))
+            .collect(),
+        reference_ned_nt: None,
+        position,
+        utc_unix_s: utc,
+        regressors,
+        provenance,
+        source_rows: None,
+        onboard_calibration: onboard,
+    };
+    align::retain(&mut log, &keep);
+    align::apply_window(&mut log, options.window_s, warnings)?;
+    Ok(log)
+}
+
+fn nearest(t: &[f64], x: f64) -> usize {
+    match t.binary_search_by(|v| v.total_cmp(&x)) {
+        Ok(k) => k,
+        Err(0) => 0,
+        Err(k) if k >= t.len() => t.len() - 1,
+        Err(k) => {
+            if (t[k] - x).abs() < (x - t[k - 1]).abs() {
+                k
+            } else {
+                k - 1
+            }
+        }
+    }
+}
+
+/// The inspection of a DataFlash file: message counts, the candidates, compass parameters.
 pub fn inspect_streams(
     bytes: &[u8],
     file_name: &str,
-    _options: &ReadOptions,
-    _w: &mut Vec<Warning>,
+    options: &ReadOptions,
+    warnings: &mut Vec<Warning>,
 ) -> Result<Inspection> {
-    Ok(Inspection::empty(file_name, Format::Ulog, bytes.len()))
+    let c = collect(bytes, warnings)?;
+    let mut ins = Inspection::empty(file_name, Format::Dataflash, bytes.len());
+    let mut t_min = f64::INFINITY;
+    let mut t_max = f64::NEG_INFINITY;
+    for (name, count) in &c.counts {
+        let series: Vec<&Series> = c
+            .series
+            .iter()
+            .filter(|((n, _), _)| n == name)
+            .map(|(_, s)| s)
+            .collect();
+        let (first, last, fields) = match series.first() {
+            Some(s) => {
+                let f = s
+                    .t_s
+                    .iter()
+                    .copied()
+                    .filter(|x| x.is_finite())
+                    .fold(f64::INFINITY, f64::min);
+                let l = s
+                    .t_s
+                    .iter()
+                    .copied()
+                    .filter(|x| x.is_finite())
+                    .fold(f64::NEG_INFINITY, f64::max);
+                (
+                    f.is_finite().then_some(f),
+                    l.is_finite().then_some(l),
+                    s.labels.clone(),
+                )
+            }
+            None => (None, None, Vec::new()),
+        };
+        if let (Some(f), Some(l)) = (first, last) {
+            t_min = t_min.min(f);
+            t_max = t_max.max(l);
+        }
+        let rate = match (first, last) {
+            (Some(f), Some(l)) if l > f && *count > 1 => Some((*count - 1) as f64 / (l - f)),
+            _ => None,
+        };
+        ins.streams.push(Stream {
+            name: name.clone(),
+            count: *count,
+            rate_hz: rate,
+            first_s: first,
+            last_s: last,
+            fields,
+        });
+    }
+    if t_min.is_finite() {
+        ins.time_span_s = Some([t_min, t_max]);
+        ins.duration_s = Some(t_max - t_min);
+    }
+    let chosen = choose_mag(&c, options).ok();
+    for (n, i, desc, k) in mag_candidates(&c) {
+        let s = &c.series[&(n.clone(), i)];
+        ins.magnetometers.push(Source {
+            id: if i == 0 {
+                n.clone()
+            } else {
+                format!("{n}:{i}")
+            },
+            description: desc,
+            samples: k,
+            rate_hz: align::rate_hz(&s.t_s),
+            selected: chosen.as_ref() == Some(&(n.clone(), i)),
+        });
+    }
+    let want = options
+        .attitude_source
+        .clone()
+        .unwrap_or_else(|| "ATT".into())
+        .to_ascii_uppercase();
+    for ((n, i), s) in &c.series {
+        if matches!(n.as_str(), "ATT" | "AHR2") || n.starts_with("NKQ") || n.starts_with("XKQ") {
+            let id = if *i == 0 {
+                n.clone()
+            } else {
+                format!("{n}:{i}")
+            };
+            ins.attitude_sources.push(Source {
+                selected: id == want || (*i == 0 && *n == want),
+                id,
+                description: if s.col("Q1").is_some() {
+                    "quaternion Q1..Q4".into()
+                } else {
+                    "Roll/Pitch/Yaw, degrees".into()
+                },
+                samples: s.t_s.len(),
+                rate_hz: align::rate_hz(&s.t_s),
+            });
+        }
+    }
+    for (k, v) in &c.params {
+        if k.starts_with("COMPASS_") || k == "AHRS_ORIENTATION" {
+            ins.parameters.insert(k.clone(), *v);
+        }
+    }
+    if let Some(g) = c.series.get(&("GPS".to_string(), 0)) {
+        if let (Some(lat), Some(lng), Some(alt)) = (g.col("Lat"), g.col("Lng"), g.col("Alt")) {
+            let st = g.col("Status");
+            let valid: Vec<usize> = (0..lat.len())
+                .filter(|&i| st.map(|s| s[i] >= 3.0).unwrap_or(true) && lat[i] != 0.0)
+                .collect();
+            if let Some(&i) = valid.first() {
+                let scale = if lat[i].abs() > 1000.0 { 1e-7 } else { 1.0 };
+                ins.position = Some(PositionSummary {
+                    lat_deg: lat[i] * scale,
+                    lon_deg: lng[i] * scale,
+                    height_m: alt[i],
+                    samples: valid.len(),
+                });
+                if let (Some(wk), Some(ms)) = (g.col("GWk"), g.col("GMS")) {
+                    if wk[i] > 1000.0 {
+                        ins.utc_start = Some(units::format_iso8601(
+                            units::gps_to_unix_s(wk[i], ms[i]) - g.t_s[i] + t_min,
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    if let Some(f) = &c.firmware {
+        ins.notes.push(f.clone());
+    }
+    Ok(ins)
+}
+
+#[cfg(test)]
+mod debug_tests {
+    use super::*;
+    #[test]
+    fn zz_print_real() {
+        let Ok(bytes) = std::fs::read(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../shared/data/dataflash/sample_ac364.bin"
+        )) else {
+            return;
+        };
+        let mut w = Vec::new();
+        let c = collect(&bytes, &mut w).unwrap();
+        for name in ["MAG", "GPS", "POS"] {
+            let s = &c.series[&(name.to_string(), 0)];
+            println!("{name} {:?} {:?}", s.labels, s.format);
+            for i in [0, 1, 2, s.t_s.len() / 2] {
+                println!(
+                    "  {:.3} {:?}",
+                    s.t_s[i],
+                    s.cols.iter().map(|c| c[i]).collect::<Vec<_>>()
+                );
+            }
+        }
+        println!("{:?}", c.fmtu.iter().take(3).collect::<Vec<_>>());
+        println!("{:?}", c.mult);
+    }
 }

@@ -997,7 +997,12 @@ pub fn read_with_layout(
         .iter()
         .map(|(r, c, _)| format!("{} = {}", layout.columns[*c].name, r.name()))
         .collect();
+    let timing = std::env::var_os("MAGCOMP_TIMING").is_some();
+    let t_start = std::time::Instant::now();
     let parsed = parse_rows(bytes, &layout.dialect, &col_slot, &kinds, &slot_names);
+    if timing {
+        eprintln!("parse_rows {:?}", t_start.elapsed());
+    }
     let slot = |role: Role| slots.iter().position(|s| s.0 == role);
     let dropped = parsed.bad_rows + parsed.short_rows + parsed.nan_rows;
     if dropped > 0 {
@@ -1379,6 +1384,9 @@ pub fn read_with_layout(
             values: v[s].clone(),
         });
     }
+    if timing {
+        eprintln!("converted {:?}", t_start.elapsed());
+    }
     let mut log = Log {
         time_s,
         mag_body_nt: mag,
@@ -1396,6 +1404,9 @@ pub fn read_with_layout(
     }
     super::align::order_in_time(&mut log, warnings, "line");
     super::align::apply_window(&mut log, options.window_s, warnings)?;
+    if timing {
+        eprintln!("done {:?}", t_start.elapsed());
+    }
     Ok(log)
 }
 

@@ -427,7 +427,9 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                 parser.clear_leftover();
             }
             if let Err(e) = parser.consume_bytes(&bytes[*a..*b]) {
-                parse_error = Some(e.description.clone());
+                // The parser's messages can carry a whole format dump: keep the start.
+                let d: String = e.description.chars().take(160).collect();
+                parse_error = Some(d);
                 break;
             }
         }
