@@ -385,8 +385,8 @@ fn reuse_error_is_bounded_on_tracks() {
         p[k].lat_rad += 500.0 / 6.37e6;
         y[k] += 3.0 / 8766.0;
     }
-    for k in 6000..8000 {
-        y[k] -= 6.0 / 8766.0;
+    for year in &mut y[6000..8000] {
+        *year -= 6.0 / 8766.0;
     }
     check("jumps in position and time", &p, &y);
 

@@ -44,7 +44,7 @@
 //!
 //! Accuracy: the test suite compares with every vector of the official `igrf14syn` test files
 //! (geodetic and geocentric input) and agrees to about 0.01 nT. Speed: a track evaluator
-//! ([`b_ned_track`]) reuses one coefficient [`Segment`](coefficients::Segment) for all dates of a
+//! ([`b_ned_track`]) reuses one coefficient [`coefficients::Segment`] for all dates of a
 //! five-year interval (exact, because the coefficients are linear in time there) and optionally
 //! interpolates between nearby samples with an error bound (see [`track`]).
 //!
@@ -509,6 +509,7 @@ impl IgrfEpoch {
     /// them; the sums are kept per order `m` and multiplied by `cos mφ`, `sin mφ` and the powers
     /// of `s` once at the end.
     #[inline]
+    #[allow(clippy::needless_range_loop)] // The indices are the degrees and orders of the maths.
     pub(crate) fn synthesize<const SV: bool>(
         &self,
         decimal_year: f64,
