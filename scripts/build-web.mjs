@@ -68,7 +68,7 @@ function writeManifest(files) {
   return version;
 }
 
-const IMPORT = /(\bimport\s*(?:[\w*{}\s,]+\s*from\s*)?|\bexport\s*[\w*{}\s,]+\s*from\s*)(['"])(\.{1,2}\/[^'"]+)\2/g;
+const IMPORT = /(\bimport\s*(?:[\w$*{}\s,]+\s*from\s*)?|\bexport\s*[\w$*{}\s,]+\s*from\s*)(['"])(\.{1,2}\/[^'"]+)\2/g;
 
 /** Returns a module's source with every relative import replaced by a `data:` URL. */
 function inlineModule(file, seen = new Map()) {

@@ -22,6 +22,7 @@ if (embedded) document.body.classList.add('embed');
 const statusBox = $('#status');
 const progressRow = $('#progress-row');
 const progressText = $('#progress-text');
+const progressBar = $('#progress');
 
 function setStatus(text, state = 'info') {
   statusBox.textContent = text;
@@ -64,9 +65,12 @@ window.addEventListener('unhandledrejection', (event) => {
 
 let busyCount = 0;
 const client = new ComputeClient({
-  onProgress: ({ message }) => {
+  onProgress: ({ op, message, fraction }) => {
     progressText.textContent = message;
-    setStatus(`${message}…`, 'busy');
+    if (typeof fraction === 'number') progressBar.value = fraction;
+    else progressBar.removeAttribute('value');
+    // The preview runs in the background after a fit and leaves the fit's message in place.
+    if (op !== 'preview') setStatus(`${message}…`, 'busy');
   },
   onRestart: (kind) => {
     if (kind === 'crash') setStatus(`${HINTS.crash}`, 'warning');
@@ -74,12 +78,13 @@ const client = new ComputeClient({
 });
 
 /** Runs one worker request with the busy indicators; rethrows errors for the caller. */
-async function work(op, args, label) {
+async function work(op, args, label, { quiet = false } = {}) {
   busyCount += 1;
   updateButtons();
   progressRow.hidden = false;
+  progressBar.removeAttribute('value');
   progressText.textContent = label;
-  setStatus(`${label}…`, 'busy');
+  if (!quiet) setStatus(`${label}…`, 'busy');
   try {
     return await client.call(op, args);
   } finally {
@@ -97,7 +102,8 @@ const state = {
   inspection: null,
   truth: null,
   windowS: null,
-  overview: null, // the Series of the last unwindowed fit, for the window plot
+  overview: null, // { time_s, raw }: the whole log for the window plot
+  overviewStale: false,
   outcome: null,
   request: null,
   fitStale: false,
@@ -159,6 +165,7 @@ async function reinspect() {
     const result = await work('inspect', { log: state.log, read: mapping.readOptions() }, `Reading ${state.log.name} with the new mapping`);
     if (generation !== inspectGeneration) return;
     showInspection(result, { rebuild: false });
+    state.overviewStale = true;
     rememberMapping(mapping.columnNames, mapping.readOptions());
     setStatus(result.inspection.log ? 'Mapping updated. Press Fit to fit with it.' : `With this mapping the file cannot be fitted: ${result.inspection.log_error}`, result.inspection.log ? 'info' : 'error');
   } catch (error) {
@@ -284,7 +291,6 @@ async function openLog(blob, name, { simulated = false, truth = null } = {}) {
     }
     if (!reference.complete()) {
       setStatus(`${name} is open. The log has no reference field, position or UTC time: enter the site and date in step 3 (or another reference), then press Fit.`, 'warning');
-      $('#ref-lat').focus();
       return;
     }
     await fit({ note: recalled ? 'Used the mapping you chose last time for files with these columns.' : '' });
@@ -373,21 +379,47 @@ function fitRequest() {
 
 async function fit({ note = '' } = {}) {
   if (!state.log) return;
+  const missing = reference.missing();
+  if (missing) {
+    setStatus(missing, 'warning');
+    return;
+  }
   const request = fitRequest();
   try {
     const outcome = await work('fit', { log: state.log, request }, `Fitting ${state.log.name}`);
     state.outcome = outcome;
     state.request = request;
     state.fitStale = false;
-    if (!request.read.window_s) state.overview = outcome.series;
+    if (!request.read.window_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt);
     await showResults(outcome);
+    if (state.overviewStale) loadPreview();
     const report = outcome.report;
     const warned = report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''}: see “Can the result be trusted?”.` : '';
     setStatus(`Fitted ${report.samples_used} samples: vector error ${sig(report.metrics.before.vector_rms, 4)} → ${sig(report.metrics.after.vector_rms, 3)} nT RMS.${warned}${note ? ` ${note}` : ''}`, report.warnings.length ? 'warning' : 'ok');
   } catch (error) {
     showError(error, 'The fit');
+    // The window plot still helps: it shows which part of the log to fit instead.
+    if (error.kind !== 'cancelled' && (!state.overview || state.overviewStale)) loadPreview();
   } finally {
     updateButtons();
+  }
+}
+
+function setOverview(time, raw) {
+  state.overview = { time_s: time, raw };
+  state.overviewStale = false;
+  drawWindow();
+}
+
+/** Draws the window plot from the crate's preview of the whole log, leaving the status alone. */
+async function loadPreview() {
+  if (!state.log || !state.inspection || !state.inspection.log) return;
+  const log = state.log;
+  try {
+    const result = await work('preview', { log, read: mapping.readOptions(), buckets: 1000 }, `Drawing ${log.name}`, { quiet: true });
+    if (state.log === log) setOverview(result.preview.time_s, result.preview.mag_body_nt);
+  } catch {
+    // Without a preview the window can still be typed in; the status already says what failed.
   }
 }
 buttons.fit.addEventListener('click', () => fit());
@@ -406,7 +438,6 @@ async function showResults(outcome) {
   renderDecomposition($('#decomposition'), report);
   $('#truth-card').hidden = !state.truth;
   if (state.truth) renderTruth($('#truth'), state.truth, report);
-  drawWindow();
   await drawPlots($('#plots'), outcome.series, {
     onFirst: () => {
       document.body.dataset.firstPlot = String(performance.now());

@@ -110,7 +110,7 @@ export class ComputeClient {
     const request = this.pending.get(message.id);
     if (!request) return;
     if (message.type === 'progress') {
-      this.onProgress({ op: request.op, stage: message.stage, message: message.message });
+      this.onProgress({ op: request.op, stage: message.stage, message: message.message, fraction: message.fraction });
       return;
     }
     this.pending.delete(message.id);

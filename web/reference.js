@@ -35,7 +35,10 @@ export class ReferenceStep {
     this.radios = new Map();
     for (const choice of CHOICES) {
       const radio = h('input', { type: 'radio', name: 'reference-kind', value: choice.kind, id: `ref-${choice.kind}` });
-      radio.addEventListener('change', () => this.changed());
+      radio.addEventListener('change', () => {
+        this.userChose = true;
+        this.changed();
+      });
       this.radios.set(choice.kind, radio);
       list.append(h('label', { for: `ref-${choice.kind}` }, radio, h('span', {}, choice.label, h('span', { class: 'guess-note', id: `ref-${choice.kind}-note` }))));
     }
@@ -112,6 +115,16 @@ export class ReferenceStep {
     return spec;
   }
 
+  /** What is missing before a fit can start, as a sentence, or null. */
+  missing() {
+    if (this.complete()) return null;
+    switch (this.kind) {
+      case 'igrf_site': return 'Enter the latitude, longitude and date of the site in step 3 (or choose another reference).';
+      case 'constant': return 'Enter all three components of the reference vector in step 3.';
+      default: return 'The log has no reference columns, or no position and UTC time, for this choice: choose IGRF at a site and date, or a constant vector, in step 3.';
+    }
+  }
+
   /** Whether the spec has every value it needs (so a fit can start without asking). */
   complete() {
     const kind = this.kind;
@@ -145,7 +158,8 @@ export class ReferenceStep {
     }
     const utc = inspection.utc_start || summary.utc_start;
     if (utc && (!keepChoice || this.site.time.value === '')) this.site.time.value = utc;
-    if (!keepChoice || this.radios.get(this.kind).disabled) {
+    if (!keepChoice || !this.userChose || this.radios.get(this.kind).disabled) {
+      if (!keepChoice) this.userChose = false;
       const kind = columns || track ? 'auto' : 'igrf_site';
       this.radios.get(kind).checked = true;
     }

@@ -151,12 +151,15 @@ export function renderTruth(container, truth, report) {
     h('p', {}, `True misalignment (α₀, β₀, γ₀) = (${truth.misalignment_deg.map((v) => fixed(v, 3)).join(', ')})°.`));
 }
 
-/** The time plot of step 4 with the brush. `series` is the crate's `Series` of an unwindowed fit. */
-export function drawWindowPlot(container, series, { onSelect, onReset, selection }) {
+/**
+ * The time plot of step 4 with the brush. `overview` is `{ time_s, raw }`: the raw body x, y, z
+ * of the whole log, from the crate's preview or the series of an unwindowed fit.
+ */
+export function drawWindowPlot(container, overview, { onSelect, onReset, selection }) {
   destroyCharts(container);
   return lineChart(container, {
-    x: series.time_s,
-    lines: AXES.map((axis, i) => ({ label: `raw ${axis}`, values: series.raw_body_nt[i], color: [COLORS.before, COLORS.after, COLORS.extra][i] })),
+    x: overview.time_s,
+    lines: AXES.map((axis, i) => ({ label: `raw ${axis}`, values: overview.raw[i], color: [COLORS.before, COLORS.after, COLORS.extra][i] })),
     yLabel: 'nT',
     height: 180,
     onSelect,

@@ -19,9 +19,17 @@ function post(message, transfer) {
   self.postMessage(message, transfer || []);
 }
 
-function progress(id, stage, message) {
-  post({ id, type: 'progress', stage, message });
+function progress(id, stage, message, fraction = null) {
+  post({ id, type: 'progress', stage, message, fraction });
 }
+
+/** What each stage of a fit is doing, for the progress line. */
+const FIT_STAGES = {
+  reading: 'Reading and aligning the samples',
+  reference: 'Computing the reference field',
+  fitting: 'Fitting the twelve parameters, the baseline and the plots',
+  done: 'Sending the result to the page',
+};
 
 async function bytesOf(id, slot, log) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
@@ -69,8 +77,20 @@ const operations = {
 
   async fit(id, { log, request }) {
     const bytes = await bytesOf(id, 'main', log);
-    progress(id, 'fitting', `Fitting ${log.name}`);
-    return wasm.fit(bytes, log.name, request || {});
+    // The crate calls back between stages; each message reaches the page while the fit goes on.
+    return wasm.fit(bytes, log.name, request || {}, (stage, fraction) => {
+      progress(id, stage, FIT_STAGES[stage] || stage, fraction);
+    });
+  },
+
+  async preview(id, { log, read, buckets }) {
+    const bytes = await bytesOf(id, 'main', log);
+    progress(id, 'preview', `Drawing ${log.name}`);
+    return wasm.preview(bytes, log.name, read || {}, buckets || 1000);
+  },
+
+  async bench(id, { samples, repeats }) {
+    return wasm.bench_fit(samples, repeats);
   },
 
   async apply(id, { log, slot, model, request }) {

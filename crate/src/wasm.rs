@@ -13,6 +13,7 @@
 
 use serde::Serialize;
 use wasm_bindgen::prelude::*;
+use wasm_bindgen::JsCast;
 
 use crate::error::{Error, ErrorKind};
 use crate::log::ReadOptions;
@@ -81,10 +82,17 @@ struct FitResult<'a> {
 
 /// Reads a file, resolves its reference and fits it: `{ report, series, warnings, report_json }`.
 /// `request` is a `FitRequest` (`{ read, reference, fit, plot_buckets }`, all optional).
+/// `progress`, when given, is called as `progress(stage, fraction)` before each stage
+/// (`reading`, `reference`, `fitting`, `done`); an exception it throws is ignored.
 #[wasm_bindgen]
-pub fn fit(bytes: &[u8], file_name: &str, request: JsValue) -> Result<JsValue, JsValue> {
+pub fn fit(bytes: &[u8], file_name: &str, request: JsValue, progress: Option<js_sys::Function>) -> Result<JsValue, JsValue> {
     let request: FitRequest = from_js(request, "fit")?;
-    let outcome = pipeline::fit_bytes(bytes, file_name, &request).map_err(|e| js_error(&e))?;
+    let mut report_progress = |stage: &str, fraction: f64| {
+        if let Some(callback) = &progress {
+            let _ = callback.call2(&JsValue::NULL, &JsValue::from_str(stage), &JsValue::from_f64(fraction));
+        }
+    };
+    let outcome = pipeline::fit_bytes_with_progress(bytes, file_name, &request, &mut report_progress).map_err(|e| js_error(&e))?;
     // The CLI writes `--out` with `serde_json::to_string_pretty` too.
     let report_json = serde_json::to_string_pretty(&outcome.report).map_err(|e| {
         js_error(&Error::invalid(format!(
@@ -128,6 +136,44 @@ pub fn inspect(bytes: &[u8], file_name: &str, read: JsValue) -> Result<JsValue, 
         inspection: &parsed.value,
         warnings: &parsed.warnings,
     })
+}
+
+/// The whole log decimated for the time plot, ignoring any window: `{ preview, warnings }` with
+/// `preview = { samples, decimated, time_s, mag_body_nt, intensity_nt, roll_deg, pitch_deg,
+/// yaw_deg }`. `buckets` min/max pairs (default 1000).
+#[wasm_bindgen]
+pub fn preview(bytes: &[u8], file_name: &str, read: JsValue, buckets: Option<usize>) -> Result<JsValue, JsValue> {
+    let read: ReadOptions = from_js(read, "read")?;
+    let parsed = pipeline::preview(bytes, file_name, &read, buckets.unwrap_or(1000)).map_err(|e| js_error(&e))?;
+    to_js(&PreviewResult { preview: &parsed.value, warnings: &parsed.warnings })
+}
+
+#[derive(Serialize)]
+struct PreviewResult<'a> {
+    preview: &'a pipeline::Preview,
+    warnings: &'a [crate::Warning],
+}
+
+/// Times the fit alone on `samples` simulated samples, best of `repeats`:
+/// `{ samples, repeats, best_ms, samples_per_s }`, timed with `performance.now()`.
+#[wasm_bindgen]
+pub fn bench_fit(samples: usize, repeats: usize) -> Result<JsValue, JsValue> {
+    let output = pipeline::bench_fit(samples, repeats, &now_ms).map_err(|e| js_error(&e))?;
+    to_js(&output)
+}
+
+/// `performance.now()` where the host has it (browsers, workers, Node), else `Date.now()`.
+fn now_ms() -> f64 {
+    let global = js_sys::global();
+    js_sys::Reflect::get(&global, &JsValue::from_str("performance"))
+        .ok()
+        .filter(|p| p.is_object())
+        .and_then(|performance| {
+            let now = js_sys::Reflect::get(&performance, &JsValue::from_str("now")).ok()?;
+            let now: js_sys::Function = now.dyn_into().ok()?;
+            now.call0(&performance).ok()?.as_f64()
+        })
+        .unwrap_or_else(js_sys::Date::now)
 }
 
 /// Evaluates IGRF-14 at one place and time. `request` is `{ lat_deg, lon_deg, height_m, time }`.

@@ -1,0 +1,201 @@
+//! The JavaScript bindings (`magcomp::wasm`), run under Node by
+//! `wasm-pack test --node --release -- --test wasm`.
+//!
+//! Requests are built the way the page builds them, as JS objects from JSON text, and results
+//! are read back as JSON values. The checks are about the boundary: every operation answers with
+//! the pipeline's result, unchanged; options are read with their defaults; and every refusal
+//! arrives as a JS `Error` whose message is the crate's message, with the error kind attached.
+//! The numerical accuracy of the fit is tested natively; here a simulated fit only has to land
+//! near the truth (1e-3 relative, far above its noise-induced error of about 1e-5).
+#![cfg(target_arch = "wasm32")]
+
+use js_sys::{Error as JsError, Reflect, JSON};
+use magcomp::pipeline;
+use magcomp::wasm;
+use serde_json::Value;
+use wasm_bindgen::{JsCast, JsValue};
+use wasm_bindgen_test::wasm_bindgen_test;
+
+fn js(json: &str) -> JsValue {
+    JSON::parse(json).expect("test JSON parses")
+}
+
+fn value(js: JsValue) -> Value {
+    serde_wasm_bindgen::from_value(js).expect("result converts to JSON")
+}
+
+/// The message and `kind` of a JS Error, failing the test for anything else.
+fn error_of(result: Result<JsValue, JsValue>) -> (String, String) {
+    let error = result.expect_err("the call should fail");
+    assert!(error.is_instance_of::<JsError>(), "not a JS Error: {error:?}");
+    let error: JsError = error.dyn_into().unwrap();
+    let kind = Reflect::get(&error, &JsValue::from_str("kind")).unwrap().as_string().unwrap_or_default();
+    (String::from(error.message()), kind)
+}
+
+fn simulated(request: &str) -> (Value, Vec<u8>) {
+    let sim = value(wasm::simulate(js(request)).expect("simulate succeeds"));
+    let csv = sim["csv"].as_str().unwrap().as_bytes().to_vec();
+    (sim, csv)
+}
+
+fn close(a: &Value, b: &Value, tolerance: f64) -> bool {
+    match (a, b) {
+        (Value::Array(x), Value::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(p, q)| close(p, q, tolerance)),
+        (Value::Number(p), Value::Number(q)) => {
+            let (p, q) = (p.as_f64().unwrap(), q.as_f64().unwrap());
+            (p - q).abs() <= tolerance * q.abs().max(1.0)
+        }
+        _ => false,
+    }
+}
+
+#[wasm_bindgen_test]
+fn simulate_matches_the_pipeline_and_accepts_empty_options() {
+    let (sim, csv) = simulated("{}");
+    let native = pipeline::simulate(&Default::default()).unwrap();
+    assert_eq!(csv, native.csv.as_bytes(), "the CSV crosses the boundary unchanged");
+    assert_eq!(sim["file_name"], native.file_name);
+    assert_eq!(sim["truth"]["a_sm"], serde_json::to_value(native.truth.a_sm).unwrap());
+    // `undefined` means the same as `{}`.
+    let again = value(wasm::simulate(JsValue::UNDEFINED).unwrap());
+    assert_eq!(again["csv"], sim["csv"]);
+}
+
+#[wasm_bindgen_test]
+fn fit_returns_the_report_series_and_the_cli_report_text() {
+    let (sim, csv) = simulated(r#"{"samples": 600, "seed": 7}"#);
+    let outcome = value(wasm::fit(&csv, "sim.csv", js("{}"), None).expect("fit succeeds"));
+    let report = &outcome["report"];
+    assert!(close(&report["a_sm"], &sim["truth"]["a_sm"], 1e-3), "a_sm {} vs {}", report["a_sm"], sim["truth"]["a_sm"]);
+    assert!(close(&report["h_p"], &sim["truth"]["h_p"], 1e-3), "h_p {} vs {}", report["h_p"], sim["truth"]["h_p"]);
+    assert_eq!(report["samples_used"], 600);
+    for key in ["std_errors", "residual_rms_nt", "condition_number", "excitation", "warnings", "decomposition", "baseline", "metrics", "reference", "input"] {
+        assert!(report.get(key).is_some(), "report has {key}");
+    }
+    assert!(outcome["series"]["time_s"].as_array().is_some_and(|t| !t.is_empty()));
+    assert!(outcome["warnings"].is_array());
+
+    // `report_json` is the CLI's `--out` text: the same as serde_json writes for the native fit.
+    let native = pipeline::fit_bytes(&csv, "sim.csv", &Default::default()).unwrap();
+    let text = outcome["report_json"].as_str().unwrap();
+    assert_eq!(text, serde_json::to_string_pretty(&native.report).unwrap());
+    let parsed: Value = serde_json::from_str(text).unwrap();
+    assert_eq!(&parsed["a_sm"], &report["a_sm"], "the object and the text carry the same numbers");
+}
+
+#[wasm_bindgen_test]
+fn fit_reads_its_options() {
+    let (_, csv) = simulated(r#"{"samples": 400, "seed": 3}"#);
+    let windowed = value(wasm::fit(&csv, "sim.csv", js(r#"{"read": {"window_s": [0.0, 1.995]}, "plot_buckets": 50}"#), None).unwrap());
+    assert_eq!(windowed["report"]["samples_used"], 200, "the window keeps 2 s of 100 Hz samples");
+    let truth = js(r#"{"reference": {"kind": "constant_enu", "enu_nt": [-2135.5, 35186.7, -33265.9]}}"#);
+    let constant = value(wasm::fit(&csv, "sim.csv", truth, None).unwrap());
+    assert_eq!(constant["report"]["reference"]["kind"], "constant_enu");
+}
+
+#[wasm_bindgen_test]
+fn fit_reports_progress_and_preview_covers_the_whole_log() {
+    let (_, csv) = simulated(r#"{"samples": 3000, "seed": 9}"#);
+    let stages = js_sys::Array::new();
+    let record = js_sys::Function::new_with_args("stage, fraction", "this.push([stage, fraction])");
+    let record: js_sys::Function = record.bind0(&stages);
+    wasm::fit(&csv, "sim.csv", js("{}"), Some(record)).expect("fit succeeds");
+    let seen: Value = serde_wasm_bindgen::from_value(stages.into()).unwrap();
+    let names: Vec<&str> = seen.as_array().unwrap().iter().map(|s| s[0].as_str().unwrap()).collect();
+    assert_eq!(names, ["reading", "reference", "fitting", "done"]);
+    assert_eq!(seen[3][1], 1.0);
+
+    // A progress callback that throws does not break the fit.
+    let throwing = js_sys::Function::new_with_args("", "throw new Error('ignored')");
+    assert!(wasm::fit(&csv, "sim.csv", js("{}"), Some(throwing)).is_ok());
+
+    let result = value(wasm::preview(&csv, "sim.csv", js(r#"{"window_s": [0, 1]}"#), Some(100)).expect("preview succeeds"));
+    let preview = &result["preview"];
+    assert_eq!(preview["samples"], 3000, "the preview ignores the window");
+    assert_eq!(preview["decimated"], true);
+    assert_eq!(preview["time_s"].as_array().unwrap().len(), 200);
+    assert_eq!(preview["mag_body_nt"].as_array().unwrap().len(), 3);
+}
+
+#[wasm_bindgen_test]
+fn bench_fit_times_the_fit() {
+    let result = value(wasm::bench_fit(2000, 2).expect("bench runs"));
+    assert_eq!(result["samples"], 2000);
+    assert!(result["best_ms"].as_f64().unwrap() >= 0.0);
+}
+
+#[wasm_bindgen_test]
+fn apply_adds_the_compensated_columns() {
+    let (_, csv) = simulated(r#"{"samples": 300, "seed": 5}"#);
+    let fit = value(wasm::fit(&csv, "sim.csv", js("{}"), None).unwrap());
+    let model = fit["report_json"].as_str().unwrap();
+    let applied = value(wasm::apply(&csv, "sim.csv", model, js("{}")).expect("apply succeeds"));
+    let text = applied["csv"].as_str().unwrap();
+    let header = text.lines().next().unwrap();
+    for column in pipeline::COMPENSATED_COLUMNS {
+        assert!(header.contains(column), "{column} in {header}");
+    }
+    assert_eq!(text.lines().count(), 301);
+    assert_eq!(applied["file_name"], "sim-compensated.csv");
+    let after = applied["metrics"]["after"]["vector_rms"].as_f64().unwrap();
+    let before = applied["metrics"]["before"]["vector_rms"].as_f64().unwrap();
+    assert!(after < before / 50.0, "after {after} nT, before {before} nT");
+}
+
+#[wasm_bindgen_test]
+fn inspect_describes_the_columns_and_the_guess() {
+    let (_, csv) = simulated(r#"{"samples": 200}"#);
+    let result = value(wasm::inspect(&csv, "sim.csv", JsValue::NULL).expect("inspect succeeds"));
+    let inspection = &result["inspection"];
+    assert_eq!(inspection["format"], "delimited");
+    assert_eq!(inspection["log"]["samples"], 200);
+    let roles: Vec<&str> = inspection["layout"]["mapping"]["assignments"].as_array().unwrap().iter().map(|a| a["role"].as_str().unwrap()).collect();
+    for role in ["time", "mag_x", "mag_y", "mag_z", "alpha", "beta", "gamma"] {
+        assert!(roles.contains(&role), "{role} guessed in {roles:?}");
+    }
+    assert!(result["warnings"].is_array());
+    // An override is honoured: unmapping the magnetometer leaves nothing to fit.
+    let unmapped = value(wasm::inspect(&csv, "sim.csv", js(r#"{"columns": {"mag_x": "none"}}"#)).unwrap());
+    assert!(unmapped["inspection"]["log"].is_null());
+    assert!(unmapped["inspection"]["log_error"].is_string());
+}
+
+#[wasm_bindgen_test]
+fn igrf_evaluates_the_model() {
+    let result = value(wasm::igrf(js(r#"{"lat_deg": 28.2, "lon_deg": 112.9, "height_m": 50, "time": "2015.0"}"#)).expect("igrf succeeds"));
+    assert_eq!(result["model"], "IGRF-14");
+    let native = pipeline::igrf(&pipeline::IgrfRequest { lat_deg: 28.2, lon_deg: 112.9, height_m: 50.0, time: "2015.0".into() }).unwrap();
+    assert_eq!(result["f_nt"].as_f64().unwrap(), native.f_nt);
+    assert_eq!(result["enu_nt"], serde_json::to_value(native.enu_nt).unwrap());
+}
+
+#[wasm_bindgen_test]
+fn errors_arrive_as_js_errors_with_the_crate_message() {
+    // A file that is not a log.
+    let garbage = b"this is not a log\nat all\n";
+    let native = pipeline::fit_bytes(garbage, "notes.txt", &Default::default()).unwrap_err();
+    let (message, kind) = error_of(wasm::fit(garbage, "notes.txt", js("{}"), None));
+    assert_eq!(message, native.message);
+    assert_eq!(kind, serde_json::to_value(native.kind).unwrap().as_str().unwrap());
+
+    // Yaw-only motion is refused for lack of excitation, with the crate's explanation.
+    let (_, yaw) = simulated(r#"{"trajectory": "yaw_only", "samples": 400}"#);
+    let native = pipeline::fit_bytes(&yaw, "yaw.csv", &Default::default()).unwrap_err();
+    let (message, kind) = error_of(wasm::fit(&yaw, "yaw.csv", js("{}"), None));
+    assert_eq!(message, native.message);
+    assert_eq!(kind, "insufficient_excitation");
+
+    // Options of the wrong shape, and values the pipeline rejects.
+    let (message, kind) = error_of(wasm::simulate(js(r#"{"samples": "many"}"#)));
+    assert!(message.starts_with("the simulation options are not valid"), "{message}");
+    assert_eq!(kind, "invalid_input");
+    let (message, _) = error_of(wasm::simulate(js(r#"{"trajectory": "loop"}"#)));
+    assert_eq!(message, pipeline::simulate(&pipeline::SimulateRequest { trajectory: Some("loop".into()), ..Default::default() }).unwrap_err().message);
+    let (message, _) = error_of(wasm::apply(b"time_s\n", "x.csv", "{}", JsValue::UNDEFINED));
+    assert!(message.contains("not a magcomp report"), "{message}");
+    let (_, kind) = error_of(wasm::igrf(js(r#"{"lat_deg": 95, "lon_deg": 0, "time": "2020"}"#)));
+    assert_eq!(kind, "invalid_input");
+    let (message, _) = error_of(wasm::igrf(JsValue::UNDEFINED));
+    assert!(message.starts_with("the IGRF options are not valid"), "{message}");
+}

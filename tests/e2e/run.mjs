@@ -1,0 +1,480 @@
+// Browser end-to-end tests of the page, with playwright-core driving Debian's Chromium.
+//
+// Run after `bash scripts/build-web.sh` (scripts/test.sh does both): `node tests/e2e/run.mjs`.
+// Optional arguments are substrings of test names to run only those. Screenshots of the main
+// states go to tests/e2e/screenshots/ for people reviewing changes. The last line printed is
+// `N passed, N failed`; the exit code is non-zero when any test failed.
+//
+// The CLI (`magcomp`, built here with `cargo build --release` when it is missing) makes the
+// reference results: the parameters the page shows must equal the CLI's report on the same
+// file to 1e-9, and the page's report download must have the CLI report's layout.
+
+import { chromium } from 'playwright-core';
+import { execFileSync } from 'node:child_process';
+import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, symlinkSync, writeFileSync } from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath, pathToFileURL } from 'node:url';
+import { serve } from '../../scripts/serve.mjs';
+
+const root = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..', '..');
+const web = path.join(root, 'web');
+const shots = path.join(root, 'tests', 'e2e', 'screenshots');
+const work = mkdtempSync(path.join(os.tmpdir(), 'magcomp-e2e-'));
+mkdirSync(shots, { recursive: true });
+
+const LAUNCH = {
+  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
+  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+};
+const FIT_TIMEOUT = 60_000;
+
+// ---------------------------------------------------------------------------------------------
+// The CLI and the files the tests use.
+
+function cli() {
+  const targetDir = process.env.CARGO_TARGET_DIR ? path.resolve(process.env.CARGO_TARGET_DIR) : path.join(root, 'target');
+  const binary = path.join(targetDir, 'release', 'magcomp');
+  if (!existsSync(binary)) {
+    console.log('[e2e] building the CLI (cargo build --release --bin magcomp)');
+    execFileSync('cargo', ['build', '--release', '--bin', 'magcomp'], { cwd: root, stdio: 'inherit' });
+  }
+  return binary;
+}
+let magcomp;
+const run = (args, options = {}) => execFileSync(magcomp, args, { cwd: work, maxBuffer: 1 << 30, ...options });
+
+function simulateFile(name, args) {
+  const file = path.join(work, name);
+  writeFileSync(file, run(['simulate', ...args]));
+  return file;
+}
+
+let simCsv, cliReport, otherCsv, renamedCsv, brokenCsv, brokenBin;
+
+/** Writes the files the tests use, with the CLI. */
+function setup() {
+  simCsv = simulateFile('sim.csv', ['--seed', '11', '--samples', '1500']);
+  run(['fit', simCsv, '--out', path.join(work, 'r.json')], { stdio: ['ignore', 'ignore', 'inherit'] });
+  cliReport = JSON.parse(readFileSync(path.join(work, 'r.json'), 'utf8'));
+  otherCsv = simulateFile('other.csv', ['--seed', '12', '--samples', '800']);
+
+  // The simulated log with its magnetometer columns renamed so that nothing can guess them.
+  renamedCsv = path.join(work, 'renamed.csv');
+  {
+    const text = readFileSync(simCsv, 'utf8');
+    const newline = text.indexOf('\n');
+    const header = text.slice(0, newline).replace('mag_x_nt', 'ch_a').replace('mag_y_nt', 'ch_b').replace('mag_z_nt', 'ch_c');
+    writeFileSync(renamedCsv, header + text.slice(newline));
+  }
+  brokenCsv = path.join(work, 'broken.csv');
+  writeFileSync(brokenCsv, 'this is,not,a magnetometer log\nhello,world,!\n');
+  brokenBin = path.join(work, 'broken.bin');
+  writeFileSync(brokenBin, Buffer.from([0xa3, 0x95, 0x80, 0x80, 0x01, 0x02, 0x03, 0xff, 0x00, 0x10]));
+}
+
+// ---------------------------------------------------------------------------------------------
+// A small runner: each test gets a fresh browser context and a page; console messages and
+// requests of every page are collected for the two global checks at the end.
+
+const tests = [];
+const test = (name, fn) => tests.push({ name, fn });
+const consoleProblems = [];
+const foreignRequests = [];
+let allowedOrigins = new Set();
+
+function assert(condition, message) {
+  if (!condition) throw new Error(message);
+}
+
+async function newPage(browser, { viewport = { width: 1280, height: 800 }, origin } = {}) {
+  const context = await browser.newContext({ viewport, acceptDownloads: true });
+  if (origin) allowedOrigins.add(origin);
+  context.on('request', (request) => {
+    const url = request.url();
+    const scheme = url.slice(0, url.indexOf(':'));
+    if (['data', 'blob', 'file'].includes(scheme)) return;
+    if (!allowedOrigins.has(new URL(url).origin)) foreignRequests.push(url);
+  });
+  const page = await context.newPage();
+  watch(page);
+  return { context, page };
+}
+
+function watch(page, label = '') {
+  page.on('console', (message) => {
+    if (message.type() === 'error' || message.type() === 'warning') consoleProblems.push(`${label}${message.type()}: ${message.text()} (${page.url()})`);
+  });
+  page.on('pageerror', (error) => consoleProblems.push(`${label}uncaught: ${error.message} (${page.url()})`));
+}
+
+async function ready(page) {
+  await page.waitForSelector('body[data-ready="1"]', { timeout: 30_000 });
+}
+
+async function fittedCount(page) {
+  return Number(await page.evaluate(() => document.body.dataset.fitted || 0));
+}
+
+/** Waits until the page has shown a fit after `previous` fits, or fails with the status text. */
+async function waitFit(page, previous) {
+  try {
+    await page.waitForFunction((n) => Number(document.body.dataset.fitted || 0) > n || document.querySelector('[data-testid=status]').dataset.state === 'error', previous, { timeout: FIT_TIMEOUT });
+  } catch (error) {
+    throw new Error(`no fit within ${FIT_TIMEOUT} ms; status: ${await page.textContent('[data-testid=status]')}`);
+  }
+  const status = await page.textContent('[data-testid=status]');
+  assert(await fittedCount(page) > previous, `the fit failed: ${status}`);
+}
+
+async function params(page) {
+  return page.$$eval('[data-testid=params-table] td[data-param]', (cells) => Object.fromEntries(cells.map((c) => [c.dataset.param, Number(c.dataset.value)])));
+}
+
+function assertParamsEqualReport(shown, report, tolerance = 1e-9) {
+  const expected = {};
+  report.a_sm.forEach((row, i) => row.forEach((v, j) => { expected[`a_sm[${i}][${j}]`] = v; }));
+  report.h_p.forEach((v, i) => { expected[`h_p[${i}]`] = v; });
+  assert(Object.keys(shown).length === 12, `the parameters table shows ${Object.keys(shown).length} parameters, not 12`);
+  for (const [name, value] of Object.entries(expected)) {
+    const got = shown[name];
+    assert(Math.abs(got - value) <= tolerance * Math.max(1, Math.abs(value)), `${name}: page ${got}, CLI ${value}`);
+  }
+}
+
+/** The nested key layout of a JSON value, for comparing schemas. */
+function shape(value) {
+  if (Array.isArray(value)) return value.length ? ['array', shape(value[0])] : ['array'];
+  if (value && typeof value === 'object') return Object.fromEntries(Object.keys(value).sort().map((k) => [k, shape(value[k])]));
+  return value === null ? 'null' : typeof value;
+}
+
+async function screenshot(page, name, options = {}) {
+  await page.screenshot({ path: path.join(shots, `${name}.png`), ...options });
+}
+
+async function openFile(page, file) {
+  const before = await fittedCount(page);
+  await page.setInputFiles('[data-testid=file-input]', file);
+  return before;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The tests.
+
+let server;
+let base;
+
+test('the page starts ready, says the log stays local, and has the automation hooks', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  assert((await page.textContent('#privacy')).includes('never leaves this machine'), 'no privacy statement');
+  for (const id of ['file-input', 'demo-button', 'fit-button', 'cancel-button', 'status', 'report-download', 'csv-download']) {
+    assert(await page.$(`[data-testid=${id}]`), `no data-testid=${id}`);
+  }
+  await screenshot(page, 'start');
+  await context.close();
+});
+
+test('the simulated flight fits and shows its truth beside the result', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const before = await fittedCount(page);
+  await page.click('[data-testid=demo-button]');
+  await waitFit(page, before);
+  const shown = await params(page);
+  assert(Object.keys(shown).length === 12, 'not 12 parameters');
+  assert(await page.isVisible('[data-testid=truth-table]'), 'the truth is not shown');
+  assert(await page.isVisible('[data-testid=assumption]'), 'the decomposition assumption is not shown');
+  assert((await page.$$('[data-testid=plots] .uplot')).length >= 6, 'the result plots are missing');
+  assert(await page.isVisible('[data-testid=window-plot] .uplot'), 'the window plot is missing');
+  await screenshot(page, 'demo-1280x800');
+  await screenshot(page, 'demo-full', { fullPage: true });
+  await context.close();
+});
+
+test('a log opened with the file input gives the CLI parameters to 1e-9', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const before = await openFile(page, simCsv);
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), cliReport);
+  await context.close();
+});
+
+test('a log dropped on the page (synthetic drop event) fits the same', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const before = await fittedCount(page);
+  await page.evaluate(({ text, name }) => {
+    const transfer = new DataTransfer();
+    transfer.items.add(new File([text], name, { type: 'text/csv' }));
+    const zone = document.querySelector('[data-testid=drop-zone]');
+    zone.dispatchEvent(new DragEvent('dragover', { dataTransfer: transfer, bubbles: true, cancelable: true }));
+    zone.dispatchEvent(new DragEvent('drop', { dataTransfer: transfer, bubbles: true, cancelable: true }));
+  }, { text: readFileSync(simCsv, 'utf8'), name: 'sim.csv' });
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), cliReport);
+  await context.close();
+});
+
+test('a mapping overridden by the user is used, and remembered for the same columns', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  await page.setInputFiles('[data-testid=file-input]', renamedCsv);
+  await page.waitForSelector('#map-mag_x');
+  // Whatever the guess made of ch_a, ch_b, ch_c, set them explicitly.
+  const columns = await page.$$eval('#map-mag_x option', (options) => options.map((o) => [o.value, o.textContent]));
+  const value = (name) => columns.find(([, text]) => text === name)[0];
+  await page.waitForFunction(() => document.querySelector('[data-testid=status]').dataset.state !== 'busy');
+  for (const [role, name] of [['mag_x', 'ch_a'], ['mag_y', 'ch_b'], ['mag_z', 'ch_c']]) {
+    await page.selectOption(`#map-${role}`, value(name));
+  }
+  await page.waitForFunction(() => document.querySelector('#map-mag_z').classList.contains('changed') && document.querySelector('[data-testid=status]').dataset.state !== 'busy' && document.querySelector('#sanity').dataset.level === 'ok');
+  await screenshot(page, 'mapping-override');
+  const before = await fittedCount(page);
+  await page.click('[data-testid=fit-button]');
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), cliReport);
+
+  // A wrong unit shows at once in the sanity line.
+  await page.selectOption('#map-mag_unit', 'ut');
+  await page.waitForFunction(() => document.querySelector('#sanity').dataset.level === 'error');
+  assert((await page.textContent('#sanity')).includes('unit'), 'the sanity line does not point at the unit');
+  await page.selectOption('#map-mag_unit', '');
+  await page.waitForFunction(() => document.querySelector('#sanity').dataset.level === 'ok');
+
+  // A second visit with a file of the same columns opens with the remembered mapping and fits.
+  const second = await context.newPage();
+  watch(second);
+  await second.goto(base);
+  await ready(second);
+  const fits = await openFile(second, renamedCsv);
+  await waitFit(second, fits);
+  assertParamsEqualReport(await params(second), cliReport);
+  assert((await second.textContent('[data-testid=status]')).includes('last time'), 'the remembered mapping was not announced');
+  await context.close();
+});
+
+test('the report and the compensated CSV download and parse', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const before = await openFile(page, simCsv);
+  await waitFit(page, before);
+  const [reportDownload] = await Promise.all([page.waitForEvent('download'), page.click('[data-testid=report-download]')]);
+  const reportPath = path.join(work, 'page-report.json');
+  await reportDownload.saveAs(reportPath);
+  const report = JSON.parse(readFileSync(reportPath, 'utf8'));
+  assert(JSON.stringify(shape(report)) === JSON.stringify(shape(cliReport)), 'the page report does not have the CLI report layout');
+  assertParamsEqualReport(await params(page), report, 0);
+  assert(report.schema === cliReport.schema, 'schema differs');
+
+  const [csvDownload] = await Promise.all([page.waitForEvent('download', { timeout: FIT_TIMEOUT }), page.click('[data-testid=csv-download]')]);
+  const csvPath = path.join(work, 'page-compensated.csv');
+  await csvDownload.saveAs(csvPath);
+  const lines = readFileSync(csvPath, 'utf8').trim().split('\n');
+  const header = lines[0].split(',');
+  for (const column of ['comp_x_nt', 'comp_y_nt', 'comp_z_nt', 'comp_f_nt']) assert(header.includes(column), `no ${column} column`);
+  assert(lines.length === 1501, `${lines.length - 1} data rows, not 1500`);
+  const f = header.indexOf('comp_f_nt');
+  assert(lines.slice(1).every((line) => Number.isFinite(Number(line.split(',')[f]))), 'a compensated magnitude is not a number');
+  await context.close();
+});
+
+test('a saved model applies to another log', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  await page.setInputFiles('[data-testid=apply-model]', path.join(work, 'r.json'));
+  await page.setInputFiles('[data-testid=apply-log]', otherCsv);
+  const [download] = await Promise.all([page.waitForEvent('download', { timeout: FIT_TIMEOUT }), page.click('[data-testid=apply-button]')]);
+  const out = path.join(work, 'applied.csv');
+  await download.saveAs(out);
+  const expected = run(['apply', '--model', path.join(work, 'r.json'), otherCsv], { stdio: ['ignore', 'pipe', 'ignore'] }).toString();
+  // Native and wasm builds may differ in the last bits of sin and cos, so numbers are compared
+  // to 1e-9 relative, everything else exactly.
+  const got = readFileSync(out, 'utf8').split('\n');
+  const want = expected.split('\n');
+  assert(got.length === want.length, `${got.length} lines from the page, ${want.length} from \`magcomp apply\``);
+  assert(got[0] === want[0], `headers differ:\n  page: ${got[0]}\n  CLI:  ${want[0]}`);
+  for (let i = 1; i < got.length; i += 1) {
+    const a = got[i].split(',');
+    const b = want[i].split(',');
+    const same = a.length === b.length && a.every((cell, j) => cell === b[j] || Math.abs(Number(cell) - Number(b[j])) <= 1e-9 * Math.max(1, Math.abs(Number(b[j]))));
+    assert(same, `the applied CSV differs from \`magcomp apply\` at line ${i + 1}:\n  page: ${got[i]}\n  CLI:  ${want[i]}`);
+  }
+  assert((await page.textContent('[data-testid=apply-summary]')).includes('nT RMS'), 'no before/after summary');
+  await context.close();
+});
+
+test('a broken file shows the crate’s error in the status area', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  for (const file of [brokenCsv, brokenBin]) {
+    await page.setInputFiles('[data-testid=file-input]', file);
+    await page.waitForFunction(() => ['error', 'warning'].includes(document.querySelector('[data-testid=status]').dataset.state), null, { timeout: FIT_TIMEOUT });
+    const text = await page.textContent('[data-testid=status]');
+    assert(text.includes(path.basename(file)), `the status does not name the file: ${text}`);
+    assert(await page.$eval('[data-testid=status]', (el) => el.dataset.state === 'error'), `not shown as an error: ${text}`);
+  }
+  await screenshot(page, 'broken-file');
+  await context.close();
+});
+
+test('cancel stops a long fit and the next fit works', async (browser) => {
+  const big = simulateFile('big.csv', ['--seed', '5', '--samples', '400000']);
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  await page.setInputFiles('[data-testid=file-input]', big);
+  await page.waitForFunction(() => !document.querySelector('[data-testid=cancel-button]').disabled);
+  await page.click('[data-testid=cancel-button]');
+  await page.waitForFunction(() => document.querySelector('[data-testid=status]').textContent.toLowerCase().includes('cancelled'));
+  assert(await page.$eval('[data-testid=cancel-button]', (b) => b.disabled), 'cancel is still enabled after cancelling');
+  await screenshot(page, 'cancelled');
+  // A fresh worker takes over: the small file fits.
+  const before = await openFile(page, simCsv);
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), cliReport);
+  await context.close();
+});
+
+test('the page works at 480 px wide and from the keyboard', async (browser) => {
+  const { page, context } = await newPage(browser, { viewport: { width: 480, height: 900 }, origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  await page.focus('[data-testid=demo-button]');
+  const before = await fittedCount(page);
+  await page.keyboard.press('Enter');
+  await waitFit(page, before);
+  const overflow = await page.evaluate(() => document.documentElement.scrollWidth - document.documentElement.clientWidth);
+  assert(overflow <= 0, `the page is ${overflow} px wider than a 480 px window`);
+  const unlabeled = await page.$$eval('input, select, button', (elements) => elements
+    .filter((e) => !e.hidden && e.type !== 'hidden' && e.getClientRects().length)
+    .filter((e) => !((e.labels && e.labels.length) || e.getAttribute('aria-label') || (e.tagName === 'BUTTON' && e.textContent.trim())))
+    .map((e) => e.id || e.outerHTML.slice(0, 60)));
+  assert(unlabeled.length === 0, `controls without a label: ${unlabeled.join(', ')}`);
+  await screenshot(page, 'demo-480', { fullPage: true });
+  await context.close();
+});
+
+test('the embed snippet renders in a narrow documentation column', async (browser) => {
+  const docs = path.join(work, 'docs');
+  mkdirSync(docs, { recursive: true });
+  symlinkSync(web, path.join(docs, 'magcomp'));
+  const snippet = readFileSync(path.join(root, 'tests', 'e2e', 'embed-snippet.html'), 'utf8');
+  writeFileSync(path.join(docs, 'index.html'), `<!doctype html><html lang="en"><head><meta charset="utf-8"><title>Docs</title><link rel="icon" href="data:,"></head>
+<body style="font-family: sans-serif"><main style="width: 480px; margin: 0 auto"><h1>Calibrating the compass</h1><p>Try it here:</p>
+${snippet}
+</main></body></html>`);
+  const docsServer = await serve({ root: docs, port: 0 });
+  try {
+    const { page, context } = await newPage(browser, { origin: new URL(docsServer.url).origin });
+    await page.goto(docsServer.url);
+    const frameElement = await page.waitForSelector('iframe');
+    const frame = await frameElement.contentFrame();
+    await frame.waitForSelector('body.embed[data-ready="1"]', { timeout: 30_000 });
+    const box = await frameElement.boundingBox();
+    assert(box.width <= 480 && box.width > 300, `the embedded page is ${box.width} px wide`);
+    const before = Number(await frame.evaluate(() => document.body.dataset.fitted || 0));
+    await frame.click('[data-testid=demo-button]');
+    await frame.waitForFunction((n) => Number(document.body.dataset.fitted || 0) > n, before, { timeout: FIT_TIMEOUT });
+    const overflow = await frame.evaluate(() => document.documentElement.scrollWidth - document.documentElement.clientWidth);
+    assert(overflow <= 0, `the embedded page overflows its column by ${overflow} px`);
+    await page.waitForFunction(() => document.querySelector('iframe').getBoundingClientRect().height > 1500, null, { timeout: 10_000 });
+    await screenshot(page, 'embed', { fullPage: true });
+    await context.close();
+  } finally {
+    docsServer.server.closeAllConnections();
+    docsServer.server.close();
+  }
+});
+
+test('the single-file build fits from file:// with no server', async (browser) => {
+  const file = pathToFileURL(path.join(web, 'dist', 'magcomp.html')).href;
+  const { page, context } = await newPage(browser);
+  await page.goto(file);
+  await ready(page);
+  let before = await fittedCount(page);
+  await page.click('[data-testid=demo-button]');
+  await waitFit(page, before);
+  before = await openFile(page, simCsv);
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), cliReport);
+  await screenshot(page, 'single-file');
+  await context.close();
+});
+
+test('after one visit the page reloads and fits with the server stopped', async (browser) => {
+  const offline = await serve({ root: web, port: 0 });
+  const { page, context } = await newPage(browser, { origin: new URL(offline.url).origin });
+  await page.goto(offline.url);
+  await ready(page);
+  await page.evaluate(async () => {
+    await navigator.serviceWorker.ready;
+    if (!navigator.serviceWorker.controller) await new Promise((resolve) => navigator.serviceWorker.addEventListener('controllerchange', resolve, { once: true }));
+  });
+  offline.server.closeAllConnections();
+  await new Promise((resolve) => offline.server.close(resolve));
+  await page.reload();
+  await ready(page);
+  const before = await fittedCount(page);
+  await page.click('[data-testid=demo-button]');
+  await waitFit(page, before);
+  await page.goto(`${offline.url}?embed=1`);
+  await ready(page);
+  await screenshot(page, 'offline');
+  await context.close();
+});
+
+test('no page wrote an error or warning to the console', async () => {
+  assert(consoleProblems.length === 0, `console:\n  ${consoleProblems.join('\n  ')}`);
+});
+
+test('no page made a request outside its own origin', async () => {
+  assert(foreignRequests.length === 0, `requests:\n  ${foreignRequests.join('\n  ')}`);
+});
+
+// ---------------------------------------------------------------------------------------------
+
+async function main() {
+  const only = process.argv.slice(2);
+  const selected = only.length ? tests.filter((t) => only.some((o) => t.name.includes(o))) : tests;
+  magcomp = cli();
+  setup();
+  server = await serve({ root: web, port: 0 });
+  base = server.url;
+  const browser = await chromium.launch(LAUNCH);
+  let passed = 0;
+  let failed = 0;
+  for (const { name, fn } of selected) {
+    const started = Date.now();
+    try {
+      await fn(browser);
+      passed += 1;
+      console.log(`ok   ${name} (${Date.now() - started} ms)`);
+    } catch (error) {
+      failed += 1;
+      console.log(`FAIL ${name} (${Date.now() - started} ms)\n     ${String(error.message || error).split('\n').join('\n     ')}`);
+    }
+  }
+  await browser.close();
+  server.server.closeAllConnections();
+  server.server.close();
+  rmSync(work, { recursive: true, force: true });
+  console.log(`${passed} passed, ${failed} failed`);
+  process.exit(failed ? 1 : 0);
+}
+
+main().catch((error) => {
+  console.error(error);
+  console.log('0 passed, 1 failed');
+  process.exit(1);
+});
