@@ -572,49 +572,9 @@ pub struct IgrfRequest {
     pub time: String,
 }
 
-/// The IGRF-14 field in the units people read.
-#[derive(Debug, Clone, Serialize)]
-pub struct IgrfOutput {
-    pub model: String,
-    pub decimal_year: f64,
-    pub ned_nt: [f64; 3],
-    pub enu_nt: [f64; 3],
-    pub f_nt: f64,
-    pub h_nt: f64,
-    pub declination_deg: f64,
-    pub inclination_deg: f64,
-    pub sv_ned_nt_per_year: [f64; 3],
-    pub warnings: Vec<String>,
-}
-
-/// Evaluates IGRF-14 at one place and time.
-pub fn igrf(req: &IgrfRequest) -> Result<IgrfOutput> {
-    let unix_s = crate::igrf::parse_utc(&req.time)?;
-    let decimal_year = crate::igrf::decimal_year_from_unix_s(unix_s);
-    if !(req.lat_deg.abs() <= 90.0 && req.lon_deg.is_finite() && req.height_m.is_finite()) {
-        return Err(Error::invalid(format!(
-            "latitude must be within ±90° and longitude and height finite, got {}, {}, {}",
-            req.lat_deg, req.lon_deg, req.height_m
-        )));
-    }
-    let position = log::Geodetic {
-        lat_rad: req.lat_deg.to_radians(),
-        lon_rad: req.lon_deg.to_radians(),
-        height_m: req.height_m,
-    };
-    let Parsed { value: f, warnings } = crate::igrf::igrf(&position, decimal_year)?;
-    Ok(IgrfOutput {
-        model: "IGRF-14".into(),
-        decimal_year,
-        ned_nt: vec3(&f.b_ned_nt),
-        enu_nt: vec3(&enu_from_ned(&f.b_ned_nt)),
-        f_nt: f.f_nt,
-        h_nt: f.h_nt,
-        declination_deg: f.declination_rad.to_degrees(),
-        inclination_deg: f.inclination_rad.to_degrees(),
-        sv_ned_nt_per_year: vec3(&f.sv_ned_nt_per_year),
-        warnings: warnings.iter().map(|w| w.to_string()).collect(),
-    })
+/// Evaluates IGRF-14 at one place and time, in the units people read (the CLI's `igrf --json`).
+pub fn igrf(req: &IgrfRequest) -> Result<crate::igrf::IgrfReport> {
+    crate::igrf::igrf_report(req.lat_deg, req.lon_deg, req.height_m, &req.time)
 }
 
 /// Describes what a file contains (the readers' inspection).
