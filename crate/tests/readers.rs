@@ -447,21 +447,521 @@ fn random_and_truncated_text_never_panics() {
     }
 }
 
-#[test]
-fn zz_debug_ulog() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/ulog/sample_log_small.ulg");
-    let Ok(bytes) = std::fs::read(path) else { return };
-    for inst in ["vehicle_magnetometer", "sensor_mag:0", "sensor_mag:1"] {
-        for keep in [true, false] {
-            let mut o = opts();
-            o.mag_instance = Some(inst.into());
-            o.keep_onboard_calibration = keep;
-            let p = read_log(&bytes, "x.ulg", &o).unwrap();
-            let l = &p.value;
-            println!("{inst} keep={keep}");
-            for i in [0, l.len() / 2, l.len() - 1] {
-                println!("  t={:.3} {:?} ned={:?}", l.time_s[i], l.mag_body_nt[i].as_slice(), (l.q_ned_from_body[i] * l.mag_body_nt[i]).as_slice());
-            }
+/// A symmetric soft-iron matrix and the rest of a known ArduPilot calibration.
+struct ApCal {
+    ofs_mg: Vector3<f64>,
+    dia: Vector3<f64>,
+    odi: Vector3<f64>,
+    scale: f64,
+}
+
+/// A DataFlash log whose MAG is the known raw field `r` (FRD, mG) after the known calibration:
+/// logged = M · s · (r + ofs) + mot.
+fn dataflash_fixture(n: usize, cal: &ApCal, with_fmtu: bool) -> (Vec<u8>, Vec<Vector3<f64>>) {
+    let mut w = DataFlashWriter::new();
+    let u = |a: &'static str, b: &'static str| if with_fmtu { Some((a, b)) } else { None };
+    w.define(
+        "MAG",
+        "Qfffffffff",
+        "TimeUS,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOfsX,MOfsY,MOfsZ",
+        u("sGGGGGGGGG", "FCCCCCCCCC"),
+    );
+    w.define(
+        "ATT",
+        "QccccCCCC",
+        "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,ErrRP,ErrYaw",
+        u("sddddhhdh", "FBBBBBBBB"),
+    );
+    w.define(
+        "GPS",
+        "QBIHBcLLefffB",
+        "TimeUS,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ,U",
+        u("s---SmDUmnhn-", "F---0BGGB000-"),
+    );
+    for (axis, v) in ["X", "Y", "Z"].iter().zip(cal.ofs_mg.iter()) {
+        w.param(&format!("COMPASS_OFS_{axis}"), *v as f32);
+    }
+    for (axis, v) in ["X", "Y", "Z"].iter().zip(cal.dia.iter()) {
+        w.param(&format!("COMPASS_DIA_{axis}"), *v as f32);
+    }
+    for (axis, v) in ["X", "Y", "Z"].iter().zip(cal.odi.iter()) {
+        w.param(&format!("COMPASS_ODI_{axis}"), *v as f32);
+    }
+    w.param("COMPASS_SCALE", cal.scale as f32);
+    w.param("COMPASS_ORIENT", 0.0);
+    // The parameters as the log stores them (float32).
+    let f = |x: f64| x as f32 as f64;
+    let m = nalgebra::Matrix3::new(
+        f(cal.dia.x),
+        f(cal.odi.x),
+        f(cal.odi.y),
+        f(cal.odi.x),
+        f(cal.dia.y),
+        f(cal.odi.z),
+        f(cal.odi.y),
+        f(cal.odi.z),
+        f(cal.dia.z),
+    );
+    let ofs = cal.ofs_mg.map(f);
+    let mut raw = Vec::new();
+    let h_mg = h_ned() / 100.0;
+    for (k, (r, p, y)) in attitudes(n).into_iter().enumerate() {
+        let t_us = 10_000_000u64 + k as u64 * 100_000;
+        let (r, p, y) = (
+            (r * 100.0).round() / 100.0,
+            (p * 100.0).round() / 100.0,
+            ((y + 360.0) % 360.0 * 100.0).round() / 100.0,
+        );
+        let q = UnitQuaternion::from_euler_angles(r * D, p * D, y * D);
+        let body = q.inverse() * h_mg + Vector3::new(150.0, -80.0, 40.0); // a hard iron the fit will see
+        let mot = Vector3::new(1.0, -2.0, 0.5) * (k % 7) as f64;
+        let logged = m * (f(cal.scale) * (body + ofs)) + mot;
+        raw.push(body * 100.0);
+        let att = Bytes::new()
+            .u64(t_us)
+            .i16(0)
+            .i16((r * 100.0) as i16)
+            .i16(0)
+            .i16((p * 100.0) as i16)
+            .u16(0)
+            .u16((y * 100.0) as u16)
+            .u16(0)
+            .u16(0);
+        w.write("ATT", &att);
+        let mut mag = Bytes::new().u64(t_us + 10);
+        for v in [
+            logged.x, logged.y, logged.z, ofs.x, ofs.y, ofs.z, mot.x, mot.y, mot.z,
+        ] {
+            mag = mag.f32(v as f32);
         }
+        w.write("MAG", &mag);
+        if k % 5 == 0 {
+            let gps = Bytes::new()
+                .u64(t_us + 20)
+                .u8(3)
+                .u32(100_000 + k as u32 * 100)
+                .u16(2046)
+                .u8(12)
+                .i16(80)
+                .i32(282_000_000)
+                .i32(1_129_000_000)
+                .i32(5000)
+                .f32(0.0)
+                .f32(0.0)
+                .f32(0.0)
+                .u8(1);
+            w.write("GPS", &gps);
+        }
+    }
+    (w.buf, raw)
+}
+
+#[test]
+fn dataflash_undo_calibration() {
+    let cal = ApCal {
+        ofs_mg: Vector3::new(44.1, -42.9, 95.1),
+        dia: Vector3::new(0.98, 1.02, 1.05),
+        odi: Vector3::new(0.03, -0.04, 0.02),
+        scale: 1.01,
+    };
+    for with_fmtu in [true, false] {
+        let (bytes, raw) = dataflash_fixture(60, &cal, with_fmtu);
+        let p = read_log(&bytes, "fixture.bin", &opts()).unwrap();
+        let log = &p.value;
+        assert!(log.len() >= 58, "{}", log.len());
+        let oc = log
+            .onboard_calibration
+            .as_ref()
+            .expect("calibration reported");
+        assert!(
+            (oc.offsets_nt[0] - 4410.0).abs() < 0.01,
+            "{:?}",
+            oc.offsets_nt
+        );
+        assert!((oc.scale - 1.01).abs() < 1e-6 && oc.motor_compensation_removed);
+        assert!(log
+            .provenance
+            .iter()
+            .any(|l| l.contains("calibration undone")));
+        // Each sample is the raw field (float32 rounding only).
+        for i in 0..log.len() {
+            let k = ((log.time_s[i] - 10.0) / 0.1).round() as usize;
+            assert!(
+                (log.mag_body_nt[i] - raw[k]).norm() < 0.05,
+                "sample {i}: {:?} vs {:?}",
+                log.mag_body_nt[i],
+                raw[k]
+            );
+        }
+        // The attitude (centidegrees) maps the field to within the raw hard iron.
+        let q = log.q_ned_from_body[5];
+        let expected_body = q.inverse() * h_ned() + Vector3::new(15000.0, -8000.0, 4000.0);
+        assert!((log.mag_body_nt[5] - expected_body).norm() < 20.0);
+        // Position and UTC from GPS: week 2046 + 100 s, minus 18 leap seconds.
+        let pos = log.position.as_ref().unwrap();
+        assert!((pos[0].lat_rad.to_degrees() - 28.2).abs() < 1e-6);
+        let utc = log.utc_unix_s.as_ref().unwrap();
+        let want = 315_964_800.0 + 2046.0 * 604_800.0 + 100.0 - 18.0 + (log.time_s[0] - 10.00002);
+        assert!((utc[0] - want).abs() < 1e-3, "{} vs {want}", utc[0]);
+        // Keeping the calibration gives the logged values back.
+        let mut o = opts();
+        o.keep_onboard_calibration = true;
+        let kept = read_log(&bytes, "fixture.bin", &o).unwrap().value;
+        assert!(kept.onboard_calibration.is_none());
+        assert!((kept.mag_body_nt[0] - log.mag_body_nt[0]).norm() > 1000.0);
+    }
+}
+
+/// A ULog whose vehicle_magnetometer is `c = R S (m − o)` for a known raw `m`, with `R` the
+/// rotation of CAL_MAG0_ROT = 2 (yaw 90°), and two sensor_mag instances.
+fn ulog_fixture(n: usize) -> (Vec<u8>, Vec<Vector3<f64>>) {
+    let mut w = ULogWriter::new();
+    w.info_str("sys_name", "PX4");
+    w.info_u32("ver_sw_release", 0x010c_0000 | 0xff);
+    w.format("vehicle_magnetometer", VEHICLE_MAG_FMT);
+    w.format("sensor_mag", SENSOR_MAG_FMT);
+    w.format("vehicle_attitude", ATTITUDE_FMT);
+    w.format("vehicle_gps_position", GPS_FMT);
+    let (off, diag, od) = (
+        Vector3::new(0.05, -0.12, 0.2),
+        Vector3::new(1.02, 0.97, 1.01),
+        Vector3::new(0.01, -0.02, 0.015),
+    );
+    w.param_i32("CAL_MAG0_ID", 12345);
+    w.param_i32("CAL_MAG0_ROT", 2);
+    for (k, v) in [
+        ("XOFF", off.x),
+        ("YOFF", off.y),
+        ("ZOFF", off.z),
+        ("XSCALE", diag.x),
+        ("YSCALE", diag.y),
+        ("ZSCALE", diag.z),
+        ("XODIAG", od.x),
+        ("YODIAG", od.y),
+        ("ZODIAG", od.z),
+    ] {
+        w.param_f32(&format!("CAL_MAG0_{k}"), v as f32);
+    }
+    w.subscribe(0, 0, "vehicle_magnetometer");
+    w.subscribe(1, 0, "vehicle_attitude");
+    w.subscribe(2, 0, "sensor_mag");
+    w.subscribe(3, 1, "sensor_mag");
+    w.subscribe(4, 0, "vehicle_gps_position");
+    let f = |x: f64| x as f32 as f64;
+    let s = nalgebra::Matrix3::new(
+        f(diag.x),
+        f(od.x),
+        f(od.y),
+        f(od.x),
+        f(diag.y),
+        f(od.z),
+        f(od.y),
+        f(od.z),
+        f(diag.z),
+    );
+    let r = nalgebra::Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+    let mut raw_body = Vec::new();
+    for (k, (ro, pi, ya)) in attitudes(n).into_iter().enumerate() {
+        let t_us = 5_000_000u64 + k as u64 * 20_000;
+        let q = UnitQuaternion::from_euler_angles(ro * D, pi * D, ya * D);
+        let qc = q.into_inner();
+        let att = Bytes::new()
+            .u64(t_us)
+            .f32(qc.w as f32)
+            .f32(qc.i as f32)
+            .f32(qc.j as f32)
+            .f32(qc.k as f32)
+            .raw(&[0; 16])
+            .u8(0);
+        w.data(1, &att);
+        // Raw in the sensor frame: the body field rotated back, plus a hard iron, in gauss.
+        let body_g = q.inverse() * h_ned() * 1e-5 + Vector3::new(0.1, 0.05, -0.02);
+        let m = r.transpose() * body_g;
+        let m = m.map(f);
+        let c = r * (s * (m - off.map(f)));
+        raw_body.push(r * m * 1e5);
+        let vm = Bytes::new()
+            .u64(t_us + 100)
+            .u64(t_us + 100)
+            .u32(12345)
+            .f32(c.x as f32)
+            .f32(c.y as f32)
+            .f32(c.z as f32)
+            .u8(1);
+        w.data(0, &vm);
+        if k % 10 == 0 {
+            for (id, inst, dev) in [(2u16, 0u8, 12345u32), (3, 1, 777)] {
+                let sm = Bytes::new()
+                    .u64(t_us + 200)
+                    .u64(t_us + 200)
+                    .u32(dev)
+                    .f32(m.x as f32)
+                    .f32(m.y as f32)
+                    .f32(m.z as f32)
+                    .f32(30.0)
+                    .u32(0)
+                    .u8(u8::from(inst == 0));
+                w.data(id, &sm);
+            }
+            let gps = Bytes::new()
+                .u64(t_us + 300)
+                .u64(1_618_986_638_000_000 + k as u64 * 20_000)
+                .i32(634_170_000)
+                .i32(104_080_000)
+                .i32(100_000)
+                .i32(140_000)
+                .f32(1.0)
+                .u8(3);
+            w.data(4, &gps);
+        }
+    }
+    (w.buf, raw_body)
+}
+
+#[test]
+fn ulog_undo_calibration_and_instances() {
+    let (bytes, raw) = ulog_fixture(200);
+    let p = read_log(&bytes, "fixture.ulg", &opts()).unwrap();
+    let log = &p.value;
+    assert!(log.len() >= 198, "{} {:?}", log.len(), p.warnings);
+    let oc = log
+        .onboard_calibration
+        .as_ref()
+        .expect("calibration reported");
+    assert_eq!(oc.orientation, Some(2));
+    assert!((oc.offsets_nt[1] + 12000.0).abs() < 0.01);
+    for i in 0..log.len() {
+        let k = ((log.time_s[i] - 5.0001) / 0.02).round() as usize;
+        assert!(
+            (log.mag_body_nt[i] - raw[k]).norm() < 0.2,
+            "sample {i}: {:?} vs {:?}",
+            log.mag_body_nt[i],
+            raw[k]
+        );
+    }
+    let pos = log.position.as_ref().unwrap();
+    assert!(
+        (pos[0].height_m - 140.0).abs() < 1e-6,
+        "ellipsoid height is used"
+    );
+    let utc = log.utc_unix_s.as_ref().unwrap();
+    assert!((utc[0] - (1_618_986_638.0 + (log.time_s[0] - 5.0003))).abs() < 1e-3);
+    // sensor_mag instances: 0 is the calibrated device (rotated into the body frame), 1 is not.
+    let mut o = opts();
+    o.mag_instance = Some("sensor_mag:0".into());
+    let l0 = read_log(&bytes, "fixture.ulg", &o).unwrap().value;
+    assert_eq!(l0.len(), 20);
+    assert!((l0.mag_body_nt[0] - raw[0]).norm() < 0.2);
+    o.mag_instance = Some("sensor_mag:7".into());
+    let e = read_log(&bytes, "fixture.ulg", &o).unwrap_err();
+    assert!(e.message.contains("sensor_mag:1"), "{e}");
+    // The attitude source must exist.
+    let mut o = opts();
+    o.attitude_source = Some("vehicle_attitude:3".into());
+    assert!(read_log(&bytes, "fixture.ulg", &o).is_err());
+    // Inspection lists both sensor_mag instances.
+    let ins = magcomp::log::inspect(&bytes, "fixture.ulg", &opts())
+        .unwrap()
+        .value;
+    assert_eq!(ins.magnetometers.len(), 3);
+    assert!(ins.magnetometers[0].selected);
+}
+
+#[test]
+fn truncated_binary_logs_read_what_is_intact() {
+    let (bytes, _) = ulog_fixture(200);
+    let cut = &bytes[..bytes.len() * 2 / 3 + 7];
+    let p = read_log(cut, "cut.ulg", &opts()).unwrap();
+    assert!(
+        p.value.len() > 100 && p.value.len() < 150,
+        "{}",
+        p.value.len()
+    );
+    assert!(
+        p.warnings.iter().any(|w| w.message.contains("truncated")),
+        "{:?}",
+        p.warnings
+    );
+    let cal = ApCal {
+        ofs_mg: Vector3::zeros(),
+        dia: Vector3::new(1.0, 1.0, 1.0),
+        odi: Vector3::zeros(),
+        scale: 1.0,
+    };
+    let (bytes, _) = dataflash_fixture(60, &cal, true);
+    let p = read_log(&bytes[..bytes.len() / 2 + 3], "cut.bin", &opts()).unwrap();
+    assert!(
+        p.value.len() > 20 && p.value.len() < 40,
+        "{}",
+        p.value.len()
+    );
+}
+
+#[test]
+fn random_and_truncated_binary_never_panics() {
+    let mut rng = XorShift(0xDEAD_BEEF_1234_5678);
+    let (ulog, _) = ulog_fixture(60);
+    let cal = ApCal {
+        ofs_mg: Vector3::new(1.0, 2.0, 3.0),
+        dia: Vector3::new(1.0, 1.0, 1.0),
+        odi: Vector3::zeros(),
+        scale: 1.0,
+    };
+    let (df, _) = dataflash_fixture(40, &cal, true);
+    for round in 0..600 {
+        let base = if round % 2 == 0 { &ulog } else { &df };
+        let name = if round % 2 == 0 { "f.ulg" } else { "f.bin" };
+        let bytes: Vec<u8> = match (round / 2) % 4 {
+            0 => base[..rng.below(base.len())].to_vec(),
+            1 => {
+                let mut b = base.clone();
+                for _ in 0..1 + rng.below(20) {
+                    let i = rng.below(b.len());
+                    b[i] = rng.next() as u8;
+                }
+                b
+            }
+            2 => {
+                let mut b = base[..16.min(base.len())].to_vec();
+                b.extend((0..rng.below(2000)).map(|_| rng.next() as u8));
+                b
+            }
+            _ => {
+                // Garbage with valid-looking headers.
+                let mut b = base[..3].to_vec();
+                for _ in 0..rng.below(200) {
+                    if rng.below(4) == 0 {
+                        b.extend_from_slice(&[0xA3, 0x95, 0x80]);
+                    }
+                    b.push(rng.next() as u8);
+                }
+                b
+            }
+        };
+        let _ = read_log(&bytes, name, &opts());
+        let _ = magcomp::log::inspect(&bytes, name, &opts());
+    }
+}
+
+fn shared(path: &str) -> Option<Vec<u8>> {
+    let full = format!("{}/../../shared/data/{path}", env!("CARGO_MANIFEST_DIR"));
+    match std::fs::read(&full) {
+        Ok(b) => Some(b),
+        Err(_) => {
+            println!("skipping: {full} is not there");
+            None
+        }
+    }
+}
+
+fn stream_count(ins: &magcomp::log::Inspection, name: &str) -> usize {
+    ins.streams
+        .iter()
+        .find(|s| s.name == name)
+        .map(|s| s.count)
+        .unwrap_or(0)
+}
+
+#[test]
+fn real_ulog_cubeorange() {
+    let Some(bytes) = shared("ulog/sample_log_small.ulg") else {
+        return;
+    };
+    let ins = magcomp::log::inspect(&bytes, "sample_log_small.ulg", &opts())
+        .unwrap()
+        .value;
+    assert_eq!(stream_count(&ins, "vehicle_magnetometer:0"), 319);
+    assert_eq!(stream_count(&ins, "sensor_mag:0"), 6);
+    assert_eq!(stream_count(&ins, "sensor_mag:1"), 6);
+    assert_eq!(stream_count(&ins, "vehicle_attitude:0"), 1298);
+    assert_eq!(stream_count(&ins, "vehicle_gps_position:0"), 32);
+    assert_eq!(stream_count(&ins, "battery_status:0"), 21);
+    let p = ins.position.as_ref().unwrap();
+    assert!((p.lat_deg - 63.417).abs() < 0.01 && (p.lon_deg - 10.408).abs() < 0.01);
+    // The known oddity is made visible: the calibrated field dips about −8° where IGRF says +75°.
+    let cal = ins.onboard_calibrated_log.as_ref().unwrap();
+    assert!(
+        (cal.median_inclination_deg + 7.7).abs() < 1.5,
+        "{}",
+        cal.median_inclination_deg
+    );
+    assert!((ins.igrf.as_ref().unwrap().inclination_deg - 74.9).abs() < 0.5);
+    assert!(
+        ins.notes.iter().any(|n| n.contains("orientation")),
+        "{:?}",
+        ins.notes
+    );
+    // The primary magnetometer is CAL_MAG1 (external, CAL_MAG_PRIME), and undoing it lands the
+    // raw samples on the sensor's 150 nT (1.5 mG) grid.
+    let log = read_log(&bytes, "x.ulg", &opts()).unwrap().value;
+    assert_eq!(
+        log.onboard_calibration.as_ref().unwrap().source,
+        "CAL_MAG1_"
+    );
+    for v in &log.mag_body_nt {
+        for c in v.iter() {
+            assert!((c / 150.0 - (c / 150.0).round()).abs() < 1e-3, "{c}");
+        }
+    }
+}
+
+#[test]
+fn real_dataflash_files() {
+    if let Some(bytes) = shared("dataflash/sample_ac364.bin") {
+        let ins = magcomp::log::inspect(&bytes, "sample_ac364.bin", &opts())
+            .unwrap()
+            .value;
+        for (name, count) in [
+            ("MAG", 728),
+            ("MAG2", 728),
+            ("ATT", 728),
+            ("NKQ1", 728),
+            ("NKQ2", 728),
+            ("GPS", 365),
+            ("POS", 728),
+            ("PARM", 843),
+        ] {
+            assert_eq!(stream_count(&ins, name), count, "{name}");
+        }
+        let p = ins.position.as_ref().unwrap();
+        assert!((p.lat_deg - 42.29).abs() < 0.01 && (p.lon_deg + 71.37).abs() < 0.01);
+        assert!(ins.utc_start.as_ref().unwrap().starts_with("2019-03-27"));
+        let log = read_log(&bytes, "sample_ac364.bin", &opts()).unwrap().value;
+        let oc = log.onboard_calibration.as_ref().unwrap();
+        assert!(
+            (oc.offsets_nt[0] - 4410.7).abs() < 0.1,
+            "{:?}",
+            oc.offsets_nt
+        );
+        // As calibrated onboard the field agrees with IGRF to a few degrees of inclination.
+        let cal = ins.onboard_calibrated_log.as_ref().unwrap();
+        assert!(
+            (cal.median_inclination_deg - ins.igrf.as_ref().unwrap().inclination_deg).abs() < 5.0
+        );
+        // NKQ1 and ATT give the same attitude (to the EKF/AHRS difference).
+        let mut o = opts();
+        o.attitude_source = Some("NKQ1".into());
+        let nkq = read_log(&bytes, "x.bin", &o).unwrap().value;
+        let n = log.len().min(nkq.len());
+        let worst = (0..n)
+            .map(|i| log.q_ned_from_body[i].angle_to(&nkq.q_ned_from_body[i]))
+            .fold(0.0, f64::max);
+        assert!(worst.to_degrees() < 3.0, "{}", worst.to_degrees());
+    }
+    if let Some(bytes) = shared("dataflash/test.BIN") {
+        let ins = magcomp::log::inspect(&bytes, "test.BIN", &opts())
+            .unwrap()
+            .value;
+        for (name, count) in [("MAG", 8), ("MAG2", 8), ("MAG3", 8), ("PARM", 809)] {
+            assert_eq!(stream_count(&ins, name), count, "{name}");
+        }
+        assert_eq!(ins.magnetometers.len(), 3);
+        let mut o = opts();
+        o.mag_instance = Some("MAG3".into());
+        let log = read_log(&bytes, "test.BIN", &o).unwrap().value;
+        assert_eq!(
+            log.onboard_calibration.as_ref().unwrap().source,
+            "COMPASS_*3"
+        );
     }
 }

@@ -1028,32 +1028,3 @@ pub fn inspect_streams(
     }
     Ok(ins)
 }
-
-#[cfg(test)]
-mod debug_tests {
-    use super::*;
-    #[test]
-    fn zz_print_real() {
-        let Ok(bytes) = std::fs::read(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../shared/data/dataflash/sample_ac364.bin"
-        )) else {
-            return;
-        };
-        let mut w = Vec::new();
-        let c = collect(&bytes, &mut w).unwrap();
-        for name in ["MAG", "GPS", "POS"] {
-            let s = &c.series[&(name.to_string(), 0)];
-            println!("{name} {:?} {:?}", s.labels, s.format);
-            for i in [0, 1, 2, s.t_s.len() / 2] {
-                println!(
-                    "  {:.3} {:?}",
-                    s.t_s[i],
-                    s.cols.iter().map(|c| c[i]).collect::<Vec<_>>()
-                );
-            }
-        }
-        println!("{:?}", c.fmtu.iter().take(3).collect::<Vec<_>>());
-        println!("{:?}", c.mult);
-    }
-}

@@ -81,7 +81,8 @@ impl Bytes {
     }
 }
 
-/// A minimal ULog writer (format version 1): header, flag bits, formats, info, parameters,
+/// A minimal ULog writer (format version 1). As PX4's logger does, data payloads leave out the
+/// trailing `_padding` bytes of their format: header, flag bits, formats, info, parameters,
 /// subscriptions and data messages.
 pub struct ULogWriter {
     pub buf: Vec<u8>,
@@ -179,8 +180,7 @@ pub fn bench_ulog(seconds: f64) -> Vec<u8> {
                 .f32(q.j as f32)
                 .f32(q.k as f32)
                 .raw(&[0u8; 16])
-                .u8(0)
-                .raw(&[0u8; 7]);
+                .u8(0);
             w.data(1, &b);
         }
         if k % 5 == 0 {
@@ -191,12 +191,90 @@ pub fn bench_ulog(seconds: f64) -> Vec<u8> {
                 .f32(0.2)
                 .f32(0.01)
                 .f32(0.45)
-                .u8(0)
-                .raw(&[0u8; 3]);
+                .u8(0);
             w.data(0, &b);
         }
         let b = Bytes::new().u64(t_us).f32(0.1).f32(0.2).f32(-9.8).f32(25.0);
         w.data(2, &b);
     }
     w.buf
+}
+
+/// A minimal DataFlash writer: FMT (with the bootstrap FMT of FMT), FMTU, PARM and data.
+pub struct DataFlashWriter {
+    pub buf: Vec<u8>,
+    next_type: u8,
+    /// name → (type id, format)
+    pub types: std::collections::BTreeMap<String, (u8, String)>,
+}
+
+fn df_size(c: char) -> usize {
+    match c {
+        'b' | 'B' | 'M' => 1,
+        'h' | 'H' | 'c' | 'C' => 2,
+        'i' | 'I' | 'e' | 'E' | 'f' | 'L' | 'n' => 4,
+        'q' | 'Q' | 'd' => 8,
+        'N' => 16,
+        'Z' | 'a' => 64,
+        _ => panic!("format char {c}"),
+    }
+}
+
+impl DataFlashWriter {
+    pub fn new() -> Self {
+        let mut w = DataFlashWriter {
+            buf: Vec::new(),
+            next_type: 0x81,
+            types: Default::default(),
+        };
+        w.fmt_raw(0x80, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Labels");
+        w.define("FMTU", "QBNN", "TimeUS,FmtType,UnitIds,MultIds", None);
+        w.define("PARM", "QNf", "TimeUS,Name,Value", None);
+        w
+    }
+
+    fn fmt_raw(&mut self, ty: u8, len: u8, name: &str, format: &str, labels: &str) {
+        self.buf.extend_from_slice(&[0xA3, 0x95, 0x80]);
+        let p = Bytes::new()
+            .u8(ty)
+            .u8(len)
+            .str_n(name, 4)
+            .str_n(format, 16)
+            .str_n(labels, 64);
+        self.buf.extend_from_slice(&p.0);
+    }
+
+    /// Define a message type; `units` = (unit ids, multiplier ids) writes an FMTU for it.
+    pub fn define(
+        &mut self,
+        name: &str,
+        format: &str,
+        labels: &str,
+        units: Option<(&str, &str)>,
+    ) -> u8 {
+        let ty = self.next_type;
+        self.next_type += 1;
+        let len = 3 + format.chars().map(df_size).sum::<usize>();
+        self.fmt_raw(ty, len as u8, name, format, labels);
+        self.types
+            .insert(name.to_string(), (ty, format.to_string()));
+        if let Some((u, m)) = units {
+            let p = Bytes::new().u64(0).u8(ty).str_n(u, 16).str_n(m, 16);
+            self.write("FMTU", &p);
+        }
+        ty
+    }
+
+    pub fn write(&mut self, name: &str, payload: &Bytes) {
+        let (ty, format) = self.types[name].clone();
+        let want: usize = format.chars().map(df_size).sum();
+        assert_eq!(payload.0.len(), want, "payload of {name}");
+        self.buf.extend_from_slice(&[0xA3, 0x95, ty]);
+        self.buf.extend_from_slice(&payload.0);
+    }
+
+    pub fn param(&mut self, name: &str, value: f32) {
+        let p = Bytes::new().u64(0).str_n(name, 16).f32(value);
+        self.write("PARM", &p);
+    }
 }
