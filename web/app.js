@@ -4,7 +4,7 @@
 
 import { ComputeClient } from './client.js';
 import { h, $, clear, download, bytes, warningList, baseName, sig, seconds } from './ui.js';
-import { MappingStep, recallMapping, rememberMapping } from './mapping.js';
+import { MappingStep, headerKey, recallMapping, rememberMapping } from './mapping.js';
 import { ReferenceStep } from './reference.js';
 import { showSelection } from './plots.js';
 import {
@@ -51,6 +51,8 @@ function showError(error, doing) {
 }
 
 window.addEventListener('error', (event) => {
+  // Chromium reports a layout that settles over two frames as this error; nothing is wrong.
+  if (String(event.message).startsWith('ResizeObserver loop')) return;
   event.preventDefault();
   setStatus(`Something went wrong in the page: ${event.message}. Reload the page if it does not respond.`, 'error');
 });
@@ -65,12 +67,12 @@ window.addEventListener('unhandledrejection', (event) => {
 
 let busyCount = 0;
 const client = new ComputeClient({
-  onProgress: ({ op, message, fraction }) => {
+  onProgress: ({ quiet, message, fraction }) => {
     progressText.textContent = message;
     if (typeof fraction === 'number') progressBar.value = fraction;
     else progressBar.removeAttribute('value');
-    // The preview runs in the background after a fit and leaves the fit's message in place.
-    if (op !== 'preview') setStatus(`${message}…`, 'busy');
+    // Background work (the preview, the description after a fit) leaves the status as it is.
+    if (!quiet) setStatus(`${message}…`, 'busy');
   },
   onRestart: (kind) => {
     if (kind === 'crash') setStatus(`${HINTS.crash}`, 'warning');
@@ -86,7 +88,7 @@ async function work(op, args, label, { quiet = false } = {}) {
   progressText.textContent = label;
   if (!quiet) setStatus(`${label}…`, 'busy');
   try {
-    return await client.call(op, args);
+    return await client.call(op, args, { quiet });
   } finally {
     busyCount -= 1;
     if (busyCount === 0) progressRow.hidden = true;
@@ -166,18 +168,18 @@ async function reinspect() {
     if (generation !== inspectGeneration) return;
     showInspection(result, { rebuild: false });
     state.overviewStale = true;
-    rememberMapping(mapping.columnNames, mapping.readOptions());
+    if (result.inspection.format === 'delimited') rememberMapping(state.log.headerKey, mapping.readOptions());
     setStatus(result.inspection.log ? 'Mapping updated. Press Fit to fit with it.' : `With this mapping the file cannot be fitted: ${result.inspection.log_error}`, result.inspection.log ? 'info' : 'error');
   } catch (error) {
     showError(error, 'Reading the file');
   }
 }
 
-function showInspection({ inspection, warnings }, { rebuild, recalled = null }) {
+function showInspection({ inspection, warnings }, { rebuild }) {
   state.inspection = inspection;
-  if (rebuild) mapping.build(inspection, recalled);
+  if (rebuild) mapping.build(inspection);
   else mapping.update(inspection);
-  reference.adapt(inspection, { keepChoice: !rebuild });
+  reference.adapt(inspection);
   $('#step-mapping').hidden = false;
   $('#step-reference').hidden = false;
   $('#step-fit').hidden = false;
@@ -261,9 +263,15 @@ function unitName(unit) {
 // ---------------------------------------------------------------------------------------------
 // Step 1: opening a log.
 
+/**
+ * Opens a log: fits it straight away with the crate's guesses (or the mapping remembered for its
+ * header line), then asks the crate to describe it for the mapping step. Fitting first puts the
+ * result on screen after one pass over the file; the description follows while the user reads.
+ */
 async function openLog(blob, name, { simulated = false, truth = null } = {}) {
   logCounter += 1;
-  state.log = { key: `log-${logCounter}`, blob, name, simulated };
+  const log = { key: `log-${logCounter}`, blob, name, simulated, headerKey: await headerKey(blob) };
+  state.log = log;
   state.truth = truth;
   state.inspection = null;
   state.windowS = null;
@@ -276,26 +284,37 @@ async function openLog(blob, name, { simulated = false, truth = null } = {}) {
   $('#window-start').value = '';
   $('#window-end').value = '';
   clear($('#window-plot'));
+  const recalled = recallMapping(log.headerKey);
+  mapping.reset(recalled);
+  reference.prepareForNewLog();
   updateButtons();
+
+  let fitError = null;
   try {
-    let result = await work('inspect', { log: state.log, read: {} }, `Reading ${name} (${bytes(blob.size)})`);
-    const names = result.inspection.layout ? result.inspection.layout.dialect.names : [result.inspection.format, ...result.inspection.streams.map((s) => s.name)];
-    const recalled = recallMapping(names);
-    if (recalled) {
-      result = await work('inspect', { log: state.log, read: recalled }, `Reading ${name} with the mapping you used last time for these columns`);
+    await runFit({ note: recalled ? 'Used the mapping you chose last time for files with this header.' : '' });
+  } catch (error) {
+    if (error.kind === 'cancelled' || state.log !== log) {
+      if (state.log === log) showError(error, `Opening ${name}`);
+      return;
     }
-    showInspection(result, { rebuild: true, recalled });
+    fitError = error;
+  }
+  try {
+    const result = await work('inspect', { log, read: mapping.readOptions() }, `Describing the columns of ${name}`, { quiet: !fitError });
+    if (state.log !== log) return;
+    showInspection(result, { rebuild: true });
+    if (!fitError) return;
     if (!result.inspection.log) {
       setStatus(`${name} was opened, but it cannot be fitted as it is: ${result.inspection.log_error}\nCorrect the mapping in step 2.`, 'error');
-      return;
-    }
-    if (!reference.complete()) {
+    } else if (reference.missing()) {
       setStatus(`${name} is open. The log has no reference field, position or UTC time: enter the site and date in step 3 (or another reference), then press Fit.`, 'warning');
-      return;
+      loadPreview();
+    } else {
+      showError(fitError, 'The fit');
+      loadPreview();
     }
-    await fit({ note: recalled ? 'Used the mapping you chose last time for files with these columns.' : '' });
   } catch (error) {
-    showError(error, `Opening ${name}`);
+    if (state.log === log) showError(fitError || error, `Opening ${name}`);
   }
 }
 
@@ -377,25 +396,34 @@ function fitRequest() {
   return { read, reference: reference.spec(), fit: {}, plot_buckets: 1000 };
 }
 
-async function fit({ note = '' } = {}) {
+/** Fits the open log with the current mapping, reference and window; throws on failure. */
+async function runFit({ note = '' } = {}) {
+  const log = state.log;
+  const request = fitRequest();
+  const outcome = await work('fit', { log, request }, `Fitting ${log.name}`);
+  if (state.log !== log) return;
+  state.outcome = outcome;
+  state.request = request;
+  state.fitStale = false;
+  if (!request.read.window_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt);
+  await showResults(outcome);
+  const report = outcome.report;
+  const warned = report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''}: see “Can the result be trusted?”.` : '';
+  setStatus(`Fitted ${report.samples_used} samples: vector error ${sig(report.metrics.before.vector_rms, 4)} → ${sig(report.metrics.after.vector_rms, 3)} nT RMS.${warned}${note ? ` ${note}` : ''}`, report.warnings.length ? 'warning' : 'ok');
+  if (state.overviewStale) loadPreview();
+  updateButtons();
+}
+
+/** The Fit button: fits and reports any failure in the status area. */
+async function fit() {
   if (!state.log) return;
   const missing = reference.missing();
   if (missing) {
     setStatus(missing, 'warning');
     return;
   }
-  const request = fitRequest();
   try {
-    const outcome = await work('fit', { log: state.log, request }, `Fitting ${state.log.name}`);
-    state.outcome = outcome;
-    state.request = request;
-    state.fitStale = false;
-    if (!request.read.window_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt);
-    await showResults(outcome);
-    if (state.overviewStale) loadPreview();
-    const report = outcome.report;
-    const warned = report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''}: see “Can the result be trusted?”.` : '';
-    setStatus(`Fitted ${report.samples_used} samples: vector error ${sig(report.metrics.before.vector_rms, 4)} → ${sig(report.metrics.after.vector_rms, 3)} nT RMS.${warned}${note ? ` ${note}` : ''}`, report.warnings.length ? 'warning' : 'ok');
+    await runFit();
   } catch (error) {
     showError(error, 'The fit');
     // The window plot still helps: it shows which part of the log to fit instead.
@@ -443,6 +471,7 @@ async function showResults(outcome) {
       document.body.dataset.firstPlot = String(performance.now());
     },
   });
+  document.body.dataset.plotsDone = String(performance.now());
   document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);
 }
 

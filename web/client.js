@@ -91,26 +91,29 @@ export class ComputeClient {
     return false;
   }
 
-  send(op, args = {}, { initialising = false } = {}) {
+  send(op, args = {}, { initialising = false, quiet = false } = {}) {
     const id = this.nextId;
     this.nextId += 1;
     return new Promise((resolve, reject) => {
-      this.pending.set(id, { resolve, reject, op, initialising });
+      this.pending.set(id, { resolve, reject, op, initialising, quiet });
       this.worker.postMessage({ id, op, ...args });
     });
   }
 
-  /** Sends a request once the worker is initialised. */
-  async call(op, args = {}) {
+  /**
+   * Sends a request once the worker is initialised. `quiet` marks background work whose progress
+   * should not replace what the page is showing.
+   */
+  async call(op, args = {}, { quiet = false } = {}) {
     await this.ready;
-    return this.send(op, args);
+    return this.send(op, args, { quiet });
   }
 
   receive(message) {
     const request = this.pending.get(message.id);
     if (!request) return;
     if (message.type === 'progress') {
-      this.onProgress({ op: request.op, stage: message.stage, message: message.message, fraction: message.fraction });
+      this.onProgress({ op: request.op, quiet: request.quiet, stage: message.stage, message: message.message, fraction: message.fraction });
       return;
     }
     this.pending.delete(message.id);

@@ -6,12 +6,13 @@
 // attitude convention lets the crate re-guess the attitude columns. After each change the page
 // inspects the file again and calls `update()` with the new guess.
 //
-// The last overrides used for a set of column names are remembered in localStorage, so a second
-// log from the same logger opens with the same mapping.
+// The last overrides used for a header line are remembered in localStorage, so a second log from
+// the same logger opens, and is fitted, with the same mapping. The key is the file's first line
+// as it is, so the memory can be looked up before the crate has read the file.
 
 import { h, clear } from './ui.js';
 
-const STORAGE_PREFIX = 'magcomp.mapping.v1:';
+const STORAGE_PREFIX = 'magcomp.mapping.v2:';
 
 const UNIT_CHOICES = {
   mag_unit: [['', 'guess'], ['nt', 'nT'], ['ut', 'µT'], ['mg', 'mG (milligauss)'], ['g', 'G (gauss)'], ['t', 'T (tesla)']],
@@ -41,25 +42,34 @@ const ATTITUDE_ROLES = {
   quaternion: [['qw', 'w'], ['qx', 'x'], ['qy', 'y'], ['qz', 'z']],
 };
 
-function storageKey(names) {
-  return STORAGE_PREFIX + names.join('\u001f');
+/**
+ * The memory key of a file: its first line, when the start of the file is text (a header line
+ * of a delimited log); null for binary logs.
+ */
+export async function headerKey(blob) {
+  const start = await blob.slice(0, 65536).text();
+  const line = start.replace(/^\uFEFF/, '').split('\n', 1)[0].replace(/\r$/, '');
+  if (!line.trim() || /[\u0000-\u0008\uFFFD]/.test(line)) return null;
+  return STORAGE_PREFIX + line;
 }
 
-/** The overrides remembered for this set of column names, or null. */
-export function recallMapping(names) {
+/** The overrides remembered for this key, or null. */
+export function recallMapping(key) {
+  if (!key) return null;
   try {
-    const text = localStorage.getItem(storageKey(names));
+    const text = localStorage.getItem(key);
     return text ? JSON.parse(text) : null;
   } catch {
     return null;
   }
 }
 
-export function rememberMapping(names, overrides) {
+export function rememberMapping(key, overrides) {
+  if (!key) return;
   try {
     const empty = Object.keys(overrides.columns || {}).length === 0 && Object.keys(overrides).every((k) => k === 'columns');
-    if (empty) localStorage.removeItem(storageKey(names));
-    else localStorage.setItem(storageKey(names), JSON.stringify(overrides));
+    if (empty) localStorage.removeItem(key);
+    else localStorage.setItem(key, JSON.stringify(overrides));
   } catch {
     // Storage may be disabled (private windows, file:// in some browsers); the page works without it.
   }
@@ -90,14 +100,14 @@ export class MappingStep {
     return structuredClone(this.overrides);
   }
 
-  get columnNames() {
-    return this.names;
-  }
-
-  /** Builds the form for a newly opened file. `overrides` may come from `recallMapping`. */
-  build(inspection, overrides = null) {
+  /** Starts a new file with these overrides (from `recallMapping`) before the form exists. */
+  reset(overrides = null) {
     this.overrides = overrides ? structuredClone(overrides) : { columns: {} };
     if (!this.overrides.columns) this.overrides.columns = {};
+  }
+
+  /** Builds the form for a newly opened file, keeping the overrides set by `reset`. */
+  build(inspection) {
     this.selects.clear();
     this.notes.clear();
     clear(this.form);

@@ -19,12 +19,14 @@ let observer = null;
 function observe(chart, box) {
   if (!observer) {
     observer = new ResizeObserver((entries) => {
-      for (const entry of entries) {
-        const target = entry.target.__uplot;
-        if (!target) continue;
-        const width = Math.max(200, Math.floor(entry.contentRect.width));
-        if (Math.abs(width - target.width) > 1) target.setSize({ width, height: target.height });
-      }
+      // Resizing inside the observer's callback would change layout again within the same frame
+      // (a "ResizeObserver loop"); the next frame is soon enough.
+      const sizes = entries.map((entry) => [entry.target.__uplot, Math.max(200, Math.floor(entry.contentRect.width))]);
+      requestAnimationFrame(() => {
+        for (const [chart, width] of sizes) {
+          if (chart && charts.has(chart) && Math.abs(width - chart.width) > 1) chart.setSize({ width, height: chart.height });
+        }
+      });
     });
   }
   box.__uplot = chart;

@@ -136,8 +136,20 @@ export class ReferenceStep {
     return true;
   }
 
-  /** Adapts the choices to a newly inspected log and pre-fills the site from it. */
-  adapt(inspection, { keepChoice = false } = {}) {
+  /** Before a new log is read: the user's own choice stays, otherwise "automatic". */
+  prepareForNewLog() {
+    if (!this.userChose) {
+      this.radios.get('auto').checked = true;
+      this.showFields();
+    }
+  }
+
+  /**
+   * Adapts the choices to an inspected log and pre-fills the site and date from it. The user's
+   * own choice stays while the log allows it; otherwise the best available one is selected.
+   */
+  adapt(inspection) {
+    const keepChoice = this.userChose;
     const summary = inspection.log || {};
     const track = Boolean(summary.has_position && summary.has_utc);
     const columns = Boolean(summary.has_reference);
@@ -158,8 +170,8 @@ export class ReferenceStep {
     }
     const utc = inspection.utc_start || summary.utc_start;
     if (utc && (!keepChoice || this.site.time.value === '')) this.site.time.value = utc;
-    if (!keepChoice || !this.userChose || this.radios.get(this.kind).disabled) {
-      if (!keepChoice) this.userChose = false;
+    if (!keepChoice || this.radios.get(this.kind).disabled) {
+      this.userChose = false;
       const kind = columns || track ? 'auto' : 'igrf_site';
       this.radios.get(kind).checked = true;
     }

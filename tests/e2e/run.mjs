@@ -96,6 +96,16 @@ async function newPage(browser, { viewport = { width: 1280, height: 800 }, origi
     if (['data', 'blob', 'file'].includes(scheme)) return;
     if (!allowedOrigins.has(new URL(url).origin)) foreignRequests.push(url);
   });
+  // Every state of the status area, for the message of a failing test.
+  await context.addInitScript(() => {
+    window.__statusLog = [];
+    document.addEventListener('DOMContentLoaded', () => {
+      const status = document.querySelector('[data-testid=status]');
+      if (!status) return;
+      new MutationObserver(() => window.__statusLog.push(`${status.dataset.state}: ${status.textContent}`))
+        .observe(status, { childList: true, characterData: true, subtree: true, attributes: true });
+    });
+  });
   const page = await context.newPage();
   watch(page);
   return { context, page };
@@ -112,19 +122,32 @@ async function ready(page) {
   await page.waitForSelector('body[data-ready="1"]', { timeout: 30_000 });
 }
 
+/** The number of fits shown so far; also marks where `waitFit` starts reading the status log. */
 async function fittedCount(page) {
-  return Number(await page.evaluate(() => document.body.dataset.fitted || 0));
+  return Number(await page.evaluate(() => {
+    window.__waitFrom = (window.__statusLog || []).length;
+    return document.body.dataset.fitted || 0;
+  }));
 }
 
 /** Waits until the page has shown a fit after `previous` fits, or fails with the status text. */
 async function waitFit(page, previous) {
   try {
-    await page.waitForFunction((n) => Number(document.body.dataset.fitted || 0) > n || document.querySelector('[data-testid=status]').dataset.state === 'error', previous, { timeout: FIT_TIMEOUT });
+    // An error counts only once the page has moved on from whatever it showed before.
+    await page.waitForFunction((n) => {
+      const status = document.querySelector('[data-testid=status]');
+      const log = window.__statusLog || [];
+      const busySeen = log.slice(window.__waitFrom || 0).some((line) => line.startsWith('busy'));
+      return Number(document.body.dataset.fitted || 0) > n || (busySeen && status.dataset.state === 'error');
+    }, previous, { timeout: FIT_TIMEOUT });
   } catch (error) {
     throw new Error(`no fit within ${FIT_TIMEOUT} ms; status: ${await page.textContent('[data-testid=status]')}`);
   }
   const status = await page.textContent('[data-testid=status]');
-  assert(await fittedCount(page) > previous, `the fit failed: ${status}`);
+  if (await fittedCount(page) <= previous) {
+    const history = await page.evaluate(() => (window.__statusLog || []).slice(-8));
+    throw new Error(`the fit failed: ${status}\nstatus history:\n  ${history.join('\n  ')}`);
+  }
 }
 
 async function params(page) {
@@ -257,7 +280,9 @@ test('a mapping overridden by the user is used, and remembered for the same colu
   const fits = await openFile(second, renamedCsv);
   await waitFit(second, fits);
   assertParamsEqualReport(await params(second), cliReport);
-  assert((await second.textContent('[data-testid=status]')).includes('last time'), 'the remembered mapping was not announced');
+  await second.waitForFunction(() => document.querySelector('[data-testid=status]').dataset.state !== 'busy' && document.querySelector('#map-mag_x'));
+  const status = await second.textContent('[data-testid=status]');
+  assert(status.includes('last time'), `the remembered mapping was not announced: ${status}`);
   await context.close();
 });
 
