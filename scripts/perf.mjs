@@ -64,6 +64,11 @@ async function pagePerf() {
         new PerformanceObserver((list) => {
           for (const entry of list.getEntries()) window.__perf.longTasks.push({ start: entry.startTime, duration: entry.duration });
         }).observe({ type: 'longtask', buffered: true });
+        window.__perf.stages = [];
+        document.addEventListener('DOMContentLoaded', () => {
+          const status = document.querySelector('[data-testid=status]');
+          new MutationObserver(() => window.__perf.stages.push([performance.now(), status.textContent])).observe(status, { childList: true, characterData: true, subtree: true });
+        });
         document.addEventListener('change', (event) => {
           if (event.target && event.target.dataset && event.target.dataset.testid === 'file-input') window.__perf.opened = performance.now();
         }, true);
@@ -83,9 +88,11 @@ async function pagePerf() {
           allPlotsMs: done - perf.opened,
           longestTaskMs: during.reduce((m, t) => Math.max(m, t.duration), 0),
           longTasks: during.length,
+          stages: perf.stages.filter(([t]) => t >= perf.opened).map(([t, text]) => `${(t - perf.opened).toFixed(0).padStart(5)} ms  ${text}`),
         };
       });
       results.push(measured);
+      if (run === 0) console.log(`[perf] where the time goes (first run):\n  ${measured.stages.join('\n  ')}`);
       console.log(`[perf] run ${run + 1}: first plot ${measured.firstPlotMs.toFixed(0)} ms, all plots ${measured.allPlotsMs.toFixed(0)} ms, longest main-thread task ${measured.longestTaskMs.toFixed(0)} ms (${measured.longTasks} tasks over 50 ms); status: ${measured.status}`);
       await context.close();
     }

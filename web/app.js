@@ -405,7 +405,7 @@ async function runFit({ note = '' } = {}) {
   state.outcome = outcome;
   state.request = request;
   state.fitStale = false;
-  if (!request.read.window_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt);
+  if (!request.read.window_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt, { draw: false });
   await showResults(outcome);
   const report = outcome.report;
   const warned = report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''}: see “Can the result be trusted?”.` : '';
@@ -433,10 +433,15 @@ async function fit() {
   }
 }
 
-function setOverview(time, raw) {
+function setOverview(time, raw, { draw = true } = {}) {
   state.overview = { time_s: time, raw };
   state.overviewStale = false;
-  drawWindow();
+  if (draw) drawWindow();
+}
+
+/** Lets the browser run other tasks (input, painting) before going on. */
+function nextTask() {
+  return new Promise((resolve) => setTimeout(resolve, 0));
 }
 
 /** Draws the window plot from the crate's preview of the whole log, leaving the status alone. */
@@ -466,11 +471,15 @@ async function showResults(outcome) {
   renderDecomposition($('#decomposition'), report);
   $('#truth-card').hidden = !state.truth;
   if (state.truth) renderTruth($('#truth'), state.truth, report);
+  // Each chart is drawn in a task of its own, so that no single task blocks the page for long.
+  await nextTask();
   await drawPlots($('#plots'), outcome.series, {
     onFirst: () => {
       document.body.dataset.firstPlot = String(performance.now());
     },
   });
+  await nextTask();
+  drawWindow();
   document.body.dataset.plotsDone = String(performance.now());
   document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);
 }

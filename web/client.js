@@ -67,6 +67,8 @@ export class ComputeClient {
     this.ready = this.assets.wasmBytes().then((wasm) => this.send('init', { wasm }, { initialising: true }));
     // A failed start is reported by the first request that waits on it.
     this.ready.catch(() => {});
+    // The warm-up runs behind the page's back; its failure changes nothing for the user.
+    this.ready.then(() => this.send('warmup', {}, { initialising: true, quiet: true })).catch(() => {});
   }
 
   /** Rejects everything in flight with `kind`, then starts a fresh worker. */

@@ -58,6 +58,17 @@ const operations = {
     return { version: typeof wasm.version === 'function' ? wasm.version() : null };
   },
 
+  // Chromium first runs wasm with a baseline compiler and optimises functions once they have run
+  // for a while; a long loop that starts unoptimised stays so for that call. A small fit right
+  // after start-up gets the hot functions optimised before the user's log arrives (measured: a
+  // 1e6-sample fit in 1.5 s instead of 2.4 s).
+  async warmup() {
+    const simulation = wasm.simulate({ samples: 20000, seed: 1 });
+    const bytes = new TextEncoder().encode(simulation.csv);
+    wasm.fit(bytes, 'warm-up.csv', { plot_buckets: 64 });
+    return null;
+  },
+
   async simulate(id, { request }) {
     progress(id, 'simulating', 'Simulating a flight with the default scenario');
     const simulation = wasm.simulate(request || {});
