@@ -13,6 +13,17 @@ use std::time::Instant;
 
 use magcomp::log::{read_log, ReadOptions};
 
+/// CPU seconds used by this process so far (user + system, from /proc; `None` elsewhere). On a
+/// shared machine wall-clock throughput depends on the load, CPU-time throughput much less.
+fn cpu_s() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let after = text.rsplit_once(')')?.1;
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let utime: f64 = fields.get(11)?.parse().ok()?;
+    let stime: f64 = fields.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
+}
+
 fn main() {
     let rows: usize = std::env::args()
         .nth(1)
@@ -40,24 +51,30 @@ fn main() {
     let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0) as f64 / 1e6;
     let mut best_parse = f64::INFINITY;
     let mut best_total = f64::INFINITY;
+    let mut best_cpu = f64::INFINITY;
     let mut samples = 0;
     for _ in 0..5 {
         let t0 = Instant::now();
         let bytes = std::fs::read(&path).expect("read back");
         let t1 = Instant::now();
+        let c1 = cpu_s();
         let parsed = read_log(&bytes, "bench.csv", &ReadOptions::default()).expect("parse");
         let t2 = Instant::now();
+        if let (Some(a), Some(b)) = (c1, cpu_s()) {
+            best_cpu = best_cpu.min(b - a);
+        }
         samples = parsed.value.len();
         best_parse = best_parse.min((t2 - t1).as_secs_f64());
         best_total = best_total.min((t2 - t0).as_secs_f64());
     }
     let _ = std::fs::remove_file(&path);
     println!(
-        "csv   {rows} rows x 7 columns, {size:.1} MB: parse {:.0} MB/s ({:.3} s), read+parse {:.0} MB/s ({:.3} s), {samples} samples",
+        "csv   {rows} rows x 7 columns, {size:.1} MB: parse {:.0} MB/s ({:.3} s), read+parse {:.0} MB/s ({:.3} s), parse per CPU second {:.0} MB/s, {samples} samples",
         size / best_parse,
         best_parse,
         size / best_total,
-        best_total
+        best_total,
+        size / best_cpu
     );
 
     // The ULog: vehicle_magnetometer at 100 Hz, vehicle_attitude at 250 Hz, plus filler topics.

@@ -965,3 +965,42 @@ fn real_dataflash_files() {
         );
     }
 }
+
+#[test]
+fn large_csv_parallel_chunks_keep_lines_and_order() {
+    // Over 8 MB, so the native reader splits the rows across threads.
+    let n = 130_000;
+    let mut text = String::from("time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg\n");
+    for k in 0..n {
+        let bad = k == 100_000;
+        text += &format!(
+            "{:.4},{},{:.3},{:.3},{:.5},{:.5},{:.5}\n",
+            k as f64 * 0.01,
+            if bad {
+                "oops".to_string()
+            } else {
+                format!("{:.3}", 20000.0 + (k % 1000) as f64)
+            },
+            -1500.5 + (k % 77) as f64,
+            43000.25,
+            (k % 30) as f64 - 15.0,
+            (k % 20) as f64 - 10.0,
+            (k % 360) as f64
+        );
+    }
+    assert!(text.len() > 8 << 20);
+    let p = read(&text);
+    let log = &p.value;
+    assert_eq!(log.len(), n - 1);
+    let rows = log.source_rows.as_ref().unwrap();
+    assert!(rows.windows(2).all(|w| w[1] > w[0]));
+    assert_eq!(rows[99_999], 100_000);
+    assert_eq!(rows[100_000], 100_002);
+    assert!((log.time_s[100_000] - 1000.01).abs() < 1e-9);
+    let w = p
+        .warnings
+        .iter()
+        .find(|w| w.message.contains("dropped"))
+        .unwrap();
+    assert!(w.message.contains("line 100002, column 2"), "{w}");
+}

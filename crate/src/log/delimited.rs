@@ -204,7 +204,103 @@ const POW10: [f64; 23] = [
 /// the correctly rounded result); everything else goes to `str::parse::<f64>`. Returns `None` when
 /// no number starts at `i`.
 #[inline]
-pub fn parse_number(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
+pub fn parse_number(bytes: &[u8], i: usize) -> Option<(f64, usize)> {
+    if i + 24 <= bytes.len() {
+        if let Some(r) = parse_number_swar(bytes, i) {
+            return Some(r);
+        }
+    }
+    parse_number_scalar(bytes, i)
+}
+
+/// Up to eight ASCII digits at `bytes[i..i + 8]`: their value and count (SWAR, no loop).
+#[inline(always)]
+fn eight_digits(bytes: &[u8], i: usize) -> (u64, usize) {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&bytes[i..i + 8]);
+    let chunk = u64::from_le_bytes(a);
+    let sub = chunk.wrapping_sub(0x3030_3030_3030_3030);
+    // A byte is a digit when (b − '0') < 10; borrows and carries only move towards later bytes,
+    // which lie after the first non-digit and are masked off.
+    let nondigit = (sub | sub.wrapping_add(0x7676_7676_7676_7676)) & 0x8080_8080_8080_8080;
+    let count = (nondigit.trailing_zeros() / 8) as usize;
+    if count == 0 {
+        return (0, 0);
+    }
+    // Keep the digits and move them to the high bytes, so leading bytes are zeros.
+    let v = sub << (8 * (8 - count));
+    let v = v.wrapping_mul(10).wrapping_add(v >> 8);
+    let v = ((v & 0x0000_00FF_0000_00FF)
+        .wrapping_mul(100 + (1_000_000 << 32))
+        .wrapping_add(((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32))))
+        >> 32;
+    (v, count)
+}
+
+const POW10_U64: [u64; 9] = [
+    1,
+    10,
+    100,
+    1000,
+    10_000,
+    100_000,
+    1_000_000,
+    10_000_000,
+    100_000_000,
+];
+
+/// The fast path for short decimals (at most 16 integer and 8 fraction digits, no exponent):
+/// `None` hands the number to the scalar parser.
+#[inline(always)]
+fn parse_number_swar(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
+    while bytes[i] == b' ' {
+        i += 1;
+        if i + 24 > bytes.len() {
+            return None;
+        }
+    }
+    let neg = bytes[i] == b'-';
+    if neg || bytes[i] == b'+' {
+        i += 1;
+    }
+    let (mut mant, n1) = eight_digits(bytes, i);
+    i += n1;
+    let mut digits = n1;
+    if n1 == 8 {
+        let (m2, n2) = eight_digits(bytes, i);
+        if n2 == 8 {
+            return None;
+        }
+        mant = mant.checked_mul(POW10_U64[n2])?.checked_add(m2)?;
+        i += n2;
+        digits += n2;
+    }
+    let mut exp = 0i32;
+    if bytes[i] == b'.' {
+        let (f, nf) = eight_digits(bytes, i + 1);
+        if nf == 8 {
+            return None;
+        }
+        mant = mant.checked_mul(POW10_U64[nf])?.checked_add(f)?;
+        digits += nf;
+        exp = -(nf as i32);
+        i += 1 + nf;
+    }
+    if digits == 0 || bytes[i] == b'e' || bytes[i] == b'E' || mant > (1u64 << 53) {
+        return None;
+    }
+    let m = mant as f64;
+    let v = if exp < 0 {
+        m / POW10[(-exp) as usize]
+    } else {
+        m
+    };
+    Some((if neg { -v } else { v }, i))
+}
+
+/// The general scalar parser (any length, exponents), exact like [`parse_number`].
+#[inline]
+fn parse_number_scalar(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
     let n = bytes.len();
     while i < n && bytes[i] == b' ' {
         i += 1;
@@ -592,9 +688,215 @@ struct Columns {
     unzoned_iso: bool,
 }
 
-/// Parse all data lines, converting the cells of the mapped columns.
+/// How many threads the row parser may use: one on WebAssembly, up to four natively.
+fn parse_threads() -> usize {
+    if cfg!(target_arch = "wasm32") {
+        1
+    } else {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+            .min(4)
+    }
+}
+
+/// `f(0..count)` in order, on parallel chunks for large native inputs.
+fn par_map<T: Send, F: Fn(usize) -> T + Sync>(count: usize, f: &F) -> Vec<T> {
+    let threads = parse_threads();
+    if threads < 2 || count < 200_000 {
+        return (0..count).map(f).collect();
+    }
+    par_map_threads(count, threads, f)
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+fn par_map_threads<T: Send, F: Fn(usize) -> T + Sync>(
+    count: usize,
+    threads: usize,
+    f: &F,
+) -> Vec<T> {
+    let chunk = count.div_ceil(threads);
+    let parts: Vec<Vec<T>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let (a, b) = (t * chunk, ((t + 1) * chunk).min(count));
+                scope.spawn(move || (a..b).map(f).collect::<Vec<T>>())
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().ok())
+            .collect::<Option<Vec<_>>>()
+    })
+    .unwrap_or_default();
+    if parts.len() != threads {
+        return (0..count).map(f).collect();
+    }
+    let mut out = Vec::with_capacity(count);
+    for p in parts {
+        out.extend(p);
+    }
+    out
+}
+
+#[cfg(target_arch = "wasm32")]
+fn par_map_threads<T: Send, F: Fn(usize) -> T + Sync>(
+    count: usize,
+    _threads: usize,
+    f: &F,
+) -> Vec<T> {
+    (0..count).map(f).collect()
+}
+
+/// Parse all data lines, in parallel chunks split at line starts for large native inputs.
+fn parse_all(
+    bytes: &[u8],
+    dialect: &Dialect,
+    col_slot: &[usize],
+    kinds: &[SlotKind],
+    slot_names: &[String],
+) -> Columns {
+    let start = dialect.first_data_offset;
+    let threads = parse_threads();
+    if threads < 2 || bytes.len().saturating_sub(start) < (8 << 20) {
+        return parse_rows(
+            bytes,
+            start,
+            dialect.first_data_line,
+            dialect,
+            col_slot,
+            kinds,
+            slot_names,
+        );
+    }
+    let mut cuts = vec![start];
+    for t in 1..threads {
+        let mut p = start + (bytes.len() - start) * t / threads;
+        while p < bytes.len() && bytes[p - 1] != b'\n' {
+            p += 1;
+        }
+        cuts.push(p.max(*cuts.last().unwrap_or(&start)));
+    }
+    cuts.push(bytes.len());
+    // Absolute line numbers at each cut, so messages name the right lines.
+    let mut first_lines = vec![dialect.first_data_line];
+    for t in 1..threads {
+        let newlines = bytes[cuts[t - 1]..cuts[t]]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count();
+        first_lines.push(first_lines[t - 1] + newlines);
+    }
+    let parts: Vec<Columns> = parse_chunks(
+        bytes,
+        &cuts,
+        &first_lines,
+        dialect,
+        col_slot,
+        kinds,
+        slot_names,
+    );
+    let mut parts = parts.into_iter();
+    let mut all = parts.next().unwrap_or_else(|| {
+        parse_rows(
+            bytes,
+            start,
+            dialect.first_data_line,
+            dialect,
+            col_slot,
+            kinds,
+            slot_names,
+        )
+    });
+    for p in parts {
+        for (a, b) in all.values.iter_mut().zip(p.values) {
+            a.extend_from_slice(&b);
+        }
+        all.lines.extend_from_slice(&p.lines);
+        all.bad_rows += p.bad_rows;
+        all.nan_rows += p.nan_rows;
+        all.short_rows += p.short_rows;
+        all.rows_seen += p.rows_seen;
+        all.unzoned_iso |= p.unzoned_iso;
+        for e in p.bad_examples {
+            if all.bad_examples.len() < 5 {
+                all.bad_examples.push(e);
+            }
+        }
+    }
+    all
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+#[allow(clippy::too_many_arguments)]
+fn parse_chunks(
+    bytes: &[u8],
+    cuts: &[usize],
+    first_lines: &[usize],
+    dialect: &Dialect,
+    col_slot: &[usize],
+    kinds: &[SlotKind],
+    slot_names: &[String],
+) -> Vec<Columns> {
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..cuts.len() - 1)
+            .map(|t| {
+                let (a, b, line) = (cuts[t], cuts[t + 1], first_lines[t]);
+                scope.spawn(move || {
+                    parse_rows(&bytes[..b], a, line, dialect, col_slot, kinds, slot_names)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join().unwrap_or_else(|_| Columns {
+                    values: vec![Vec::new(); kinds.len()],
+                    lines: Vec::new(),
+                    bad_rows: 0,
+                    bad_examples: vec!["a parser thread failed".into()],
+                    nan_rows: 0,
+                    short_rows: 0,
+                    rows_seen: 0,
+                    unzoned_iso: false,
+                })
+            })
+            .collect()
+    })
+}
+
+#[cfg(target_arch = "wasm32")]
+#[allow(clippy::too_many_arguments)]
+fn parse_chunks(
+    bytes: &[u8],
+    cuts: &[usize],
+    first_lines: &[usize],
+    dialect: &Dialect,
+    col_slot: &[usize],
+    kinds: &[SlotKind],
+    slot_names: &[String],
+) -> Vec<Columns> {
+    (0..cuts.len() - 1)
+        .map(|t| {
+            parse_rows(
+                &bytes[..cuts[t + 1]],
+                cuts[t],
+                first_lines[t],
+                dialect,
+                col_slot,
+                kinds,
+                slot_names,
+            )
+        })
+        .collect()
+}
+
+/// Parse the data lines from byte `start` (a line start, physical line `first_line`) to the end
+/// of `bytes`, converting the cells of the mapped columns.
 fn parse_rows(
     bytes: &[u8],
+    start: usize,
+    first_line: usize,
     dialect: &Dialect,
     col_slot: &[usize],
     kinds: &[SlotKind],
@@ -602,7 +904,7 @@ fn parse_rows(
 ) -> Columns {
     let n = bytes.len();
     let k = kinds.len();
-    let estimate = (n.saturating_sub(dialect.first_data_offset)) / 40 + 1;
+    let estimate = (n.saturating_sub(start)) / 40 + 1;
     let mut cols = Columns {
         values: (0..k)
             .map(|_| Vec::with_capacity(estimate.min(1 << 26)))
@@ -624,8 +926,8 @@ fn parse_rows(
     let max_col = col_slot.len();
     let mut row = vec![f64::NAN; k];
     let mut filled = vec![false; k];
-    let mut pos = dialect.first_data_offset;
-    let mut line_no = dialect.first_data_line;
+    let mut pos = start;
+    let mut line_no = first_line;
     while pos < n {
         // Blank and comment lines.
         let b0 = bytes[pos];
@@ -997,12 +1299,7 @@ pub fn read_with_layout(
         .iter()
         .map(|(r, c, _)| format!("{} = {}", layout.columns[*c].name, r.name()))
         .collect();
-    let timing = std::env::var_os("MAGCOMP_TIMING").is_some();
-    let t_start = std::time::Instant::now();
-    let parsed = parse_rows(bytes, &layout.dialect, &col_slot, &kinds, &slot_names);
-    if timing {
-        eprintln!("parse_rows {:?}", t_start.elapsed());
-    }
+    let parsed = parse_all(bytes, &layout.dialect, &col_slot, &kinds, &slot_names);
     let slot = |role: Role| slots.iter().position(|s| s.0 == role);
     let dropped = parsed.bad_rows + parsed.short_rows + parsed.nan_rows;
     if dropped > 0 {
@@ -1232,15 +1529,9 @@ pub fn read_with_layout(
     }
 
     // Samples.
-    let mut mag = Vec::with_capacity(count);
-    let mut quats = Vec::with_capacity(count);
-    let mut keep = vec![true; count];
     let att: Vec<usize> = attitude_roles.iter().map(|r| slot(*r).unwrap()).collect();
-    let mut bad_quat = 0usize;
-    let mut first_bad_quat = None;
-    for i in 0..count {
-        mag.push(Vector3::new(v[sx][i], v[sy][i], v[sz][i]) * to_nt);
-        let q = match convention {
+    let to_q = |i: usize| -> Option<UnitQuaternion<f64>> {
+        match convention {
             Convention::Paper => Some(frames::q_from_paper(
                 v[att[0]][i] * k_ang,
                 v[att[1]][i] * k_ang,
@@ -1254,17 +1545,28 @@ pub fn read_with_layout(
             Convention::Quaternion => {
                 frames::q_from_components(v[att[0]][i], v[att[1]][i], v[att[2]][i], v[att[3]][i])
             }
-        };
-        match q {
-            Some(q) => quats.push(q),
+        }
+    };
+    let mag: Vec<Vector3<f64>> = (0..count)
+        .map(|i| Vector3::new(v[sx][i], v[sy][i], v[sz][i]) * to_nt)
+        .collect();
+    let q_opt = par_map(count, &to_q);
+    let mut keep = vec![true; count];
+    let mut bad_quat = 0usize;
+    let mut first_bad_quat = None;
+    let quats: Vec<UnitQuaternion<f64>> = q_opt
+        .into_iter()
+        .enumerate()
+        .map(|(i, q)| match q {
+            Some(q) => q,
             None => {
                 bad_quat += 1;
                 first_bad_quat.get_or_insert(parsed.lines[i]);
                 keep[i] = false;
-                quats.push(UnitQuaternion::identity());
+                UnitQuaternion::identity()
             }
-        }
-    }
+        })
+        .collect();
     if bad_quat > 0 {
         warnings.push(Warning::at(
             format!("line {}", first_bad_quat.unwrap_or(0) + 1),
@@ -1384,9 +1686,6 @@ pub fn read_with_layout(
             values: v[s].clone(),
         });
     }
-    if timing {
-        eprintln!("converted {:?}", t_start.elapsed());
-    }
     let mut log = Log {
         time_s,
         mag_body_nt: mag,
@@ -1404,9 +1703,6 @@ pub fn read_with_layout(
     }
     super::align::order_in_time(&mut log, warnings, "line");
     super::align::apply_window(&mut log, options.window_s, warnings)?;
-    if timing {
-        eprintln!("done {:?}", t_start.elapsed());
-    }
     Ok(log)
 }
 
@@ -1457,6 +1753,39 @@ mod tests {
         assert!(parse_number(b"-", 0).is_none());
         assert!(parse_number(b"abc", 0).is_none());
         assert!(parse_number(b"1e", 0).is_none());
+    }
+
+    #[test]
+    fn swar_matches_scalar() {
+        let mut x: u64 = 12345;
+        for _ in 0..20000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let int_digits = (x % 22) as usize;
+            let frac_digits = ((x >> 8) % 10) as usize;
+            let mut t = String::new();
+            if x & (1 << 20) != 0 {
+                t.push('-');
+            }
+            for k in 0..int_digits {
+                t.push((b'0' + ((x >> (k * 3 % 60)) % 10) as u8) as char);
+            }
+            if frac_digits > 0 || int_digits == 0 {
+                t.push('.');
+                for k in 0..frac_digits.max(1) {
+                    t.push((b'0' + ((x >> (k * 5 % 59)) % 10) as u8) as char);
+                }
+            }
+            let padded = format!("{t},1.5,2.25,3,4,5,6,7,8,9,10");
+            let got = parse_number(padded.as_bytes(), 0);
+            let want = parse_number_scalar(padded.as_bytes(), 0);
+            assert_eq!(got, want, "{t}");
+            if let Some((v, end)) = got {
+                assert_eq!(end, t.len(), "{t}");
+                assert_eq!(v, t.parse::<f64>().unwrap(), "{t}");
+            }
+        }
     }
 
     #[test]
