@@ -33,7 +33,7 @@ function setStatus(text, state = 'info') {
 const HINTS = {
   format: 'magcomp reads CSV/TSV text with a header, PX4 .ulg and ArduPilot .bin logs.',
   too_few_samples: 'Choose a longer window in step 4, or check in step 2 that the magnetometer and attitude columns are the right ones.',
-  insufficient_excitation: 'Fit a part of the log with more pitch and roll (drag across the plot in step 4), or record a calibration run that turns about more than one axis.',
+  insufficient_excitation: 'You can also fit only the part of the log with the most motion: drag across the plot in step 4.',
   singular: 'Check the magnetometer columns and unit in step 2.',
   out_of_range: 'Check the date and the site of the reference in step 3.',
   crash: 'The compute engine was restarted; the file is still open, so you can try again.',
@@ -188,7 +188,7 @@ function showInspection({ inspection, warnings }, { rebuild }) {
   const notes = [...(warnings || []), ...(inspection.notes || []).map((note) => ({ message: note }))];
   if (inspection.log_error) notes.unshift({ location: 'cannot fit yet', message: inspection.log_error });
   const list = warningList(notes);
-  if (list) box.append(h('h3', {}, 'Warnings from reading the file'), list);
+  if (list) box.append(h('h3', {}, 'Warnings and notes from reading the file'), list);
   updateSanity();
   updateButtons();
 }
@@ -305,7 +305,9 @@ async function openLog(blob, name, { simulated = false, truth = null } = {}) {
     showInspection(result, { rebuild: true });
     if (!fitError) return;
     if (!result.inspection.log) {
-      setStatus(`${name} was opened, but it cannot be fitted as it is: ${result.inspection.log_error}\nCorrect the mapping in step 2.`, 'error');
+      const found = result.inspection.layout ? result.inspection.layout.columns.length > 1 : (result.inspection.magnetometers || []).length > 0;
+      const advice = found ? 'Correct the mapping in step 2.' : 'Check that this is the log you meant: magcomp reads CSV/TSV text with magnetometer and attitude columns, PX4 .ulg and ArduPilot .bin logs.';
+      setStatus(`${name} was opened, but it cannot be fitted as it is: ${result.inspection.log_error}\n${advice}`, 'error');
     } else if (reference.missing()) {
       setStatus(`${name} is open. The log has no reference field, position or UTC time: enter the site and date in step 3 (or another reference), then press Fit.`, 'warning');
       loadPreview();

@@ -39,7 +39,10 @@ export function sig(value, digits = 4) {
   if (value === 0) return '0';
   const magnitude = Math.abs(value);
   if (magnitude >= 1e6 || magnitude < 1e-4) return scientific(value, digits);
-  return minus(value.toPrecision(digits).replace(/(\.\d*?)0+$/, '$1').replace(/\.$/, ''));
+  const text = value.toPrecision(digits);
+  // Below a million, whole numbers are written out rather than as `1.1e+2`.
+  if (text.includes('e')) return minus(value.toFixed(0));
+  return minus(text.replace(/(\.\d*?)0+$/, '$1').replace(/\.$/, ''));
 }
 
 /** A number with a fixed number of decimals. */

@@ -87,6 +87,9 @@ function assert(condition, message) {
   if (!condition) throw new Error(message);
 }
 
+/** Thrown by a test that cannot run here; counted apart from passes and failures. */
+class Skip extends Error {}
+
 async function newPage(browser, { viewport = { width: 1280, height: 800 }, origin } = {}) {
   const context = await browser.newContext({ viewport, acceptDownloads: true });
   if (origin) allowedOrigins.add(origin);
@@ -148,6 +151,21 @@ async function waitFit(page, previous) {
     const history = await page.evaluate(() => (window.__statusLog || []).slice(-8));
     throw new Error(`the fit failed: ${status}\nstatus history:\n  ${history.join('\n  ')}`);
   }
+}
+
+/** Marks the status log, so that `settled` waits for what happens after this point. */
+async function mark(page) {
+  await page.evaluate(() => { window.__waitFrom = (window.__statusLog || []).length; });
+}
+
+/** Waits until the page has been busy since `mark` and is idle again, with no work pending. */
+async function settled(page) {
+  await page.waitForFunction(() => {
+    const log = (window.__statusLog || []).slice(window.__waitFrom || 0);
+    const status = document.querySelector('[data-testid=status]');
+    return log.some((line) => line.startsWith('busy')) && status.dataset.state !== 'busy' && document.querySelector('#progress-row').hidden;
+  }, null, { timeout: FIT_TIMEOUT });
+  return page.textContent('[data-testid=status]');
 }
 
 async function params(page) {
@@ -259,7 +277,7 @@ test('a mapping overridden by the user is used, and remembered for the same colu
     await page.selectOption(`#map-${role}`, value(name));
   }
   await page.waitForFunction(() => document.querySelector('#map-mag_z').classList.contains('changed') && document.querySelector('[data-testid=status]').dataset.state !== 'busy' && document.querySelector('#sanity').dataset.level === 'ok');
-  await screenshot(page, 'mapping-override');
+  await page.locator('#step-mapping').screenshot({ path: path.join(shots, 'mapping-override.png') });
   const before = await fittedCount(page);
   await page.click('[data-testid=fit-button]');
   await waitFit(page, before);
@@ -343,13 +361,39 @@ test('a broken file shows the crate’s error in the status area', async (browse
   await page.goto(base);
   await ready(page);
   for (const file of [brokenCsv, brokenBin]) {
+    await mark(page);
     await page.setInputFiles('[data-testid=file-input]', file);
-    await page.waitForFunction(() => ['error', 'warning'].includes(document.querySelector('[data-testid=status]').dataset.state), null, { timeout: FIT_TIMEOUT });
-    const text = await page.textContent('[data-testid=status]');
+    const text = await settled(page);
     assert(text.includes(path.basename(file)), `the status does not name the file: ${text}`);
     assert(await page.$eval('[data-testid=status]', (el) => el.dataset.state === 'error'), `not shown as an error: ${text}`);
   }
   await screenshot(page, 'broken-file');
+  await context.close();
+});
+
+test('real autopilot logs open and the page says why they cannot be fitted', async (browser) => {
+  // Real files that nobody on the project wrote live beside the project, not in it.
+  const shared = path.join(root, '..', 'shared', 'data');
+  const ulog = path.join(shared, 'ulog', 'sample_log_small.ulg');
+  const dataflash = path.join(shared, 'dataflash', 'sample_ac364.bin');
+  if (!existsSync(ulog) || !existsSync(dataflash)) throw new Skip(`no ${path.relative(root, shared)} beside the project`);
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  for (const file of [ulog, dataflash]) {
+    await mark(page);
+    await page.setInputFiles('[data-testid=file-input]', file);
+    // Both logs barely move, so the crate refuses them and says what motion to add.
+    const status = await settled(page);
+    assert(status.includes('excitation') && await page.$eval('[data-testid=status]', (el) => el.dataset.state === 'error'), `${path.basename(file)}: ${status}`);
+    assert(await page.$('#map-mag_instance'), 'no magnetometer choice for a binary log');
+  }
+  // The PX4 log's magnetometer mounting is wrong; the sanity line says so.
+  await mark(page);
+  await page.setInputFiles('[data-testid=file-input]', ulog);
+  await settled(page);
+  await page.waitForFunction(() => document.querySelector('#sanity').dataset.level === 'warning' && document.querySelector('#sanity').textContent.includes('inclination'), null, { timeout: FIT_TIMEOUT });
+  await page.locator('#step-mapping').screenshot({ path: path.join(shots, 'ulog-mapping.png') });
   await context.close();
 });
 
@@ -479,6 +523,7 @@ async function main() {
   const browser = await chromium.launch(LAUNCH);
   let passed = 0;
   let failed = 0;
+  let skipped = 0;
   for (const { name, fn } of selected) {
     const started = Date.now();
     try {
@@ -486,6 +531,11 @@ async function main() {
       passed += 1;
       console.log(`ok   ${name} (${Date.now() - started} ms)`);
     } catch (error) {
+      if (error instanceof Skip) {
+        skipped += 1;
+        console.log(`skip ${name}: ${error.message}`);
+        continue;
+      }
       failed += 1;
       console.log(`FAIL ${name} (${Date.now() - started} ms)\n     ${String(error.message || error).split('\n').join('\n     ')}`);
     }
@@ -494,7 +544,7 @@ async function main() {
   server.server.closeAllConnections();
   server.server.close();
   rmSync(work, { recursive: true, force: true });
-  console.log(`${passed} passed, ${failed} failed`);
+  console.log(`${passed} passed, ${failed} failed${skipped ? `, ${skipped} skipped` : ''}`);
   process.exit(failed ? 1 : 0);
 }
 
