@@ -46,9 +46,14 @@ pub fn paper_a_g(alpha_rad: f64, beta_rad: f64, gamma_rad: f64) -> Matrix3<f64> 
 
 /// The paper's angles `(α, β, γ)` of a matrix of the form `A_g` (eq. 1 inverted):
 /// `α = atan2(A12, A11)`, `β = −asin(A13)`, `γ = atan2(A23, A33)`.
+///
+/// At β = ±90° (gimbal lock) only α ∓ γ is defined; then γ = 0 and `α = atan2(−A21, A22)`.
 pub fn paper_angles(a_g: &Matrix3<f64>) -> (f64, f64, f64) {
-    let alpha = a_g[(0, 1)].atan2(a_g[(0, 0)]);
     let beta = -a_g[(0, 2)].clamp(-1.0, 1.0).asin();
+    if a_g[(0, 2)].abs() > 1.0 - 1e-12 {
+        return (-a_g[(1, 0)].atan2(a_g[(1, 1)]), beta, 0.0);
+    }
+    let alpha = a_g[(0, 1)].atan2(a_g[(0, 0)]);
     let gamma = a_g[(1, 2)].atan2(a_g[(2, 2)]);
     (alpha, beta, gamma)
 }
@@ -189,6 +194,21 @@ mod tests {
             assert!(((a2 / DEG) - a).abs() < 1e-7 && ((b2 / DEG) - b).abs() < 1e-7);
             assert!(((g2 / DEG) - g).abs() < 1e-7);
         }
+    }
+
+    #[test]
+    fn gimbal_lock_round_trips_to_the_same_attitude() {
+        for &(a, b, g) in &[(30.0, 90.0, 0.0), (45.0, 90.0, 20.0), (-120.0, -90.0, 75.0)] {
+            let orig = paper_a_g(a * DEG, b * DEG, g * DEG);
+            let (a2, b2, g2) = paper_angles(&orig);
+            assert!(
+                (paper_a_g(a2, b2, g2) - orig).abs().max() < 1e-9,
+                "({a}, {b}, {g})"
+            );
+        }
+        let q = q_from_aerospace(20.0 * DEG, 90.0 * DEG, 50.0 * DEG);
+        let (r, p, y) = aerospace_from_q(&q);
+        assert!(q_from_aerospace(r, p, y).angle_to(&q) < 1e-6);
     }
 
     #[test]

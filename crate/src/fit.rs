@@ -140,6 +140,26 @@ impl Fit {
     }
 }
 
+/// The fit is refused when any standard error of `A_sm` exceeds this (a 5 % scale error).
+pub const MAX_STD_ERROR_A_SM: f64 = 0.05;
+/// The fit is refused when any standard error of `H_p` exceeds this fraction of the field.
+pub const MAX_STD_ERROR_H_P_OF_F: f64 = 0.02;
+
+/// The mean reference magnitude, nT, over the finite entries.
+fn mean_reference_nt(reference: &Reference<'_>, n: usize) -> f64 {
+    match reference {
+        Reference::Constant(v) => v.norm(),
+        Reference::PerSample(values) => {
+            let (sum, count) = values[..n]
+                .iter()
+                .map(|v| v.norm())
+                .filter(|f| f.is_finite() && *f > 0.0)
+                .fold((0.0, 0usize), |(s, c), f| (s + f, c + 1));
+            sum / count.max(1) as f64
+        }
+    }
+}
+
 /// Running sums of the first pass.
 struct Normal {
     n: usize,
@@ -160,10 +180,12 @@ fn z_of(h: &Vector3<f64>, centre: &Vector3<f64>) -> Vector4<f64> {
 
 #[inline]
 fn usable(h: &Vector3<f64>, q: &UnitQuaternion<f64>, r: &Vector3<f64>) -> bool {
-    h.iter().all(|v| v.is_finite())
-        && q.coords.iter().all(|v| v.is_finite())
-        && r.iter().all(|v| v.is_finite())
+    let plausible = |v: &Vector3<f64>| v.iter().all(|c| c.is_finite() && c.abs() < IMPLAUSIBLE_NT);
+    plausible(h) && q.coords.iter().all(|v| v.is_finite()) && plausible(r) && r.norm_squared() > 0.0
 }
+
+/// Field components at or above this size (1 T) are no magnetometer reading: the sample is skipped.
+const IMPLAUSIBLE_NT: f64 = 1e9;
 
 /// Fits `A_sm` and `H_p` to body-frame magnetometer samples, attitudes and a reference field.
 ///
@@ -198,7 +220,7 @@ pub fn fit(
     let mut warnings = Vec::new();
     if skipped > 0 {
         warnings.push(format!(
-            "{skipped} of {n_total} samples were skipped because a magnetometer, attitude or reference value is not finite"
+            "{skipped} of {n_total} samples were skipped because a magnetometer, attitude or reference value is not finite, is zero (reference) or exceeds 1e9 nT"
         ));
     }
     if sums.n < 4 {
@@ -207,7 +229,7 @@ pub fn fit(
             format!(
                 "only {} usable samples (of {n_total}{}); the fit needs at least 4, and in practice several hundred spread over many attitudes",
                 sums.n,
-                if skipped > 0 { format!(", {skipped} skipped as non-finite") } else { String::new() }
+                if skipped > 0 { format!(", {skipped} skipped as non-finite, zero or implausible") } else { String::new() }
             ),
         ));
     }
@@ -281,7 +303,23 @@ pub fn fit(
     let v = t_map * s_inv * t_map.transpose();
     let std_errors = if n > 4 {
         let sigma = sum_rr / (n - 4) as f64;
-        Some(std_errors(&sigma, &v, &a_sm, &h_p_nt))
+        let se = std_errors(&sigma, &v, &a_sm, &h_p_nt);
+        // Attitude noise itself raises λ_min, so data that rotate about one axis can pass the
+        // excitation test when the real noise exceeds the assumed one. Parameters this uncertain
+        // are not a calibration: refuse them with the excitation advice.
+        let f_nt = mean_reference_nt(&reference, n_total);
+        if se.a_sm.max() > MAX_STD_ERROR_A_SM || se.h_p_nt.max() > MAX_STD_ERROR_H_P_OF_F * f_nt {
+            return Err(Error::new(
+                ErrorKind::InsufficientExcitation,
+                format!(
+                    "{} The fitted parameters are not determined by these data: standard errors up to {:.3} in A_sm and {:.0} nT in H_p",
+                    excitation_message(&excitation, true),
+                    se.a_sm.max(),
+                    se.h_p_nt.max()
+                ),
+            ));
+        }
+        Some(se)
     } else {
         warnings.push("exactly 4 samples: no degrees of freedom are left, so standard errors are not available".into());
         None
@@ -451,7 +489,7 @@ fn dead_axis(axis: usize, mag: &[Vector3<f64>]) -> Error {
     Error::new(
         ErrorKind::Singular,
         format!(
-            "magnetometer axis {} does not vary (constant at {value:.1} nT): the axis is dead, saturated or not mapped; check the column mapping and the sensor",
+            "magnetometer axis {} does not vary (constant at {value:.6e} nT): the axis is dead, saturated or not mapped; check the column mapping and the sensor",
             ["x", "y", "z"][axis]
         ),
     )

@@ -61,7 +61,7 @@ fn parameter_error_nt(fit: &Fit, s: &Scenario, seed: u64) -> f64 {
 #[test]
 fn noise_free_recovery_is_exact_on_several_trajectories() {
     // Rounding alone limits these: f64 with a refinement step reaches ~1e-15 relative on
-    // well-excited data; ±1° tilt is conditioned ~60× worse, hence its looser bound.
+    // well-excited data; ±1° tilt has a condition number of ~140 against 1–5, hence its looser bound.
     let cases = [
         ("random N=100", Trajectory::Random, 100, 1e-12, 1e-9),
         (
@@ -178,6 +178,7 @@ fn standard_errors_match_the_scatter_over_seeds() {
     // sampling error of a 30-run standard deviation (±13 % at 1σ; we allow ±40 %).
     let mut values = Vec::new();
     let mut reported = Vec::new();
+    let (mut a_err2, mut a_se) = (nalgebra::Matrix3::zeros(), nalgebra::Matrix3::zeros());
     for seed in 100..130u64 {
         let s = Scenario {
             seed,
@@ -185,8 +186,16 @@ fn standard_errors_match_the_scatter_over_seeds() {
         };
         let f = fit_sim(&simulate(&s), &FitOptions::default()).unwrap();
         values.push(f.h_p_nt - s.h_p_nt);
-        reported.push(f.std_errors.unwrap().h_p_nt);
+        let se = f.std_errors.unwrap();
+        reported.push(se.h_p_nt);
+        let d = f.a_sm - s.a_sm();
+        a_err2 += d.component_mul(&d) / 30.0;
+        a_se += se.a_sm / 30.0;
     }
+    // The same for the nine entries of A_sm, pooled into one ratio of 270 samples (±5 % at 1σ).
+    let ratio = (a_err2.sum() / 9.0).sqrt() / (a_se.sum() / 9.0);
+    println!("A_sm: empirical / reported spread {ratio:.3}");
+    assert!((ratio - 1.0).abs() < 0.25, "A_sm spread ratio {ratio}");
     for axis in 0..3 {
         let spread =
             (values.iter().map(|v| v[axis] * v[axis]).sum::<f64>() / values.len() as f64).sqrt();
@@ -277,6 +286,22 @@ fn single_axis_rotation_is_refused_with_and_without_noise() {
         );
         assert!(err.message.contains("close to body z"), "{name}: {err}");
         assert!(err.message.contains("pitch and roll"), "{name}: {err}");
+    }
+    // Attitude noise larger than assumed raises λ_min above the threshold; the standard-error
+    // check must still refuse (the default assumes 0.1°).
+    for noise_deg in [0.5, 1.0] {
+        let s = Scenario {
+            trajectory: Trajectory::YawOnly,
+            samples: 2000,
+            attitude_noise_rad: f64::to_radians(noise_deg),
+            ..Scenario::default()
+        };
+        let err = fit_sim(&simulate(&s), &FitOptions::default()).unwrap_err();
+        assert_eq!(
+            err.kind,
+            ErrorKind::InsufficientExcitation,
+            "{noise_deg}°: {err}"
+        );
     }
     // A pure pitch sweep is a single-axis rotation too (about body x of the paper's frame).
     let n = 360;

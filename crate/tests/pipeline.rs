@@ -69,9 +69,18 @@ fn report_survives_json_and_apply_reproduces_the_metrics() {
     // The same model on the same samples and reference gives the same scores, to rounding.
     assert!((m.after.vector_rms - out.report.metrics.after.vector_rms).abs() < 1e-9);
     assert_eq!(applied.csv.lines().count(), 1501);
-    // The series are decimated to the requested buckets and cover every sample in the histogram.
-    assert!(out.series.time_s.len() <= 2 * 1500);
+    // 1500 samples fit in the default 1500 buckets, so the series are the samples themselves.
+    assert!(!out.series.decimated);
+    assert_eq!(out.series.time_s.len(), 1500);
     assert_eq!(out.series.histogram.x.iter().sum::<u32>() as usize, 1500);
+    // With 100 buckets they are decimated to two points per bucket.
+    let req = FitRequest {
+        plot_buckets: Some(100),
+        ..FitRequest::default()
+    };
+    let small = pipeline::fit_bytes(sim.csv.as_bytes(), &sim.file_name, &req).unwrap();
+    assert!(small.series.decimated);
+    assert_eq!(small.series.time_s.len(), 200);
 }
 
 #[test]
