@@ -1,7 +1,7 @@
 //! Reader throughput: a generated 1e6-row, 7-column CSV (about 76 MB) and a large generated ULog,
 //! each written to a temporary file, read back and parsed with `magcomp::log::read_log`.
 //!
-//! Run with `cargo run --release --example bench_read [-- ROWS]`. Prints MB/s for the parse alone
+//! Run with `cargo run --release --example bench_read [-- ROWS [csv]]` (`csv`: skip the ULog). Prints MB/s for the parse alone
 //! (bytes already in memory, including dialect sniffing, the mapping guess, unit guesses and the
 //! conversion into the internal frames) and for file read plus parse.
 
@@ -76,6 +76,10 @@ fn main() {
         best_total,
         size / best_cpu
     );
+
+    if std::env::args().nth(2).as_deref() == Some("csv") {
+        return;
+    }
 
     // The ULog: vehicle_magnetometer at 100 Hz, vehicle_attitude at 250 Hz, plus filler topics.
     let path = dir.join(format!("magcomp_bench_{}.ulg", std::process::id()));

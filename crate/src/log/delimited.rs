@@ -688,10 +688,16 @@ struct Columns {
     unzoned_iso: bool,
 }
 
-/// How many threads the row parser may use: one on WebAssembly, up to four natively.
+/// How many threads the row parser may use: one on WebAssembly, up to four natively, or the
+/// number in the environment variable `MAGCOMP_READ_THREADS`.
 fn parse_threads() -> usize {
     if cfg!(target_arch = "wasm32") {
         1
+    } else if let Some(n) = std::env::var("MAGCOMP_READ_THREADS")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+    {
+        n.clamp(1, 16)
     } else {
         std::thread::available_parallelism()
             .map(|n| n.get())
@@ -925,7 +931,9 @@ fn parse_rows(
     let is_sep = |b: u8| b == delim || (ws && b == b'\t');
     let max_col = col_slot.len();
     let mut row = vec![f64::NAN; k];
-    let mut filled = vec![false; k];
+    // Bit s is set when slot s of the current row has a value (there are at most 24 slots).
+    let full: u64 = if k >= 64 { u64::MAX } else { (1u64 << k) - 1 };
+    let mut filled: u64;
     let mut pos = start;
     let mut line_no = first_line;
     while pos < n {
@@ -967,9 +975,7 @@ fn parse_rows(
             }
         }
         cols.rows_seen += 1;
-        for f in filled.iter_mut() {
-            *f = false;
-        }
+        filled = 0;
         let mut col = 0usize;
         let mut bad: Option<(usize, &'static str)> = None;
         loop {
@@ -989,7 +995,7 @@ fn parse_rows(
                         }
                         if e >= n || bytes[e] == b'\n' || bytes[e] == b'\r' || is_sep(bytes[e]) {
                             row[slot] = v;
-                            filled[slot] = true;
+                            filled |= 1u64 << slot;
                             pos = e;
                             done = true;
                         }
@@ -1011,7 +1017,7 @@ fn parse_rows(
                     match value {
                         Some(v) => {
                             row[slot] = v;
-                            filled[slot] = true;
+                            filled |= 1u64 << slot;
                         }
                         None => {
                             if bad.is_none() {
@@ -1079,11 +1085,11 @@ fn parse_rows(
             cols.bad_rows += 1;
             continue;
         }
-        if filled.iter().any(|f| !f) {
+        if filled != full {
             cols.short_rows += 1;
             if cols.bad_examples.len() < 5 {
                 let missing: Vec<&str> = (0..k)
-                    .filter(|&s| !filled[s])
+                    .filter(|&s| filled & (1u64 << s) == 0)
                     .map(|s| slot_names[s].as_str())
                     .collect();
                 cols.bad_examples.push(format!(
@@ -1550,23 +1556,27 @@ pub fn read_with_layout(
     let mag: Vec<Vector3<f64>> = (0..count)
         .map(|i| Vector3::new(v[sx][i], v[sy][i], v[sz][i]) * to_nt)
         .collect();
-    let q_opt = par_map(count, &to_q);
     let mut keep = vec![true; count];
     let mut bad_quat = 0usize;
     let mut first_bad_quat = None;
-    let quats: Vec<UnitQuaternion<f64>> = q_opt
-        .into_iter()
-        .enumerate()
-        .map(|(i, q)| match q {
-            Some(q) => q,
-            None => {
-                bad_quat += 1;
-                first_bad_quat.get_or_insert(parsed.lines[i]);
-                keep[i] = false;
-                UnitQuaternion::identity()
-            }
-        })
-        .collect();
+    let quats: Vec<UnitQuaternion<f64>> = if convention == Convention::Quaternion {
+        par_map(count, &to_q)
+            .into_iter()
+            .enumerate()
+            .map(|(i, q)| match q {
+                Some(q) => q,
+                None => {
+                    bad_quat += 1;
+                    first_bad_quat.get_or_insert(parsed.lines[i]);
+                    keep[i] = false;
+                    UnitQuaternion::identity()
+                }
+            })
+            .collect()
+    } else {
+        // Euler angles always give a rotation.
+        par_map(count, &|i| to_q(i).unwrap_or_else(UnitQuaternion::identity))
+    };
     if bad_quat > 0 {
         warnings.push(Warning::at(
             format!("line {}", first_bad_quat.unwrap_or(0) + 1),

@@ -99,6 +99,12 @@ struct Decoder {
     series_key: Option<(usize, u8)>,
     fields: Vec<Option<(usize, FlattenedFieldType)>>,
     ts: Option<usize>,
+    /// The topic instance, its field names, and its count and first and last times so far.
+    stream_key: (String, u8),
+    field_names: Vec<String>,
+    count: usize,
+    first_s: f64,
+    last_s: f64,
 }
 
 /// Everything collected from one pass over the file.
@@ -298,7 +304,6 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
     let mut parse_error: Option<String> = None;
     {
         let series = &mut c.series;
-        let streams = &mut c.streams;
         let mut on_data = |m: &DataMessage| {
             let id = m.msg_id as usize;
             if id >= decoders.len() {
@@ -327,40 +332,31 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                     series_key: topic.map(|k| (k, m.multi_id.value())),
                     fields,
                     ts,
+                    stream_key: (name.to_string(), m.multi_id.value()),
+                    field_names: m
+                        .flattened_format
+                        .fields
+                        .iter()
+                        .map(|f| f.flattened_field_name.clone())
+                        .filter(|f| !f.starts_with("_padding"))
+                        .collect(),
+                    count: 0,
+                    first_s: f64::NAN,
+                    last_s: f64::NAN,
                 });
-                streams
-                    .entry((name.to_string(), m.multi_id.value()))
-                    .or_insert_with(|| {
-                        (
-                            0,
-                            f64::NAN,
-                            f64::NAN,
-                            m.flattened_format
-                                .fields
-                                .iter()
-                                .map(|f| f.flattened_field_name.clone())
-                                .filter(|f| !f.starts_with("_padding"))
-                                .collect(),
-                        )
-                    });
             }
-            let Some(d) = decoders[id].as_ref() else {
+            let Some(d) = decoders[id].as_mut() else {
                 return;
             };
             let t_s = match d.ts {
                 Some(o) => read_value(m.data, o, &FlattenedFieldType::UInt64) * 1e-6,
                 None => f64::NAN,
             };
-            if let Some(st) = streams.get_mut(&(
-                m.flattened_format.message_name().to_string(),
-                m.multi_id.value(),
-            )) {
-                st.0 += 1;
-                if st.0 == 1 {
-                    st.1 = t_s;
-                }
-                st.2 = t_s;
+            d.count += 1;
+            if d.count == 1 {
+                d.first_s = t_s;
             }
+            d.last_s = t_s;
             if let Some(key) = d.series_key {
                 let s = series.entry(key).or_insert_with(|| Series {
                     cols: vec![Vec::new(); d.fields.len()],
@@ -433,6 +429,14 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                 break;
             }
         }
+    }
+    for d in decoders.into_iter().flatten() {
+        let e = c
+            .streams
+            .entry(d.stream_key)
+            .or_insert((0, d.first_s, d.last_s, d.field_names));
+        e.0 += d.count;
+        e.2 = d.last_s;
     }
     if let Some(e) = parse_error {
         if c.streams.is_empty() && c.params.is_empty() {
