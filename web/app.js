@@ -520,7 +520,7 @@ buttons.apply.addEventListener('click', async () => {
     const model = await modelFile.text();
     logCounter += 1;
     const log = { key: `apply-${logCounter}`, blob: logFile, name: logFile.name };
-    const request = { read: mappingFor(logFile), reference: reference.spec(), fit: {} };
+    const request = { read: await mappingFor(logFile), reference: reference.spec(), fit: {} };
     const outcome = await work('apply', { log, slot: 'other', model, request }, `Applying ${modelFile.name} to ${logFile.name}`);
     download(outcome.blob, outcome.file_name);
     const m = outcome.metrics;
@@ -535,9 +535,14 @@ buttons.apply.addEventListener('click', async () => {
   }
 });
 
-/** The mapping of step 2 when the other log comes from the same logger, else all guesses. */
-function mappingFor() {
-  return state.log ? mapping.readOptions() : {};
+/**
+ * How to read the other log: the mapping of step 2 when it has the same header line as the open
+ * log, else the mapping remembered for its own header line, else the crate's guesses.
+ */
+async function mappingFor(file) {
+  const key = await headerKey(file);
+  if (key && state.log && key === state.log.headerKey) return mapping.readOptions();
+  return recallMapping(key) || {};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -551,6 +556,11 @@ if (embedded) new ResizeObserver(reportHeight).observe(document.body);
 
 const inline = Boolean(document.getElementById('magcomp-worker'));
 if ('serviceWorker' in navigator && location.protocol.startsWith('http') && !inline) {
+  const hadController = Boolean(navigator.serviceWorker.controller);
+  navigator.serviceWorker.addEventListener('controllerchange', () => {
+    // A rebuilt page has installed itself; this tab still runs the version it loaded.
+    if (hadController) $('#build-info').textContent = 'A new version of magcomp was installed for offline use; reload the page to use it.';
+  });
   navigator.serviceWorker.register('sw.js').catch((error) => {
     $('#build-info').textContent = `Offline use is not available here: ${error.message}`;
   });

@@ -53,11 +53,11 @@ function widthOf(box) {
  * A line chart. `x` is one array, `lines` is `[{ label, values, color, dash, width }]`.
  * `onSelect(x0, x1)` turns on the drag-to-select brush; `onReset()` is called on double click.
  */
-export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection }) {
+export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection, liveLegend = true }) {
   const options = {
     width: widthOf(box),
     height,
-    legend: { live: true },
+    legend: { live: liveLegend },
     cursor: { drag: { x: Boolean(onSelect), y: false, setScale: false } },
     scales: { x: { time: false } },
     axes: [

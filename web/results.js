@@ -162,6 +162,7 @@ export function drawWindowPlot(container, overview, { onSelect, onReset, selecti
     lines: AXES.map((axis, i) => ({ label: `raw ${axis}`, values: overview.raw[i], color: [COLORS.before, COLORS.after, COLORS.extra][i] })),
     yLabel: 'nT',
     height: 180,
+    liveLegend: false,
     onSelect,
     onReset,
     selection,

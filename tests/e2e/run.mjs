@@ -236,6 +236,40 @@ test('the simulated flight fits and shows its truth beside the result', async (b
   await context.close();
 });
 
+test('dragging across the time plot fits only that window', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  let before = await openFile(page, simCsv);
+  await waitFit(page, before);
+  await page.waitForSelector('[data-testid=window-plot] .u-over');
+  const over = await page.$('[data-testid=window-plot] .u-over');
+  await over.scrollIntoViewIfNeeded();
+  const box = await over.boundingBox();
+  // From a quarter to three quarters of the plot's width.
+  await page.mouse.move(box.x + box.width * 0.25, box.y + box.height / 2);
+  await page.mouse.down();
+  await page.mouse.move(box.x + box.width * 0.5, box.y + box.height / 2, { steps: 5 });
+  await page.mouse.move(box.x + box.width * 0.75, box.y + box.height / 2, { steps: 5 });
+  await page.mouse.up();
+  const start = Number(await page.inputValue('#window-start'));
+  const end = Number(await page.inputValue('#window-end'));
+  assert(start > 2 && start < 5 && end > 10 && end < 13, `window ${start} to ${end} s, expected about 3.75 to 11.25 s`);
+  before = await fittedCount(page);
+  await page.click('[data-testid=fit-button]');
+  await waitFit(page, before);
+  const used = Number((await page.textContent('[data-testid=summary]')).match(/over (\d+) samples/)[1]);
+  assert(used > 600 && used < 900, `${used} samples fitted in the window, expected about 750`);
+  // The whole log again, typed rather than dragged.
+  await page.click('#window-all');
+  before = await fittedCount(page);
+  await page.click('[data-testid=fit-button]');
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), cliReport);
+  await screenshot(page, 'window');
+  await context.close();
+});
+
 test('a log opened with the file input gives the CLI parameters to 1e-9', async (browser) => {
   const { page, context } = await newPage(browser, { origin: new URL(base).origin });
   await page.goto(base);
