@@ -245,8 +245,11 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
             if !WANTED.contains(&entry.name.as_str()) {
                 continue;
             }
+            // Instanced messages carry `I` (MAG, GPS, BAT in newer logs) or `C` (the EKF core of
+            // XKQ and friends).
             let instance = entry
                 .get_f64("I")
+                .or_else(|| entry.get_f64("C"))
                 .filter(|v| (0.0..16.0).contains(v))
                 .unwrap_or(0.0) as u8;
             let key = (entry.name.clone(), instance);
