@@ -36,7 +36,7 @@ const HINTS = {
   insufficient_excitation: 'You can also fit only the part of the log with the most motion: drag across the plot in step 4.',
   singular: 'Check the magnetometer columns and unit in step 2.',
   out_of_range: 'Check the date and the site of the reference in step 3.',
-  crash: 'The compute engine was restarted; the file is still open, so you can try again.',
+  crash: 'The compute engine stopped and has been restarted; an open log stays open, so you can try again.',
 };
 
 function showError(error, doing) {

@@ -136,10 +136,13 @@ self.onmessage = async (event) => {
     // A Rust `Error` arrives as a plain JS Error carrying `kind`. A WebAssembly.RuntimeError is a
     // trap (panic, out of memory): the instance cannot be trusted after it.
     const fatal = error instanceof WebAssembly.RuntimeError || error instanceof RangeError;
+    const text = String((error && error.message) || error);
     post({
       id,
       type: 'error',
-      message: String((error && error.message) || error),
+      message: fatal
+        ? `the compute engine stopped (${text}). That happens when a log does not fit in the browser's WebAssembly memory (4 GB, so roughly 1 GB of text), or on an internal error; for very large logs use the magcomp command line, or cut the file.`
+        : text,
       kind: (error && error.kind) || (fatal ? 'crash' : 'internal'),
       fatal,
     });

@@ -449,6 +449,24 @@ test('cancel stops a long fit and the next fit works', async (browser) => {
   await context.close();
 });
 
+test('a compute worker that dies is replaced and the next fit works', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const worker = page.workers()[0];
+  assert(worker, 'no compute worker');
+  // An uncaught error inside the worker stands in for a worker that crashed.
+  await worker.evaluate(() => setTimeout(() => { throw new Error('simulated crash'); }, 0));
+  await page.waitForFunction(() => document.querySelector('[data-testid=status]').textContent.includes('restarted'), null, { timeout: 10_000 });
+  // That error is expected here; the console check at the end must not count it.
+  const index = consoleProblems.findIndex((line) => line.includes('simulated crash'));
+  if (index >= 0) consoleProblems.splice(index, 1);
+  const before = await openFile(page, simCsv);
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), cliReport);
+  await context.close();
+});
+
 test('the page works at 480 px wide and from the keyboard', async (browser) => {
   const { page, context } = await newPage(browser, { viewport: { width: 480, height: 900 }, origin: new URL(base).origin });
   await page.goto(base);
