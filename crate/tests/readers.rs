@@ -1004,3 +1004,17 @@ fn large_csv_parallel_chunks_keep_lines_and_order() {
         .unwrap();
     assert!(w.message.contains("line 100002, column 2"), "{w}");
 }
+
+#[test]
+fn source_lines_give_header_and_rows() {
+    let text = "# note\ntime_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg,extra\r\n0,30000,1000,40000,1,2,3,a\n\n1,30000,1000,40000,1,2,30,b\n";
+    let log = read(text).value;
+    let (dialect, lines) = magcomp::log::delimited::source_lines(text.as_bytes(), &opts()).unwrap();
+    assert_eq!(
+        lines[dialect.header_line.unwrap()],
+        b"time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg,extra"
+    );
+    let rows = log.source_rows.unwrap();
+    assert_eq!(lines[rows[0]], b"0,30000,1000,40000,1,2,3,a");
+    assert_eq!(lines[rows[1]], b"1,30000,1000,40000,1,2,30,b");
+}

@@ -83,6 +83,18 @@ pub fn lines(bytes: &[u8]) -> impl Iterator<Item = &[u8]> {
     })
 }
 
+/// For writers that keep every input column (`magcomp apply`): the sniffed dialect and all
+/// physical lines of the file. The header, when there is one, is `lines[dialect.header_line]`;
+/// sample `i` of the [`Log`] came from `lines[log.source_rows[i]]`. Lines keep their original
+/// bytes (without the `\n` and a trailing `\r`).
+pub fn source_lines<'a>(
+    bytes: &'a [u8],
+    options: &ReadOptions,
+) -> Result<(Dialect, Vec<&'a [u8]>)> {
+    let dialect = sniff(bytes, options)?.value;
+    Ok((dialect, lines(bytes).collect()))
+}
+
 fn strip_bom(bytes: &[u8]) -> &[u8] {
     bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
 }

@@ -122,7 +122,8 @@ pub struct Log {
     /// What the reader found and did, in sentences: source format, streams used, calibration undone.
     pub provenance: Vec<String>,
     /// For delimited text: per sample, the 0-based physical line index in the file of the row it
-    /// came from (lines split at `\n`, see [`delimited::lines`]). `None` for binary logs.
+    /// came from (lines split at `\n`, see [`delimited::lines`]; [`delimited::source_lines`] gives
+    /// the lines and the header's index). `None` for binary logs.
     pub source_rows: Option<Vec<usize>>,
     /// The onboard calibration that was undone, when the reader undid one.
     pub onboard_calibration: Option<OnboardCalibration>,
