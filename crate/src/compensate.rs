@@ -9,8 +9,8 @@
 //! ```
 //!
 //! Metrics compare a vector series with the reference expressed in the body frame,
-//! `C_bn H_n`, per body axis and for the magnitude against `|H_n|`: RMS, mean and the largest
-//! absolute error. "Before" scores the raw `H_o`; "after" scores `Ĥ_b`.
+//! `C_bn H_n`, per body axis, per earth axis (the same error rotated into NED) and for the
+//! magnitude against `|H_n|`: RMS, mean and the largest absolute error. "Before" scores the raw `H_o`; "after" scores `Ĥ_b`.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
@@ -57,12 +57,20 @@ pub struct Stats {
     pub max: f64,
 }
 
-/// Error statistics per body axis and of the magnitude, nT.
+/// Error statistics per body axis, per earth axis and of the magnitude, nT.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Metrics {
+    /// Body axes.
     pub x: Stats,
     pub y: Stats,
     pub z: Stats,
+    /// Earth axes: the body-frame error rotated into NED with the sample's attitude.
+    #[serde(default)]
+    pub north: Stats,
+    #[serde(default)]
+    pub east: Stats,
+    #[serde(default)]
+    pub down: Stats,
     pub magnitude: Stats,
     /// RMS of the vector error length, `sqrt(mean |e|²)`.
     pub vector_rms: f64,
@@ -73,15 +81,16 @@ pub struct Metrics {
 #[derive(Debug, Clone, Default)]
 pub struct MetricsAccumulator {
     n: usize,
-    sum: [f64; 4],
-    sum2: [f64; 4],
-    max: [f64; 4],
+    sum: [f64; 7],
+    sum2: [f64; 7],
+    max: [f64; 7],
 }
 
 impl MetricsAccumulator {
-    /// Adds one vector error `e` and magnitude error `de`; non-finite samples are ignored.
-    pub fn add(&mut self, e: &Vector3<f64>, de: f64) {
-        let values = [e.x, e.y, e.z, de];
+    /// Adds one body-frame vector error `e_body`, the same error in NED and the magnitude error
+    /// `de`; non-finite samples are ignored.
+    pub fn add(&mut self, e_body: &Vector3<f64>, e_ned: &Vector3<f64>, de: f64) {
+        let values = [e_body.x, e_body.y, e_body.z, de, e_ned.x, e_ned.y, e_ned.z];
         if !values.iter().all(|v| v.is_finite()) {
             return;
         }
@@ -105,6 +114,9 @@ impl MetricsAccumulator {
             y: stats(1),
             z: stats(2),
             magnitude: stats(3),
+            north: stats(4),
+            east: stats(5),
+            down: stats(6),
             vector_rms: ((self.sum2[0] + self.sum2[1] + self.sum2[2]) / n).sqrt(),
             samples: self.n,
         }
@@ -126,7 +138,8 @@ where
         let r = reference_ned_nt(k);
         let b = q_ned_from_body[k].inverse_transform_vector(&r);
         let v = vector_body_nt(k);
-        acc.add(&(v - b), v.norm() - r.norm());
+        let e = v - b;
+        acc.add(&e, &(q_ned_from_body[k] * e), v.norm() - r.norm());
     }
     acc.finish()
 }
@@ -176,13 +189,15 @@ mod tests {
     #[test]
     fn metrics_of_a_known_error() {
         let mut acc = MetricsAccumulator::default();
-        acc.add(&Vector3::new(3.0, -4.0, 0.0), 1.0);
-        acc.add(&Vector3::new(-3.0, 4.0, 0.0), -1.0);
-        acc.add(&Vector3::new(f64::NAN, 0.0, 0.0), 0.0);
+        let ned = Vector3::new(0.0, 0.0, 5.0);
+        acc.add(&Vector3::new(3.0, -4.0, 0.0), &ned, 1.0);
+        acc.add(&Vector3::new(-3.0, 4.0, 0.0), &-ned, -1.0);
+        acc.add(&Vector3::new(f64::NAN, 0.0, 0.0), &ned, 0.0);
         let m = acc.finish();
         assert_eq!(m.samples, 2);
         assert_eq!((m.x.rms, m.x.mean, m.x.max), (3.0, 0.0, 3.0));
         assert_eq!(m.vector_rms, 5.0);
         assert_eq!(m.magnitude.rms, 1.0);
+        assert_eq!((m.down.rms, m.down.mean, m.north.max), (5.0, 0.0, 0.0));
     }
 }

@@ -469,7 +469,7 @@ pub fn apply_bytes(
             None
         }
     };
-    let csv = compensated_csv(bytes, &log, &model);
+    let csv = compensated_csv(bytes, &log, &model, &req.read);
     let stem = file_name
         .rsplit_once('.')
         .map(|(s, _)| s)
@@ -482,39 +482,49 @@ pub fn apply_bytes(
     })
 }
 
-/// Writes the compensated columns after the input's own columns.
-fn compensated_csv(bytes: &[u8], log: &Log, model: &Model) -> String {
+/// Writes the compensated columns after the input's own columns. For delimited text the header
+/// and separator are the reader's own (the same dialect sniffing, comment rules and line
+/// numbering), so every output row is the input row it came from plus seven fields.
+fn compensated_csv(bytes: &[u8], log: &Log, model: &Model, read: &ReadOptions) -> String {
     let mut out = String::with_capacity(log.len() * 200);
-    let comp = |out: &mut String, k: usize, sep: char| {
+    let comp = |out: &mut String, k: usize, sep: char, decimal_comma: bool| {
         let b = model.body(&log.mag_body_nt[k]);
         let n = log.q_ned_from_body[k] * b;
-        let _ = write!(
-            out,
-            "{sep}{}{sep}{}{sep}{}{sep}{}{sep}{}{sep}{}{sep}{}",
-            b.x,
-            b.y,
-            b.z,
-            n.x,
-            n.y,
-            n.z,
-            b.norm()
-        );
+        for v in [b.x, b.y, b.z, n.x, n.y, n.z, b.norm()] {
+            out.push(sep);
+            if decimal_comma {
+                out.push_str(&v.to_string().replace('.', ","));
+            } else {
+                let _ = write!(out, "{v}");
+            }
+        }
     };
-    if let (Some(rows), Some((header, sep))) = (&log.source_rows, delimited_header(bytes)) {
-        let lines: Vec<&[u8]> = bytes.split(|&c| c == b'\n').collect();
-        out.push_str(header.trim_end_matches('\r'));
+    let dialect = log
+        .source_rows
+        .as_ref()
+        .and_then(|_| log::delimited::sniff(bytes, read).ok())
+        .map(|p| p.value);
+    if let (Some(rows), Some(dialect)) = (&log.source_rows, dialect) {
+        let sep = match dialect.delimiter {
+            log::delimited::Delimiter::Byte(b) => b as char,
+            log::delimited::Delimiter::Whitespace => ' ',
+        };
+        let lines: Vec<&[u8]> = log::delimited::lines(bytes).collect();
+        let header = match dialect.header_line.and_then(|i| lines.get(i)) {
+            Some(line) => String::from_utf8_lossy(line).into_owned(),
+            None => dialect.names.join(&sep.to_string()),
+        };
+        out.push_str(&header);
         for name in COMPENSATED_COLUMNS {
             out.push(sep);
             out.push_str(name);
         }
         out.push('\n');
         for (k, &row) in rows.iter().enumerate() {
-            let line = lines
-                .get(row)
-                .map(|l| String::from_utf8_lossy(l))
-                .unwrap_or_default();
-            out.push_str(line.trim_end_matches('\r'));
-            comp(&mut out, k, sep);
+            if let Some(line) = lines.get(row) {
+                out.push_str(&String::from_utf8_lossy(line));
+            }
+            comp(&mut out, k, sep, dialect.decimal_comma);
             out.push('\n');
         }
         return out;
@@ -533,31 +543,10 @@ fn compensated_csv(bytes: &[u8], log: &Log, model: &Model) -> String {
             "{},{},{},{},{},{},{},{}",
             log.time_s[k], m.x, m.y, m.z, q.w, q.i, q.j, q.k
         );
-        comp(&mut out, k, ',');
+        comp(&mut out, k, ',', false);
         out.push('\n');
     }
     out
-}
-
-/// The header line and separator of delimited text: the first line that is neither blank nor a
-/// comment, and the separator that splits it into the most fields.
-fn delimited_header(bytes: &[u8]) -> Option<(String, char)> {
-    let text = std::str::from_utf8(&bytes[..bytes.len().min(1 << 16)])
-        .ok()
-        .or_else(|| std::str::from_utf8(bytes).ok())?;
-    let line = text
-        .lines()
-        .map(str::trim_end)
-        .find(|l| !l.trim().is_empty() && !l.starts_with('#') && !l.starts_with("//"))?;
-    let sep = [',', '\t', ';', '|']
-        .into_iter()
-        .max_by_key(|&c| line.matches(c).count())
-        .filter(|&c| line.contains(c))
-        .unwrap_or(' ');
-    let has_letters = line
-        .chars()
-        .any(|c| c.is_ascii_alphabetic() && c != 'e' && c != 'E');
-    has_letters.then(|| (line.to_string(), sep))
 }
 
 /// A request for the IGRF-14 field at one place and time.

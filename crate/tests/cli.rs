@@ -240,3 +240,46 @@ fn igrf_json_matches_the_domain_reference() {
         );
     }
 }
+
+#[test]
+fn simulate_overrides_reach_the_truth_and_argument_errors_are_one_line() {
+    let dir = temp_dir("overrides");
+    let truth = dir.join("truth.json");
+    let out = magcomp(&[
+        "simulate",
+        "--samples",
+        "5",
+        "--a-s",
+        "-0.05,0,0,0,0.01,0,0,0,0.02",
+        "--h-p-nt",
+        "1,-2,3",
+        "--misalignment-deg",
+        "-1,0.5,0",
+        "--reference-enu",
+        "0,20000,-40000",
+        "--truth",
+        truth.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let t: serde_json::Value = serde_json::from_slice(&std::fs::read(&truth).unwrap()).unwrap();
+    assert_eq!(t["h_p"], serde_json::json!([1.0, -2.0, 3.0]));
+    assert_eq!(t["a_s"][0][0], -0.05);
+    assert_eq!(t["misalignment_deg"][0], -1.0);
+    assert_eq!(t["reference_enu_nt"][2], -40000.0);
+    for args in [
+        &["fit"][..],
+        &["simulate", "--h-p-nt", "1,2"][..],
+        &["fitt"][..],
+    ] {
+        let out = magcomp(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(
+            stderr_line(&out).starts_with("magcomp: error: "),
+            "{args:?}"
+        );
+    }
+}

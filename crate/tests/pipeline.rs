@@ -127,3 +127,39 @@ fn bad_requests_are_errors_with_reasons() {
         .unwrap_err();
     assert!(e.message.contains("not a magcomp report"));
 }
+
+#[test]
+fn apply_keeps_the_readers_header_and_separator() {
+    let sim = pipeline::simulate(&SimulateRequest {
+        samples: Some(300),
+        ..SimulateRequest::default()
+    })
+    .unwrap();
+    let fitted =
+        pipeline::fit_bytes(sim.csv.as_bytes(), &sim.file_name, &FitRequest::default()).unwrap();
+    let model = serde_json::to_string(&fitted.report).unwrap();
+    // The same log as semicolon-separated text behind a comment line.
+    let text = format!(
+        "% exported by a survey logger\n{}",
+        sim.csv.replace(',', ";")
+    );
+    let out = pipeline::apply_bytes(
+        text.as_bytes(),
+        "survey.txt",
+        &model,
+        &FitRequest::default(),
+    )
+    .unwrap();
+    let mut lines = out.csv.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("time_s;mag_x_nt;"), "{header}");
+    assert!(header.ends_with(";comp_f_nt"), "{header}");
+    let first = lines.next().unwrap();
+    assert_eq!(
+        first.matches(';').count(),
+        header.matches(';').count(),
+        "{first}"
+    );
+    assert!(!first.contains(','), "{first}");
+    assert_eq!(out.csv.lines().count(), 301);
+}

@@ -61,17 +61,17 @@ struct SimulateArgs {
     #[arg(long)]
     tilt_deg: Option<f64>,
     /// Soft-iron matrix A_s as nine numbers, row-major: a11,a12,a13,a21,…,a33.
-    #[arg(long, value_parser = parse_numbers::<9>)]
-    a_s: Option<Vec<f64>>,
+    #[arg(long, value_parser = parse_numbers::<9>, allow_hyphen_values = true)]
+    a_s: Option<Numbers>,
     /// Misalignment α0,β0,γ0 of the paper's eq. 2, degrees.
     #[arg(long, value_parser = parse_numbers::<3>, allow_hyphen_values = true)]
-    misalignment_deg: Option<Vec<f64>>,
+    misalignment_deg: Option<Numbers>,
     /// Hard iron x,y,z, nT.
     #[arg(long, value_parser = parse_numbers::<3>, allow_hyphen_values = true)]
-    h_p_nt: Option<Vec<f64>>,
+    h_p_nt: Option<Numbers>,
     /// Reference field E,N,U, nT (default: IGRF-14 at Changsha, 2015.0).
     #[arg(long, value_parser = parse_numbers::<3>, allow_hyphen_values = true)]
-    reference_enu: Option<Vec<f64>>,
+    reference_enu: Option<Numbers>,
     /// Attitude columns: paper (alpha/beta/gamma, ENU reference), aerospace or quaternion.
     #[arg(long, default_value = "paper")]
     convention: String,
@@ -112,12 +112,17 @@ struct ApplyArgs {
     reference: igrf_cmd::ReferenceArgs,
 }
 
+/// A comma-separated list of numbers given on the command line (a newtype, so clap treats the
+/// list as one value rather than as repeated values).
+#[derive(Clone, Debug)]
+struct Numbers(Vec<f64>);
+
 /// Parses exactly `N` comma-separated numbers.
-fn parse_numbers<const N: usize>(s: &str) -> std::result::Result<Vec<f64>, String> {
+fn parse_numbers<const N: usize>(s: &str) -> std::result::Result<Numbers, String> {
     let values: std::result::Result<Vec<f64>, _> =
         s.split(',').map(|v| v.trim().parse::<f64>()).collect();
     match values {
-        Ok(v) if v.len() == N && v.iter().all(|x| x.is_finite()) => Ok(v),
+        Ok(v) if v.len() == N && v.iter().all(|x| x.is_finite()) => Ok(Numbers(v)),
         Ok(v) => Err(format!(
             "expected {N} comma-separated numbers, got {}",
             v.len()
@@ -167,7 +172,7 @@ fn json<T: serde::Serialize>(value: &T) -> Result<String> {
 }
 
 fn simulate(a: &SimulateArgs) -> Result<()> {
-    let m3 = |v: &Vec<f64>| [v[0], v[1], v[2]];
+    let m3 = |v: &Numbers| [v.0[0], v.0[1], v.0[2]];
     let req = SimulateRequest {
         trajectory: Some(a.trajectory.clone()),
         samples: Some(a.samples),
@@ -179,7 +184,7 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
         a_s: a
             .a_s
             .as_ref()
-            .map(|v| [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]]),
+            .map(|Numbers(v)| [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]]),
         misalignment_deg: a.misalignment_deg.as_ref().map(m3),
         h_p_nt: a.h_p_nt.as_ref().map(m3),
         reference_enu_nt: a.reference_enu.as_ref().map(m3),
@@ -340,7 +345,26 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // Help and version go out as clap writes them; argument errors become one line.
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            // clap's message runs over several lines (the problem, the arguments, usage, a tip);
+            // everything before the usage block is the problem.
+            let text = e.to_string();
+            let problem: Vec<&str> = text
+                .lines()
+                .take_while(|l| !l.starts_with("Usage:"))
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with("tip:"))
+                .collect();
+            let problem = problem.join(" ");
+            let problem = problem.trim_start_matches("error: ");
+            eprintln!("magcomp: error: {problem} (see `magcomp --help`)");
+            std::process::exit(2);
+        }
+    };
     if let Err(e) = run(cli) {
         let line = e.message.replace('\n', " ");
         eprintln!("magcomp: error: {line}");
