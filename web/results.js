@@ -51,7 +51,7 @@ export function renderCompare(container, report) {
   clear(container);
   const baseline = report.baseline || {};
   container.append(
-    h('p', { class: 'hint' }, `RMS error against the reference over the ${report.metrics.after.samples} fitted samples, nT. The ellipsoid baseline is what a scalar (magnitude-only) calibration such as MAGFit's or MATLAB's magcal gets: the magnitude comes out right, the vector keeps a rotation it cannot see.`),
+    h('p', { class: 'hint' }, `RMS error against the reference over the ${report.metrics.after.samples} fitted samples, nT. “vector” is the RMS length of the error vector. The ellipsoid baseline is what a scalar (magnitude-only) calibration such as MATLAB’s magcal, Magneto or MotionCal gets: the magnitude comes out right, the vector keeps a rotation it cannot see.`),
     h('div', { class: 'table-wrap' }, h('table', { 'data-testid': 'metrics-table' },
       h('thead', {}, h('tr', {}, h('th', { scope: 'col' }, ''), h('th', { scope: 'col' }, 'vector'), h('th', { scope: 'col' }, 'x'), h('th', { scope: 'col' }, 'y'), h('th', { scope: 'col' }, 'z'), h('th', { scope: 'col' }, '|B|'))),
       h('tbody', {},
@@ -128,7 +128,7 @@ export function renderDecomposition(container, report) {
   }
   const m = d.misalignment_deg;
   container.append(
-    h('p', { class: 'assumption', dataset: { testid: 'assumption' } }, h('strong', {}, 'Assumption: '), d.assumption, '. Compensation never needs this split; it is shown to read the result in terms of the paper’s soft iron A_s and misalignment A_m.'),
+    h('p', { class: 'assumption', dataset: { testid: 'assumption' } }, h('strong', {}, 'Assumption: '), /^assumes\b/.test(d.assumption) ? `this split ${d.assumption}` : d.assumption, '. Compensation never needs the split; it is shown to read the result in terms of the paper’s soft iron A_s and misalignment A_m.'),
     h('div', { class: 'params' },
       h('div', {}, h('h3', {}, 'Soft iron A_s'), matrixTable(d.a_s, { label: 'A_s' })),
       h('div', {}, h('h3', {}, 'Misalignment A_m'), matrixTable(d.a_m, { label: 'A_m' }))),
