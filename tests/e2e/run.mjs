@@ -50,7 +50,7 @@ function simulateFile(name, args) {
   return file;
 }
 
-let simCsv, cliReport, otherCsv, renamedCsv, brokenCsv, brokenBin;
+let simCsv, cliReport, otherCsv, renamedCsv, brokenCsv, brokenBin, surveyCsv, surveyReport;
 
 /** Writes the files the tests use, with the CLI. */
 function setup() {
@@ -67,6 +67,15 @@ function setup() {
     const header = text.slice(0, newline).replace('mag_x_nt', 'ch_a').replace('mag_y_nt', 'ch_b').replace('mag_z_nt', 'ch_c');
     writeFileSync(renamedCsv, header + text.slice(newline));
   }
+  // A survey-style log: its own column names, heading/pitch/roll, no reference and no position.
+  surveyCsv = path.join(work, 'survey.csv');
+  {
+    const text = run(['simulate', '--seed', '21', '--samples', '1200', '--convention', 'aerospace', '--no-reference-columns']).toString();
+    const newline = text.indexOf('\n');
+    writeFileSync(surveyCsv, `Time [s],Bx (nT),By (nT),Bz (nT),Roll,Pitch,Heading${text.slice(newline)}`);
+  }
+  run(['fit', surveyCsv, '--site', '28.2,112.9,50', '--time', '2015.0', '--out', path.join(work, 'survey.json')], { stdio: ['ignore', 'ignore', 'inherit'] });
+  surveyReport = JSON.parse(readFileSync(path.join(work, 'survey.json'), 'utf8'));
   brokenCsv = path.join(work, 'broken.csv');
   writeFileSync(brokenCsv, 'this is,not,a magnetometer log\nhello,world,!\n');
   brokenBin = path.join(work, 'broken.bin');
@@ -335,6 +344,29 @@ test('a mapping overridden by the user is used, and remembered for the same colu
   await second.waitForFunction(() => document.querySelector('[data-testid=status]').dataset.state !== 'busy' && document.querySelector('#map-mag_x'));
   const status = await second.textContent('[data-testid=status]');
   assert(status.includes('last time'), `the remembered mapping was not announced: ${status}`);
+  await context.close();
+});
+
+test('a survey log without position asks for the site and date, then fits against IGRF there', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  await mark(page);
+  await page.setInputFiles('[data-testid=file-input]', surveyCsv);
+  const status = await settled(page);
+  assert(status.includes('site and date') && await page.$eval('[data-testid=status]', (el) => el.dataset.state === 'warning'), `status: ${status}`);
+  assert(await page.isChecked('#ref-igrf_site'), 'IGRF at a site is not the selected reference');
+  await page.fill('#ref-lat', '28.2');
+  await page.fill('#ref-lon', '112.9');
+  await page.fill('#ref-height', '50');
+  await page.fill('#ref-time', '2015.0');
+  await page.press('#ref-time', 'Tab');
+  await page.waitForFunction(() => document.querySelector('#ref-igrf-value').textContent.includes('IGRF-14 there'));
+  const before = await fittedCount(page);
+  await page.click('[data-testid=fit-button]');
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), surveyReport);
+  await page.locator('#step-reference').screenshot({ path: path.join(shots, 'survey-reference.png') });
   await context.close();
 });
 
