@@ -507,8 +507,9 @@ test('the page works at 480 px wide and from the keyboard', async (browser) => {
   const before = await fittedCount(page);
   await page.keyboard.press('Enter');
   await waitFit(page, before);
+  const fits = await page.waitForFunction(() => document.documentElement.scrollWidth <= document.documentElement.clientWidth, null, { timeout: 5000 }).then(() => true, () => false);
   const overflow = await page.evaluate(() => document.documentElement.scrollWidth - document.documentElement.clientWidth);
-  assert(overflow <= 0, `the page is ${overflow} px wider than a 480 px window`);
+  assert(fits, `the page is ${overflow} px wider than a 480 px window`);
   const unlabeled = await page.$$eval('input, select, button', (elements) => elements
     .filter((e) => !e.hidden && e.type !== 'hidden' && e.getClientRects().length)
     .filter((e) => !((e.labels && e.labels.length) || e.getAttribute('aria-label') || (e.tagName === 'BUTTON' && e.textContent.trim())))
@@ -539,8 +540,15 @@ ${snippet}
     const before = Number(await frame.evaluate(() => document.body.dataset.fitted || 0));
     await frame.click('[data-testid=demo-button]');
     await frame.waitForFunction((n) => Number(document.body.dataset.fitted || 0) > n, before, { timeout: FIT_TIMEOUT });
-    const overflow = await frame.evaluate(() => document.documentElement.scrollWidth - document.documentElement.clientWidth);
-    assert(overflow <= 0, `the embedded page overflows its column by ${overflow} px`);
+    // Charts follow their column's width one frame after it changes; give the layout a moment.
+    const fits = await frame.waitForFunction(() => document.documentElement.scrollWidth <= document.documentElement.clientWidth, null, { timeout: 5000 }).then(() => true, () => false);
+    if (!fits) {
+      const widest = await frame.evaluate(() => {
+        const limit = document.documentElement.clientWidth;
+        return [...document.querySelectorAll('body *')].filter((e) => e.getBoundingClientRect().right > limit + 1).slice(0, 5).map((e) => `${e.tagName.toLowerCase()}#${e.id}.${e.className} right=${e.getBoundingClientRect().right.toFixed(0)}`);
+      });
+      throw new Error(`the embedded page overflows its ${await frame.evaluate(() => document.documentElement.clientWidth)} px column: ${widest.join(', ')}`);
+    }
     await page.waitForFunction(() => document.querySelector('iframe').getBoundingClientRect().height > 1500, null, { timeout: 10_000 });
     await screenshot(page, 'embed', { fullPage: true });
     await context.close();
