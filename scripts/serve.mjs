@@ -63,6 +63,13 @@ export function serve({ root, port = 0, host = '127.0.0.1', quiet = true } = {})
         return;
       }
       let stat = await fs.stat(file).catch(() => null);
+      if (stat && stat.isDirectory() && !pathname.endsWith('/')) {
+        // The page's URLs are relative, so a folder must be addressed with its trailing slash.
+        status = 301;
+        const { search } = new URL(request.url, 'http://localhost');
+        response.writeHead(status, { Location: `${encodeURI(pathname)}/${search}` }).end();
+        return;
+      }
       if (stat && stat.isDirectory()) {
         file = path.join(file, 'index.html');
         stat = await fs.stat(file).catch(() => null);
