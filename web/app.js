@@ -498,7 +498,10 @@ buttons.report.addEventListener('click', () => {
 buttons.csv.addEventListener('click', async () => {
   if (!state.outcome) return;
   try {
-    const outcome = await work('apply', { log: state.log, slot: 'main', model: state.outcome.report_json, request: state.request }, 'Writing the compensated data');
+    // The whole log is compensated, also when the model was fitted on a window of it.
+    const request = structuredClone(state.request);
+    delete request.read.window_s;
+    const outcome = await work('apply', { log: state.log, slot: 'main', model: state.outcome.report_json, request }, 'Writing the compensated data');
     download(outcome.blob, outcome.file_name);
     setStatus(`The compensated data was downloaded as ${outcome.file_name}: every input column, then comp_x_nt … comp_f_nt.`, 'ok');
   } catch (error) {
