@@ -301,13 +301,11 @@ fn parse_number_swar(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
     if digits == 0 || bytes[i] == b'e' || bytes[i] == b'E' || mant > (1u64 << 53) {
         return None;
     }
-    let m = mant as f64;
-    let v = if exp < 0 {
-        m / POW10[(-exp) as usize]
-    } else {
-        m
-    };
-    Some((if neg { -v } else { v }, i))
+    // exp is 0 or −(fraction digits); 10^0 = 1 keeps the path branch-free, and the sign is
+    // applied by a multiplication with ±1.
+    let v = mant as f64 / POW10[(-exp) as usize];
+    let sign = f64::from_bits(((neg as u64) << 63) | 1.0f64.to_bits());
+    Some((v * sign, i))
 }
 
 /// The general scalar parser (any length, exponents), exact like [`parse_number`].
@@ -1550,12 +1548,12 @@ pub fn read_with_layout(
     let att: Vec<usize> = attitude_roles.iter().map(|r| slot(*r).unwrap()).collect();
     let to_q = |i: usize| -> Option<UnitQuaternion<f64>> {
         match convention {
-            Convention::Paper => Some(frames::q_from_paper(
+            Convention::Paper => Some(frames::q_from_paper_fast(
                 v[att[0]][i] * k_ang,
                 v[att[1]][i] * k_ang,
                 v[att[2]][i] * k_ang,
             )),
-            Convention::Aerospace => Some(frames::q_from_aerospace(
+            Convention::Aerospace => Some(frames::q_from_aerospace_fast(
                 v[att[0]][i] * k_ang,
                 v[att[1]][i] * k_ang,
                 v[att[2]][i] * k_ang,
