@@ -466,7 +466,7 @@ async function showResults(outcome) {
   const report = outcome.report;
   $('#results-empty').hidden = true;
   $('#results-body').hidden = false;
-  renderSummary($('#summary'), report, outcome.warnings);
+  renderSummary($('#summary'), report);
   renderParams($('#params'), report);
   renderDiagnostics($('#diagnostics'), report);
   renderCompare($('#compare'), report);

@@ -2,7 +2,7 @@
 // comparison, the decomposition, the simulation's truth and the plots. Everything shown is a
 // field of the crate's report or series; this module only lays it out.
 
-import { h, clear, sig, fixed, nt, warningList } from './ui.js';
+import { h, clear, sig, fixed } from './ui.js';
 import { COLORS, lineChart, histogramChart, scatterChart, plotBox, destroyCharts } from './plots.js';
 
 const AXES = ['x', 'y', 'z'];
@@ -64,7 +64,7 @@ export function renderCompare(container, report) {
   }
 }
 
-export function renderSummary(container, report, warnings) {
+export function renderSummary(container, report) {
   clear(container);
   const before = report.metrics.before;
   const after = report.metrics.after;
@@ -246,4 +246,3 @@ export async function drawPlots(container, series, { onFirst } = {}) {
   }
 }
 
-export { warningList, nt };

@@ -100,9 +100,6 @@ const operations = {
     return wasm.preview(bytes, log.name, read || {}, buckets || 1000);
   },
 
-  async bench(id, { samples, repeats }) {
-    return wasm.bench_fit(samples, repeats);
-  },
 
   async apply(id, { log, slot, model, request }) {
     const bytes = await bytesOf(id, slot || 'other', log);
