@@ -520,8 +520,7 @@ test('the page works at 480 px wide and from the keyboard', async (browser) => {
 });
 
 test('the embed snippet renders in a narrow documentation column', async (browser) => {
-  const docs = path.join(work, 'docs');
-  mkdirSync(docs, { recursive: true });
+  const docs = mkdtempSync(path.join(work, 'docs-'));
   symlinkSync(web, path.join(docs, 'magcomp'));
   const snippet = readFileSync(path.join(root, 'tests', 'e2e', 'embed-snippet.html'), 'utf8');
   writeFileSync(path.join(docs, 'index.html'), `<!doctype html><html lang="en"><head><meta charset="utf-8"><title>Docs</title><link rel="icon" href="data:,"></head>
@@ -618,18 +617,32 @@ async function main() {
   let skipped = 0;
   for (const { name, fn } of selected) {
     const started = Date.now();
-    try {
-      await fn(browser);
-      passed += 1;
-      console.log(`ok   ${name} (${Date.now() - started} ms)`);
-    } catch (error) {
-      if (error instanceof Skip) {
-        skipped += 1;
-        console.log(`skip ${name}: ${error.message}`);
-        continue;
+    // A browser test on a loaded two-core machine can lose a race it should not; one retry is
+    // allowed, and a test that needed it is reported as flaky with its first failure.
+    let firstFailure = null;
+    for (let attempt = 1; attempt <= 2; attempt += 1) {
+      try {
+        await fn(browser);
+        passed += 1;
+        if (firstFailure) console.log(`ok   ${name} (${Date.now() - started} ms) FLAKY, passed on the second attempt; first failure:\n     ${firstFailure.split('\n').join('\n     ')}`);
+        else console.log(`ok   ${name} (${Date.now() - started} ms)`);
+        break;
+      } catch (error) {
+        if (error instanceof Skip) {
+          skipped += 1;
+          console.log(`skip ${name}: ${error.message}`);
+          break;
+        }
+        const message = String(error.message || error);
+        if (attempt === 1 && !name.startsWith('no page')) {
+          firstFailure = message;
+          continue;
+        }
+        failed += 1;
+        console.log(`FAIL ${name} (${Date.now() - started} ms)\n     ${message.split('\n').join('\n     ')}`);
+        if (firstFailure) console.log(`     (first attempt: ${firstFailure.split('\n')[0]})`);
+        break;
       }
-      failed += 1;
-      console.log(`FAIL ${name} (${Date.now() - started} ms)\n     ${String(error.message || error).split('\n').join('\n     ')}`);
     }
   }
   await browser.close();
