@@ -55,6 +55,7 @@ async function pagePerf() {
     args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
   });
   const results = [];
+  results.version = browser.version();
   try {
     for (let run = 0; run < runs; run += 1) {
       const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
@@ -101,7 +102,7 @@ async function pagePerf() {
     server.closeAllConnections();
     server.close();
   }
-  return { size, results };
+  return { size, results, version: results.version };
 }
 
 async function wasmBench() {
@@ -112,14 +113,14 @@ async function wasmBench() {
   return rows;
 }
 
-const { size, results } = await pagePerf();
+const { size, results, version } = await pagePerf();
 const first = median(results.map((r) => r.firstPlotMs));
 const all = median(results.map((r) => r.allPlotsMs));
 const longest = Math.max(...results.map((r) => r.longestTaskMs));
 const bench = await wasmBench();
 
 console.log('');
-console.log(`Chromium ${'(headless, Debian)'} on ${os.cpus().length} cores, ${samples} samples, ${(size / 1024 / 1024).toFixed(1)} MB CSV, median of ${runs} runs:`);
+console.log(`Chromium ${version} (headless) on ${os.cpus().length} cores, load average ${os.loadavg()[0].toFixed(1)}; ${samples} samples, ${(size / 1024 / 1024).toFixed(1)} MB CSV, median of ${runs} runs:`);
 console.log(`  open → first result plot:  ${first.toFixed(0)} ms   (target < 3000 ms: ${first < 3000 ? 'met' : 'NOT met'})`);
 console.log(`  open → all result plots:   ${all.toFixed(0)} ms`);
 console.log(`  longest main-thread task:  ${longest.toFixed(0)} ms   (target ≤ 100 ms: ${longest <= 100 ? 'met' : 'NOT met'}; worst of all runs)`);
