@@ -281,6 +281,7 @@ async function openLog(blob, name, { simulated = false, truth = null } = {}) {
   buttons.logDownload.hidden = !simulated;
   $('#results-body').hidden = true;
   $('#results-empty').hidden = false;
+  $('#to-results').hidden = true;
   $('#window-start').value = '';
   $('#window-end').value = '';
   clear($('#window-plot'));
@@ -466,6 +467,7 @@ async function showResults(outcome) {
   const report = outcome.report;
   $('#results-empty').hidden = true;
   $('#results-body').hidden = false;
+  $('#to-results').hidden = false;
   renderSummary($('#summary'), report);
   renderParams($('#params'), report);
   renderDiagnostics($('#diagnostics'), report);
