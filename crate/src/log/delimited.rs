@@ -28,8 +28,8 @@ use std::collections::BTreeMap;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::mapping::{self, ColumnInfo, Mapping, Role};
-use super::units::{self, parse_any_unit, AngleUnit, AnyUnit, MagUnit, TimeUnit};
-use super::{frames, Convention, Geodetic, Log, QuatOrder, ReadOptions, Regressor};
+use super::units::{self, parse_any_unit, AngleUnit, AnyUnit, TimeUnit};
+use super::{frames, Convention, Geodetic, Log, ReadOptions, Regressor};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
 /// How fields are separated.
@@ -1736,9 +1736,6 @@ pub fn describe_mapping(layout: &Layout) -> String {
         .collect::<Vec<_>>()
         .join(", ")
 }
-
-#[allow(dead_code)]
-fn unused(_: QuatOrder, _: MagUnit) {}
 
 #[cfg(test)]
 mod tests {
