@@ -332,6 +332,65 @@ pub fn apply_window(
     Ok(())
 }
 
+/// The index of the entry of the sorted `times` nearest to `x` (the earlier one on a tie).
+/// `times` must not be empty.
+pub fn nearest(times: &[f64], x: f64) -> usize {
+    match times.binary_search_by(|v| v.total_cmp(&x)) {
+        Ok(k) => k,
+        Err(0) => 0,
+        Err(k) if k >= times.len() => times.len() - 1,
+        Err(k) => {
+            if (times[k] - x).abs() < (x - times[k - 1]).abs() {
+                k
+            } else {
+                k - 1
+            }
+        }
+    }
+}
+
+/// Interpolates a battery-current series onto the magnetometer times and adds it as the
+/// `battery_current_a` regressor, unless more than a tenth of the samples would lose it. Samples
+/// inside a gap of the series are marked in `keep` for removal. Returns whether it was added.
+pub fn add_current_regressor(
+    source_t_s: &[f64],
+    current_a: &[f64],
+    mag_t_s: &[f64],
+    max_gap_s: Option<f64>,
+    source: &str,
+    keep: &mut [bool],
+    regressors: &mut Vec<super::Regressor>,
+    provenance: &mut Vec<String>,
+) -> bool {
+    let idx: Vec<usize> = (0..source_t_s.len().min(current_a.len()))
+        .filter(|&i| source_t_s[i].is_finite() && current_a[i].is_finite())
+        .collect();
+    let t: Vec<f64> = idx.iter().map(|&i| source_t_s[i]).collect();
+    let v: Vec<f64> = idx.iter().map(|&i| current_a[i]).collect();
+    if t.len() < 2 || !t.windows(2).all(|w| w[1] > w[0]) {
+        return false;
+    }
+    let gap = default_max_gap_s(&t).max(max_gap_s.unwrap_or(0.0));
+    let at = interp_scalar(&t, &v, mag_t_s, gap);
+    if at.iter().filter(|x| x.is_none()).count() * 10 >= mag_t_s.len() {
+        return false;
+    }
+    for (i, a) in at.iter().enumerate() {
+        if a.is_none() {
+            keep[i] = false;
+        }
+    }
+    regressors.push(super::Regressor {
+        name: "battery_current_a".into(),
+        values: at.iter().map(|x| x.unwrap_or(f64::NAN)).collect(),
+    });
+    provenance.push(format!(
+        "regressor battery_current_a from {source} ({} samples)",
+        t.len()
+    ));
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

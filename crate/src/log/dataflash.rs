@@ -38,7 +38,6 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use super::inspect::{Inspection, PositionSummary, Source, Stream};
 use super::{
     align, frames, units, Firmware, Format, Geodetic, Log, OnboardCalibration, ReadOptions,
-    Regressor,
 };
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
@@ -779,7 +778,7 @@ fn build_log(
                         },
                         _ => {
                             held += 1;
-                            let k = nearest(&gt, t[i]);
+                            let k = align::nearest(&gt, t[i]);
                             Geodetic {
                                 lat_rad: la[k],
                                 lon_rad: lo[k],
@@ -833,30 +832,17 @@ fn build_log(
     for src in ["BAT", "CURR"] {
         if let Some(b) = c.series.get(&(src.to_string(), 0)) {
             if let Some(cur) = b.col("Curr") {
-                let idx: Vec<usize> = (0..cur.len())
-                    .filter(|&i| cur[i].is_finite() && b.t_s[i].is_finite())
-                    .collect();
-                let bt: Vec<f64> = idx.iter().map(|&i| b.t_s[i]).collect();
-                let bv: Vec<f64> = idx.iter().map(|&i| cur[i]).collect();
-                if bt.len() >= 2 && bt.windows(2).all(|w| w[1] > w[0]) {
-                    let gap = align::default_max_gap_s(&bt).max(options.max_gap_s.unwrap_or(0.0));
-                    let at = align::interp_scalar(&bt, &bv, &t, gap);
-                    if at.iter().filter(|x| x.is_none()).count() * 10 < t.len() {
-                        for (i, a) in at.iter().enumerate() {
-                            if a.is_none() {
-                                keep[i] = false;
-                            }
-                        }
-                        regressors.push(Regressor {
-                            name: "battery_current_a".into(),
-                            values: at.iter().map(|x| x.unwrap_or(f64::NAN)).collect(),
-                        });
-                        provenance.push(format!(
-                            "regressor battery_current_a from {src}.Curr ({} samples)",
-                            bt.len()
-                        ));
-                    }
-                }
+                let label = format!("{src}.Curr");
+                align::add_current_regressor(
+                    &b.t_s,
+                    cur,
+                    &t,
+                    options.max_gap_s,
+                    &label,
+                    &mut keep,
+                    &mut regressors,
+                    &mut provenance,
+                );
                 break;
             }
         }
@@ -879,21 +865,6 @@ fn build_log(
     align::retain(&mut log, &keep);
     align::apply_window(&mut log, options.window_s, warnings)?;
     Ok(log)
-}
-
-fn nearest(t: &[f64], x: f64) -> usize {
-    match t.binary_search_by(|v| v.total_cmp(&x)) {
-        Ok(k) => k,
-        Err(0) => 0,
-        Err(k) if k >= t.len() => t.len() - 1,
-        Err(k) => {
-            if (t[k] - x).abs() < (x - t[k - 1]).abs() {
-                k
-            } else {
-                k - 1
-            }
-        }
-    }
 }
 
 /// The inspection of a DataFlash file: message counts, the candidates, compass parameters.

@@ -36,7 +36,6 @@ use px4_ulog::stream_parser::LogParser;
 use super::inspect::{Inspection, PositionSummary, Source, Stream};
 use super::{
     align, frames, units, Firmware, Format, Geodetic, Log, OnboardCalibration, ReadOptions,
-    Regressor,
 };
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
@@ -966,7 +965,7 @@ fn build_log(
                     }),
                     _ => {
                         // Hold the nearest fix: position changes the field slowly.
-                        let k = nearest(&t, mag_t[i]);
+                        let k = align::nearest(&t, mag_t[i]);
                         missing += 1;
                         pos.push(Geodetic {
                             lat_rad: lat[k],
@@ -1038,31 +1037,16 @@ fn build_log(
     // Battery current.
     let mut regressors = Vec::new();
     if let Some(b) = c.series.get(&(topic_index("battery_status"), 0)) {
-        let idx: Vec<usize> = (0..b.t_s.len())
-            .filter(|&i| b.t_s[i].is_finite() && b.cols[0][i].is_finite())
-            .collect();
-        let t: Vec<f64> = idx.iter().map(|&i| b.t_s[i]).collect();
-        let v: Vec<f64> = idx.iter().map(|&i| b.cols[0][i]).collect();
-        if t.len() >= 2 && t.windows(2).all(|w| w[1] > w[0]) {
-            let gap = align::default_max_gap_s(&t).max(options.max_gap_s.unwrap_or(0.0));
-            let at = align::interp_scalar(&t, &v, &mag_t, gap);
-            let missing = at.iter().filter(|x| x.is_none()).count();
-            if missing * 10 < mag_t.len() {
-                for (i, a) in at.iter().enumerate() {
-                    if a.is_none() {
-                        keep[i] = false;
-                    }
-                }
-                regressors.push(Regressor {
-                    name: "battery_current_a".into(),
-                    values: at.iter().map(|x| x.unwrap_or(f64::NAN)).collect(),
-                });
-                provenance.push(format!(
-                    "regressor battery_current_a from battery_status ({} samples)",
-                    t.len()
-                ));
-            }
-        }
+        align::add_current_regressor(
+            &b.t_s,
+            &b.cols[0],
+            &mag_t,
+            options.max_gap_s,
+            "battery_status",
+            &mut keep,
+            &mut regressors,
+            &mut provenance,
+        );
     }
     let mut log = Log {
         time_s: mag_t,
@@ -1084,24 +1068,9 @@ fn build_log(
     Ok(log)
 }
 
-fn nearest(t: &[f64], x: f64) -> usize {
-    match t.binary_search_by(|v| v.total_cmp(&x)) {
-        Ok(k) => k,
-        Err(0) => 0,
-        Err(k) if k >= t.len() => t.len() - 1,
-        Err(k) => {
-            if (t[k] - x).abs() < (x - t[k - 1]).abs() {
-                k
-            } else {
-                k - 1
-            }
-        }
-    }
-}
-
 fn nearest_idx(t: &[f64], idx: &[usize], x: f64) -> usize {
     let times: Vec<f64> = idx.iter().map(|&i| t[i]).collect();
-    nearest(&times, x)
+    align::nearest(&times, x)
 }
 
 /// The inspection of a ULog file: every topic with counts and rates, the candidates.
