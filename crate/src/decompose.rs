@@ -64,19 +64,7 @@ mod tests {
         );
         let a_m = paper_a_g(1.0 * deg, -0.5 * deg, 0.8 * deg);
         let a_sm = (Matrix3::identity() + a_s) * a_m;
-        // DOMAIN §4 prints A_sm to 10 decimals.
-        let printed = Matrix3::new(
-            1.0496570803,
-            0.0304342050,
-            0.0013314865,
-            -0.0051748471,
-            0.9697534002,
-            0.0286454844,
-            -0.0174212018,
-            -0.0003847174,
-            1.0799932193,
-        );
-        assert!((a_sm - printed).abs().max() < 1e-9);
+        // The printed DOMAIN §4 A_sm is checked in simulate.rs; here the split is checked.
         let d = polar(&a_sm).unwrap();
         assert!((d.a_s - a_s).abs().max() < 1e-12);
         assert!((d.a_m - a_m).abs().max() < 1e-12);

@@ -898,6 +898,14 @@ fn real_ulog_cubeorange() {
         log.onboard_calibration.as_ref().unwrap().source,
         "CAL_MAG1_"
     );
+    // battery_status (3.3 Hz) is interpolated onto every kept magnetometer sample.
+    let current = log
+        .regressors
+        .iter()
+        .find(|r| r.name == "battery_current_a")
+        .expect("the battery current regressor");
+    assert_eq!(current.values.len(), log.len());
+    assert!(current.values.iter().all(|v| v.is_finite()));
     for v in &log.mag_body_nt {
         for c in v.iter() {
             assert!((c / 150.0 - (c / 150.0).round()).abs() < 1e-3, "{c}");
