@@ -85,14 +85,25 @@ struct FitResult<'a> {
 /// `progress`, when given, is called as `progress(stage, fraction)` before each stage
 /// (`reading`, `reference`, `fitting`, `done`); an exception it throws is ignored.
 #[wasm_bindgen]
-pub fn fit(bytes: &[u8], file_name: &str, request: JsValue, progress: Option<js_sys::Function>) -> Result<JsValue, JsValue> {
+pub fn fit(
+    bytes: &[u8],
+    file_name: &str,
+    request: JsValue,
+    progress: Option<js_sys::Function>,
+) -> Result<JsValue, JsValue> {
     let request: FitRequest = from_js(request, "fit")?;
     let mut report_progress = |stage: &str, fraction: f64| {
         if let Some(callback) = &progress {
-            let _ = callback.call2(&JsValue::NULL, &JsValue::from_str(stage), &JsValue::from_f64(fraction));
+            let _ = callback.call2(
+                &JsValue::NULL,
+                &JsValue::from_str(stage),
+                &JsValue::from_f64(fraction),
+            );
         }
     };
-    let outcome = pipeline::fit_bytes_with_progress(bytes, file_name, &request, &mut report_progress).map_err(|e| js_error(&e))?;
+    let outcome =
+        pipeline::fit_bytes_with_progress(bytes, file_name, &request, &mut report_progress)
+            .map_err(|e| js_error(&e))?;
     // The CLI writes `--out` with `serde_json::to_string_pretty` too.
     let report_json = serde_json::to_string_pretty(&outcome.report).map_err(|e| {
         js_error(&Error::invalid(format!(
@@ -142,10 +153,19 @@ pub fn inspect(bytes: &[u8], file_name: &str, read: JsValue) -> Result<JsValue, 
 /// `preview = { samples, decimated, time_s, mag_body_nt, intensity_nt, roll_deg, pitch_deg,
 /// yaw_deg }`. `buckets` min/max pairs (default 1000).
 #[wasm_bindgen]
-pub fn preview(bytes: &[u8], file_name: &str, read: JsValue, buckets: Option<usize>) -> Result<JsValue, JsValue> {
+pub fn preview(
+    bytes: &[u8],
+    file_name: &str,
+    read: JsValue,
+    buckets: Option<usize>,
+) -> Result<JsValue, JsValue> {
     let read: ReadOptions = from_js(read, "read")?;
-    let parsed = pipeline::preview(bytes, file_name, &read, buckets.unwrap_or(1000)).map_err(|e| js_error(&e))?;
-    to_js(&PreviewResult { preview: &parsed.value, warnings: &parsed.warnings })
+    let parsed = pipeline::preview(bytes, file_name, &read, buckets.unwrap_or(1000))
+        .map_err(|e| js_error(&e))?;
+    to_js(&PreviewResult {
+        preview: &parsed.value,
+        warnings: &parsed.warnings,
+    })
 }
 
 #[derive(Serialize)]

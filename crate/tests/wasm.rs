@@ -27,9 +27,15 @@ fn value(js: JsValue) -> Value {
 /// The message and `kind` of a JS Error, failing the test for anything else.
 fn error_of(result: Result<JsValue, JsValue>) -> (String, String) {
     let error = result.expect_err("the call should fail");
-    assert!(error.is_instance_of::<JsError>(), "not a JS Error: {error:?}");
+    assert!(
+        error.is_instance_of::<JsError>(),
+        "not a JS Error: {error:?}"
+    );
     let error: JsError = error.dyn_into().unwrap();
-    let kind = Reflect::get(&error, &JsValue::from_str("kind")).unwrap().as_string().unwrap_or_default();
+    let kind = Reflect::get(&error, &JsValue::from_str("kind"))
+        .unwrap()
+        .as_string()
+        .unwrap_or_default();
     (String::from(error.message()), kind)
 }
 
@@ -41,7 +47,9 @@ fn simulated(request: &str) -> (Value, Vec<u8>) {
 
 fn close(a: &Value, b: &Value, tolerance: f64) -> bool {
     match (a, b) {
-        (Value::Array(x), Value::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(p, q)| close(p, q, tolerance)),
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| close(p, q, tolerance))
+        }
         (Value::Number(p), Value::Number(q)) => {
             let (p, q) = (p.as_f64().unwrap(), q.as_f64().unwrap());
             (p - q).abs() <= tolerance * q.abs().max(1.0)
@@ -54,9 +62,16 @@ fn close(a: &Value, b: &Value, tolerance: f64) -> bool {
 fn simulate_matches_the_pipeline_and_accepts_empty_options() {
     let (sim, csv) = simulated("{}");
     let native = pipeline::simulate(&Default::default()).unwrap();
-    assert_eq!(csv, native.csv.as_bytes(), "the CSV crosses the boundary unchanged");
+    assert_eq!(
+        csv,
+        native.csv.as_bytes(),
+        "the CSV crosses the boundary unchanged"
+    );
     assert_eq!(sim["file_name"], native.file_name);
-    assert_eq!(sim["truth"]["a_sm"], serde_json::to_value(native.truth.a_sm).unwrap());
+    assert_eq!(
+        sim["truth"]["a_sm"],
+        serde_json::to_value(native.truth.a_sm).unwrap()
+    );
     // `undefined` means the same as `{}`.
     let again = value(wasm::simulate(JsValue::UNDEFINED).unwrap());
     assert_eq!(again["csv"], sim["csv"]);
@@ -67,13 +82,36 @@ fn fit_returns_the_report_series_and_the_cli_report_text() {
     let (sim, csv) = simulated(r#"{"samples": 600, "seed": 7}"#);
     let outcome = value(wasm::fit(&csv, "sim.csv", js("{}"), None).expect("fit succeeds"));
     let report = &outcome["report"];
-    assert!(close(&report["a_sm"], &sim["truth"]["a_sm"], 1e-3), "a_sm {} vs {}", report["a_sm"], sim["truth"]["a_sm"]);
-    assert!(close(&report["h_p"], &sim["truth"]["h_p"], 1e-3), "h_p {} vs {}", report["h_p"], sim["truth"]["h_p"]);
+    assert!(
+        close(&report["a_sm"], &sim["truth"]["a_sm"], 1e-3),
+        "a_sm {} vs {}",
+        report["a_sm"],
+        sim["truth"]["a_sm"]
+    );
+    assert!(
+        close(&report["h_p"], &sim["truth"]["h_p"], 1e-3),
+        "h_p {} vs {}",
+        report["h_p"],
+        sim["truth"]["h_p"]
+    );
     assert_eq!(report["samples_used"], 600);
-    for key in ["std_errors", "residual_rms_nt", "condition_number", "excitation", "warnings", "decomposition", "baseline", "metrics", "reference", "input"] {
+    for key in [
+        "std_errors",
+        "residual_rms_nt",
+        "condition_number",
+        "excitation",
+        "warnings",
+        "decomposition",
+        "baseline",
+        "metrics",
+        "reference",
+        "input",
+    ] {
         assert!(report.get(key).is_some(), "report has {key}");
     }
-    assert!(outcome["series"]["time_s"].as_array().is_some_and(|t| !t.is_empty()));
+    assert!(outcome["series"]["time_s"]
+        .as_array()
+        .is_some_and(|t| !t.is_empty()));
     assert!(outcome["warnings"].is_array());
 
     // `report_json` is the CLI's `--out` text: the same as serde_json writes for the native fit.
@@ -81,15 +119,30 @@ fn fit_returns_the_report_series_and_the_cli_report_text() {
     let text = outcome["report_json"].as_str().unwrap();
     assert_eq!(text, serde_json::to_string_pretty(&native.report).unwrap());
     let parsed: Value = serde_json::from_str(text).unwrap();
-    assert_eq!(&parsed["a_sm"], &report["a_sm"], "the object and the text carry the same numbers");
+    assert_eq!(
+        &parsed["a_sm"], &report["a_sm"],
+        "the object and the text carry the same numbers"
+    );
 }
 
 #[wasm_bindgen_test]
 fn fit_reads_its_options() {
     let (_, csv) = simulated(r#"{"samples": 400, "seed": 3}"#);
-    let windowed = value(wasm::fit(&csv, "sim.csv", js(r#"{"read": {"window_s": [0.0, 1.995]}, "plot_buckets": 50}"#), None).unwrap());
-    assert_eq!(windowed["report"]["samples_used"], 200, "the window keeps 2 s of 100 Hz samples");
-    let truth = js(r#"{"reference": {"kind": "constant_enu", "enu_nt": [-2135.5, 35186.7, -33265.9]}}"#);
+    let windowed = value(
+        wasm::fit(
+            &csv,
+            "sim.csv",
+            js(r#"{"read": {"window_s": [0.0, 1.995]}, "plot_buckets": 50}"#),
+            None,
+        )
+        .unwrap(),
+    );
+    assert_eq!(
+        windowed["report"]["samples_used"], 200,
+        "the window keeps 2 s of 100 Hz samples"
+    );
+    let truth =
+        js(r#"{"reference": {"kind": "constant_enu", "enu_nt": [-2135.5, 35186.7, -33265.9]}}"#);
     let constant = value(wasm::fit(&csv, "sim.csv", truth, None).unwrap());
     assert_eq!(constant["report"]["reference"]["kind"], "constant_enu");
 }
@@ -102,7 +155,12 @@ fn fit_reports_progress_and_preview_covers_the_whole_log() {
     let record: js_sys::Function = record.bind0(&stages);
     wasm::fit(&csv, "sim.csv", js("{}"), Some(record)).expect("fit succeeds");
     let seen: Value = serde_wasm_bindgen::from_value(stages.into()).unwrap();
-    let names: Vec<&str> = seen.as_array().unwrap().iter().map(|s| s[0].as_str().unwrap()).collect();
+    let names: Vec<&str> = seen
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s[0].as_str().unwrap())
+        .collect();
     assert_eq!(names, ["reading", "reference", "fitting", "done"]);
     assert_eq!(seen[3][1], 1.0);
 
@@ -110,7 +168,10 @@ fn fit_reports_progress_and_preview_covers_the_whole_log() {
     let throwing = js_sys::Function::new_with_args("", "throw new Error('ignored')");
     assert!(wasm::fit(&csv, "sim.csv", js("{}"), Some(throwing)).is_ok());
 
-    let result = value(wasm::preview(&csv, "sim.csv", js(r#"{"window_s": [0, 1]}"#), Some(100)).expect("preview succeeds"));
+    let result = value(
+        wasm::preview(&csv, "sim.csv", js(r#"{"window_s": [0, 1]}"#), Some(100))
+            .expect("preview succeeds"),
+    );
     let preview = &result["preview"];
     assert_eq!(preview["samples"], 3000, "the preview ignores the window");
     assert_eq!(preview["decimated"], true);
@@ -140,7 +201,10 @@ fn apply_adds_the_compensated_columns() {
     assert_eq!(applied["file_name"], "sim-compensated.csv");
     let after = applied["metrics"]["after"]["vector_rms"].as_f64().unwrap();
     let before = applied["metrics"]["before"]["vector_rms"].as_f64().unwrap();
-    assert!(after < before / 50.0, "after {after} nT, before {before} nT");
+    assert!(
+        after < before / 50.0,
+        "after {after} nT, before {before} nT"
+    );
 }
 
 #[wasm_bindgen_test]
@@ -150,24 +214,44 @@ fn inspect_describes_the_columns_and_the_guess() {
     let inspection = &result["inspection"];
     assert_eq!(inspection["format"], "delimited");
     assert_eq!(inspection["log"]["samples"], 200);
-    let roles: Vec<&str> = inspection["layout"]["mapping"]["assignments"].as_array().unwrap().iter().map(|a| a["role"].as_str().unwrap()).collect();
+    let roles: Vec<&str> = inspection["layout"]["mapping"]["assignments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["role"].as_str().unwrap())
+        .collect();
     for role in ["time", "mag_x", "mag_y", "mag_z", "alpha", "beta", "gamma"] {
         assert!(roles.contains(&role), "{role} guessed in {roles:?}");
     }
     assert!(result["warnings"].is_array());
     // An override is honoured: unmapping the magnetometer leaves nothing to fit.
-    let unmapped = value(wasm::inspect(&csv, "sim.csv", js(r#"{"columns": {"mag_x": "none"}}"#)).unwrap());
+    let unmapped =
+        value(wasm::inspect(&csv, "sim.csv", js(r#"{"columns": {"mag_x": "none"}}"#)).unwrap());
     assert!(unmapped["inspection"]["log"].is_null());
     assert!(unmapped["inspection"]["log_error"].is_string());
 }
 
 #[wasm_bindgen_test]
 fn igrf_evaluates_the_model() {
-    let result = value(wasm::igrf(js(r#"{"lat_deg": 28.2, "lon_deg": 112.9, "height_m": 50, "time": "2015.0"}"#)).expect("igrf succeeds"));
+    let result = value(
+        wasm::igrf(js(
+            r#"{"lat_deg": 28.2, "lon_deg": 112.9, "height_m": 50, "time": "2015.0"}"#,
+        ))
+        .expect("igrf succeeds"),
+    );
     assert_eq!(result["model"], "IGRF-14");
-    let native = pipeline::igrf(&pipeline::IgrfRequest { lat_deg: 28.2, lon_deg: 112.9, height_m: 50.0, time: "2015.0".into() }).unwrap();
+    let native = pipeline::igrf(&pipeline::IgrfRequest {
+        lat_deg: 28.2,
+        lon_deg: 112.9,
+        height_m: 50.0,
+        time: "2015.0".into(),
+    })
+    .unwrap();
     assert_eq!(result["f_nt"].as_f64().unwrap(), native.f_nt);
-    assert_eq!(result["enu_nt"], serde_json::to_value(native.enu_nt).unwrap());
+    assert_eq!(
+        result["enu_nt"],
+        serde_json::to_value(native.enu_nt).unwrap()
+    );
 }
 
 #[wasm_bindgen_test]
@@ -177,7 +261,10 @@ fn errors_arrive_as_js_errors_with_the_crate_message() {
     let native = pipeline::fit_bytes(garbage, "notes.txt", &Default::default()).unwrap_err();
     let (message, kind) = error_of(wasm::fit(garbage, "notes.txt", js("{}"), None));
     assert_eq!(message, native.message);
-    assert_eq!(kind, serde_json::to_value(native.kind).unwrap().as_str().unwrap());
+    assert_eq!(
+        kind,
+        serde_json::to_value(native.kind).unwrap().as_str().unwrap()
+    );
 
     // Yaw-only motion is refused for lack of excitation, with the crate's explanation.
     let (_, yaw) = simulated(r#"{"trajectory": "yaw_only", "samples": 400}"#);
@@ -188,14 +275,30 @@ fn errors_arrive_as_js_errors_with_the_crate_message() {
 
     // Options of the wrong shape, and values the pipeline rejects.
     let (message, kind) = error_of(wasm::simulate(js(r#"{"samples": "many"}"#)));
-    assert!(message.starts_with("the simulation options are not valid"), "{message}");
+    assert!(
+        message.starts_with("the simulation options are not valid"),
+        "{message}"
+    );
     assert_eq!(kind, "invalid_input");
     let (message, _) = error_of(wasm::simulate(js(r#"{"trajectory": "loop"}"#)));
-    assert_eq!(message, pipeline::simulate(&pipeline::SimulateRequest { trajectory: Some("loop".into()), ..Default::default() }).unwrap_err().message);
+    assert_eq!(
+        message,
+        pipeline::simulate(&pipeline::SimulateRequest {
+            trajectory: Some("loop".into()),
+            ..Default::default()
+        })
+        .unwrap_err()
+        .message
+    );
     let (message, _) = error_of(wasm::apply(b"time_s\n", "x.csv", "{}", JsValue::UNDEFINED));
     assert!(message.contains("not a magcomp report"), "{message}");
-    let (_, kind) = error_of(wasm::igrf(js(r#"{"lat_deg": 95, "lon_deg": 0, "time": "2020"}"#)));
+    let (_, kind) = error_of(wasm::igrf(js(
+        r#"{"lat_deg": 95, "lon_deg": 0, "time": "2020"}"#,
+    )));
     assert_eq!(kind, "invalid_input");
     let (message, _) = error_of(wasm::igrf(JsValue::UNDEFINED));
-    assert!(message.starts_with("the IGRF options are not valid"), "{message}");
+    assert!(
+        message.starts_with("the IGRF options are not valid"),
+        "{message}"
+    );
 }
