@@ -113,13 +113,7 @@ pub fn build(
         magnitude_error_before_nt,
         magnitude_error_after_nt,
         histogram: histogram(n, &values),
-        coverage: coverage(
-            n,
-            mag_body_nt.len().min(n),
-            q_ned_from_body,
-            &reference_ned_nt,
-            buckets,
-        ),
+        coverage: coverage(n, q_ned_from_body, &reference_ned_nt, buckets),
     }
 }
 
@@ -228,7 +222,6 @@ fn histogram(n: usize, values: &impl Fn(usize) -> [f64; SERIES]) -> Histogram {
 
 fn coverage(
     n: usize,
-    _len: usize,
     q_ned_from_body: &[UnitQuaternion<f64>],
     reference_ned_nt: &impl Fn(usize) -> Vector3<f64>,
     points: usize,
