@@ -24,8 +24,10 @@
 //! sample before accumulating and the 4×4 system is solved after scaling it to unit diagonal
 //! (raw field columns are ~5e4 nT and the offset column is 1). A second pass computes the
 //! residuals of that solution and applies one step of iterative refinement, so the result is
-//! accurate to rounding even when the normal matrix is poorly conditioned; a third pass scores
-//! the refined solution (per-axis and magnitude residuals).
+//! accurate to rounding even when the normal matrix is poorly conditioned. The same pass sums the
+//! residual products, from which those of the refined solution follow algebraically, so two
+//! passes over the data suffice. Standard errors come from the residual covariance; when they
+//! show that the data do not determine the parameters the fit is refused as well.
 //!
 //! ## Identifiability
 //! The twelve parameters are identifiable exactly when the vectors `b_k` do not all lie in one
