@@ -190,57 +190,40 @@ pub fn interp_angle(
 
 /// Keep only the samples with `keep[i]`, in every per-sample vector of the log.
 pub fn retain(log: &mut Log, keep: &[bool]) {
-    fn filter<T: Clone>(v: &mut Vec<T>, keep: &[bool]) {
-        if v.len() != keep.len() {
-            return;
-        }
-        let mut k = keep.iter();
-        v.retain(|_| *k.next().unwrap_or(&true));
-    }
-    filter(&mut log.time_s, keep);
-    filter(&mut log.mag_body_nt, keep);
-    filter(&mut log.q_ned_from_body, keep);
-    if let Some(v) = log.reference_ned_nt.as_mut() {
-        filter(v, keep);
-    }
-    if let Some(v) = log.position.as_mut() {
-        filter(v, keep);
-    }
-    if let Some(v) = log.utc_unix_s.as_mut() {
-        filter(v, keep);
-    }
-    if let Some(v) = log.source_rows.as_mut() {
-        filter(v, keep);
-    }
-    for r in log.regressors.iter_mut() {
-        filter(&mut r.values, keep);
-    }
+    let kept: Vec<usize> = (0..keep.len()).filter(|&i| keep[i]).collect();
+    select(log, keep.len(), &kept);
 }
 
 /// Reorder every per-sample vector by `order`.
 fn permute(log: &mut Log, order: &[usize]) {
-    fn p<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
-        if v.len() == order.len() {
-            *v = order.iter().map(|&i| v[i].clone()).collect();
+    select(log, order.len(), order);
+}
+
+/// Replaces every per-sample vector of length `n` by its entries at `indices`, in that order;
+/// vectors of another length are left alone.
+fn select(log: &mut Log, n: usize, indices: &[usize]) {
+    fn pick<T: Clone>(v: &mut Vec<T>, n: usize, indices: &[usize]) {
+        if v.len() == n {
+            *v = indices.iter().map(|&i| v[i].clone()).collect();
         }
     }
-    p(&mut log.time_s, order);
-    p(&mut log.mag_body_nt, order);
-    p(&mut log.q_ned_from_body, order);
+    pick(&mut log.time_s, n, indices);
+    pick(&mut log.mag_body_nt, n, indices);
+    pick(&mut log.q_ned_from_body, n, indices);
     if let Some(v) = log.reference_ned_nt.as_mut() {
-        p(v, order);
+        pick(v, n, indices);
     }
     if let Some(v) = log.position.as_mut() {
-        p(v, order);
+        pick(v, n, indices);
     }
     if let Some(v) = log.utc_unix_s.as_mut() {
-        p(v, order);
+        pick(v, n, indices);
     }
     if let Some(v) = log.source_rows.as_mut() {
-        p(v, order);
+        pick(v, n, indices);
     }
     for r in log.regressors.iter_mut() {
-        p(&mut r.values, order);
+        pick(&mut r.values, n, indices);
     }
 }
 
