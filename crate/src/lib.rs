@@ -30,6 +30,7 @@
 //! ## Map
 //! - [`error`]: errors and warnings.
 //! - [`attitude`]: Euler conventions, quaternions, frame swaps.
+//! - [`model`]: the one compensation model (rung, regressors, lag, reference rotation).
 //! - [`fit`]: the inverse-form least-squares estimator and its diagnostics.
 //! - [`compensate`]: applying a model and scoring before/after.
 //! - [`decompose`]: the polar split of `A_sm` into soft iron and misalignment.
@@ -48,6 +49,7 @@ pub mod error;
 pub mod fit;
 pub mod igrf;
 pub mod log;
+pub mod model;
 pub mod pipeline;
 pub mod reference;
 pub mod report;
