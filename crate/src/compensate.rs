@@ -1,52 +1,24 @@
 //! Applying a fitted model, and scoring data before and after compensation.
 //!
-//! A model `(L, P)` turns a raw body-frame measurement into the compensated field
+//! A [`Model`] bound to a log turns a raw body-frame measurement into the compensated field
 //!
 //! ```text
-//! body frame:       Ĥ_b = L H_o − P
-//! earth frame NED:  Ĥ_n = C_bnᵀ (L H_o − P)
+//! body frame:       Ĥ_b = L (H_o − H_p − Σ_j K_j r_j)
+//! earth frame NED:  Ĥ_n = C_bn(t + τ)ᵀ Ĥ_b
 //! magnitude:        |Ĥ_b|            (independent of any attitude error)
 //! ```
 //!
 //! Metrics compare a vector series with the reference expressed in the body frame,
-//! `C_bn H_n`, per body axis, per earth axis (the same error rotated into NED) and for the
-//! magnitude against `|H_n|`: RMS, mean and the largest absolute error. "Before" scores the raw `H_o`; "after" scores `Ĥ_b`.
+//! `C_bn(t + τ) R_D(ψ) H_n`, per body axis, per earth axis (the same error rotated into NED), for
+//! the magnitude against `|H_n|`, and for the heading: the angle about the down axis between
+//! the horizontal parts of the vector and of the reference, degrees, positive clockwise seen from
+//! above. RMS, mean and the largest absolute error. "Before" scores the raw `H_o` with the log's
+//! own attitude and the unrotated reference; "after" scores `Ĥ_b` with the model's lag and
+//! rotation. Both use the same samples: those the model can compensate.
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
-
-/// A compensation model in its inverse form.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Model {
-    pub l: Matrix3<f64>,
-    pub p_nt: Vector3<f64>,
-}
-
-impl Model {
-    /// The model of `H_o = A_sm C_bn H_n + H_p`, or `None` when `A_sm` is singular.
-    pub fn from_forward(a_sm: &Matrix3<f64>, h_p_nt: &Vector3<f64>) -> Option<Model> {
-        let l = a_sm.try_inverse()?;
-        Some(Model {
-            l,
-            p_nt: l * h_p_nt,
-        })
-    }
-
-    /// The compensated body-frame vector `L H_o − P`.
-    #[inline]
-    pub fn body(&self, mag_body_nt: &Vector3<f64>) -> Vector3<f64> {
-        self.l * mag_body_nt - self.p_nt
-    }
-
-    /// The compensated vector rotated into NED with the sample's attitude.
-    #[inline]
-    pub fn ned(
-        &self,
-        mag_body_nt: &Vector3<f64>,
-        q_ned_from_body: &UnitQuaternion<f64>,
-    ) -> Vector3<f64> {
-        q_ned_from_body * self.body(mag_body_nt)
-    }
-}
+use crate::estimate::heading_error_rad;
+use crate::model::{BoundModel, Model};
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// Error statistics of one quantity, nT.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
@@ -72,6 +44,9 @@ pub struct Metrics {
     #[serde(default)]
     pub down: Stats,
     pub magnitude: Stats,
+    /// Heading error, degrees (samples with a horizontal reference only).
+    #[serde(default)]
+    pub heading_deg: Stats,
     /// RMS of the vector error length, `sqrt(mean |e|²)`.
     pub vector_rms: f64,
     pub samples: usize,
@@ -84,6 +59,8 @@ pub struct MetricsAccumulator {
     sum: [f64; 7],
     sum2: [f64; 7],
     max: [f64; 7],
+    heading_n: usize,
+    heading: [f64; 3],
 }
 
 impl MetricsAccumulator {
@@ -102,6 +79,16 @@ impl MetricsAccumulator {
         }
     }
 
+    /// Adds one heading error, degrees.
+    pub fn add_heading(&mut self, e_deg: f64) {
+        if e_deg.is_finite() {
+            self.heading_n += 1;
+            self.heading[0] += e_deg;
+            self.heading[1] += e_deg * e_deg;
+            self.heading[2] = self.heading[2].max(e_deg.abs());
+        }
+    }
+
     pub fn finish(&self) -> Metrics {
         let n = self.n.max(1) as f64;
         let stats = |i: usize| Stats {
@@ -117,13 +104,22 @@ impl MetricsAccumulator {
             north: stats(4),
             east: stats(5),
             down: stats(6),
+            heading_deg: {
+                let h = self.heading_n.max(1) as f64;
+                Stats {
+                    rms: (self.heading[1] / h).sqrt(),
+                    mean: self.heading[0] / h,
+                    max: self.heading[2],
+                }
+            },
             vector_rms: ((self.sum2[0] + self.sum2[1] + self.sum2[2]) / n).sqrt(),
             samples: self.n,
         }
     }
 }
 
-/// Scores body-frame vectors `v_k` (raw or compensated) against the reference.
+/// Scores body-frame vectors `v_k` (raw or compensated) against the reference, with the log's
+/// attitude and no lag.
 pub fn score<F>(
     n: usize,
     mut vector_body_nt: F,
@@ -133,15 +129,44 @@ pub fn score<F>(
 where
     F: FnMut(usize) -> Vector3<f64>,
 {
+    score_with(n, |k| {
+        Some((vector_body_nt(k), q_ned_from_body[k], reference_ned_nt(k)))
+    })
+}
+
+/// Scores per-sample triples `(vector in the body frame, attitude used, reference used in NED)`;
+/// `None` leaves a sample out.
+pub fn score_with(
+    n: usize,
+    mut sample: impl FnMut(usize) -> Option<(Vector3<f64>, UnitQuaternion<f64>, Vector3<f64>)>,
+) -> Metrics {
     let mut acc = MetricsAccumulator::default();
     for k in 0..n {
-        let r = reference_ned_nt(k);
-        let b = q_ned_from_body[k].inverse_transform_vector(&r);
-        let v = vector_body_nt(k);
-        let e = v - b;
-        acc.add(&e, &(q_ned_from_body[k] * e), v.norm() - r.norm());
+        let Some((v, q, r)) = sample(k) else {
+            continue;
+        };
+        add_sample(&mut acc, &v, &q, &r);
     }
     acc.finish()
+}
+
+#[inline]
+fn add_sample(
+    acc: &mut MetricsAccumulator,
+    v: &Vector3<f64>,
+    q: &UnitQuaternion<f64>,
+    r: &Vector3<f64>,
+) {
+    let b = q.inverse_transform_vector(r);
+    let e = v - b;
+    let before = acc.n;
+    acc.add(&e, &(q * e), v.norm() - r.norm());
+    if acc.n > before {
+        let down = q.inverse_transform_vector(&Vector3::z());
+        if let Some(h) = heading_error_rad(v, &b, &down) {
+            acc.add_heading(h.to_degrees());
+        }
+    }
 }
 
 /// Before and after compensation, on the same samples and reference.
@@ -151,39 +176,72 @@ pub struct BeforeAfter {
     pub after: Metrics,
 }
 
-/// Scores the raw data and the model's output against the reference.
-pub fn before_after(
-    model: &Model,
-    mag_body_nt: &[Vector3<f64>],
-    q_ned_from_body: &[UnitQuaternion<f64>],
-    reference_ned_nt: impl Fn(usize) -> Vector3<f64> + Copy,
-) -> BeforeAfter {
-    let n = mag_body_nt.len().min(q_ned_from_body.len());
-    BeforeAfter {
-        before: score(n, |k| mag_body_nt[k], q_ned_from_body, reference_ned_nt),
-        after: score(
-            n,
-            |k| model.body(&mag_body_nt[k]),
-            q_ned_from_body,
-            reference_ned_nt,
-        ),
+/// The compensated body field, the attitude and the reference the model uses for sample `k`,
+/// or `None` when the sample cannot be compensated (no attitude at `t + τ`, a missing value).
+#[inline]
+pub fn compensated_sample(
+    bound: &BoundModel<'_>,
+    k: usize,
+    reference_ned_nt: &Vector3<f64>,
+    scratch: &mut Vec<f64>,
+) -> Option<(Vector3<f64>, UnitQuaternion<f64>, Vector3<f64>)> {
+    let q = bound.attitude(k)?;
+    let v = bound.body(k, scratch);
+    if !v.iter().all(|c| c.is_finite()) {
+        return None;
     }
+    Some((v, q, bound.model.rotate_reference(reference_ned_nt)))
+}
+
+/// Scores the raw data and the model's output against the reference, on the samples the model
+/// can compensate.
+pub fn before_after(
+    bound: &BoundModel<'_>,
+    reference_ned_nt: impl Fn(usize) -> Vector3<f64>,
+) -> BeforeAfter {
+    let log = bound.log;
+    let mut before = MetricsAccumulator::default();
+    let mut after = MetricsAccumulator::default();
+    let mut scratch = Vec::new();
+    for k in 0..log.len() {
+        let r = reference_ned_nt(k);
+        if let Some((v, q, r_used)) = compensated_sample(bound, k, &r, &mut scratch) {
+            add_sample(
+                &mut before,
+                &log.mag_body_nt[k],
+                &log.q_ned_from_body[k],
+                &r,
+            );
+            add_sample(&mut after, &v, &q, &r_used);
+        }
+    }
+    BeforeAfter {
+        before: before.finish(),
+        after: after.finish(),
+    }
+}
+
+/// The model a bare `(L, P)` pair stands for, for callers that hold the inverse form.
+pub fn affine_model(a_sm: &nalgebra::Matrix3<f64>, h_p_nt: &Vector3<f64>) -> Option<Model> {
+    Model::affine(crate::model::Rung::Full, *a_sm, *h_p_nt).ok()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    use nalgebra::Matrix3;
+
     #[test]
     fn model_inverts_the_forward_model() {
         let a_sm = Matrix3::new(1.05, 0.03, 0.0, -0.005, 0.97, 0.03, -0.017, 0.0, 1.08);
         let h_p = Vector3::new(2000.0, -1500.0, 3000.0);
-        let model = Model::from_forward(&a_sm, &h_p).unwrap();
+        let model = affine_model(&a_sm, &h_p).unwrap();
         let q = UnitQuaternion::from_euler_angles(0.1, -0.3, 2.0);
         let h_ned = Vector3::new(35186.7, -2135.5, 33265.9);
         let h_o = a_sm * q.inverse_transform_vector(&h_ned) + h_p;
-        assert!((model.ned(&h_o, &q) - h_ned).norm() < 1e-9);
-        assert!(Model::from_forward(&Matrix3::zeros(), &h_p).is_none());
+        assert!((q * model.body(&h_o, &[]) - h_ned).norm() < 1e-9);
+        assert!(affine_model(&Matrix3::zeros(), &h_p).is_none());
     }
 
     #[test]

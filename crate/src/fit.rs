@@ -77,7 +77,7 @@ pub enum Reference<'a> {
 
 impl Reference<'_> {
     #[inline]
-    fn at(&self, k: usize) -> Vector3<f64> {
+    pub fn at(&self, k: usize) -> Vector3<f64> {
         match self {
             Reference::Constant(v) => *v,
             Reference::PerSample(v) => v[k],
@@ -498,9 +498,20 @@ fn dead_axis(axis: usize, mag: &[Vector3<f64>]) -> Error {
 }
 
 fn excitation_of(s: &Normal, options: &FitOptions) -> Excitation {
-    let n = s.n as f64;
-    let mean = s.s_d / n;
-    let cov = s.s_dd / n - mean * mean.transpose();
+    excitation_from_moments(s.n as f64, &s.s_d, &s.s_dd, options)
+}
+
+/// The excitation measure from the (weighted) count and the shifted first and second moments of
+/// the unit reference directions in the body frame: `λ` of their covariance.
+pub(crate) fn excitation_from_moments(
+    n: f64,
+    s_d: &Vector3<f64>,
+    s_dd: &Matrix3<f64>,
+    options: &FitOptions,
+) -> Excitation {
+    let n = n.max(1.0);
+    let mean = s_d / n;
+    let cov = s_dd / n - mean * mean.transpose();
     let eig = SymmetricEigen::new(cov);
     let mut order = [0usize, 1, 2];
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
@@ -525,7 +536,7 @@ fn excitation_of(s: &Normal, options: &FitOptions) -> Excitation {
     }
 }
 
-fn excitation_message(e: &Excitation, refused: bool) -> String {
+pub(crate) fn excitation_message(e: &Excitation, refused: bool) -> String {
     let d = e.weakest_direction_body;
     let axis = ["x", "y", "z"][d.iamax()];
     let single_axis = e.eigenvalues[1] > 20.0 * e.lambda_min.max(1e-12);
@@ -568,7 +579,7 @@ fn excitation_message(e: &Excitation, refused: bool) -> String {
 }
 
 /// Condition number of the column-scaled uncentred regression matrix `[H_o | 1]`.
-fn condition_number(s_zz: &Matrix4<f64>, centre: &Vector3<f64>) -> f64 {
+pub(crate) fn condition_number(s_zz: &Matrix4<f64>, centre: &Vector3<f64>) -> f64 {
     // z_u = U z with U = [[I, c], [0, 1]], so the uncentred normal matrix is U S Uᵀ.
     let mut u = Matrix4::identity();
     for j in 0..3 {

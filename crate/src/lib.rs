@@ -32,6 +32,7 @@
 //! - [`attitude`]: Euler conventions, quaternions, frame swaps.
 //! - [`model`]: the one compensation model (rung, regressors, lag, reference rotation).
 //! - [`fit`]: the inverse-form least-squares estimator and its diagnostics.
+//! - [`estimate`]: the estimator for real logs: the ladder of models, robust weights, lag, selection.
 //! - [`compensate`]: applying a model and scoring before/after.
 //! - [`decompose`]: the polar split of `A_sm` into soft iron and misalignment.
 //! - [`ellipsoid`]: the scalar (ellipsoid) baseline.
@@ -46,6 +47,7 @@ pub mod compensate;
 pub mod decompose;
 pub mod ellipsoid;
 pub mod error;
+pub mod estimate;
 pub mod fit;
 pub mod igrf;
 pub mod log;

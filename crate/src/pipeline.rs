@@ -6,15 +6,19 @@
 //! degrees and the user's frames, converted here to the internal radians and NED.
 
 use crate::attitude::{enu_from_ned, ned_from_enu};
-use crate::compensate::{before_after, BeforeAfter, Model};
+use crate::compensate::{before_after, BeforeAfter};
 use crate::decompose;
 use crate::ellipsoid;
 use crate::error::{Error, Parsed, Result, Warning};
+use crate::estimate::{self, Estimate, LagChoice, ModelChoice, RegressorChoice, YawChoice};
 use crate::fit::{self, FitOptions};
 use crate::log::{self, Log, ReadOptions};
+use crate::model::{Model, ModelJson, Rung};
 use crate::reference::{self, ReferenceField, ReferenceSpec};
 use crate::report::{
-    self, mat3, vec3, BaselineJson, DecompositionJson, InputJson, MetricsJson, OptionsJson, Report,
+    self, mat3, vec3, BaselineJson, CandidateJson, DecompositionJson, HeadingJson, InputJson,
+    InputRecord, MetricsJson, OptionsJson, Report, RobustJson, ScoresJson, SegmentJson,
+    ValidationJson,
 };
 use crate::series::{self, Series};
 use crate::simulate::{self, Convention, Scenario, Trajectory};
@@ -44,6 +48,15 @@ pub struct SimulateRequest {
     pub convention: Option<String>,
     /// Write per-sample reference columns (default true).
     pub reference_columns: Option<bool>,
+    /// The magnetometer sees the attitude this much later, s (default 0).
+    pub time_lag_s: Option<f64>,
+    /// Battery-current interference `K`, nT per A (adds a `battery_current_a` column).
+    pub current_k_nt_per_a: Option<[f64; 3]>,
+    /// Fraction of samples with a spike, and its size in nT.
+    pub spike_fraction: Option<f64>,
+    pub spike_nt: Option<f64>,
+    /// A crash `[start_s, duration_s]`: the vehicle tumbles while the attitude freezes.
+    pub crash_s: Option<[f64; 2]>,
 }
 
 /// The truth behind a simulated log.
@@ -64,6 +77,8 @@ pub struct Truth {
     pub attitude_noise_deg: f64,
     pub seed: u64,
     pub convention: String,
+    pub time_lag_s: f64,
+    pub current_k_nt_per_a: Option<[f64; 3]>,
 }
 
 /// A simulated log as CSV text plus its truth.
@@ -133,6 +148,31 @@ pub fn scenario(req: &SimulateRequest) -> Result<Scenario> {
     if let Some(r) = req.reference_enu_nt {
         s.reference_ned_nt = ned_from_enu(&Vector3::from(r));
     }
+    if let Some(v) = req.time_lag_s {
+        if !(v.is_finite() && v.abs() <= 10.0) {
+            return Err(Error::invalid(format!(
+                "time_lag_s must be within ±10 s, got {v}"
+            )));
+        }
+        s.time_lag_s = v;
+    }
+    if let Some(k) = req.current_k_nt_per_a {
+        s.current_k_nt_per_a = Some(Vector3::from(k));
+    }
+    if let Some(f) = req.spike_fraction {
+        if !(0.0..=1.0).contains(&f) {
+            return Err(Error::invalid(format!(
+                "spike_fraction must be between 0 and 1, got {f}"
+            )));
+        }
+        s.spike_fraction = f;
+    }
+    if let Some(v) = req.spike_nt {
+        s.spike_nt = check_positive("spike_nt", v)?;
+    }
+    if let Some([start, dur]) = req.crash_s {
+        s.crash_s = Some((start, check_positive("crash duration", dur)?));
+    }
     let all = s
         .a_s
         .iter()
@@ -153,15 +193,12 @@ pub fn scenario(req: &SimulateRequest) -> Result<Scenario> {
 /// The truth of a scenario.
 pub fn truth(s: &Scenario, convention: &str) -> Truth {
     let a_sm = s.a_sm();
-    let model = Model::from_forward(&a_sm, &s.h_p_nt).unwrap_or(Model {
-        l: Matrix3::identity(),
-        p_nt: Vector3::zeros(),
-    });
+    let l = a_sm.try_inverse().unwrap_or_else(Matrix3::identity);
     Truth {
         a_sm: mat3(&a_sm),
         h_p: vec3(&s.h_p_nt),
-        l: mat3(&model.l),
-        p: vec3(&model.p_nt),
+        l: mat3(&l),
+        p: vec3(&(l * s.h_p_nt)),
         a_s: mat3(&s.a_s),
         misalignment_deg: s.misalignment_rad.map(f64::to_degrees),
         reference_ned_nt: vec3(&s.reference_ned_nt),
@@ -173,6 +210,8 @@ pub fn truth(s: &Scenario, convention: &str) -> Truth {
         attitude_noise_deg: s.attitude_noise_rad.to_degrees(),
         seed: s.seed,
         convention: convention.to_string(),
+        time_lag_s: s.time_lag_s,
+        current_k_nt_per_a: s.current_k_nt_per_a.map(|k| vec3(&k)),
     }
 }
 
@@ -203,6 +242,17 @@ pub fn simulate(req: &SimulateRequest) -> Result<SimulationOutput> {
 pub struct FitSettings {
     /// Attitude noise assumed when judging excitation, degrees (default 0.1).
     pub attitude_sigma_deg: Option<f64>,
+    /// `auto` (default), `offsets`, `scale`, `symmetric` or `full`.
+    pub model: Option<String>,
+    /// Regressor names; absent or `["auto"]`: battery current and throttle when the log has
+    /// them; `["none"]`: none.
+    pub regressors: Option<Vec<String>>,
+    /// `auto` (default) or a fixed lag in seconds (`0` turns it off).
+    pub time_lag: Option<String>,
+    /// `off` (default), `auto`, or a fixed rotation in degrees.
+    pub reference_yaw: Option<String>,
+    /// Robust weights (default true).
+    pub robust: Option<bool>,
 }
 
 impl FitSettings {
@@ -213,6 +263,55 @@ impl FitSettings {
         }
         Ok(o)
     }
+
+    /// The estimator's options.
+    pub fn estimate_options(&self) -> Result<estimate::Options> {
+        let mut o = estimate::Options {
+            fit: self.options()?,
+            ..estimate::Options::default()
+        };
+        o.model = match self.model.as_deref().map(str::trim) {
+            None | Some("auto") | Some("") => ModelChoice::Auto,
+            Some(name) => ModelChoice::Only(Rung::from_name(name).ok_or_else(|| {
+                Error::invalid(format!(
+                    "unknown model '{name}'; choose auto, offsets, scale, symmetric or full"
+                ))
+            })?),
+        };
+        o.regressors = match self.regressors.as_deref() {
+            None => RegressorChoice::Auto,
+            Some(list) if list.is_empty() || list == ["auto"] => RegressorChoice::Auto,
+            Some(list) if list == ["none"] => RegressorChoice::None,
+            Some(list) => {
+                if list.iter().any(|n| n == "none" || n == "auto") {
+                    return Err(Error::invalid(
+                        "regressors: 'none' and 'auto' cannot be combined with names",
+                    ));
+                }
+                RegressorChoice::Named(list.to_vec())
+            }
+        };
+        o.lag = match self.time_lag.as_deref().map(str::trim) {
+            None | Some("auto") | Some("") => LagChoice::Auto,
+            Some(v) => LagChoice::Fixed(parse_number("time_lag", v, "auto or seconds")?),
+        };
+        o.yaw = match self.reference_yaw.as_deref().map(str::trim) {
+            None | Some("off") | Some("") => YawChoice::Off,
+            Some("auto") => YawChoice::Auto,
+            Some(v) => YawChoice::Fixed(
+                parse_number("reference_yaw", v, "off, auto or degrees")?.to_radians(),
+            ),
+        };
+        o.robust = self.robust.unwrap_or(true);
+        Ok(o)
+    }
+}
+
+fn parse_number(what: &str, v: &str, choices: &str) -> Result<f64> {
+    v.parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| Error::invalid(format!("{what}: '{v}' is not {choices}")))
 }
 
 /// A request to read a file, resolve its reference and fit it.
@@ -231,18 +330,31 @@ pub struct FitRequest {
 #[derive(Debug, Clone, Serialize)]
 pub struct FitOutcome {
     pub report: Report,
+    /// The plot series of the first input.
     pub series: Series,
+    /// The plot series of every input (the first is `series` again).
+    pub series_by_input: Vec<Series>,
     pub warnings: Vec<Warning>,
 }
 
-fn fit_reference(field: &ReferenceField) -> fit::Reference<'_> {
+pub fn fit_reference(field: &ReferenceField) -> fit::Reference<'_> {
     match field {
         ReferenceField::Constant(v) => fit::Reference::Constant(*v),
         ReferenceField::PerSample(v) => fit::Reference::PerSample(v),
     }
 }
 
-/// Fits a log that has been read, with its resolved reference, and assembles the report.
+/// A log that has been read, with its resolved reference.
+pub struct LoadedLog {
+    pub file_name: String,
+    pub log: Log,
+    pub field: ReferenceField,
+    /// The reference record (kind, model, inputs) as JSON.
+    pub record: serde_json::Value,
+    pub mean_f_nt: f64,
+}
+
+/// Fits one log that has been read, with its resolved reference, and assembles the report.
 pub fn fit_log(
     log: &Log,
     field: &ReferenceField,
@@ -252,30 +364,91 @@ pub fn fit_log(
     file_name: &str,
     plot_buckets: usize,
 ) -> Result<(Report, Series)> {
-    let options = settings.options()?;
+    let loaded = LoadedLog {
+        file_name: file_name.to_string(),
+        log: log.clone(),
+        field: field.clone(),
+        record: reference_record,
+        mean_f_nt,
+    };
+    let (report, mut series) = fit_logs(
+        std::slice::from_ref(&loaded),
+        settings,
+        plot_buckets,
+        &mut |_| {},
+    )?;
+    Ok((report, series.swap_remove(0)))
+}
+
+/// Fits several logs of one vehicle with one shared model (each with its own reference and lag)
+/// and assembles the report and the plot series of each.
+pub fn fit_logs(
+    logs: &[LoadedLog],
+    settings: &FitSettings,
+    plot_buckets: usize,
+    progress: &mut dyn FnMut(f64),
+) -> Result<(Report, Vec<Series>)> {
+    let options = settings.estimate_options()?;
     // A magnetometer whose axes do not match the attitude is worth saying even when the fit is
     // refused for another reason, so the check runs first and rides along with any refusal.
-    let inclination = inclination_check(log, field);
-    let fitted = fit::fit(
-        &log.mag_body_nt,
-        &log.q_ned_from_body,
-        fit_reference(field),
-        &options,
-    )
-    .map_err(|mut e| {
-        if let Some(note) = &inclination {
-            e.message = format!("{}. Also: {note}", e.message);
-        }
-        e
-    })?;
-    let model = Model {
-        l: fitted.l,
-        p_nt: fitted.p_nt,
-    };
-    let reference_at = |k: usize| field.at(k);
-    let mut warnings = fitted.warnings.clone();
+    let inclination: Vec<String> = logs
+        .iter()
+        .filter_map(|l| {
+            inclination_check(&l.log, &l.field).map(|n| {
+                if logs.len() > 1 {
+                    format!("{}: {n}", l.file_name)
+                } else {
+                    n
+                }
+            })
+        })
+        .collect();
+    let inputs: Vec<estimate::Input<'_>> = logs
+        .iter()
+        .map(|l| estimate::Input {
+            log: &l.log,
+            reference: fit_reference(&l.field),
+            name: &l.file_name,
+        })
+        .collect();
+    let est = estimate::estimate_with_progress(&inputs, &options, &mut |f| progress(0.8 * f))
+        .map_err(|mut e| {
+            for note in &inclination {
+                e.message = format!("{}. Also: {note}", e.message);
+            }
+            e
+        })?;
+    let report = assemble_report(logs, &est, settings, &options, inclination)?;
+    progress(0.9);
+    let mut series = Vec::with_capacity(logs.len());
+    for (i, l) in logs.iter().enumerate() {
+        let model = model_for_input(&est, i);
+        let bound = model.bind(&l.log)?;
+        series.push(series::build(&bound, |k| l.field.at(k), plot_buckets));
+    }
+    progress(1.0);
+    Ok((report, series))
+}
 
-    let decomposition = decompose::polar(&fitted.a_sm);
+/// The chosen model with input `i`'s own lag.
+fn model_for_input(est: &Estimate, i: usize) -> Model {
+    let mut m = est.model.clone();
+    if let Some(&lag) = est.time_lags_s.get(i) {
+        m.time_lag_s = lag;
+    }
+    m
+}
+
+fn assemble_report(
+    logs: &[LoadedLog],
+    est: &Estimate,
+    settings: &FitSettings,
+    options: &estimate::Options,
+    inclination: Vec<String>,
+) -> Result<Report> {
+    let first = &logs[0];
+    let mut warnings = est.warnings.clone();
+    let decomposition = decompose::polar(&est.model.a_sm);
     if let Some(d) = &decomposition {
         if d.misalignment_angle_rad.to_degrees() > 10.0 {
             warnings.push(format!(
@@ -286,26 +459,66 @@ pub fn fit_log(
     }
     warnings.extend(inclination);
 
-    let scores = before_after(&model, &log.mag_body_nt, &log.q_ned_from_body, reference_at);
-    let baseline_result = ellipsoid::fit_ellipsoid(&log.mag_body_nt, mean_f_nt).map(|e| {
-        let s = ellipsoid::score_baseline(&e, &log.mag_body_nt, &log.q_ned_from_body, reference_at);
-        (e, s)
-    });
+    // Scores on every input together: the raw data and the chosen model.
+    let mut before = Vec::new();
+    let mut after = Vec::new();
+    for (i, l) in logs.iter().enumerate() {
+        let model = model_for_input(est, i);
+        let bound = model.bind(&l.log)?;
+        let s = before_after(&bound, |k| l.field.at(k));
+        before.push(s.before);
+        after.push(s.after);
+    }
+    let scores = BeforeAfter {
+        before: merge_metrics(&before),
+        after: merge_metrics(&after),
+    };
+    // The ellipsoid baseline is fitted to the first input's raw magnetometer.
+    let reference_at = |k: usize| first.field.at(k);
+    let baseline_result =
+        ellipsoid::fit_ellipsoid(&first.log.mag_body_nt, first.mean_f_nt).map(|e| {
+            let s = ellipsoid::score_baseline(
+                &e,
+                &first.log.mag_body_nt,
+                &first.log.q_ned_from_body,
+                reference_at,
+            );
+            (e, s)
+        });
     let baseline = BaselineJson::from(&baseline_result);
-    let (a_sm, h_p, l, p, std_errors) = Report::parameters(&fitted);
-    let report = Report {
+    let (a_sm, h_p, l, p, std_errors) = Report::parameters(est);
+    let chosen = &est.candidates[est.chosen];
+    let after_m = &scores.after;
+    let input_json = |l: &LoadedLog| InputJson {
+        file_name: l.file_name.clone(),
+        samples: l.log.len(),
+        time_span_s: l
+            .log
+            .time_s
+            .first()
+            .zip(l.log.time_s.last())
+            .map(|(a, b)| [*a, *b]),
+        provenance: l.log.provenance.clone(),
+    };
+    Ok(Report {
         schema: report::SCHEMA.into(),
         magcomp_version: env!("CARGO_PKG_VERSION").into(),
         a_sm,
         h_p,
         l,
         p,
+        model: ModelJson::from_model(&est.model),
         std_errors,
-        residual_rms_nt: Report::residuals(&fitted),
-        condition_number: Report::condition(&fitted),
-        excitation: Report::excitation(&fitted),
-        samples_used: fitted.samples_used,
-        samples_skipped: fitted.samples_skipped,
+        residual_rms_nt: report::ResidualJson {
+            x: after_m.x.rms,
+            y: after_m.y.rms,
+            z: after_m.z.rms,
+            magnitude: after_m.magnitude.rms,
+        },
+        condition_number: Report::condition(est.condition_number),
+        excitation: Report::excitation(&est.excitation),
+        samples_used: est.samples_used,
+        samples_skipped: est.samples_skipped,
         warnings,
         decomposition: decomposition.as_ref().map(DecompositionJson::from),
         metrics: MetricsJson {
@@ -314,30 +527,104 @@ pub fn fit_log(
             baseline: baseline.metrics,
         },
         baseline,
-        reference: reference_record,
-        input: InputJson {
-            file_name: file_name.into(),
-            samples: log.len(),
-            time_span_s: log
-                .time_s
-                .first()
-                .zip(log.time_s.last())
-                .map(|(a, b)| [*a, *b]),
-            provenance: log.provenance.clone(),
+        candidates: est.candidates.iter().map(CandidateJson::from).collect(),
+        excluded_segments: est.segments.iter().map(SegmentJson::from).collect(),
+        excluded_segments_total: est.segments_total,
+        validation: ValidationJson {
+            method: format!(
+                "contiguous time blocks ({} over all inputs), each held out in turn",
+                est.blocks
+            ),
+            blocks: est.blocks,
+            margin: est.margin,
+            rule: format!(
+                "the simplest determined candidate whose validated vector RMS is within {:.0} % of the best",
+                100.0 * est.margin
+            ),
+            raw: ScoresJson::from(&est.raw),
+            chosen: chosen.validation.as_ref().map(ScoresJson::from),
+            metric_samples: estimate::METRIC_SAMPLES,
         },
+        heading: HeadingJson {
+            before_rms_deg: scores.before.heading_deg.rms,
+            after_rms_deg: scores.after.heading_deg.rms,
+            after_validated_rms_deg: chosen.validation.and_then(|v| v.heading_rms_deg),
+        },
+        robust: RobustJson {
+            enabled: est.robust.enabled,
+            method: est.robust.method.clone(),
+            scale_nt: est.robust.scale_nt,
+            threshold_nt: est.robust.threshold_nt,
+            rejected_samples: est.robust.rejected,
+            iterations: est.robust.iterations,
+        },
+        reference: first.record.clone(),
+        input: input_json(first),
+        inputs: logs
+            .iter()
+            .enumerate()
+            .map(|(i, l)| InputRecord {
+                file_name: l.file_name.clone(),
+                samples: l.log.len(),
+                time_span_s: input_json(l).time_span_s,
+                provenance: l.log.provenance.clone(),
+                time_lag_s: est.time_lags_s.get(i).copied().unwrap_or(0.0),
+                reference: l.record.clone(),
+                onboard_calibration: l
+                    .log
+                    .onboard_calibration
+                    .as_ref()
+                    .and_then(|c| serde_json::to_value(c).ok()),
+                regressors: l.log.regressors.iter().map(|r| r.name.clone()).collect(),
+            })
+            .collect(),
         options: OptionsJson {
-            attitude_sigma_deg: options.attitude_sigma_rad.to_degrees(),
+            attitude_sigma_deg: options.fit.attitude_sigma_rad.to_degrees(),
+            model: settings.model.clone().unwrap_or_else(|| "auto".into()),
+            regressors: settings
+                .regressors
+                .clone()
+                .unwrap_or_else(|| vec!["auto".into()]),
+            time_lag: settings.time_lag.clone().unwrap_or_else(|| "auto".into()),
+            reference_yaw: settings.reference_yaw.clone().unwrap_or_else(|| "off".into()),
+            robust: options.robust,
         },
+    })
+}
+
+/// Metrics of several inputs together: RMS and means weighted by samples, maxima of maxima.
+fn merge_metrics(parts: &[crate::compensate::Metrics]) -> crate::compensate::Metrics {
+    use crate::compensate::{Metrics, Stats};
+    if parts.len() == 1 {
+        return parts[0];
+    }
+    let total: usize = parts.iter().map(|m| m.samples).sum();
+    let w = |m: &Metrics| m.samples as f64 / total.max(1) as f64;
+    let merge = |f: &dyn Fn(&Metrics) -> Stats| Stats {
+        rms: parts
+            .iter()
+            .map(|m| w(m) * f(m).rms.powi(2))
+            .sum::<f64>()
+            .sqrt(),
+        mean: parts.iter().map(|m| w(m) * f(m).mean).sum(),
+        max: parts.iter().map(|m| f(m).max).fold(0.0, f64::max),
     };
-    let series = series::build(
-        &log.time_s,
-        &log.mag_body_nt,
-        &log.q_ned_from_body,
-        reference_at,
-        &model,
-        plot_buckets,
-    );
-    Ok((report, series))
+    Metrics {
+        x: merge(&|m| m.x),
+        y: merge(&|m| m.y),
+        z: merge(&|m| m.z),
+        north: merge(&|m| m.north),
+        east: merge(&|m| m.east),
+        down: merge(&|m| m.down),
+        magnitude: merge(&|m| m.magnitude),
+        heading_deg: merge(&|m| m.heading_deg),
+        vector_rms: parts
+            .iter()
+            .map(|m| w(m) * m.vector_rms.powi(2))
+            .sum::<f64>()
+            .sqrt(),
+        samples: total,
+    }
 }
 
 /// Compares the inclination of the raw field rotated into NED with the reference's: a large
@@ -378,12 +665,15 @@ pub fn fit_bytes_with_progress(
     req: &FitRequest,
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<FitOutcome> {
-    progress("reading", 0.0);
+    fit_files_with_progress(&[(bytes, file_name)], req, progress)
+}
+
+/// Reads one log and resolves its reference.
+pub fn load_log(bytes: &[u8], file_name: &str, req: &FitRequest) -> Result<Parsed<LoadedLog>> {
     let Parsed {
         value: log,
         mut warnings,
     } = log::read_log(bytes, file_name, &req.read)?;
-    progress("reference", 0.5);
     let Parsed {
         value: (field, record),
         warnings: ref_warnings,
@@ -392,15 +682,50 @@ pub fn fit_bytes_with_progress(
     let mean_f_nt = record.mean_f_nt;
     let record = serde_json::to_value(&record)
         .map_err(|e| Error::invalid(format!("the reference record cannot be written: {e}")))?;
-    progress("fitting", 0.7);
-    let (mut report, series) = fit_log(
-        &log,
-        &field,
-        record,
-        mean_f_nt,
+    Ok(Parsed {
+        value: LoadedLog {
+            file_name: file_name.to_string(),
+            log,
+            field,
+            record,
+            mean_f_nt,
+        },
+        warnings,
+    })
+}
+
+/// Reads several logs of one vehicle, resolves each one's reference and fits one model to all.
+pub fn fit_files_with_progress(
+    files: &[(&[u8], &str)],
+    req: &FitRequest,
+    progress: &mut dyn FnMut(&str, f64),
+) -> Result<FitOutcome> {
+    if files.is_empty() {
+        return Err(Error::invalid("no file to fit"));
+    }
+    progress("reading", 0.0);
+    let mut logs = Vec::with_capacity(files.len());
+    let mut warnings = Vec::new();
+    for (i, (bytes, name)) in files.iter().enumerate() {
+        let Parsed { value, warnings: w } = load_log(bytes, name, req)?;
+        for mut w in w {
+            if files.len() > 1 {
+                w.location = Some(match w.location.take() {
+                    Some(l) => format!("{name}: {l}"),
+                    None => name.to_string(),
+                });
+            }
+            warnings.push(w);
+        }
+        logs.push(value);
+        progress("reference", 0.5 * (i + 1) as f64 / files.len() as f64);
+    }
+    progress("fitting", 0.6);
+    let (mut report, series_by_input) = fit_logs(
+        &logs,
         &req.fit,
-        file_name,
         req.plot_buckets.unwrap_or(1500),
+        &mut |f| progress("fitting", 0.6 + 0.4 * f),
     )?;
     let mut all: Vec<String> = warnings.iter().map(|w| w.to_string()).collect();
     all.append(&mut report.warnings);
@@ -408,7 +733,8 @@ pub fn fit_bytes_with_progress(
     progress("done", 1.0);
     Ok(FitOutcome {
         report,
-        series,
+        series: series_by_input[0].clone(),
+        series_by_input,
         warnings,
     })
 }
@@ -448,18 +774,14 @@ pub fn apply_bytes(
         value: log,
         mut warnings,
     } = log::read_log(bytes, file_name, &req.read)?;
+    let bound = model.bind(&log)?;
     let metrics = match reference::resolve(&log, &req.reference) {
         Ok(Parsed {
             value: (field, _),
             warnings: w,
         }) => {
             warnings.extend(w);
-            Some(before_after(
-                &model,
-                &log.mag_body_nt,
-                &log.q_ned_from_body,
-                |k| field.at(k),
-            ))
+            Some(before_after(&bound, |k| field.at(k)))
         }
         Err(e) => {
             warnings.push(Warning::new(format!(
@@ -469,7 +791,7 @@ pub fn apply_bytes(
             None
         }
     };
-    let csv = compensated_csv(bytes, &log, &model, &req.read);
+    let csv = compensated_csv(bytes, &bound, &req.read);
     let stem = file_name
         .rsplit_once('.')
         .map(|(s, _)| s)
@@ -485,11 +807,22 @@ pub fn apply_bytes(
 /// Writes the compensated columns after the input's own columns. For delimited text the header
 /// and separator are the reader's own (the same dialect sniffing, comment rules and line
 /// numbering), so every output row is the input row it came from plus seven fields.
-fn compensated_csv(bytes: &[u8], log: &Log, model: &Model, read: &ReadOptions) -> String {
+fn compensated_csv(
+    bytes: &[u8],
+    bound: &crate::model::BoundModel<'_>,
+    read: &ReadOptions,
+) -> String {
+    let log = bound.log;
     let mut out = String::with_capacity(log.len() * 200);
-    let comp = |out: &mut String, k: usize, sep: char, decimal_comma: bool| {
-        let b = model.body(&log.mag_body_nt[k]);
-        let n = log.q_ned_from_body[k] * b;
+    let mut scratch = Vec::new();
+    let mut comp = |out: &mut String, k: usize, sep: char, decimal_comma: bool| {
+        // A sample whose lagged attitude falls outside the log keeps its body-frame value and
+        // gets no NED value.
+        let b = bound.body(k, &mut scratch);
+        let n = bound
+            .attitude(k)
+            .map(|q| q * b)
+            .unwrap_or_else(|| Vector3::repeat(f64::NAN));
         for v in [b.x, b.y, b.z, n.x, n.y, n.z, b.norm()] {
             out.push(sep);
             if decimal_comma {

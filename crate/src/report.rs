@@ -7,16 +7,20 @@
 //! edge of the crate, so it uses the units people read). A value that is not finite (for example
 //! an infinite condition number) is written as `null`.
 
-use crate::compensate::{Metrics, Model};
+use crate::compensate::Metrics;
 use crate::decompose::{Decomposition, ASSUMPTION};
 use crate::ellipsoid::{BaselineScores, Ellipsoid};
 use crate::error::{Error, Result};
-use crate::fit::Fit;
+use crate::estimate::{Candidate, Estimate, Scores, Segment, Verdict};
+use crate::fit::Excitation;
+use crate::model::{Model, ModelJson, Rung};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// The schema identifier written into every report.
-pub const SCHEMA: &str = "magcomp-report/1";
+/// The schema identifier written into every report. `/2` added the model family (`model`,
+/// `candidates`, `excluded_segments`, `validation`, `heading`, `robust`, `inputs`); every field
+/// of `/1` is still there with its meaning, and `apply` reads both.
+pub const SCHEMA: &str = "magcomp-report/2";
 
 pub type Mat3 = [[f64; 3]; 3];
 
@@ -43,6 +47,14 @@ pub struct StdErrorsJson {
     pub h_p: [f64; 3],
     pub l: Mat3,
     pub p: [f64; 3],
+    /// Per regressor of the model, nT per unit.
+    #[serde(default)]
+    pub regressors_nt: Vec<[f64; 3]>,
+    /// Per input, s (0 when the lag was not estimated).
+    #[serde(default)]
+    pub time_lags_s: Vec<f64>,
+    #[serde(default)]
+    pub reference_yaw_deg: f64,
 }
 
 /// Residual RMS of the fit, nT.
@@ -173,6 +185,164 @@ pub struct InputJson {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OptionsJson {
     pub attitude_sigma_deg: f64,
+    /// `auto` or the forced rung.
+    #[serde(default)]
+    pub model: String,
+    /// `auto`, `none` or the named regressors.
+    #[serde(default)]
+    pub regressors: Vec<String>,
+    /// `auto` or the fixed lag in seconds.
+    #[serde(default)]
+    pub time_lag: String,
+    /// `off`, `auto` or the fixed rotation in degrees.
+    #[serde(default)]
+    pub reference_yaw: String,
+    #[serde(default)]
+    pub robust: bool,
+}
+
+/// Root-mean-square scores of one model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScoresJson {
+    pub vector_rms_nt: f64,
+    pub magnitude_rms_nt: f64,
+    pub heading_rms_deg: Option<f64>,
+    pub samples: usize,
+}
+
+impl From<&Scores> for ScoresJson {
+    fn from(s: &Scores) -> Self {
+        ScoresJson {
+            vector_rms_nt: s.vector_rms_nt,
+            magnitude_rms_nt: s.magnitude_rms_nt,
+            heading_rms_deg: s.heading_rms_deg,
+            samples: s.samples,
+        }
+    }
+}
+
+/// One candidate of the ladder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidateJson {
+    pub id: String,
+    pub kind: Rung,
+    pub regressors: Vec<String>,
+    /// Whether the lag was estimated.
+    pub time_lag: bool,
+    /// Whether the reference rotation was estimated.
+    pub reference_yaw: bool,
+    pub unknowns: usize,
+    /// The fitted model, when it could be solved (also for candidates not determined).
+    pub model: Option<ModelJson>,
+    pub time_lags_s: Vec<f64>,
+    /// In-sample scores.
+    pub fit: Option<ScoresJson>,
+    /// Cross-validated scores.
+    pub validation: Option<ScoresJson>,
+    /// `chosen`, `determined`, `not_validated` or `not_determined`.
+    pub verdict: String,
+    pub reason: String,
+}
+
+impl CandidateJson {
+    pub fn from(c: &Candidate) -> Self {
+        CandidateJson {
+            id: c.id.clone(),
+            kind: c.rung,
+            regressors: c.regressors.clone(),
+            time_lag: c.lag,
+            reference_yaw: c.yaw,
+            unknowns: c.unknowns,
+            model: c.model.as_ref().map(ModelJson::from_model),
+            time_lags_s: c.time_lags_s.clone(),
+            fit: c.fit.as_ref().map(ScoresJson::from),
+            validation: c.validation.as_ref().map(ScoresJson::from),
+            verdict: match c.verdict {
+                Verdict::Chosen => "chosen",
+                Verdict::Determined => "determined",
+                Verdict::NotValidated => "not_validated",
+                Verdict::NotDetermined => "not_determined",
+            }
+            .into(),
+            reason: c.reason.clone(),
+        }
+    }
+}
+
+/// A run of samples the robust fit excluded, on the log's time axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SegmentJson {
+    /// Index into `inputs`.
+    pub input: usize,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub samples: usize,
+    pub median_residual_nt: f64,
+    pub reason: String,
+}
+
+impl From<&Segment> for SegmentJson {
+    fn from(s: &Segment) -> Self {
+        SegmentJson {
+            input: s.input,
+            start_s: s.start_s,
+            end_s: s.end_s,
+            samples: s.samples,
+            median_residual_nt: s.median_residual_nt,
+            reason: s.reason.clone(),
+        }
+    }
+}
+
+/// How the model was chosen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ValidationJson {
+    pub method: String,
+    pub blocks: usize,
+    pub margin: f64,
+    pub rule: String,
+    /// The raw magnetometer on the scored samples.
+    pub raw: ScoresJson,
+    /// The chosen model, cross-validated.
+    pub chosen: Option<ScoresJson>,
+    /// Logs longer than this are scored (magnitude, heading) on an even subsample.
+    pub metric_samples: usize,
+}
+
+/// Heading error of the horizontal field against the reference's declination, degrees RMS.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeadingJson {
+    pub before_rms_deg: f64,
+    pub after_rms_deg: f64,
+    pub after_validated_rms_deg: Option<f64>,
+}
+
+/// What the robust weighting did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobustJson {
+    pub enabled: bool,
+    pub method: String,
+    pub scale_nt: Option<f64>,
+    pub threshold_nt: Option<f64>,
+    pub rejected_samples: usize,
+    pub iterations: usize,
+}
+
+/// One input log of the fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputRecord {
+    pub file_name: String,
+    pub samples: usize,
+    pub time_span_s: Option<[f64; 2]>,
+    pub provenance: Vec<String>,
+    /// The chosen model's lag for this input, s.
+    pub time_lag_s: f64,
+    /// The reference field used for this input.
+    pub reference: serde_json::Value,
+    /// The calibration the log was recorded with, as the reader found and undid it.
+    pub onboard_calibration: Option<serde_json::Value>,
+    /// The regressors the log carries.
+    pub regressors: Vec<String>,
 }
 
 /// The whole report.
@@ -180,7 +350,8 @@ pub struct OptionsJson {
 pub struct Report {
     pub schema: String,
     pub magcomp_version: String,
-    /// Combined soft-iron and misalignment matrix of `H_o = A_sm C_bn H_n + H_p`.
+    /// The chosen model's effective `A_sm` (identity for `offsets`) of
+    /// `H_o = A_sm C_bn H_n + H_p + Σ K_j r_j`.
     pub a_sm: Mat3,
     /// Hard-iron field, body frame, nT.
     pub h_p: [f64; 3],
@@ -188,6 +359,8 @@ pub struct Report {
     pub l: Mat3,
     /// `P = L H_p`, nT.
     pub p: [f64; 3],
+    /// The whole chosen model (rung, regressors, lag, reference rotation): what `apply` uses.
+    pub model: ModelJson,
     pub std_errors: Option<StdErrorsJson>,
     pub residual_rms_nt: ResidualJson,
     pub condition_number: Option<f64>,
@@ -198,9 +371,20 @@ pub struct Report {
     pub decomposition: Option<DecompositionJson>,
     pub baseline: BaselineJson,
     pub metrics: MetricsJson,
-    /// Which reference field was used and how to reproduce it.
+    /// The ladder: every candidate with its parameters, scores, verdict and reason.
+    pub candidates: Vec<CandidateJson>,
+    pub excluded_segments: Vec<SegmentJson>,
+    /// All excluded segments, of which `excluded_segments` lists the longest.
+    pub excluded_segments_total: usize,
+    pub validation: ValidationJson,
+    pub heading: HeadingJson,
+    pub robust: RobustJson,
+    /// Which reference field was used (for the first input) and how to reproduce it.
     pub reference: serde_json::Value,
+    /// The first input.
     pub input: InputJson,
+    /// Every input (several logs of one vehicle share one model).
+    pub inputs: Vec<InputRecord>,
     pub options: OptionsJson,
 }
 
@@ -209,33 +393,39 @@ fn finite(v: f64) -> Option<f64> {
 }
 
 impl Report {
-    /// The parameter part of a report from a fit.
-    pub fn parameters(fit: &Fit) -> (Mat3, [f64; 3], Mat3, [f64; 3], Option<StdErrorsJson>) {
-        let se = fit.std_errors.as_ref().map(|s| StdErrorsJson {
-            a_sm: mat3(&s.a_sm),
-            h_p: vec3(&s.h_p_nt),
-            l: mat3(&s.l),
-            p: vec3(&s.p_nt),
-        });
+    /// The parameter part of a report from an estimate.
+    pub fn parameters(e: &Estimate) -> (Mat3, [f64; 3], Mat3, [f64; 3], Option<StdErrorsJson>) {
+        let m = &e.model;
+        let se = &e.errors;
+        let se = StdErrorsJson {
+            a_sm: mat3(&se.a_sm),
+            h_p: vec3(&se.h_p_nt),
+            l: mat3(&se.l),
+            p: vec3(&se.p_nt),
+            regressors_nt: se.regressors_nt.iter().map(vec3).collect(),
+            time_lags_s: se.time_lag_s.clone(),
+            reference_yaw_deg: se.reference_yaw_rad.to_degrees(),
+        };
         (
-            mat3(&fit.a_sm),
-            vec3(&fit.h_p_nt),
-            mat3(&fit.l),
-            vec3(&fit.p_nt),
-            se,
+            mat3(&m.a_sm),
+            vec3(&m.h_p_nt),
+            mat3(&m.l),
+            vec3(&m.p_nt()),
+            Some(se),
         )
     }
 
-    /// The excitation section of a fit.
-    pub fn excitation(fit: &Fit) -> ExcitationJson {
-        let e = &fit.excitation;
+    /// The excitation section.
+    pub fn excitation(e: &Excitation) -> ExcitationJson {
         ExcitationJson {
             lambda_min: e.lambda_min,
             eigenvalues: e.eigenvalues,
             weakest_direction_body: vec3(&e.weakest_direction_body),
             reject_below: e.reject_below,
             warn_below: e.warn_below,
-            verdict: if e.lambda_min < e.warn_below {
+            verdict: if e.lambda_min < e.reject_below {
+                "insufficient for the full model"
+            } else if e.lambda_min < e.warn_below {
                 "weak"
             } else {
                 "good"
@@ -244,48 +434,37 @@ impl Report {
         }
     }
 
-    pub fn residuals(fit: &Fit) -> ResidualJson {
-        ResidualJson {
-            x: fit.residual_rms_body_nt.x,
-            y: fit.residual_rms_body_nt.y,
-            z: fit.residual_rms_body_nt.z,
-            magnitude: fit.residual_rms_magnitude_nt,
-        }
-    }
-
-    pub fn condition(fit: &Fit) -> Option<f64> {
-        finite(fit.condition_number)
+    pub fn condition(c: f64) -> Option<f64> {
+        finite(c)
     }
 }
 
-/// The model part of a report, as read back by `apply`: only `a_sm` and `h_p` are required,
-/// so a hand-written `{"a_sm": [[…]], "h_p": […]}` works too.
+/// The model part of a report, as read back by `apply`: the whole `model` when present
+/// (schema `/2`), else `a_sm` and `h_p` (schema `/1`, or a hand-written
+/// `{"a_sm": [[…]], "h_p": […]}`), which is the full rung without regressors or lag.
 #[derive(Debug, Clone, Deserialize)]
 struct ModelFile {
-    a_sm: Mat3,
-    h_p: [f64; 3],
+    model: Option<ModelJson>,
+    a_sm: Option<Mat3>,
+    h_p: Option<[f64; 3]>,
 }
 
 /// Reads the compensation model from a report JSON (or any JSON with `a_sm` and `h_p`).
 pub fn model_from_json(json: &str) -> Result<Model> {
     let file: ModelFile = serde_json::from_str(json).map_err(|e| {
         Error::invalid(format!(
-            "the model file is not a magcomp report: {e}; it needs \"a_sm\" (3×3 row-major) and \"h_p\" (3 values, nT), as written by `magcomp fit --out`"
+            "the model file is not a magcomp report: {e}; it needs \"model\" or \"a_sm\" (3×3 row-major) and \"h_p\" (3 values, nT), as written by `magcomp fit --out`"
         ))
     })?;
-    let a_sm = matrix_from(&file.a_sm);
-    let h_p = Vector3::from(file.h_p);
-    if !a_sm.iter().chain(h_p.iter()).all(|v| v.is_finite()) {
-        return Err(Error::invalid(
-            "the model's a_sm or h_p contains a value that is not finite",
-        ));
+    if let Some(m) = file.model {
+        return m.to_model();
     }
-    Model::from_forward(&a_sm, &h_p).ok_or_else(|| {
-        Error::new(
-            crate::ErrorKind::Singular,
-            "the model's a_sm is singular, so it cannot be inverted to compensate data",
-        )
-    })
+    match (file.a_sm, file.h_p) {
+        (Some(a_sm), Some(h_p)) => Model::affine(Rung::Full, matrix_from(&a_sm), Vector3::from(h_p)),
+        _ => Err(Error::invalid(
+            "the model file is not a magcomp report: it needs \"model\" or \"a_sm\" (3×3 row-major) and \"h_p\" (3 values, nT), as written by `magcomp fit --out`",
+        )),
+    }
 }
 
 #[cfg(test)]
@@ -296,7 +475,12 @@ mod tests {
     fn model_round_trips_through_minimal_json() {
         let model = model_from_json(r#"{"a_sm": [[1.05, 0, 0], [0, 0.97, 0], [0, 0, 1.08]], "h_p": [2000, -1500, 3000], "other": 1}"#).unwrap();
         assert!((model.l[(0, 0)] - 1.0 / 1.05).abs() < 1e-15);
-        assert!((model.p_nt.x - 2000.0 / 1.05).abs() < 1e-9);
+        assert!((model.p_nt().x - 2000.0 / 1.05).abs() < 1e-9);
+        let v2 = model_from_json(r#"{"a_sm": [[9, 0, 0], [0, 9, 0], [0, 0, 9]], "h_p": [0, 0, 0], "model": {"kind": "offsets", "a_sm": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "h_p": [1, 2, 3], "regressors": [{"name": "throttle", "unit": "1", "coefficients_nt": [5, 0, 0]}], "time_lag_s": 0.02}}"#).unwrap();
+        assert_eq!(
+            (v2.rung, v2.time_lag_s, v2.regressors.len()),
+            (Rung::Offsets, 0.02, 1)
+        );
         let err = model_from_json(r#"{"a_sm": [[1, 0], [0, 1]]}"#).unwrap_err();
         assert!(
             err.message.contains("not a magcomp report"),

@@ -6,7 +6,9 @@
 //! series is therefore preserved exactly at any zoom level down to one bucket. Logs with at most
 //! `2 · buckets` samples are passed through unchanged.
 
-use crate::compensate::Model;
+use crate::compensate::compensated_sample;
+use crate::estimate::heading_error_rad;
+use crate::model::BoundModel;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
@@ -49,32 +51,70 @@ pub struct Series {
     /// `|H_o| − |H_n|` and `|L H_o − P| − |H_n|`, nT.
     pub magnitude_error_before_nt: Vec<f64>,
     pub magnitude_error_after_nt: Vec<f64>,
+    /// Heading error of the raw and of the compensated field, degrees.
+    pub heading_error_before_deg: Vec<f64>,
+    pub heading_error_after_deg: Vec<f64>,
     pub histogram: Histogram,
     pub coverage: Coverage,
+    /// For each regressor of the model: the residual along its coefficient against its value.
+    pub regressors: Vec<RegressorSeries>,
 }
 
-const SERIES: usize = 11;
+/// The residual against one regressor, on an even subsample: "before" leaves the regressor's own
+/// term out of the compensation, "after" is the whole model. Both are the residual's component
+/// along the body-frame direction `L K_j` in which the regressor acts, nT.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RegressorSeries {
+    pub name: String,
+    pub unit: String,
+    pub value: Vec<f64>,
+    pub before_nt: Vec<f64>,
+    pub after_nt: Vec<f64>,
+}
+
+const SERIES: usize = 13;
 
 /// Builds the plot series with at most about `2 · buckets` points per series.
 pub fn build(
-    time_s: &[f64],
-    mag_body_nt: &[Vector3<f64>],
-    q_ned_from_body: &[UnitQuaternion<f64>],
+    bound: &BoundModel<'_>,
     reference_ned_nt: impl Fn(usize) -> Vector3<f64>,
-    model: &Model,
     buckets: usize,
 ) -> Series {
+    let log = bound.log;
+    let time_s = &log.time_s;
+    let mag_body_nt = &log.mag_body_nt;
+    let q_ned_from_body = &log.q_ned_from_body;
     let n = mag_body_nt
         .len()
         .min(q_ned_from_body.len())
         .min(time_s.len());
     let buckets = buckets.max(16);
+    let scratch = std::cell::RefCell::new(Vec::new());
     let values = |k: usize| -> [f64; SERIES] {
         let h = mag_body_nt[k];
         let r = reference_ned_nt(k);
-        let b = q_ned_from_body[k].inverse_transform_vector(&r);
-        let c = model.body(&h);
+        let b_raw = q_ned_from_body[k].inverse_transform_vector(&r);
         let f = r.norm();
+        let down_raw = q_ned_from_body[k].inverse_transform_vector(&Vector3::z());
+        let deg = |v: Option<f64>| v.map(f64::to_degrees).unwrap_or(f64::NAN);
+        let (c, b, hb, ha) = match compensated_sample(bound, k, &r, &mut scratch.borrow_mut()) {
+            Some((c, q, r_used)) => {
+                let b = q.inverse_transform_vector(&r_used);
+                let down = q.inverse_transform_vector(&Vector3::z());
+                (
+                    c,
+                    b,
+                    deg(heading_error_rad(&h, &b_raw, &down_raw)),
+                    deg(heading_error_rad(&c, &b, &down)),
+                )
+            }
+            None => (
+                Vector3::repeat(f64::NAN),
+                b_raw,
+                deg(heading_error_rad(&h, &b_raw, &down_raw)),
+                f64::NAN,
+            ),
+        };
         [
             h.x,
             h.y,
@@ -87,6 +127,8 @@ pub fn build(
             b.z,
             h.norm() - f,
             c.norm() - f,
+            hb,
+            ha,
         ]
     };
     let (time, cols, decimated) = decimate(time_s, n, buckets, values);
@@ -103,6 +145,8 @@ pub fn build(
     let reference_body_nt = take3();
     let magnitude_error_before_nt = it.next().unwrap_or_default();
     let magnitude_error_after_nt = it.next().unwrap_or_default();
+    let heading_error_before_deg = it.next().unwrap_or_default();
+    let heading_error_after_deg = it.next().unwrap_or_default();
     Series {
         samples: n,
         decimated,
@@ -112,9 +156,53 @@ pub fn build(
         reference_body_nt,
         magnitude_error_before_nt,
         magnitude_error_after_nt,
+        heading_error_before_deg,
+        heading_error_after_deg,
         histogram: histogram(n, &values),
         coverage: coverage(n, q_ned_from_body, &reference_ned_nt, buckets),
+        regressors: regressor_series(bound, &reference_ned_nt, 2 * buckets),
     }
+}
+
+fn regressor_series(
+    bound: &BoundModel<'_>,
+    reference_ned_nt: &impl Fn(usize) -> Vector3<f64>,
+    points: usize,
+) -> Vec<RegressorSeries> {
+    let model = bound.model;
+    let n = bound.log.len();
+    let step = n.div_ceil(points.max(1)).max(1);
+    let mut out: Vec<RegressorSeries> = model
+        .regressors
+        .iter()
+        .map(|t| RegressorSeries {
+            name: t.name.clone(),
+            unit: t.unit.clone(),
+            value: Vec::new(),
+            before_nt: Vec::new(),
+            after_nt: Vec::new(),
+        })
+        .collect();
+    let mut scratch = Vec::new();
+    let mut values = Vec::new();
+    for k in (0..n).step_by(step) {
+        let r = reference_ned_nt(k);
+        let Some((c, q, r_used)) = compensated_sample(bound, k, &r, &mut scratch) else {
+            continue;
+        };
+        let e = c - q.inverse_transform_vector(&r_used);
+        bound.regressor_values(k, &mut values);
+        for (j, term) in model.regressors.iter().enumerate() {
+            let effect = model.l * Vector3::from(term.coefficients_nt);
+            let dir = effect.try_normalize(0.0).unwrap_or_else(Vector3::x);
+            let after = e.dot(&dir);
+            let before = after + effect.dot(&dir) * values[j];
+            out[j].value.push(values[j]);
+            out[j].before_nt.push(before);
+            out[j].after_nt.push(after);
+        }
+    }
+    out
 }
 
 /// Min/max decimation of `K` series sharing one time axis: at most `2 · buckets` points each,
@@ -267,18 +355,20 @@ mod tests {
             })
             .collect();
         let att = vec![UnitQuaternion::identity(); n];
-        let model = Model {
-            l: Matrix3::identity(),
-            p_nt: Vector3::zeros(),
+        let model = crate::model::Model::affine(
+            crate::model::Rung::Offsets,
+            Matrix3::identity(),
+            Vector3::zeros(),
+        )
+        .unwrap();
+        let log = crate::log::Log {
+            time_s: time,
+            mag_body_nt: mag,
+            q_ned_from_body: att,
+            ..Default::default()
         };
-        let s = build(
-            &time,
-            &mag,
-            &att,
-            |_| Vector3::new(1.0, 0.0, 0.0),
-            &model,
-            100,
-        );
+        let bound = model.bind(&log).unwrap();
+        let s = build(&bound, |_| Vector3::new(1.0, 0.0, 0.0), 100);
         assert!(s.decimated);
         assert_eq!(s.time_s.len(), 200);
         let max_z = s.raw_body_nt[2].iter().cloned().fold(f64::MIN, f64::max);

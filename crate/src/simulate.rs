@@ -4,10 +4,17 @@
 //! a trajectory, noise levels and a seed; the generator produces
 //!
 //! ```text
-//! H_o,k = A_sm C_bn(q_k) H_n + H_p + ε_k,      ε_k ~ N(0, σ_m² I)
-//! q̃_k  = q_k · exp(δ_k / 2),                     δ_k ~ N(0, σ_att² I)   (recorded attitude)
+//! H_o,k = A_sm C_bn(q(t_k + τ)) H_n + H_p + K I_k + ε_k + s_k,   ε_k ~ N(0, σ_m² I)
+//! q̃_k  = q(t_k) · exp(δ_k / 2),                δ_k ~ N(0, σ_att² I)   (recorded attitude)
 //! A_sm = (I + A_s) A_m,  A_m = R_x(γ0) R_y(β0) R_z(α0)
 //! ```
+//!
+//! Optional disturbances, all off by default: a time lag `τ` between magnetometer and attitude
+//! (the continuous trajectories are evaluated at the lagged time; `random` and `headings` have no
+//! motion between samples to lag), a battery current `I_k` (written as the regressor
+//! `battery_current_a`) with coefficient `K` nT/A, spikes `s_k` of a given size in a random
+//! direction on a fraction of the samples, and a crash: for a stretch of time the vehicle tumbles
+//! (random true attitudes) while the recorded attitude stays frozen at the crash's start.
 //!
 //! The default is the Changsha scenario of the domain brief: site 28.2° N, 112.9° E, IGRF-14 at
 //! 2015.0 `H_n = [−2135.5, 35186.7, −33265.9]` nT ENU, `A_s` symmetric with entries up to 0.08,
@@ -68,6 +75,17 @@ pub struct Scenario {
     pub mag_noise_nt: f64,
     pub attitude_noise_rad: f64,
     pub seed: u64,
+    /// The magnetometer sees the attitude at `t + time_lag_s`.
+    pub time_lag_s: f64,
+    /// Battery-current interference, nT per A, body frame (`None`: no current regressor).
+    pub current_k_nt_per_a: Option<Vector3<f64>>,
+    /// Peak-to-peak swing of the simulated battery current around 15 A, A.
+    pub current_swing_a: f64,
+    /// Fraction of samples with a spike, and the spike's size, nT.
+    pub spike_fraction: f64,
+    pub spike_nt: f64,
+    /// A crash: start and duration, s.
+    pub crash_s: Option<(f64, f64)>,
 }
 
 impl Default for Scenario {
@@ -86,6 +104,12 @@ impl Default for Scenario {
             mag_noise_nt: 5.0,
             attitude_noise_rad: 0.01 * deg,
             seed: 1,
+            time_lag_s: 0.0,
+            current_k_nt_per_a: None,
+            current_swing_a: 20.0,
+            spike_fraction: 0.0,
+            spike_nt: 0.0,
+            crash_s: None,
         }
     }
 }
@@ -121,7 +145,19 @@ pub fn true_attitude(
     n: usize,
     rng: &mut Rng,
 ) -> UnitQuaternion<f64> {
-    let t = k as f64 / n.max(1) as f64;
+    true_attitude_at(trajectory, k as f64, k, n, rng)
+}
+
+/// The true attitude at the fractional sample position `pos` (continuous trajectories), or of
+/// sample `k` (the others, which do not move between samples).
+fn true_attitude_at(
+    trajectory: Trajectory,
+    pos: f64,
+    k: usize,
+    n: usize,
+    rng: &mut Rng,
+) -> UnitQuaternion<f64> {
+    let t = pos / n.max(1) as f64;
     let deg30 = 30f64.to_radians();
     match trajectory {
         Trajectory::Random => {
@@ -178,19 +214,64 @@ pub fn simulate(scenario: &Scenario) -> Simulation {
         ..Log::default()
     };
     let mut truth = Vec::with_capacity(n);
+    let mut rng_extra = Rng::new(scenario.seed ^ 0xC0FF_EE00_D15C_0001);
+    let mut current = Vec::new();
+    let mut frozen: Option<UnitQuaternion<f64>> = None;
+    let lag_samples = scenario.time_lag_s * scenario.rate_hz;
     for k in 0..n {
+        let time_s = k as f64 / scenario.rate_hz;
         let q = true_attitude(scenario.trajectory, k, n, &mut rng_attitude);
+        let q_seen = if lag_samples != 0.0 {
+            // The random draws of `random`/`headings` are not repeated: those trajectories are
+            // constant between samples, so the lag has no effect on them.
+            let mut no_draw = Rng::new(0);
+            match scenario.trajectory {
+                Trajectory::Random | Trajectory::Headings { .. } => q,
+                t => true_attitude_at(t, k as f64 + lag_samples, k, n, &mut no_draw),
+            }
+        } else {
+            q
+        };
+        let in_crash = scenario
+            .crash_s
+            .is_some_and(|(start, dur)| time_s >= start && time_s < start + dur);
+        let q_seen = if in_crash {
+            true_attitude(Trajectory::Random, k, n, &mut rng_extra)
+        } else {
+            q_seen
+        };
         let noise = Vector3::new(rng_noise.normal(), rng_noise.normal(), rng_noise.normal());
-        let h_o = a_sm * q.inverse_transform_vector(&scenario.reference_ned_nt)
+        let mut h_o = a_sm * q_seen.inverse_transform_vector(&scenario.reference_ned_nt)
             + scenario.h_p_nt
             + noise * scenario.mag_noise_nt;
         let delta = Vector3::new(rng_noise.normal(), rng_noise.normal(), rng_noise.normal())
             * scenario.attitude_noise_rad;
-        let q_recorded = q * UnitQuaternion::from_scaled_axis(delta);
-        log.time_s.push(k as f64 / scenario.rate_hz);
+        let mut q_recorded = q * UnitQuaternion::from_scaled_axis(delta);
+        if in_crash {
+            q_recorded = *frozen.get_or_insert(q_recorded);
+        }
+        if let Some(kc) = scenario.current_k_nt_per_a {
+            let u = k as f64 / n.max(1) as f64;
+            let tau = std::f64::consts::TAU;
+            let shape = ((tau * 13.7 * u).sin() + 0.5 * (tau * 29.3 * u + 1.0).sin()) / 1.5;
+            let amps = 15.0 + 0.5 * scenario.current_swing_a * shape;
+            h_o += kc * amps;
+            current.push(amps);
+        }
+        if scenario.spike_fraction > 0.0 && rng_extra.uniform() < scenario.spike_fraction {
+            let dir = Vector3::new(rng_extra.normal(), rng_extra.normal(), rng_extra.normal());
+            h_o += dir.normalize() * scenario.spike_nt;
+        }
+        log.time_s.push(time_s);
         log.mag_body_nt.push(h_o);
         log.q_ned_from_body.push(q_recorded);
         truth.push(q);
+    }
+    if scenario.current_k_nt_per_a.is_some() {
+        log.regressors.push(crate::log::Regressor {
+            name: "battery_current_a".into(),
+            values: current,
+        });
     }
     Simulation {
         log,
@@ -239,6 +320,10 @@ pub fn to_csv(log: &Log, convention: Convention, with_reference: bool) -> String
             _ => ",ref_n_nt,ref_e_nt,ref_d_nt",
         });
     }
+    for r in &log.regressors {
+        out.push(',');
+        out.push_str(&r.name);
+    }
     out.push('\n');
     for k in 0..log.len() {
         let m = &log.mag_body_nt[k];
@@ -274,6 +359,9 @@ pub fn to_csv(log: &Log, convention: Convention, with_reference: bool) -> String
                 r[k]
             };
             let _ = write!(out, ",{},{},{}", v.x, v.y, v.z);
+        }
+        for r in &log.regressors {
+            let _ = write!(out, ",{}", r.values[k]);
         }
         out.push('\n');
     }

@@ -80,14 +80,54 @@ struct FitResult<'a> {
     report_json: String,
 }
 
-/// Reads a file, resolves its reference and fits it: `{ report, series, warnings, report_json }`.
-/// `request` is a `FitRequest` (`{ read, reference, fit, plot_buckets }`, all optional).
-/// `progress`, when given, is called as `progress(stage, fraction)` before each stage
-/// (`reading`, `reference`, `fitting`, `done`); an exception it throws is ignored.
+/// Reads a log, resolves its reference, fits the model ladder and returns the report (also as
+/// the JSON text the CLI writes), the plot series and the warnings. `progress(stage, fraction)`
+/// is called as the work advances.
 #[wasm_bindgen]
 pub fn fit(
     bytes: &[u8],
     file_name: &str,
+    request: JsValue,
+    progress: Option<js_sys::Function>,
+) -> Result<JsValue, JsValue> {
+    fit_files(&[(bytes, file_name)], request, progress)
+}
+
+/// Several logs of one vehicle, one shared model: `files` is an array of
+/// `{name: string, bytes: Uint8Array}`.
+#[wasm_bindgen]
+pub fn fit_many(
+    files: js_sys::Array,
+    request: JsValue,
+    progress: Option<js_sys::Function>,
+) -> Result<JsValue, JsValue> {
+    let mut owned: Vec<(Vec<u8>, String)> = Vec::with_capacity(files.length() as usize);
+    for (i, f) in files.iter().enumerate() {
+        let name = js_sys::Reflect::get(&f, &JsValue::from_str("name"))
+            .ok()
+            .and_then(|v| v.as_string())
+            .unwrap_or_else(|| format!("file {}", i + 1));
+        let bytes = js_sys::Reflect::get(&f, &JsValue::from_str("bytes"))
+            .ok()
+            .filter(|v| v.is_instance_of::<js_sys::Uint8Array>())
+            .map(|v| js_sys::Uint8Array::from(v).to_vec())
+            .ok_or_else(|| {
+                js_error(&Error::invalid(format!(
+                    "file {} ({name}) has no bytes: pass {{name, bytes: Uint8Array}}",
+                    i + 1
+                )))
+            })?;
+        owned.push((bytes, name));
+    }
+    let refs: Vec<(&[u8], &str)> = owned
+        .iter()
+        .map(|(b, n)| (b.as_slice(), n.as_str()))
+        .collect();
+    fit_files(&refs, request, progress)
+}
+
+fn fit_files(
+    files: &[(&[u8], &str)],
     request: JsValue,
     progress: Option<js_sys::Function>,
 ) -> Result<JsValue, JsValue> {
@@ -101,9 +141,8 @@ pub fn fit(
             );
         }
     };
-    let outcome =
-        pipeline::fit_bytes_with_progress(bytes, file_name, &request, &mut report_progress)
-            .map_err(|e| js_error(&e))?;
+    let outcome = pipeline::fit_files_with_progress(files, &request, &mut report_progress)
+        .map_err(|e| js_error(&e))?;
     // The CLI writes `--out` with `serde_json::to_string_pretty` too.
     let report_json = serde_json::to_string_pretty(&outcome.report).map_err(|e| {
         js_error(&Error::invalid(format!(

@@ -71,7 +71,8 @@ fn simulate_fit_apply_round_trip() {
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
     let truth: serde_json::Value = serde_json::from_slice(&std::fs::read(&truth).unwrap()).unwrap();
-    assert_eq!(report["schema"], "magcomp-report/1");
+    assert_eq!(report["schema"], "magcomp-report/2");
+    assert_eq!(report["model"]["kind"], "full");
     for i in 0..3 {
         for j in 0..3 {
             let (fitted, true_value) = (
@@ -190,9 +191,23 @@ fn refusals_exit_non_zero_with_one_line() {
         magcomp(&["simulate", "--trajectory", "yaw_only", "--samples", "400"]).stdout,
     )
     .unwrap();
+    // Yaw-only data determine a smaller rung, never the full model: auto gives that rung, a
+    // forced full model is refused with the excitation advice.
     let out = magcomp(&["fit", yaw.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(!summary.contains("model: full"), "{summary}");
+    let out = magcomp(&["fit", yaw.to_str().unwrap(), "--model", "full"]);
     assert!(!out.status.success());
-    assert!(stderr_line(&out).contains("insufficient excitation"));
+    assert!(
+        stderr_line(&out).contains("insufficient excitation"),
+        "{}",
+        stderr_line(&out)
+    );
 
     let three = dir.join("three.csv");
     std::fs::write(&three, magcomp(&["simulate", "--samples", "3"]).stdout).unwrap();

@@ -6,7 +6,6 @@
 //! 4.9 nT, raw error 2600–3200 nT.
 
 use magcomp::attitude::{self, enu_from_ned};
-use magcomp::compensate::Model;
 use magcomp::decompose;
 use magcomp::ellipsoid;
 use magcomp::error::ErrorKind;
@@ -124,10 +123,6 @@ fn default_scenario_accuracy_over_20_seeds() {
         };
         let sim = simulate(&s);
         let f = fit_sim(&sim, &FitOptions::default()).unwrap();
-        let model = Model {
-            l: f.l,
-            p_nt: f.p_nt,
-        };
         let param = parameter_error_nt(&f, &s, seed);
         param_errors.push(param);
         // The per-sample error a user sees, with the recorded (noisy) attitude, in ENU.
@@ -136,9 +131,9 @@ fn default_scenario_accuracy_over_20_seeds() {
         let f_nt = s.reference_ned_nt.norm();
         for k in 0..s.samples {
             let (h_o, q) = (sim.log.mag_body_nt[k], sim.log.q_ned_from_body[k]);
-            let out_enu = enu_from_ned(&model.ned(&h_o, &q));
+            let out_enu = enu_from_ned(&(q * f.compensate(&h_o)));
             comp2 += (out_enu - h_enu).norm_squared();
-            mag2 += (model.body(&h_o).norm() - f_nt).powi(2);
+            mag2 += (f.compensate(&h_o).norm() - f_nt).powi(2);
             raw2 += (h_o - q.inverse_transform_vector(&s.reference_ned_nt)).norm_squared();
         }
         let n = s.samples as f64;

@@ -108,7 +108,14 @@ fn preview_ignores_the_window_and_progress_reports_stages() {
         })
         .unwrap();
     // The window keeps samples with 1.0 ≤ t ≤ 2.0 s at 100 Hz.
-    assert_eq!(out.report.samples_used, 101);
+    let r = &out.report;
+    assert_eq!(
+        r.samples_used + r.robust.rejected_samples,
+        101,
+        "chosen {:?}, rejected {}",
+        r.model.kind,
+        r.robust.rejected_samples
+    );
     assert_eq!(stages.first().unwrap().0, "reading");
     assert_eq!(stages.last().unwrap(), &("done".to_string(), 1.0));
 }

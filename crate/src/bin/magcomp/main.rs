@@ -7,11 +7,11 @@
 
 mod igrf_cmd;
 mod read_cmd;
+mod summary;
 
 use clap::{Parser, Subcommand};
 use magcomp::error::{Error, ErrorKind, Result};
 use magcomp::pipeline::{self, FitRequest, FitSettings, SimulateRequest};
-use magcomp::report::Report;
 use std::io::Write as _;
 use std::path::PathBuf;
 
@@ -30,7 +30,7 @@ struct Cli {
 enum Command {
     /// Write a simulated log (canonical CSV) to stdout, with its truth as JSON.
     Simulate(SimulateArgs),
-    /// Fit the twelve interference parameters to a log and print a summary.
+    /// Fit a compensation model to one or more logs of one vehicle and print a summary.
     Fit(FitArgs),
     /// Compensate a log with a saved model; writes CSV to stdout.
     Apply(ApplyArgs),
@@ -81,12 +81,29 @@ struct SimulateArgs {
     /// Write the truth (A_sm, H_p, A_s, angles, reference, scenario) to this JSON file.
     #[arg(long)]
     truth: Option<PathBuf>,
+    /// The magnetometer sees the attitude this many seconds later.
+    #[arg(long, allow_hyphen_values = true)]
+    time_lag_s: Option<f64>,
+    /// Battery-current interference x,y,z, nT per A (adds a battery_current_a column).
+    #[arg(long, value_parser = parse_numbers::<3>, allow_hyphen_values = true)]
+    current_k_nt_per_a: Option<Numbers>,
+    /// Fraction of samples with a spike (0–1).
+    #[arg(long)]
+    spike_fraction: Option<f64>,
+    /// Size of the spikes, nT.
+    #[arg(long)]
+    spike_nt: Option<f64>,
+    /// A crash START,DURATION in seconds: the vehicle tumbles while the attitude freezes.
+    #[arg(long, value_parser = parse_numbers::<2>)]
+    crash_s: Option<Numbers>,
 }
 
 #[derive(clap::Args)]
 struct FitArgs {
-    /// The log: .csv/.txt/.tsv, .ulg or .bin.
-    file: PathBuf,
+    /// The logs: .csv/.txt/.tsv, .ulg or .bin. Several logs of one vehicle share one model,
+    /// each with its own reference and lag.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
     #[command(flatten)]
     read: read_cmd::ReadArgs,
     #[command(flatten)]
@@ -94,6 +111,23 @@ struct FitArgs {
     /// Attitude noise assumed when judging excitation, degrees (default 0.1).
     #[arg(long)]
     attitude_sigma_deg: Option<f64>,
+    /// auto (the data choose), offsets, scale, symmetric or full.
+    #[arg(long, default_value = "auto")]
+    model: String,
+    /// An interference regressor (battery_current_a, throttle, or any regressor the log carries;
+    /// repeatable), or `none`. Default: battery current and throttle when present.
+    #[arg(long = "regressor")]
+    regressors: Vec<String>,
+    /// The attitude is taken at t + lag: auto (estimated within ±0.5 s, and compared with 0),
+    /// or a fixed number of seconds (0 turns it off).
+    #[arg(long, default_value = "auto", allow_hyphen_values = true)]
+    time_lag: String,
+    /// Turn the reference about the down axis: off, auto (offered as a candidate), or degrees.
+    #[arg(long, default_value = "off", allow_hyphen_values = true)]
+    reference_yaw: String,
+    /// Plain least squares: no robust weights, nothing excluded.
+    #[arg(long)]
+    no_robust: bool,
     /// Write the report JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -190,6 +224,11 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
         reference_enu_nt: a.reference_enu.as_ref().map(m3),
         convention: Some(a.convention.clone()),
         reference_columns: Some(!a.no_reference_columns),
+        time_lag_s: a.time_lag_s,
+        current_k_nt_per_a: a.current_k_nt_per_a.as_ref().map(m3),
+        spike_fraction: a.spike_fraction,
+        spike_nt: a.spike_nt,
+        crash_s: a.crash_s.as_ref().map(|Numbers(v)| [v[0], v[1]]),
     };
     let sim = pipeline::simulate(&req)?;
     if let Some(path) = &a.truth {
@@ -199,20 +238,32 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
 }
 
 fn fit(a: &FitArgs) -> Result<()> {
-    let bytes = read_file(&a.file)?;
+    let mut contents = Vec::with_capacity(a.files.len());
+    for path in &a.files {
+        contents.push((read_file(path)?, file_name(path)));
+    }
     let req = FitRequest {
         read: a.read.to_options()?,
         reference: a.reference.to_spec()?,
         fit: FitSettings {
             attitude_sigma_deg: a.attitude_sigma_deg,
+            model: Some(a.model.clone()),
+            regressors: (!a.regressors.is_empty()).then(|| a.regressors.clone()),
+            time_lag: Some(a.time_lag.clone()),
+            reference_yaw: Some(a.reference_yaw.clone()),
+            robust: Some(!a.no_robust),
         },
         plot_buckets: Some(16),
     };
-    let outcome = pipeline::fit_bytes(&bytes, &file_name(&a.file), &req)?;
+    let files: Vec<(&[u8], &str)> = contents
+        .iter()
+        .map(|(b, n)| (b.as_slice(), n.as_str()))
+        .collect();
+    let outcome = pipeline::fit_files_with_progress(&files, &req, &mut |_, _| {})?;
     if let Some(path) = &a.out {
         write_file(path, &json(&outcome.report)?)?;
     }
-    write_stdout(&summary(&outcome.report))
+    write_stdout(&summary::summary(&outcome.report))
 }
 
 fn apply(a: &ApplyArgs) -> Result<()> {
@@ -235,103 +286,6 @@ fn apply(a: &ApplyArgs) -> Result<()> {
         );
     }
     write_stdout(&outcome.csv)
-}
-
-/// The readable summary `magcomp fit` prints.
-fn summary(r: &Report) -> String {
-    use std::fmt::Write as _;
-    let mut s = String::new();
-    let se = r.std_errors.as_ref();
-    let _ = writeln!(
-        s,
-        "magcomp {} — vector compensation of {}",
-        r.magcomp_version, r.input.file_name
-    );
-    let _ = writeln!(
-        s,
-        "samples: {} used, {} skipped",
-        r.samples_used, r.samples_skipped
-    );
-    let _ = writeln!(s, "\nA_sm (± 1σ):");
-    for i in 0..3 {
-        let _ = write!(s, "  ");
-        for j in 0..3 {
-            let e = se
-                .map(|e| format!(" ± {:.1e}", e.a_sm[i][j]))
-                .unwrap_or_default();
-            let _ = write!(s, "{:>13.9}{e:<11}", r.a_sm[i][j]);
-        }
-        s.push('\n');
-    }
-    let _ = write!(s, "H_p (nT):\n  ");
-    for i in 0..3 {
-        let e = se
-            .map(|e| format!(" ± {:.2}", e.h_p[i]))
-            .unwrap_or_default();
-        let _ = write!(s, "{:>11.2}{e:<10}", r.h_p[i]);
-    }
-    s.push('\n');
-    let res = &r.residual_rms_nt;
-    let _ = writeln!(
-        s,
-        "\nresidual RMS (nT): x {:.2}, y {:.2}, z {:.2}, magnitude {:.2}",
-        res.x, res.y, res.z, res.magnitude
-    );
-    let cond = r
-        .condition_number
-        .map(|c| format!("{c:.1}"))
-        .unwrap_or_else(|| "infinite".into());
-    let _ = writeln!(
-        s,
-        "excitation λ_min {:.2e} ({}), scaled condition number {cond}",
-        r.excitation.lambda_min, r.excitation.verdict
-    );
-    let m = &r.metrics;
-    let _ = writeln!(
-        s,
-        "\nagainst the reference        vector RMS   magnitude RMS (nT)"
-    );
-    let _ = writeln!(
-        s,
-        "  raw                      {:>10.2}   {:>10.2}",
-        m.before.vector_rms, m.before.magnitude.rms
-    );
-    let _ = writeln!(
-        s,
-        "  vector compensation      {:>10.2}   {:>10.2}",
-        m.after.vector_rms, m.after.magnitude.rms
-    );
-    match &r.baseline.metrics {
-        Some(b) => {
-            let _ = writeln!(
-                s,
-                "  ellipsoid baseline       {:>10.2}   {:>10.2}",
-                b.vector_rms, b.magnitude.rms
-            );
-        }
-        None => {
-            let _ = writeln!(
-                s,
-                "  ellipsoid baseline: {}",
-                r.baseline.error.as_deref().unwrap_or("not fitted")
-            );
-        }
-    }
-    if let Some(d) = &r.decomposition {
-        let a = &d.misalignment_deg;
-        let _ = writeln!(
-            s,
-            "\nmisalignment (α0, β0, γ0) = ({:.3}°, {:.3}°, {:.3}°), {:.3}° in all\n  ({})",
-            a.alpha0, a.beta0, a.gamma0, d.misalignment_angle_deg, d.assumption
-        );
-    }
-    if let Some(d) = r.reference.get("description").and_then(|v| v.as_str()) {
-        let _ = writeln!(s, "\nreference: {d}");
-    }
-    for w in &r.warnings {
-        let _ = writeln!(s, "warning: {w}");
-    }
-    s
 }
 
 fn run(cli: Cli) -> Result<()> {

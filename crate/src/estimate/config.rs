@@ -1,0 +1,372 @@
+//! One configuration of the estimator: a fixed regressor set, the lag either fixed or
+//! estimated, the reference rotation either fixed or estimated. Runs the passes over the data
+//! and leaves the final block statistics from which every candidate of the configuration is
+//! solved.
+//!
+//! ## Passes
+//! 1. When the lag is estimated: a coarse scan of `τ` over `±lag_range` in 50 ms steps on an
+//!    even subsample of each input (the weighting model refitted at every step), so the
+//!    Gauss–Newton steps below start near the optimum; likewise for the rotation (5° steps over
+//!    ±45°).
+//! 2. Iterations, each one pass over all samples: accumulate the weighted statistics at the
+//!    current `τ_ℓ`, `ψ`; solve the weighting model (the full rung with every regressor and the
+//!    lag and rotation corrections, with a tiny ridge so that it exists even on data that cannot
+//!    determine it); move `τ_ℓ` and `ψ` by its corrections (a Gauss–Newton step, since `y0` is
+//!    linearised in both); re-estimate the robust scale on a subsample. Stop when the steps are
+//!    below 10 µs and 1e-6 rad and the scale has settled, or after [`MAX_ITERATIONS`].
+//! 3. The final pass with rejection weights, which records the excluded segments.
+
+use super::design::{solve, Design, Normal, Params, Spec};
+use super::robust::{self, SegmentTracker, REJECT_AT, SCALE_SAMPLES};
+use super::stats::{block_ranges, BlockStats, Evaluator, InputView, Sample, MAX_REGRESSORS};
+use crate::model::Rung;
+use nalgebra::Vector3;
+
+/// The most iterations of step 2.
+pub const MAX_ITERATIONS: usize = 12;
+/// Samples per input in the coarse scans.
+const SCAN_SAMPLES: usize = 20_000;
+/// The ridge (relative to the scaled diagonal) of the weighting model.
+const WEIGHTING_RIDGE: f64 = 1e-10;
+
+/// How the lag or the rotation is treated in a configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Nuisance {
+    Fixed(f64),
+    Estimated,
+}
+
+/// The outcome of a configuration's passes.
+pub struct ConfigRun {
+    pub ev: Evaluator,
+    pub lag_estimated: bool,
+    pub yaw_estimated: bool,
+    pub blocks: Vec<BlockStats>,
+    /// The weighting model and its robust scale (`None` without robust weights).
+    pub weighting: Params,
+    pub scale_nt: Option<f64>,
+    pub segments: Vec<robust::Segment>,
+    pub rejected: usize,
+    pub iterations: usize,
+    pub usable: usize,
+}
+
+/// Runs the passes of one configuration.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    inputs: &[InputView<'_>],
+    m: usize,
+    lag: Nuisance,
+    yaw: Nuisance,
+    lag_range_s: f64,
+    robust_on: bool,
+    total_blocks: usize,
+    progress: &mut dyn FnMut(f64),
+) -> Option<ConfigRun> {
+    debug_assert!(m <= MAX_REGRESSORS);
+    let lag_estimated = lag == Nuisance::Estimated;
+    let yaw_estimated = yaw == Nuisance::Estimated;
+    let mut ev = Evaluator {
+        d: 4 + m,
+        dir_shift: Vector3::zeros(),
+        centre_nt: Vector3::zeros(),
+        centre_r: [0.0; MAX_REGRESSORS],
+        lag_s: vec![
+            match lag {
+                Nuisance::Fixed(v) => v,
+                Nuisance::Estimated => 0.0,
+            };
+            inputs.len()
+        ],
+        yaw_rad: match yaw {
+            Nuisance::Fixed(v) => v,
+            Nuisance::Estimated => 0.0,
+        },
+        want_lag_derivative: lag_estimated,
+        want_yaw_derivative: yaw_estimated,
+    };
+    // Centres: the first usable sample of all inputs.
+    let first = inputs
+        .iter()
+        .enumerate()
+        .find_map(|(i, input)| (0..input.len()).find_map(|k| ev.sample(input, i, k)))?;
+    ev.centre_nt = first.h_nt;
+    ev.dir_shift = first.dir;
+    // The sample's z already subtracted the zero centre; the regressor centres are its values.
+    ev.centre_r[..m].copy_from_slice(&first.z[4..4 + m]);
+
+    let spec = Spec {
+        rung: Rung::Full,
+        regressors: (0..m).collect(),
+        lag: lag_estimated,
+        yaw: yaw_estimated,
+    };
+    let design = Design::new(&spec, inputs.len());
+    let ranges = block_ranges(
+        &inputs.iter().map(|i| i.len()).collect::<Vec<_>>(),
+        total_blocks,
+    );
+
+    if lag_estimated {
+        for i in 0..inputs.len() {
+            ev.lag_s[i] = scan(inputs, i, &ev, &design, lag_range_s, 0.05, |ev, v| {
+                ev.lag_s[i] = v
+            });
+        }
+    }
+    if yaw_estimated {
+        let range = 45f64.to_radians();
+        let v = scan_all(inputs, &ev, &design, range, 5f64.to_radians(), |ev, v| {
+            ev.yaw_rad = v
+        });
+        ev.yaw_rad = v;
+    }
+
+    let yq = 1 + usize::from(lag_estimated || yaw_estimated) + usize::from(yaw_estimated);
+    let mut weighting: Option<Params> = None;
+    let mut scale: Option<f64> = None;
+    let mut iterations = 0;
+    let needs_iteration = lag_estimated || yaw_estimated || robust_on;
+    for it in 0..MAX_ITERATIONS {
+        iterations = it + 1;
+        let blocks = pass(inputs, &ev, &ranges, yq, |s| match (&weighting, scale) {
+            (Some(w), Some(sc)) => robust::biweight(residual(w, s, &spec.regressors), sc),
+            _ => 1.0,
+        });
+        let normal = total(&design, &blocks);
+        let sol = solve(&normal, WEIGHTING_RIDGE)?;
+        let mut params = design.params(&sol.x, inputs.len());
+        let mut step = 0.0f64;
+        for i in 0..inputs.len() {
+            let d = params.d_lag_s[i].clamp(-0.1, 0.1);
+            let moved = (ev.lag_s[i] + d).clamp(-lag_range_s, lag_range_s);
+            step = step.max((moved - ev.lag_s[i]).abs() / 1e-5);
+            ev.lag_s[i] = moved;
+            params.d_lag_s[i] = 0.0;
+        }
+        if yaw_estimated {
+            let d = params.d_yaw_rad.clamp(-0.2, 0.2);
+            ev.yaw_rad += d;
+            step = step.max(d.abs() / 1e-6);
+            params.d_yaw_rad = 0.0;
+        }
+        let new_scale = if robust_on {
+            subsample_scale(inputs, &ev, &params, &spec.regressors)
+        } else {
+            None
+        };
+        let settled = match (scale, new_scale) {
+            (Some(a), Some(b)) => (a - b).abs() <= 0.01 * a.max(b),
+            (None, None) => true,
+            _ => false,
+        };
+        weighting = Some(params);
+        scale = new_scale;
+        progress((it + 1) as f64 / (MAX_ITERATIONS + 1) as f64);
+        if !needs_iteration || (step < 1.0 && settled && it >= 1) {
+            break;
+        }
+    }
+    let weighting = weighting?;
+    let threshold = scale.map(|s| REJECT_AT * s);
+
+    // The final pass with rejection weights; it also records the excluded segments.
+    let mut trackers: Vec<SegmentTracker> = Vec::new();
+    let mut blocks = Vec::with_capacity(ranges.len());
+    for &(i, start, end) in &ranges {
+        if trackers.len() <= i {
+            trackers.resize_with(i + 1, SegmentTracker::default);
+        }
+        let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
+        let input = &inputs[i];
+        for k in start..end {
+            let Some(s) = ev.sample(input, i, k) else {
+                continue;
+            };
+            let w = match threshold {
+                Some(thr) => {
+                    let e = residual(&weighting, &s, &spec.regressors);
+                    let rejected = !(e <= thr);
+                    trackers[i].record(i, input.log.time_s[k], rejected, e, thr);
+                    if rejected {
+                        0.0
+                    } else {
+                        1.0
+                    }
+                }
+                None => 1.0,
+            };
+            b.add(&s, w, yq);
+        }
+        b.finish();
+        blocks.push(b);
+    }
+    let mut segments = Vec::new();
+    let mut rejected = 0;
+    for (i, mut t) in trackers.into_iter().enumerate() {
+        t.close(i, threshold.unwrap_or(0.0));
+        rejected += t.rejected;
+        segments.append(&mut t.segments);
+    }
+    let usable = blocks.iter().map(|b| b.usable).sum();
+    Some(ConfigRun {
+        ev,
+        lag_estimated,
+        yaw_estimated,
+        blocks,
+        weighting,
+        scale_nt: scale,
+        segments,
+        rejected,
+        iterations,
+        usable,
+    })
+}
+
+/// The residual norm of a sample under a weighting model.
+#[inline]
+pub fn residual(w: &Params, s: &Sample, slots: &[usize]) -> f64 {
+    robust::residual_norm(&w.compensate(&s.z, slots), &s.y[0])
+}
+
+/// One weighted pass over all samples into block statistics.
+fn pass(
+    inputs: &[InputView<'_>],
+    ev: &Evaluator,
+    ranges: &[(usize, usize, usize)],
+    yq: usize,
+    weight: impl Fn(&Sample) -> f64,
+) -> Vec<BlockStats> {
+    ranges
+        .iter()
+        .map(|&(i, start, end)| {
+            let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
+            for k in start..end {
+                if let Some(s) = ev.sample(&inputs[i], i, k) {
+                    b.add(&s, weight(&s), yq);
+                }
+            }
+            b.finish();
+            b
+        })
+        .collect()
+}
+
+fn total(design: &Design, blocks: &[BlockStats]) -> Normal {
+    let mut n = Normal::zeros(design.len());
+    for b in blocks {
+        n.add(&design.block_normal(b));
+    }
+    n
+}
+
+/// The robust scale of the weighting model's residuals on an even subsample.
+fn subsample_scale(
+    inputs: &[InputView<'_>],
+    ev: &Evaluator,
+    w: &Params,
+    slots: &[usize],
+) -> Option<f64> {
+    let total: usize = inputs.iter().map(|i| i.len()).sum();
+    let stride = total.div_ceil(SCALE_SAMPLES).max(1);
+    let mut norms = Vec::with_capacity(SCALE_SAMPLES + inputs.len());
+    for (i, input) in inputs.iter().enumerate() {
+        for k in (0..input.len()).step_by(stride) {
+            if let Some(s) = ev.sample(input, i, k) {
+                norms.push(residual(w, &s, slots));
+            }
+        }
+    }
+    robust::scale_from(norms)
+}
+
+/// The residual sum of squares per sample of the weighting design at one setting, on an even
+/// subsample of the given inputs (unweighted).
+fn subsample_rss(
+    inputs: &[InputView<'_>],
+    which: &[usize],
+    ev: &Evaluator,
+    design: &Design,
+) -> f64 {
+    let mut normal = Normal::zeros(design.len());
+    for &i in which {
+        let input = &inputs[i];
+        let stride = input.len().div_ceil(SCAN_SAMPLES).max(1);
+        let mut b = BlockStats::new(i, 0, input.len(), ev.d, ev.dir_shift);
+        for k in (0..input.len()).step_by(stride) {
+            if let Some(s) = ev.sample(input, i, k) {
+                b.add(&s, 1.0, 1);
+            }
+        }
+        b.finish();
+        normal.add(&design.block_normal(&b));
+    }
+    // The scan fits without the nuisance corrections: they are what is being scanned.
+    let plain = strip_nuisance(design, &normal);
+    match solve(&plain, WEIGHTING_RIDGE) {
+        Some(sol) if plain.count > 0.0 => plain.rss(&sol.x) / plain.count,
+        _ => f64::INFINITY,
+    }
+}
+
+/// The normal equations without the lag and rotation unknowns.
+fn strip_nuisance(design: &Design, n: &Normal) -> Normal {
+    use super::design::Unknown;
+    let keep: Vec<usize> = (0..design.len())
+        .filter(|&i| !matches!(design.unknowns[i], Unknown::Lag(_) | Unknown::Yaw))
+        .collect();
+    Normal {
+        n: nalgebra::DMatrix::from_fn(keep.len(), keep.len(), |r, c| n.n[(keep[r], keep[c])]),
+        g: nalgebra::DVector::from_fn(keep.len(), |r, _| n.g[keep[r]]),
+        tt: n.tt,
+        count: n.count,
+    }
+}
+
+/// Scans one input's setting over `[−range, range]` in `step`s and returns the best value.
+fn scan(
+    inputs: &[InputView<'_>],
+    i: usize,
+    ev: &Evaluator,
+    design: &Design,
+    range: f64,
+    step: f64,
+    set: impl Fn(&mut Evaluator, f64),
+) -> f64 {
+    best_of(range, step, |v| {
+        let mut e = ev.clone();
+        set(&mut e, v);
+        subsample_rss(inputs, &[i], &e, design)
+    })
+}
+
+/// Scans a setting shared by all inputs.
+fn scan_all(
+    inputs: &[InputView<'_>],
+    ev: &Evaluator,
+    design: &Design,
+    range: f64,
+    step: f64,
+    set: impl Fn(&mut Evaluator, f64),
+) -> f64 {
+    let all: Vec<usize> = (0..inputs.len()).collect();
+    best_of(range, step, |v| {
+        let mut e = ev.clone();
+        set(&mut e, v);
+        subsample_rss(inputs, &all, &e, design)
+    })
+}
+
+fn best_of(range: f64, step: f64, f: impl Fn(f64) -> f64) -> f64 {
+    let steps = (range / step).round() as i64;
+    let mut best: (f64, f64) = (f64::INFINITY, 0.0);
+    for s in -steps..=steps {
+        let v = s as f64 * step;
+        let rss = f(v);
+        // Ties go to the value nearest zero, the order of the scan from the centre outwards.
+        if rss < best.0 || (rss == best.0 && v.abs() < best.1.abs()) {
+            best = (rss, v);
+        }
+    }
+    best.1
+}

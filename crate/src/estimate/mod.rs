@@ -1,0 +1,732 @@
+//! The estimator for real logs: a ladder of models chosen by the data, robust to outliers, with
+//! time lag and interference regressors, over one log or several logs of the same vehicle.
+//!
+//! ## Model
+//! The [`crate::model::Model`]: `H_o = A_sm · C_bn(t + τ) · R_D(ψ) · H_n + H_p + Σ_j K_j r_j(t)`,
+//! fitted in the inverse form `C_bn(t + τ) R_D(ψ) H_n = L H_o − P − Σ_j M_j r_j` (`L = A_sm⁻¹`,
+//! `P = L H_p`, `M_j = L K_j`), which is linear in `L`, `P` and `M_j` for every rung and, after
+//! linearising `y0` in `τ` and `ψ`, in their corrections too (see `design`).
+//!
+//! ## Candidates
+//! Rungs `offsets`, `scale`, `symmetric`, `full` × regressor sets (none, each one alone, all
+//! together) × lag (fixed at 0, or estimated per input) × reference rotation (fixed, or estimated
+//! when asked). A *configuration* is one regressor set (all requested regressors) with one lag
+//! and rotation treatment; its passes over the data (see `config`) leave block statistics from
+//! which all its candidates are solved without another pass.
+//!
+//! ## Selection
+//! Candidates the data cannot determine are listed with the reason (see `candidates`). Among the
+//! determined and cross-validated ones, with `V_min` the smallest validated vector RMS, the
+//! chosen model is the simplest candidate (fewest unknowns; then without lag, without rotation,
+//! lower rung) whose validated vector RMS is at most `(1 + margin) · V_min`, margin 2 % by
+//! default: a richer candidate wins only when it lowers the validated vector error by more than
+//! the margin.
+//!
+//! ## Robustness
+//! Redescending weights (Tukey's biweight) while iterating, hard rejection at 5 σ̂ in the final
+//! fit (see `robust`); the rejected runs are reported as excluded segments.
+//!
+//! ## Several logs
+//! Inputs share `A_sm`, `H_p` and `K_j`; each has its own reference field and its own lag.
+//! Blocks never straddle two inputs; excitation and validation are over the union.
+
+mod candidates;
+mod config;
+mod design;
+mod metrics;
+mod robust;
+mod stats;
+
+pub use candidates::ParamErrors;
+pub use metrics::{heading_error_rad, Scores, METRIC_SAMPLES};
+pub use robust::{Segment, BIWEIGHT_C, REJECT_AT};
+
+use crate::error::{Error, ErrorKind, Result};
+use crate::fit::{self, excitation_from_moments, Excitation, FitOptions, Reference};
+use crate::log::Log;
+use crate::model::{regressor_unit, Model, RegressorTerm, Rung};
+use candidates::{solve_candidate, Judge, Solved};
+use config::{ConfigRun, Nuisance};
+use design::Spec;
+use nalgebra::{Matrix3, Vector3};
+use stats::{InputView, MAX_REGRESSORS};
+
+/// The regressors `auto` looks for, in this order.
+pub const AUTO_REGRESSORS: [&str; 2] = ["battery_current_a", "throttle"];
+
+/// One log with its reference field.
+pub struct Input<'a> {
+    pub log: &'a Log,
+    pub reference: Reference<'a>,
+    pub name: &'a str,
+}
+
+/// Which rungs are candidates.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum ModelChoice {
+    #[default]
+    Auto,
+    Only(Rung),
+}
+
+/// Which regressors are candidates.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum RegressorChoice {
+    /// The [`AUTO_REGRESSORS`] every input has and that vary.
+    #[default]
+    Auto,
+    None,
+    Named(Vec<String>),
+}
+
+/// How the time lag is treated.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum LagChoice {
+    /// Candidates with the lag fixed at 0 and with the lag estimated.
+    #[default]
+    Auto,
+    Fixed(f64),
+}
+
+/// How the reference rotation about the down axis is treated.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum YawChoice {
+    #[default]
+    Off,
+    /// Candidates without and with an estimated rotation.
+    Auto,
+    Fixed(f64),
+}
+
+/// Settings of the estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    pub model: ModelChoice,
+    pub regressors: RegressorChoice,
+    pub lag: LagChoice,
+    pub yaw: YawChoice,
+    pub robust: bool,
+    pub fit: FitOptions,
+    /// Cross-validation blocks over all inputs together.
+    pub blocks: usize,
+    /// A richer candidate must lower the validated vector RMS by more than this fraction.
+    pub margin: f64,
+    /// The lag search range, ± seconds.
+    pub lag_range_s: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            model: ModelChoice::Auto,
+            regressors: RegressorChoice::Auto,
+            lag: LagChoice::Auto,
+            yaw: YawChoice::Off,
+            robust: true,
+            fit: FitOptions::default(),
+            blocks: 10,
+            margin: 0.02,
+            lag_range_s: 0.5,
+        }
+    }
+}
+
+/// Whether a candidate was chosen, could be, or could not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    Chosen,
+    /// Determined and validated, but not chosen.
+    Determined,
+    /// Determined on all data but the cross-validation could not be run for it.
+    NotValidated,
+    NotDetermined,
+}
+
+/// One rung of the ladder as fitted.
+#[derive(Debug, Clone)]
+pub struct Candidate {
+    /// A short name: `symmetric+battery_current_a+lag`.
+    pub id: String,
+    pub rung: Rung,
+    pub regressors: Vec<String>,
+    pub lag: bool,
+    pub yaw: bool,
+    /// Unknowns including the nuisance ones.
+    pub unknowns: usize,
+    /// The fitted model (also for candidates that are not determined, when it could be solved).
+    pub model: Option<Model>,
+    /// Per input, s.
+    pub time_lags_s: Vec<f64>,
+    pub errors: Option<ParamErrors>,
+    pub fit: Option<Scores>,
+    pub validation: Option<Scores>,
+    pub verdict: Verdict,
+    pub reason: String,
+}
+
+/// What the robust weighting did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobustSummary {
+    pub enabled: bool,
+    pub method: String,
+    /// `σ̂`, nT per component.
+    pub scale_nt: Option<f64>,
+    pub threshold_nt: Option<f64>,
+    pub rejected: usize,
+    pub iterations: usize,
+}
+
+/// The estimator's result.
+#[derive(Debug, Clone)]
+pub struct Estimate {
+    pub model: Model,
+    /// The chosen model's lag per input, s (the model carries the first input's).
+    pub time_lags_s: Vec<f64>,
+    pub errors: ParamErrors,
+    pub chosen: usize,
+    pub candidates: Vec<Candidate>,
+    /// Excluded segments of the chosen candidate's configuration (at most [`MAX_SEGMENTS`],
+    /// the longest, in time order).
+    pub segments: Vec<Segment>,
+    pub segments_total: usize,
+    pub robust: RobustSummary,
+    pub excitation: Excitation,
+    /// Scaled condition number of `[H_o | 1]` over the weighted samples.
+    pub condition_number: f64,
+    /// Scores of the raw magnetometer on the scored samples.
+    pub raw: Scores,
+    pub blocks: usize,
+    pub margin: f64,
+    pub samples_used: usize,
+    pub samples_skipped: usize,
+    pub warnings: Vec<String>,
+}
+
+/// The most excluded segments listed.
+pub const MAX_SEGMENTS: usize = 200;
+
+/// Fits the ladder of candidate models to one or more logs and chooses one.
+pub fn estimate(inputs: &[Input<'_>], options: &Options) -> Result<Estimate> {
+    estimate_with_progress(inputs, options, &mut |_| {})
+}
+
+/// [`estimate`], reporting the fraction of the work done.
+pub fn estimate_with_progress(
+    inputs: &[Input<'_>],
+    options: &Options,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Estimate> {
+    if inputs.is_empty() {
+        return Err(Error::invalid("no log to fit"));
+    }
+    check_options(options)?;
+    for input in inputs {
+        check_lengths(input)?;
+    }
+    let names = regressor_set(inputs, &options.regressors)?;
+    let m = names.len();
+    let views: Vec<InputView<'_>> = inputs
+        .iter()
+        .map(|input| {
+            let cols = names
+                .iter()
+                .map(|n| {
+                    let r = input.log.regressors.iter().find(|r| &r.name == n);
+                    r.map(|r| r.values.as_slice()).unwrap_or(&[])
+                })
+                .collect();
+            InputView::new(input.log, input.reference, cols)
+        })
+        .collect();
+    let total_samples: usize = inputs.iter().map(|i| i.log.len()).sum();
+
+    let lag_modes: Vec<Nuisance> = match options.lag {
+        LagChoice::Auto => vec![Nuisance::Fixed(0.0), Nuisance::Estimated],
+        LagChoice::Fixed(v) => vec![Nuisance::Fixed(v)],
+    };
+    let yaw_modes: Vec<Nuisance> = match options.yaw {
+        YawChoice::Off => vec![Nuisance::Fixed(0.0)],
+        YawChoice::Auto => vec![Nuisance::Fixed(0.0), Nuisance::Estimated],
+        YawChoice::Fixed(v) => vec![Nuisance::Fixed(v)],
+    };
+    let configs: Vec<(Nuisance, Nuisance)> = lag_modes
+        .iter()
+        .flat_map(|&l| yaw_modes.iter().map(move |&y| (l, y)))
+        .collect();
+
+    let rungs: Vec<Rung> = match options.model {
+        ModelChoice::Auto => Rung::ALL.to_vec(),
+        ModelChoice::Only(r) => vec![r],
+    };
+    let subsets = regressor_subsets(m, &options.regressors);
+
+    let mut runs: Vec<ConfigRun> = Vec::new();
+    let mut all: Vec<(usize, Solved, Candidate)> = Vec::new();
+    let nconf = configs.len() as f64;
+    for (ci, &(lag, yaw)) in configs.iter().enumerate() {
+        let mut report = |f: f64| progress((ci as f64 + 0.8 * f) / nconf);
+        let Some(run) = config::run(
+            &views,
+            m,
+            lag,
+            yaw,
+            options.lag_range_s,
+            options.robust,
+            options.blocks,
+            &mut report,
+        ) else {
+            continue;
+        };
+        let (excitation, f_nt, reg_std) = summaries(&run, m, &options.fit);
+        let judge = Judge {
+            excitation: &excitation,
+            f_nt,
+            regressor_names: &names,
+            regressor_std: &reg_std,
+            lag_range_s: options.lag_range_s,
+        };
+        let mut solved = Vec::new();
+        for &rung in &rungs {
+            for subset in &subsets {
+                let spec = Spec {
+                    rung,
+                    regressors: subset.clone(),
+                    lag: run.lag_estimated,
+                    yaw: run.yaw_estimated,
+                };
+                solved.push(solve_candidate(&run, &spec, inputs.len(), &judge));
+            }
+        }
+        let scores = metrics::score(&views, &run, &solved);
+        for (si, s) in solved.into_iter().enumerate() {
+            let cand = describe(&s, &run, &names, scores.fit[si], scores.validation[si]);
+            all.push((runs.len(), s, cand));
+        }
+        progress((ci as f64 + 1.0) / nconf);
+        runs.push(run);
+    }
+    let Some(first_run) = runs.first() else {
+        return Err(no_usable(inputs, total_samples));
+    };
+    let usable = first_run.usable;
+    if usable < 4 {
+        return Err(Error::new(
+            ErrorKind::TooFewSamples,
+            format!(
+                "only {usable} usable samples (of {total_samples}); a fit needs at least 4, and in practice several hundred spread over many headings"
+            ),
+        ));
+    }
+
+    // Selection.
+    let chosen = select(&all, options.margin);
+    let Some(chosen) = chosen else {
+        return Err(refusal(&all));
+    };
+    let mut candidates: Vec<Candidate> = all.iter().map(|(_, _, c)| c.clone()).collect();
+    let not_validated_choice = candidates[chosen].verdict == Verdict::NotValidated;
+    candidates[chosen].verdict = Verdict::Chosen;
+    let run = &runs[all[chosen].0];
+    let chosen_c = &candidates[chosen];
+    let model = chosen_c
+        .model
+        .clone()
+        .ok_or_else(|| Error::new(ErrorKind::Singular, "the chosen model could not be formed"))?;
+    let (excitation, _, _) = summaries(run, m, &options.fit);
+    let condition_number = {
+        let mut s_zz = nalgebra::Matrix4::zeros();
+        for b in &run.blocks {
+            for i in 0..4 {
+                for j in 0..4 {
+                    s_zz[(i, j)] += b.szz(i, j);
+                }
+            }
+        }
+        fit::condition_number(&s_zz, &run.ev.centre_nt)
+    };
+    let mut warnings = Vec::new();
+    let skipped = total_samples - run.usable;
+    if skipped > 0 {
+        warnings.push(format!(
+            "{skipped} of {total_samples} samples were skipped because a magnetometer, attitude, reference or regressor value is missing, not finite or implausible, or the lagged attitude falls outside the log"
+        ));
+    }
+    if not_validated_choice {
+        warnings.push(
+            "too few samples or blocks for cross-validation: the simplest determined candidate was chosen without a validated error".into(),
+        );
+    }
+    if model.a_sm.determinant() < 0.0 {
+        warnings.push("det(A_sm) is negative: the magnetometer axes form a left-handed set relative to the attitude's body frame; check the sign and order of the magnetometer axes (or the mounting rotation)".into());
+    }
+    if excitation.lambda_min < excitation.warn_below && model.rung == Rung::Full {
+        warnings.push(fit::excitation_message(&excitation, false));
+    }
+    let mut segments = run.segments.clone();
+    let segments_total = segments.len();
+    if segments.len() > MAX_SEGMENTS {
+        segments.sort_by(|a, b| b.samples.cmp(&a.samples));
+        segments.truncate(MAX_SEGMENTS);
+        segments.sort_by(|a, b| {
+            (a.input, a.start_s)
+                .partial_cmp(&(b.input, b.start_s))
+                .unwrap()
+        });
+    }
+    let raw = metrics::score(&views, &runs[0], &[]).raw;
+    Ok(Estimate {
+        time_lags_s: chosen_c.time_lags_s.clone(),
+        errors: chosen_c.errors.clone().unwrap_or(ParamErrors {
+            a_sm: Matrix3::zeros(),
+            h_p_nt: Vector3::zeros(),
+            l: Matrix3::zeros(),
+            p_nt: Vector3::zeros(),
+            regressors_nt: vec![],
+            time_lag_s: vec![],
+            reference_yaw_rad: 0.0,
+        }),
+        model,
+        chosen,
+        candidates,
+        segments,
+        segments_total,
+        robust: RobustSummary {
+            enabled: options.robust,
+            method: if options.robust {
+                format!("Tukey biweight (c = {BIWEIGHT_C} σ̂) iterations, then rejection above {REJECT_AT} σ̂ (σ̂ = median |e| / 1.538)")
+            } else {
+                "off (plain least squares)".into()
+            },
+            scale_nt: run.scale_nt,
+            threshold_nt: run.scale_nt.map(|s| REJECT_AT * s),
+            rejected: run.rejected,
+            iterations: run.iterations,
+        },
+        excitation,
+        condition_number,
+        raw,
+        blocks: run.blocks.len(),
+        margin: options.margin,
+        samples_used: run.usable - run.rejected,
+        samples_skipped: skipped,
+        warnings,
+    })
+}
+
+fn check_options(o: &Options) -> Result<()> {
+    if !(o.lag_range_s.is_finite() && o.lag_range_s > 0.0 && o.lag_range_s <= 10.0) {
+        return Err(Error::invalid(format!(
+            "the lag search range must be between 0 and 10 s, got {}",
+            o.lag_range_s
+        )));
+    }
+    if let LagChoice::Fixed(v) = o.lag {
+        if !(v.is_finite() && v.abs() <= 60.0) {
+            return Err(Error::invalid(format!(
+                "a fixed time lag must be a finite number of seconds within ±60, got {v}"
+            )));
+        }
+    }
+    if let YawChoice::Fixed(v) = o.yaw {
+        if !v.is_finite() {
+            return Err(Error::invalid("a fixed reference rotation must be finite"));
+        }
+    }
+    if !(o.margin.is_finite() && o.margin >= 0.0) {
+        return Err(Error::invalid(format!(
+            "the selection margin must be ≥ 0, got {}",
+            o.margin
+        )));
+    }
+    Ok(())
+}
+
+fn check_lengths(input: &Input<'_>) -> Result<()> {
+    let log = input.log;
+    let n = log.len();
+    if log.q_ned_from_body.len() != n || log.time_s.len() != n {
+        return Err(Error::invalid(format!(
+            "{}: {} magnetometer samples but {} attitudes and {} times; every sample needs one of each",
+            input.name,
+            n,
+            log.q_ned_from_body.len(),
+            log.time_s.len()
+        )));
+    }
+    if let Reference::PerSample(r) = input.reference {
+        if r.len() != n {
+            return Err(Error::invalid(format!(
+                "{}: {n} magnetometer samples but {} reference vectors",
+                input.name,
+                r.len()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The regressor names of the configuration.
+fn regressor_set(inputs: &[Input<'_>], choice: &RegressorChoice) -> Result<Vec<String>> {
+    let has = |name: &str| {
+        inputs.iter().all(|i| {
+            i.log
+                .regressors
+                .iter()
+                .any(|r| r.name == name && r.values.len() == i.log.len())
+        })
+    };
+    let varies = |name: &str| {
+        inputs.iter().any(|i| {
+            i.log.regressors.iter().any(|r| {
+                r.name == name && {
+                    let mut it = r.values.iter().filter(|v| v.is_finite());
+                    match it.next() {
+                        Some(first) => it.any(|v| v != first),
+                        None => false,
+                    }
+                }
+            })
+        })
+    };
+    let names: Vec<String> = match choice {
+        RegressorChoice::None => vec![],
+        RegressorChoice::Auto => AUTO_REGRESSORS
+            .iter()
+            .filter(|n| has(n) && varies(n))
+            .map(|n| n.to_string())
+            .collect(),
+        RegressorChoice::Named(list) => {
+            for n in list {
+                if !has(n) {
+                    let available: Vec<String> = inputs
+                        .iter()
+                        .flat_map(|i| i.log.regressors.iter().map(|r| r.name.clone()))
+                        .collect::<std::collections::BTreeSet<_>>()
+                        .into_iter()
+                        .collect();
+                    return Err(Error::invalid(format!(
+                        "the regressor '{n}' is not in {}; available: {}",
+                        if inputs.len() == 1 {
+                            "the log".to_string()
+                        } else {
+                            "every log".to_string()
+                        },
+                        if available.is_empty() {
+                            "none".to_string()
+                        } else {
+                            available.join(", ")
+                        }
+                    )));
+                }
+            }
+            let mut v: Vec<String> = Vec::new();
+            for n in list {
+                if !v.contains(n) {
+                    v.push(n.clone());
+                }
+            }
+            v
+        }
+    };
+    if names.len() > MAX_REGRESSORS {
+        return Err(Error::invalid(format!(
+            "{} regressors were named; at most {MAX_REGRESSORS} can be fitted together",
+            names.len()
+        )));
+    }
+    Ok(names)
+}
+
+/// Regressor subsets of the candidates: none, each alone, all (named regressors: only all).
+fn regressor_subsets(m: usize, choice: &RegressorChoice) -> Vec<Vec<usize>> {
+    let all: Vec<usize> = (0..m).collect();
+    if m == 0 {
+        return vec![vec![]];
+    }
+    if matches!(choice, RegressorChoice::Named(_)) {
+        return vec![all];
+    }
+    let mut out = vec![vec![]];
+    if m > 1 {
+        out.extend((0..m).map(|j| vec![j]));
+    }
+    out.push(all);
+    out
+}
+
+/// Excitation, mean field and regressor spreads of a configuration's final statistics.
+fn summaries(run: &ConfigRun, m: usize, fit_options: &FitOptions) -> (Excitation, f64, Vec<f64>) {
+    let mut n = 0.0;
+    let mut s_d = Vector3::zeros();
+    let mut s_dd = Matrix3::zeros();
+    let mut s_r = [0.0; MAX_REGRESSORS];
+    let mut s_rr = [0.0; MAX_REGRESSORS];
+    let mut yy = 0.0;
+    for b in &run.blocks {
+        n += b.n;
+        s_d += b.s_d;
+        s_dd += b.s_dd;
+        for j in 0..m {
+            s_r[j] += b.szz(3, 4 + j);
+            s_rr[j] += b.szz(4 + j, 4 + j);
+        }
+        yy += b.syy[0][0];
+    }
+    let excitation = excitation_from_moments(n, &s_d, &s_dd, fit_options);
+    let f_nt = (yy / n.max(1.0)).sqrt();
+    let reg_std = (0..m)
+        .map(|j| {
+            let mean = s_r[j] / n.max(1.0);
+            (s_rr[j] / n.max(1.0) - mean * mean).max(0.0).sqrt()
+        })
+        .collect();
+    (excitation, f_nt, reg_std)
+}
+
+fn describe(
+    s: &Solved,
+    run: &ConfigRun,
+    names: &[String],
+    fit: Option<Scores>,
+    validation: Option<Scores>,
+) -> Candidate {
+    let regs: Vec<String> = s
+        .spec
+        .regressors
+        .iter()
+        .map(|&j| names[j].clone())
+        .collect();
+    let mut id = s.spec.rung.name().to_string();
+    for r in &regs {
+        id.push('+');
+        id.push_str(r);
+    }
+    if s.spec.lag {
+        id.push_str("+lag");
+    } else if run.ev.lag_s.iter().any(|&v| v != 0.0) {
+        id.push_str(&format!("+lag{:.3}s", run.ev.lag_s[0]));
+    }
+    if s.spec.yaw {
+        id.push_str("+yaw");
+    }
+    let time_lags_s: Vec<f64> = match &s.params {
+        Some(p) => run
+            .ev
+            .lag_s
+            .iter()
+            .zip(&p.d_lag_s)
+            .map(|(a, b)| a + b)
+            .collect(),
+        None => run.ev.lag_s.clone(),
+    };
+    let model = match (&s.physical, &s.params) {
+        (Some((a, h, k)), Some(p)) => a.try_inverse().map(|l| Model {
+            rung: s.spec.rung,
+            a_sm: *a,
+            h_p_nt: *h,
+            l,
+            regressors: regs
+                .iter()
+                .zip(k)
+                .map(|(name, kj)| RegressorTerm {
+                    name: name.clone(),
+                    unit: regressor_unit(name).to_string(),
+                    coefficients_nt: [kj.x, kj.y, kj.z],
+                })
+                .collect(),
+            time_lag_s: time_lags_s.first().copied().unwrap_or(0.0),
+            reference_yaw_rad: run.ev.yaw_rad + p.d_yaw_rad,
+        }),
+        _ => None,
+    };
+    let (verdict, reason) = match (&s.problem, s.validated) {
+        (Some(p), _) => (Verdict::NotDetermined, p.clone()),
+        (None, true) => (Verdict::Determined, "determined and validated".to_string()),
+        (None, false) => (
+            Verdict::NotValidated,
+            "determined, but too few samples or blocks to cross-validate it".to_string(),
+        ),
+    };
+    Candidate {
+        id,
+        rung: s.spec.rung,
+        regressors: regs,
+        lag: s.spec.lag,
+        yaw: s.spec.yaw,
+        unknowns: s.design.len(),
+        model,
+        time_lags_s,
+        errors: s.errors.clone(),
+        fit,
+        validation,
+        verdict,
+        reason,
+    }
+}
+
+/// The chosen index: the simplest validated candidate within the margin of the best, or when
+/// nothing could be validated, the simplest determined candidate.
+fn select(all: &[(usize, Solved, Candidate)], margin: f64) -> Option<usize> {
+    let key = |c: &Candidate| (c.unknowns, c.lag, c.yaw, c.rung, c.regressors.len());
+    let validated: Vec<usize> = (0..all.len())
+        .filter(|&i| all[i].2.verdict == Verdict::Determined && all[i].2.validation.is_some())
+        .collect();
+    if let Some(best) = validated
+        .iter()
+        .map(|&i| all[i].2.validation.unwrap().vector_rms_nt)
+        .min_by(f64::total_cmp)
+    {
+        let limit = best * (1.0 + margin);
+        return validated
+            .into_iter()
+            .filter(|&i| all[i].2.validation.unwrap().vector_rms_nt <= limit)
+            .min_by(|&a, &b| key(&all[a].2).cmp(&key(&all[b].2)));
+    }
+    (0..all.len())
+        .filter(|&i| all[i].2.verdict == Verdict::NotValidated)
+        .min_by(|&a, &b| key(&all[a].2).cmp(&key(&all[b].2)))
+}
+
+/// The refusal when no candidate is determined: the reason of the simplest one.
+fn refusal(all: &[(usize, Solved, Candidate)]) -> Error {
+    let simplest = all
+        .iter()
+        .min_by_key(|(_, _, c)| (c.unknowns, c.lag, c.yaw, c.rung));
+    match simplest {
+        Some((_, _, c)) => {
+            let kind = if c.reason.starts_with("insufficient excitation") {
+                ErrorKind::InsufficientExcitation
+            } else {
+                ErrorKind::Singular
+            };
+            let what = if all.iter().all(|(_, _, x)| x.rung == c.rung) {
+                format!("the {} model", c.rung.name())
+            } else {
+                "not even the offsets".to_string()
+            };
+            Error::new(
+                kind,
+                format!(
+                    "{what} can be determined from these data ({}): {}",
+                    c.id, c.reason
+                ),
+            )
+        }
+        None => Error::new(
+            ErrorKind::TooFewSamples,
+            "no candidate model could be fitted",
+        ),
+    }
+}
+
+fn no_usable(inputs: &[Input<'_>], total: usize) -> Error {
+    let names: Vec<&str> = inputs.iter().map(|i| i.name).collect();
+    Error::new(
+        ErrorKind::TooFewSamples,
+        format!(
+            "no usable sample in {} ({total} samples): every sample lacks a finite magnetometer, attitude, reference or regressor value; check the column mapping and the reference",
+            names.join(", ")
+        ),
+    )
+}

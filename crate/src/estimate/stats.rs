@@ -1,0 +1,348 @@
+//! Sufficient statistics of the inverse-form least squares, accumulated per contiguous block.
+//!
+//! For one configuration (a regressor set `R` of `m` regressors, a lag `τ_ℓ` per input, a
+//! reference rotation `ψ`) every usable sample `k` gives
+//!
+//! ```text
+//! z_k  = [H_o,k − c; 1; r_k − c_r]                  (d = 4 + m regressors of the model)
+//! y0_k = C_bn(t_k + τ) R_D(ψ) H_n,k                  (the reference in the body frame)
+//! y1_k = ∂y0/∂τ = −ω_b × y0                          (ω_b the body rate of the slerp interval)
+//! y2_k = ∂y0/∂ψ = C_bn(t_k + τ) (d̂ × R_D(ψ) H_n,k)    (d̂ the down axis)
+//! ```
+//!
+//! and a block keeps `Σ w z zᵀ`, `Σ w y_q zᵀ` and `Σ w y_qᵀ y_r` (`w` the robust weight), from
+//! which the normal equations of every candidate model follow exactly (see `design`). Memory per
+//! block is a few hundred numbers, independent of the number of samples. The centres `c`, `c_r`
+//! (the first usable sample) only condition the sums; they cancel from the parameters.
+
+use crate::fit::Reference;
+use crate::log::Log;
+use crate::model::{gap_limit_s, rotate_about_down};
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// The most regressors one configuration carries.
+pub const MAX_REGRESSORS: usize = 8;
+/// The largest `z` dimension.
+pub const MAX_D: usize = 4 + MAX_REGRESSORS;
+/// Magnetometer components at or above this size (1 T) are no reading.
+const IMPLAUSIBLE_NT: f64 = 1e9;
+
+/// One log prepared for a configuration: the columns it needs and its lag.
+pub struct InputView<'a> {
+    pub log: &'a Log,
+    pub reference: Reference<'a>,
+    /// Regressor columns in the configuration's order.
+    pub regressors: Vec<&'a [f64]>,
+    pub gap_s: f64,
+}
+
+impl<'a> InputView<'a> {
+    pub fn new(log: &'a Log, reference: Reference<'a>, regressors: Vec<&'a [f64]>) -> Self {
+        InputView {
+            log,
+            reference,
+            regressors,
+            gap_s: gap_limit_s(&log.time_s),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.log.len()
+    }
+}
+
+/// Everything the estimator needs of one sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    pub z: [f64; MAX_D],
+    pub y: [Vector3<f64>; 3],
+    /// The down axis in the body frame at `t + τ` (for heading errors).
+    pub down_body: Vector3<f64>,
+    /// `|H_n|`.
+    pub f_nt: f64,
+    /// The unit reference direction in the body frame.
+    pub dir: Vector3<f64>,
+    /// The raw magnetometer, nT.
+    pub h_nt: Vector3<f64>,
+}
+
+/// How a configuration evaluates samples.
+#[derive(Debug, Clone)]
+pub struct Evaluator {
+    pub d: usize,
+    /// The shift of the direction moments (the first usable sample's direction).
+    pub dir_shift: Vector3<f64>,
+    pub centre_nt: Vector3<f64>,
+    pub centre_r: [f64; MAX_REGRESSORS],
+    /// Per input.
+    pub lag_s: Vec<f64>,
+    pub yaw_rad: f64,
+    /// Whether `y1` and `y2` are needed.
+    pub want_lag_derivative: bool,
+    pub want_yaw_derivative: bool,
+}
+
+impl Evaluator {
+    /// The sample `k` of input `i`, or `None` when it is not usable (non-finite or implausible
+    /// values, no reference, or an attitude at `t + τ` outside the log or inside a gap).
+    #[inline]
+    pub fn sample(&self, input: &InputView<'_>, i: usize, k: usize) -> Option<Sample> {
+        let log = input.log;
+        let h = log.mag_body_nt[k];
+        if !h.iter().all(|v| v.is_finite() && v.abs() < IMPLAUSIBLE_NT) {
+            return None;
+        }
+        let n = input.reference.at(k);
+        let f_nt = n.norm();
+        if !(f_nt.is_finite() && f_nt > 0.0 && f_nt < IMPLAUSIBLE_NT) {
+            return None;
+        }
+        let m = self.d - 4;
+        let mut z = [0.0; MAX_D];
+        for j in 0..m {
+            let r = input.regressors[j][k];
+            if !r.is_finite() {
+                return None;
+            }
+            z[4 + j] = r - self.centre_r[j];
+        }
+        let dh = h - self.centre_nt;
+        z[0] = dh.x;
+        z[1] = dh.y;
+        z[2] = dh.z;
+        z[3] = 1.0;
+        let (q, omega_body) = attitude_at(input, k, self.lag_s[i], self.want_lag_derivative)?;
+        if !q.coords.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let n_used = rotate_about_down(&n, self.yaw_rad);
+        let y0 = q.inverse_transform_vector(&n_used);
+        let y1 = if self.want_lag_derivative {
+            -omega_body.cross(&y0)
+        } else {
+            Vector3::zeros()
+        };
+        let y2 = if self.want_yaw_derivative {
+            q.inverse_transform_vector(&Vector3::new(-n_used.y, n_used.x, 0.0))
+        } else {
+            Vector3::zeros()
+        };
+        Some(Sample {
+            z,
+            y: [y0, y1, y2],
+            down_body: q.inverse_transform_vector(&Vector3::z()),
+            f_nt,
+            dir: y0 / f_nt,
+            h_nt: h,
+        })
+    }
+}
+
+/// The attitude at `t_k + lag_s` (slerp in the log's attitude sequence) and, when asked, the
+/// body-frame angular rate of the interpolation interval (the mean of the two neighbouring
+/// intervals when `t_k + lag_s` falls on a sample).
+#[inline]
+fn attitude_at(
+    input: &InputView<'_>,
+    k: usize,
+    lag_s: f64,
+    want_rate: bool,
+) -> Option<(UnitQuaternion<f64>, Vector3<f64>)> {
+    let t = &input.log.time_s;
+    let q = &input.log.q_ned_from_body;
+    let n = t.len().min(q.len());
+    let rate = |j: usize| -> Option<Vector3<f64>> {
+        if j + 1 >= n {
+            return None;
+        }
+        let dt = t[j + 1] - t[j];
+        if !(dt > 0.0) || dt > input.gap_s {
+            return None;
+        }
+        Some(shortest(&(q[j].inverse() * q[j + 1])).scaled_axis() / dt)
+    };
+    if lag_s == 0.0 {
+        if !want_rate {
+            return Some((q[k], Vector3::zeros()));
+        }
+        let w = match (k.checked_sub(1).and_then(rate), rate(k)) {
+            (Some(a), Some(b)) => (a + b) * 0.5,
+            (Some(a), None) => a,
+            (None, Some(b)) => b,
+            (None, None) => Vector3::zeros(),
+        };
+        return Some((q[k], w));
+    }
+    let target = t[k] + lag_s;
+    let mut j = k;
+    if lag_s > 0.0 {
+        while j + 1 < n && t[j + 1] < target {
+            j += 1;
+        }
+    } else {
+        while j > 0 && t[j] > target {
+            j -= 1;
+        }
+    }
+    if j + 1 >= n || t[j] > target || t[j + 1] < target {
+        return None;
+    }
+    let dt = t[j + 1] - t[j];
+    if !(dt > 0.0) || dt > input.gap_s {
+        return None;
+    }
+    let rel = shortest(&(q[j].inverse() * q[j + 1]));
+    let axis = rel.scaled_axis();
+    let u = (target - t[j]) / dt;
+    let at = q[j] * UnitQuaternion::from_scaled_axis(axis * u);
+    Some((at, axis / dt))
+}
+
+#[inline]
+fn shortest(q: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+    if q.w < 0.0 {
+        UnitQuaternion::new_unchecked(-q.into_inner())
+    } else {
+        *q
+    }
+}
+
+/// The sums of one contiguous block of one input.
+#[derive(Debug, Clone)]
+pub struct BlockStats {
+    pub input: usize,
+    /// Sample index range `[start, end)` in the input.
+    pub start: usize,
+    pub end: usize,
+    pub d: usize,
+    /// Σ w.
+    pub n: f64,
+    /// Usable samples, whatever their weight.
+    pub usable: usize,
+    /// Σ w z zᵀ, row-major `d × d`.
+    pub szz: Vec<f64>,
+    /// Σ w y_q zᵀ for q = 0, 1, 2: `3 × 3 × d`, index `(q * 3 + a) * d + p`.
+    pub syz: Vec<f64>,
+    /// Σ w y_qᵀ y_r.
+    pub syy: [[f64; 3]; 3],
+    /// Shifted moments of the unit reference direction (for the excitation measure).
+    pub dir_shift: Vector3<f64>,
+    pub s_d: Vector3<f64>,
+    pub s_dd: nalgebra::Matrix3<f64>,
+}
+
+impl BlockStats {
+    pub fn new(input: usize, start: usize, end: usize, d: usize, dir_shift: Vector3<f64>) -> Self {
+        BlockStats {
+            input,
+            start,
+            end,
+            d,
+            n: 0.0,
+            usable: 0,
+            szz: vec![0.0; d * d],
+            syz: vec![0.0; 9 * d],
+            syy: [[0.0; 3]; 3],
+            dir_shift,
+            s_d: Vector3::zeros(),
+            s_dd: nalgebra::Matrix3::zeros(),
+        }
+    }
+
+    #[inline]
+    pub fn szz(&self, p: usize, r: usize) -> f64 {
+        self.szz[p * self.d + r]
+    }
+
+    #[inline]
+    pub fn syz(&self, q: usize, a: usize, p: usize) -> f64 {
+        self.syz[(q * 3 + a) * self.d + p]
+    }
+
+    /// Adds one sample with weight `w` (`yq` says how many responses are needed).
+    #[inline]
+    pub fn add(&mut self, s: &Sample, w: f64, yq: usize) {
+        self.usable += 1;
+        if w <= 0.0 {
+            return;
+        }
+        let d = self.d;
+        self.n += w;
+        for p in 0..d {
+            let wz = w * s.z[p];
+            let row = &mut self.szz[p * d..p * d + d];
+            for r in p..d {
+                row[r] += wz * s.z[r];
+            }
+        }
+        for q in 0..yq {
+            let y = s.y[q];
+            for a in 0..3 {
+                let wy = w * y[a];
+                let row = &mut self.syz[(q * 3 + a) * d..(q * 3 + a) * d + d];
+                for p in 0..d {
+                    row[p] += wy * s.z[p];
+                }
+            }
+            for r in q..yq {
+                self.syy[q][r] += w * y.dot(&s.y[r]);
+            }
+        }
+        let dd = s.dir - self.dir_shift;
+        self.s_d += dd * w;
+        self.s_dd += dd * dd.transpose() * w;
+    }
+
+    /// Completes the symmetric halves after accumulation.
+    pub fn finish(&mut self) {
+        let d = self.d;
+        for p in 0..d {
+            for r in 0..p {
+                self.szz[p * d + r] = self.szz[r * d + p];
+            }
+        }
+        for q in 0..3 {
+            for r in 0..q {
+                self.syy[q][r] = self.syy[r][q];
+            }
+        }
+    }
+}
+
+/// Splits each input into contiguous blocks, about `total_blocks` over all inputs together
+/// (at least one per input), in proportion to their lengths.
+pub fn block_ranges(lengths: &[usize], total_blocks: usize) -> Vec<(usize, usize, usize)> {
+    let total: usize = lengths.iter().sum();
+    let mut out = Vec::new();
+    for (i, &n) in lengths.iter().enumerate() {
+        if n == 0 {
+            continue;
+        }
+        let share = (total_blocks as f64 * n as f64 / total.max(1) as f64).round() as usize;
+        let blocks = share.clamp(1, n);
+        for b in 0..blocks {
+            out.push((i, b * n / blocks, (b + 1) * n / blocks));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocks_cover_every_sample_once() {
+        let r = block_ranges(&[1000, 0, 10, 3], 10);
+        assert_eq!(r.iter().filter(|b| b.0 == 0).count(), 10);
+        assert_eq!(r.iter().filter(|b| b.0 == 2).count(), 1);
+        for i in [0usize, 2, 3] {
+            let mut next = 0;
+            for b in r.iter().filter(|b| b.0 == i) {
+                assert_eq!(b.1, next);
+                next = b.2;
+            }
+            assert_eq!(next, [1000, 0, 10, 3][i]);
+        }
+    }
+}
