@@ -13,3 +13,7 @@ for (const samples of [10_000, 100_000, 1_000_000]) {
   const perSecond = (r.samples_per_s / 1e6).toFixed(1);
   console.log(`fit wasm:   ${String(samples).padStart(8)} samples  best ${r.best_ms.toFixed(2).padStart(8)} ms  ${perSecond.padStart(6)} M samples/s`);
 }
+for (const samples of [10_000, 100_000, 1_000_000]) {
+  const r = glue.bench_estimate(samples, 3);
+  console.log(`estimate wasm (auto, lag, robust, 1 regressor): ${String(samples).padStart(8)} samples  best ${r.best_ms.toFixed(2).padStart(8)} ms  (target for 1e6: 172 ms)`);
+}

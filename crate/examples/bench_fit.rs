@@ -1,4 +1,5 @@
-//! Benchmark of the fit alone (prints numbers; not a test): 1e4, 1e5 and 1e6 samples.
+//! Benchmark of the plain twelve-parameter fit and of the estimator (auto selection, lag
+//! search, robust weights) (prints numbers; not a test): 1e4, 1e5 and 1e6 samples.
 //!
 //! Run with `cargo run --release --example bench_fit`. Targets: 1e6 samples in under 50 ms, and
 //! memory for the fit independent of N beyond the input arrays (the peak resident set is read from
@@ -44,6 +45,20 @@ fn main() {
         println!(
             "fit native: {samples:>8} samples  best {best:8.2} ms  {:6.1} M samples/s  peak-RSS growth during fit {growth}",
             samples as f64 / best / 1000.0
+        );
+    }
+    // The estimator's target: at most 4× the plain fit of 1e6 samples (43 ms → 172 ms).
+    for samples in [10_000usize, 100_000, 1_000_000] {
+        let before = peak_rss_kib();
+        let r = magcomp::pipeline::bench_estimate(samples, 3, &clock).expect("the flight fits");
+        let growth = match (before, peak_rss_kib()) {
+            (Some(b), Some(a)) => format!("{} KiB", a.saturating_sub(b)),
+            _ => "unknown".into(),
+        };
+        println!(
+            "estimate native (auto, lag, robust, 1 regressor): {samples:>8} samples  best {:8.2} ms  {:6.2} M samples/s  peak-RSS growth {growth}  (target for 1e6: 172 ms)",
+            r.best_ms,
+            r.samples_per_s / 1e6
         );
     }
 }

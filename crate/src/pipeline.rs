@@ -947,6 +947,46 @@ pub fn bench_fit(samples: usize, repeats: usize, now_ms: &dyn Fn() -> f64) -> Re
     })
 }
 
+/// Times the estimator (auto selection over the ladder, lag search, robust weights, one
+/// battery-current regressor) on a simulated flight of `samples` samples: tilted turns at
+/// 100 Hz with a 25 ms lag, current interference and 1 % spikes. Best of `repeats`.
+pub fn bench_estimate(
+    samples: usize,
+    repeats: usize,
+    now_ms: &dyn Fn() -> f64,
+) -> Result<BenchFit> {
+    let sim = simulate::simulate(&Scenario {
+        samples,
+        trajectory: Trajectory::YawTilt {
+            tilt_rad: 20f64.to_radians(),
+        },
+        time_lag_s: 0.025,
+        current_k_nt_per_a: Some(Vector3::new(12.0, -8.0, 25.0)),
+        spike_fraction: 0.01,
+        spike_nt: 3000.0,
+        ..Scenario::default()
+    });
+    let input = estimate::Input {
+        log: &sim.log,
+        reference: fit::Reference::Constant(sim.scenario.reference_ned_nt),
+        name: "bench",
+    };
+    let mut best_ms = f64::INFINITY;
+    for _ in 0..repeats.max(1) {
+        let t0 = now_ms();
+        let e = estimate::estimate(std::slice::from_ref(&input), &estimate::Options::default())?;
+        let elapsed = now_ms() - t0;
+        std::hint::black_box(e);
+        best_ms = best_ms.min(elapsed);
+    }
+    Ok(BenchFit {
+        samples,
+        repeats: repeats.max(1),
+        best_ms,
+        samples_per_s: samples as f64 / (best_ms / 1000.0),
+    })
+}
+
 /// The whole log, decimated for the page's time plot and window brush, before any fit.
 #[derive(Debug, Clone, Serialize)]
 pub struct Preview {

@@ -215,6 +215,13 @@ struct PreviewResult<'a> {
 
 /// Times the fit alone on `samples` simulated samples, best of `repeats`:
 /// `{ samples, repeats, best_ms, samples_per_s }`, timed with `performance.now()`.
+/// Times the estimator (auto, lag search, robust weights) on a simulated flight.
+#[wasm_bindgen]
+pub fn bench_estimate(samples: usize, repeats: usize) -> Result<JsValue, JsValue> {
+    let output = pipeline::bench_estimate(samples, repeats, &now_ms).map_err(|e| js_error(&e))?;
+    to_js(&output)
+}
+
 #[wasm_bindgen]
 pub fn bench_fit(samples: usize, repeats: usize) -> Result<JsValue, JsValue> {
     let output = pipeline::bench_fit(samples, repeats, &now_ms).map_err(|e| js_error(&e))?;

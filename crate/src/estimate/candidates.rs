@@ -120,7 +120,8 @@ pub fn solve_candidate(run: &ConfigRun, spec: &Spec, inputs: usize, judge: &Judg
     let sigma2 = out.rss / dof;
     let cov = &sol.n_inv * sigma2;
     let errors = param_errors(&out.design, &sol.x, &cov, run, inputs);
-    out.problem = judge_candidate(spec, &params, &errors, run, judge);
+    let rms_nt = (out.rss / all.count.max(1.0)).sqrt();
+    out.problem = judge_candidate(spec, &params, &errors, run, judge, rms_nt);
     out.errors = Some(errors);
     out.physical = Some(physical);
     out.params = Some(params);
@@ -184,6 +185,7 @@ fn judge_candidate(
     e: &ParamErrors,
     run: &ConfigRun,
     judge: &Judge<'_>,
+    rms_nt: f64,
 ) -> Option<String> {
     if spec.rung == Rung::Full && judge.excitation.lambda_min < judge.excitation.reject_below {
         return Some(excitation_message(judge.excitation, true));
@@ -195,7 +197,7 @@ fn judge_candidate(
         return Some(format!(
             "the data do not determine this form: standard errors up to {se_a:.3} in A_sm (limit {MAX_STD_ERROR_A_SM}) and {se_h:.0} nT in H_p (limit {:.0} nT, 2 % of F); {}",
             0.02 * f,
-            motion_hint(judge.excitation)
+            motion_hint(judge.excitation, rms_nt, f)
         ));
     }
     for (slot, se) in spec.regressors.iter().zip(&e.regressors_nt) {
@@ -237,13 +239,19 @@ fn judge_candidate(
     None
 }
 
-fn motion_hint(e: &Excitation) -> &'static str {
-    if e.eigenvalues[2] < 1e-3 {
-        "the attitude hardly changes; turn through all headings and tilt by ±10° or more"
+/// Why standard errors are large: too little motion, or a residual so large that the data do
+/// not follow the model at all.
+fn motion_hint(e: &Excitation, rms_nt: f64, f_nt: f64) -> String {
+    if e.lambda_min >= e.warn_below && rms_nt > 0.05 * f_nt {
+        format!(
+            "the attitudes vary enough, but the residual is {rms_nt:.0} nT RMS: the magnetometer does not follow the attitude and reference as this model says (check the magnetometer's mapping, units and mounting rotation, or add the interference regressor it lacks)"
+        )
+    } else if e.eigenvalues[2] < 1e-3 {
+        "the attitude hardly changes; turn through all headings and tilt by ±10° or more".into()
     } else if e.eigenvalues[1] > 20.0 * e.lambda_min.max(1e-12) {
-        "the attitudes rotate about nearly one axis; add pitch and roll while turning"
+        "the attitudes rotate about nearly one axis; add pitch and roll while turning".into()
     } else {
-        "more varied attitudes (all headings, ±10° or more of tilt) would determine it"
+        "more varied attitudes (all headings, ±10° or more of tilt) would determine it".into()
     }
 }
 
