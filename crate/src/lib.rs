@@ -35,6 +35,7 @@
 //! - [`decompose`]: the polar split of `A_sm` into soft iron and misalignment.
 //! - [`ellipsoid`]: the scalar (ellipsoid) baseline.
 //! - [`simulate`]: deterministic synthetic logs with known truth.
+//! - [`geodetic`]: the WGS84 position type shared by the readers and IGRF.
 //! - [`log`]: the input representation and the file readers.
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
 //! - [`series`]: decimated plot series; [`report`]: the JSON report.
@@ -46,6 +47,7 @@ pub mod decompose;
 pub mod ellipsoid;
 pub mod error;
 pub mod fit;
+pub mod geodetic;
 pub mod igrf;
 pub mod log;
 pub mod pipeline;

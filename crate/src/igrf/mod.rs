@@ -67,7 +67,7 @@ pub use time::{decimal_year_from_unix_s, format_utc, parse_utc, unix_s_from_deci
 pub use track::{b_ned_track, b_ned_track_with, TrackOptions};
 
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
-use crate::log::Geodetic;
+use crate::geodetic::Geodetic;
 use coefficients::{index, Segment, NCOEF, NMAX};
 use nalgebra::Vector3;
 

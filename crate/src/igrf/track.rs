@@ -33,7 +33,7 @@
 
 use super::{check_date, check_position, Ecef, IgrfEpoch, MODEL_NAME};
 use crate::error::{Error, Parsed, Result, Warning};
-use crate::log::Geodetic;
+use crate::geodetic::Geodetic;
 use nalgebra::Vector3;
 
 /// A bound on the operator norm of the field's spatial gradient `∂B_i/∂x_j`, nT/m, for radii

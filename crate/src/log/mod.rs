@@ -48,14 +48,8 @@ pub mod units;
 
 pub use inspect::Inspection;
 
-/// A geodetic WGS84 position.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Geodetic {
-    pub lat_rad: f64,
-    pub lon_rad: f64,
-    /// Height above the WGS84 ellipsoid.
-    pub height_m: f64,
-}
+/// The geodetic position type, kept here under its old path for compatibility.
+pub use crate::geodetic::Geodetic;
 
 /// An extra interference regressor sampled at the magnetometer times (battery current, throttle).
 #[derive(Debug, Clone, PartialEq)]

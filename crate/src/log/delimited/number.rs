@@ -1,0 +1,277 @@
+//! Number parsing for delimited text: the exact fast path the row parser uses, and the slow
+//! path for cells that need trimming, quotes or a decimal comma.
+//!
+//! [`parse_number`] reads a decimal at a byte offset without allocating. Short decimals (at most
+//! 16 integer and 8 fraction digits, no exponent) go through a SWAR path that converts eight
+//! digits per step; everything else through a scalar loop. Both are exact: the Clinger fast path
+//! (mantissa ≤ 2⁵³, |exponent| ≤ 22, so one correctly rounded IEEE multiplication or division
+//! gives the correctly rounded result) is taken only when it applies, and every other number goes
+//! to the standard library's `str::parse::<f64>` (correctly rounded). The tests below check the
+//! paths against `str::parse` and against each other.
+//!
+//! Reference: W. D. Clinger, *How to read floating point numbers accurately*, PLDI 1990.
+
+/// Parse a cell as a number the slow way: trimmed, unquoted, decimal comma allowed.
+pub fn parse_cell(text: &str, decimal_comma: bool) -> Option<f64> {
+    let t = text.trim().trim_matches('"').trim();
+    if t.is_empty() {
+        return None;
+    }
+    if let Ok(v) = t.parse::<f64>() {
+        return Some(v);
+    }
+    if decimal_comma && t.contains(',') {
+        return t.replace(',', ".").parse::<f64>().ok();
+    }
+    None
+}
+
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// Parse a decimal number at `bytes[i..]`, returning the value and the index after it.
+///
+/// Exact: the Clinger fast path is taken only when the decimal mantissa is at most 2⁵³ and the
+/// power of ten at most 22 in magnitude (both exactly representable, so one IEEE operation gives
+/// the correctly rounded result); everything else goes to `str::parse::<f64>`. Returns `None` when
+/// no number starts at `i`.
+#[inline]
+pub fn parse_number(bytes: &[u8], i: usize) -> Option<(f64, usize)> {
+    if i + 24 <= bytes.len() {
+        if let Some(r) = parse_number_swar(bytes, i) {
+            return Some(r);
+        }
+    }
+    parse_number_scalar(bytes, i)
+}
+
+/// Up to eight ASCII digits at `bytes[i..i + 8]`: their value and count (SWAR, no loop).
+#[inline(always)]
+fn eight_digits(bytes: &[u8], i: usize) -> (u64, usize) {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&bytes[i..i + 8]);
+    let chunk = u64::from_le_bytes(a);
+    let sub = chunk.wrapping_sub(0x3030_3030_3030_3030);
+    // A byte is a digit when (b − '0') < 10; borrows and carries only move towards later bytes,
+    // which lie after the first non-digit and are masked off.
+    let nondigit = (sub | sub.wrapping_add(0x7676_7676_7676_7676)) & 0x8080_8080_8080_8080;
+    let count = (nondigit.trailing_zeros() / 8) as usize;
+    if count == 0 {
+        return (0, 0);
+    }
+    // Keep the digits and move them to the high bytes, so leading bytes are zeros.
+    let v = sub << (8 * (8 - count));
+    let v = v.wrapping_mul(10).wrapping_add(v >> 8);
+    let v = ((v & 0x0000_00FF_0000_00FF)
+        .wrapping_mul(100 + (1_000_000 << 32))
+        .wrapping_add(((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32))))
+        >> 32;
+    (v, count)
+}
+
+const POW10_U64: [u64; 9] = [
+    1,
+    10,
+    100,
+    1000,
+    10_000,
+    100_000,
+    1_000_000,
+    10_000_000,
+    100_000_000,
+];
+
+/// The fast path for short decimals (at most 16 integer and 8 fraction digits, no exponent):
+/// `None` hands the number to the scalar parser.
+#[inline(always)]
+fn parse_number_swar(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
+    while bytes[i] == b' ' {
+        i += 1;
+        if i + 24 > bytes.len() {
+            return None;
+        }
+    }
+    let neg = bytes[i] == b'-';
+    if neg || bytes[i] == b'+' {
+        i += 1;
+    }
+    let (mut mant, n1) = eight_digits(bytes, i);
+    i += n1;
+    let mut digits = n1;
+    if n1 == 8 {
+        let (m2, n2) = eight_digits(bytes, i);
+        if n2 == 8 {
+            return None;
+        }
+        mant = mant.checked_mul(POW10_U64[n2])?.checked_add(m2)?;
+        i += n2;
+        digits += n2;
+    }
+    let mut exp = 0i32;
+    if bytes[i] == b'.' {
+        let (f, nf) = eight_digits(bytes, i + 1);
+        if nf == 8 {
+            return None;
+        }
+        mant = mant.checked_mul(POW10_U64[nf])?.checked_add(f)?;
+        digits += nf;
+        exp = -(nf as i32);
+        i += 1 + nf;
+    }
+    if digits == 0 || bytes[i] == b'e' || bytes[i] == b'E' || mant > (1u64 << 53) {
+        return None;
+    }
+    // exp is 0 or −(fraction digits); 10^0 = 1 keeps the path branch-free, and the sign is
+    // applied by a multiplication with ±1.
+    let v = mant as f64 / POW10[(-exp) as usize];
+    let sign = f64::from_bits(((neg as u64) << 63) | 1.0f64.to_bits());
+    Some((v * sign, i))
+}
+
+/// The general scalar parser (any length, exponents), exact like [`parse_number`].
+#[inline]
+fn parse_number_scalar(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
+    let n = bytes.len();
+    while i < n && bytes[i] == b' ' {
+        i += 1;
+    }
+    let start = i;
+    let mut neg = false;
+    if i < n && (bytes[i] == b'-' || bytes[i] == b'+') {
+        neg = bytes[i] == b'-';
+        i += 1;
+    }
+    let mut mant: u64 = 0;
+    let mut digits = 0u32;
+    let mut exp: i32 = 0;
+    while i < n {
+        let d = bytes[i].wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        mant = mant.wrapping_mul(10).wrapping_add(d as u64);
+        digits += 1;
+        i += 1;
+    }
+    let int_digits = digits;
+    if i < n && bytes[i] == b'.' {
+        i += 1;
+        while i < n {
+            let d = bytes[i].wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            mant = mant.wrapping_mul(10).wrapping_add(d as u64);
+            digits += 1;
+            exp -= 1;
+            i += 1;
+        }
+    }
+    if digits == 0 {
+        return None;
+    }
+    let _ = int_digits;
+    if i < n && (bytes[i] == b'e' || bytes[i] == b'E') {
+        let mut j = i + 1;
+        let mut eneg = false;
+        if j < n && (bytes[j] == b'-' || bytes[j] == b'+') {
+            eneg = bytes[j] == b'-';
+            j += 1;
+        }
+        let mut e: i32 = 0;
+        let estart = j;
+        while j < n && bytes[j].is_ascii_digit() {
+            if e < 100_000 {
+                e = e * 10 + (bytes[j] - b'0') as i32;
+            }
+            j += 1;
+        }
+        if j == estart {
+            return None;
+        }
+        exp += if eneg { -e } else { e };
+        i = j;
+    }
+    if digits <= 19 && mant <= (1u64 << 53) && (-22..=22).contains(&exp) {
+        let m = mant as f64;
+        let v = if exp < 0 {
+            m / POW10[(-exp) as usize]
+        } else {
+            m * POW10[exp as usize]
+        };
+        return Some((if neg { -v } else { v }, i));
+    }
+    let text = std::str::from_utf8(&bytes[start..i]).ok()?;
+    text.parse::<f64>().ok().map(|v| (v, i))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_exact() {
+        let cases = [
+            "0",
+            "1",
+            "-1",
+            "3.14159",
+            "-0.000123",
+            "1e10",
+            "1.5E-7",
+            "123456789012345678",
+            "1234567890123456789012",
+            "0.1",
+            "2.2250738585072014e-308",
+            "1.7976931348623157e308",
+            "+5.",
+            ".5",
+            "48469.4",
+            "-33265.9",
+            "9007199254740993",
+        ];
+        for c in cases {
+            let (v, end) = parse_number(c.as_bytes(), 0).unwrap();
+            assert_eq!(end, c.len(), "{c}");
+            assert_eq!(v, c.parse::<f64>().unwrap(), "{c}");
+        }
+        assert!(parse_number(b"-", 0).is_none());
+        assert!(parse_number(b"abc", 0).is_none());
+        assert!(parse_number(b"1e", 0).is_none());
+    }
+
+    #[test]
+    fn swar_matches_scalar() {
+        let mut x: u64 = 12345;
+        for _ in 0..20000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let int_digits = (x % 22) as usize;
+            let frac_digits = ((x >> 8) % 10) as usize;
+            let mut t = String::new();
+            if x & (1 << 20) != 0 {
+                t.push('-');
+            }
+            for k in 0..int_digits {
+                t.push((b'0' + ((x >> (k * 3 % 60)) % 10) as u8) as char);
+            }
+            if frac_digits > 0 || int_digits == 0 {
+                t.push('.');
+                for k in 0..frac_digits.max(1) {
+                    t.push((b'0' + ((x >> (k * 5 % 59)) % 10) as u8) as char);
+                }
+            }
+            let padded = format!("{t},1.5,2.25,3,4,5,6,7,8,9,10");
+            let got = parse_number(padded.as_bytes(), 0);
+            let want = parse_number_scalar(padded.as_bytes(), 0);
+            assert_eq!(got, want, "{t}");
+            if let Some((v, end)) = got {
+                assert_eq!(end, t.len(), "{t}");
+                assert_eq!(v, t.parse::<f64>().unwrap(), "{t}");
+            }
+        }
+    }
+}
