@@ -38,6 +38,7 @@
 //! - [`geodetic`]: the WGS84 position type shared by the readers and IGRF.
 //! - [`log`]: the input representation and the file readers.
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
+//! - [`inspect_igrf`]: the inspection's comparison with the field the site should have.
 //! - [`series`]: decimated plot series; [`report`]: the JSON report.
 //! - [`pipeline`]: the operations the CLI and the page share.
 
@@ -49,6 +50,7 @@ pub mod error;
 pub mod fit;
 pub mod geodetic;
 pub mod igrf;
+pub mod inspect_igrf;
 pub mod log;
 pub mod pipeline;
 pub mod reference;

@@ -566,13 +566,16 @@ pub fn igrf(req: &IgrfRequest) -> Result<crate::igrf::IgrfReport> {
     crate::igrf::igrf_report(req.lat_deg, req.lon_deg, req.height_m, &req.time)
 }
 
-/// Describes what a file contains (the readers' inspection).
+/// Describes what a file contains (the readers' inspection) and compares the measured field with
+/// the one the site should have (IGRF-14, see [`crate::inspect_igrf`]).
 pub fn inspect(
     bytes: &[u8],
     file_name: &str,
     read: &ReadOptions,
 ) -> Result<Parsed<log::Inspection>> {
-    log::inspect(bytes, file_name, read)
+    let mut parsed = log::inspect(bytes, file_name, read)?;
+    crate::inspect_igrf::compare(&mut parsed.value);
+    Ok(parsed)
 }
 
 /// Timing of [`bench_fit`].

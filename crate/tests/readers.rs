@@ -867,7 +867,7 @@ fn real_ulog_cubeorange() {
     let Some(bytes) = shared("ulog/sample_log_small.ulg") else {
         return;
     };
-    let ins = magcomp::log::inspect(&bytes, "sample_log_small.ulg", &opts())
+    let ins = magcomp::pipeline::inspect(&bytes, "sample_log_small.ulg", &opts())
         .unwrap()
         .value;
     assert_eq!(stream_count(&ins, "vehicle_magnetometer:0"), 319);
@@ -916,7 +916,7 @@ fn real_ulog_cubeorange() {
 #[test]
 fn real_dataflash_files() {
     if let Some(bytes) = shared("dataflash/sample_ac364.bin") {
-        let ins = magcomp::log::inspect(&bytes, "sample_ac364.bin", &opts())
+        let ins = magcomp::pipeline::inspect(&bytes, "sample_ac364.bin", &opts())
             .unwrap()
             .value;
         for (name, count) in [
@@ -957,7 +957,7 @@ fn real_dataflash_files() {
         assert!(worst.to_degrees() < 3.0, "{}", worst.to_degrees());
     }
     if let Some(bytes) = shared("dataflash/test.BIN") {
-        let ins = magcomp::log::inspect(&bytes, "test.BIN", &opts())
+        let ins = magcomp::pipeline::inspect(&bytes, "test.BIN", &opts())
             .unwrap()
             .value;
         for (name, count) in [("MAG", 8), ("MAG2", 8), ("MAG3", 8), ("PARM", 809)] {

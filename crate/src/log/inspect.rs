@@ -6,7 +6,9 @@
 //! median intensity, inclination and declination. A magnetometer whose mounting (orientation)
 //! does not match the attitude shows up here as an inclination far from the site's (for example
 //! −8° where the geomagnetic field dips +75°) and as a large spread of the NED components while
-//! the vehicle turns.
+//! the vehicle turns. The comparison with the field the site should have (IGRF-14, or a dipole
+//! without a date) is made above the readers, in [`crate::inspect_igrf`], which fills
+//! [`Inspection::igrf`] and the notes; this module only measures.
 
 use std::collections::BTreeMap;
 
@@ -67,6 +69,10 @@ pub struct LogSummary {
     pub has_position: bool,
     pub has_utc: bool,
     pub utc_start: Option<String>,
+    /// The first UTC of the log as Unix seconds, when it has absolute time.
+    pub utc_start_unix_s: Option<f64>,
+    /// The first position of the log, when it has one.
+    pub first_position: Option<PositionSummary>,
     pub regressors: Vec<String>,
     pub provenance: Vec<String>,
 }
@@ -94,7 +100,8 @@ pub struct Inspection {
     /// Binary logs whose onboard calibration was undone: the same log with it kept, i.e. the
     /// field as the firmware saw it.
     pub onboard_calibrated_log: Option<LogSummary>,
-    /// IGRF-14 at the first position and time of the log, when it has both.
+    /// IGRF-14 at the first position and time of the log, when it has both. Filled above the
+    /// readers, by `crate::inspect_igrf::compare` (the readers do not depend on IGRF).
     pub igrf: Option<ExpectedField>,
     pub notes: Vec<String>,
 }
@@ -180,6 +187,17 @@ pub fn summarize(log: &Log) -> LogSummary {
             .as_ref()
             .and_then(|u| u.first())
             .map(|t| units::format_iso8601(*t)),
+        utc_start_unix_s: log.utc_unix_s.as_ref().and_then(|u| u.first()).copied(),
+        first_position: log
+            .position
+            .as_ref()
+            .and_then(|p| p.first())
+            .map(|p| PositionSummary {
+                lat_deg: p.lat_rad.to_degrees(),
+                lon_deg: p.lon_rad.to_degrees(),
+                height_m: p.height_m,
+                samples: n,
+            }),
         regressors: log.regressors.iter().map(|r| r.name.clone()).collect(),
         provenance: log.provenance.clone(),
     }
@@ -264,50 +282,6 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
             } else {
                 None
             };
-            // IGRF at the first position and time.
-            let log = &parsed.value;
-            if let (Some(p), Some(u)) = (
-                log.position.as_ref().and_then(|p| p.first()),
-                log.utc_unix_s.as_ref().and_then(|u| u.first()),
-            ) {
-                let year = crate::igrf::decimal_year_from_unix_s(*u);
-                if let Ok(f) = crate::igrf::igrf(p, year) {
-                    ins.igrf = Some(ExpectedField {
-                        intensity_nt: f.value.f_nt,
-                        inclination_deg: f.value.inclination_rad.to_degrees(),
-                        declination_deg: f.value.declination_rad.to_degrees(),
-                        at: format!(
-                            "{:.5}°, {:.5}°, {:.0} m, {}",
-                            p.lat_rad.to_degrees(),
-                            p.lon_rad.to_degrees(),
-                            p.height_m,
-                            units::format_iso8601(*u)
-                        ),
-                    });
-                }
-            }
-            let (expected_incl, what) = match (&ins.igrf, &ins.position) {
-                (Some(e), _) => (Some(e.inclination_deg), "IGRF-14 gives".to_string()),
-                (None, Some(p)) => (
-                    Some((2.0 * p.lat_deg.to_radians().tan()).atan().to_degrees()),
-                    format!("a dipole at latitude {:.2}° gives roughly", p.lat_deg),
-                ),
-                _ => (None, String::new()),
-            };
-            if let Some(expected) = expected_incl {
-                for (label, summary) in [
-                    ("as calibrated onboard", calibrated.as_ref()),
-                    ("as read for the fit", Some(&s)),
-                ] {
-                    let Some(summary) = summary else { continue };
-                    let measured = summary.median_inclination_deg;
-                    if measured.is_finite() && (measured - expected).abs() > 20.0 {
-                        ins.notes.push(format!(
-                            "the measured field {label}, rotated into NED with the attitude, dips {measured:.1}°, but {what} {expected:.1}°: the magnetometer's orientation (mounting rotation) or the attitude is probably wrong; a fit would have to absorb a rotation of that size into A_sm and needs rich attitude changes to do so" ));
-                        break;
-                    }
-                }
-            }
             ins.onboard_calibrated_log = calibrated;
             warnings.extend(parsed.warnings);
             ins.log = Some(s);

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use magcomp::error::{Error, ErrorKind, Result};
 use magcomp::log::{
-    self, AngleUnit, Convention, Format, Inspection, MagUnit, QuatOrder, ReadOptions, TimeUnit,
+    AngleUnit, Convention, Format, Inspection, MagUnit, QuatOrder, ReadOptions, TimeUnit,
 };
 
 /// Flags that override the readers' guesses.
@@ -191,7 +191,7 @@ pub fn run_inspect(args: &InspectArgs) -> Result<()> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| args.file.display().to_string());
-    let parsed = log::inspect(&bytes, &name, &options)?;
+    let parsed = magcomp::pipeline::inspect(&bytes, &name, &options)?;
     let text = if args.json {
         #[derive(serde::Serialize)]
         struct Out<'a> {
