@@ -13,7 +13,7 @@
 use std::collections::BTreeMap;
 
 use super::number::parse_cell;
-use super::tokenize::{is_comment, lines, split_fields, strip_bom, trim_ascii};
+use super::tokenize::{count_fields, is_comment, lines, split_fields, strip_bom, trim_ascii};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use crate::log::{units, ReadOptions};
 
@@ -53,7 +53,21 @@ pub struct Dialect {
     pub decimal_comma: bool,
 }
 
+/// The longest line the sniffer examines, bytes (1 MiB). Real logs have lines of a few hundred
+/// bytes (a 98-column airborne survey export: about 1.2 kB); a longer line among the first data
+/// lines means the file is not line-oriented text, and splitting it would only cost memory.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// The most columns a delimited file may have. Logs have tens to a few hundred; the limit keeps
+/// the per-column work of sniffing and mapping (a few hundred bytes per column and sampled row)
+/// far below the 4 GiB of a WebAssembly memory.
+pub const MAX_COLUMNS: usize = 4096;
+
 /// Sniff the dialect from the first lines.
+///
+/// Refuses, with an error naming the line, a line longer than [`MAX_LINE_BYTES`] among the lines
+/// examined (the comments and up to 200 data lines at the start) and a line with more than
+/// [`MAX_COLUMNS`] fields.
 pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
     let mut warnings = Vec::new();
     let bom = bytes.len() - strip_bom(bytes).len();
@@ -74,6 +88,19 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
     let _ = bom;
     for (index, line) in lines(bytes).enumerate() {
         let this_offset = line.as_ptr() as usize - base;
+        if line.len() > MAX_LINE_BYTES {
+            return Err(Error::new(
+                ErrorKind::Format,
+                format!(
+                    "line {} is {} bytes long; delimited text may have lines of at most {} bytes \
+                     (1 MiB). Is this a text log? Give --format ulg or --format bin for a \
+                     binary log",
+                    index + 1,
+                    line.len(),
+                    MAX_LINE_BYTES
+                ),
+            ));
+        }
         if trim_ascii(line).is_empty() {
             continue;
         }
@@ -118,7 +145,7 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
                 let counts: Vec<usize> = sample
                     .iter()
                     .take(50)
-                    .map(|(_, _, l)| split_fields(l, d).len())
+                    .map(|(_, _, l)| count_fields(l, d))
                     .collect();
                 let mode = mode_of(&counts);
                 if mode < 2 {
@@ -154,6 +181,9 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
             }
         }
     };
+    for (index, _, line) in &sample {
+        check_columns(count_fields(line, delimiter), *index)?;
+    }
     let rows: Vec<Vec<String>> = sample
         .iter()
         .map(|(_, _, l)| split_fields(l, delimiter))
@@ -199,10 +229,12 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
                     .or_else(|| t.strip_prefix(b"#"))
                     .or_else(|| t.strip_prefix(b"%"))
                     .unwrap_or(t);
-                let fields = split_fields(t, delimiter);
-                if fields.len() == width && fields.iter().all(|c| !numeric(c)) {
-                    names = fields;
-                    header_line = Some(index);
+                if count_fields(t, delimiter) == width {
+                    let fields = split_fields(t, delimiter);
+                    if fields.iter().all(|c| !numeric(c)) {
+                        names = fields;
+                        header_line = Some(index);
+                    }
                 }
             }
         }
@@ -246,6 +278,21 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
         },
         warnings,
     })
+}
+
+/// Refuse a line of more than [`MAX_COLUMNS`] fields (`index` 0-based).
+fn check_columns(fields: usize, index: usize) -> Result<()> {
+    if fields > MAX_COLUMNS {
+        return Err(Error::new(
+            ErrorKind::Format,
+            format!(
+                "line {} has {fields} fields; delimited text may have at most {MAX_COLUMNS} \
+                 columns. If the delimiter guess is wrong, give --delimiter",
+                index + 1
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn mode_of(counts: &[usize]) -> usize {

@@ -48,6 +48,26 @@ pub(crate) fn trim_ascii(s: &[u8]) -> &[u8] {
 /// Split one line into fields, honouring double quotes. Used for sniffing and for the slow path.
 pub fn split_fields(line: &[u8], delimiter: Delimiter) -> Vec<String> {
     let mut out = Vec::new();
+    for_each_field(line, delimiter, |field, quoted| {
+        let text = String::from_utf8_lossy(field);
+        out.push(if quoted {
+            text.to_string()
+        } else {
+            text.trim().to_string()
+        });
+    });
+    out
+}
+
+/// The number of fields [`split_fields`] would return, without allocating them.
+pub fn count_fields(line: &[u8], delimiter: Delimiter) -> usize {
+    let mut count = 0;
+    for_each_field(line, delimiter, |_, _| count += 1);
+    count
+}
+
+/// Call `sink(bytes, quoted)` for each field of a line (quotes removed, doubled quotes undone).
+fn for_each_field(line: &[u8], delimiter: Delimiter, mut sink: impl FnMut(&[u8], bool)) {
     let mut field: Vec<u8> = Vec::new();
     let mut i = 0;
     let n = line.len();
@@ -56,7 +76,7 @@ pub fn split_fields(line: &[u8], delimiter: Delimiter) -> Vec<String> {
             i += 1;
         }
         if i >= n {
-            return out;
+            return;
         }
     }
     let is_delim = |b: u8| match delimiter {
@@ -95,12 +115,7 @@ pub fn split_fields(line: &[u8], delimiter: Delimiter) -> Vec<String> {
             }
             i += 1;
         }
-        let text = String::from_utf8_lossy(&field);
-        out.push(if quoted {
-            text.to_string()
-        } else {
-            text.trim().to_string()
-        });
+        sink(&field, quoted);
         if i >= n {
             break;
         }
@@ -115,7 +130,6 @@ pub fn split_fields(line: &[u8], delimiter: Delimiter) -> Vec<String> {
             }
         }
     }
-    out
 }
 
 /// The text of the field starting at `pos` (quotes removed) and the index after it.
