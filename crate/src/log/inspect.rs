@@ -100,6 +100,9 @@ pub struct Inspection {
     /// Binary logs whose onboard calibration was undone: the same log with it kept, i.e. the
     /// field as the firmware saw it.
     pub onboard_calibrated_log: Option<LogSummary>,
+    /// Delimited text: the units the reader used (magnetometer, angles, time, position), each
+    /// given, named in the columns or guessed, with its evidence.
+    pub units: Option<units::ChosenUnits>,
     /// IGRF-14 at the first position and time of the log, when it has both. Filled above the
     /// readers, by `crate::inspect_igrf::compare` (the readers do not depend on IGRF).
     pub igrf: Option<ExpectedField>,
@@ -134,6 +137,7 @@ impl Inspection {
             log: None,
             log_error: None,
             onboard_calibrated_log: None,
+            units: None,
             igrf: None,
             notes: Vec::new(),
         }
@@ -152,6 +156,10 @@ pub fn summarize(log: &Log) -> LogSummary {
     let mut m = 0.0;
     for i in (0..n).step_by(step) {
         let b = log.q_ned_from_body[i] * log.mag_body_nt[i];
+        if !b.iter().all(|c| c.is_finite()) {
+            // A missing value (delimited text `*`): the fit skips such samples too.
+            continue;
+        }
         let h = (b.x * b.x + b.y * b.y).sqrt();
         intensity.push(b.norm());
         inclination.push(b.z.atan2(h).to_degrees());
@@ -220,6 +228,46 @@ fn circular_median_deg(values: &[f64]) -> f64 {
     (m + 540.0).rem_euclid(360.0) - 180.0
 }
 
+/// The magnetometer triples of a delimited file as sources (`mag_instance` takes the id).
+fn delimited_magnetometers(layout: &delimited::Layout, rows: usize) -> Vec<Source> {
+    layout
+        .mapping
+        .magnetometers
+        .iter()
+        .map(|g| Source {
+            id: g.id.clone(),
+            description: format!("columns {}", g.columns.join(", ")),
+            samples: rows.saturating_sub(layout.dialect.first_data_line),
+            rate_hz: None,
+            selected: g.selected,
+        })
+        .collect()
+}
+
+/// The log a fit would get, with the units the reader chose for delimited text.
+fn read_for_inspection(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+    format: Format,
+) -> Result<(Parsed<Log>, Option<units::ChosenUnits>)> {
+    if format != Format::Delimited {
+        return super::read_log(bytes, file_name, options).map(|p| (p, None));
+    }
+    let Parsed {
+        value: (log, chosen),
+        warnings,
+    } = delimited::read_detailed(bytes, file_name, options)?;
+    super::require_samples(&log, file_name, format)?;
+    Ok((
+        Parsed {
+            value: log,
+            warnings,
+        },
+        Some(chosen),
+    ))
+}
+
 /// Inspect a file of any supported format.
 pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Inspection>> {
     let format = super::detect_format(bytes, file_name, options);
@@ -241,6 +289,7 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
                 last_s: None,
                 fields: layout.dialect.names.clone(),
             });
+            ins.magnetometers = delimited_magnetometers(&layout, rows);
             ins.layout = Some(layout);
             ins
         }
@@ -249,8 +298,9 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
             super::dataflash::inspect_streams(bytes, file_name, options, &mut warnings)?
         }
     };
-    match super::read_log(bytes, file_name, options) {
-        Ok(parsed) => {
+    match read_for_inspection(bytes, file_name, options, format) {
+        Ok((parsed, chosen)) => {
+            ins.units = chosen;
             let s = summarize(&parsed.value);
             if format == Format::Delimited {
                 if let Some(st) = ins.streams.first_mut() {

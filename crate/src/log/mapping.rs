@@ -47,10 +47,16 @@ pub enum Role {
     Height,
     Current,
     Throttle,
+    /// The calendar year of a row (survey exports: `YEAR` with `DOY` and `TIME`).
+    Year,
+    /// The day of the year, 1 = 1 January (`DOY`, `JDAY`).
+    Doy,
+    /// A calendar date without time of day (`DATE`: `2020-06-29`, `2020/06/29`, `20200629`).
+    Date,
 }
 
 impl Role {
-    pub const ALL: [Role; 24] = [
+    pub const ALL: [Role; 27] = [
         Role::Time,
         Role::TimeUtc,
         Role::MagX,
@@ -75,6 +81,9 @@ impl Role {
         Role::Height,
         Role::Current,
         Role::Throttle,
+        Role::Year,
+        Role::Doy,
+        Role::Date,
     ];
 
     pub fn name(self) -> &'static str {
@@ -103,6 +112,9 @@ impl Role {
             Role::Height => "height",
             Role::Current => "current",
             Role::Throttle => "throttle",
+            Role::Year => "year",
+            Role::Doy => "doy",
+            Role::Date => "date",
         }
     }
 
@@ -119,6 +131,7 @@ impl Role {
             "q1" => "qx",
             "q2" => "qy",
             "q3" => "qz",
+            "day_of_year" | "jday" => "doy",
             other => other,
         };
         Role::ALL.iter().copied().find(|r| r.name() == t)
@@ -142,6 +155,11 @@ pub struct ColumnInfo {
     pub numeric_share: f64,
     /// Share of sampled cells that parse as ISO 8601 date-times.
     pub iso_share: f64,
+    /// Share of sampled cells that are a calendar date alone (`2020-06-29`, `2020/06/29`,
+    /// `20200629`).
+    pub date_share: f64,
+    /// Share of sampled cells that are a time of day (`13:50:20.5`).
+    pub clock_share: f64,
     /// Whether the sampled numeric values never decrease.
     pub non_decreasing: bool,
 }
@@ -165,6 +183,26 @@ pub struct Mapping {
     pub quat_order: QuatOrder,
     /// Columns that got no role.
     pub unused_columns: Vec<String>,
+    /// Every complete magnetometer triple the names show (`FLUXA_X..Z`, `FLUXB_X..Z`, …), the
+    /// one in use marked; empty without a header.
+    pub magnetometers: Vec<MagGroup>,
+}
+
+/// A magnetometer triple found by name.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct MagGroup {
+    /// What `mag_instance` takes to pick it: the names' common stem (`FLUXB`); the 0-based
+    /// position in this list works too.
+    pub id: String,
+    /// The x, y and z column names.
+    pub columns: [String; 3],
+    /// The 0-based column indices of x, y, z.
+    pub indices: [usize; 3],
+    /// The one the mapping uses.
+    pub selected: bool,
+    /// The sum of the three name scores; without `mag_instance` the highest wins.
+    #[serde(skip)]
+    pub score: f64,
 }
 
 impl Mapping {
@@ -361,9 +399,11 @@ fn name_score(tokens: &[String], role: Role, index_base: usize) -> Option<f64> {
                 Role::MagY => 1,
                 _ => 2,
             };
+            // Numbered or lettered instruments: "fluxa x", "fluxb y" (airborne surveys).
+            let instrument = tokens.iter().any(|t| instrument_head(t).is_some());
             // Combined forms: "bx", "magx", "mx", "hx".
             for t in tokens {
-                if t.len() >= 2 {
+                if t.len() >= 2 && t.is_ascii() {
                     let (head, tail) = t.split_at(t.len() - 1);
                     if MAG_WORDS.contains(&head) && axis_of(tail) == Some(want) {
                         let explained: Vec<&str> = vec![t.as_str()];
@@ -371,10 +411,16 @@ fn name_score(tokens: &[String], role: Role, index_base: usize) -> Option<f64> {
                     }
                 }
             }
-            if !any(MAG_WORDS) {
+            if !any(MAG_WORDS) && !instrument {
                 return None;
             }
             let mut explained: Vec<&str> = MAG_WORDS.to_vec();
+            explained.extend(
+                tokens
+                    .iter()
+                    .filter(|t| instrument_head(t).is_some())
+                    .map(|t| t.as_str()),
+            );
             explained.extend([
                 "x", "y", "z", "ga", "gauss", "ut", "nt", "mg", "0", "1", "2", "3",
             ]);
@@ -476,7 +522,7 @@ fn name_score(tokens: &[String], role: Role, index_base: usize) -> Option<f64> {
             }
             if any(&["height", "hae", "ellipsoid"]) {
                 Some(1.0)
-            } else if any(&["alt", "altitude", "elevation", "elev"]) {
+            } else if any(&["alt", "altitude", "elevation", "elev", "hgt"]) {
                 Some(if any(&["rel", "relative", "agl", "baro"]) {
                     0.5
                 } else {
@@ -524,7 +570,28 @@ fn name_score(tokens: &[String], role: Role, index_base: usize) -> Option<f64> {
             }
         }
         Role::Throttle => (any(&["throttle", "thr", "thrust"]) && !negative).then_some(0.9),
+        Role::Year => (any(&["year", "yr", "yyyy"]) && !any(&["day", "doy"]) && !negative)
+            .then_some(if tokens.len() == 1 { 1.0 } else { 0.8 }),
+        Role::Doy => {
+            let named =
+                any(&["doy", "jday", "julian", "yday", "dayofyear"]) || (has("day") && has("year"));
+            (named && !negative).then_some(1.0)
+        }
+        Role::Date => (has("date") && !any(&["time", "utc", "iso"]) && !negative).then_some(0.95),
     }
+}
+
+/// The instrument stem of a token like `fluxa`, `fluxb`, `maga` (a magnetometer word followed by
+/// one letter a–h), as airborne surveys name several vector magnetometers.
+fn instrument_head(token: &str) -> Option<&str> {
+    if !token.is_ascii() || token.len() < 2 {
+        return None;
+    }
+    let (head, tail) = token.split_at(token.len() - 1);
+    let letter = tail.as_bytes()[0];
+    (matches!(head, "flux" | "fluxgate" | "mag" | "vmag" | "tfg")
+        && (b'a'..=b'h').contains(&letter))
+    .then_some(head)
 }
 
 /// Parse a column reference: a header name (exact, then case-insensitive) or `#N` (1-based).
@@ -565,6 +632,7 @@ pub fn list_names(columns: &[ColumnInfo]) -> String {
 /// Guess the mapping from names (and values, for headerless files). `overrides` maps role names
 /// to column references. `column_values` gives the sampled numeric values per column (NaN where
 /// a cell is not a number).
+#[allow(clippy::too_many_arguments)]
 pub fn guess(
     columns: &[ColumnInfo],
     column_values: &[Vec<f64>],
@@ -572,11 +640,13 @@ pub fn guess(
     overrides: &BTreeMap<String, String>,
     convention: Option<Convention>,
     quat_order: Option<QuatOrder>,
+    mag_instance: Option<&str>,
     warnings: &mut Vec<Warning>,
 ) -> Result<Mapping> {
     let mut assignments: Vec<Assignment> = Vec::new();
     let mut used_cols: Vec<bool> = vec![false; columns.len()];
     let mut unmapped_roles: Vec<Role> = Vec::new();
+    let mut magnetometers: Vec<MagGroup> = Vec::new();
 
     // Overrides first.
     for (role_name, reference) in overrides {
@@ -622,12 +692,17 @@ pub fn guess(
                     // Values must fit: numbers for numeric roles, date-times for UTC.
                     match role {
                         Role::TimeUtc => {
-                            if c.iso_share < 0.5 && c.numeric_share < 0.5 {
+                            if (c.iso_share < 0.5 && c.numeric_share < 0.5) || c.date_share >= 0.5 {
+                                continue;
+                            }
+                        }
+                        Role::Date => {
+                            if c.date_share < 0.5 {
                                 continue;
                             }
                         }
                         Role::Time => {
-                            if c.numeric_share < 0.5 {
+                            if c.numeric_share < 0.5 && c.clock_share < 0.5 {
                                 if c.iso_share >= 0.5 {
                                     s -= 0.05; // an ISO "time" column serves as both.
                                 } else {
@@ -671,6 +746,20 @@ pub fn guess(
                             s -= 0.4;
                         }
                     }
+                    // Of two columns that read alike, the one with fewer missing values wins
+                    // (OGS_HGT with `*` against INS_HGT).
+                    let vals: &[f64] = column_values.get(c.index).map_or(&[], |v| v);
+                    if !vals.is_empty() && role != Role::Time {
+                        let missing = vals.iter().filter(|v| v.is_nan()).count();
+                        s -= 0.1 * missing as f64 / vals.len() as f64;
+                    }
+                    if matches!(role, Role::Lat | Role::Lon)
+                        && c.unit_hint.is_none()
+                        && radian_range(role, vals)
+                    {
+                        // Degrees are preferred when a file has both (LAT and INS_LAT).
+                        s -= 0.05;
+                    }
                     if s > 0.2 {
                         candidates.push((s, role, c.index));
                     }
@@ -678,6 +767,40 @@ pub fn guess(
             }
         }
         candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)));
+        magnetometers = mag_groups(columns, index_base);
+        let mag_overridden = [Role::MagX, Role::MagY, Role::MagZ]
+            .iter()
+            .any(|r| taken(&assignments, *r));
+        if let Some(k) = choose_mag_group(&magnetometers, mag_instance, mag_overridden)? {
+            magnetometers[k].selected = true;
+            let several = magnetometers.len() > 1;
+            for (axis, role) in [Role::MagX, Role::MagY, Role::MagZ].into_iter().enumerate() {
+                let col = magnetometers[k].indices[axis];
+                let score = name_score(&columns[col].tokens, role, index_base).unwrap_or(0.5);
+                used_cols[col] = true;
+                assignments.push(Assignment {
+                    role,
+                    column: col,
+                    column_name: columns[col].name.clone(),
+                    confidence: score.clamp(0.0, 1.0),
+                    reason: if several {
+                        format!(
+                            "magnetometer {} of {} found by name ({}); pick another with \
+                             mag_instance",
+                            magnetometers[k].id,
+                            magnetometers.len(),
+                            magnetometers
+                                .iter()
+                                .map(|g| g.id.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        )
+                    } else {
+                        format!("the name '{}' reads as {}", columns[col].name, role.name())
+                    },
+                });
+            }
+        }
         for (s, role, col) in candidates {
             if taken(&assignments, role) || used_cols[col] {
                 continue;
@@ -766,7 +889,161 @@ pub fn guess(
         convention,
         quat_order: quat_order.unwrap_or_default(),
         unused_columns,
+        magnetometers,
     })
+}
+
+/// Whether the finite sampled values of a latitude (longitude) column all lie within ±π/2 (±π),
+/// so that they read as radians: as degrees they would all lie within 1.6° of 0° N 0° E, at sea.
+pub fn radian_range(role: Role, values: &[f64]) -> bool {
+    let limit = if role == Role::Lat {
+        std::f64::consts::FRAC_PI_2
+    } else {
+        std::f64::consts::PI
+    };
+    let mut finite = values.iter().filter(|v| v.is_finite()).peekable();
+    finite.peek().is_some() && finite.all(|v| v.abs() <= limit)
+}
+
+/// The magnetometer triples the header names: the columns that score as magnetometer x, y or z,
+/// grouped by what remains of their tokens without the axis (`fluxa x` → `fluxa`); complete
+/// groups only, in column order of their x.
+fn mag_groups(columns: &[ColumnInfo], index_base: usize) -> Vec<MagGroup> {
+    let mut partial: Vec<(Vec<String>, [Option<usize>; 3])> = Vec::new();
+    for c in columns {
+        if c.numeric_share < 0.5 {
+            continue;
+        }
+        let Some(axis) = [Role::MagX, Role::MagY, Role::MagZ]
+            .iter()
+            .position(|r| name_score(&c.tokens, *r, index_base).is_some())
+        else {
+            continue;
+        };
+        let key = mag_key(&c.tokens);
+        match partial.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, slots)) if slots[axis].is_none() => slots[axis] = Some(c.index),
+            Some(_) => {}
+            None => {
+                let mut slots = [None; 3];
+                slots[axis] = Some(c.index);
+                partial.push((key, slots));
+            }
+        }
+    }
+    partial
+        .into_iter()
+        .filter_map(|(_, slots)| {
+            let [Some(x), Some(y), Some(z)] = slots else {
+                return None;
+            };
+            let names = [
+                columns[x].name.clone(),
+                columns[y].name.clone(),
+                columns[z].name.clone(),
+            ];
+            let score = [(x, Role::MagX), (y, Role::MagY), (z, Role::MagZ)]
+                .iter()
+                .filter_map(|(c, r)| name_score(&columns[*c].tokens, *r, index_base))
+                .sum();
+            Some(MagGroup {
+                id: group_id(&names, x),
+                columns: names,
+                indices: [x, y, z],
+                selected: false,
+                score,
+            })
+        })
+        .collect()
+}
+
+/// A magnetometer column's tokens without the axis: axis letters and a trailing array index
+/// dropped, `bx` → `b`.
+fn mag_key(tokens: &[String]) -> Vec<String> {
+    let mut key: Vec<String> = tokens
+        .iter()
+        .filter(|t| axis_of(t).is_none())
+        .map(|t| {
+            if t.len() >= 2 && t.is_ascii() {
+                let (head, tail) = t.split_at(t.len() - 1);
+                if MAG_WORDS.contains(&head) && axis_of(tail).is_some() {
+                    return head.to_string();
+                }
+            }
+            t.clone()
+        })
+        .collect();
+    if tokens.iter().all(|t| axis_of(t).is_none())
+        && key.last().is_some_and(|t| t.parse::<usize>().is_ok())
+    {
+        key.pop();
+    }
+    key
+}
+
+/// The common stem of three column names (`FLUXB_X`, `FLUXB_Y`, `FLUXB_Z` → `FLUXB`), or `#N`
+/// (the x column, 1-based) when they share none.
+fn group_id(names: &[String; 3], x: usize) -> String {
+    let a: Vec<char> = names[0].chars().collect();
+    let mut len = a.len();
+    for other in &names[1..] {
+        let b: Vec<char> = other.chars().collect();
+        len = len.min(a.iter().zip(&b).take_while(|(p, q)| p == q).count());
+    }
+    let stem: String = a[..len].iter().collect();
+    let stem = stem.trim_end_matches(|c: char| !c.is_alphanumeric());
+    if stem.is_empty() {
+        format!("#{}", x + 1)
+    } else {
+        stem.to_string()
+    }
+}
+
+/// Which group to use: the one `mag_instance` names (its id, case-insensitively, or its 0-based
+/// position), else the first. `None` when there is none or the caller mapped the axes.
+fn choose_mag_group(
+    groups: &[MagGroup],
+    mag_instance: Option<&str>,
+    overridden: bool,
+) -> Result<Option<usize>> {
+    if overridden {
+        return Ok(None);
+    }
+    let list = || {
+        groups
+            .iter()
+            .enumerate()
+            .map(|(k, g)| format!("{k}: {} ({})", g.id, g.columns.join(", ")))
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    match mag_instance.map(str::trim).filter(|w| !w.is_empty()) {
+        None => Ok(groups
+            .iter()
+            .enumerate()
+            .fold(None, |best: Option<(usize, f64)>, (k, g)| match best {
+                Some((_, s)) if s >= g.score => best,
+                _ => Some((k, g.score)),
+            })
+            .map(|(k, _)| k)),
+        Some(want) => {
+            let by_id = groups.iter().position(|g| g.id.eq_ignore_ascii_case(want));
+            let by_number = want.parse::<usize>().ok().filter(|&k| k < groups.len());
+            match by_id.or(by_number) {
+                Some(k) => Ok(Some(k)),
+                None if groups.is_empty() => Err(Error::invalid(format!(
+                    "mag_instance {want}: the header names no complete magnetometer triple \
+                     (x, y, z); map the columns with --map mag_x=NAME --map mag_y=NAME --map \
+                     mag_z=NAME"
+                ))),
+                None => Err(Error::invalid(format!(
+                    "mag_instance {want}: no such magnetometer; the file has {}; give one of the \
+                     names or its number",
+                    list()
+                ))),
+            }
+        }
+    }
 }
 
 /// `q0..q3`, `q1..q4`, `q[0]..q[3]`, `quat_0..`: four numbered columns with a quaternion word.

@@ -202,13 +202,17 @@ pub struct ReadOptions {
     pub angle_unit: Option<AngleUnit>,
     /// The unit of a numeric time column; guessed from names and values when absent.
     pub time_unit: Option<TimeUnit>,
+    /// Delimited text: the unit of latitude and longitude columns; from the names, else radians
+    /// when every value lies within ±π/2 and ±π, else degrees.
+    pub position_unit: Option<AngleUnit>,
     /// Delimited text: how to read the attitude columns.
     pub convention: Option<Convention>,
     /// Delimited text: the order of the quaternion columns when names do not say.
     pub quat_order: Option<QuatOrder>,
-    /// Binary logs: which magnetometer. ULog: `vehicle_magnetometer`, `sensor_mag`,
-    /// `sensor_mag:1`, `sensor_combined`, or an instance number. DataFlash: `MAG`, `MAG2`,
-    /// `MAG:1`, or an instance number.
+    /// Which magnetometer. ULog: `vehicle_magnetometer`, `sensor_mag`, `sensor_mag:1`,
+    /// `sensor_combined`, or an instance number. DataFlash: `MAG`, `MAG2`, `MAG:1`, or an
+    /// instance number. Delimited text with several triples (`FLUXA_X..Z`, `FLUXB_X..Z`): the
+    /// stem (`FLUXB`) or the 0-based position among them (`inspect` lists them).
     pub mag_instance: Option<String>,
     /// Binary logs: which attitude estimate. ULog: `vehicle_attitude` (also `vehicle_attitude:1`).
     /// DataFlash: `ATT`, `AHR2`, `NKQ1`, `NKQ2`, `XKQ`, `XKQ1`, ….
@@ -257,7 +261,13 @@ pub fn read_log(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<
         Format::Ulog => ulog::read(bytes, file_name, options)?,
         Format::Dataflash => dataflash::read(bytes, file_name, options)?,
     };
-    if parsed.value.is_empty() {
+    require_samples(&parsed.value, file_name, format)?;
+    Ok(parsed)
+}
+
+/// Refuse a log without samples, saying how to look into the file.
+pub(crate) fn require_samples(log: &Log, file_name: &str, format: Format) -> Result<()> {
+    if log.is_empty() {
         return Err(Error::new(
             ErrorKind::TooFewSamples,
             format!(
@@ -267,7 +277,7 @@ pub fn read_log(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<
             ),
         ));
     }
-    Ok(parsed)
+    Ok(())
 }
 
 /// Describe what a file contains: streams, rates, duration, time span, position, the mapping

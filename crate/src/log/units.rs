@@ -295,6 +295,88 @@ pub fn parse_iso8601(text: &str) -> Option<(f64, bool)> {
     Some((seconds, zoned))
 }
 
+/// Parse a calendar date alone: `2020-06-29`, `2020/06/29` or `20200629` (years 1900–2199), as
+/// the Unix seconds of its midnight UTC.
+pub fn parse_date(text: &str) -> Option<f64> {
+    let t = text.trim().trim_matches('"').trim();
+    let b = t.as_bytes();
+    let digits = |s: &[u8]| !s.is_empty() && s.iter().all(|c| c.is_ascii_digit());
+    let (y, m, d) = match b.len() {
+        8 if digits(b) => (&t[0..4], &t[4..6], &t[6..8]),
+        10 if (b[4] == b'-' && b[7] == b'-') || (b[4] == b'/' && b[7] == b'/') => {
+            if !(digits(&b[0..4]) && digits(&b[5..7]) && digits(&b[8..10])) {
+                return None;
+            }
+            (&t[0..4], &t[5..7], &t[8..10])
+        }
+        _ => return None,
+    };
+    let (y, m, d): (i64, i64, i64) = (y.parse().ok()?, m.parse().ok()?, d.parse().ok()?);
+    if !(1900..2200).contains(&y)
+        || !(1..=12).contains(&m)
+        || !(1..=days_in_month(y, m)).contains(&d)
+    {
+        return None;
+    }
+    Some(days_from_civil(y, m, d) as f64 * 86_400.0)
+}
+
+/// The number of days of a month of the proleptic Gregorian calendar.
+pub fn days_in_month(y: i64, m: i64) -> i64 {
+    match m {
+        4 | 6 | 9 | 11 => 30,
+        2 if (y % 4 == 0 && y % 100 != 0) || y % 400 == 0 => 29,
+        2 => 28,
+        _ => 31,
+    }
+}
+
+/// Parse a time of day `hh:mm` or `hh:mm:ss[.fff]` into seconds past midnight. Hours up to 47
+/// are accepted (exports that count on past midnight); a decimal comma is read as a point.
+pub fn parse_clock(text: &str) -> Option<f64> {
+    let t = text.trim().trim_matches('"').trim();
+    let mut parts = t.split(':');
+    let (h, m, sec) = (parts.next()?, parts.next()?, parts.next());
+    if parts.next().is_some() {
+        return None;
+    }
+    let two = |s: &str| s.len() <= 2 && !s.is_empty() && s.bytes().all(|c| c.is_ascii_digit());
+    if !two(h) || m.len() != 2 || !two(m) {
+        return None;
+    }
+    let (h, m): (f64, f64) = (h.parse().ok()?, m.parse().ok()?);
+    let sec = match sec {
+        None => 0.0,
+        Some(s) => {
+            let s = s.replace(',', ".");
+            let whole = s.split('.').next().unwrap_or("");
+            if whole.len() != 2 || !s.bytes().all(|c| c.is_ascii_digit() || c == b'.') {
+                return None;
+            }
+            s.parse::<f64>().ok()?
+        }
+    };
+    if h >= 48.0 || m >= 60.0 || !(0.0..61.0).contains(&sec) {
+        return None;
+    }
+    Some(h * 3600.0 + m * 60.0 + sec)
+}
+
+/// The Unix seconds of midnight UTC starting day `doy` (1 = 1 January) of `year`, or `None`
+/// outside years 1900–2199 and days 1–366 (366 only in leap years); both must be whole numbers.
+pub fn year_doy_to_unix_s(year: f64, doy: f64) -> Option<f64> {
+    if year.fract() != 0.0 || doy.fract() != 0.0 || !(1900.0..2200.0).contains(&year) {
+        return None;
+    }
+    let y = year as i64;
+    let leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
+    let last = if leap { 366.0 } else { 365.0 };
+    if !(1.0..=last).contains(&doy) {
+        return None;
+    }
+    Some((days_from_civil(y, 1, 1) as f64 + (doy - 1.0)) * 86_400.0)
+}
+
 /// Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant's algorithm).
 pub fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
     let y = if m <= 2 { y - 1 } else { y };
@@ -432,6 +514,160 @@ pub fn parse_any_unit(text: &str) -> Option<AnyUnit> {
     None
 }
 
+/// Where a unit the reader used came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnitSource {
+    /// The caller gave it (`--mag-unit`, `mag_unit`, …).
+    Given,
+    /// The column names say it (`mag_x_nt`, `lat [rad]`).
+    Named,
+    /// Guessed from the values (median |B|, angle ranges, time magnitudes).
+    Guessed,
+    /// Fixed by the format or the convention (quaternions have no angle unit).
+    Fixed,
+}
+
+/// One unit the reader chose, with its evidence, for the summary, the provenance and the page.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct UnitChoice {
+    /// The unit as `ReadOptions` spells it: `nt`, `ut`, `mg`, `g`, `t`, `deg`, `rad`, `s`, `ms`,
+    /// `us`, `ns`, `unix_s`.
+    pub unit: String,
+    /// As people write it: `nT`, `µT`, `°`, `rad`, `s`.
+    pub symbol: String,
+    pub source: UnitSource,
+    /// In [0, 1]; 1 when given or named.
+    pub confidence: f64,
+    /// The evidence in a few words, e.g. `median |B| 48 200`.
+    pub evidence: String,
+    /// The evidence in a sentence.
+    pub reason: String,
+}
+
+impl UnitChoice {
+    /// A unit given, named or fixed, with its evidence.
+    pub fn certain(unit: &str, symbol: &str, source: UnitSource, evidence: String) -> UnitChoice {
+        UnitChoice {
+            unit: unit.to_string(),
+            symbol: symbol.to_string(),
+            source,
+            confidence: 1.0,
+            reason: evidence.clone(),
+            evidence,
+        }
+    }
+
+    /// The provenance sentence: `magnetometer unit nT guessed (confidence 1.00): median |B| …`.
+    pub fn sentence(&self, quantity: &str) -> String {
+        match self.source {
+            UnitSource::Given => format!("{quantity} unit {} (given)", self.symbol),
+            UnitSource::Named => format!(
+                "{quantity} unit {} (from the column names: {})",
+                self.symbol, self.evidence
+            ),
+            UnitSource::Guessed => format!(
+                "{quantity} unit {} guessed (confidence {:.2}): {}",
+                self.symbol, self.confidence, self.reason
+            ),
+            UnitSource::Fixed => format!("{quantity} unit {} ({})", self.symbol, self.evidence),
+        }
+    }
+}
+
+/// The units a delimited-text reader used, each when the file has that quantity.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct ChosenUnits {
+    pub mag_unit: Option<UnitChoice>,
+    pub angle_unit: Option<UnitChoice>,
+    pub time_unit: Option<UnitChoice>,
+    pub position_unit: Option<UnitChoice>,
+}
+
+impl ChosenUnits {
+    /// One provenance sentence per unit, in a fixed order.
+    pub fn sentences(&self) -> Vec<String> {
+        [
+            ("magnetometer", &self.mag_unit),
+            ("angle", &self.angle_unit),
+            ("time", &self.time_unit),
+            ("position", &self.position_unit),
+        ]
+        .iter()
+        .filter_map(|(q, c)| c.as_ref().map(|c| c.sentence(q)))
+        .collect()
+    }
+}
+
+impl MagUnit {
+    /// The spelling of `ReadOptions` (serde): `nt`, `ut`, `mg`, `g`, `t`.
+    pub fn option_name(self) -> &'static str {
+        match self {
+            MagUnit::Nt => "nt",
+            MagUnit::Ut => "ut",
+            MagUnit::Mg => "mg",
+            MagUnit::G => "g",
+            MagUnit::T => "t",
+        }
+    }
+}
+
+impl AngleUnit {
+    /// The spelling of `ReadOptions` (serde) and the symbol: (`deg`, `°`), (`rad`, `rad`).
+    pub fn names(self) -> (&'static str, &'static str) {
+        match self {
+            AngleUnit::Deg => ("deg", "°"),
+            AngleUnit::Rad => ("rad", "rad"),
+        }
+    }
+}
+
+impl TimeUnit {
+    /// The spelling of `ReadOptions` (serde) and the symbol.
+    pub fn names(self) -> (&'static str, &'static str) {
+        match self {
+            TimeUnit::S => ("s", "s"),
+            TimeUnit::Ms => ("ms", "ms"),
+            TimeUnit::Us => ("us", "µs"),
+            TimeUnit::Ns => ("ns", "ns"),
+            TimeUnit::UnixS => ("unix_s", "s since 1970 (UTC)"),
+        }
+    }
+}
+
+/// A number with a thin space between thousands for short evidence texts: `48 200`.
+pub fn group_thousands(value: f64) -> String {
+    if !value.is_finite() {
+        return format!("{value}");
+    }
+    let rounded = value.round() as i64;
+    let digits = rounded.unsigned_abs().to_string();
+    let mut out = String::new();
+    for (k, c) in digits.chars().enumerate() {
+        if k > 0 && (digits.len() - k).is_multiple_of(3) {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    if rounded < 0 {
+        out.insert(0, '-');
+    }
+    out
+}
+
+/// A value with three significant digits for evidence texts (`0.482`, `48.2`), thousands grouped
+/// from 1000 on (`48 213`).
+pub fn short_number(value: f64) -> String {
+    if !value.is_finite() || value.abs() >= 1000.0 {
+        return group_thousands(value);
+    }
+    if value == 0.0 {
+        return "0".to_string();
+    }
+    let decimals = (2 - value.abs().log10().floor() as i64).clamp(0, 12) as usize;
+    format!("{value:.decimals$}")
+}
+
 /// The median of finite values (NaN when none), by selection on a copy.
 pub fn median(values: &[f64]) -> f64 {
     let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
@@ -477,6 +713,34 @@ mod tests {
         assert_eq!(parse_iso8601("2021-04-21"), Some((1_618_963_200.0, false)));
         assert!(parse_iso8601("2021-13-01").is_none());
         assert!(parse_iso8601("hello world").is_none());
+    }
+
+    #[test]
+    fn dates_clocks_and_days_of_year() {
+        let d = parse_date("2020-06-29").unwrap();
+        assert_eq!(format_iso8601(d), "2020-06-29T00:00:00.000Z");
+        assert_eq!(parse_date("2020/06/29"), Some(d));
+        assert_eq!(parse_date("20200629"), Some(d));
+        assert!(parse_date("2021-02-29").is_none());
+        assert!(parse_date("2020-06-29T10:00").is_none());
+        assert!(parse_date("12345678").is_none());
+        assert_eq!(parse_clock("13:50:20.5"), Some(49_820.5));
+        assert_eq!(parse_clock("00:00"), Some(0.0));
+        assert_eq!(parse_clock("25:00:00"), Some(90_000.0));
+        assert!(parse_clock("13:5:20").is_none());
+        assert!(parse_clock("1.5").is_none());
+        assert!(parse_clock("13:60:00").is_none());
+        // Day 181 of 2020 (a leap year) is 29 June.
+        let t = year_doy_to_unix_s(2020.0, 181.0).unwrap();
+        assert_eq!(format_iso8601(t), "2020-06-29T00:00:00.000Z");
+        assert!(year_doy_to_unix_s(2019.0, 366.0).is_none());
+        assert!(year_doy_to_unix_s(2020.0, 366.0).is_some());
+        assert!(year_doy_to_unix_s(2020.5, 10.0).is_none());
+        assert_eq!(group_thousands(48_213.4), "48 213");
+        assert_eq!(group_thousands(-1_234_567.0), "-1 234 567");
+        assert_eq!(short_number(0.48213), "0.482");
+        assert_eq!(short_number(48.213), "48.2");
+        assert_eq!(short_number(48_213.0), "48 213");
     }
 
     #[test]

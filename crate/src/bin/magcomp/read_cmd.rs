@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use magcomp::error::{Error, ErrorKind, Result};
 use magcomp::log::{
-    AngleUnit, Convention, Format, Inspection, MagUnit, QuatOrder, ReadOptions, TimeUnit,
+    self, AngleUnit, Convention, Format, Inspection, MagUnit, QuatOrder, ReadOptions, TimeUnit,
 };
 
 /// Flags that override the readers' guesses.
@@ -40,6 +40,10 @@ pub struct ReadArgs {
     /// Unit of a numeric time column: s, ms, us, ns or unix.
     #[arg(long)]
     pub time_unit: Option<String>,
+    /// Delimited text: unit of the latitude and longitude columns, deg or rad (from the names,
+    /// else radians when every value lies within ±π/2 and ±π).
+    #[arg(long)]
+    pub position_unit: Option<String>,
     /// Attitude convention of delimited text: paper (alpha/beta/gamma, ENU), aerospace
     /// (roll/pitch/yaw, NED, FRD) or quaternion (body → NED).
     #[arg(long, value_name = "paper|aerospace|quaternion")]
@@ -47,7 +51,8 @@ pub struct ReadArgs {
     /// Quaternion component order when the names do not say: wxyz or xyzw.
     #[arg(long)]
     pub quat_order: Option<String>,
-    /// Binary logs: the magnetometer, e.g. vehicle_magnetometer, sensor_mag:1, MAG2, MAG:1, or 1.
+    /// The magnetometer, e.g. vehicle_magnetometer, sensor_mag:1, MAG2, MAG:1, or 1; in delimited
+    /// text with several triples the stem (FLUXB) or the 0-based number (`inspect` lists them).
     #[arg(long)]
     pub mag_instance: Option<String>,
     /// Binary logs: the attitude estimate, e.g. vehicle_attitude, ATT, AHR2, NKQ1, XKQ.
@@ -116,6 +121,10 @@ impl ReadArgs {
         if let Some(u) = &self.angle_unit {
             o.angle_unit =
                 Some(AngleUnit::parse(u).ok_or_else(|| bad("angle-unit", u, "deg, rad"))?);
+        }
+        if let Some(u) = &self.position_unit {
+            o.position_unit =
+                Some(AngleUnit::parse(u).ok_or_else(|| bad("position-unit", u, "deg, rad"))?);
         }
         if let Some(u) = &self.time_unit {
             o.time_unit =
@@ -325,6 +334,29 @@ pub fn render_text(ins: &Inspection, warnings: &[magcomp::Warning]) -> String {
                 src.samples,
                 opt(src.rate_hz, 2),
                 src.description
+            ));
+        }
+    }
+    if let Some(u) = &ins.units {
+        line("units:".into());
+        for (quantity, choice) in [
+            ("magnetometer", &u.mag_unit),
+            ("angles", &u.angle_unit),
+            ("time", &u.time_unit),
+            ("position", &u.position_unit),
+        ] {
+            let Some(c) = choice else { continue };
+            let source = match c.source {
+                log::units::UnitSource::Given => "given".to_string(),
+                log::units::UnitSource::Named => "from the names".to_string(),
+                log::units::UnitSource::Guessed => {
+                    format!("guessed, confidence {:.2}", c.confidence)
+                }
+                log::units::UnitSource::Fixed => "fixed".to_string(),
+            };
+            line(format!(
+                "  {quantity:<12} {:<8} {source} ({})",
+                c.symbol, c.evidence
             ));
         }
     }

@@ -1,8 +1,11 @@
 //! Dialect sniffing: the delimiter, the header line, column names and decimal commas of a
 //! delimited file, from its first lines.
 //!
-//! Comment lines (`#`, `%`, `//`) are skipped; the last comment line before the data serves as
-//! the header when it has as many fields as the data (as `numpy.savetxt` writes it). The
+//! Comment lines (`#`, `%`, `/`, `//`) are skipped; the last comment line before the data serves
+//! as the header when it has as many fields as the data (as `numpy.savetxt` writes it, and as the
+//! Geosoft XYZ exports of airborne surveys name their columns on a `/` line). Geosoft line markers
+//! (`Line 1003.01`, `Tie 20`) are skipped too, and `*` (Geosoft's missing value) counts as a
+//! number when deciding whether the first line is a header. The
 //! delimiter is the candidate (`,`, tab, `;`, `|`, whitespace) that splits the first lines into
 //! the same number (≥ 2) of fields most consistently, with `;` and tab preferred on ties (they
 //! go with decimal commas) and whitespace last. The first line is a header when some column is
@@ -13,7 +16,10 @@
 use std::collections::BTreeMap;
 
 use super::number::parse_cell;
-use super::tokenize::{count_fields, is_comment, lines, split_fields, strip_bom, trim_ascii};
+use super::tokenize::{
+    count_fields, is_comment, is_line_marker, is_missing, lines, split_fields, strip_bom,
+    trim_ascii,
+};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use crate::log::{units, ReadOptions};
 
@@ -108,6 +114,9 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
             last_comment = Some((index, line));
             continue;
         }
+        if is_line_marker(line) {
+            continue;
+        }
         if sample.is_empty() {
             comment_before_data = last_comment;
         }
@@ -194,8 +203,10 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
             r.iter()
                 .any(|c| c.contains(',') && !c.contains('.') && parse_cell(c, true).is_some())
         });
-    let numeric =
-        |c: &str| parse_cell(c, decimal_comma).is_some() || units::parse_iso8601(c).is_some();
+    // A missing value (`*`) counts as numeric: it stands for a number.
+    let numeric = |c: &str| {
+        parse_cell(c, decimal_comma).is_some() || units::parse_iso8601(c).is_some() || is_missing(c)
+    };
     // Header: a column that is text in the first line and numeric below.
     let first = &rows[0];
     let below = &rows[1.min(rows.len() - 1)..];
@@ -226,6 +237,7 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
                 let t = trim_ascii(line);
                 let t = t
                     .strip_prefix(b"//")
+                    .or_else(|| t.strip_prefix(b"/"))
                     .or_else(|| t.strip_prefix(b"#"))
                     .or_else(|| t.strip_prefix(b"%"))
                     .unwrap_or(t);

@@ -31,7 +31,9 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::mapping::{self, ColumnInfo, Mapping, Role};
-use super::units::{self, parse_any_unit, AngleUnit, AnyUnit, TimeUnit};
+use super::units::{
+    self, parse_any_unit, AngleUnit, AnyUnit, ChosenUnits, TimeUnit, UnitChoice, UnitSource,
+};
 use super::{frames, Convention, Geodetic, Log, ReadOptions, Regressor};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
@@ -63,7 +65,11 @@ pub fn source_lines<'a>(
 pub fn sample_rows(bytes: &[u8], dialect: &Dialect, max_rows: usize) -> Vec<Vec<String>> {
     let mut out = Vec::new();
     for (index, line) in lines(bytes).enumerate() {
-        if index < dialect.first_data_line || trim_ascii(line).is_empty() || is_comment(line) {
+        if index < dialect.first_data_line
+            || trim_ascii(line).is_empty()
+            || is_comment(line)
+            || tokenize::is_line_marker(line)
+        {
             continue;
         }
         out.push(split_fields(line, dialect.delimiter));
@@ -89,7 +95,16 @@ pub fn column_infos(dialect: &Dialect, rows: &[Vec<String>]) -> (Vec<ColumnInfo>
             .map(|c| parse_cell(c, dialect.decimal_comma).unwrap_or(f64::NAN))
             .collect();
         let total = cells.len().max(1) as f64;
-        let numeric_share = nums.iter().filter(|v| !v.is_nan()).count() as f64 / total;
+        // A missing value (`*`) stands for a number.
+        let numeric_share = nums
+            .iter()
+            .zip(&cells)
+            .filter(|(v, c)| !v.is_nan() || tokenize::is_missing(c))
+            .count() as f64
+            / total;
+        let share = |f: &dyn Fn(&str) -> bool| cells.iter().filter(|c| f(c)).count() as f64 / total;
+        let date_share = share(&|c| units::parse_date(c).is_some());
+        let clock_share = share(&|c| units::parse_clock(c).is_some());
         let iso_share = cells
             .iter()
             .filter(|c| c.len() >= 10 && units::parse_iso8601(c).is_some())
@@ -104,6 +119,8 @@ pub fn column_infos(dialect: &Dialect, rows: &[Vec<String>]) -> (Vec<ColumnInfo>
             unit_hint,
             numeric_share,
             iso_share,
+            date_share,
+            clock_share,
             non_decreasing,
         });
         values.push(nums);
@@ -134,6 +151,7 @@ pub fn layout(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Layout>> {
         &options.columns,
         options.convention,
         options.quat_order,
+        options.mag_instance.as_deref(),
         &mut warnings,
     )?;
     Ok(Parsed {
@@ -168,6 +186,23 @@ pub fn read(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Pars
     })
 }
 
+/// Read a delimited file into a [`Log`] and say which units were used (for `inspect`).
+pub fn read_detailed(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+) -> Result<Parsed<(Log, ChosenUnits)>> {
+    let Parsed {
+        value: layout,
+        mut warnings,
+    } = layout(bytes, options)?;
+    let read = read_with_layout_units(bytes, file_name, options, &layout, &mut warnings)?;
+    Ok(Parsed {
+        value: read,
+        warnings,
+    })
+}
+
 /// Read the rows of a delimited file whose layout is known.
 pub fn read_with_layout(
     bytes: &[u8],
@@ -176,6 +211,18 @@ pub fn read_with_layout(
     layout: &Layout,
     warnings: &mut Vec<Warning>,
 ) -> Result<Log> {
+    read_with_layout_units(bytes, file_name, options, layout, warnings).map(|(log, _)| log)
+}
+
+/// [`read_with_layout`], also returning the units it used.
+pub fn read_with_layout_units(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+    layout: &Layout,
+    warnings: &mut Vec<Warning>,
+) -> Result<(Log, ChosenUnits)> {
+    let mut chosen = ChosenUnits::default();
     let m = &layout.mapping;
     let names = mapping::list_names(&layout.columns);
     // Required roles.
@@ -217,23 +264,25 @@ pub fn read_with_layout(
     }
     // Slots in a fixed order.
     let mut slots: Vec<(Role, usize, SlotKind)> = Vec::new();
-    let time_is_iso = m
+    let time_kind = m
         .get(Role::Time)
-        .map(|a| layout.columns[a.column].numeric_share < 0.5)
-        .unwrap_or(false);
+        .map(|a| &layout.columns[a.column])
+        .map(|c| {
+            if c.numeric_share >= 0.5 {
+                SlotKind::Number
+            } else if c.clock_share >= 0.5 {
+                SlotKind::Clock
+            } else {
+                SlotKind::IsoTime
+            }
+        })
+        .unwrap_or(SlotKind::Number);
     let mut add = |role: Role, kind: SlotKind| {
         if let Some(c) = m.column(role) {
             slots.push((role, c, kind));
         }
     };
-    add(
-        Role::Time,
-        if time_is_iso {
-            SlotKind::IsoTime
-        } else {
-            SlotKind::Number
-        },
-    );
+    add(Role::Time, time_kind);
     for r in [Role::MagX, Role::MagY, Role::MagZ] {
         add(r, SlotKind::Number);
     }
@@ -272,6 +321,23 @@ pub fn read_with_layout(
             },
         );
     }
+    // The calendar day of each row: YEAR + DOY, or a DATE column.
+    let day_roles = if m.column(Role::Year).is_some() && m.column(Role::Doy).is_some() {
+        vec![Role::Year, Role::Doy]
+    } else if m.column(Role::Date).is_some() {
+        vec![Role::Date]
+    } else {
+        Vec::new()
+    };
+    if !day_roles.is_empty() && m.column(Role::TimeUtc).is_none() && time_kind != SlotKind::IsoTime
+    {
+        if day_roles[0] == Role::Date {
+            add(Role::Date, SlotKind::Date);
+        } else {
+            add(Role::Year, SlotKind::Number);
+            add(Role::Doy, SlotKind::Number);
+        }
+    }
     add(Role::Current, SlotKind::Number);
     add(Role::Throttle, SlotKind::Number);
 
@@ -284,15 +350,40 @@ pub fn read_with_layout(
         .iter()
         .map(|(r, c, _)| format!("{} = {}", layout.columns[*c].name, r.name()))
         .collect();
-    let parsed = parse_all(bytes, &layout.dialect, &col_slot, &kinds, &slot_names);
+    // A missing value (`*`) in these drops the row; elsewhere it becomes NaN.
+    let required: u64 = slots
+        .iter()
+        .enumerate()
+        .filter(|(_, (r, _, _))| {
+            matches!(
+                r,
+                Role::Time
+                    | Role::TimeUtc
+                    | Role::Lat
+                    | Role::Lon
+                    | Role::Height
+                    | Role::Year
+                    | Role::Doy
+                    | Role::Date
+            )
+        })
+        .fold(0, |acc, (s, _)| acc | (1u64 << s));
+    let parsed = parse_all(
+        bytes,
+        &layout.dialect,
+        &col_slot,
+        &kinds,
+        &slot_names,
+        required,
+    );
     let slot = |role: Role| slots.iter().position(|s| s.0 == role);
     let dropped = parsed.bad_rows + parsed.short_rows + parsed.nan_rows;
     if dropped > 0 {
         warnings.push(Warning::at(
             parsed.bad_examples.first().cloned().unwrap_or_default(),
             format!(
-                "{dropped} of {} rows were dropped ({} with a non-numeric or empty cell, {} too \
-                 short, {} with NaN/inf) in the columns used; first cases: {}",
+                "{dropped} of {} rows were dropped ({} with a non-numeric, empty or missing (*) \
+                 cell, {} too short, {} with NaN/inf) in the columns used; first cases: {}",
                 parsed.rows_seen,
                 parsed.bad_rows,
                 parsed.short_rows,
@@ -309,6 +400,19 @@ pub fn read_with_layout(
                 "{file_name}: none of the {} data rows could be read; first problems: {}",
                 parsed.rows_seen,
                 parsed.bad_examples.join("; ")
+            ),
+        ));
+    }
+    if parsed.missing_rows > 0 {
+        warnings.push(Warning::at(
+            parsed.missing_examples.first().cloned().unwrap_or_default(),
+            format!(
+                "{} of {} rows have a missing value (*) in the magnetometer, attitude, reference \
+                 or regressor columns; they are kept with NaN there and the fit skips them; \
+                 first cases: {}",
+                parsed.missing_rows,
+                parsed.rows_seen,
+                parsed.missing_examples.join("; ")
             ),
         ));
     }
@@ -338,7 +442,7 @@ pub fn read_with_layout(
         }
     }
 
-    // Magnetometer unit.
+    // Units: each given, named in the columns, or guessed from the values.
     let v = &parsed.values;
     let (sx, sy, sz) = (
         slot(Role::MagX).unwrap(),
@@ -347,7 +451,12 @@ pub fn read_with_layout(
     );
     let mag_unit = match options.mag_unit {
         Some(u) => {
-            provenance.push(format!("magnetometer unit {} (given)", u.symbol()));
+            chosen.mag_unit = Some(UnitChoice::certain(
+                u.option_name(),
+                u.symbol(),
+                UnitSource::Given,
+                "given".into(),
+            ));
             u
         }
         None => {
@@ -380,9 +489,12 @@ pub fn read_with_layout(
                             ),
                         ));
                     }
-                    provenance.push(format!(
-                        "magnetometer unit {} (from the column names)",
-                        u.symbol()
+                    let x = &layout.columns[m.column(Role::MagX).unwrap_or(0)].name;
+                    chosen.mag_unit = Some(UnitChoice::certain(
+                        u.option_name(),
+                        u.symbol(),
+                        UnitSource::Named,
+                        format!("{x}, median |B| {}", units::short_number(med)),
                     ));
                     u
                 }
@@ -390,12 +502,14 @@ pub fn read_with_layout(
                     if let Some(w) = w {
                         warnings.push(w);
                     }
-                    provenance.push(format!(
-                        "magnetometer unit {} guessed (confidence {:.2}): {}",
-                        g.unit.symbol(),
-                        g.confidence,
-                        g.reason
-                    ));
+                    chosen.mag_unit = Some(UnitChoice {
+                        unit: g.unit.option_name().into(),
+                        symbol: g.unit.symbol().into(),
+                        source: UnitSource::Guessed,
+                        confidence: g.confidence,
+                        evidence: format!("median |B| {}", units::short_number(med)),
+                        reason: g.reason.clone(),
+                    });
                     g.unit
                 }
             }
@@ -407,15 +521,29 @@ pub fn read_with_layout(
     let angle_unit = if convention == Convention::Quaternion {
         AngleUnit::Rad
     } else {
-        match options.angle_unit {
-            Some(u) => u,
+        let (u, choice) = match options.angle_unit {
+            Some(u) => (
+                u,
+                UnitChoice::certain(u.names().0, u.names().1, UnitSource::Given, "given".into()),
+            ),
             None => {
                 let named = attitude_roles.iter().find_map(|r| match hint(layout, *r) {
-                    Some(AnyUnit::Angle(u)) => Some(u),
+                    Some(AnyUnit::Angle(u)) => Some((u, *r)),
                     _ => None,
                 });
                 match named {
-                    Some(u) => u,
+                    Some((u, r)) => {
+                        let col = &layout.columns[m.column(r).unwrap_or(0)].name;
+                        (
+                            u,
+                            UnitChoice::certain(
+                                u.names().0,
+                                u.names().1,
+                                UnitSource::Named,
+                                col.clone(),
+                            ),
+                        )
+                    }
                     None => {
                         let max_abs = attitude_roles
                             .iter()
@@ -426,42 +554,128 @@ pub fn read_with_layout(
                         if conf < 0.9 {
                             warnings.push(Warning::at("attitude columns", reason.clone()));
                         }
-                        provenance
-                            .push(format!("angle unit {u:?} guessed: {reason}").to_lowercase());
-                        u
+                        let choice = UnitChoice {
+                            unit: u.names().0.into(),
+                            symbol: u.names().1.into(),
+                            source: UnitSource::Guessed,
+                            confidence: conf,
+                            evidence: format!("largest |angle| {}", units::short_number(max_abs)),
+                            reason,
+                        };
+                        (u, choice)
                     }
                 }
             }
-        }
+        };
+        chosen.angle_unit = Some(choice);
+        u
     };
     let k_ang = angle_unit.to_rad();
 
-    // Time.
+    // Time: the log clock in seconds, and UTC when the file gives absolute time.
+    let mut keep = vec![true; count];
     let mut utc: Option<Vec<f64>> = None;
+    // The Unix seconds of each row's midnight, from YEAR + DOY or a DATE column.
+    let day_start: Option<(Vec<f64>, String)> =
+        match (slot(Role::Year), slot(Role::Doy), slot(Role::Date)) {
+            (Some(y), Some(d), _) => Some((
+                (0..count)
+                    .map(|i| units::year_doy_to_unix_s(v[y][i], v[d][i]).unwrap_or(f64::NAN))
+                    .collect(),
+                format!(
+                    "{} + {}",
+                    layout.columns[m.column(Role::Year).unwrap_or(0)].name,
+                    layout.columns[m.column(Role::Doy).unwrap_or(0)].name
+                ),
+            )),
+            (_, _, Some(s)) => Some((
+                v[s].clone(),
+                layout.columns[m.column(Role::Date).unwrap_or(0)]
+                    .name
+                    .clone(),
+            )),
+            _ => None,
+        };
     let time_s: Vec<f64> = match slot(Role::Time) {
         None => {
             warnings.push(Warning::new(format!(
                 "no time column was found (columns are: {names}); samples are numbered 0, 1, 2, … \
                  as seconds; map one with --map time=NAME"
             )));
+            if let Some((days, from)) = &day_start {
+                warnings.push(Warning::new(format!(
+                    "the rows have a date ({from}) but no time of day; UTC is taken as midnight \
+                     of each row's date"
+                )));
+                utc = Some(days.clone());
+            }
             (0..count).map(|i| i as f64).collect()
         }
         Some(s) if kinds[s] == SlotKind::IsoTime => {
             let t0 = v[s][0];
             utc = Some(v[s].clone());
+            chosen.time_unit = Some(UnitChoice::certain(
+                "iso8601",
+                "ISO 8601 date-time",
+                UnitSource::Fixed,
+                "date-time text".into(),
+            ));
             provenance.push(
                 "time from ISO 8601 date-times; the log clock starts at the first row".into(),
             );
             v[s].iter().map(|t| t - t0).collect()
         }
         Some(s) => {
-            let col = m.column(Role::Time).unwrap();
+            let col = m.column(Role::Time).unwrap_or(0);
+            let col_name = layout.columns[col].name.clone();
             let named = match hint(layout, Role::Time) {
                 Some(AnyUnit::Time(u)) => Some(u),
                 _ => None,
             };
             let med = units::median(&v[s]);
-            let unit = options.time_unit.or(named).unwrap_or_else(|| {
+            let clock = kinds[s] == SlotKind::Clock;
+            let (unit, choice) = if clock {
+                (
+                    TimeUnit::S,
+                    UnitChoice::certain(
+                        "s",
+                        "hh:mm:ss",
+                        UnitSource::Fixed,
+                        format!("{col_name}: time of day text"),
+                    ),
+                )
+            } else if let Some(u) = options.time_unit {
+                let c = UnitChoice::certain(
+                    u.names().0,
+                    u.names().1,
+                    UnitSource::Given,
+                    "given".into(),
+                );
+                (u, c)
+            } else if let Some(u) = named {
+                let c = UnitChoice::certain(
+                    u.names().0,
+                    u.names().1,
+                    UnitSource::Named,
+                    col_name.clone(),
+                );
+                (u, c)
+            } else if day_start.is_some() {
+                // With a date, a numeric time is the time of day: seconds past midnight.
+                let c = UnitChoice {
+                    unit: "s".into(),
+                    symbol: "s".into(),
+                    source: UnitSource::Guessed,
+                    confidence: 0.9,
+                    evidence: "seconds past midnight".into(),
+                    reason: format!(
+                        "{col_name} is the time of day beside a date: seconds past midnight \
+                         (median {})",
+                        units::short_number(med)
+                    ),
+                };
+                (TimeUnit::S, c)
+            } else {
                 // Absolute times by magnitude, else seconds (PX4's "timestamp" is µs).
                 let abs_unit = if (1e9..4e9).contains(&med) {
                     Some(TimeUnit::UnixS)
@@ -480,19 +694,59 @@ pub fn read_with_layout(
                         TimeUnit::S
                     });
                 warnings.push(Warning::at(
-                    format!("column {}", layout.columns[col].name),
+                    format!("column {col_name}"),
                     format!(
                         "the time unit is not in the name; read as {guessed:?} (median value \
                          {med}); give --time-unit (s, ms, us, ns, unix) if that is wrong"
                     )
                     .to_lowercase(),
                 ));
-                guessed
-            });
+                let c = UnitChoice {
+                    unit: guessed.names().0.into(),
+                    symbol: guessed.names().1.into(),
+                    source: UnitSource::Guessed,
+                    confidence: if abs_unit.is_some() { 0.8 } else { 0.5 },
+                    evidence: format!("median {}", units::short_number(med)),
+                    reason: format!("the median time value is {med}"),
+                };
+                (guessed, c)
+            };
+            chosen.time_unit = Some(choice);
             let k = unit.to_s();
-            let absolute = unit == TimeUnit::UnixS || (med * k > 9e8 && med * k < 4e9);
             let t: Vec<f64> = v[s].iter().map(|x| x * k).collect();
-            if absolute {
+            let absolute = unit == TimeUnit::UnixS || (med * k > 9e8 && med * k < 4e9);
+            if let Some((days, from)) = &day_start {
+                // UTC = the row's midnight + the time of day; the log clock counts from the
+                // midnight of the first row's day, so it stays monotonic across midnight.
+                let mut bad = 0usize;
+                let u: Vec<f64> = (0..count)
+                    .map(|i| {
+                        let x = days[i] + t[i];
+                        if !x.is_finite() {
+                            bad += 1;
+                            keep[i] = false;
+                        }
+                        x
+                    })
+                    .collect();
+                if bad > 0 {
+                    warnings.push(Warning::at(
+                        format!("columns {from}"),
+                        format!(
+                            "{bad} rows have no valid date (a year outside 1900–2199 or a day \
+                             that does not exist) and were dropped"
+                        ),
+                    ));
+                }
+                let day0 = days.iter().copied().find(|d| d.is_finite()).unwrap_or(0.0);
+                provenance.push(format!(
+                    "UTC from {from} (the date) + {col_name} (the time of day); the log clock \
+                     counts seconds from 00:00 UTC of the first day"
+                ));
+                let clock: Vec<f64> = u.iter().map(|x| x - day0).collect();
+                utc = Some(u);
+                clock
+            } else if absolute {
                 utc = Some(t.clone());
                 let t0 = t[0];
                 provenance.push(
@@ -535,7 +789,6 @@ pub fn read_with_layout(
     let mag: Vec<Vector3<f64>> = (0..count)
         .map(|i| Vector3::new(v[sx][i], v[sy][i], v[sz][i]) * to_nt)
         .collect();
-    let mut keep = vec![true; count];
     let mut bad_quat = 0usize;
     let mut first_bad_quat = None;
     let quats: Vec<UnitQuaternion<f64>> = if convention == Convention::Quaternion {
@@ -625,10 +878,53 @@ pub fn read_with_layout(
     let position = if has_pos {
         let (a, b) = (slot(Role::Lat).unwrap(), slot(Role::Lon).unwrap());
         let h = slot(Role::Height);
-        let ku = match hint(layout, Role::Lat) {
-            Some(AnyUnit::Angle(AngleUnit::Rad)) => 1.0,
-            _ => std::f64::consts::PI / 180.0,
+        let named = [Role::Lat, Role::Lon]
+            .iter()
+            .find_map(|r| match hint(layout, *r) {
+                Some(AnyUnit::Angle(u)) => Some((u, *r)),
+                _ => None,
+            });
+        let (unit, choice) = match (options.position_unit, named) {
+            (Some(u), _) => (
+                u,
+                UnitChoice::certain(u.names().0, u.names().1, UnitSource::Given, "given".into()),
+            ),
+            (None, Some((u, r))) => {
+                let col = &layout.columns[m.column(r).unwrap_or(0)].name;
+                let c =
+                    UnitChoice::certain(u.names().0, u.names().1, UnitSource::Named, col.clone());
+                (u, c)
+            }
+            (None, None) => {
+                // Radians by range: as degrees, every position would lie within 1.6° of 0° N 0° E.
+                let max_lat = v[a].iter().fold(0.0f64, |x, y| x.max(y.abs()));
+                let rad = mapping::radian_range(Role::Lat, &v[a])
+                    && mapping::radian_range(Role::Lon, &v[b]);
+                let u = if rad { AngleUnit::Rad } else { AngleUnit::Deg };
+                let reason = if rad {
+                    "every |latitude| ≤ π/2 and |longitude| ≤ π: radians (as degrees the whole \
+                     track would lie within 1.6° of 0° N 0° E, at sea); give --position-unit deg \
+                     if that is wrong"
+                        .to_string()
+                } else {
+                    format!(
+                        "|latitude| reaches {}, beyond π/2: degrees",
+                        units::short_number(max_lat)
+                    )
+                };
+                let c = UnitChoice {
+                    unit: u.names().0.into(),
+                    symbol: u.names().1.into(),
+                    source: UnitSource::Guessed,
+                    confidence: 0.9,
+                    evidence: format!("largest |lat| {}", units::short_number(max_lat)),
+                    reason,
+                };
+                (u, c)
+            }
         };
+        chosen.position_unit = Some(choice);
+        let ku = unit.to_rad();
         if h.is_none() {
             warnings.push(Warning::new(
                 "latitude and longitude but no height column; height 0 m is assumed (1 km of \
@@ -675,6 +971,7 @@ pub fn read_with_layout(
             values: v[s].clone(),
         });
     }
+    provenance.extend(chosen.sentences());
     let mut log = Log {
         time_s,
         mag_body_nt: mag,
@@ -692,7 +989,7 @@ pub fn read_with_layout(
     }
     super::align::order_in_time(&mut log, warnings, "line");
     super::align::apply_window(&mut log, options.window_s, warnings)?;
-    Ok(log)
+    Ok((log, chosen))
 }
 
 /// The role→column mapping text for messages: `time_s → time, mag_x_nt → mag_x, …`.

@@ -2,15 +2,18 @@
 //!
 //! Each mapped column has a slot; a row's cells go through the exact fast number parser
 //! ([`super::number::parse_number`]) in place, and only cells it cannot take (quotes, decimal
-//! commas, ISO 8601 date-times) are copied out as text. Rows with an empty, non-numeric or NaN
-//! cell in a mapped column, or that end before a mapped column, are dropped and counted, with the
-//! first few cases located by line and column. Large native inputs are cut at line starts into
+//! commas, ISO 8601 date-times, times of day, dates) are copied out as text. Rows with an empty,
+//! non-numeric or NaN cell in a mapped column, or that end before a mapped column, are dropped
+//! and counted, with the first few cases located by line and column. The missing-value mark `*`
+//! (Geosoft XYZ) is different: in a slot the caller marks as required (time, position) it drops
+//! the row like a bad cell; elsewhere the row is kept with NaN there and counted, and the fit
+//! skips its non-finite samples. Geosoft line markers (`Line 1003.01`) are skipped like comments. Large native inputs are cut at line starts into
 //! up to four chunks parsed in parallel (`MAGCOMP_READ_THREADS` overrides the count); WebAssembly
 //! parses in one thread.
 
 use super::dialect::{Delimiter, Dialect};
 use super::number::{parse_cell, parse_number};
-use super::tokenize::field_text;
+use super::tokenize::{field_text, is_line_marker, is_missing};
 use crate::log::units;
 
 /// How one slot of the row parser converts its cell.
@@ -19,6 +22,11 @@ pub(crate) enum SlotKind {
     Number,
     /// ISO 8601 text, converted to Unix seconds.
     IsoTime,
+    /// A time of day `hh:mm:ss[.f]`, converted to seconds past midnight.
+    Clock,
+    /// A calendar date alone (`2020-06-29`, `2020/06/29`, `20200629`), converted to the Unix
+    /// seconds of its midnight.
+    Date,
 }
 
 /// Parsed mapped columns: one vector per slot, plus the physical line of each row.
@@ -31,6 +39,10 @@ pub(crate) struct Columns {
     pub(crate) short_rows: usize,
     pub(crate) rows_seen: usize,
     pub(crate) unzoned_iso: bool,
+    /// Rows kept with NaN where a cell was the missing mark `*`.
+    pub(crate) missing_rows: usize,
+    /// The first such rows: `line 12: FLUXB_X = mag_x`.
+    pub(crate) missing_examples: Vec<String>,
 }
 
 /// How many threads the row parser may use: one on WebAssembly, up to four natively, or the
@@ -106,6 +118,7 @@ pub(crate) fn parse_all(
     col_slot: &[usize],
     kinds: &[SlotKind],
     slot_names: &[String],
+    required: u64,
 ) -> Columns {
     let start = dialect.first_data_offset;
     let threads = parse_threads();
@@ -118,6 +131,7 @@ pub(crate) fn parse_all(
             col_slot,
             kinds,
             slot_names,
+            required,
         );
     }
     let mut cuts = vec![start];
@@ -146,6 +160,7 @@ pub(crate) fn parse_all(
         col_slot,
         kinds,
         slot_names,
+        required,
     );
     let mut parts = parts.into_iter();
     let mut all = parts.next().unwrap_or_else(|| {
@@ -157,6 +172,7 @@ pub(crate) fn parse_all(
             col_slot,
             kinds,
             slot_names,
+            required,
         )
     });
     for p in parts {
@@ -169,6 +185,12 @@ pub(crate) fn parse_all(
         all.short_rows += p.short_rows;
         all.rows_seen += p.rows_seen;
         all.unzoned_iso |= p.unzoned_iso;
+        all.missing_rows += p.missing_rows;
+        for e in p.missing_examples {
+            if all.missing_examples.len() < 5 {
+                all.missing_examples.push(e);
+            }
+        }
         for e in p.bad_examples {
             if all.bad_examples.len() < 5 {
                 all.bad_examples.push(e);
@@ -188,13 +210,23 @@ fn parse_chunks(
     col_slot: &[usize],
     kinds: &[SlotKind],
     slot_names: &[String],
+    required: u64,
 ) -> Vec<Columns> {
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..cuts.len() - 1)
             .map(|t| {
                 let (a, b, line) = (cuts[t], cuts[t + 1], first_lines[t]);
                 scope.spawn(move || {
-                    parse_rows(&bytes[..b], a, line, dialect, col_slot, kinds, slot_names)
+                    parse_rows(
+                        &bytes[..b],
+                        a,
+                        line,
+                        dialect,
+                        col_slot,
+                        kinds,
+                        slot_names,
+                        required,
+                    )
                 })
             })
             .collect();
@@ -210,6 +242,8 @@ fn parse_chunks(
                     short_rows: 0,
                     rows_seen: 0,
                     unzoned_iso: false,
+                    missing_rows: 0,
+                    missing_examples: Vec::new(),
                 })
             })
             .collect()
@@ -226,6 +260,7 @@ fn parse_chunks(
     col_slot: &[usize],
     kinds: &[SlotKind],
     slot_names: &[String],
+    required: u64,
 ) -> Vec<Columns> {
     (0..cuts.len() - 1)
         .map(|t| {
@@ -237,6 +272,7 @@ fn parse_chunks(
                 col_slot,
                 kinds,
                 slot_names,
+                required,
             )
         })
         .collect()
@@ -244,6 +280,7 @@ fn parse_chunks(
 
 /// Parse the data lines from byte `start` (a line start, physical line `first_line`) to the end
 /// of `bytes`, converting the cells of the mapped columns.
+#[allow(clippy::too_many_arguments)]
 fn parse_rows(
     bytes: &[u8],
     start: usize,
@@ -252,6 +289,7 @@ fn parse_rows(
     col_slot: &[usize],
     kinds: &[SlotKind],
     slot_names: &[String],
+    required: u64,
 ) -> Columns {
     let n = bytes.len();
     let k = kinds.len();
@@ -267,6 +305,8 @@ fn parse_rows(
         short_rows: 0,
         rows_seen: 0,
         unzoned_iso: false,
+        missing_rows: 0,
+        missing_examples: Vec::new(),
     };
     let delim = match dialect.delimiter {
         Delimiter::Byte(b) => b,
@@ -276,7 +316,7 @@ fn parse_rows(
     let is_sep = |b: u8| b == delim || (ws && b == b'\t');
     let max_col = col_slot.len();
     let mut row = vec![f64::NAN; k];
-    // Bit s is set when slot s of the current row has a value (there are at most 24 slots).
+    // Bit s is set when slot s of the current row has a value (there are at most 27 slots).
     let full: u64 = if k >= 64 { u64::MAX } else { (1u64 << k) - 1 };
     let mut filled: u64;
     let mut pos = start;
@@ -293,7 +333,8 @@ fn parse_rows(
         if b0 == b'#'
             || b0 == b'%'
             || b0 == b'\r'
-            || (b0 == b'/' && bytes.get(pos + 1) == Some(&b'/'))
+            || b0 == b'/'
+            || matches!(b0, b'L' | b'l' | b'T' | b't')
             || (ws && (b0 == b' ' || b0 == b'\t'))
             || b0 == b' '
         {
@@ -302,11 +343,15 @@ fn parse_rows(
             while p < n && (bytes[p] == b' ' || bytes[p] == b'\t' || bytes[p] == b'\r') {
                 p += 1;
             }
+            let marker = p < n
+                && matches!(bytes[p], b'L' | b'l' | b'T' | b't')
+                && is_line_marker(&bytes[p..line_end(bytes, p)]);
             if p >= n
                 || bytes[p] == b'\n'
                 || bytes[p] == b'#'
                 || bytes[p] == b'%'
-                || (bytes[p] == b'/' && bytes.get(p + 1) == Some(&b'/'))
+                || bytes[p] == b'/'
+                || marker
             {
                 while p < n && bytes[p] != b'\n' {
                     p += 1;
@@ -321,6 +366,7 @@ fn parse_rows(
         }
         cols.rows_seen += 1;
         filled = 0;
+        let mut missing: u64 = 0;
         let mut col = 0usize;
         let mut bad: Option<(usize, &'static str)> = None;
         loop {
@@ -351,7 +397,14 @@ fn parse_rows(
                     let (text, end) = field_text(bytes, pos, delim, ws);
                     pos = end;
                     let value = match kind {
+                        _ if is_missing(&text) && required & (1u64 << slot) == 0 => {
+                            missing |= 1u64 << slot;
+                            Some(f64::NAN)
+                        }
+                        _ if is_missing(&text) => None,
                         SlotKind::Number => parse_cell(&text, dialect.decimal_comma),
+                        SlotKind::Clock => units::parse_clock(&text),
+                        SlotKind::Date => units::parse_date(&text),
                         SlotKind::IsoTime => units::parse_iso8601(&text).map(|(t, zoned)| {
                             if !zoned {
                                 cols.unzoned_iso = true;
@@ -370,6 +423,8 @@ fn parse_rows(
                                     slot,
                                     if text.trim().is_empty() {
                                         "empty"
+                                    } else if is_missing(&text) {
+                                        "missing"
                                     } else {
                                         "not a number"
                                     },
@@ -445,11 +500,12 @@ fn parse_rows(
             }
             continue;
         }
-        if row.iter().any(|v| !v.is_finite()) {
+        let non_finite = |s: usize| !row[s].is_finite() && missing & (1u64 << s) == 0;
+        if (0..k).any(non_finite) {
             cols.nan_rows += 1;
             if cols.bad_examples.len() < 5 {
                 let which: Vec<&str> = (0..k)
-                    .filter(|&s| !row[s].is_finite())
+                    .filter(|&s| non_finite(s))
                     .map(|s| slot_names[s].as_str())
                     .collect();
                 cols.bad_examples.push(format!(
@@ -459,6 +515,17 @@ fn parse_rows(
                 ));
             }
             continue;
+        }
+        if missing != 0 {
+            cols.missing_rows += 1;
+            if cols.missing_examples.len() < 5 {
+                let which: Vec<&str> = (0..k)
+                    .filter(|&s| missing & (1u64 << s) != 0)
+                    .map(|s| slot_names[s].as_str())
+                    .collect();
+                cols.missing_examples
+                    .push(format!("line {}: {}", this_line + 1, which.join(", ")));
+            }
         }
         for s in 0..k {
             cols.values[s].push(row[s]);
@@ -474,4 +541,12 @@ fn truncate(text: &str, max: usize) -> String {
     } else {
         text.chars().take(max).collect::<String>() + "…"
     }
+}
+
+/// The index of the `\n` that ends the line containing `pos`, or the end of `bytes`.
+fn line_end(bytes: &[u8], pos: usize) -> usize {
+    bytes[pos..]
+        .iter()
+        .position(|&b| b == b'\n')
+        .map_or(bytes.len(), |k| pos + k)
 }

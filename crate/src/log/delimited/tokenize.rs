@@ -28,9 +28,37 @@ pub(crate) fn strip_bom(bytes: &[u8]) -> &[u8] {
     bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
 }
 
+/// A comment line: starting with `#`, `%` or `/` (which covers `//` and the Geosoft XYZ comment
+/// and column-name lines) after blanks.
 pub(crate) fn is_comment(line: &[u8]) -> bool {
     let t = trim_ascii(line);
-    t.starts_with(b"#") || t.starts_with(b"%") || t.starts_with(b"//")
+    t.starts_with(b"#") || t.starts_with(b"%") || t.starts_with(b"/")
+}
+
+/// A Geosoft XYZ line marker: `Line 1003.01`, `Tie 20`, `Trend 5` (the keyword, case-insensitive,
+/// then one label), which starts a survey line's rows and is no data row.
+pub fn is_line_marker(line: &[u8]) -> bool {
+    let t = trim_ascii(line);
+    let mut words = t
+        .split(|&b| b == b' ' || b == b'\t')
+        .filter(|w| !w.is_empty());
+    let (Some(keyword), Some(label), None) = (words.next(), words.next(), words.next()) else {
+        return false;
+    };
+    ["line", "tie", "trend"]
+        .iter()
+        .any(|k| keyword.eq_ignore_ascii_case(k.as_bytes()))
+        && label
+            .iter()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'.' | b':' | b'_' | b'-'))
+}
+
+/// The Geosoft XYZ mark of a missing value (its "dummy").
+pub const MISSING: &str = "*";
+
+/// Whether a cell is the missing-value mark `*`.
+pub fn is_missing(cell: &str) -> bool {
+    cell.trim() == MISSING
 }
 
 pub(crate) fn trim_ascii(s: &[u8]) -> &[u8] {
@@ -171,6 +199,20 @@ pub(crate) fn field_text(bytes: &[u8], mut pos: usize, delim: u8, ws: bool) -> (
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn comments_markers_and_missing() {
+        assert!(is_comment(b"/   LINE   FLT  YEAR"));
+        assert!(is_comment(b"  // note"));
+        assert!(is_comment(b"/"));
+        assert!(!is_comment(b"1003.01 1003 2020"));
+        assert!(is_line_marker(b"Line 1003.01"));
+        assert!(is_line_marker(b"  TIE\t20"));
+        assert!(!is_line_marker(b"Line 1003.01 extra"));
+        assert!(!is_line_marker(b"lines 10"));
+        assert!(!is_line_marker(b"1003.01 1003"));
+        assert!(is_missing(" * ") && !is_missing("*1"));
+    }
 
     #[test]
     fn split_quotes() {
