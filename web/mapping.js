@@ -291,7 +291,13 @@ export class MappingStep {
       element.value = value === undefined ? '' : String(value);
       element.classList.toggle('changed', value !== undefined);
       const guessed = guesses[name];
-      if (guessed && element.options[0] && element.options[0].value === '') {
+      const chosen = (inspection.units || {})[name];
+      if (chosen && chosen.source !== 'given' && element.options[0] && element.options[0].value === '') {
+        // The unit the reader used and its evidence: "guess: nT (median |B| 48 200)".
+        const match = [...element.options].find((option) => option.value === chosen.unit);
+        const how = { guessed: 'guess', named: 'from the names', fixed: 'fixed' }[chosen.source] || chosen.source;
+        element.options[0].textContent = `${how}: ${match ? match.textContent : chosen.symbol} (${chosen.evidence})`;
+      } else if (guessed && element.options[0] && element.options[0].value === '') {
         const match = [...element.options].find((option) => option.value === guessed);
         element.options[0].textContent = `guess: ${match ? match.textContent : guessed}`;
       }
