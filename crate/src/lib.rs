@@ -37,8 +37,10 @@
 //! - [`decompose`]: the polar split of `A_sm` into soft iron and misalignment.
 //! - [`ellipsoid`]: the scalar (ellipsoid) baseline.
 //! - [`simulate`]: deterministic synthetic logs with known truth.
+//! - [`geodetic`]: the WGS84 position type shared by the readers and IGRF.
 //! - [`log`]: the input representation and the file readers.
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
+//! - [`inspect_igrf`]: the inspection's comparison with the field the site should have.
 //! - [`series`]: decimated plot series; [`report`]: the JSON report.
 //! - [`pipeline`]: the operations the CLI and the page share.
 
@@ -49,7 +51,9 @@ pub mod ellipsoid;
 pub mod error;
 pub mod estimate;
 pub mod fit;
+pub mod geodetic;
 pub mod igrf;
+pub mod inspect_igrf;
 pub mod log;
 pub mod model;
 pub mod pipeline;
