@@ -332,9 +332,98 @@ pub fn nearest(times: &[f64], x: f64) -> usize {
     }
 }
 
+/// How a regressor stream is put on the magnetometer times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coverage {
+    /// A primary regressor (`battery_current_a`, `throttle`): samples inside a gap of the
+    /// stream are dropped from the log, and the stream is left out when more than a tenth of
+    /// the samples would be lost.
+    CutGaps,
+    /// Any other regressor: samples inside a gap carry NaN, and the log keeps them; left out
+    /// when more than a tenth of the samples would be NaN.
+    NanInGaps,
+}
+
+/// One regressor stream as a reader found it, on its own clock.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegressorStream {
+    /// The regressor's name with its unit, e.g. `bat2_current_a`, `rcou_c3_us`.
+    pub name: String,
+    /// Where it came from, e.g. `BAT[1].Curr`, for the provenance.
+    pub source: String,
+    pub t_s: Vec<f64>,
+    pub values: Vec<f64>,
+    pub coverage: Coverage,
+}
+
+/// Interpolates a regressor stream onto the magnetometer times and adds it to `regressors`
+/// (one `Vec<f64>` at the magnetometer rate), following its [`Coverage`]; non-finite values and
+/// times are left out first. A stream whose times are not increasing is sorted (stably; repeated
+/// times keep the first value). Returns whether it was added; the provenance says either way.
+pub fn add_regressor(
+    stream: &RegressorStream,
+    mag_t_s: &[f64],
+    max_gap_s: Option<f64>,
+    keep: &mut [bool],
+    regressors: &mut Vec<super::Regressor>,
+    provenance: &mut Vec<String>,
+) -> bool {
+    let n = stream.t_s.len().min(stream.values.len());
+    let mut idx: Vec<usize> = (0..n)
+        .filter(|&i| stream.t_s[i].is_finite() && stream.values[i].is_finite())
+        .collect();
+    idx.sort_by(|&a, &b| stream.t_s[a].total_cmp(&stream.t_s[b]));
+    idx.dedup_by(|b, a| stream.t_s[*a] == stream.t_s[*b]);
+    let t: Vec<f64> = idx.iter().map(|&i| stream.t_s[i]).collect();
+    let v: Vec<f64> = idx.iter().map(|&i| stream.values[i]).collect();
+    if t.len() < 2 {
+        provenance.push(format!(
+            "regressor {} from {}: left out (fewer than two valid samples)",
+            stream.name, stream.source
+        ));
+        return false;
+    }
+    let gap = default_max_gap_s(&t).max(max_gap_s.unwrap_or(0.0));
+    let at = interp_scalar(&t, &v, mag_t_s, gap);
+    let missing = at.iter().filter(|x| x.is_none()).count();
+    if missing * 10 >= mag_t_s.len().max(1) {
+        provenance.push(format!(
+            "regressor {} from {}: left out ({missing} of {} magnetometer samples would have no value)",
+            stream.name,
+            stream.source,
+            mag_t_s.len()
+        ));
+        return false;
+    }
+    if stream.coverage == Coverage::CutGaps {
+        for (i, a) in at.iter().enumerate() {
+            if a.is_none() {
+                if let Some(k) = keep.get_mut(i) {
+                    *k = false;
+                }
+            }
+        }
+    }
+    regressors.push(super::Regressor {
+        name: stream.name.clone(),
+        values: at.iter().map(|x| x.unwrap_or(f64::NAN)).collect(),
+    });
+    provenance.push(format!(
+        "regressor {} from {} ({} samples{})",
+        stream.name,
+        stream.source,
+        t.len(),
+        match (missing, stream.coverage) {
+            (0, _) => String::new(),
+            (m, Coverage::CutGaps) => format!("; {m} magnetometer samples in its gaps dropped"),
+            (m, Coverage::NanInGaps) => format!("; NaN at {m} magnetometer samples in its gaps"),
+        }
+    ));
+    true
+}
+
 /// Interpolates a battery-current series onto the magnetometer times and adds it as the
-/// `battery_current_a` regressor, unless more than a tenth of the samples would lose it. Samples
-/// inside a gap of the series are marked in `keep` for removal. Returns whether it was added.
+/// `battery_current_a` regressor ([`Coverage::CutGaps`]). Returns whether it was added.
 pub fn add_current_regressor(
     source_t_s: &[f64],
     current_a: &[f64],
@@ -345,33 +434,14 @@ pub fn add_current_regressor(
     regressors: &mut Vec<super::Regressor>,
     provenance: &mut Vec<String>,
 ) -> bool {
-    let idx: Vec<usize> = (0..source_t_s.len().min(current_a.len()))
-        .filter(|&i| source_t_s[i].is_finite() && current_a[i].is_finite())
-        .collect();
-    let t: Vec<f64> = idx.iter().map(|&i| source_t_s[i]).collect();
-    let v: Vec<f64> = idx.iter().map(|&i| current_a[i]).collect();
-    if t.len() < 2 || !t.windows(2).all(|w| w[1] > w[0]) {
-        return false;
-    }
-    let gap = default_max_gap_s(&t).max(max_gap_s.unwrap_or(0.0));
-    let at = interp_scalar(&t, &v, mag_t_s, gap);
-    if at.iter().filter(|x| x.is_none()).count() * 10 >= mag_t_s.len() {
-        return false;
-    }
-    for (i, a) in at.iter().enumerate() {
-        if a.is_none() {
-            keep[i] = false;
-        }
-    }
-    regressors.push(super::Regressor {
+    let stream = RegressorStream {
         name: "battery_current_a".into(),
-        values: at.iter().map(|x| x.unwrap_or(f64::NAN)).collect(),
-    });
-    provenance.push(format!(
-        "regressor battery_current_a from {source} ({} samples)",
-        t.len()
-    ));
-    true
+        source: source.into(),
+        t_s: source_t_s.to_vec(),
+        values: current_a.to_vec(),
+        coverage: Coverage::CutGaps,
+    };
+    add_regressor(&stream, mag_t_s, max_gap_s, keep, regressors, provenance)
 }
 
 #[cfg(test)]
@@ -413,5 +483,58 @@ mod tests {
         );
         let q = interp_quat(&[0.0, 1.0], &[a, b], &[0.5], 2.0)[0].unwrap();
         assert!((q.euler_angles().2.abs() - 180.0 * d).abs() < 1e-9);
+    }
+
+    #[test]
+    fn regressor_coverage_cuts_or_marks_gaps() {
+        let mag_t: Vec<f64> = (0..200).map(|i| i as f64 * 0.5).collect();
+        // A stream with an 8.5 s gap between 9 and 17.5 s (magnetometer samples 19..=34 inside
+        // it), longer than the 5 s it may bridge (ten median intervals).
+        let t: Vec<f64> = (0..=18).chain(35..200).map(|i| i as f64 * 0.5).collect();
+        let v: Vec<f64> = t.iter().map(|x| 2.0 * x).collect();
+        for (coverage, kept) in [(Coverage::CutGaps, 184), (Coverage::NanInGaps, 200)] {
+            let s = RegressorStream {
+                name: "x_a".into(),
+                source: "test".into(),
+                t_s: t.clone(),
+                values: v.clone(),
+                coverage,
+            };
+            let mut keep = vec![true; mag_t.len()];
+            let mut regs = Vec::new();
+            let mut prov = Vec::new();
+            assert!(add_regressor(
+                &s,
+                &mag_t,
+                Some(1.0),
+                &mut keep,
+                &mut regs,
+                &mut prov
+            ));
+            assert_eq!(keep.iter().filter(|k| **k).count(), kept, "{coverage:?}");
+            let r = &regs[0].values;
+            assert_eq!(r.iter().filter(|x| x.is_nan()).count(), 16);
+            assert!((r[3] - 3.0).abs() < 1e-12);
+            assert!(prov[0].contains("16 magnetometer samples"), "{prov:?}");
+        }
+        // More than a tenth missing: left out, and said so.
+        let s = RegressorStream {
+            name: "y".into(),
+            source: "test".into(),
+            t_s: vec![0.0, 1.0],
+            values: vec![1.0, 2.0],
+            coverage: Coverage::NanInGaps,
+        };
+        let mut prov = Vec::new();
+        let mut regs = Vec::new();
+        assert!(!add_regressor(
+            &s,
+            &mag_t,
+            None,
+            &mut vec![true; 200],
+            &mut regs,
+            &mut prov
+        ));
+        assert!(regs.is_empty() && prov[0].contains("left out"));
     }
 }

@@ -1,16 +1,23 @@
-//! ArduPilot DataFlash (`.bin`) through the `ardupilot-binlog` crate, with the units and
-//! multipliers of `FMTU`/`MULT` applied here (the crate does not) and the onboard compass
+//! ArduPilot DataFlash (`.bin`): our own framing ([`frame`]), the payloads decoded by the
+//! `ardupilot-binlog` crate, the units and multipliers of `FMTU`/`MULT` applied here (the crate
+//! does not), the conventions of logs without `FMTU` ([`legacy`]), and the onboard compass
 //! calibration undone.
 //!
 //! Messages used:
 //! - magnetometer: `MAG` (instanced by `I` in newer logs), `MAG2`, `MAG3` (older logs); fields
-//!   `MagX/Y/Z` (milligauss: unit `G` × multiplier `C`), `OfsX/Y/Z`, `MOfsX/Y/Z`, `Health`;
+//!   `MagX/Y/Z` (milligauss: unit `G` × multiplier `C`), `OfsX/Y/Z`, `MOfsX/Y/Z` (named
+//!   `MOX/MOY/MOZ` since 4.0), `Health`;
 //! - attitude: `ATT` (Roll, Pitch, Yaw in degrees; the default), `AHR2` (Q1..Q4 when present,
 //!   else Roll/Pitch/Yaw), `NKQ1`/`NKQ2`/`XKQ*` (Q1..Q4: Hamilton w, x, y, z, body → NED);
-//! - position: `GPS` (Status ≥ 3, Lat/Lng, Alt above mean sea level), else `POS`, else `ORGN`;
-//!   UTC from `GPS.GWk`/`GMS` with the leap seconds removed;
-//! - regressors: `BAT.Curr` (or `CURR.Curr`), amperes;
+//! - position: `GPS` (Status ≥ 3, Lat/Lng, Alt above mean sea level) in every historical
+//!   layout (see [`legacy`]), else `POS`, else `ORGN`; UTC from the GPS week and milliseconds
+//!   of week (`GWk`/`GMS`, or `Week`/`TimeMS` in 2013–2015 logs) with the leap seconds removed;
+//! - regressors ([`streams`]): `CTUN.ThO` (or `ThrOut`), `RCOU` channels, `BAT`/`CURR` of every
+//!   instance, `ESC` currents;
 //! - parameters: `PARM`.
+//!
+//! Time. Messages stamped `TimeUS` (µs) or `TimeMS` (ms) use their own clock; see
+//! [`legacy`] for the messages that have none.
 //!
 //! Calibration. `AP_Compass` rotates the raw sample into the body frame (driver rotation,
 //! `COMPASS_ORIENTn` for external compasses, `AHRS_ORIENTATION` for internal ones), then corrects
@@ -22,17 +29,21 @@
 //! the vehicle's FRD, and reports the parameters in [`Log::onboard_calibration`] and the
 //! provenance. Instance `n` uses parameter suffix `""`, `2`, `3` for instances 0, 1, 2.
 //!
-//! Bad input: FMT definitions the crate cannot survive (a length below the 3-byte header, or a
-//! redefinition of FMT itself) are blanked out before parsing, and the reader reports when it
-//! stopped before the end of the file.
+//! Bad input: see [`frame`]. Damaged regions are skipped and the reader resumes at the next
+//! valid header; a warning says how many bytes were skipped, in how many places, and where the
+//! first ones are; impossible `FMT` definitions are refused with a warning.
 //!
 //! Reference: ArduPilot `libraries/AP_Compass/AP_Compass_Backend.cpp` (`rotate_field`,
 //! `correct_field`) and `libraries/AP_Logger/LogStructure.h` (units and multipliers).
 
-use std::collections::BTreeMap;
-use std::io::Read;
+pub mod frame;
+pub mod gps;
+pub mod legacy;
+pub mod streams;
 
-use ardupilot_binlog::{Entry, FieldValue, Reader};
+use std::collections::BTreeMap;
+
+use ardupilot_binlog::FieldValue;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use super::inspect::{Inspection, PositionSummary, Source, Stream};
@@ -42,21 +53,6 @@ use super::{
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
 const MILLIGAUSS_NT: f64 = 100.0;
-
-/// Counts the bytes the crate's reader consumed.
-struct Counting<'a> {
-    bytes: &'a [u8],
-    pos: usize,
-}
-
-impl Read for Counting<'_> {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = buf.len().min(self.bytes.len() - self.pos);
-        buf[..n].copy_from_slice(&self.bytes[self.pos..self.pos + n]);
-        self.pos += n;
-        Ok(n)
-    }
-}
 
 /// The default multipliers of ArduPilot's `MULT` ids.
 fn default_multiplier(id: char) -> Option<f64> {
@@ -96,6 +92,11 @@ impl Series {
             .position(|l| l == label)
             .map(|i| &self.cols[i])
     }
+
+    /// The first of several alternative labels that is present (old and new field names).
+    fn col_any(&self, labels: &[&str]) -> Option<&Vec<f64>> {
+        labels.iter().find_map(|l| self.col(l))
+    }
 }
 
 #[derive(Default)]
@@ -110,187 +111,206 @@ struct Collected {
     mult: BTreeMap<char, f64>,
     /// Message types that did not have units when their first sample came.
     no_units: Vec<String>,
+    /// `message.field (unit)` of every legacy scaling applied (logs without FMTU).
+    legacy_units: Vec<String>,
+    /// Messages without a clock that took the time of the message before them, by name.
+    borrowed_time: BTreeMap<String, usize>,
     messages: usize,
     firmware: Option<String>,
 }
 
 /// The message types decoded into series (everything is counted).
-const WANTED: &[&str] = &[
-    "MAG", "MAG2", "MAG3", "ATT", "AHR2", "NKQ1", "NKQ2", "NKQ", "XKQ", "XKQ1", "XKQ2", "XKQ3",
-    "GPS", "GPS2", "POS", "ORGN", "BAT", "BAT2", "CURR",
-];
-
-fn sanitize(bytes: &[u8], warnings: &mut Vec<Warning>) -> Option<Vec<u8>> {
-    let mut bad: Vec<usize> = Vec::new();
-    let mut i = 0;
-    while i + 3 + 2 <= bytes.len() {
-        if bytes[i] == 0xA3 && bytes[i + 1] == 0x95 && bytes[i + 2] == 0x80 {
-            let ty = bytes[i + 3];
-            let len = bytes[i + 4];
-            if len < 3 || ty == 0x80 && len != 89 {
-                bad.push(i);
-            }
-        }
-        i += 1;
-    }
-    if bad.is_empty() {
-        return None;
-    }
-    warnings.push(Warning::at(
-        format!("byte {}", bad[0]),
-        format!(
-            "{} FMT definition(s) with an impossible length were ignored (a damaged file?)",
-            bad.len()
-        ),
-    ));
-    let mut copy = bytes.to_vec();
-    for b in bad {
-        copy[b] = 0;
-    }
-    Some(copy)
+fn wanted(name: &str) -> bool {
+    matches!(
+        name,
+        "MAG"
+            | "MAG2"
+            | "MAG3"
+            | "ATT"
+            | "AHR2"
+            | "NKQ1"
+            | "NKQ2"
+            | "NKQ"
+            | "XKQ"
+            | "XKQ1"
+            | "XKQ2"
+            | "XKQ3"
+            | "GPS"
+            | "GPS2"
+            | "POS"
+            | "ORGN"
+            | "CTUN"
+            | "RCOU"
+            | "ESC"
+    ) || streams::is_regressor_message(name)
 }
 
 fn value_f64(v: &FieldValue) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
 }
 
+/// Up to `n` entries of a list, with "and K more".
+fn first_few<T: std::fmt::Display>(items: &[T], n: usize) -> String {
+    let mut s: Vec<String> = items.iter().take(n).map(|x| x.to_string()).collect();
+    if items.len() > n {
+        s.push(format!("and {} more", items.len() - n));
+    }
+    s.join("; ")
+}
+
 fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
-    if bytes.len() < 3 || bytes[0] != 0xA3 || bytes[1] != 0x95 {
+    if bytes.len() < 3 || bytes[0] != frame::MAGIC[0] || bytes[1] != frame::MAGIC[1] {
         return Err(Error::new(
             ErrorKind::Format,
             "not a DataFlash log: the file does not start with the bytes A3 95",
         ));
     }
-    let sanitized = sanitize(bytes, warnings);
-    let data: &[u8] = sanitized.as_deref().unwrap_or(bytes);
     let mut c = Collected::default();
-    let mut counting = Counting {
-        bytes: data,
-        pos: 0,
-    };
-    let mut errors = 0usize;
-    {
-        let mut reader = Reader::new(&mut counting);
-        let mut format_chars: BTreeMap<u8, Vec<char>> = BTreeMap::new();
-        while let Some(item) = reader.next() {
-            let entry: Entry = match item {
-                Ok(e) => e,
-                Err(_) => {
-                    errors += 1;
-                    continue;
-                }
-            };
-            let chars = format_chars.entry(entry.msg_type).or_insert_with(|| {
-                reader
-                    .formats()
-                    .get(&entry.msg_type)
-                    .map(|f| f.format.chars().collect())
-                    .unwrap_or_default()
-            });
-            c.messages += 1;
-            *c.counts.entry(entry.name.clone()).or_insert(0) += 1;
-            match entry.name.as_str() {
-                "FMTU" => {
-                    let ty = entry.get_f64("FmtType").unwrap_or(-1.0);
-                    if (0.0..256.0).contains(&ty) {
-                        c.fmtu.insert(
-                            ty as u8,
-                            (
-                                entry.get_str("UnitIds").unwrap_or("").to_string(),
-                                entry.get_str("MultIds").unwrap_or("").to_string(),
-                            ),
-                        );
-                    }
-                    continue;
-                }
-                "MULT" => {
-                    if let (Some(id), Some(m)) = (entry.get_f64("Id"), entry.get_f64("Mult")) {
-                        if let Some(ch) = char::from_u32(id as u32) {
-                            c.mult.insert(ch, m);
-                        }
-                    }
-                    continue;
-                }
-                "PARM" => {
-                    if let (Some(n), Some(v)) = (entry.get_str("Name"), entry.get_f64("Value")) {
-                        match c.params.get(n) {
-                            Some(old) if *old != v => {
-                                if n.starts_with("COMPASS_")
-                                    && c.series.contains_key(&("MAG".to_string(), 0))
-                                {
-                                    c.param_changes.push(format!("{n} {old} → {v}"));
-                                }
-                            }
-                            Some(_) => {}
-                            None => {
-                                c.params.insert(n.to_string(), v);
-                            }
-                        }
-                    }
-                    continue;
-                }
-                "MSG" => {
-                    if c.firmware.is_none() {
-                        if let Some(m) = entry.get_str("Message") {
-                            if m.starts_with("Ardu") || m.contains(" V") {
-                                c.firmware = Some(m.to_string());
-                            }
-                        }
-                    }
-                    continue;
-                }
-                _ => {}
+    // First pass: the units. ArduPilot 4.x writes a message type's FMTU only some time after
+    // its first messages (in a 2023 log the first MAG is at byte 27 439, its FMTU at 58 516),
+    // so the units must be known before any sample is scaled.
+    for m in frame::Framer::new(bytes).into_units() {
+        match m {
+            frame::Units::Fmtu(ty, units, mults) => {
+                c.fmtu.insert(ty, (units, mults));
             }
-            if !WANTED.contains(&entry.name.as_str()) {
+            frame::Units::Mult(id, mu) => {
+                c.mult.insert(id, mu);
+            }
+        }
+    }
+    let mut framer = frame::Framer::new(bytes);
+    let mut undecodable: BTreeMap<String, usize> = BTreeMap::new();
+    let mut last_t = f64::NAN;
+    while let Some(m) = framer.next() {
+        let Some(def) = framer.definition(m.msg_type).cloned() else {
+            continue;
+        };
+        let f = &def.format;
+        c.messages += 1;
+        *c.counts.entry(f.name.clone()).or_insert(0) += 1;
+        if !def.decodable {
+            *undecodable.entry(f.name.clone()).or_insert(0) += 1;
+            continue;
+        }
+        let Ok(values) = f.decode_fields(m.payload) else {
+            *undecodable.entry(f.name.clone()).or_insert(0) += 1;
+            continue;
+        };
+        let labels: &[String] = &f.labels;
+        let get = |l: &str| {
+            labels
+                .iter()
+                .position(|x| x == l)
+                .and_then(|k| values.get(k))
+        };
+        let get_f64 = |l: &str| get(l).and_then(|v| v.as_f64());
+        let get_str = |l: &str| get(l).and_then(|v| v.as_str()).map(str::to_string);
+        match f.name.as_str() {
+            "FMT" => continue,
+            // Units were read in the first pass.
+            "FMTU" | "MULT" => continue,
+            "PARM" => {
+                if let (Some(n), Some(v)) = (get_str("Name"), get_f64("Value")) {
+                    match c.params.get(&n) {
+                        Some(old) if *old != v => {
+                            if n.starts_with("COMPASS_")
+                                && c.series.contains_key(&("MAG".to_string(), 0))
+                            {
+                                c.param_changes.push(format!("{n} {old} → {v}"));
+                            }
+                        }
+                        Some(_) => {}
+                        None => {
+                            c.params.insert(n, v);
+                        }
+                    }
+                }
                 continue;
             }
-            // Instanced messages carry `I` (MAG, GPS, BAT in newer logs) or `C` (the EKF core of
-            // XKQ and friends).
-            let instance = entry
-                .get_f64("I")
-                .or_else(|| entry.get_f64("C"))
-                .filter(|v| (0.0..16.0).contains(v))
-                .unwrap_or(0.0) as u8;
-            let key = (entry.name.clone(), instance);
-            let fmtu = c.fmtu.get(&entry.msg_type).cloned();
-            let s = c.series.entry(key).or_insert_with(|| Series {
-                labels: entry.labels().to_vec(),
-                cols: vec![Vec::new(); entry.labels().len()],
-                ..Series::default()
-            });
-            if s.format.is_empty() {
-                s.format = chars.clone();
-                if fmtu.is_none() {
-                    c.no_units.push(entry.name.clone());
-                }
-            }
-            if s.cols.len() != entry.len() {
-                continue;
-            }
-            let t = entry
-                .timestamp_usec
-                .map(|t| t as f64 * 1e-6)
-                .unwrap_or(f64::NAN);
-            s.t_s.push(t);
-            for (k, v) in entry.values().iter().enumerate() {
-                let mut x = value_f64(v);
-                if let Some((_, mults)) = &fmtu {
-                    if let Some(id) = mults.chars().nth(k) {
-                        // The standard ids are exact decimals; MULT messages carry them as
-                        // float32 (0.0099999998), so they are used only for other ids. '-' and '?'
-                        // (and a multiplier of 0) mean "no multiplier".
-                        let m = default_multiplier(id)
-                            .or_else(|| c.mult.get(&id).copied())
-                            .filter(|m| *m != 0.0 && id != '-' && id != '?');
-                        if let Some(m) = m {
-                            // c/C/e/E arrive from the crate divided by 100 already.
-                            let centi = matches!(s.format.get(k), Some('c' | 'C' | 'e' | 'E'));
-                            x = if centi { x * 100.0 * m } else { x * m };
+            "MSG" => {
+                if c.firmware.is_none() {
+                    if let Some(msg) = get_str("Message") {
+                        if msg.starts_with("Ardu") || msg.contains(" V") {
+                            c.firmware = Some(msg);
                         }
                     }
                 }
-                s.cols[k].push(x);
+                continue;
             }
+            _ => {}
+        }
+        let raw: Vec<f64> = values.iter().map(value_f64).collect();
+        let own = legacy::own_time_s(labels, &raw);
+        if let Some(t) = own {
+            last_t = t;
+        }
+        if !wanted(&f.name) {
+            continue;
+        }
+        let t = match own {
+            Some(t) => t,
+            None => {
+                *c.borrowed_time.entry(f.name.clone()).or_insert(0) += 1;
+                last_t
+            }
+        };
+        // Instanced messages carry `I` or `Instance` (MAG, GPS, BAT, ESC in newer logs) or `C`
+        // (the EKF core of XKQ and friends).
+        let instance = get_f64("I")
+            .or_else(|| get_f64("Instance"))
+            .or_else(|| get_f64("C"))
+            .filter(|v| (0.0..16.0).contains(v))
+            .unwrap_or(0.0) as u8;
+        let key = (f.name.clone(), instance);
+        let fmtu = c.fmtu.get(&m.msg_type).cloned();
+        let new_series = !c.series.contains_key(&key);
+        let s = c.series.entry(key).or_insert_with(|| Series {
+            labels: labels.to_vec(),
+            format: f.format.chars().collect(),
+            cols: vec![Vec::new(); labels.len()],
+            ..Series::default()
+        });
+        if new_series && fmtu.is_none() {
+            c.no_units.push(f.name.clone());
+            if !f.name.starts_with("MAG") {
+                for (k, l) in labels.iter().enumerate() {
+                    let ch = s.format.get(k).copied().unwrap_or(' ');
+                    if let Some((_, unit)) = legacy::scale_without_fmtu(&f.name, labels, l, ch) {
+                        c.legacy_units.push(format!("{}.{l} ({unit})", f.name));
+                    }
+                }
+            }
+        }
+        if s.cols.len() != raw.len() {
+            continue;
+        }
+        s.t_s.push(t);
+        for (k, x) in raw.into_iter().enumerate() {
+            let mut x = x;
+            let ch = s.format.get(k).copied().unwrap_or(' ');
+            if let Some((_, mults)) = &fmtu {
+                if let Some(id) = mults.chars().nth(k) {
+                    // The standard ids are exact decimals; MULT messages carry them as
+                    // float32 (0.0099999998), so they are used only for other ids. '-' and '?'
+                    // (and a multiplier of 0) mean "no multiplier".
+                    let mu = default_multiplier(id)
+                        .or_else(|| c.mult.get(&id).copied())
+                        .filter(|mu| *mu != 0.0 && id != '-' && id != '?');
+                    if let Some(mu) = mu {
+                        // c/C/e/E arrive from the crate divided by 100 already.
+                        let centi = matches!(ch, 'c' | 'C' | 'e' | 'E');
+                        x = if centi { x * 100.0 * mu } else { x * mu };
+                    }
+                }
+            } else if !s.labels[k].is_empty() && !f.name.starts_with("MAG") {
+                if let Some((scale, _)) =
+                    legacy::scale_without_fmtu(&f.name, &s.labels, &s.labels[k], ch)
+                {
+                    x *= scale;
+                }
+            }
+            s.cols[k].push(x);
         }
     }
     if c.messages == 0 {
@@ -299,19 +319,48 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
             "the DataFlash file holds no readable message (no FMT definitions were found)",
         ));
     }
-    if counting.pos < data.len() {
+    if !framer.bad_definitions.is_empty() {
+        let list: Vec<String> = framer
+            .bad_definitions
+            .iter()
+            .map(|b| format!("byte {}: {}", b.offset, b.why))
+            .collect();
         warnings.push(Warning::at(
-            format!("byte {}", counting.pos),
+            format!("byte {}", framer.bad_definitions[0].offset),
             format!(
-                "the DataFlash reader stopped here after too many damaged messages; the last {} \
-                 bytes were not read",
-                data.len() - counting.pos
+                "{} FMT definition(s) are impossible (a damaged file?): {}",
+                list.len(),
+                first_few(&list, 3)
             ),
         ));
     }
-    if errors > 0 {
+    if !framer.skipped.is_empty() {
+        let total: usize = framer.skipped.iter().map(|s| s.bytes).sum();
+        let list: Vec<String> = framer
+            .skipped
+            .iter()
+            .map(|s| format!("{} bytes at byte {} ({})", s.bytes, s.offset, s.why))
+            .collect();
+        warnings.push(Warning::at(
+            format!("byte {}", framer.skipped[0].offset),
+            format!(
+                "{total} bytes ({:.2} % of the file) in {} damaged region(s) were skipped and \
+                 reading resumed at the next valid message header: {}",
+                100.0 * total as f64 / bytes.len() as f64,
+                list.len(),
+                first_few(&list, 5)
+            ),
+        ));
+    }
+    if !undecodable.is_empty() {
+        let n: usize = undecodable.values().sum();
         warnings.push(Warning::new(format!(
-            "{errors} DataFlash messages could not be decoded and were skipped"
+            "{n} DataFlash messages could not be decoded and were skipped ({})",
+            undecodable
+                .iter()
+                .map(|(k, v)| format!("{k}: {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
         )));
     }
     if !c.param_changes.is_empty() {
@@ -321,6 +370,43 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
         )));
     }
     Ok(c)
+}
+
+/// Which units the reader used, for the provenance: the log's FMTU, or the firmware's
+/// conventions for logs without it (with the fields that were scaled).
+fn units_sentence(c: &Collected) -> String {
+    if c.fmtu.is_empty() {
+        format!(
+            "units: the log has no FMTU (ArduPilot before 3.6), so the firmware's conventions are \
+             used: MAG in milligauss, c/C/e/E fields in hundredths, L fields degrees × 1e7{}",
+            if c.legacy_units.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    ", and integer fields scaled by layout: {}",
+                    c.legacy_units.join(", ")
+                )
+            }
+        )
+    } else {
+        let missing: Vec<&String> = c.no_units.iter().filter(|n| n.starts_with("MAG")).collect();
+        format!(
+            "units: from the log's FMTU/MULT for {} message types{}",
+            c.fmtu.len(),
+            if missing.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "; without FMTU, by the firmware's conventions: {}",
+                    missing
+                        .iter()
+                        .map(|s| s.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            }
+        )
+    }
 }
 
 /// Magnetometer candidates: (message, instance, description, valid samples).
@@ -602,6 +688,7 @@ fn build_log(
             "the log has no FMTU units for the magnetometer; MagX/Y/Z are read as milligauss (ArduPilot's unit)",
         ));
     }
+    provenance.push(units_sentence(c));
     let (Some(mx), Some(my), Some(mz)) = (s.col("MagX"), s.col("MagY"), s.col("MagZ")) else {
         return Err(Error::invalid(format!(
             "message {name} has no MagX/MagY/MagZ fields"
@@ -611,7 +698,12 @@ fn build_log(
     let fmtu_applied = !c.no_units.contains(&name);
     let to_nt = if fmtu_applied { 1e5 } else { MILLIGAUSS_NT };
     let ofs_cols = [s.col("OfsX"), s.col("OfsY"), s.col("OfsZ")];
-    let mofs_cols = [s.col("MOfsX"), s.col("MOfsY"), s.col("MOfsZ")];
+    // The motor compensation is `MOfsX..` before ArduPilot 4.0 and `MOX..` since.
+    let mofs_cols = [
+        s.col_any(&["MOfsX", "MOX"]),
+        s.col_any(&["MOfsY", "MOY"]),
+        s.col_any(&["MOfsZ", "MOZ"]),
+    ];
     let k = compass_index(&name, inst);
     let (mut cal, m, scale, ofs_param) = ardupilot_calibration(&c.params, k);
     let m_inv = m.try_inverse().unwrap_or_else(|| {
@@ -728,80 +820,54 @@ fn build_log(
     }
 
     // Position and UTC.
-    let d = std::f64::consts::PI / 180.0;
     let mut position = None;
     let mut utc = None;
-    if let Some(g) = c.series.get(&("GPS".to_string(), 0)) {
-        let (lat, lng, alt, st) = (g.col("Lat"), g.col("Lng"), g.col("Alt"), g.col("Status"));
-        if let (Some(lat), Some(lng), Some(alt)) = (lat, lng, alt) {
-            let mut gt = Vec::new();
-            let mut la = Vec::new();
-            let mut lo = Vec::new();
-            let mut h = Vec::new();
-            let mut utc_off = Vec::new();
-            let wk = g.col("GWk");
-            let ms = g.col("GMS");
-            for i in 0..g.t_s.len() {
-                let ok = st.map(|s| s[i] >= 3.0).unwrap_or(true)
-                    && lat[i] != 0.0
-                    && g.t_s[i].is_finite();
-                if !ok || gt.last().map(|l| g.t_s[i] <= *l).unwrap_or(false) {
-                    continue;
-                }
-                // Lat/Lng are degrees after the multiplier (1e-7) or raw integers without FMTU.
-                let scale = if lat[i].abs() > 1000.0 { 1e-7 } else { 1.0 };
-                gt.push(g.t_s[i]);
-                la.push(lat[i] * scale * d);
-                lo.push(lng[i] * scale * d);
-                h.push(alt[i]);
-                if let (Some(wk), Some(ms)) = (wk, ms) {
-                    if wk[i] > 1000.0 {
-                        utc_off.push(units::gps_to_unix_s(wk[i], ms[i]) - g.t_s[i]);
+    if let Some(g) = gps::fixes(c) {
+        let gap = options
+            .max_gap_s
+            .unwrap_or(5.0)
+            .max(align::default_max_gap_s(&g.t_s));
+        let a = align::interp_scalar(&g.t_s, &g.lat_rad, &t, gap);
+        let b = align::interp_angle(&g.t_s, &g.lon_rad, &t, gap);
+        let cc = align::interp_scalar(&g.t_s, &g.height_m, &t, gap);
+        let mut held = 0;
+        let pos: Vec<Geodetic> = (0..t.len())
+            .map(|i| match (a[i], b[i], cc[i]) {
+                (Some(x), Some(y), Some(z)) => Geodetic {
+                    lat_rad: x,
+                    lon_rad: y,
+                    height_m: z,
+                },
+                _ => {
+                    held += 1;
+                    let k = align::nearest(&g.t_s, t[i]);
+                    Geodetic {
+                        lat_rad: g.lat_rad[k],
+                        lon_rad: g.lon_rad[k],
+                        height_m: g.height_m[k],
                     }
                 }
-            }
-            if !gt.is_empty() {
-                let gap = options
-                    .max_gap_s
-                    .unwrap_or(5.0)
-                    .max(align::default_max_gap_s(&gt));
-                let a = align::interp_scalar(&gt, &la, &t, gap);
-                let b = align::interp_angle(&gt, &lo, &t, gap);
-                let cc = align::interp_scalar(&gt, &h, &t, gap);
-                let mut held = 0;
-                let pos: Vec<Geodetic> = (0..t.len())
-                    .map(|i| match (a[i], b[i], cc[i]) {
-                        (Some(x), Some(y), Some(z)) => Geodetic {
-                            lat_rad: x,
-                            lon_rad: y,
-                            height_m: z,
-                        },
-                        _ => {
-                            held += 1;
-                            let k = align::nearest(&gt, t[i]);
-                            Geodetic {
-                                lat_rad: la[k],
-                                lon_rad: lo[k],
-                                height_m: h[k],
-                            }
-                        }
-                    })
-                    .collect();
-                if held > 0 {
-                    warnings.push(Warning::new(format!("{held} magnetometer samples lie outside the GPS fixes; the nearest fix gives their position")));
-                }
-                position = Some(pos);
-                provenance.push(format!("position: GPS, {} fixes with 3D lock, height above mean sea level (2–3 nT from the ellipsoid height)", gt.len()));
-                if !utc_off.is_empty() {
-                    let off = units::median(&utc_off);
-                    utc = Some(t.iter().map(|x| x + off).collect::<Vec<f64>>());
-                    provenance.push(format!(
-                        "UTC from GPS week and milliseconds ({} leap seconds removed): start {}",
-                        units::leap_seconds_at_unix(t.first().copied().unwrap_or(0.0) + off),
-                        units::format_iso8601(t.first().copied().unwrap_or(0.0) + off)
-                    ));
-                }
-            }
+            })
+            .collect();
+        if held > 0 {
+            warnings.push(Warning::new(format!("{held} magnetometer samples lie outside the GPS fixes; the nearest fix gives their position")));
+        }
+        position = Some(pos);
+        provenance.push(format!(
+            "position: GPS, {} fixes with 3D lock (Lat/Lng degrees, Alt metres above mean sea level: 2–3 nT from the ellipsoid height){}",
+            g.t_s.len(),
+            if g.boot_time_from_t { "; boot time from the old layout's T (ms)" } else { "" }
+        ));
+        if let Some(off) = g.utc_offset_s() {
+            let start = t.first().copied().unwrap_or(0.0) + off;
+            utc = Some(t.iter().map(|x| x + off).collect::<Vec<f64>>());
+            provenance.push(format!(
+                "UTC from GPS week and milliseconds of week ({}, {} fixes; {} leap seconds removed): start {}",
+                g.utc_fields.as_deref().unwrap_or("GPS"),
+                g.utc_minus_boot_s.len(),
+                units::leap_seconds_at_unix(start),
+                units::format_iso8601(start)
+            ));
         }
     }
     if position.is_none() {
@@ -810,11 +876,12 @@ fn build_log(
                 if let (Some(lat), Some(lng), Some(alt)) =
                     (p.col("Lat"), p.col("Lng"), p.col("Alt"))
                 {
-                    if let Some(i) = (0..lat.len()).find(|&i| lat[i] != 0.0 && lat[i].is_finite()) {
-                        let scale = if lat[i].abs() > 1000.0 { 1e-7 } else { 1.0 };
+                    if let Some(i) = (0..lat.len())
+                        .find(|&i| lat[i] != 0.0 && lat[i].abs() <= 90.0 && lng[i].abs() <= 360.0)
+                    {
                         let g = Geodetic {
-                            lat_rad: lat[i] * scale * d,
-                            lon_rad: lng[i] * scale * d,
+                            lat_rad: lat[i].to_radians(),
+                            lon_rad: lng[i].to_radians(),
                             height_m: alt[i],
                         };
                         position = Some(vec![g; t.len()]);
@@ -827,25 +894,30 @@ fn build_log(
             }
         }
     }
-    // Battery current.
+    // Regressors.
     let mut regressors = Vec::new();
-    for src in ["BAT", "CURR"] {
-        if let Some(b) = c.series.get(&(src.to_string(), 0)) {
-            if let Some(cur) = b.col("Curr") {
-                let label = format!("{src}.Curr");
-                align::add_current_regressor(
-                    &b.t_s,
-                    cur,
-                    &t,
-                    options.max_gap_s,
-                    &label,
-                    &mut keep,
-                    &mut regressors,
-                    &mut provenance,
-                );
-                break;
-            }
-        }
+    let found = streams::find(c);
+    for s in &found.streams {
+        align::add_regressor(
+            s,
+            &t,
+            options.max_gap_s,
+            &mut keep,
+            &mut regressors,
+            &mut provenance,
+        );
+    }
+    for why in &found.left_out {
+        provenance.push(format!("regressor left out: {why}"));
+    }
+    if let Some(why) = found
+        .left_out
+        .iter()
+        .find(|w| w.contains("battery_current_a"))
+    {
+        warnings.push(Warning::new(format!(
+            "{why} (no current sensor?); the fit cannot use battery current"
+        )));
     }
     let mut log = Log {
         time_s: t,
@@ -973,30 +1045,38 @@ pub fn inspect_streams(
             ins.parameters.insert(k.clone(), *v);
         }
     }
-    if let Some(g) = c.series.get(&("GPS".to_string(), 0)) {
-        if let (Some(lat), Some(lng), Some(alt)) = (g.col("Lat"), g.col("Lng"), g.col("Alt")) {
-            let st = g.col("Status");
-            let valid: Vec<usize> = (0..lat.len())
-                .filter(|&i| st.map(|s| s[i] >= 3.0).unwrap_or(true) && lat[i] != 0.0)
-                .collect();
-            if let Some(&i) = valid.first() {
-                let scale = if lat[i].abs() > 1000.0 { 1e-7 } else { 1.0 };
-                ins.position = Some(PositionSummary {
-                    lat_deg: lat[i] * scale,
-                    lon_deg: lng[i] * scale,
-                    height_m: alt[i],
-                    samples: valid.len(),
-                });
-                if let (Some(wk), Some(ms)) = (g.col("GWk"), g.col("GMS")) {
-                    if wk[i] > 1000.0 {
-                        ins.utc_start = Some(units::format_iso8601(
-                            units::gps_to_unix_s(wk[i], ms[i]) - g.t_s[i] + t_min,
-                        ));
-                    }
-                }
-            }
+    if let Some(g) = gps::fixes(&c) {
+        ins.position = Some(PositionSummary {
+            lat_deg: g.lat_rad[0].to_degrees(),
+            lon_deg: g.lon_rad[0].to_degrees(),
+            height_m: g.height_m[0],
+            samples: g.t_s.len(),
+        });
+        if let Some(off) = g.utc_offset_s() {
+            ins.utc_start = Some(units::format_iso8601(t_min + off));
         }
     }
+    let found = streams::find(&c);
+    ins.notes.push(format!(
+        "regressor streams: {}",
+        if found.streams.is_empty() {
+            "none".to_string()
+        } else {
+            found
+                .streams
+                .iter()
+                .map(|s| format!("{} ({})", s.name, s.source))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    ));
+    ins.notes.extend(
+        found
+            .left_out
+            .iter()
+            .map(|w| format!("regressor left out: {w}")),
+    );
+    ins.notes.push(units_sentence(&c));
     if let Some(f) = &c.firmware {
         ins.notes.push(f.clone());
     }
