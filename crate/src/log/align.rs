@@ -356,6 +356,37 @@ pub struct RegressorStream {
     pub coverage: Coverage,
 }
 
+/// Why a stream would be no use as a regressor, if it would not: fewer than two finite values,
+/// constant over the log (a battery monitor reading zero throughout, an unused output: no
+/// information, and a column that makes the estimator's normal matrix singular), or a
+/// `throttle` outside −0.05…1.05 (a percentage or a raw value misread as a fraction).
+pub fn screen(stream: &RegressorStream) -> Option<String> {
+    let finite = stream.values.iter().copied().filter(|v| v.is_finite());
+    let (lo, hi, n) = finite.fold(
+        (f64::INFINITY, f64::NEG_INFINITY, 0usize),
+        |(l, h, n), v| (l.min(v), h.max(v), n + 1),
+    );
+    if n < 2 {
+        return Some(format!(
+            "{} has fewer than two valid values, so no {} regressor",
+            stream.source, stream.name
+        ));
+    }
+    if lo == hi {
+        return Some(format!(
+            "{} is constant at {lo} throughout, so no {} regressor",
+            stream.source, stream.name
+        ));
+    }
+    if stream.name == "throttle" && (lo < -0.05 || hi > 1.05) {
+        return Some(format!(
+            "{} spans {lo}…{hi}, not a throttle of 0–1, so no throttle regressor",
+            stream.source
+        ));
+    }
+    None
+}
+
 /// Interpolates a regressor stream onto the magnetometer times and adds it to `regressors`
 /// (one `Vec<f64>` at the magnetometer rate), following its [`Coverage`]; non-finite values and
 /// times are left out first. A stream whose times are not increasing is sorted (stably; repeated

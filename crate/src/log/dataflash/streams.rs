@@ -10,13 +10,12 @@
 //!
 //! `battery_current_a` and `throttle` are the names the estimator looks for; they follow
 //! [`Coverage::CutGaps`], every other stream [`Coverage::NanInGaps`] (see [`super::align`]).
-//! A stream that is constant over the log (a battery monitor that reads zero throughout, an
-//! unused output channel) is left out: it carries no information and would make the
-//! estimator's normal matrix singular. A throttle outside −0.05…1.05 is left out too (Plane's
-//! `CTUN.ThrOut` is a percentage, and the Copter layouts are the ones recognised).
+//! Streams that [`align::screen`] finds of no use (constant over the log, a throttle outside
+//! 0–1) are left out, and the provenance says so. Plane's `CTUN.ThrOut` is a percentage and is
+//! not taken: only the Copter layouts of `CTUN` (with `ThI`/`ThrIn`) give `throttle`.
 
 use super::{Collected, Series};
-use crate::log::align::{Coverage, RegressorStream};
+use crate::log::align::{self, Coverage, RegressorStream};
 
 /// `("ESC", Some(3))` for `ESC3`, `("BAT", None)` for `BAT`.
 fn split_number(name: &str) -> (&str, Option<usize>) {
@@ -45,33 +44,17 @@ fn push(
     values: &[f64],
     coverage: Coverage,
 ) {
-    let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
-    let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if finite.len() < 2 || lo == hi {
-        found.left_out.push(format!(
-            "{source} is constant{} throughout, so no {name} regressor",
-            if lo.is_finite() {
-                format!(" at {lo}")
-            } else {
-                String::new()
-            }
-        ));
-        return;
-    }
-    if name == "throttle" && (lo < -0.05 || hi > 1.05) {
-        found.left_out.push(format!(
-            "{source} spans {lo}…{hi}, not a throttle of 0–1, so no throttle regressor"
-        ));
-        return;
-    }
-    found.streams.push(RegressorStream {
+    let stream = RegressorStream {
         name,
         source,
         t_s: s.t_s.clone(),
         values: values.to_vec(),
         coverage,
-    });
+    };
+    match align::screen(&stream) {
+        Some(why) => found.left_out.push(why),
+        None => found.streams.push(stream),
+    }
 }
 
 /// The regressor streams of a DataFlash log, primary ones first.

@@ -7,7 +7,9 @@
 //! - attitude: `vehicle_attitude.q[0..3]`, Hamilton `w, x, y, z`, FRD body → NED;
 //! - position and UTC: `vehicle_gps_position` (`lat`, `lon` × 1e-7 deg, `alt_ellipsoid` mm,
 //!   `time_utc_usec`) or `vehicle_global_position` (`lat`, `lon` deg, `alt` m);
-//! - regressor: `battery_status.current_a`;
+//! - regressors ([`streams`]): `battery_status.current_a` of every instance,
+//!   `vehicle_thrust_setpoint.xyz`, `actuator_controls_0.control[3]`, `actuator_motors.control`,
+//!   `actuator_outputs.output`, `esc_status.esc[k].esc_current`;
 //! - parameters: `CAL_MAGn_ID`, `_ROT`, `_XOFF.._ZOFF`, `_XSCALE.._ZSCALE`, `_XODIAG.._ZODIAG`.
 //!
 //! Calibration. PX4 corrects a magnetometer as `c = R · S · (m − o)` (PX4 ≥ 1.12
@@ -39,7 +41,12 @@ use super::{
 };
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
-const MAGIC: [u8; 7] = [0x55, 0x4c, 0x6f, 0x67, 0x01, 0x12, 0x35];
+pub mod streams;
+pub mod walk;
+
+use walk::{Skipped, Walker};
+
+pub(crate) const MAGIC: [u8; 7] = [0x55, 0x4c, 0x6f, 0x67, 0x01, 0x12, 0x35];
 const GAUSS_TO_NT: f64 = 1e5;
 
 /// The fields read from each topic of interest.
@@ -83,6 +90,61 @@ const TOPICS: &[(&str, &[&str])] = &[
     ),
     ("battery_status", &["current_a"]),
     ("sensor_selection", &["mag_device_id"]),
+    ("vehicle_thrust_setpoint", &["xyz[0]", "xyz[1]", "xyz[2]"]),
+    ("actuator_controls_0", &["control[3]"]),
+    (
+        "actuator_motors",
+        &[
+            "control[0]",
+            "control[1]",
+            "control[2]",
+            "control[3]",
+            "control[4]",
+            "control[5]",
+            "control[6]",
+            "control[7]",
+            "control[8]",
+            "control[9]",
+            "control[10]",
+            "control[11]",
+        ],
+    ),
+    (
+        "actuator_outputs",
+        &[
+            "output[0]",
+            "output[1]",
+            "output[2]",
+            "output[3]",
+            "output[4]",
+            "output[5]",
+            "output[6]",
+            "output[7]",
+            "output[8]",
+            "output[9]",
+            "output[10]",
+            "output[11]",
+            "output[12]",
+            "output[13]",
+            "output[14]",
+            "output[15]",
+            "noutputs",
+        ],
+    ),
+    (
+        "esc_status",
+        &[
+            "esc[0].esc_current",
+            "esc[1].esc_current",
+            "esc[2].esc_current",
+            "esc[3].esc_current",
+            "esc[4].esc_current",
+            "esc[5].esc_current",
+            "esc[6].esc_current",
+            "esc[7].esc_current",
+            "esc_count",
+        ],
+    ),
 ];
 
 /// One topic instance's samples: time in seconds and the requested fields (NaN when absent).
@@ -116,7 +178,8 @@ struct Collected {
     param_changes: Vec<String>,
     info: BTreeMap<String, String>,
     ver_sw_release: Option<u32>,
-    dropouts_ms: u64,
+    /// Logger dropouts: (time of the last data message before it, duration in ms).
+    dropouts: Vec<(f64, u16)>,
 }
 
 fn read_value(data: &[u8], offset: usize, t: &FlattenedFieldType) -> f64 {
@@ -144,140 +207,7 @@ fn read_value(data: &[u8], offset: usize, t: &FlattenedFieldType) -> f64 {
     }
 }
 
-/// Walk the message framing and return the byte ranges that are safe to parse, with warnings.
-fn intact_ranges(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Vec<(usize, usize)>> {
-    if bytes.len() < 16 || bytes[..7] != MAGIC {
-        return Err(Error::new(
-            ErrorKind::Format,
-            "not a ULog file: the first bytes are not the ULog magic 'ULog\\x01\\x12\\x35'",
-        ));
-    }
-    let mut pos = 16usize;
-    let mut appended: Vec<usize> = Vec::new();
-    let mut formats = 0usize;
-    let mut ranges = Vec::new();
-    let mut start = 0usize;
-    let n = bytes.len();
-    let stop = |pos: usize, why: String, warnings: &mut Vec<Warning>| {
-        warnings.push(Warning::at(
-            format!("byte {pos}"),
-            format!(
-                "{why}; the log is read up to here and the last {} bytes ({:.1} % of the file) are \
-                 ignored",
-                n - pos,
-                100.0 * (n - pos) as f64 / n as f64
-            ),
-        ));
-    };
-    loop {
-        if let Some(&next) = appended.first() {
-            if pos >= next {
-                ranges.push((start, next.min(pos)));
-                appended.remove(0);
-                start = next;
-                pos = next;
-                continue;
-            }
-        }
-        if pos + 3 > n {
-            if pos < n {
-                stop(
-                    pos,
-                    "the file ends inside a message header".into(),
-                    warnings,
-                );
-            }
-            break;
-        }
-        let size = u16::from_le_bytes([bytes[pos], bytes[pos + 1]]) as usize;
-        let kind = bytes[pos + 2];
-        if pos + 3 + size > n {
-            stop(
-                pos,
-                format!(
-                    "the file is truncated: a '{}' message of {size} bytes runs past the end",
-                    kind as char
-                ),
-                warnings,
-            );
-            break;
-        }
-        let p = &bytes[pos + 3..pos + 3 + size];
-        let ok = match kind {
-            b'B' => {
-                if p.len() >= 40 {
-                    for k in 0..3 {
-                        let o = u64::from_le_bytes(
-                            p[16 + 8 * k..24 + 8 * k].try_into().unwrap_or([0; 8]),
-                        );
-                        if o as usize > pos && (o as usize) < n {
-                            appended.push(o as usize);
-                        }
-                    }
-                    appended.sort_unstable();
-                }
-                Ok(())
-            }
-            b'P' => {
-                if p.is_empty() || 1 + p[0] as usize > p.len() {
-                    Err("a parameter message is shorter than its key".to_string())
-                } else {
-                    Ok(())
-                }
-            }
-            b'Q' => {
-                if p.len() < 2 || 2 + p[1] as usize > p.len() {
-                    Err("a parameter-default message is shorter than its key".to_string())
-                } else {
-                    Ok(())
-                }
-            }
-            b'A' => {
-                if p.len() < 3 {
-                    Err("a subscription message is too short".to_string())
-                } else {
-                    Ok(())
-                }
-            }
-            b'F' => {
-                formats += 1;
-                if formats > 2000 {
-                    Err("more than 2000 format definitions".to_string())
-                } else if let Ok(text) = std::str::from_utf8(p) {
-                    // Large arrays of nested types would make flattening explode.
-                    let nested_big = text.split(';').any(|f| {
-                        let ty = f.split(' ').next().unwrap_or("");
-                        let ty = ty.rsplit(':').next().unwrap_or(ty);
-                        match ty.split_once('[') {
-                            Some((base, rest)) => {
-                                let count: i64 = rest.trim_end_matches(']').parse().unwrap_or(0);
-                                !is_primitive(base) && count > 256
-                            }
-                            None => false,
-                        }
-                    });
-                    if nested_big {
-                        Err("a format has an oversized array of nested messages".to_string())
-                    } else {
-                        Ok(())
-                    }
-                } else {
-                    Ok(())
-                }
-            }
-            _ => Ok(()),
-        };
-        if let Err(why) = ok {
-            stop(pos, why, warnings);
-            break;
-        }
-        pos += 3 + size;
-    }
-    ranges.push((start, pos));
-    Ok(ranges)
-}
-
-fn is_primitive(t: &str) -> bool {
+pub(crate) fn is_primitive(t: &str) -> bool {
     matches!(
         t,
         "int8_t"
@@ -297,10 +227,19 @@ fn is_primitive(t: &str) -> bool {
 
 /// One pass over the file collecting the topics of interest and per-topic statistics.
 fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
-    let ranges = intact_ranges(bytes, warnings)?;
+    if bytes.len() < 16 || bytes[..7] != MAGIC {
+        return Err(Error::new(
+            ErrorKind::Format,
+            "not a ULog file: the first bytes are not the ULog magic 'ULog\\x01\\x12\\x35'",
+        ));
+    }
     let mut c = Collected::default();
     let mut decoders: Vec<Option<Decoder>> = Vec::new();
-    let mut parse_error: Option<String> = None;
+    let mut parse_error: Option<(usize, String)> = None;
+    let mut refused = 0usize;
+    let skipped: Vec<Skipped>;
+    // The time of the last data message, where a dropout happened.
+    let last_t = std::cell::Cell::new(f64::NAN);
     {
         let series = &mut c.series;
         let mut on_data = |m: &DataMessage| {
@@ -356,6 +295,9 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                 d.first_s = t_s;
             }
             d.last_s = t_s;
+            if t_s.is_finite() {
+                last_t.set(t_s);
+            }
             if let Some(key) = d.series_key {
                 let s = series.entry(key).or_insert_with(|| Series {
                     cols: vec![Vec::new(); d.fields.len()],
@@ -408,26 +350,37 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                 info.insert("time_ref_utc".into(), v.to_string());
             }
         };
-        let dropouts = &mut c.dropouts_ms;
+        let dropouts = &mut c.dropouts;
+        let last_t = &last_t;
         let mut on_dropout = |d: &px4_ulog::stream_parser::model::DropoutMessage| {
-            *dropouts += d.duration_ms as u64;
+            dropouts.push((last_t.get(), d.duration_ms));
         };
         let mut parser = LogParser::default();
         parser.set_data_message_callback(&mut on_data);
         parser.set_parameter_message_callback(&mut on_param);
         parser.set_info_message_callback(&mut on_info);
         parser.set_dropout_message_callback(&mut on_dropout);
-        for (k, (a, b)) in ranges.iter().enumerate() {
-            if k > 0 {
+        // Each sound message is handed to the parser on its own, so that one it refuses (a
+        // data message of the wrong size, say) costs only that message.
+        if let Err(e) = parser.consume_bytes(&bytes[..16]) {
+            return Err(Error::new(
+                ErrorKind::Format,
+                format!("the ULog header could not be parsed: {}", e.description),
+            ));
+        }
+        let mut walker = Walker::new(bytes);
+        while let Some((at, len)) = walker.next_message() {
+            if let Err(e) = parser.consume_bytes(&bytes[at..at + len]) {
                 parser.clear_leftover();
-            }
-            if let Err(e) = parser.consume_bytes(&bytes[*a..*b]) {
-                // The parser's messages can carry a whole format dump: keep the start.
-                let d: String = e.description.chars().take(160).collect();
-                parse_error = Some(d);
-                break;
+                refused += 1;
+                if parse_error.is_none() {
+                    // The parser's messages can carry a whole format dump: keep the start.
+                    let d: String = e.description.chars().take(160).collect();
+                    parse_error = Some((at, d));
+                }
             }
         }
+        skipped = walker.skipped;
     }
     for d in decoders.into_iter().flatten() {
         let e = c
@@ -437,16 +390,42 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
         e.0 += d.count;
         e.2 = d.last_s;
     }
-    if let Some(e) = parse_error {
+    if let Some((at, e)) = &parse_error {
         if c.streams.is_empty() && c.params.is_empty() {
             return Err(Error::new(
                 ErrorKind::Format,
-                format!("the ULog file could not be parsed: {e}"),
+                format!("the ULog file could not be parsed: {e} (byte {at})"),
             ));
         }
-        warnings.push(Warning::new(format!(
-            "the ULog parser stopped early ({e}); the data before that point is used"
-        )));
+        warnings.push(Warning::at(
+            format!("byte {at}"),
+            format!(
+                "the ULog parser refused {refused} message(s), the first here ({e}); they are \
+                 skipped and the rest is used"
+            ),
+        ));
+    }
+    if !skipped.is_empty() {
+        let total: usize = skipped.iter().map(|s| s.bytes).sum();
+        let mut list: Vec<String> = skipped
+            .iter()
+            .take(5)
+            .map(|s| format!("{} bytes at byte {} ({})", s.bytes, s.offset, s.why))
+            .collect();
+        if skipped.len() > 5 {
+            list.push(format!("and {} more", skipped.len() - 5));
+        }
+        warnings.push(Warning::at(
+            format!("byte {}", skipped[0].offset),
+            format!(
+                "{total} bytes ({:.2} % of the file) in {} damaged or truncated region(s) were \
+                 skipped; reading resumed at the next sound message (a sync message where there \
+                 is one): {}",
+                100.0 * total as f64 / bytes.len() as f64,
+                skipped.len(),
+                list.join("; ")
+            ),
+        ));
     }
     if !c.param_changes.is_empty() {
         warnings.push(Warning::new(format!(
@@ -455,10 +434,28 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
             c.param_changes.join(", ")
         )));
     }
-    if c.dropouts_ms > 0 {
+    if !c.dropouts.is_empty() {
+        let total: u64 = c.dropouts.iter().map(|d| d.1 as u64).sum();
+        let mut list: Vec<String> = c
+            .dropouts
+            .iter()
+            .take(8)
+            .map(|(t, ms)| {
+                if t.is_finite() {
+                    format!("{ms} ms after t = {t:.3} s")
+                } else {
+                    format!("{ms} ms before the first data")
+                }
+            })
+            .collect();
+        if c.dropouts.len() > 8 {
+            list.push(format!("and {} more", c.dropouts.len() - 8));
+        }
         warnings.push(Warning::new(format!(
-            "the logger reported {} ms of dropouts (lost data)",
-            c.dropouts_ms
+            "the logger reported {} dropout(s), {total} ms of lost data in all: {}; streams have \
+             gaps there, and samples inside a gap longer than the allowed one are dropped",
+            c.dropouts.len(),
+            list.join(", ")
         )));
     }
     Ok(c)
@@ -1034,19 +1031,21 @@ fn build_log(
             }
         }
     }
-    // Battery current.
+    // Regressors.
     let mut regressors = Vec::new();
-    if let Some(b) = c.series.get(&(topic_index("battery_status"), 0)) {
-        align::add_current_regressor(
-            &b.t_s,
-            &b.cols[0],
+    let found = streams::find(c);
+    for st in &found.streams {
+        align::add_regressor(
+            st,
             &mag_t,
             options.max_gap_s,
-            "battery_status",
             &mut keep,
             &mut regressors,
             &mut provenance,
         );
+    }
+    for why in &found.left_out {
+        provenance.push(format!("regressor left out: {why}"));
     }
     let mut log = Log {
         time_s: mag_t,
