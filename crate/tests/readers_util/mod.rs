@@ -278,3 +278,53 @@ impl DataFlashWriter {
         self.write("PARM", &p);
     }
 }
+
+impl ULogWriter {
+    /// A logger dropout of `ms` milliseconds.
+    pub fn dropout(&mut self, ms: u16) {
+        self.message(b'O', &ms.to_le_bytes());
+    }
+    /// A sync message (the 8-byte magic of the ULog spec).
+    pub fn sync(&mut self) {
+        self.message(b'S', &[0x2F, 0x73, 0x13, 0x20, 0x25, 0x0C, 0xBB, 0x12]);
+    }
+    /// Points the flag-bits message's first appended-data offset at the current end of the file
+    /// (the writer's `B` message is at byte 16; its offsets start 16 bytes into the payload).
+    pub fn mark_appended_here(&mut self) {
+        let at = self.buf.len() as u64;
+        let o = 16 + 3 + 16;
+        self.buf[o..o + 8].copy_from_slice(&at.to_le_bytes());
+    }
+}
+
+impl DataFlashWriter {
+    /// A writer without FMTU and PARM (ArduPilot before 3.6 defines PARM as `Nf`).
+    pub fn new_old() -> Self {
+        let mut w = DataFlashWriter {
+            buf: Vec::new(),
+            next_type: 0x81,
+            types: Default::default(),
+        };
+        w.fmt_raw(0x80, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Labels");
+        w.define("PARM", "Nf", "Name,Value", None);
+        w
+    }
+
+    /// An old-style PARM (no time stamp).
+    pub fn param_old(&mut self, name: &str, value: f32) {
+        let p = Bytes::new().str_n(name, 16).f32(value);
+        self.write("PARM", &p);
+    }
+
+    /// Writes an FMTU for a type defined earlier (ArduPilot 4.x writes them late).
+    pub fn units_for(&mut self, name: &str, units: &str, mults: &str) {
+        let ty = self.types[name].0;
+        let p = Bytes::new().u64(0).u8(ty).str_n(units, 16).str_n(mults, 16);
+        self.write("FMTU", &p);
+    }
+
+    /// Writes an FMT with a given (possibly impossible) length.
+    pub fn raw_fmt(&mut self, ty: u8, len: u8, name: &str, format: &str, labels: &str) {
+        self.fmt_raw(ty, len, name, format, labels);
+    }
+}

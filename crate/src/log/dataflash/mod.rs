@@ -330,7 +330,7 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
             format!(
                 "{} FMT definition(s) are impossible (a damaged file?): {}",
                 list.len(),
-                first_few(&list, 3)
+                first_few(&list, 5)
             ),
         ));
     }

@@ -48,6 +48,8 @@ use walk::{Skipped, Walker};
 
 pub(crate) const MAGIC: [u8; 7] = [0x55, 0x4c, 0x6f, 0x67, 0x01, 0x12, 0x35];
 const GAUSS_TO_NT: f64 = 1e5;
+/// The largest magnetometer reading taken as a measurement, gauss.
+const MAX_PLAUSIBLE_GAUSS: f64 = 100.0;
 
 /// The fields read from each topic of interest.
 const TOPICS: &[(&str, &[&str])] = &[
@@ -786,6 +788,20 @@ fn build_log(
     let mut idx: Vec<usize> = (0..mag.t_s.len())
         .filter(|&i| mag.t_s[i].is_finite() && (0..3).all(|k| mag.cols[k][i].is_finite()))
         .collect();
+    // No magnetometer reads 100 G (vehicle sensors saturate below 20 G): such a sample is a
+    // damaged message that the framing could not tell from a sound one.
+    let before = idx.len();
+    idx.retain(|&i| {
+        let g = Vector3::new(mag.cols[0][i], mag.cols[1][i], mag.cols[2][i]);
+        g.norm() <= MAX_PLAUSIBLE_GAUSS
+    });
+    if idx.len() < before {
+        warnings.push(Warning::new(format!(
+            "{} {topic_name} samples read more than {MAX_PLAUSIBLE_GAUSS} G, which no \
+             magnetometer measures (damaged messages?), and are dropped",
+            before - idx.len()
+        )));
+    }
     idx.sort_by(|&a, &b| mag.t_s[a].total_cmp(&mag.t_s[b]));
     let device_id = if mag.present.get(3).copied().unwrap_or(false) {
         mag.cols[3].first().copied()
