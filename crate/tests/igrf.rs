@@ -4,7 +4,9 @@
 //! The committed subsets in `tests/data/igrf_subset_*.txt` always run. The full official files
 //! (`IGRF14_test_geodetic.txt`, `IGRF14_test_geocentric.txt`, 2000 vectors each, made with the
 //! IAGA `igrf14syn` program) are read from `../shared/data/igrf14/` beside the repository when
-//! that folder exists, and skipped with a printed message when it does not.
+//! that folder exists; without it the test is skipped visibly, and fails under CI (`common::skip`).
+
+mod common;
 
 use magcomp::igrf::{self, TrackOptions};
 use magcomp::log::Geodetic;
@@ -15,7 +17,7 @@ use std::path::PathBuf;
 const TOLERANCE_NT: f64 = 0.05;
 
 fn shared_igrf_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/igrf14")
+    common::shared_data_dir().join("igrf14")
 }
 
 fn subset(name: &str) -> String {
@@ -113,10 +115,10 @@ fn full_official_vectors_when_available() {
         std::fs::read_to_string(dir.join("IGRF14_test_geocentric.txt")),
         std::fs::read_to_string(dir.join("IGRF14_test_geodetic.txt")),
     ) else {
-        println!(
-            "SKIPPED: the official IGRF-14 test files are not at {} (only the committed subset ran)",
+        common::skip(&format!(
+            "the official IGRF-14 test files are not at {} (only the committed subset ran)",
             dir.display()
-        );
+        ));
         return;
     };
     let (c, cf) = max_error_geocentric(&geocentric);

@@ -2,6 +2,7 @@
 //! DataFlash fixtures written by the small writers in `readers_util`, the real files in
 //! `../../shared/data` when present, and never-panic properties on random and truncated bytes.
 
+mod common;
 mod readers_util;
 
 use magcomp::log::{read_log, Convention, MagUnit, ReadOptions};
@@ -843,15 +844,9 @@ fn random_and_truncated_binary_never_panics() {
     }
 }
 
+/// A real file from `../shared/data`; a missing one is a visible skip, and a failure under CI.
 fn shared(path: &str) -> Option<Vec<u8>> {
-    let full = format!("{}/../../shared/data/{path}", env!("CARGO_MANIFEST_DIR"));
-    match std::fs::read(&full) {
-        Ok(b) => Some(b),
-        Err(_) => {
-            println!("skipping: {full} is not there");
-            None
-        }
-    }
+    common::shared_file(path)
 }
 
 fn stream_count(ins: &magcomp::log::Inspection, name: &str) -> usize {

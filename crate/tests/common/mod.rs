@@ -1,0 +1,44 @@
+//! Helpers shared by the integration tests: access to the real files beside the repository.
+//!
+//! Real logs and the official IGRF test vectors live in `../shared/data/` beside the repository
+//! (never in it). A test that needs one and does not find it is skipped, and a skip must never
+//! pass unnoticed: [`skip`] writes straight to the process's stderr, which the test harness does
+//! not capture (it captures only the `print!`/`eprint!` macros), so the line shows in every
+//! `cargo test` run; and under CI (environment variable `CI` set, as CI runs with `CI=true` and
+//! has `../shared`), it panics, so a missing folder turns the run red instead of green.
+#![allow(dead_code)]
+
+use std::io::Write;
+use std::path::PathBuf;
+
+/// `../shared/data` beside the repository root (`crate/` is one level below the root).
+pub fn shared_data_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data")
+}
+
+/// Whether this run is CI's: `CI` set to anything but empty, `0` or `false`.
+pub fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| !matches!(v.trim(), "" | "0" | "false"))
+}
+
+/// Reports a skipped test on the uncaptured stderr; under CI, fails the test instead.
+pub fn skip(reason: &str) {
+    assert!(
+        !in_ci(),
+        "../shared/data missing in CI: {reason} (CI must run with the shared data beside the repository)"
+    );
+    // A failed write to stderr has nowhere to be reported; the skip itself stands.
+    let _ = writeln!(std::io::stderr(), "SKIPPED (not a pass): {reason}");
+}
+
+/// The bytes of `../shared/data/RELATIVE`, or `None` after [`skip`] said why.
+pub fn shared_file(relative: &str) -> Option<Vec<u8>> {
+    let full = shared_data_dir().join(relative);
+    match std::fs::read(&full) {
+        Ok(bytes) => Some(bytes),
+        Err(e) => {
+            skip(&format!("{} is not readable ({e})", full.display()));
+            None
+        }
+    }
+}
