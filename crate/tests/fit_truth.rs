@@ -13,7 +13,7 @@ use magcomp::error::ErrorKind;
 use magcomp::fit::{fit, Fit, FitOptions, Reference};
 use magcomp::rng::Rng;
 use magcomp::simulate::{simulate, true_attitude, Scenario, Simulation, Trajectory};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Matrix4, UnitQuaternion, Vector3, Vector4};
 
 fn noise_free(trajectory: Trajectory, samples: usize) -> Scenario {
     Scenario {
@@ -208,27 +208,87 @@ fn standard_errors_match_the_scatter_over_seeds() {
     }
 }
 
+/// The parameter-induced error that the fit's own covariance predicts for the validation set of
+/// [`parameter_error_nt`]: each row `[L_i, −P_i]` has covariance `σ_i² N⁻¹` with `N = Σ z zᵀ`,
+/// `z = [H_o; 1]` over the fitted samples and `σ_i²` the residual variance (`n − 4` degrees of
+/// freedom), the same covariance the reported standard errors come from. So the expected squared
+/// error at a validation `z_v` is `Σ_i σ_i² z_vᵀ N⁻¹ z_v`, averaged here over the validation set
+/// and the three components.
+fn predicted_parameter_error_nt(fit: &Fit, sim: &Simulation, seed: u64) -> f64 {
+    let mag = &sim.log.mag_body_nt;
+    let n = mag.len();
+    // Centred on the mean so that the 4×4 inverse is well conditioned (|H_o| ≈ 5e4 nT).
+    let centre = mag.iter().sum::<Vector3<f64>>() / n as f64;
+    let z_of = |h: &Vector3<f64>| {
+        let d = h - centre;
+        Vector4::new(d.x, d.y, d.z, 1.0)
+    };
+    let normal: Matrix4<f64> = mag.iter().map(|h| z_of(h) * z_of(h).transpose()).sum();
+    let normal_inv = normal
+        .try_inverse()
+        .expect("the fitted samples span 4 dimensions");
+    let sigma2_sum: f64 = fit
+        .residual_rms_body_nt
+        .iter()
+        .map(|r| r * r * n as f64 / (n - 4) as f64)
+        .sum();
+    let s = &sim.scenario;
+    let mut rng = Rng::new(seed ^ 0xABCD);
+    let validation = 2000;
+    let mut leverage = 0.0;
+    for k in 0..validation {
+        let q = true_attitude(Trajectory::Random, k, validation, &mut rng);
+        let z = z_of(&(s.a_sm() * q.inverse_transform_vector(&s.reference_ned_nt) + s.h_p_nt));
+        leverage += (z.transpose() * normal_inv * z)[0];
+    }
+    (sigma2_sum * leverage / (3 * validation) as f64).sqrt()
+}
+
 #[test]
 fn paper_sweep_accuracy() {
-    // The brief: parameter-induced 0.90 nT median for the paper-like trajectory; 10 seeds.
-    let mut errors: Vec<f64> = (1..=10u64)
-        .map(|seed| {
-            let s = Scenario {
-                seed,
-                trajectory: Trajectory::PaperSweep,
-                ..Scenario::default()
-            };
-            parameter_error_nt(
-                &fit_sim(&simulate(&s), &FitOptions::default()).unwrap(),
-                &s,
-                seed,
-            )
-        })
-        .collect();
+    // Fitted on the paper-like trajectory (yaw 3 × 360°, pitch 30° sin(2π·7t), roll
+    // 30° cos(2π·5t), N = 1000, 5 nT and 0.01° noise); validated, as everywhere in this file, by
+    // `parameter_error_nt`: 2000 clean samples at uniformly random true attitudes (an RNG stream
+    // of their own), i.e. the error the parameters cause over all orientations, not only the
+    // flown ones. Over 200 seeds, so that the tolerances below are a few standard errors.
+    let seeds = 1..=200u64;
+    let mut errors = Vec::new();
+    let mut ratio2_sum = 0.0;
+    for seed in seeds.clone() {
+        let s = Scenario {
+            seed,
+            trajectory: Trajectory::PaperSweep,
+            ..Scenario::default()
+        };
+        let sim = simulate(&s);
+        let f = fit_sim(&sim, &FitOptions::default()).unwrap();
+        let actual = parameter_error_nt(&f, &s, seed);
+        let predicted = predicted_parameter_error_nt(&f, &sim, seed);
+        errors.push(actual);
+        ratio2_sum += (actual / predicted).powi(2);
+    }
+    let runs = errors.len() as f64;
+    let ratio2_mean = ratio2_sum / runs;
     errors.sort_by(f64::total_cmp);
-    let median = 0.5 * (errors[4] + errors[5]);
-    println!("paper sweep: median parameter-induced error {median:.3} nT");
-    assert!((0.5..1.5).contains(&median), "median {median}");
+    let median = 0.5 * (errors[99] + errors[100]);
+    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / runs).sqrt();
+    println!(
+        "paper sweep over {runs} seeds: parameter-induced error median {median:.3} nT, RMS {rms:.3} nT; mean (actual/predicted)² {ratio2_mean:.3}"
+    );
+    // Theory: the squared error of one run is a weighted χ² whose mean is the covariance's
+    // prediction, so E[(actual/predicted)²] = 1 (measured 0.99, 1.00, 0.99 on seeds 1–200,
+    // 201–400, 401–600). One run's ratio² scatters with a standard deviation of 0.64–0.70, so the
+    // mean of 200 has a standard error of at most 0.05; ±0.15 is 3 standard errors.
+    assert!(
+        (ratio2_mean - 1.0).abs() < 0.15,
+        "mean (actual/predicted)² {ratio2_mean}: the errors do not follow the fit's covariance"
+    );
+    // The domain brief's median of 0.90 nT (its own 200 runs). That χ² is skewed (few effective
+    // degrees of freedom), so the median sits below the RMS of about 1.03 nT the covariance
+    // predicts. Medians of 10 runs scatter by 0.10 nT (seeds 1–10 give 1.2 nT), so a median of
+    // 200 has a standard error of about 0.022 nT (measured 0.907, 0.955, 0.956 on the three seed
+    // blocks above); ±0.07 nT is 3 standard errors.
+    assert!((median - 0.90).abs() < 0.07, "median {median} nT");
 }
 
 #[test]
