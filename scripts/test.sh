@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Runs every test of the project: native unit and integration tests, the wasm bindings under
-# node, and the browser end-to-end tests. Sets up what it needs first (idempotent).
+# Runs every test of the project: native unit and integration tests, the never-panic properties
+# again with overflow checks, a short fuzzing smoke of every fuzz target, the wasm bindings under
+# node, and the browser end-to-end tests. Sets up what it needs first (idempotent). Under CI
+# (CI=true), a test that would skip for want of ../shared/data fails instead.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -8,6 +10,18 @@ bash scripts/setup.sh
 
 echo "== native tests (cargo test)"
 cargo test --workspace --release
+
+echo "== never-panic properties with overflow checks and debug assertions (profile release-checked)"
+checked_log=$(mktemp)
+cargo test --profile release-checked -p magcomp --tests never_panic 2>&1 | tee "$checked_log"
+if ! grep -qE '^test .*never_panic.* \.\.\. ok$' "$checked_log"; then
+  echo "no never-panic test ran under the release-checked profile (tests must be named *never_panic*)" >&2
+  exit 1
+fi
+rm -f "$checked_log"
+
+echo "== fuzzing smoke (scripts/fuzz.sh, ${FUZZ_SMOKE_SECONDS:=5} s per target)"
+bash scripts/fuzz.sh "$FUZZ_SMOKE_SECONDS"
 
 echo "== wasm bindings (wasm-pack test --node)"
 (cd crate && wasm-pack test --node --release -- --test wasm)
