@@ -12,6 +12,7 @@
 // own relative imports rewritten the same way, the entry module is inlined in a `<script
 // type="module">`, the worker module is stored as base64 text for the page to start from a `data:`
 // URL, and the wasm is stored as base64 text that the page decodes by fetching a `data:` URL.
+// The page's Content-Security-Policy is rewritten for what this build is made of (singleFilePolicy).
 
 import { createHash } from 'node:crypto';
 import { existsSync, mkdirSync, readdirSync, readFileSync, statSync, writeFileSync, copyFileSync } from 'node:fs';
@@ -91,6 +92,40 @@ function safeForScript(text, what) {
   return text;
 }
 
+const POLICY = /<meta http-equiv="Content-Security-Policy" content="[^"]*">/g;
+
+/** The CSP hash source of an inline element's text, exactly as it stands between its tags. */
+function hashSource(text) {
+  return `'sha256-${createHash('sha256').update(text, 'utf8').digest('base64')}'`;
+}
+
+/**
+ * Replaces the served page's Content-Security-Policy with the one the single-file build needs.
+ * Still no remote origin, but what this build is made of must be allowed: its inline styles and
+ * its one inline module script by their hashes (no 'unsafe-inline'); the modules that script
+ * imports as `data:` URLs (script-src data:; a bundler could remove this, the build has none); the
+ * compute worker started from a `data:` URL (worker-src data:), which inherits this policy and
+ * therefore needs 'wasm-unsafe-eval' to compile the wasm; the wasm bytes, fetched from a `data:`
+ * URL (connect-src data:); and the inlined icon (img-src data:).
+ */
+function singleFilePolicy(html) {
+  if ((html.match(POLICY) || []).length !== 1) throw new Error('index.html must have exactly one Content-Security-Policy meta tag');
+  const styles = [...html.matchAll(/<style>([\s\S]*?)<\/style>/g)].map((m) => hashSource(m[1]));
+  const scripts = [...html.matchAll(/<script type="module">([\s\S]*?)<\/script>/g)].map((m) => hashSource(m[1]));
+  const policy = [
+    "default-src 'self'",
+    `script-src ${scripts.join(' ')} data: 'wasm-unsafe-eval'`,
+    `style-src ${styles.join(' ')}`,
+    'img-src data:',
+    "connect-src 'self' data:",
+    'worker-src data:',
+    "object-src 'none'",
+    "base-uri 'none'",
+    "form-action 'none'",
+  ].join('; ');
+  return html.replace(POLICY, () => `<meta http-equiv="Content-Security-Policy" content="${policy}">`);
+}
+
 function singleFile(version) {
   let html = readFileSync(path.join(web, 'index.html'), 'utf8');
   html = html.replace(/<link rel="stylesheet" href="([^"]+)">/g, (match, href) => {
@@ -114,6 +149,7 @@ function singleFile(version) {
     ].join('\n');
   });
   if (entries !== 1) throw new Error(`index.html must load exactly one module script by src; found ${entries}`);
+  html = singleFilePolicy(html);
   html = html.replace('<meta name="magcomp-build" content="dev">', `<meta name="magcomp-build" content="${version} single-file">`);
   mkdirSync(path.join(web, 'dist'), { recursive: true });
   const out = path.join(web, 'dist', 'magcomp.html');

@@ -3,7 +3,8 @@
 // Run after `bash scripts/build-web.sh` (scripts/test.sh does both): `node tests/e2e/run.mjs`.
 // Optional arguments are substrings of test names to run only those. Screenshots of the main
 // states go to tests/e2e/screenshots/ for people reviewing changes. The last line printed is
-// `N passed, N failed`; the exit code is non-zero when any test failed.
+// `N passed, N failed`; the exit code is non-zero when any test failed. A test that passes only
+// on its retry is FLAKY and counts as failed; under CI (CI=true) a skipped test fails too.
 //
 // The CLI (`magcomp`, built here with `cargo build --release` when it is missing) makes the
 // reference results: the parameters the page shows must equal the CLI's report on the same
@@ -43,6 +44,18 @@ function cli() {
 }
 let magcomp;
 const run = (args, options = {}) => execFileSync(magcomp, args, { cwd: work, maxBuffer: 1 << 30, ...options });
+
+/** The message of a CLI run that must fail: its stderr without the `magcomp: error: ` prefix. */
+function cliError(args) {
+  try {
+    run(args, { stdio: ['ignore', 'ignore', 'pipe'] });
+  } catch (error) {
+    const stderr = String(error.stderr).trim();
+    assert(error.status !== 0 && stderr.startsWith('magcomp: error: '), `\`magcomp ${args.join(' ')}\` did not fail with one error line: ${stderr}`);
+    return stderr.slice('magcomp: error: '.length);
+  }
+  throw new Error(`\`magcomp ${args.join(' ')}\` succeeded; it should have refused the file`);
+}
 
 function simulateFile(name, args) {
   const file = path.join(work, name);
@@ -209,6 +222,76 @@ async function openFile(page, file) {
   return before;
 }
 
+const PROBE = 'http://example.invalid';
+
+/**
+ * Checks that a page's Content-Security-Policy is in force: a meta tag whose policy names no
+ * remote origin, and a connection, a script and a stylesheet from a remote origin each refused
+ * by the policy (a `securitypolicyviolation` event) before any request leaves the page. `.invalid`
+ * never resolves, so nothing could reach a network even if the policy failed.
+ */
+async function assertPolicyInForce(page, label) {
+  const policy = await page.$eval('meta[http-equiv="Content-Security-Policy"]', (meta) => meta.content).catch(() => null);
+  assert(policy, `${label}: no Content-Security-Policy meta tag`);
+  assert(/(^|; )connect-src 'self'/.test(policy), `${label}: connect-src is not 'self': ${policy}`);
+  assert(!/https?:|\*|'unsafe-inline'|'unsafe-eval'/.test(policy), `${label}: the policy allows a remote origin or inline code: ${policy}`);
+  // Chromium announces an element's request (script, stylesheet) before its policy check blocks
+  // it; such a request must then fail as blocked by the policy, not by the network.
+  const requests = new Map();
+  const onRequest = (request) => { if (request.url().startsWith(PROBE)) requests.set(request, 'announced, not failed'); };
+  const onFailed = (request) => { if (requests.has(request)) requests.set(request, request.failure()?.errorText || 'failed'); };
+  page.context().on('request', onRequest);
+  page.context().on('requestfailed', onFailed);
+  const outcome = await page.evaluate(async (probe) => {
+    const violations = [];
+    const listener = (event) => violations.push(`${event.effectiveDirective} ${event.blockedURI}`);
+    document.addEventListener('securitypolicyviolation', listener);
+    let fetched;
+    try {
+      await fetch(`${probe}/probe`);
+      fetched = 'resolved';
+    } catch (error) {
+      fetched = 'rejected';
+    }
+    const load = (element) => new Promise((resolve) => {
+      element.onload = () => resolve('loaded');
+      element.onerror = () => resolve('refused');
+      document.head.append(element);
+    });
+    const script = Object.assign(document.createElement('script'), { src: `${probe}/probe.js` });
+    const style = Object.assign(document.createElement('link'), { rel: 'stylesheet', href: `${probe}/probe.css` });
+    const loads = [await load(script), await load(style)];
+    script.remove();
+    style.remove();
+    // Violation events are queued as tasks; let them arrive.
+    await new Promise((resolve) => setTimeout(resolve, 200));
+    document.removeEventListener('securitypolicyviolation', listener);
+    return { fetched, loads, violations };
+  }, PROBE);
+  page.context().off('request', onRequest);
+  page.context().off('requestfailed', onFailed);
+  assert(outcome.fetched === 'rejected' && outcome.loads.every((l) => l === 'refused'), `${label}: a remote fetch ${outcome.fetched}, script and stylesheet ${outcome.loads.join(', ')}`);
+  for (const directive of ['connect-src', 'script-src-elem', 'style-src-elem']) {
+    assert(outcome.violations.some((v) => v.startsWith(directive) && v.includes('example.invalid')), `${label}: no ${directive} violation; seen: ${outcome.violations.join('; ') || 'none'}`);
+  }
+  const unblocked = [...requests].filter(([, outcome]) => !['csp', 'net::ERR_BLOCKED_BY_CSP'].includes(outcome));
+  assert(unblocked.length === 0, `${label}: requests to ${PROBE} not blocked by the policy: ${unblocked.map(([r, o]) => `${r.url()} (${o})`).join(', ')}`);
+  return policy;
+}
+
+/**
+ * Forgets what the probes provoked: the browser reports each refusal on the console, and the
+ * blocked element requests were announced. Checked above; not problems for the global checks.
+ */
+function forgetProbes() {
+  for (let i = consoleProblems.length - 1; i >= 0; i -= 1) {
+    if (consoleProblems[i].includes('example.invalid')) consoleProblems.splice(i, 1);
+  }
+  for (let i = foreignRequests.length - 1; i >= 0; i -= 1) {
+    if (foreignRequests[i].startsWith(PROBE)) foreignRequests.splice(i, 1);
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The tests.
 
@@ -227,6 +310,61 @@ test('the page starts ready, says the log stays local, and has the automation ho
   await context.close();
 });
 
+test('the Content-Security-Policy refuses every remote origin, and the page still works under it', async (browser) => {
+  try {
+    await policyTest(browser);
+  } finally {
+    forgetProbes();
+  }
+});
+
+async function policyTest(browser) {
+  for (const [file, label] of [[path.join(web, 'index.html'), 'web/index.html'], [path.join(web, 'dist', 'magcomp.html'), 'web/dist/magcomp.html']]) {
+    const tags = readFileSync(file, 'utf8').match(/<meta http-equiv="Content-Security-Policy" content="[^"]*">/g) || [];
+    assert(tags.length === 1, `${label} has ${tags.length} Content-Security-Policy meta tags, not 1`);
+  }
+  // Served: the page (the service worker and the compute worker run beside it; the demo fits).
+  {
+    const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+    await page.goto(base);
+    await ready(page);
+    await assertPolicyInForce(page, 'served page');
+    const before = await fittedCount(page);
+    await page.click('[data-testid=demo-button]');
+    await waitFit(page, before);
+    await page.evaluate(() => navigator.serviceWorker.ready);
+    await context.close();
+  }
+  // The single-file build from file://: the page, and its compute worker, which starts from a
+  // `data:` URL and so runs under the page's policy.
+  {
+    const { page, context } = await newPage(browser);
+    await page.goto(pathToFileURL(path.join(web, 'dist', 'magcomp.html')).href);
+    await ready(page);
+    await assertPolicyInForce(page, 'single-file build');
+    const worker = page.workers()[0];
+    assert(worker, 'the single-file build has no compute worker');
+    const inWorker = await worker.evaluate(async (probe) => {
+      const violations = [];
+      self.addEventListener('securitypolicyviolation', (event) => violations.push(`${event.effectiveDirective} ${event.blockedURI}`));
+      let fetched;
+      try {
+        await fetch(`${probe}/probe`);
+        fetched = 'resolved';
+      } catch (error) {
+        fetched = 'rejected';
+      }
+      await new Promise((resolve) => setTimeout(resolve, 200));
+      return { fetched, violations };
+    }, PROBE);
+    assert(inWorker.fetched === 'rejected' && inWorker.violations.some((v) => v.startsWith('connect-src')), `single-file worker: fetch ${inWorker.fetched}, violations: ${inWorker.violations.join('; ') || 'none'}`);
+    const before = await fittedCount(page);
+    await page.click('[data-testid=demo-button]');
+    await waitFit(page, before);
+    await context.close();
+  }
+}
+
 test('the simulated flight fits and shows its truth beside the result', async (browser) => {
   const { page, context } = await newPage(browser, { origin: new URL(base).origin });
   await page.goto(base);
@@ -237,6 +375,25 @@ test('the simulated flight fits and shows its truth beside the result', async (b
   const shown = await params(page);
   assert(Object.keys(shown).length === 12, 'not 12 parameters');
   assert(await page.isVisible('[data-testid=truth-table]'), 'the truth is not shown');
+  // The fitted parameters against the truth shown beside them, each within 4.5 of its own
+  // standard error: with 12 parameters a correct fit leaves them all inside with probability
+  // 1 − 8e-5. The truth cells print 7 significant digits, so their rounding is added.
+  const truth = await page.$$eval('[data-testid=truth-table] tbody tr', (rows) => rows.map((row) => [...row.querySelectorAll('td')].map((cell) => cell.firstChild.textContent)));
+  const errors = await page.$$eval('[data-testid=params-table] td[data-param]', (cells) => Object.fromEntries(cells.map((c) => [c.dataset.param, Number(c.querySelector('[data-se]')?.dataset.se)])));
+  assert(truth.length === 3 && truth.every((row) => row.length === 4), `the truth table is not 3 rows of A_sm and H_p: ${JSON.stringify(truth)}`);
+  for (let row = 0; row < 3; row += 1) {
+    for (let column = 0; column < 4; column += 1) {
+      const name = column < 3 ? `a_sm[${row}][${column}]` : `h_p[${row}]`;
+      const text = truth[row][column];
+      const want = Number(text.replace('\u2212', '-'));
+      const se = errors[name];
+      assert(Number.isFinite(want), `truth ${name} is not a number: ${text}`);
+      assert(se > 0, `no standard error shown for ${name}`);
+      const rounding = 5e-7 * Math.abs(want);
+      const off = Math.abs(shown[name] - want);
+      assert(off <= 4.5 * se + rounding, `${name}: fit ${shown[name]}, truth ${want}, ${(off / se).toFixed(1)} standard errors (${se}) apart`);
+    }
+  }
   assert(await page.isVisible('[data-testid=assumption]'), 'the decomposition assumption is not shown');
   assert((await page.$$('[data-testid=plots] .uplot')).length >= 6, 'the result plots are missing');
   assert(await page.isVisible('[data-testid=window-plot] .uplot'), 'the window plot is missing');
@@ -432,6 +589,10 @@ test('a broken file shows the crate’s error in the status area', async (browse
     const text = await settled(page);
     assert(text.includes(path.basename(file)), `the status does not name the file: ${text}`);
     assert(await page.$eval('[data-testid=status]', (el) => el.dataset.state === 'error'), `not shown as an error: ${text}`);
+    // The page says what `magcomp fit` says about the same file (its one stderr line, without
+    // the `magcomp: error: ` prefix); the CLI runs beside the file, so both name it alike.
+    const cli = cliError(['fit', path.basename(file)]);
+    assert(text.includes(cli), `the page's message differs from \`magcomp fit\`:\n  page: ${text}\n  CLI:  ${cli}`);
   }
   await screenshot(page, 'broken-file');
   await context.close();
@@ -615,19 +776,33 @@ async function main() {
   let passed = 0;
   let failed = 0;
   let skipped = 0;
+  const flaky = [];
+  // CI runs with CI=true and has ../shared: a test that cannot run there is a failure, not a skip.
+  const inCi = !['', '0', 'false'].includes((process.env.CI || '').trim());
   for (const { name, fn } of selected) {
     const started = Date.now();
-    // A browser test on a loaded two-core machine can lose a race it should not; one retry is
-    // allowed, and a test that needed it is reported as flaky with its first failure.
+    // A test that fails is run once more, for the diagnosis only: one that then passes is
+    // FLAKY, printed with its first failure, and counts as failed, because a race a loaded
+    // machine can lose is a bug of the page or of the test.
     let firstFailure = null;
     for (let attempt = 1; attempt <= 2; attempt += 1) {
       try {
         await fn(browser);
-        passed += 1;
-        if (firstFailure) console.log(`ok   ${name} (${Date.now() - started} ms) FLAKY, passed on the second attempt; first failure:\n     ${firstFailure.split('\n').join('\n     ')}`);
-        else console.log(`ok   ${name} (${Date.now() - started} ms)`);
+        if (firstFailure) {
+          failed += 1;
+          flaky.push(name);
+          console.log(`FLAKY ${name} (${Date.now() - started} ms): failed, then passed on the second attempt; first failure:\n     ${firstFailure.split('\n').join('\n     ')}`);
+        } else {
+          passed += 1;
+          console.log(`ok   ${name} (${Date.now() - started} ms)`);
+        }
         break;
       } catch (error) {
+        if (error instanceof Skip && inCi) {
+          failed += 1;
+          console.log(`FAIL ${name}: skipped under CI, where it must run: ${error.message}`);
+          break;
+        }
         if (error instanceof Skip) {
           skipped += 1;
           console.log(`skip ${name}: ${error.message}`);
@@ -649,6 +824,7 @@ async function main() {
   server.server.closeAllConnections();
   server.server.close();
   rmSync(work, { recursive: true, force: true });
+  if (flaky.length) console.log(`FLAKY (counted as failed): ${flaky.join('; ')}`);
   console.log(`${passed} passed, ${failed} failed${skipped ? `, ${skipped} skipped` : ''}`);
   process.exit(failed ? 1 : 0);
 }
