@@ -155,20 +155,37 @@ pub fn summary(r: &Report) -> String {
                 .unwrap_or_else(|| "       –".into())
         );
     };
+    let raw = &r.validation.raw;
     row(
         &mut s,
-        "raw",
+        "raw, all samples",
         m.before.vector_rms,
         m.before.magnitude.rms,
         Some(r.heading.before_rms_deg),
     );
     row(
         &mut s,
-        "compensated",
+        "  without excluded",
+        raw.vector_rms_nt,
+        raw.magnitude_rms_nt,
+        raw.heading_rms_deg,
+    );
+    row(
+        &mut s,
+        "compensated, all samples",
         m.after.vector_rms,
         m.after.magnitude.rms,
         Some(r.heading.after_rms_deg),
     );
+    if let Some(f) = chosen.and_then(|c| c.fit.as_ref()) {
+        row(
+            &mut s,
+            "  without excluded",
+            f.vector_rms_nt,
+            f.magnitude_rms_nt,
+            f.heading_rms_deg,
+        );
+    }
     if let Some(v) = &r.validation.chosen {
         row(
             &mut s,
