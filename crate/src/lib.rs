@@ -39,6 +39,7 @@
 //! - [`log`]: the input representation and the file readers.
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
 //! - [`series`]: decimated plot series; [`report`]: the JSON report.
+//! - [`firmware`]: the model as ArduPilot / PX4 parameters, with what they cannot hold measured.
 //! - [`pipeline`]: the operations the CLI and the page share.
 
 pub mod attitude;
@@ -46,6 +47,7 @@ pub mod compensate;
 pub mod decompose;
 pub mod ellipsoid;
 pub mod error;
+pub mod firmware;
 pub mod fit;
 pub mod igrf;
 pub mod log;

@@ -430,7 +430,7 @@ fn compass_index(name: &str, inst: u8) -> usize {
 }
 
 /// The calibration parameters of compass `k`.
-fn ardupilot_calibration(
+pub(crate) fn ardupilot_calibration(
     params: &BTreeMap<String, f64>,
     k: usize,
 ) -> (OnboardCalibration, Matrix3<f64>, f64, Vector3<f64>) {

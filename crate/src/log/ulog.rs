@@ -545,7 +545,7 @@ fn cal_index(params: &BTreeMap<String, f64>, device_id: Option<f64>, fallback: u
 }
 
 /// The onboard calibration for CAL_MAGn, when its parameters exist.
-fn px4_calibration(
+pub(crate) fn px4_calibration(
     params: &BTreeMap<String, f64>,
     k: usize,
     external: Option<bool>,
@@ -572,11 +572,21 @@ fn px4_calibration(
     } else {
         rot_param.unwrap_or(0.0)
     } as i64;
-    let r = rotation_matrix(rot_enum).unwrap_or_else(Matrix3::identity);
+    // ROT = 100 (ROTATION_CUSTOM, PX4 ≥ 1.14) takes Euler 3-2-1 angles from CAL_MAGn_ROLL/PITCH/YAW.
+    let custom = (rot_enum == 100).then(|| {
+        let d = std::f64::consts::PI / 180.0;
+        let [r, p_, y] = ["ROLL", "PITCH", "YAW"].map(|a| p(a).unwrap_or(0.0) * d);
+        *UnitQuaternion::from_euler_angles(r, p_, y)
+            .to_rotation_matrix()
+            .matrix()
+    });
+    let r = custom
+        .or_else(|| rotation_matrix(rot_enum))
+        .unwrap_or_else(Matrix3::identity);
     let mut used = BTreeMap::new();
     for key in [
         "ID", "ROT", "XOFF", "YOFF", "ZOFF", "XSCALE", "YSCALE", "ZSCALE", "XODIAG", "YODIAG",
-        "ZODIAG", "PRIO",
+        "ZODIAG", "PRIO", "ROLL", "PITCH", "YAW",
     ] {
         if let Some(v) = p(key) {
             used.insert(format!("CAL_MAG{k}_{key}"), v);

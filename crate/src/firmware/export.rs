@@ -1,0 +1,618 @@
+//! The export entry point: a report (and optionally its log) in, a parameter file out, with what
+//! the firmware cannot hold measured.
+//!
+//! Steps: read the model and the onboard calibration from the report (or the log); decide the
+//! compass ([`Target`]: index, internal/external, orientation in effect, the log's parameters and
+//! firmware version); refuse a reflection; project the model ([`super::project`], with the
+//! misalignment as a new orientation for an external compass). When the model is not
+//! representable and the log is given, fit the firmware form directly on it
+//! ([`super::refit`]: the model's rung capped at `symmetric`, each single current/throttle
+//! regressor of the model or none, no lag) and keep whichever form (refit or projection) is
+//! closest to the reference; measure its loss against the full model ([`super::score::loss`]),
+//! score raw / existing / model / firmware rows ([`super::score::score_rows`]) and test the
+//! standard orientations ([`super::orientation::check`]); write the file.
+
+use std::collections::BTreeMap;
+
+use super::orientation::{self, OrientationCheck};
+use super::params::{ardupilot_suffix, source_index};
+use super::refit::{self, Candidate};
+use super::score::{self, Loss, ScoreRow};
+use super::{ardupilot, px4, FirmwareForm, Param, RegressorKind, Target};
+use crate::error::{Error, Parsed, Result, Warning};
+use crate::log::{Firmware, Log, OnboardCalibration};
+use crate::model::{Model, ModelJson, Rung};
+use crate::reference::ReferenceField;
+use nalgebra::{Matrix3, Vector3};
+use serde::Deserialize;
+
+/// The log the model was fitted on (or another of the same vehicle), with its reference.
+#[derive(Clone, Copy)]
+pub struct ExportData<'a> {
+    pub log: &'a Log,
+    pub field: &'a ReferenceField,
+}
+
+/// What an export produced.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ExportOutput {
+    /// A file name for the download, e.g. `flight-ardupilot.param`.
+    pub file_name: String,
+    /// The file's text.
+    pub text: String,
+    pub firmware: Firmware,
+    /// The compass written, e.g. `compass 1 (COMPASS_)` or `CAL_MAG0_`.
+    pub compass: String,
+    /// `exact` (the model is representable), `refit` (fitted on the log) or `projection`.
+    pub method: String,
+    /// The rung of the exported form (`offsets`, `scale` or `symmetric`).
+    pub rung: Rung,
+    pub regressor: Option<RegressorKind>,
+    /// What of the model the firmware cannot hold, in sentences.
+    pub not_representable: Vec<String>,
+    /// The rotation between the exported output and the model's that is left over, degrees.
+    pub residual_rotation_deg: f64,
+    /// The exported form against the full model on the log (`None` without the log).
+    pub loss: Option<Loss>,
+    /// The projection's loss, for comparison, when the refit was exported.
+    pub projection_loss: Option<Loss>,
+    /// Raw, existing calibration, fitted model and exported form against the reference.
+    pub rows: Vec<ScoreRow>,
+    pub orientation_check: Option<OrientationCheck>,
+    pub params: Vec<Param>,
+}
+
+#[derive(Deserialize, Default)]
+struct OnboardIn {
+    firmware: String,
+    #[serde(default)]
+    source: String,
+    #[serde(default)]
+    orientation: Option<i64>,
+    #[serde(default)]
+    parameters: BTreeMap<String, f64>,
+    #[serde(default)]
+    motor_compensation_removed: bool,
+}
+
+#[derive(Deserialize, Default)]
+struct InputIn {
+    #[serde(default)]
+    file_name: String,
+    #[serde(default)]
+    provenance: Vec<String>,
+    #[serde(default)]
+    onboard_calibration: Option<OnboardIn>,
+}
+
+#[derive(Deserialize)]
+struct SegmentIn {
+    start_s: f64,
+    end_s: f64,
+}
+
+#[derive(Deserialize)]
+struct ReportIn {
+    #[serde(default)]
+    model: Option<ModelJson>,
+    #[serde(default)]
+    a_sm: Option<[[f64; 3]; 3]>,
+    #[serde(default)]
+    h_p: Option<[f64; 3]>,
+    #[serde(default)]
+    input: Option<InputIn>,
+    #[serde(default)]
+    inputs: Option<Vec<InputIn>>,
+    #[serde(default)]
+    excluded_segments: Option<Vec<SegmentIn>>,
+}
+
+fn firmware_name(f: Firmware) -> &'static str {
+    match f {
+        Firmware::ArduPilot => "ArduPilot",
+        Firmware::Px4 => "PX4",
+    }
+}
+
+fn parse_firmware(s: &str) -> Option<Firmware> {
+    match s.to_ascii_lowercase().replace(['_', '-', ' '], "").as_str() {
+        "ardupilot" => Some(Firmware::ArduPilot),
+        "px4" => Some(Firmware::Px4),
+        _ => None,
+    }
+}
+
+/// The firmware version `(major, minor)` in a provenance line such as
+/// `… (ArduCopter V4.3.7 (…))` or `PX4 v1.14.0`.
+pub fn version_from(provenance: &[String]) -> Option<(u32, u32)> {
+    for line in provenance.iter().take(3) {
+        let b = line.as_bytes();
+        for i in 0..b.len() {
+            if (b[i] == b'V' || b[i] == b'v') && (i == 0 || !b[i - 1].is_ascii_alphanumeric()) {
+                let rest = &line[i + 1..];
+                let mut parts = rest.split(|c: char| !c.is_ascii_digit());
+                let (Some(a), Some(bb)) = (parts.next(), parts.next()) else {
+                    continue;
+                };
+                if rest[a.len()..].starts_with('.') {
+                    if let (Ok(a), Ok(bb)) = (a.parse(), bb.parse()) {
+                        return Some((a, bb));
+                    }
+                }
+            }
+        }
+    }
+    None
+}
+
+fn onboard_from_log(cal: &OnboardCalibration) -> OnboardIn {
+    OnboardIn {
+        firmware: firmware_name(cal.firmware).into(),
+        source: cal.source.clone(),
+        orientation: cal.orientation,
+        parameters: cal.parameters.clone(),
+        motor_compensation_removed: cal.motor_compensation_removed,
+    }
+}
+
+/// Decides the compass an export writes, from the onboard calibration and the user's choice
+/// (`compass`: ArduPilot 1–3, PX4 slot 0–3).
+fn target(
+    firmware: Firmware,
+    compass: Option<usize>,
+    onboard: Option<&OnboardIn>,
+    version: Option<(u32, u32)>,
+    warnings: &mut Vec<Warning>,
+) -> Result<Target> {
+    let user_index = match (firmware, compass) {
+        (Firmware::ArduPilot, Some(0)) | (Firmware::ArduPilot, Some(4..)) => {
+            return Err(Error::invalid(
+                "ArduPilot compasses are numbered 1 to 3 (--compass 1 writes COMPASS_OFS_X, 2 COMPASS_OFS2_X, 3 COMPASS_OFS3_X)",
+            ))
+        }
+        (Firmware::ArduPilot, Some(n)) => Some(n - 1),
+        (Firmware::Px4, Some(n)) if n > 3 => {
+            return Err(Error::invalid("PX4 calibration slots are 0 to 3 (CAL_MAG0_ … CAL_MAG3_)"))
+        }
+        (Firmware::Px4, Some(n)) => Some(n),
+        (_, None) => None,
+    };
+    let cal = onboard.and_then(|o| {
+        let f = parse_firmware(&o.firmware)?;
+        let cal = OnboardCalibration {
+            firmware: f,
+            source: o.source.clone(),
+            offsets_nt: [0.0; 3],
+            matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            scale: 1.0,
+            motor_compensation_removed: o.motor_compensation_removed,
+            orientation: o.orientation,
+            parameters: o.parameters.clone(),
+        };
+        Some(cal)
+    });
+    let Some(cal) = cal.filter(|c| c.firmware == firmware) else {
+        if let Some(c) = onboard {
+            warnings.push(Warning::new(format!(
+                "the log was recorded by {} but {} parameters are asked for: its frames are taken as the same, the compass as internal with no rotation",
+                c.firmware,
+                firmware_name(firmware)
+            )));
+        } else {
+            warnings.push(Warning::new(format!(
+                "the report and log say nothing of the {} compass (no onboard calibration was read): the compass is taken as {} with no rotation and the default parameter names",
+                firmware_name(firmware),
+                match firmware { Firmware::ArduPilot => "compass 1, internal,", Firmware::Px4 => "slot CAL_MAG0, internal," }
+            )));
+        }
+        return Ok(Target {
+            firmware,
+            index: user_index.unwrap_or(0),
+            external: false,
+            orientation: 0,
+            orientation_matrix: Matrix3::identity(),
+            parameters: BTreeMap::new(),
+            version,
+        });
+    };
+    let log_index = source_index(&cal);
+    let index = user_index.unwrap_or(log_index);
+    if index != log_index {
+        warnings.push(Warning::new(format!(
+            "the log's magnetometer is {} but {} was asked for: the log's orientation and internal/external setting are used for it",
+            describe(firmware, log_index),
+            describe(firmware, index)
+        )));
+    }
+    let p = &cal.parameters;
+    let (external, orientation, matrix) = match firmware {
+        Firmware::ArduPilot => {
+            let name = if log_index == 0 {
+                "COMPASS_EXTERNAL".to_string()
+            } else {
+                format!("COMPASS_EXTERN{}", log_index + 1)
+            };
+            let external = match p.get(&name) {
+                Some(v) => *v != 0.0,
+                None => {
+                    warnings.push(Warning::new(format!(
+                        "the log has no {name}: the compass is taken as internal (its orientation is not changed)"
+                    )));
+                    false
+                }
+            };
+            let orient = if external {
+                cal.orientation.unwrap_or(0)
+            } else {
+                0
+            };
+            let m = orientation::matrix(Firmware::ArduPilot, orient).unwrap_or_else(|| {
+                warnings.push(Warning::new(format!(
+                    "COMPASS_ORIENT{} = {orient} is a custom rotation whose angles the log does not hold: it is taken as no rotation",
+                    ardupilot_suffix(log_index)
+                )));
+                Matrix3::identity()
+            });
+            (external, orient, m)
+        }
+        Firmware::Px4 => {
+            let rot = p.get(&format!("CAL_MAG{log_index}_ROT")).copied();
+            let external = rot.map(|r| r >= 0.0).unwrap_or(false);
+            let orient = cal.orientation.unwrap_or(0);
+            let m = super::params::px4_calibration(p, log_index)
+                .map(|(_, r, _)| r)
+                .unwrap_or_else(|_| {
+                    orientation::matrix(Firmware::Px4, orient).unwrap_or_else(Matrix3::identity)
+                });
+            (external, orient, m)
+        }
+    };
+    Ok(Target {
+        firmware,
+        index,
+        external,
+        orientation,
+        orientation_matrix: matrix,
+        parameters: cal.parameters.clone(),
+        version,
+    })
+}
+
+fn describe(firmware: Firmware, index: usize) -> String {
+    match firmware {
+        Firmware::ArduPilot => format!(
+            "compass {} (COMPASS_*{})",
+            index + 1,
+            ardupilot_suffix(index)
+        ),
+        Firmware::Px4 => format!("CAL_MAG{index}_"),
+    }
+}
+
+fn fmt_loss(l: &Loss) -> String {
+    format!(
+        "vector {:.2} nT RMS, magnitude {:.2} nT RMS, heading {:.3}° RMS ({} samples)",
+        l.vector_rms_nt, l.magnitude_rms_nt, l.heading_rms_deg, l.samples
+    )
+}
+
+/// Exports the model of a report (`report_json`: `magcomp fit --out`, or any JSON with `model`
+/// or `a_sm`/`h_p`) as `firmware` parameters for `compass` (ArduPilot 1–3, PX4 slot 0–3; the
+/// log's own by default). With `data`, the firmware form is fitted and scored on the log.
+pub fn export(
+    report_json: &str,
+    firmware: Firmware,
+    compass: Option<usize>,
+    data: Option<ExportData<'_>>,
+) -> Result<Parsed<ExportOutput>> {
+    let report: ReportIn = serde_json::from_str(report_json).map_err(|e| {
+        Error::invalid(format!(
+            "the model file is not a magcomp report: {e}; export needs the JSON written by `magcomp fit --out` (its \"model\", or \"a_sm\" and \"h_p\")"
+        ))
+    })?;
+    let model = match (&report.model, report.a_sm, report.h_p) {
+        (Some(m), _, _) => m.to_model()?,
+        (None, Some(a), Some(h)) => Model::affine(Rung::Full, crate::report::matrix_from(&a), Vector3::from(h))?,
+        _ => {
+            return Err(Error::invalid(
+                "the report has neither \"model\" nor \"a_sm\" and \"h_p\"; export needs the JSON written by `magcomp fit --out`",
+            ))
+        }
+    };
+    let input = report
+        .input
+        .or_else(|| report.inputs.and_then(|v| v.into_iter().next()))
+        .unwrap_or_default();
+    let log_onboard = data
+        .and_then(|d| d.log.onboard_calibration.as_ref())
+        .map(onboard_from_log);
+    let onboard = log_onboard.as_ref().or(input.onboard_calibration.as_ref());
+    let provenance = data
+        .map(|d| d.log.provenance.clone())
+        .filter(|p| !p.is_empty())
+        .unwrap_or(input.provenance.clone());
+    let mut warnings = Vec::new();
+    let target = target(
+        firmware,
+        compass,
+        onboard,
+        version_from(&provenance),
+        &mut warnings,
+    )?;
+    export_model(
+        &model,
+        &target,
+        &input.file_name,
+        data,
+        report.excluded_segments.as_deref().unwrap_or(&[]),
+        warnings,
+    )
+}
+
+fn export_model(
+    model: &Model,
+    target: &Target,
+    file_name: &str,
+    data: Option<ExportData<'_>>,
+    excluded: &[SegmentIn],
+    mut warnings: Vec<Warning>,
+) -> Result<Parsed<ExportOutput>> {
+    let projection = super::project(model, target.external, None)?;
+    let exact = projection.dropped.is_empty();
+    let capped = model.rung.min(Rung::Symmetric);
+    let use_sample = |k: usize| -> bool {
+        match data {
+            Some(d) => {
+                let t = d.log.time_s[k];
+                !excluded.iter().any(|s| t >= s.start_s && t <= s.end_s)
+            }
+            None => true,
+        }
+    };
+    let mut form = projection.form.clone();
+    let mut method = if exact { "exact" } else { "projection" }.to_string();
+    let mut rung = capped;
+    let mut residual_rotation_deg = projection.residual_rotation_rad.to_degrees();
+    let (mut loss, mut projection_loss, mut rows, mut check) = (None, None, Vec::new(), None);
+    if let Some(d) = data {
+        if !exact {
+            let mut kinds: Vec<Option<RegressorKind>> = vec![None];
+            for t in &model.regressors {
+                if let Some(k) = RegressorKind::from_name(&t.name) {
+                    if d.log.regressors.iter().any(|r| r.name == t.name)
+                        && !kinds.contains(&Some(k))
+                    {
+                        kinds.push(Some(k));
+                    }
+                }
+            }
+            let projected_row =
+                score::score_form(d.log, d.field, &use_sample, &projection.form, String::new());
+            let mut best: Option<(f64, FirmwareForm)> = None;
+            let mut refusals = Vec::new();
+            for kind in kinds {
+                let values = kind.and_then(|k| {
+                    d.log
+                        .regressors
+                        .iter()
+                        .find(|r| r.name == k.name())
+                        .map(|r| r.values.as_slice())
+                });
+                let cand = Candidate {
+                    rung: capped,
+                    rotation: projection.form.rotation,
+                    regressor: kind.zip(values),
+                };
+                match refit::fit(d.log, d.field, &use_sample, &cand) {
+                    Ok(f) => {
+                        let row = score::score_form(d.log, d.field, &use_sample, &f, String::new());
+                        if best
+                            .as_ref()
+                            .map(|(v, _)| row.vector_rms_nt < *v)
+                            .unwrap_or(true)
+                        {
+                            best = Some((row.vector_rms_nt, f));
+                        }
+                    }
+                    Err(e) => refusals.push(e.message),
+                }
+            }
+            match best {
+                Some((v, f)) if v <= projected_row.vector_rms_nt => {
+                    projection_loss = Some(score::loss(d.log, &use_sample, model, &projection.form)?);
+                    form = f;
+                    method = "refit".into();
+                    // The refit's output is no longer a pure rotation of the model's.
+                    residual_rotation_deg = residual_rotation(model, &form).to_degrees();
+                }
+                Some(_) => warnings.push(Warning::new(
+                    "the firmware form fitted on the log is further from the reference than the projected model, so the projection is exported",
+                )),
+                None => warnings.push(Warning::new(format!(
+                    "the firmware form could not be fitted on the log ({}); the projected model is exported",
+                    refusals.join("; ")
+                ))),
+            }
+            rung = if method == "refit" { capped } else { rung };
+        }
+        loss = Some(score::loss(d.log, &use_sample, model, &form)?);
+        let onboard = d.log.onboard_calibration.as_ref();
+        rows = score::score_rows(d.log, d.field, &use_sample, model, Some(&form), onboard)?;
+    }
+    let u = super::polar(&model.l)?.u;
+    if super::rotation_angle_rad(&u).to_degrees() > 5.0 {
+        check = orientation::check(target.firmware, target.orientation, &u);
+        if let Some(c) = &check {
+            warnings.push(Warning::new(format!("orientation check: {}", c.verdict)));
+        }
+    }
+    let written = match target.firmware {
+        Firmware::ArduPilot => ardupilot::write(&form, target)?,
+        Firmware::Px4 => px4::write(&form, target)?,
+    };
+    warnings.extend(written.warnings.iter().cloned());
+    let compass = describe(target.firmware, target.index);
+    let mut header = vec![
+        format!(
+            "magcomp {} compass calibration for {}, {}{}",
+            env!("CARGO_PKG_VERSION"),
+            firmware_name(target.firmware),
+            compass,
+            if target.external {
+                ", external"
+            } else {
+                ", internal"
+            }
+        ),
+        format!(
+            "fitted from: {}",
+            if file_name.is_empty() {
+                "(the report names no file)"
+            } else {
+                file_name
+            }
+        ),
+        format!(
+            "model: {}{}{}",
+            model.rung.name(),
+            model
+                .regressors
+                .iter()
+                .map(|r| format!(", {}", r.name))
+                .collect::<String>(),
+            if model.time_lag_s != 0.0 {
+                format!(", time lag {:.1} ms", model.time_lag_s * 1e3)
+            } else {
+                String::new()
+            }
+        ),
+        format!(
+            "exported: {} form{}{} ({})",
+            rung.name(),
+            form.regressor
+                .map(|r| format!(" with {}", r.kind.name()))
+                .unwrap_or_default(),
+            if super::is_identity(&form.rotation) {
+                String::new()
+            } else {
+                format!(
+                    ", with a {:.3}° rotation of the compass axes",
+                    form.rotation_angle_rad().to_degrees()
+                )
+            },
+            match method.as_str() {
+                "exact" => "exact: the model fits the firmware's form",
+                "refit" => "fitted on the log: the best form the firmware can hold",
+                _ => "projected from the model",
+            }
+        ),
+    ];
+    for d in &projection.dropped {
+        header.push(format!("not representable: {d}"));
+    }
+    match &loss {
+        Some(l) => header.push(format!("loss against the full model on the log: {}", fmt_loss(l))),
+        None if !exact => header.push(format!(
+            "loss not measured (no log given); the left-over rotation is {residual_rotation_deg:.3}°"
+        )),
+        None => {}
+    }
+    for r in &rows {
+        header.push(format!(
+            "{}: vector {:.1} nT, magnitude {:.1} nT, heading {:.2}° RMS",
+            r.label, r.vector_rms_nt, r.magnitude_rms_nt, r.heading_rms_deg
+        ));
+    }
+    header.extend(written.notes.iter().cloned());
+    for w in &written.warnings {
+        header.push(format!("warning: {w}"));
+    }
+    let stem = file_name
+        .rsplit_once('.')
+        .map(|(s, _)| s)
+        .unwrap_or(file_name);
+    let stem = if stem.is_empty() { "magcomp" } else { stem };
+    let (text, file_name) = match target.firmware {
+        Firmware::ArduPilot => {
+            header.push("load: Mission Planner → Config → Full Parameter List → Load from file → Write Params, then reboot".into());
+            (
+                ardupilot::render(&header, &written.params),
+                format!("{stem}-ardupilot.param"),
+            )
+        }
+        Firmware::Px4 => {
+            header.push("load: QGroundControl → Vehicle Setup → Parameters → Tools → Load from file, then reboot; the first column must be the vehicle's MAV_SYS_ID".into());
+            (
+                px4::render(&header, &written.params, px4::vehicle_id(target)),
+                format!("{stem}-px4.params"),
+            )
+        }
+    };
+    Ok(Parsed {
+        value: ExportOutput {
+            file_name,
+            text,
+            firmware: target.firmware,
+            compass,
+            method,
+            rung,
+            regressor: form.regressor.map(|r| r.kind),
+            not_representable: projection.dropped.clone(),
+            residual_rotation_deg,
+            loss,
+            projection_loss,
+            rows,
+            orientation_check: check,
+            params: written.params,
+        },
+        warnings,
+    })
+}
+
+/// The rotation angle of the best rotation between a form's matrix part and the model's:
+/// the polar factor of `L (M Q)⁻¹`.
+fn residual_rotation(model: &Model, form: &FirmwareForm) -> f64 {
+    let mq = form.matrix * form.rotation;
+    match mq
+        .try_inverse()
+        .and_then(|inv| super::polar(&(model.l * inv)).ok())
+    {
+        Some(p) => super::rotation_angle_rad(&p.u),
+        None => f64::NAN,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn versions_from_provenance() {
+        let p = |s: &str| vec![s.to_string()];
+        assert_eq!(
+            version_from(&p(
+                "x.bin: ArduPilot DataFlash (ArduCopter V4.3.7 (abc)), 5 messages"
+            )),
+            Some((4, 3))
+        );
+        assert_eq!(
+            version_from(&p("x.BIN: ArduPilot DataFlash (ArduCopter V3.3-dev (xyz))")),
+            Some((3, 3))
+        );
+        assert_eq!(version_from(&p("no version here, Vehicle v")), None);
+    }
+
+    #[test]
+    fn a_report_without_a_model_is_refused_with_the_reason() {
+        let e = export("{\"x\": 1}", Firmware::ArduPilot, None, None).unwrap_err();
+        assert!(e.message.contains("neither"));
+        let e = export(
+            "{\"a_sm\": [[1,0,0],[0,1,0],[0,0,1]], \"h_p\": [0,0,0]}",
+            Firmware::ArduPilot,
+            Some(4),
+            None,
+        )
+        .unwrap_err();
+        assert!(e.message.contains("1 to 3"));
+    }
+}
