@@ -123,21 +123,32 @@ fn parse_firmware(s: &str) -> Option<Firmware> {
 }
 
 /// The firmware version `(major, minor)` in a provenance line such as
-/// `… (ArduCopter V4.3.7 (…))` or `PX4 v1.14.0`.
+/// `… (ArduCopter V4.3.7 (…))`, `PX4 v1.14.0` or `PX4 ULog, PX4 1.9.0`.
 pub fn version_from(provenance: &[String]) -> Option<(u32, u32)> {
+    let parse = |rest: &str| -> Option<(u32, u32)> {
+        let mut parts = rest.split(|c: char| !c.is_ascii_digit());
+        let a = parts.next()?;
+        let b = parts.next()?;
+        if a.is_empty() || b.is_empty() || !rest[a.len()..].starts_with('.') {
+            return None;
+        }
+        Some((a.parse().ok()?, b.parse().ok()?))
+    };
     for line in provenance.iter().take(3) {
-        let b = line.as_bytes();
-        for i in 0..b.len() {
-            if (b[i] == b'V' || b[i] == b'v') && (i == 0 || !b[i - 1].is_ascii_alphanumeric()) {
-                let rest = &line[i + 1..];
-                let mut parts = rest.split(|c: char| !c.is_ascii_digit());
-                let (Some(a), Some(bb)) = (parts.next(), parts.next()) else {
-                    continue;
-                };
-                if rest[a.len()..].starts_with('.') {
-                    if let (Ok(a), Ok(bb)) = (a.parse(), bb.parse()) {
-                        return Some((a, bb));
-                    }
+        for (i, c) in line.char_indices() {
+            let boundary = line[..i]
+                .chars()
+                .next_back()
+                .map(|p| !p.is_ascii_alphanumeric())
+                .unwrap_or(true);
+            if (c == 'V' || c == 'v') && boundary {
+                if let Some(v) = parse(&line[i + 1..]) {
+                    return Some(v);
+                }
+            }
+            if line[i..].starts_with("PX4 ") {
+                if let Some(v) = parse(&line[i + 4..]) {
+                    return Some(v);
                 }
             }
         }
@@ -357,7 +368,15 @@ fn export_model(
     excluded: &[SegmentIn],
     mut warnings: Vec<Warning>,
 ) -> Result<Parsed<ExportOutput>> {
-    let projection = super::project(model, target.external, None)?;
+    let rotate = target.external && custom_rotation_available(target);
+    if target.external && !rotate {
+        warnings.push(Warning::new(format!(
+            "{} {} has no custom rotation, so the compass keeps its orientation and the misalignment is left over",
+            firmware_name(target.firmware),
+            target.version.map(|(a, b)| format!("{a}.{b}")).unwrap_or_default()
+        )));
+    }
+    let projection = super::project(model, rotate, None)?;
     let exact = projection.dropped.is_empty();
     let capped = model.rung.min(Rung::Symmetric);
     let use_sample = |k: usize| -> bool {
@@ -569,6 +588,17 @@ fn export_model(
     })
 }
 
+/// Whether the firmware can take an arbitrary rotation of an external compass: ArduPilot ≥ 4.0
+/// (`COMPASS_ORIENT` 100, from 4.2 custom rotations 101/102), PX4 ≥ 1.14 (`CAL_MAGn_ROT` 100).
+/// An unknown version is taken as current.
+fn custom_rotation_available(target: &Target) -> bool {
+    match (target.firmware, target.version) {
+        (_, None) => true,
+        (Firmware::ArduPilot, Some(v)) => v >= (4, 0),
+        (Firmware::Px4, Some(v)) => v >= (1, 14),
+    }
+}
+
 /// The rotation angle of the best rotation between a form's matrix part and the model's:
 /// the polar factor of `L (M Q)⁻¹`.
 fn residual_rotation(model: &Model, form: &FirmwareForm) -> f64 {
@@ -598,6 +628,10 @@ mod tests {
         assert_eq!(
             version_from(&p("x.BIN: ArduPilot DataFlash (ArduCopter V3.3-dev (xyz))")),
             Some((3, 3))
+        );
+        assert_eq!(
+            version_from(&p("a.ulg: PX4 ULog, PX4 1.9.0, PX4_FMU_V3")),
+            Some((1, 9))
         );
         assert_eq!(version_from(&p("no version here, Vehicle v")), None);
     }

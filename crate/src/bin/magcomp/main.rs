@@ -2,9 +2,11 @@
 //!
 //! Subcommands: `simulate` (a synthetic log with known truth), `fit` (estimate `A_sm` and `H_p`
 //! from a log and write the report), `apply` (compensate a log with a saved model), `igrf` (the
-//! reference field at a place and time) and `inspect` (what a log contains). Every error ends the
+//! reference field at a place and time), `inspect` (what a log contains) and `export` (a report as
+//! firmware parameters). Every error ends the
 //! program with a non-zero exit code and one line on stderr.
 
+mod export_cmd;
 mod igrf_cmd;
 mod read_cmd;
 
@@ -38,6 +40,8 @@ enum Command {
     Igrf(igrf_cmd::IgrfArgs),
     /// List what a log contains and how it would be read.
     Inspect(read_cmd::InspectArgs),
+    /// Write a fitted report as ArduPilot (.param) or PX4 (.params) parameters.
+    Export(export_cmd::ExportArgs),
 }
 
 #[derive(clap::Args)]
@@ -341,6 +345,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Apply(a) => apply(&a),
         Command::Igrf(a) => igrf_cmd::run(&a),
         Command::Inspect(a) => read_cmd::run_inspect(&a),
+        Command::Export(a) => export_cmd::run(&a),
     }
 }
 
