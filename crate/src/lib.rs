@@ -42,6 +42,7 @@
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
 //! - [`inspect_igrf`]: the inspection's comparison with the field the site should have.
 //! - [`series`]: decimated plot series; [`report`]: the JSON report.
+//! - [`firmware`]: the model as ArduPilot / PX4 parameters, with what they cannot hold measured.
 //! - [`pipeline`]: the operations the CLI and the page share.
 
 pub mod attitude;
@@ -50,6 +51,7 @@ pub mod decompose;
 pub mod ellipsoid;
 pub mod error;
 pub mod estimate;
+pub mod firmware;
 pub mod fit;
 pub mod geodetic;
 pub mod igrf;
