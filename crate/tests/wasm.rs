@@ -181,9 +181,29 @@ fn fit_reports_progress_and_preview_covers_the_whole_log() {
 
 #[wasm_bindgen_test]
 fn bench_fit_times_the_fit() {
-    let result = value(wasm::bench_fit(2000, 2).expect("bench runs"));
-    assert_eq!(result["samples"], 2000);
-    assert!(result["best_ms"].as_f64().unwrap() >= 0.0);
+    let small = value(wasm::bench_fit(2000, 3).expect("bench runs"));
+    assert_eq!(small["samples"], 2000);
+    assert_eq!(small["repeats"], 3);
+    let small_ms = small["best_ms"].as_f64().unwrap();
+    // The clock is `performance.now()` (sub-microsecond under Node), so a fit of 2000 samples
+    // takes a measurable, finite time; a missing or frozen clock gives 0.
+    assert!(small_ms > 0.0 && small_ms.is_finite(), "best_ms {small_ms}");
+    let rate = small["samples_per_s"].as_f64().unwrap();
+    assert!(
+        (rate * small_ms / 1000.0 / 2000.0 - 1.0).abs() < 1e-9,
+        "samples_per_s {rate} is not samples / best time"
+    );
+    // The fit is O(N): 100 times the samples take longer, even on a loaded machine (a factor of 10
+    // leaves room for timer jitter and the small run's fixed costs).
+    let large = value(wasm::bench_fit(200_000, 1).expect("bench runs"));
+    let large_ms = large["best_ms"].as_f64().unwrap();
+    assert!(
+        large_ms > 10.0 * small_ms,
+        "200000 samples in {large_ms} ms, 2000 in {small_ms} ms"
+    );
+    // Too few samples to fit is the crate's error, not a time.
+    let (message, kind) = error_of(wasm::bench_fit(3, 1));
+    assert_eq!(kind, "too_few_samples", "{message}");
 }
 
 #[wasm_bindgen_test]
@@ -233,25 +253,47 @@ fn inspect_describes_the_columns_and_the_guess() {
 
 #[wasm_bindgen_test]
 fn igrf_evaluates_the_model() {
-    let result = value(
-        wasm::igrf(js(
-            r#"{"lat_deg": 28.2, "lon_deg": 112.9, "height_m": 50, "time": "2015.0"}"#,
-        ))
-        .expect("igrf succeeds"),
-    );
-    assert_eq!(result["model"], "IGRF-14");
-    let native = pipeline::igrf(&pipeline::IgrfRequest {
-        lat_deg: 28.2,
-        lon_deg: 112.9,
-        height_m: 50.0,
-        time: "2015.0".into(),
-    })
-    .unwrap();
-    assert_eq!(result["f_nt"].as_f64().unwrap(), native.f_nt);
-    assert_eq!(
-        result["enu_nt"],
-        serde_json::to_value(native.enu_nt).unwrap()
-    );
+    // The domain brief's §4 values for Changsha (28.2° N, 112.9° E, 50 m), ENU, nT, printed to
+    // 0.1 nT: the tolerance is that rounding plus the implementation's 0.02 nT agreement with the
+    // official test vectors.
+    for (time, enu_nt, f_nt) in [
+        ("2015.0", [-2135.5, 35186.7, -33265.9], Some(48469.4)),
+        ("2025.0", [-2515.9, 35088.5, -34021.3], None),
+    ] {
+        let request =
+            format!(r#"{{"lat_deg": 28.2, "lon_deg": 112.9, "height_m": 50, "time": "{time}"}}"#);
+        let result = value(wasm::igrf(js(&request)).expect("igrf succeeds"));
+        assert_eq!(result["model"], "IGRF-14");
+        let got: Vec<f64> = result["enu_nt"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        for (axis, (g, want)) in got.iter().zip(enu_nt).enumerate() {
+            assert!(
+                (g - want).abs() < 0.07,
+                "{time} ENU[{axis}]: {g} nT, brief {want} nT"
+            );
+        }
+        let ned: Vec<f64> = result["ned_nt"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(
+            ned,
+            [got[1], got[0], -got[2]],
+            "{time}: NED is ENU reordered"
+        );
+        let f = result["f_nt"].as_f64().unwrap();
+        let norm = got.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((f - norm).abs() < 1e-6, "{time}: F {f} vs |B| {norm}");
+        if let Some(f_nt) = f_nt {
+            assert!((f - f_nt).abs() < 0.07, "{time}: F {f} nT, brief {f_nt} nT");
+        }
+    }
 }
 
 #[wasm_bindgen_test]
