@@ -9,7 +9,11 @@ use magcomp::pipeline::{self, FitRequest};
 /// The outcome of `magcomp fit FILE` with no flags.
 fn fit(relative: &str) -> Option<Result<pipeline::FitOutcome, magcomp::Error>> {
     let bytes = common::shared_file(relative)?;
-    Some(pipeline::fit_bytes(&bytes, relative, &FitRequest::default()))
+    Some(pipeline::fit_bytes(
+        &bytes,
+        relative,
+        &FitRequest::default(),
+    ))
 }
 
 #[test]

@@ -1021,3 +1021,13 @@ fn source_lines_give_header_and_rows() {
     assert_eq!(lines[rows[0]], b"0,30000,1000,40000,1,2,3,a");
     assert_eq!(lines[rows[1]], b"1,30000,1000,40000,1,2,30,b");
 }
+
+/// Fuzzing finding `fuzz/regressions/delimited/mapping-ragged-columns`: a one-column header line
+/// followed by a row of three values made the magnetometer guess index past a short column.
+#[test]
+fn ragged_columns_are_an_error_not_a_panic() {
+    let opts = magcomp::log::ReadOptions::default();
+    let bytes = b"2\n0 3 2";
+    let _ = magcomp::log::inspect(bytes, "ragged.txt", &opts);
+    let _ = magcomp::log::read_log(bytes, "ragged.txt", &opts);
+}

@@ -1183,7 +1183,15 @@ fn guess_from_values(
             if !(numeric[i] && numeric[i + 1] && numeric[i + 2]) {
                 continue;
             }
-            let norms: Vec<f64> = (0..values[i].len())
+            // Sampled columns can differ in length on ragged rows; use the rows all three have.
+            let rows = values[i]
+                .len()
+                .min(values[i + 1].len())
+                .min(values[i + 2].len());
+            if rows == 0 {
+                continue;
+            }
+            let norms: Vec<f64> = (0..rows)
                 .map(|k| {
                     (values[i][k].powi(2) + values[i + 1][k].powi(2) + values[i + 2][k].powi(2))
                         .sqrt()
