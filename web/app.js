@@ -6,10 +6,11 @@ import { ComputeClient } from './client.js';
 import { h, $, clear, download, bytes, warningList, baseName, sig, seconds } from './ui.js';
 import { MappingStep, headerKey, recallMapping, rememberMapping } from './mapping.js';
 import { ReferenceStep } from './reference.js';
+import { FitSettingsStep } from './fit-settings.js';
 import { showSelection } from './plots.js';
 import {
   renderParams, renderCompare, renderSummary, renderDiagnostics, renderDecomposition, renderTruth,
-  drawWindowPlot, drawPlots,
+  renderModel, chosenCandidate, drawWindowPlot, drawPlots,
 } from './results.js';
 
 const query = new URLSearchParams(location.search);
@@ -100,7 +101,9 @@ async function work(op, args, label, { quiet = false } = {}) {
 // State.
 
 const state = {
-  log: null, // { key, blob, name, simulated }
+  log: null, // { key, blob, name, simulated }: the first (or only) log
+  logs: [], // every open log, fitted together with one model; `logs[0]` is `log`
+  shownInput: 0, // the log whose series the plots show
   inspection: null,
   truth: null,
   windowS: null,
@@ -131,6 +134,8 @@ function updateButtons() {
   buttons.csv.disabled = busy || !state.outcome;
   buttons.apply.disabled = busy || !($('#apply-model').files.length && $('#apply-log').files.length);
   buttons.fit.textContent = state.fitStale && state.outcome ? 'Fit again' : 'Fit';
+  const shown = state.logs.length > 1 && state.logs[state.shownInput];
+  buttons.csv.textContent = shown ? `Download the compensated data of ${shown.name} (CSV)` : 'Download the compensated data (CSV)';
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -140,6 +145,7 @@ const mapping = new MappingStep($('#mapping-form'), () => {
   markStale();
   scheduleInspect();
 });
+const fitSettings = new FitSettingsStep(() => markStale());
 const reference = new ReferenceStep($('#reference-form'), {
   onChange: () => {
     markStale();
@@ -180,6 +186,7 @@ function showInspection({ inspection, warnings }, { rebuild }) {
   if (rebuild) mapping.build(inspection);
   else mapping.update(inspection);
   reference.adapt(inspection);
+  offerRegressors();
   $('#step-mapping').hidden = false;
   $('#step-reference').hidden = false;
   $('#step-fit').hidden = false;
@@ -193,13 +200,30 @@ function showInspection({ inspection, warnings }, { rebuild }) {
   updateButtons();
 }
 
+/**
+ * Offers as regressor checkboxes what every open log carries: from the last fit's inputs when it
+ * covered the open logs, else from the inspection of the first log.
+ */
+function offerRegressors() {
+  const report = state.outcome && state.outcome.report;
+  let names = (state.inspection && state.inspection.log && state.inspection.log.regressors) || [];
+  if (report && report.inputs && report.inputs.length === state.logs.length) {
+    names = report.inputs.map((input) => input.regressors).reduce((common, list) => common.filter((name) => list.includes(name)));
+  }
+  fitSettings.setRegressors(names);
+}
+
 function renderFileSummary(inspection) {
   const box = clear($('#file-summary'));
   box.hidden = false;
   const summary = inspection.log;
   const parts = [`${inspection.file_name}: ${formatName(inspection.format)}, ${bytes(inspection.size_bytes)}`];
   if (summary) parts.push(`${summary.samples} samples${summary.rate_hz ? ` at ${sig(summary.rate_hz, 3)} Hz` : ''}${summary.time_span_s ? ` over ${seconds(summary.time_span_s[1] - summary.time_span_s[0])}` : ''}`);
+  if (summary && summary.regressors && summary.regressors.length) parts.push(`regressors ${summary.regressors.join(', ')}`);
   box.append(h('p', {}, parts.join('; '), '.'));
+  if (state.logs.length > 1) {
+    box.append(h('p', { 'data-testid': 'open-logs' }, `${state.logs.length} logs of one vehicle, fitted together with one model: `, state.logs.map((l) => l.name).join(', '), '. Steps 2 and 3 describe the first; each log is read with that mapping and gets its own reference and time lag.'));
+  }
   if (summary && summary.provenance && summary.provenance.length) {
     box.append(h('details', {}, h('summary', {}, 'What the reader found'), h('ul', {}, summary.provenance.map((line) => h('li', {}, line)))));
   }
@@ -268,10 +292,13 @@ function unitName(unit) {
  * header line), then asks the crate to describe it for the mapping step. Fitting first puts the
  * result on screen after one pass over the file; the description follows while the user reads.
  */
-async function openLog(blob, name, { simulated = false, truth = null } = {}) {
+async function openLog(blob, name, { simulated = false, truth = null, others = [] } = {}) {
   logCounter += 1;
   const log = { key: `log-${logCounter}`, blob, name, simulated, headerKey: await headerKey(blob) };
   state.log = log;
+  state.logs = [log, ...others.map((file, i) => ({ key: `log-${logCounter}-${i + 1}`, blob: file, name: file.name }))];
+  state.shownInput = 0;
+  if (others.length) name = `${name} and ${others.length} other log${others.length > 1 ? 's' : ''}`;
   state.truth = truth;
   state.inspection = null;
   state.windowS = null;
@@ -321,10 +348,13 @@ async function openLog(blob, name, { simulated = false, truth = null } = {}) {
   }
 }
 
-$('#file-input').addEventListener('change', (event) => {
-  const file = event.target.files[0];
-  if (file) openLog(file, file.name);
-});
+/** Opens the chosen or dropped files: one log, or several fitted together with one model. */
+function openFiles(files) {
+  const list = [...files];
+  if (list.length) openLog(list[0], list[0].name, { others: list.slice(1) });
+}
+
+$('#file-input').addEventListener('change', (event) => openFiles(event.target.files));
 
 const dropZone = $('#drop-zone');
 document.addEventListener('dragover', (event) => {
@@ -337,14 +367,35 @@ document.addEventListener('dragleave', (event) => {
 document.addEventListener('drop', (event) => {
   event.preventDefault();
   dropZone.classList.remove('over');
-  const file = event.dataTransfer && event.dataTransfer.files && event.dataTransfer.files[0];
-  if (file) openLog(file, file.name);
+  const files = event.dataTransfer && event.dataTransfer.files;
+  if (files && files.length) openFiles(files);
   else setStatus('Nothing to open was dropped: drop a log file (CSV, .ulg or .bin).', 'warning');
 });
 
+/**
+ * The demo: a simulated 5-minute flight at 10 Hz that turns through every heading with ±20° of
+ * tilt, with a 40 ms lag between magnetometer and attitude, battery-current interference, 1 % of
+ * 3000 nT spikes and a 5 s crash at 200 s: everything the model ladder is for, with known truth.
+ * `magcomp simulate --trajectory yaw_tilt --tilt-deg 20 --rate-hz 10 --samples 3000 --seed 3
+ * --time-lag-s 0.04 --current-k-nt-per-a 25,-15,40 --spike-fraction 0.01 --spike-nt 3000
+ * --crash-s 200,5` writes the same file.
+ */
+const DEMO = {
+  trajectory: 'yaw_tilt',
+  tilt_deg: 20,
+  rate_hz: 10,
+  samples: 3000,
+  seed: 3,
+  time_lag_s: 0.04,
+  current_k_nt_per_a: [25, -15, 40],
+  spike_fraction: 0.01,
+  spike_nt: 3000,
+  crash_s: [200, 5],
+};
+
 async function runDemo() {
   try {
-    const simulation = await work('simulate', { request: {} }, 'Simulating a flight');
+    const simulation = await work('simulate', { request: DEMO }, 'Simulating a flight');
     await openLog(simulation.blob, simulation.file_name, { simulated: true, truth: simulation.truth });
   } catch (error) {
     showError(error, 'The simulation');
@@ -356,6 +407,12 @@ buttons.demo.addEventListener('click', runDemo);
 // Step 4: the window and the fit.
 
 function windowChanged(range) {
+  if (range && state.logs.length > 1) {
+    state.windowS = null;
+    if (windowChart) showSelection(windowChart, null);
+    setStatus('With several logs open, the whole of each log is fitted: a window on the first log’s clock would not mean the same part of the others.', 'info');
+    return;
+  }
   state.windowS = range;
   $('#window-start').value = range ? String(Number(range[0].toPrecision(8))) : '';
   $('#window-end').value = range ? String(Number(range[1].toPrecision(8))) : '';
@@ -366,8 +423,10 @@ function windowChanged(range) {
 let windowChart = null;
 function drawWindow() {
   if (!state.overview) return;
+  $('#window-many').hidden = state.logs.length < 2;
   windowChart = drawWindowPlot($('#window-plot'), state.overview, {
     selection: state.windowS,
+    bands: excludedBands(0),
     onSelect: (t0, t1) => windowChanged([t0, t1]),
     onReset: () => windowChanged(null),
   });
@@ -395,24 +454,48 @@ $('#window-all').addEventListener('click', () => {
 
 function fitRequest() {
   const read = mapping.readOptions();
-  if (state.windowS) read.window_s = state.windowS;
-  return { read, reference: reference.spec(), fit: {}, plot_buckets: 1000 };
+  if (state.windowS && state.logs.length < 2) read.window_s = state.windowS;
+  return { read, reference: reference.spec(), fit: fitSettings.settings(), plot_buckets: 1000 };
 }
 
-/** Fits the open log with the current mapping, reference and window; throws on failure. */
+/** The excluded segments of input `i` of the shown fit, as `[start_s, end_s]` pairs. */
+function excludedBands(i) {
+  const report = state.outcome && state.outcome.report;
+  if (!report || !report.excluded_segments) return [];
+  return report.excluded_segments.filter((s) => s.input === i).map((s) => [s.start_s, s.end_s]);
+}
+
+/** Fits the open log (or logs) with the current mapping, reference, window and model settings. */
 async function runFit({ note = '' } = {}) {
   const log = state.log;
+  const logs = state.logs;
+  const problem = fitSettings.problem();
+  if (problem) throw Object.assign(new Error(problem), { kind: 'invalid_input' });
   const request = fitRequest();
-  const outcome = await work('fit', { log, request }, `Fitting ${log.name}`);
+  const outcome = logs.length > 1
+    ? await work('fit_many', { logs, request }, `Fitting ${logs.length} logs together`)
+    : await work('fit', { log, request }, `Fitting ${log.name}`);
   if (state.log !== log) return;
   state.outcome = outcome;
   state.request = request;
   state.fitStale = false;
+  state.shownInput = 0;
   if (!request.read.window_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt, { draw: false });
+  offerRegressors();
   await showResults(outcome);
   const report = outcome.report;
+  const chosen = chosenCandidate(report);
   const warned = report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''}: see “Can the result be trusted?”.` : '';
-  setStatus(`Fitted ${report.samples_used} samples: vector error ${sig(report.metrics.before.vector_rms, 4)} → ${sig(report.metrics.after.vector_rms, 3)} nT RMS.${warned}${note ? ` ${note}` : ''}`, report.warnings.length ? 'warning' : 'ok');
+  const what = logs.length > 1 ? ` of ${logs.length} logs` : '';
+  const model = chosen ? ` with the ${chosen.id} model` : '';
+  // Validated scores where there are any: they are what the model choice rests on, and they
+  // leave out the samples the robust fit excluded.
+  const raw = report.validation && report.validation.raw;
+  const validated = chosen && chosen.validation;
+  const scores = validated && raw
+    ? `vector error ${sig(raw.vector_rms_nt, 4)} → ${sig(validated.vector_rms_nt, 3)} nT RMS validated, heading error ${sig(raw.heading_rms_deg, 3)}° → ${sig(validated.heading_rms_deg, 3)}°`
+    : `vector error ${sig(report.metrics.before.vector_rms, 4)} → ${sig(report.metrics.after.vector_rms, 3)} nT RMS, heading error ${sig(report.heading.before_rms_deg, 3)}° → ${sig(report.heading.after_rms_deg, 3)}°`;
+  setStatus(`Fitted ${report.samples_used} samples${what}${model}: ${scores}.${warned}${note ? ` ${note}` : ''}`, report.warnings.length ? 'warning' : 'ok');
   if (state.overviewStale) loadPreview();
   updateButtons();
 }
@@ -469,15 +552,17 @@ async function showResults(outcome) {
   $('#results-body').hidden = false;
   $('#to-results').hidden = false;
   renderSummary($('#summary'), report);
+  renderModel($('#model'), report);
   renderParams($('#params'), report);
   renderDiagnostics($('#diagnostics'), report);
   renderCompare($('#compare'), report);
   renderDecomposition($('#decomposition'), report);
   $('#truth-card').hidden = !state.truth;
   if (state.truth) renderTruth($('#truth'), state.truth, report);
+  renderInputChoice(report);
   // Each chart is drawn in a task of its own, so that no single task blocks the page for long.
   await nextTask();
-  await drawPlots($('#plots'), outcome.series, {
+  await drawInputPlots(outcome, 0, {
     onFirst: () => {
       document.body.dataset.firstPlot = String(performance.now());
     },
@@ -487,6 +572,36 @@ async function showResults(outcome) {
   document.body.dataset.plotsDone = String(performance.now());
   document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);
 }
+
+/** The plots of input `i` of a fit. */
+async function drawInputPlots(outcome, i, { onFirst } = {}) {
+  state.shownInput = i;
+  const series = (outcome.series_by_input && outcome.series_by_input[i]) || outcome.series;
+  const plots = $('#plots');
+  plots.dataset.input = String(i);
+  await drawPlots(plots, series, { onFirst, bands: excludedBands(i) });
+  updateButtons();
+}
+
+/** The selector of the log the plots show, when several were fitted together. */
+function renderInputChoice(report) {
+  const inputs = report.inputs || [];
+  const select = clear($('#input-select'));
+  $('#input-choice').hidden = inputs.length < 2;
+  inputs.forEach((input, i) => select.append(h('option', { value: String(i) }, `${i + 1}: ${input.file_name}`)));
+  select.value = '0';
+}
+
+let redrawGeneration = 0;
+$('#input-select').addEventListener('change', async (event) => {
+  if (!state.outcome) return;
+  const generation = ++redrawGeneration;
+  const i = Number(event.target.value);
+  await nextTask();
+  if (generation !== redrawGeneration) return;
+  await drawInputPlots(state.outcome, i);
+  document.body.dataset.plotsDone = String(performance.now());
+});
 
 // ---------------------------------------------------------------------------------------------
 // Export.
@@ -503,13 +618,23 @@ buttons.csv.addEventListener('click', async () => {
     // The whole log is compensated, also when the model was fitted on a window of it.
     const request = structuredClone(state.request);
     delete request.read.window_s;
-    const outcome = await work('apply', { log: state.log, slot: 'main', model: state.outcome.report_json, request }, 'Writing the compensated data');
+    // With several logs, the one the plots show is written, with its own lag.
+    const i = state.shownInput < state.logs.length ? state.shownInput : 0;
+    const log = state.logs[i] || state.log;
+    const model = i === 0 ? state.outcome.report_json : modelForInput(state.outcome.report, i);
+    const outcome = await work('apply', { log, slot: i ? `main:${i}` : 'main', model, request }, `Writing the compensated data of ${log.name}`);
     download(outcome.blob, outcome.file_name);
     setStatus(`The compensated data was downloaded as ${outcome.file_name}: every input column, then comp_x_nt … comp_f_nt.`, 'ok');
   } catch (error) {
     showError(error, 'Writing the compensated data');
   }
 });
+
+/** The shared model with input `i`'s own time lag, as JSON for `apply`. */
+function modelForInput(report, i) {
+  const model = { ...report.model, time_lag_s: report.inputs[i].time_lag_s };
+  return JSON.stringify({ a_sm: report.a_sm, h_p: report.h_p, model });
+}
 
 buttons.logDownload.addEventListener('click', () => {
   if (state.log && state.log.simulated) download(state.log.blob, state.log.name);

@@ -49,17 +49,40 @@ function widthOf(box) {
   return Math.max(240, Math.floor(box.getBoundingClientRect().width || box.parentElement?.getBoundingClientRect().width || 480));
 }
 
+/** The fill of the time spans drawn behind a chart's lines (excluded segments). */
+export const BAND_FILL = 'rgba(163, 16, 31, 0.16)';
+
+/**
+ * A uPlot hook that shades `bands` (`[[x0, x1], …]` on the x scale) over the plotting area,
+ * under the series: it runs when the canvas has been cleared, before anything is drawn.
+ */
+function bandsHook(bands) {
+  return (chart) => {
+    const { ctx, bbox } = chart;
+    ctx.save();
+    ctx.fillStyle = BAND_FILL;
+    for (const [x0, x1] of bands) {
+      const left = Math.max(bbox.left, chart.valToPos(x0, 'x', true));
+      const right = Math.min(bbox.left + bbox.width, chart.valToPos(x1, 'x', true));
+      // A segment shorter than a pixel column is still drawn one column wide.
+      if (right >= bbox.left && left <= bbox.left + bbox.width) ctx.fillRect(left, bbox.top, Math.max(1, right - left), bbox.height);
+    }
+    ctx.restore();
+  };
+}
+
 /**
  * A line chart. `x` is one array, `lines` is `[{ label, values, color, dash, width }]`.
  * `onSelect(x0, x1)` turns on the drag-to-select brush; `onReset()` is called on double click.
+ * `bands` (`[[x0, x1], …]`) are shaded behind the lines; `yRange` (`[min, max]`) fixes the y axis.
  */
-export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection, liveLegend = true }) {
+export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection, liveLegend = true, bands = [], yRange = null }) {
   const options = {
     width: widthOf(box),
     height,
     legend: { live: liveLegend },
     cursor: { drag: { x: Boolean(onSelect), y: false, setScale: false } },
-    scales: { x: { time: false } },
+    scales: yRange ? { x: { time: false }, y: { auto: false, range: yRange } } : { x: { time: false } },
     axes: [
       { label: xLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' } },
       { label: yLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' }, size: 64 },
@@ -77,6 +100,7 @@ export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', hei
     ],
     hooks: {},
   };
+  if (bands.length) options.hooks.drawClear = [bandsHook(bands)];
   if (onSelect) {
     options.hooks.setSelect = [(chart) => {
       const { left, width } = chart.select;

@@ -8,7 +8,8 @@
 //
 // Logs travel as `{ key, blob, name }`. A Blob or File is passed by reference, so sending it with
 // every request is cheap; the worker reads its bytes once and keeps them under `key` until a
-// different log arrives in the same slot.
+// different log arrives in the same slot. The open log is slot `main`; when several logs are
+// fitted together, the others are `main:1`, `main:2`, … (dropped when a new `main` arrives).
 
 import init, * as wasm from './pkg/magcomp.js';
 
@@ -27,7 +28,7 @@ function progress(id, stage, message, fraction = null) {
 const FIT_STAGES = {
   reading: 'Reading and aligning the samples',
   reference: 'Computing the reference field',
-  fitting: 'Fitting the twelve parameters, the baseline and the plots',
+  fitting: 'Fitting the candidate models, the baseline and the plots',
   done: 'Sending the result to the page',
 };
 
@@ -35,6 +36,9 @@ async function bytesOf(id, slot, log) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
   const cached = slots.get(slot);
   if (cached && cached.key === log.key) return cached.bytes;
+  if (slot === 'main') {
+    for (const name of [...slots.keys()]) if (name.startsWith('main:')) slots.delete(name);
+  }
   progress(id, 'reading', `Reading ${log.name} (${formatSize(log.blob.size)})`);
   const bytes = new Uint8Array(await log.blob.arrayBuffer());
   slots.set(slot, { key: log.key, bytes });
@@ -70,7 +74,7 @@ const operations = {
   },
 
   async simulate(id, { request }) {
-    progress(id, 'simulating', 'Simulating a flight with the default scenario');
+    progress(id, 'simulating', 'Simulating a flight');
     const simulation = wasm.simulate(request || {});
     // The CSV goes back as a Blob so that the page can offer it for download and send it back for
     // fitting without copying the text through the main thread.
@@ -90,6 +94,20 @@ const operations = {
     const bytes = await bytesOf(id, 'main', log);
     // The crate calls back between stages; each message reaches the page while the fit goes on.
     return wasm.fit(bytes, log.name, request || {}, (stage, fraction) => {
+      progress(id, stage, FIT_STAGES[stage] || stage, fraction);
+    });
+  },
+
+  // Several logs of one vehicle, one shared model (each with its own reference and lag).
+  async fit_many(id, { logs, request }) {
+    const files = [];
+    for (let i = 0; i < logs.length; i += 1) {
+      files.push({ name: logs[i].name, bytes: await bytesOf(id, i ? `main:${i}` : 'main', logs[i]) });
+    }
+    for (const name of [...slots.keys()]) {
+      if (name.startsWith('main:') && Number(name.slice(5)) >= logs.length) slots.delete(name);
+    }
+    return wasm.fit_many(files, request || {}, (stage, fraction) => {
       progress(id, stage, FIT_STAGES[stage] || stage, fraction);
     });
   },

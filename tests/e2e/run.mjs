@@ -594,6 +594,290 @@ test('after one visit the page reloads and fits with the server stopped', async 
   await context.close();
 });
 
+// ---------------------------------------------------------------------------------------------
+// The model ladder on the page (issue 8): the candidate table, the controls of step 4, excluded
+// segments, the lag, the regressor plot, heading metrics, and several logs fitted together.
+// Each of these tests also fails on any console error or warning of its own pages.
+
+/** The demo's scenario as `magcomp simulate` flags; web/app.js `DEMO` is the same scenario. */
+const DEMO_ARGS = ['--trajectory', 'yaw_tilt', '--tilt-deg', '20', '--rate-hz', '10', '--samples', '3000', '--seed', '3',
+  '--time-lag-s', '0.04', '--current-k-nt-per-a', '25,-15,40', '--spike-fraction', '0.01', '--spike-nt', '3000', '--crash-s', '200,5'];
+
+let modelFilesMade = null;
+/** The demo's log, its truth and CLI fits of it, and two logs of one vehicle; made once. */
+function modelFiles() {
+  if (modelFilesMade) return modelFilesMade;
+  const fitReport = (name, files, flags = []) => {
+    const out = path.join(work, name);
+    run(['fit', ...files, ...flags, '--out', out], { stdio: ['ignore', 'ignore', 'inherit'] });
+    return JSON.parse(readFileSync(out, 'utf8'));
+  };
+  const demoCsv = simulateFile('demo.csv', [...DEMO_ARGS, '--truth', path.join(work, 'demo-truth.json')]);
+  const demoTruth = JSON.parse(readFileSync(path.join(work, 'demo-truth.json'), 'utf8'));
+  // Two flights of the same vehicle (the simulator's default A_sm and H_p) with their own lags.
+  const flightA = simulateFile('flight-a.csv', ['--trajectory', 'yaw_tilt', '--tilt-deg', '15', '--rate-hz', '10', '--samples', '1500', '--seed', '41', '--time-lag-s', '0.02']);
+  const flightB = simulateFile('flight-b.csv', ['--trajectory', 'yaw_tilt', '--tilt-deg', '25', '--rate-hz', '10', '--samples', '1200', '--seed', '42', '--time-lag-s', '0.06']);
+  modelFilesMade = {
+    demoCsv,
+    demoTruth,
+    demoReport: fitReport('demo.json', [demoCsv]),
+    offsetsReport: fitReport('demo-offsets.json', [demoCsv], ['--model', 'offsets']),
+    plainReport: fitReport('demo-plain.json', [demoCsv], ['--model', 'full', '--time-lag', '0', '--regressor', 'none', '--no-robust']),
+    currentReport: fitReport('demo-current.json', [demoCsv], ['--regressor', 'battery_current_a', '--time-lag', '0.04']),
+    flightA,
+    flightB,
+    multiReport: fitReport('multi.json', [flightA, flightB]),
+  };
+  return modelFilesMade;
+}
+
+function assertNoConsoleProblemsSince(start) {
+  const fresh = consoleProblems.slice(start);
+  assert(fresh.length === 0, `console:\n  ${fresh.join('\n  ')}`);
+}
+
+/** The cells of the model terms table: `k[name][i]`, `time_lag_s`, `reference_yaw_deg`. */
+async function modelTerms(page) {
+  return page.$$eval('[data-testid=model-terms-table] td[data-param]', (cells) => Object.fromEntries(cells.map((c) => [c.dataset.param, Number(c.dataset.value)])));
+}
+
+async function candidateRows(page) {
+  return page.$$eval('[data-testid=candidates-table] tbody tr[data-candidate]', (rows) => rows.map((r) => ({ id: r.dataset.candidate, verdict: r.dataset.verdict, highlighted: r.classList.contains('chosen') })));
+}
+
+function close(got, want, tolerance, what) {
+  assert(Math.abs(got - want) <= tolerance, `${what}: page ${got}, expected ${want} ± ${tolerance}`);
+}
+
+/** Fits again with whatever step 4 now says and waits for the result. */
+async function fitAgain(page) {
+  const before = await fittedCount(page);
+  await page.click('[data-testid=fit-button]');
+  await waitFit(page, before);
+}
+
+/**
+ * The time spans shaded on a time plot, read from its canvas: runs of pixel columns holding the
+ * band colour, converted to the x axis through the plotting area's box and the data's time range.
+ */
+async function shadedSpans(page, testid, [t0, t1]) {
+  return page.$eval(`[data-testid=${testid}]`, (box, [t0, t1]) => {
+    const canvas = box.querySelector('.uplot canvas');
+    const over = box.querySelector('.u-over').getBoundingClientRect();
+    const rect = canvas.getBoundingClientRect();
+    const scale = canvas.width / rect.width;
+    const data = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height).data;
+    const shaded = [];
+    for (let x = 0; x < canvas.width; x += 1) {
+      let hit = false;
+      for (let y = 0; y < canvas.height && !hit; y += 1) {
+        const i = 4 * (y * canvas.width + x);
+        // BAND_FILL of web/plots.js, rgba(163, 16, 31, 0.16), on a transparent canvas; the
+        // canvas stores colours premultiplied by alpha, so they come back within a few units.
+        hit = Math.abs(data[i] - 163) <= 6 && Math.abs(data[i + 1] - 16) <= 6 && Math.abs(data[i + 2] - 31) <= 6 && Math.abs(data[i + 3] - 41) <= 2;
+      }
+      shaded.push(hit);
+    }
+    const toTime = (px) => t0 + ((px / scale + rect.left - over.left) / over.width) * (t1 - t0);
+    const spans = [];
+    for (let x = 0; x < shaded.length; x += 1) {
+      if (shaded[x] && (x === 0 || !shaded[x - 1])) spans.push([x, x]);
+      if (shaded[x]) spans[spans.length - 1][1] = x + 1;
+    }
+    return spans.map(([a, b]) => [toTime(a), toTime(b)]);
+  }, [t0, t1]);
+}
+
+test('model: the demo shows the candidates, the chosen model and why, with the lag, current and crash of its truth', async (browser) => {
+  const since = consoleProblems.length;
+  const { demoCsv, demoTruth, demoReport } = modelFiles();
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const before = await fittedCount(page);
+  await page.click('[data-testid=demo-button]');
+  await waitFit(page, before);
+  // The page simulated the same log as the CLI with DEMO_ARGS, so the CLI's truth is its truth.
+  const [logDownload] = await Promise.all([page.waitForEvent('download'), page.click('[data-testid=log-download]')]);
+  const logPath = path.join(work, 'page-demo.csv');
+  await logDownload.saveAs(logPath);
+  // Native and wasm sin and cos may differ in the last bits, so numbers agree to 1e-9 relative.
+  const pageLines = readFileSync(logPath, 'utf8').trim().split('\n');
+  const cliLines = readFileSync(demoCsv, 'utf8').trim().split('\n');
+  const sameLog = pageLines.length === cliLines.length && pageLines[0] === cliLines[0] && pageLines.every((line, i) => {
+    const a = line.split(',');
+    const b = cliLines[i].split(',');
+    return a.length === b.length && a.every((cell, j) => cell === b[j] || Math.abs(Number(cell) - Number(b[j])) <= 1e-9 * Math.max(1, Math.abs(Number(b[j]))));
+  });
+  assert(sameLog, 'the demo log differs from `magcomp simulate` with DEMO_ARGS: update DEMO_ARGS or DEMO in web/app.js');
+
+  // The candidate table: the CLI's ladder, in its order, with the chosen row highlighted.
+  const rows = await candidateRows(page);
+  assert(rows.map((r) => r.id).join() === demoReport.candidates.map((c) => c.id).join(), `candidates ${rows.map((r) => r.id).join(', ')}; CLI ${demoReport.candidates.map((c) => c.id).join(', ')}`);
+  const chosen = rows.filter((r) => r.verdict === 'chosen');
+  assert(chosen.length === 1 && chosen[0].highlighted && rows.filter((r) => r.highlighted).length === 1, `chosen rows: ${JSON.stringify(chosen)}`);
+  // The truth has a general A_sm (misalignment), a battery-current term and a lag: all three.
+  assert(chosen[0].id === 'full+battery_current_a+lag', `the demo chose ${chosen[0].id}, not full+battery_current_a+lag`);
+  const why = await page.textContent('[data-testid=chosen-reason]');
+  assert(why.includes(demoReport.validation.rule), `the selection rule is not shown: ${why}`);
+  assert((await page.textContent('[data-testid=chosen-model]')).includes('Validated vector error'), 'the chosen model has no validated error');
+  const header = await page.textContent('[data-testid=candidates-table] thead');
+  for (const word of ['unknowns', 'in-sample', 'validated', 'vector', '|B|', 'heading', 'verdict', 'reason']) assert(header.includes(word), `the candidate table has no ${word} column`);
+
+  // The parameters: the CLI's to 1e-9, and the truth within what the noise allows.
+  assertParamsEqualReport(await params(page), demoReport);
+  const terms = await modelTerms(page);
+  close(terms.time_lag_s, demoReport.model.time_lag_s, 1e-9, 'time lag against the CLI');
+  // The issue's criterion: the lag to 1 ms on 10 Hz data.
+  close(terms.time_lag_s, demoTruth.time_lag_s, 1e-3, 'time lag against the truth');
+  demoTruth.current_k_nt_per_a.forEach((k, i) => {
+    // 2 %: the issue's criterion for current coefficients with 20 A swings.
+    close(terms[`k[battery_current_a][${i}]`], k, 0.02 * Math.abs(k), `K battery_current_a ${i} against the truth`);
+  });
+  assert(await page.$('[data-testid=model-terms-table] td[data-param=time_lag_s] [data-se]'), 'the lag has no standard error');
+  assert((await page.textContent('[data-testid=summary-lag]')).includes('ms ±'), 'the summary does not give the lag with its standard error');
+
+  // Heading error before and after, in-sample and validated, in the summary.
+  const heading = await page.$eval('[data-testid=heading-metrics]', (el) => ({ ...el.dataset, text: el.textContent }));
+  assert(heading.text.includes('validated') && heading.text.includes('in-sample'), `heading metrics: ${heading.text}`);
+  close(Number(heading.validated), demoReport.heading.after_validated_rms_deg, 1e-9, 'validated heading error against the CLI');
+  // 5 nT of noise in a 35 000 nT horizontal field is about 0.01°; the raw heading error is degrees.
+  assert(Number(heading.validated) < 0.05 && Number(heading.before) > 1, `heading error ${heading.before}° → ${heading.validated}° validated`);
+  assert(await page.isVisible('[data-testid=plot-heading] .uplot'), 'no heading error plot');
+
+  // The crash (200 s for 5 s) is an excluded segment, listed and shaded.
+  const segments = await page.$$eval('[data-testid=excluded-segments] tr[data-start]', (trs) => trs.map((tr) => ({ start: Number(tr.dataset.start), end: Number(tr.dataset.end), samples: Number(tr.dataset.samples) })));
+  assert(segments.length === demoReport.excluded_segments.length, `${segments.length} segments listed, the CLI has ${demoReport.excluded_segments.length}`);
+  const [crashStart, crashLength] = [200, 5];
+  const crash = segments.find((s) => s.samples >= 40);
+  // Half a second: the crash's first and last samples may sit inside the robust threshold.
+  assert(crash && Math.abs(crash.start - crashStart) <= 0.5 && Math.abs(crash.end - (crashStart + crashLength)) <= 0.5, `no excluded segment for the crash: ${JSON.stringify(segments.filter((s) => s.samples > 1))}`);
+  assert(Number(await page.getAttribute('[data-testid=plot-x]', 'data-bands')) === segments.length, 'the time plot does not shade every segment');
+  const spans = await shadedSpans(page, 'plot-x', [0, 299.9]);
+  const widest = spans.reduce((a, s) => (s[1] - s[0] > a[1] - a[0] ? s : a), [0, 0]);
+  // Two seconds: a pixel column of a ~600 px plot spans half a second of this 300 s log.
+  assert(Math.abs(widest[0] - crashStart) <= 2 && Math.abs(widest[1] - (crashStart + crashLength)) <= 2, `the widest shaded span is ${widest.map((t) => t.toFixed(1)).join('–')} s, not the crash`);
+  await page.waitForSelector('[data-testid=window-plot] .uplot');
+
+  // The residual against the battery current, before and after its term.
+  await page.waitForSelector('[data-testid=regressor-plot-battery_current_a] .uplot canvas');
+  assert((await page.textContent('[data-testid=regressor-plot-battery_current_a]')).includes('before'), 'the regressor plot has no before/after legend');
+  // The truth table names the lag and the current too.
+  assert((await page.textContent('[data-testid=truth-current]')).includes('true [25, −15, 40]'), 'the truth of the current is not shown');
+
+  await page.locator('#model').screenshot({ path: path.join(shots, 'model-ladder.png') });
+  await page.locator('[data-testid=plot-x]').screenshot({ path: path.join(shots, 'excluded-shading.png') });
+  await page.locator('[data-testid=regressor-plot-battery_current_a]').screenshot({ path: path.join(shots, 'regressor-plot.png') });
+  await screenshot(page, 'model-demo-full', { fullPage: true });
+  await context.close();
+  assertNoConsoleProblemsSince(since);
+});
+
+test('model: the controls of step 4 force the model, lag, regressors and robust weights like the CLI flags', async (browser) => {
+  const since = consoleProblems.length;
+  const { demoCsv, demoReport, offsetsReport, plainReport, currentReport } = modelFiles();
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const before = await openFile(page, demoCsv);
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), demoReport);
+  for (const id of ['model-select', 'regressor-select', 'time-lag-input', 'reference-yaw-select', 'robust-toggle', 'regressor-battery_current_a']) {
+    assert(await page.isVisible(`[data-testid=${id}]`), `no visible data-testid=${id}`);
+  }
+
+  // --model offsets: A_sm is the identity and every candidate is an offsets one.
+  await page.selectOption('[data-testid=model-select]', 'offsets');
+  await fitAgain(page);
+  assertParamsEqualReport(await params(page), offsetsReport);
+  const offsets = await params(page);
+  for (let i = 0; i < 3; i += 1) for (let j = 0; j < 3; j += 1) assert(offsets[`a_sm[${i}][${j}]`] === (i === j ? 1 : 0), `a_sm[${i}][${j}] = ${offsets[`a_sm[${i}][${j}]`]} in the offsets model`);
+  const rows = await candidateRows(page);
+  assert(rows.every((r) => r.id.startsWith('offsets')), `candidates of a forced offsets fit: ${rows.map((r) => r.id).join(', ')}`);
+  const chosen = rows.find((r) => r.verdict === 'chosen');
+  assert(chosen.id === offsetsReport.candidates.find((c) => c.verdict === 'chosen').id && chosen.id !== 'full+battery_current_a+lag', `chosen ${chosen.id}`);
+  assert((await page.textContent('[data-testid=chosen-reason]')).includes('Forced by the fit settings: model offsets'), 'the forced model is not said');
+  assert(await page.getAttribute('[data-testid=params-table]', 'data-kind') === 'offsets', 'the parameters table is not marked offsets');
+
+  // --model full --time-lag 0 --regressor none --no-robust: plain least squares of the paper.
+  await page.selectOption('[data-testid=model-select]', 'full');
+  await page.fill('[data-testid=time-lag-input]', '0');
+  await page.selectOption('[data-testid=regressor-select]', 'none');
+  await page.uncheck('[data-testid=robust-toggle]');
+  await fitAgain(page);
+  assertParamsEqualReport(await params(page), plainReport);
+  const plainTerms = await modelTerms(page);
+  assert(plainTerms.time_lag_s === 0 && !Object.keys(plainTerms).some((k) => k.startsWith('k[')), `terms of the plain fit: ${JSON.stringify(plainTerms)}`);
+  assert((await candidateRows(page)).map((r) => r.id).join() === plainReport.candidates.map((c) => c.id).join(), 'the plain fit has other candidates than the CLI');
+  assert(await page.getAttribute('[data-testid=excluded-segments]', 'data-count') === '0', 'segments were excluded with robust weights off');
+  assert((await page.textContent('[data-testid=robust-summary]')).includes('off'), 'the robust summary does not say it was off');
+  assert(!(await page.$('[data-testid=regressor-plot-battery_current_a]')), 'a regressor plot without a regressor');
+  assert((await page.textContent('[data-testid=summary-lag]')).includes('off'), 'the summary does not say the lag is off');
+
+  // --regressor battery_current_a --time-lag 0.04: the ticked regressor and a fixed lag.
+  await page.selectOption('[data-testid=model-select]', 'auto');
+  await page.fill('[data-testid=time-lag-input]', '0.04');
+  await page.selectOption('[data-testid=regressor-select]', 'chosen');
+  await page.check('[data-testid=regressor-battery_current_a]');
+  await page.check('[data-testid=robust-toggle]');
+  await fitAgain(page);
+  assertParamsEqualReport(await params(page), currentReport);
+  const terms = await modelTerms(page);
+  close(terms.time_lag_s, 0.04, 0, 'the fixed lag');
+  currentReport.model.regressors[0].coefficients_nt.forEach((k, i) => close(terms[`k[battery_current_a][${i}]`], k, 1e-9 * Math.max(1, Math.abs(k)), `K ${i} against the CLI`));
+  await page.locator('#step-fit').screenshot({ path: path.join(shots, 'model-controls.png') });
+
+  // A lag that is not a number is refused before anything is fitted, with what to type.
+  await page.fill('[data-testid=time-lag-input]', 'soon');
+  await page.click('[data-testid=fit-button]');
+  await page.waitForFunction(() => document.querySelector('[data-testid=status]').dataset.state === 'error');
+  assert((await page.textContent('[data-testid=status]')).includes('time lag'), 'the status does not name the time lag');
+  await context.close();
+  assertNoConsoleProblemsSince(since);
+});
+
+test('model: several logs of one vehicle, opened or dropped together, fit one model with a lag each', async (browser) => {
+  const since = consoleProblems.length;
+  const { flightA, flightB, multiReport } = modelFiles();
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  let before = await fittedCount(page);
+  await page.setInputFiles('[data-testid=file-input]', [flightA, flightB]);
+  await waitFit(page, before);
+  assert(multiReport.inputs.length === 2, 'the CLI did not fit two inputs');
+  assertParamsEqualReport(await params(page), multiReport);
+  const inputs = await page.$$eval('[data-testid=inputs-table] tbody tr', (trs) => trs.map((tr) => ({ name: tr.cells[0].textContent, lag: Number(tr.querySelector('[data-param^=time_lag_s]').dataset.value) })));
+  assert(inputs.length === 2 && inputs[0].name === 'flight-a.csv' && inputs[1].name === 'flight-b.csv', `inputs: ${JSON.stringify(inputs)}`);
+  inputs.forEach((input, i) => {
+    close(input.lag, multiReport.inputs[i].time_lag_s, 1e-9, `lag of input ${i} against the CLI`);
+    // Each flight's own simulated lag (20 and 60 ms), to the issue's 1 ms.
+    close(input.lag, [0.02, 0.06][i], 1e-3, `lag of input ${i} against the truth`);
+  });
+  assert((await page.textContent('[data-testid=open-logs]')).includes('2 logs'), 'the open logs are not listed');
+  assert((await page.textContent('[data-testid=summary]')).includes('flight-b.csv'), 'the summary does not name both files');
+  // The plots show the first log, and the selector switches to the second.
+  assert(await page.isVisible('[data-testid=input-select]'), 'no selector of the log shown');
+  assert(await page.getAttribute('[data-testid=plots]', 'data-input') === '0', 'the plots do not show the first log');
+  await page.selectOption('[data-testid=input-select]', '1');
+  await page.waitForFunction(() => document.querySelector('[data-testid=plots]').dataset.input === '1' && document.querySelector('[data-testid=plot-x] .uplot'));
+  await page.locator('#results').screenshot({ path: path.join(shots, 'multi-file.png') });
+
+  // Dropping both files does the same.
+  before = await fittedCount(page);
+  await page.evaluate((files) => {
+    const transfer = new DataTransfer();
+    for (const { text, name } of files) transfer.items.add(new File([text], name, { type: 'text/csv' }));
+    const zone = document.querySelector('[data-testid=drop-zone]');
+    zone.dispatchEvent(new DragEvent('drop', { dataTransfer: transfer, bubbles: true, cancelable: true }));
+  }, [flightA, flightB].map((file) => ({ text: readFileSync(file, 'utf8'), name: path.basename(file) })));
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), multiReport);
+  assert((await page.$$('[data-testid=inputs-table] tbody tr')).length === 2, 'the dropped files are not two inputs');
+  await context.close();
+  assertNoConsoleProblemsSince(since);
+});
+
 test('no page wrote an error or warning to the console', async () => {
   assert(consoleProblems.length === 0, `console:\n  ${consoleProblems.join('\n  ')}`);
 });
