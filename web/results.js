@@ -178,7 +178,7 @@ export function renderModel(container, report) {
     h('tr', {}, ['vector nT', '|B| nT', 'heading °', 'vector nT', '|B| nT', 'heading °'].map((t) => h('th', { scope: 'col' }, t))));
   const rows = report.candidates.map((c) => h('tr', {
     class: c.verdict === 'chosen' ? 'chosen' : c.verdict === 'not_determined' ? 'muted' : null,
-    dataset: { candidate: c.id, verdict: c.verdict },
+    dataset: { candidate: c.id, verdict: c.verdict, validatedVectorNt: c.validation ? String(c.validation.vector_rms_nt) : '' },
     'aria-current': c.verdict === 'chosen' ? 'true' : null,
   },
   h('td', { class: 'label' }, h('span', { class: 'mono candidate-id' }, breakable(c.id))),
@@ -187,7 +187,7 @@ export function renderModel(container, report) {
   h('td', { class: 'label verdict-cell', title: c.reason }, h('span', { class: 'verdict-word' }, VERDICT_TEXT[c.verdict] || c.verdict), 
     // "determined and validated" only repeats the verdict and the validated scores beside it.
     c.reason && c.reason !== 'determined and validated' ? h('span', { class: 'reason' }, c.reason) : null)));
-  const rawRow = h('tr', { class: 'raw' }, h('td', { class: 'label' }, 'raw magnetometer, for comparison'), h('td', { class: 'num-cell' }, '0'),
+  const rawRow = h('tr', { class: 'raw', dataset: { validatedVectorNt: String(raw.vector_rms_nt) } }, h('td', { class: 'label' }, 'raw magnetometer, for comparison'), h('td', { class: 'num-cell' }, '0'),
     h('td', { class: 'num-cell muted', colspan: '3' }, ''), scoreCells(raw), h('td', { class: 'label' }, ''));
   container.append(
     h('h3', {}, 'Every candidate'),

@@ -437,7 +437,7 @@ test('a broken file shows the crate’s error in the status area', async (browse
   await context.close();
 });
 
-test('real autopilot logs open and the page says why they cannot be fitted', async (browser) => {
+test('real autopilot logs open and fit the simplest model their motion determines', async (browser) => {
   // Real files that nobody on the project wrote live beside the project, not in it.
   const shared = path.join(root, '..', 'shared', 'data');
   const ulog = path.join(shared, 'ulog', 'sample_log_small.ulg');
@@ -449,9 +449,13 @@ test('real autopilot logs open and the page says why they cannot be fitted', asy
   for (const file of [ulog, dataflash]) {
     await mark(page);
     await page.setInputFiles('[data-testid=file-input]', file);
-    // Both logs barely move, so the crate refuses them and says what motion to add.
+    // Both logs barely move: the data determine only the simplest models, and the page shows the
+    // one chosen, with a validated error below the raw one.
     const status = await settled(page);
-    assert(status.includes('excitation') && await page.$eval('[data-testid=status]', (el) => el.dataset.state === 'error'), `${path.basename(file)}: ${status}`);
+    assert(status.includes('model: vector error') && await page.$eval('[data-testid=status]', (el) => el.dataset.state !== 'error'), `${path.basename(file)}: ${status}`);
+    const vector = (row) => page.getAttribute(`[data-testid=candidates-table] tr.${row}`, 'data-validated-vector-nt').then(Number);
+    const [validated, raw] = [await vector('chosen'), await vector('raw')];
+    assert(validated < raw, `${path.basename(file)}: validated ${validated} nT, raw ${raw} nT`);
     assert(await page.$('#map-mag_instance'), 'no magnetometer choice for a binary log');
   }
   // The PX4 log's magnetometer mounting is wrong; the sanity line says so.
