@@ -554,6 +554,8 @@ async function showResults(outcome) {
   renderSummary($('#summary'), report);
   renderModel($('#model'), report);
   renderParams($('#params'), report);
+  // The rest of the text in a task of its own, after the browser has painted the first part.
+  await nextTask();
   renderDiagnostics($('#diagnostics'), report);
   renderCompare($('#compare'), report);
   renderDecomposition($('#decomposition'), report);

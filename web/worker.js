@@ -51,6 +51,15 @@ function formatSize(bytes) {
   return `${(bytes / 1024 / 1024).toFixed(1)} MB`;
 }
 
+/**
+ * `series` is the first input's series again; one object in both places is copied to the page
+ * once (structured cloning keeps shared references), which halves what the page has to read.
+ */
+function shareFirstSeries(outcome) {
+  if (outcome.series_by_input && outcome.series_by_input.length) outcome.series_by_input[0] = outcome.series;
+  return outcome;
+}
+
 const operations = {
   async init(id, { wasm: wasmBytes }) {
     if (!ready) {
@@ -93,9 +102,9 @@ const operations = {
   async fit(id, { log, request }) {
     const bytes = await bytesOf(id, 'main', log);
     // The crate calls back between stages; each message reaches the page while the fit goes on.
-    return wasm.fit(bytes, log.name, request || {}, (stage, fraction) => {
+    return shareFirstSeries(wasm.fit(bytes, log.name, request || {}, (stage, fraction) => {
       progress(id, stage, FIT_STAGES[stage] || stage, fraction);
-    });
+    }));
   },
 
   // Several logs of one vehicle, one shared model (each with its own reference and lag).
@@ -107,9 +116,9 @@ const operations = {
     for (const name of [...slots.keys()]) {
       if (name.startsWith('main:') && Number(name.slice(5)) >= logs.length) slots.delete(name);
     }
-    return wasm.fit_many(files, request || {}, (stage, fraction) => {
+    return shareFirstSeries(wasm.fit_many(files, request || {}, (stage, fraction) => {
       progress(id, stage, FIT_STAGES[stage] || stage, fraction);
-    });
+    }));
   },
 
   async preview(id, { log, read, buckets }) {
