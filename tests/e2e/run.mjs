@@ -866,6 +866,20 @@ test('model: several logs of one vehicle, opened or dropped together, fit one mo
   await page.selectOption('[data-testid=input-select]', '1');
   await page.waitForFunction(() => document.querySelector('[data-testid=plots]').dataset.input === '1' && document.querySelector('[data-testid=plot-x] .uplot'));
   await page.locator('#results').screenshot({ path: path.join(shots, 'multi-file.png') });
+  // The compensated CSV is the shown log's, with its own lag.
+  assert((await page.textContent('[data-testid=csv-download]')).includes('flight-b.csv'), 'the CSV button does not name the log shown');
+  const [csvDownload] = await Promise.all([page.waitForEvent('download', { timeout: FIT_TIMEOUT }), page.click('[data-testid=csv-download]')]);
+  assert(csvDownload.suggestedFilename() === 'flight-b-compensated.csv', `downloaded ${csvDownload.suggestedFilename()}`);
+  const csvPath = path.join(work, 'multi-b-compensated.csv');
+  await csvDownload.saveAs(csvPath);
+  const lines = readFileSync(csvPath, 'utf8').trim().split('\n');
+  const f = lines[0].split(',').indexOf('comp_f_nt');
+  assert(lines.length === 1201 && f > 0, `${lines.length - 1} rows of flight-b, header ${lines[0]}`);
+  // The lag takes the attitude from a neighbouring sample, so only the log's first or last sample
+  // may lack a compensated magnitude; the rest are within 100 nT (20 σ of the 5 nT noise) of the
+  // simulated 48 469 nT field.
+  const bad = lines.slice(1).filter((line) => !(Math.abs(Number(line.split(',')[f]) - 48_469.4) < 100));
+  assert(bad.length <= 1, `${bad.length} compensated magnitudes are not near the field, e.g. ${bad[0]}`);
 
   // Dropping both files does the same.
   before = await fittedCount(page);
