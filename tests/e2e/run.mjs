@@ -628,6 +628,7 @@ function modelFiles() {
     offsetsReport: fitReport('demo-offsets.json', [demoCsv], ['--model', 'offsets']),
     plainReport: fitReport('demo-plain.json', [demoCsv], ['--model', 'full', '--time-lag', '0', '--regressor', 'none', '--no-robust']),
     currentReport: fitReport('demo-current.json', [demoCsv], ['--regressor', 'battery_current_a', '--time-lag', '0.04']),
+    yawReport: fitReport('demo-yaw.json', [demoCsv], ['--reference-yaw', 'auto']),
     flightA,
     flightB,
     multiReport: fitReport('multi.json', [flightA, flightB]),
@@ -779,7 +780,7 @@ test('model: the demo shows the candidates, the chosen model and why, with the l
 
 test('model: the controls of step 4 force the model, lag, regressors and robust weights like the CLI flags', async (browser) => {
   const since = consoleProblems.length;
-  const { demoCsv, demoReport, offsetsReport, plainReport, currentReport } = modelFiles();
+  const { demoCsv, demoReport, offsetsReport, plainReport, currentReport, yawReport } = modelFiles();
   const { page, context } = await newPage(browser, { origin: new URL(base).origin });
   await page.goto(base);
   await ready(page);
@@ -830,6 +831,15 @@ test('model: the controls of step 4 force the model, lag, regressors and robust 
   close(terms.time_lag_s, 0.04, 0, 'the fixed lag');
   currentReport.model.regressors[0].coefficients_nt.forEach((k, i) => close(terms[`k[battery_current_a][${i}]`], k, 1e-9 * Math.max(1, Math.abs(k)), `K ${i} against the CLI`));
   await page.locator('#step-fit').screenshot({ path: path.join(shots, 'model-controls.png') });
+
+  // --reference-yaw auto: the rotation is offered as a candidate (the demo has none to find).
+  await page.fill('[data-testid=time-lag-input]', 'auto');
+  await page.selectOption('[data-testid=regressor-select]', 'auto');
+  await page.selectOption('[data-testid=reference-yaw-select]', 'auto');
+  await fitAgain(page);
+  assertParamsEqualReport(await params(page), yawReport);
+  assert((await candidateRows(page)).some((r) => r.id.endsWith('+yaw')), 'no candidate with the reference rotation');
+  close((await modelTerms(page)).reference_yaw_deg, yawReport.model.reference_yaw_deg, 1e-9, 'reference rotation against the CLI');
 
   // A lag that is not a number is refused before anything is fitted, with what to type.
   await page.fill('[data-testid=time-lag-input]', 'soon');
