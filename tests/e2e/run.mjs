@@ -787,6 +787,8 @@ test('model: the controls of step 4 force the model, lag, regressors and robust 
   const before = await openFile(page, demoCsv);
   await waitFit(page, before);
   assertParamsEqualReport(await params(page), demoReport);
+  // Step 4 appears once the crate has described the file, which follows the first fit.
+  await page.waitForSelector('[data-testid=model-select]', { state: 'visible', timeout: FIT_TIMEOUT });
   for (const id of ['model-select', 'regressor-select', 'time-lag-input', 'reference-yaw-select', 'robust-toggle', 'regressor-battery_current_a']) {
     assert(await page.isVisible(`[data-testid=${id}]`), `no visible data-testid=${id}`);
   }
