@@ -280,6 +280,24 @@ function scoresRow(label, scores) {
     h('td', { class: 'num-cell' }, scores.heading_rms_deg === null ? '–' : fixed(scores.heading_rms_deg, 3)));
 }
 
+/**
+ * The scores the model choice rests on, on the samples the robust fit kept: the raw magnetometer
+ * and the chosen model in-sample (only when samples were excluded; otherwise the rows above are
+ * the same), and the chosen model cross-validated.
+ */
+function keptRows(report) {
+  const chosen = chosenCandidate(report);
+  if (!chosen || !report.validation) return null;
+  const excluded = report.robust && report.robust.rejected_samples > 0;
+  const heading = excluded ? `on the ${chosen.fit ? chosen.fit.samples : ''} samples kept` : 'cross-validated';
+  return [
+    h('tr', { class: 'group-row' }, h('th', { scope: 'rowgroup', colspan: '7' }, heading)),
+    excluded ? scoresRow('raw magnetometer', report.validation.raw) : null,
+    excluded ? scoresRow('this fit, in-sample', chosen.fit) : null,
+    scoresRow('this fit, validated', chosen.validation),
+  ];
+}
+
 export function renderCompare(container, report) {
   clear(container);
   const baseline = report.baseline || {};
@@ -290,10 +308,9 @@ export function renderCompare(container, report) {
       h('tbody', {},
         metricRow('raw magnetometer', report.metrics.before),
         metricRow('vector compensation (this fit)', report.metrics.after),
-        scoresRow('this fit, samples kept, in-sample', chosenCandidate(report) && report.robust && report.robust.rejected_samples > 0 ? chosenCandidate(report).fit : null),
-        scoresRow('this fit, validated', chosenCandidate(report) ? chosenCandidate(report).validation : null),
         metricRow('ellipsoid baseline', baseline.metrics, { missing: baseline.error ? `not fitted: ${baseline.error}` : 'not fitted' }),
-        baseline.rotated_metrics ? metricRow('ellipsoid + best rotation', baseline.rotated_metrics) : null))));
+        baseline.rotated_metrics ? metricRow('ellipsoid + best rotation', baseline.rotated_metrics) : null,
+        keptRows(report)))));
   if (baseline.rotation_angle_deg !== null && baseline.rotation_angle_deg !== undefined) {
     container.append(h('p', { class: 'hint' }, `The ellipsoid leaves a rotation of ${fixed(baseline.rotation_angle_deg, 3)}° between the sensor and the attitude axes; only an attitude reference can remove it.`));
   }
