@@ -176,17 +176,22 @@ export function renderModel(container, report) {
       h('th', { scope: 'colgroup', colspan: '3', class: 'group' }, 'in-sample RMS'), h('th', { scope: 'colgroup', colspan: '3', class: 'group' }, 'validated RMS'),
       h('th', { scope: 'col', rowspan: '2', class: 'verdict-cell' }, 'verdict and reason')),
     h('tr', {}, ['vector nT', '|B| nT', 'heading °', 'vector nT', '|B| nT', 'heading °'].map((t) => h('th', { scope: 'col' }, t))));
-  const rows = report.candidates.map((c) => h('tr', {
-    class: c.verdict === 'chosen' ? 'chosen' : c.verdict === 'not_determined' ? 'muted' : null,
-    dataset: { candidate: c.id, verdict: c.verdict, validatedVectorNt: c.validation ? String(c.validation.vector_rms_nt) : '' },
-    'aria-current': c.verdict === 'chosen' ? 'true' : null,
-  },
-  h('td', { class: 'label' }, h('span', { class: 'mono candidate-id' }, breakable(c.id))),
-  h('td', { class: 'num-cell' }, String(c.unknowns)),
-  scoreCells(c.fit), scoreCells(c.validation),
-  h('td', { class: 'label verdict-cell', title: c.reason }, h('span', { class: 'verdict-word' }, VERDICT_TEXT[c.verdict] || c.verdict), 
-    // "determined and validated" only repeats the verdict and the validated scores beside it.
-    c.reason && c.reason !== 'determined and validated' ? h('span', { class: 'reason' }, c.reason) : null)));
+  const rows = report.candidates.map((c) => {
+    const muted = c.verdict === 'not_determined' ? 'muted' : null;
+    const row = h('tr', {
+      class: c.verdict === 'chosen' ? 'chosen' : muted,
+      dataset: { candidate: c.id, verdict: c.verdict, validatedVectorNt: c.validation ? String(c.validation.vector_rms_nt) : '' },
+      'aria-current': c.verdict === 'chosen' ? 'true' : null,
+    },
+    h('td', { class: 'label' }, h('span', { class: 'mono candidate-id' }, breakable(c.id))),
+    h('td', { class: 'num-cell' }, String(c.unknowns)),
+    scoreCells(c.fit), scoreCells(c.validation),
+    h('td', { class: 'label verdict-cell', title: c.reason }, VERDICT_TEXT[c.verdict] || c.verdict));
+    // "determined and validated" only repeats the verdict and the scores; any other reason gets a
+    // line of its own under the candidate, across the table.
+    if (!c.reason || c.reason === 'determined and validated') return row;
+    return [row, h('tr', { class: `reason-row ${c.verdict === 'chosen' ? 'chosen' : muted || ''}`.trim() }, h('td', { colspan: '9', class: 'label reason' }, c.reason))];
+  });
   const rawRow = h('tr', { class: 'raw', dataset: { validatedVectorNt: String(raw.vector_rms_nt) } }, h('td', { class: 'label' }, 'raw magnetometer, for comparison'), h('td', { class: 'num-cell' }, '0'),
     h('td', { class: 'num-cell muted', colspan: '3' }, ''), scoreCells(raw), h('td', { class: 'label' }, ''));
   container.append(
