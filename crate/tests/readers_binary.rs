@@ -930,3 +930,56 @@ fn real_2014_copter_log_resolves_igrf_along_its_track() {
         .iter()
         .any(|w| w.message.contains("CURR.Curr is constant at 0")));
 }
+
+#[test]
+fn mutated_binary_logs_never_panic_and_keep_most_samples() {
+    // Random byte flips, deletions and insertions in the data of both fixtures: the readers
+    // must return a log (never panic, never give up) and, with five damaged places, keep 80 %
+    // of the samples: the point of resynchronising. Fixed seed; 150 mutants per format.
+    let (df, _) = old_dataflash(200);
+    let ul = px4_log(200, |w| w.sync(), |_, _, _| {}, 0..0);
+    // Where the data start: after the last FMT (DataFlash), at the first data message (ULog).
+    // Damage to the definitions before them legitimately loses whole streams.
+    let df_data = df
+        .windows(3)
+        .rposition(|w| w == [0xA3, 0x95, 0x80])
+        .unwrap()
+        + 89;
+    let mut ul_data = 16;
+    while ul[ul_data + 2] != b'D' {
+        ul_data += 3 + u16::from_le_bytes([ul[ul_data], ul[ul_data + 1]]) as usize;
+    }
+    let mut rng = XorShift(0x5eed_0012);
+    for (name, base, data_start) in [("m.bin", &df, df_data), ("m.ulg", &ul, ul_data)] {
+        let whole = read_log(base, name, &opts()).unwrap().value.len();
+        let mut kept_most = 0;
+        let trials = 150;
+        for _ in 0..trials {
+            let mut b = base.clone();
+            for _ in 0..5 {
+                let at = data_start + rng.below(b.len() - data_start);
+                match rng.below(3) {
+                    0 => b[at] = rng.next() as u8,
+                    1 => {
+                        b.remove(at);
+                    }
+                    _ => b.insert(at, rng.next() as u8),
+                }
+            }
+            match read_log(&b, name, &opts()) {
+                Ok(p) if p.value.len() * 10 >= whole * 8 => kept_most += 1,
+                Ok(p) => eprintln!(
+                    "lost: {name} {} of {whole}: {:?}",
+                    p.value.len(),
+                    p.warnings
+                ),
+                Err(e) => eprintln!("lost: {name}: {e}"),
+            }
+        }
+        // Five damaged places in the data cost a few samples each.
+        assert!(
+            kept_most == trials,
+            "{name}: only {kept_most} of {trials} mutants kept 80 % of the samples"
+        );
+    }
+}

@@ -315,6 +315,54 @@ pub fn apply_window(
     Ok(())
 }
 
+/// The indices of a longest strictly increasing subsequence of `times` in file order, skipping
+/// non-finite times (patience sorting, O(n log n)).
+///
+/// A binary log's streams are written in time order, so a time stamp out of that order is a
+/// damaged one (a flipped bit in `TimeUS`, a message misframed after damage). Keeping the
+/// longest increasing run drops those few samples; keeping "every sample later than the last
+/// kept one" would instead let one time stamp far in the future drop the rest of the stream,
+/// and sorting would move the sample to a time it was not measured at.
+pub fn increasing_subsequence(times: &[f64]) -> Vec<usize> {
+    // tails[l]: the index ending the best run of length l + 1 found so far.
+    let mut tails: Vec<usize> = Vec::new();
+    let mut prev: Vec<Option<usize>> = vec![None; times.len()];
+    for (i, &t) in times.iter().enumerate() {
+        if !t.is_finite() {
+            continue;
+        }
+        let l = tails.partition_point(|&j| times[j] < t);
+        prev[i] = l.checked_sub(1).map(|k| tails[k]);
+        if l == tails.len() {
+            tails.push(i);
+        } else {
+            tails[l] = i;
+        }
+    }
+    let mut out = Vec::with_capacity(tails.len());
+    let mut cur = tails.last().copied();
+    while let Some(i) = cur {
+        out.push(i);
+        cur = prev[i];
+    }
+    out.reverse();
+    out
+}
+
+/// Keeps, in each of `t` and the value vectors given to `pick`, only the entries of
+/// [`increasing_subsequence`]; returns how many were dropped.
+pub fn keep_time_ordered(t: &mut Vec<f64>) -> (Vec<usize>, usize) {
+    let keep = increasing_subsequence(t);
+    let dropped = t.len() - keep.len();
+    *t = keep.iter().map(|&i| t[i]).collect();
+    (keep, dropped)
+}
+
+/// The entries of `v` at `keep`, in that order.
+pub fn pick<T: Clone>(v: &[T], keep: &[usize]) -> Vec<T> {
+    keep.iter().map(|&i| v[i].clone()).collect()
+}
+
 /// The index of the entry of the sorted `times` nearest to `x` (the earlier one on a tie).
 /// `times` must not be empty.
 pub fn nearest(times: &[f64], x: f64) -> usize {
@@ -389,8 +437,8 @@ pub fn screen(stream: &RegressorStream) -> Option<String> {
 
 /// Interpolates a regressor stream onto the magnetometer times and adds it to `regressors`
 /// (one `Vec<f64>` at the magnetometer rate), following its [`Coverage`]; non-finite values and
-/// times are left out first. A stream whose times are not increasing is sorted (stably; repeated
-/// times keep the first value). Returns whether it was added; the provenance says either way.
+/// times are left out first, then samples out of time order ([`increasing_subsequence`]).
+/// Returns whether it was added; the provenance says either way.
 pub fn add_regressor(
     stream: &RegressorStream,
     mag_t_s: &[f64],
@@ -400,11 +448,14 @@ pub fn add_regressor(
     provenance: &mut Vec<String>,
 ) -> bool {
     let n = stream.t_s.len().min(stream.values.len());
-    let mut idx: Vec<usize> = (0..n)
+    let valid: Vec<usize> = (0..n)
         .filter(|&i| stream.t_s[i].is_finite() && stream.values[i].is_finite())
         .collect();
-    idx.sort_by(|&a, &b| stream.t_s[a].total_cmp(&stream.t_s[b]));
-    idx.dedup_by(|b, a| stream.t_s[*a] == stream.t_s[*b]);
+    let t_valid: Vec<f64> = valid.iter().map(|&i| stream.t_s[i]).collect();
+    let idx: Vec<usize> = increasing_subsequence(&t_valid)
+        .into_iter()
+        .map(|k| valid[k])
+        .collect();
     let t: Vec<f64> = idx.iter().map(|&i| stream.t_s[i]).collect();
     let v: Vec<f64> = idx.iter().map(|&i| stream.values[i]).collect();
     if t.len() < 2 {
@@ -514,6 +565,14 @@ mod tests {
         );
         let q = interp_quat(&[0.0, 1.0], &[a, b], &[0.5], 2.0)[0].unwrap();
         assert!((q.euler_angles().2.abs() - 180.0 * d).abs() < 1e-9);
+    }
+
+    #[test]
+    fn one_damaged_time_stamp_costs_one_sample() {
+        let t = [1.0, 2.0, 3.0, 1e9, 4.0, 5.0, f64::NAN, 6.0, 2.5, 7.0];
+        assert_eq!(increasing_subsequence(&t), vec![0, 1, 2, 4, 5, 7, 9]);
+        assert_eq!(increasing_subsequence(&[2.0, 2.0, 1.0]).len(), 1);
+        assert!(increasing_subsequence(&[]).is_empty());
     }
 
     #[test]

@@ -2,14 +2,14 @@
 //! layouts): boot time, geodetic position and the offset from the boot clock to UTC.
 //!
 //! A fix is used when `Status` ≥ 3 (3D fix or better; absent status accepts every fix with a
-//! non-zero latitude), its boot time is finite and later than the previous fix's, and its
-//! latitude and longitude are in range. UTC: `gps_to_unix_s(week, ms_of_week)` removes the leap
+//! non-zero latitude), its boot time is finite and in time order with the others
+//! ([`align::increasing_subsequence`]), and its latitude and longitude are in range. UTC: `gps_to_unix_s(week, ms_of_week)` removes the leap
 //! seconds (GPS − UTC) of the date; the offset to the boot clock is the median over the fixes
 //! whose week is plausible (> 1000, i.e. after 1999), so a single late or early fix does not
 //! move it.
 
 use super::{Collected, Series};
-use crate::log::units;
+use crate::log::{align, units};
 
 /// The usable fixes of one GPS stream.
 #[derive(Debug, Clone, Default)]
@@ -52,7 +52,7 @@ fn from_series(name: &str, g: &Series) -> Option<Fixes> {
             && lng[i].abs() <= 360.0
             && alt[i].is_finite()
             && g.t_s[i].is_finite();
-        if !ok || f.t_s.last().map(|l| g.t_s[i] <= *l).unwrap_or(false) {
+        if !ok {
             continue;
         }
         f.t_s.push(g.t_s[i]);
@@ -66,6 +66,11 @@ fn from_series(name: &str, g: &Series) -> Option<Fixes> {
             }
         }
     }
+    // Fixes out of time order have damaged time stamps (the UTC offsets are a median).
+    let (keep, _) = align::keep_time_ordered(&mut f.t_s);
+    f.lat_rad = align::pick(&f.lat_rad, &keep);
+    f.lon_rad = align::pick(&f.lon_rad, &keep);
+    f.height_m = align::pick(&f.height_m, &keep);
     if !f.utc_minus_boot_s.is_empty() {
         f.utc_fields = tow_week.map(|(_, _, s)| s);
     }

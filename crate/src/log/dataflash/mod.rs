@@ -652,17 +652,20 @@ fn attitude(
             None
         };
         if let Some(qi) = qi {
-            if s.t_s[i].is_finite() && t.last().map(|l| s.t_s[i] > *l).unwrap_or(true) {
-                t.push(s.t_s[i]);
-                q.push(qi);
-            }
+            t.push(s.t_s[i]);
+            q.push(qi);
         }
     }
-    let what = if quat.iter().all(|x| x.is_some()) {
+    let (keep, dropped) = align::keep_time_ordered(&mut t);
+    let q = align::pick(&q, &keep);
+    let mut what = if quat.iter().all(|x| x.is_some()) {
         format!("{name}.Q1..Q4 (Hamilton w, x, y, z, body → NED)")
     } else {
         format!("{name}.Roll/Pitch/Yaw (degrees, z-y-x, NED)")
     };
+    if dropped > 0 {
+        what += &format!(" ({dropped} samples out of time order, damaged time stamps, dropped)");
+    }
     Ok((what, t, q))
 }
 
@@ -760,11 +763,16 @@ fn build_log(
         t.push(s.t_s[i]);
         mag.push(out);
     }
-    // Sort by time (MAG messages are written in order, but be safe).
-    let mut order: Vec<usize> = (0..t.len()).collect();
-    order.sort_by(|&a, &b| t[a].total_cmp(&t[b]));
-    let t: Vec<f64> = order.iter().map(|&i| t[i]).collect();
-    let mag: Vec<Vector3<f64>> = order.iter().map(|&i| mag[i]).collect();
+    // MAG messages are written in time order: a sample out of it has a damaged time stamp.
+    let mut t = t;
+    let (keep, dropped) = align::keep_time_ordered(&mut t);
+    let mag: Vec<Vector3<f64>> = align::pick(&mag, &keep);
+    if dropped > 0 {
+        warnings.push(Warning::at(
+            format!("message {name}"),
+            format!("{dropped} samples out of time order (damaged time stamps) are dropped"),
+        ));
+    }
     let mut onboard = None;
     if undo {
         cal.motor_compensation_removed = mot_removed;

@@ -48,6 +48,13 @@ use walk::{Skipped, Walker};
 
 pub(crate) const MAGIC: [u8; 7] = [0x55, 0x4c, 0x6f, 0x67, 0x01, 0x12, 0x35];
 const GAUSS_TO_NT: f64 = 1e5;
+/// The units the reader applies: ULog fields have the units of their uORB message definitions,
+/// so nothing is guessed.
+const UNITS_SENTENCE: &str = "units: fixed by the uORB message definitions (nothing guessed): \
+    magnetometer gauss (× 1e5 → nT), vehicle_gps_position lat/lon degrees × 1e7 and altitudes mm, \
+    vehicle_global_position lat/lon degrees and altitudes m, time stamps µs since boot, \
+    time_utc_usec µs since 1970, currents A";
+
 /// The largest magnetometer reading taken as a measurement, gauss.
 const MAX_PLAUSIBLE_GAUSS: f64 = 100.0;
 
@@ -240,6 +247,7 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
     let mut parse_error: Option<(usize, String)> = None;
     let mut refused = 0usize;
     let skipped: Vec<Skipped>;
+    let mut bad_formats: Vec<String> = Vec::new();
     // The time of the last data message, where a dropout happened.
     let last_t = std::cell::Cell::new(f64::NAN);
     {
@@ -371,7 +379,11 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
             ));
         }
         let mut walker = Walker::new(bytes);
-        while let Some((at, len)) = walker.next_message() {
+        // Format definitions wait until the definitions section ends, so that the ones the
+        // parser could not flatten (which would fail the whole file) are held back.
+        let mut pending: Vec<(usize, usize)> = Vec::new();
+        let mut flushed = false;
+        let mut feed = |at: usize, len: usize, parser: &mut LogParser| {
             if let Err(e) = parser.consume_bytes(&bytes[at..at + len]) {
                 parser.clear_leftover();
                 refused += 1;
@@ -381,6 +393,42 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                     parse_error = Some((at, d));
                 }
             }
+        };
+        let mut flush =
+            |pending: &mut Vec<(usize, usize)>,
+             parser: &mut LogParser,
+             feed: &mut dyn FnMut(usize, usize, &mut LogParser)| {
+                let payloads: Vec<&[u8]> = pending
+                    .iter()
+                    .map(|&(at, len)| &bytes[at + 3..at + len])
+                    .collect();
+                for ((at, len), why) in pending.iter().zip(walk::check_formats(&payloads)) {
+                    match why {
+                        None => feed(*at, *len, parser),
+                        Some(why) => bad_formats.push(format!(
+                            "byte {at}: {:?} {why}",
+                            String::from_utf8_lossy(&bytes[at + 3..(at + len).min(at + 3 + 40)])
+                        )),
+                    }
+                }
+                pending.clear();
+            };
+        while let Some((at, len)) = walker.next_message() {
+            let kind = bytes[at + 2];
+            if !flushed {
+                if kind == b'F' {
+                    pending.push((at, len));
+                    continue;
+                }
+                if b"ADLCORS".contains(&kind) {
+                    flush(&mut pending, &mut parser, &mut feed);
+                    flushed = true;
+                }
+            }
+            feed(at, len, &mut parser);
+        }
+        if !flushed {
+            flush(&mut pending, &mut parser, &mut feed);
         }
         skipped = walker.skipped;
     }
@@ -406,6 +454,13 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                  skipped and the rest is used"
             ),
         ));
+    }
+    if !bad_formats.is_empty() {
+        warnings.push(Warning::new(format!(
+            "{} format definition(s) cannot be read and their topics are skipped: {}",
+            bad_formats.len(),
+            bad_formats.join("; ")
+        )));
     }
     if !skipped.is_empty() {
         let total: usize = skipped.iter().map(|s| s.bytes).sum();
@@ -737,6 +792,7 @@ fn build_log(
             .map(|h| format!(", {h}"))
             .unwrap_or_default()
     )];
+    provenance.push(UNITS_SENTENCE.to_string());
     // Attitude.
     let att_name = options
         .attitude_source
@@ -772,11 +828,17 @@ fn build_log(
             att.cols[2][i],
             att.cols[3][i],
         ) {
-            if att.t_s[i].is_finite() && att_t.last().map(|l| att.t_s[i] > *l).unwrap_or(true) {
-                att_t.push(att.t_s[i]);
-                att_q.push(q);
-            }
+            att_t.push(att.t_s[i]);
+            att_q.push(q);
         }
+    }
+    // Topics are written in time order: a sample out of it has a damaged time stamp.
+    let (keep, dropped) = align::keep_time_ordered(&mut att_t);
+    let att_q = align::pick(&att_q, &keep);
+    if dropped > 0 {
+        warnings.push(Warning::new(format!(
+            "{dropped} vehicle_attitude samples out of time order (damaged time stamps) are dropped"
+        )));
     }
     provenance.push(format!(
         "attitude: vehicle_attitude:{att_inst}.q (Hamilton w, x, y, z, FRD → NED), {} samples at {:.1} Hz",
@@ -802,7 +864,15 @@ fn build_log(
             before - idx.len()
         )));
     }
-    idx.sort_by(|&a, &b| mag.t_s[a].total_cmp(&mag.t_s[b]));
+    let idx_t: Vec<f64> = idx.iter().map(|&i| mag.t_s[i]).collect();
+    let in_order = align::increasing_subsequence(&idx_t);
+    if in_order.len() < idx.len() {
+        warnings.push(Warning::new(format!(
+            "{} {topic_name} samples out of time order (damaged time stamps) are dropped",
+            idx.len() - in_order.len()
+        )));
+    }
+    let idx: Vec<usize> = in_order.into_iter().map(|k| idx[k]).collect();
     let device_id = if mag.present.get(3).copied().unwrap_or(false) {
         mag.cols[3].first().copied()
     } else {
@@ -950,15 +1020,20 @@ fn build_log(
             if !(fix >= 3.0 || (!g.present[5] && g.cols[0][i] != 0.0)) || !g.t_s[i].is_finite() {
                 continue;
             }
-            if t.last().map(|l| g.t_s[i] <= *l).unwrap_or(false) {
-                continue;
-            }
+
             t.push(g.t_s[i]);
             lat.push(g.cols[0][i] * 1e-7 * std::f64::consts::PI / 180.0);
             lon.push(g.cols[1][i] * 1e-7 * std::f64::consts::PI / 180.0);
             h.push(if use_ell { g.cols[3][i] } else { g.cols[2][i] } * 1e-3);
             ut.push(g.cols[4][i]);
         }
+        let (keep, _) = align::keep_time_ordered(&mut t);
+        let (lat, lon, h, ut) = (
+            align::pick(&lat, &keep),
+            align::pick(&lon, &keep),
+            align::pick(&h, &keep),
+            align::pick(&ut, &keep),
+        );
         if !t.is_empty() {
             let gap = options
                 .max_gap_s
@@ -1174,6 +1249,21 @@ pub fn inspect_streams(
             }
         }
     }
+    let found = streams::find(&c);
+    ins.notes.push(format!(
+        "regressor streams: {}",
+        if found.streams.is_empty() {
+            "none".to_string()
+        } else {
+            found
+                .streams
+                .iter()
+                .map(|s| format!("{} ({})", s.name, s.source))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    ));
+    ins.notes.push(UNITS_SENTENCE.to_string());
     if let Some(v) = c.ver_sw_release {
         ins.notes.push(format!(
             "PX4 {}{}",

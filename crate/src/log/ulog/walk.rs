@@ -240,3 +240,123 @@ impl<'a> Walker<'a> {
         }
     }
 }
+
+/// One parsed format definition: its name and fields `(type, field name)`.
+struct ParsedFormat<'a> {
+    name: &'a str,
+    nested: Vec<&'a str>,
+}
+
+/// Parses a format definition by the rules the `px4-ulog` parser applies (`name:type
+/// name;…`, types `base` or `base[n]` with `n` an `i16`, unique field names).
+fn parse_format(p: &[u8]) -> std::result::Result<ParsedFormat<'_>, String> {
+    let text = std::str::from_utf8(p).map_err(|_| "it is not text".to_string())?;
+    let (name, fields) = match text.split(':').collect::<Vec<_>>()[..] {
+        [n, f] if !n.is_empty() => (n, f),
+        _ => return Err("it is not 'name:fields'".into()),
+    };
+    let mut nested = Vec::new();
+    let mut names = std::collections::HashSet::new();
+    for f in fields.split(';').filter(|s| !s.is_empty()) {
+        let (ty, field) = match f.split(' ').collect::<Vec<_>>()[..] {
+            [t, n] if !t.is_empty() && !n.is_empty() => (t, n),
+            _ => return Err(format!("field {f:?} is not 'type name'")),
+        };
+        let base = match ty.split('[').collect::<Vec<_>>()[..] {
+            [b] => b,
+            [b, n] if n.ends_with(']') && n[..n.len() - 1].parse::<i16>().is_ok() => b,
+            _ => return Err(format!("type {ty:?} is not 'type' or 'type[n]'")),
+        };
+        if !is_primitive(base) {
+            nested.push(base);
+        }
+        if !names.insert(field) {
+            return Err(format!("field name {field:?} repeats"));
+        }
+    }
+    Ok(ParsedFormat { name, nested })
+}
+
+/// Which of a set of format definitions the parser can flatten: each must parse, and each
+/// nested type must name another usable definition without a circular reference. The
+/// `px4-ulog` parser flattens every definition when the data section starts and fails the
+/// whole file on one bad definition, so the unusable ones are held back. Returns the reason
+/// for each unusable one (`None` for a usable one).
+pub fn check_formats(defs: &[&[u8]]) -> Vec<Option<String>> {
+    let parsed: Vec<_> = defs.iter().map(|p| parse_format(p)).collect();
+    let mut why: Vec<Option<String>> = parsed
+        .iter()
+        .map(|p| p.as_ref().err().map(|e| format!("malformed: {e}")))
+        .collect();
+    // The last definition of a name is the one the parser keeps.
+    let mut by_name = std::collections::HashMap::new();
+    for (i, p) in parsed.iter().enumerate() {
+        if let Ok(f) = p {
+            by_name.insert(f.name, i);
+        }
+    }
+    // Depth of nesting; more than 32 levels (which no PX4 message has) is a circular reference.
+    fn depth(
+        i: usize,
+        parsed: &[std::result::Result<ParsedFormat<'_>, String>],
+        by_name: &std::collections::HashMap<&str, usize>,
+        level: usize,
+    ) -> std::result::Result<(), String> {
+        if level > 32 {
+            return Err("nested types refer to each other in a circle".into());
+        }
+        let Ok(f) = &parsed[i] else {
+            return Err("a nested type is malformed".into());
+        };
+        for n in &f.nested {
+            match by_name.get(n) {
+                Some(&k) => depth(k, parsed, by_name, level + 1)?,
+                None => return Err(format!("nested type {n:?} is not defined")),
+            }
+        }
+        Ok(())
+    }
+    for i in 0..defs.len() {
+        if why[i].is_none() {
+            if let Err(e) = depth(i, &parsed, &by_name, 0) {
+                why[i] = Some(e);
+            }
+        }
+    }
+    why
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unusable_formats_are_found() {
+        let defs: Vec<&[u8]> = vec![
+            b"a:uint64_t timestamp;b[2] inner",
+            b"b:float x;float y",
+            b"c:uint64_t timestamp;float[4]q",
+            b"d:missing m",
+            b"e:e self",
+            b"f:float x;float x",
+            b"g:float[70000] x",
+            b"h:d via",
+        ];
+        let why = check_formats(&defs);
+        assert!(why[0].is_none() && why[1].is_none(), "{why:?}");
+        for (k, says) in [
+            (2, "not 'type name'"),
+            (3, "not defined"),
+            (4, "circle"),
+            (5, "repeats"),
+            (6, "not 'type' or"),
+            (7, "not defined"),
+        ] {
+            assert!(
+                why[k].as_deref().unwrap_or("").contains(says),
+                "{k}: {:?}",
+                why[k]
+            );
+        }
+    }
+}
