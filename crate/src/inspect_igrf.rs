@@ -1,7 +1,7 @@
 //! The expected-field comparison of `magcomp inspect`: IGRF-14 at the log's first position and
 //! time, and a note when the measured field's inclination is far from it.
 //!
-//! The readers ([`crate::log`]) only measure: [`crate::log::inspect`] summarises the field the
+//! The readers ([`crate::log`]) only measure: [`crate::log::inspect()`] summarises the field the
 //! magnetometer sees, rotated into NED by the attitude (median intensity, inclination,
 //! declination). This module sits above both the readers and [`crate::igrf`] and adds what the
 //! site should show. With a position and UTC it evaluates IGRF-14 at the first sample; with a

@@ -1,6 +1,7 @@
 //! What a file contains, for `magcomp inspect` and the page: streams with counts and rates, the
-//! time span, position, the mapping guess (delimited text) or the magnetometer and attitude
-//! sources (binary logs), and a summary of the [`Log`] a fit would get with the same options.
+//! time span, position, the mapping guess with the magnetometer triples and the units used
+//! (delimited text) or the magnetometer and attitude sources (binary logs), and a summary of the
+//! [`Log`] a fit would get with the same options.
 //!
 //! The summary includes the field the magnetometer sees rotated into NED by the attitude: its
 //! median intensity, inclination and declination. A magnetometer whose mounting (orientation)

@@ -10,6 +10,14 @@
 //! consecutive columns whose vector magnitude is a plausible geomagnetic field are the
 //! magnetometer, and the columns after them are a quaternion (unit norm) or Euler angles.
 //!
+//! Airborne survey exports add their own names: several vector magnetometers in one file
+//! (`FLUXA_X` … `FLUXD_Z`) are grouped into triples by what their names share besides the axis
+//! ([`Mapping::magnetometers`]); the best-named triple is used unless `mag_instance` names
+//! another (its stem, `FLUXB`, or its 0-based position). `YEAR` + `DOY` or a `DATE` column give
+//! each row's day, `TIME` then being the time of day. Of two columns that read alike, the one
+//! with fewer missing values wins, and latitude/longitude columns whose values all lie within
+//! ±π/2 and ±π (radians, `INS_LAT`) yield to ones in degrees (`LAT`).
+//!
 //! Every assignment carries a confidence in [0, 1] and a reason, shown by `magcomp inspect`;
 //! the caller overrides any of them with `--map ROLE=COLUMN`.
 

@@ -14,8 +14,9 @@
 //! [`ReadOptions`].
 //!
 //! Submodules:
-//! - [`delimited`]: CSV, TSV, semicolon- and whitespace-separated text; dialect sniffing, a fast
-//!   numeric row parser, the canonical CSV of the core issue.
+//! - [`delimited`]: CSV, TSV, semicolon- and whitespace-separated text and Geosoft XYZ survey
+//!   exports; dialect sniffing, tokenising, an exact fast number parser, the row parser, the
+//!   canonical CSV of the core issue.
 //! - [`mapping`]: guessing which column plays which role from header names and values.
 //! - [`units`]: magnetometer, angle and time units; ISO 8601 date-times.
 //! - [`frames`]: the attitude conventions accepted at the edge (paper eq. 1 ENU, aerospace NED,
@@ -193,7 +194,8 @@ pub struct ReadOptions {
     pub header: Option<bool>,
     /// Delimited text: role → column, overriding the guess. Roles: `time`, `time_utc`,
     /// `mag_x mag_y mag_z`, `alpha beta gamma`, `roll pitch yaw`, `qw qx qy qz`,
-    /// `ref_n ref_e ref_d` or `ref_e ref_n ref_u`, `lat lon height`, `current`, `throttle`.
+    /// `ref_n ref_e ref_d` or `ref_e ref_n ref_u`, `lat lon height`, `current`, `throttle`,
+    /// `year doy` or `date` (the day of each row; `time` is then the time of day).
     /// A column is a header name or a 1-based index written `#3`. The value `none` unmaps a role.
     pub columns: BTreeMap<String, String>,
     /// The magnetometer unit; guessed from names and the median |B| when absent.

@@ -5,6 +5,12 @@
 //! gauss (PX4, 1 G = 1e5 nT) and tesla (ROS). The magnetometer unit is guessed from the median
 //! field magnitude: the geomagnetic intensity is 20 000–70 000 nT everywhere on Earth, so the five
 //! candidate units give disjoint bands of plausible medians.
+//!
+//! Dates and times come as ISO 8601 date-times, calendar dates alone (`2020-06-29`,
+//! `2020/06/29`, `20200629`), times of day (`13:50:20.5`), a year with a day of the year (survey
+//! `YEAR` + `DOY`), or GPS week and milliseconds. [`ChosenUnits`] records which unit a reader used
+//! for each quantity, whether given, named in the columns or guessed, with its evidence; it goes
+//! into the provenance, `magcomp inspect` and the page's mapping step.
 
 use crate::error::{Result, Warning};
 

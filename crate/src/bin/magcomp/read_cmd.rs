@@ -28,7 +28,8 @@ pub struct ReadArgs {
     pub no_header: bool,
     /// Map a role to a column, e.g. --map mag_x=Bx --map yaw='#7'; repeatable. Roles: time,
     /// time_utc, mag_x/y/z, alpha/beta/gamma, roll/pitch/yaw, qw/qx/qy/qz, ref_n/e/d, ref_e/n/u,
-    /// lat, lon, height, current, throttle. COLUMN is a header name, #N (1-based) or none.
+    /// lat, lon, height, current, throttle, year, doy, date. COLUMN is a header name, #N
+    /// (1-based) or none.
     #[arg(long = "map", value_name = "ROLE=COLUMN")]
     pub map: Vec<String>,
     /// Magnetometer unit in the file: nt, ut, mg, g or t (guessed from the median |B|).

@@ -1,4 +1,13 @@
-//! Delimited text: CSV, TSV, semicolon-, pipe- and whitespace-separated, with or without header.
+//! Delimited text: CSV, TSV, semicolon-, pipe- and whitespace-separated, with or without header,
+//! and the Geosoft XYZ text that airborne geophysics exports.
+//!
+//! Geosoft XYZ: `/` comment lines, the column names on the last `/` line before the data,
+//! `Line`/`Tie` markers between survey lines, whitespace-separated values, `*` for a missing
+//! value. UTC comes from `YEAR` + `DOY` + `TIME` (seconds past midnight), or in CSV from a date
+//! column and a time-of-day column; the log clock then counts seconds from 00:00 UTC of the first
+//! row's day, so it runs on across midnight. A `*` in the magnetometer, attitude, reference or
+//! regressor columns leaves NaN there (the fit skips non-finite samples); in time or position
+//! columns it drops the row. Every unit used is recorded ([`super::units::ChosenUnits`]).
 //!
 //! The dialect is sniffed from the first lines: comment lines (`#`, `%`, `//`) are skipped (the
 //! last comment line before the data serves as the header when it has as many fields as the data,

@@ -4,13 +4,14 @@
 //! Lines are split at `\n` with a trailing `\r` removed and a UTF-8 byte-order mark skipped, so
 //! line `k` of [`lines`] is line index `k` everywhere in the readers. Fields honour double quotes
 //! (`"mag x"`, `""` for a quote inside). [`split_fields`] allocates and serves sniffing and
-//! inspection; the row parser reads fields in place and uses [`field_text`] only for cells its
+//! inspection; the row parser reads fields in place and uses `field_text` only for cells its
 //! fast number path cannot take.
 
 use super::dialect::Delimiter;
 
 /// Iterate the physical lines of a file (split at `\n`, a trailing `\r` removed). Line `k` of
-/// this iterator is line index `k` in [`Log::source_rows`] and [`Dialect::header_line`].
+/// this iterator is line index `k` in [`crate::log::Log::source_rows`] and
+/// [`super::Dialect::header_line`].
 pub fn lines(bytes: &[u8]) -> impl Iterator<Item = &[u8]> {
     let bytes = strip_bom(bytes);
     let ends_with_newline = bytes.last() == Some(&b'\n');
