@@ -539,3 +539,58 @@ fn units_are_reported_given_named_and_guessed() {
     assert_eq!(u.mag_unit.unwrap().source, UnitSource::Named);
     assert_eq!(u.time_unit.unwrap().source, UnitSource::Named);
 }
+
+#[test]
+fn damaged_survey_text_never_panics() {
+    // Byte flips, insertions of the characters the survey format gives meaning to, and cuts of
+    // a generated XYZ file and of the real sample: every outcome is a log or an error.
+    let sim = simulate::simulate(&Scenario {
+        samples: 60,
+        ..Scenario::default()
+    });
+    let generated = survey_xyz(
+        &sim,
+        &XyzShape {
+            degrees: true,
+            missing_every: 7,
+        },
+    );
+    let real = shared_file("survey/sgl2020_flt1003_sample.xyz");
+    let alphabet = b"/* \t\n-.:0123456789LineTieFLUXAB_XYZ\xc3\xa9";
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    for base in [generated.as_bytes(), real.as_slice()] {
+        for round in 0..150 {
+            let mut bytes = base.to_vec();
+            for _ in 0..1 + next() % 8 {
+                let at = (next() as usize) % bytes.len();
+                let c = alphabet[(next() as usize) % alphabet.len()];
+                match next() % 3 {
+                    0 => bytes[at] = c,
+                    1 => bytes.insert(at, c),
+                    _ => {
+                        bytes.remove(at);
+                    }
+                }
+            }
+            if round % 10 == 0 {
+                bytes.truncate((next() as usize) % bytes.len());
+            }
+            for options in [
+                opts(),
+                ReadOptions {
+                    mag_instance: Some("1".into()),
+                    ..opts()
+                },
+            ] {
+                let _ = read_log(&bytes, "damaged.xyz", &options);
+                let _ = pipeline::inspect(&bytes, "damaged.xyz", &options);
+            }
+        }
+    }
+}
