@@ -32,12 +32,15 @@
 //! - [`attitude`]: Euler conventions, quaternions, frame swaps.
 //! - [`model`]: the one compensation model (rung, regressors, lag, reference rotation).
 //! - [`fit`]: the inverse-form least-squares estimator and its diagnostics.
+//! - [`estimate`]: the estimator for real logs: the ladder of models, robust weights, lag, selection.
 //! - [`compensate`]: applying a model and scoring before/after.
 //! - [`decompose`]: the polar split of `A_sm` into soft iron and misalignment.
 //! - [`ellipsoid`]: the scalar (ellipsoid) baseline.
 //! - [`simulate`]: deterministic synthetic logs with known truth.
+//! - [`geodetic`]: the WGS84 position type shared by the readers and IGRF.
 //! - [`log`]: the input representation and the file readers.
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
+//! - [`inspect_igrf`]: the inspection's comparison with the field the site should have.
 //! - [`series`]: decimated plot series; [`report`]: the JSON report.
 //! - [`firmware`]: the model as ArduPilot / PX4 parameters, with what they cannot hold measured.
 //! - [`pipeline`]: the operations the CLI and the page share.
@@ -47,9 +50,12 @@ pub mod compensate;
 pub mod decompose;
 pub mod ellipsoid;
 pub mod error;
+pub mod estimate;
 pub mod firmware;
 pub mod fit;
+pub mod geodetic;
 pub mod igrf;
+pub mod inspect_igrf;
 pub mod log;
 pub mod model;
 pub mod pipeline;

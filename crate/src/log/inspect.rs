@@ -6,7 +6,9 @@
 //! median intensity, inclination and declination. A magnetometer whose mounting (orientation)
 //! does not match the attitude shows up here as an inclination far from the site's (for example
 //! −8° where the geomagnetic field dips +75°) and as a large spread of the NED components while
-//! the vehicle turns.
+//! the vehicle turns. The comparison with the field the site should have (IGRF-14, or a dipole
+//! without a date) is made above the readers, in [`crate::inspect_igrf`], which fills
+//! [`Inspection::igrf`] and the notes; this module only measures.
 
 use std::collections::BTreeMap;
 
@@ -67,6 +69,10 @@ pub struct LogSummary {
     pub has_position: bool,
     pub has_utc: bool,
     pub utc_start: Option<String>,
+    /// The first UTC of the log as Unix seconds, when it has absolute time.
+    pub utc_start_unix_s: Option<f64>,
+    /// The first position of the log, when it has one.
+    pub first_position: Option<PositionSummary>,
     pub regressors: Vec<String>,
     pub provenance: Vec<String>,
 }
@@ -94,7 +100,11 @@ pub struct Inspection {
     /// Binary logs whose onboard calibration was undone: the same log with it kept, i.e. the
     /// field as the firmware saw it.
     pub onboard_calibrated_log: Option<LogSummary>,
-    /// IGRF-14 at the first position and time of the log, when it has both.
+    /// Delimited text: the units the reader used (magnetometer, angles, time, position), each
+    /// given, named in the columns or guessed, with its evidence.
+    pub units: Option<units::ChosenUnits>,
+    /// IGRF-14 at the first position and time of the log, when it has both. Filled above the
+    /// readers, by `crate::inspect_igrf::compare` (the readers do not depend on IGRF).
     pub igrf: Option<ExpectedField>,
     pub notes: Vec<String>,
 }
@@ -127,6 +137,7 @@ impl Inspection {
             log: None,
             log_error: None,
             onboard_calibrated_log: None,
+            units: None,
             igrf: None,
             notes: Vec::new(),
         }
@@ -145,6 +156,10 @@ pub fn summarize(log: &Log) -> LogSummary {
     let mut m = 0.0;
     for i in (0..n).step_by(step) {
         let b = log.q_ned_from_body[i] * log.mag_body_nt[i];
+        if !b.iter().all(|c| c.is_finite()) {
+            // A missing value (delimited text `*`): the fit skips such samples too.
+            continue;
+        }
         let h = (b.x * b.x + b.y * b.y).sqrt();
         intensity.push(b.norm());
         inclination.push(b.z.atan2(h).to_degrees());
@@ -180,6 +195,17 @@ pub fn summarize(log: &Log) -> LogSummary {
             .as_ref()
             .and_then(|u| u.first())
             .map(|t| units::format_iso8601(*t)),
+        utc_start_unix_s: log.utc_unix_s.as_ref().and_then(|u| u.first()).copied(),
+        first_position: log
+            .position
+            .as_ref()
+            .and_then(|p| p.first())
+            .map(|p| PositionSummary {
+                lat_deg: p.lat_rad.to_degrees(),
+                lon_deg: p.lon_rad.to_degrees(),
+                height_m: p.height_m,
+                samples: n,
+            }),
         regressors: log.regressors.iter().map(|r| r.name.clone()).collect(),
         provenance: log.provenance.clone(),
     }
@@ -200,6 +226,46 @@ fn circular_median_deg(values: &[f64]) -> f64 {
         .collect();
     let m = units::median(&rel) + mean;
     (m + 540.0).rem_euclid(360.0) - 180.0
+}
+
+/// The magnetometer triples of a delimited file as sources (`mag_instance` takes the id).
+fn delimited_magnetometers(layout: &delimited::Layout, rows: usize) -> Vec<Source> {
+    layout
+        .mapping
+        .magnetometers
+        .iter()
+        .map(|g| Source {
+            id: g.id.clone(),
+            description: format!("columns {}", g.columns.join(", ")),
+            samples: rows.saturating_sub(layout.dialect.first_data_line),
+            rate_hz: None,
+            selected: g.selected,
+        })
+        .collect()
+}
+
+/// The log a fit would get, with the units the reader chose for delimited text.
+fn read_for_inspection(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+    format: Format,
+) -> Result<(Parsed<Log>, Option<units::ChosenUnits>)> {
+    if format != Format::Delimited {
+        return super::read_log(bytes, file_name, options).map(|p| (p, None));
+    }
+    let Parsed {
+        value: (log, chosen),
+        warnings,
+    } = delimited::read_detailed(bytes, file_name, options)?;
+    super::require_samples(&log, file_name, format)?;
+    Ok((
+        Parsed {
+            value: log,
+            warnings,
+        },
+        Some(chosen),
+    ))
 }
 
 /// Inspect a file of any supported format.
@@ -223,6 +289,7 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
                 last_s: None,
                 fields: layout.dialect.names.clone(),
             });
+            ins.magnetometers = delimited_magnetometers(&layout, rows);
             ins.layout = Some(layout);
             ins
         }
@@ -231,8 +298,9 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
             super::dataflash::inspect_streams(bytes, file_name, options, &mut warnings)?
         }
     };
-    match super::read_log(bytes, file_name, options) {
-        Ok(parsed) => {
+    match read_for_inspection(bytes, file_name, options, format) {
+        Ok((parsed, chosen)) => {
+            ins.units = chosen;
             let s = summarize(&parsed.value);
             if format == Format::Delimited {
                 if let Some(st) = ins.streams.first_mut() {
@@ -264,50 +332,6 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
             } else {
                 None
             };
-            // IGRF at the first position and time.
-            let log = &parsed.value;
-            if let (Some(p), Some(u)) = (
-                log.position.as_ref().and_then(|p| p.first()),
-                log.utc_unix_s.as_ref().and_then(|u| u.first()),
-            ) {
-                let year = crate::igrf::decimal_year_from_unix_s(*u);
-                if let Ok(f) = crate::igrf::igrf(p, year) {
-                    ins.igrf = Some(ExpectedField {
-                        intensity_nt: f.value.f_nt,
-                        inclination_deg: f.value.inclination_rad.to_degrees(),
-                        declination_deg: f.value.declination_rad.to_degrees(),
-                        at: format!(
-                            "{:.5}°, {:.5}°, {:.0} m, {}",
-                            p.lat_rad.to_degrees(),
-                            p.lon_rad.to_degrees(),
-                            p.height_m,
-                            units::format_iso8601(*u)
-                        ),
-                    });
-                }
-            }
-            let (expected_incl, what) = match (&ins.igrf, &ins.position) {
-                (Some(e), _) => (Some(e.inclination_deg), "IGRF-14 gives".to_string()),
-                (None, Some(p)) => (
-                    Some((2.0 * p.lat_deg.to_radians().tan()).atan().to_degrees()),
-                    format!("a dipole at latitude {:.2}° gives roughly", p.lat_deg),
-                ),
-                _ => (None, String::new()),
-            };
-            if let Some(expected) = expected_incl {
-                for (label, summary) in [
-                    ("as calibrated onboard", calibrated.as_ref()),
-                    ("as read for the fit", Some(&s)),
-                ] {
-                    let Some(summary) = summary else { continue };
-                    let measured = summary.median_inclination_deg;
-                    if measured.is_finite() && (measured - expected).abs() > 20.0 {
-                        ins.notes.push(format!(
-                            "the measured field {label}, rotated into NED with the attitude, dips {measured:.1}°, but {what} {expected:.1}°: the magnetometer's orientation (mounting rotation) or the attitude is probably wrong; a fit would have to absorb a rotation of that size into A_sm and needs rich attitude changes to do so" ));
-                        break;
-                    }
-                }
-            }
             ins.onboard_calibrated_log = calibrated;
             warnings.extend(parsed.warnings);
             ins.log = Some(s);
