@@ -751,3 +751,60 @@ fn the_px4_flight_exports_with_its_existing_calibration_scored() {
     // PX4 1.9 has no custom rotation: the firmware form loses a little, never more than the fit gains.
     assert!(row("firmware") >= row("model") && row("firmware") < row("existing"));
 }
+
+// ---------- the command line ----------
+
+#[test]
+fn the_cli_writes_the_file_to_stdout_and_the_summary_to_stderr() {
+    let bin = env!("CARGO_BIN_EXE_magcomp");
+    let dir = std::env::temp_dir().join(format!("magcomp-export-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("sim.csv");
+    let report = dir.join("report.json");
+    let sim = std::process::Command::new(bin)
+        .args(["simulate", "--samples", "800", "--trajectory", "paper"])
+        .output()
+        .unwrap();
+    std::fs::write(&csv, &sim.stdout).unwrap();
+    let fit = std::process::Command::new(bin)
+        .arg("fit")
+        .arg(&csv)
+        .arg("--out")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(
+        fit.status.success(),
+        "{}",
+        String::from_utf8_lossy(&fit.stderr)
+    );
+    let out = std::process::Command::new(bin)
+        .args(["export", "--firmware", "ardupilot", "--model"])
+        .arg(&report)
+        .arg(&csv)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let p = parse(&String::from_utf8(out.stdout).unwrap());
+    assert!(p.contains_key("COMPASS_OFS_X") && p.contains_key("COMPASS_DIA_Z"));
+    assert!(
+        stderr.contains("magcomp export:") && stderr.contains("firmware"),
+        "{stderr}"
+    );
+    let bad = std::process::Command::new(bin)
+        .args([
+            "export",
+            "--firmware",
+            "ardupilot",
+            "--compass",
+            "4",
+            "--model",
+        ])
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("1 to 3"));
+    std::fs::remove_dir_all(&dir).ok();
+}

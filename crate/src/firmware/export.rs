@@ -87,6 +87,9 @@ struct InputIn {
 
 #[derive(Deserialize)]
 struct SegmentIn {
+    /// The input the segment belongs to (schema /2); the export's log is the first.
+    #[serde(default)]
+    input: usize,
     start_s: f64,
     end_s: f64,
 }
@@ -330,10 +333,21 @@ pub fn export(
             ))
         }
     };
-    let input = report
-        .input
-        .or_else(|| report.inputs.and_then(|v| v.into_iter().next()))
-        .unwrap_or_default();
+    // Schema /2 keeps the onboard calibration in `inputs[i]`; `input` is the first input.
+    let mut inputs = report.inputs.unwrap_or_default().into_iter();
+    let first = inputs.next();
+    let mut input = report.input.unwrap_or_default();
+    if let Some(first) = first {
+        if input.onboard_calibration.is_none() {
+            input.onboard_calibration = first.onboard_calibration;
+        }
+        if input.file_name.is_empty() {
+            input.file_name = first.file_name;
+        }
+        if input.provenance.is_empty() {
+            input.provenance = first.provenance;
+        }
+    }
     let log_onboard = data
         .and_then(|d| d.log.onboard_calibration.as_ref())
         .map(onboard_from_log);
@@ -360,6 +374,64 @@ pub fn export(
     )
 }
 
+/// The firmware named as people type it: `ardupilot` (also `ap`, `arducopter`, `arduplane`,
+/// `ardurover`) or `px4`.
+pub fn firmware_from_name(name: &str) -> Result<Firmware> {
+    match name.to_ascii_lowercase().as_str() {
+        "ardupilot" | "ap" | "arducopter" | "arduplane" | "ardurover" => Ok(Firmware::ArduPilot),
+        "px4" => Ok(Firmware::Px4),
+        _ => Err(Error::invalid(format!(
+            "the firmware '{name}' is not known; use ardupilot or px4"
+        ))),
+    }
+}
+
+/// [`export`] for callers that hold the files (the CLI, the page): the report's text and
+/// optionally the log's bytes with the read options. The log's reference is `reference` unless
+/// that is `auto`, in which case it is the report's own (`reference.requested`), so the log is
+/// scored against the field it was fitted to. Reader and reference warnings come first.
+pub fn export_bytes(
+    report_json: &str,
+    firmware: Firmware,
+    compass: Option<usize>,
+    log_file: Option<(&[u8], &str)>,
+    read: &crate::log::ReadOptions,
+    reference: &crate::reference::ReferenceSpec,
+) -> Result<Parsed<ExportOutput>> {
+    let Some((bytes, file_name)) = log_file else {
+        return export(report_json, firmware, compass, None);
+    };
+    let Parsed {
+        value: log,
+        mut warnings,
+    } = crate::log::read_log(bytes, file_name, read)?;
+    let mut spec = reference.clone();
+    if spec == crate::reference::ReferenceSpec::default() {
+        if let Some(requested) = serde_json::from_str::<serde_json::Value>(report_json)
+            .ok()
+            .and_then(|v| v.get("reference")?.get("requested").cloned())
+            .and_then(|r| serde_json::from_value::<crate::reference::ReferenceSpec>(r).ok())
+        {
+            spec = requested;
+        }
+    }
+    let resolved = crate::reference::resolve(&log, &spec)?;
+    warnings.extend(resolved.warnings);
+    let field = resolved.value.0;
+    let mut out = export(
+        report_json,
+        firmware,
+        compass,
+        Some(ExportData {
+            log: &log,
+            field: &field,
+        }),
+    )?;
+    warnings.append(&mut out.warnings);
+    out.warnings = warnings;
+    Ok(out)
+}
+
 fn export_model(
     model: &Model,
     target: &Target,
@@ -383,7 +455,9 @@ fn export_model(
         match data {
             Some(d) => {
                 let t = d.log.time_s[k];
-                !excluded.iter().any(|s| t >= s.start_s && t <= s.end_s)
+                !excluded
+                    .iter()
+                    .any(|s| s.input == 0 && t >= s.start_s && t <= s.end_s)
             }
             None => true,
         }

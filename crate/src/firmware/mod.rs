@@ -51,7 +51,7 @@ pub mod px4;
 pub mod refit;
 pub mod score;
 
-pub use export::{export, ExportData, ExportOutput};
+pub use export::{export, export_bytes, firmware_from_name, ExportData, ExportOutput};
 
 /// The regressors firmware can take, by the names the readers give them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]

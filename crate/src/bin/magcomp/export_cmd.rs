@@ -7,9 +7,7 @@
 //! flags are given.
 
 use magcomp::error::{Error, Result};
-use magcomp::firmware::{self, ExportData};
-use magcomp::log::{self, Firmware};
-use magcomp::reference::{self, ReferenceSpec};
+use magcomp::firmware;
 use std::path::PathBuf;
 
 /// `magcomp export` arguments.
@@ -36,48 +34,21 @@ pub struct ExportArgs {
     pub reference: super::igrf_cmd::ReferenceArgs,
 }
 
-fn parse_firmware(s: &str) -> Result<Firmware> {
-    match s.to_ascii_lowercase().as_str() {
-        "ardupilot" | "ap" | "arducopter" | "arduplane" => Ok(Firmware::ArduPilot),
-        "px4" => Ok(Firmware::Px4),
-        _ => Err(Error::invalid(format!(
-            "--firmware {s} is not known; use ardupilot or px4"
-        ))),
-    }
-}
-
 /// Runs `magcomp export`.
 pub fn run(a: &ExportArgs) -> Result<()> {
-    let firmware = parse_firmware(&a.firmware)?;
+    let firmware = firmware::firmware_from_name(&a.firmware)?;
     let report = String::from_utf8(super::read_file(&a.model)?)
         .map_err(|_| Error::invalid(format!("{} is not a text (JSON) file", a.model.display())))?;
-    let loaded = match &a.log {
-        Some(path) => {
-            let bytes = super::read_file(path)?;
-            let parsed = log::read_log(&bytes, &super::file_name(path), &a.read.to_options()?)?;
-            let mut spec = a.reference.to_spec()?;
-            if spec == ReferenceSpec::default() {
-                // The report's own reference, so the log is scored against what it was fitted to.
-                if let Some(requested) = serde_json::from_str::<serde_json::Value>(&report)
-                    .ok()
-                    .and_then(|v| v.get("reference")?.get("requested").cloned())
-                    .and_then(|r| serde_json::from_value::<ReferenceSpec>(r).ok())
-                {
-                    spec = requested;
-                }
-            }
-            let resolved = reference::resolve(&parsed.value, &spec)?;
-            for w in parsed.warnings.iter().chain(&resolved.warnings) {
-                eprintln!("magcomp: warning: {w}");
-            }
-            Some((parsed.value, resolved.value.0))
-        }
-        None => None,
-    };
-    let data = loaded
-        .as_ref()
-        .map(|(log, field)| ExportData { log, field });
-    let out = firmware::export(&report, firmware, a.compass, data)?;
+    let log_bytes = a.log.as_ref().map(super::read_file).transpose()?;
+    let log_name = a.log.as_deref().map(super::file_name).unwrap_or_default();
+    let out = firmware::export_bytes(
+        &report,
+        firmware,
+        a.compass,
+        log_bytes.as_deref().map(|b| (b, log_name.as_str())),
+        &a.read.to_options()?,
+        &a.reference.to_spec()?,
+    )?;
     eprint!("{}", summary(&out.value));
     for w in &out.warnings {
         eprintln!("magcomp: warning: {w}");
