@@ -22,9 +22,11 @@
 //!   Hamilton quaternions).
 //! - [`align`]: putting attitude, position and regressors on the magnetometer time stamps
 //!   (slerp, unwrapped angles, gap cutting, windows).
-//! - [`ulog`]: PX4 ULog through the `px4-ulog` crate.
-//! - [`dataflash`]: ArduPilot DataFlash `.bin` through the `ardupilot-binlog` crate, with the
-//!   FMTU multipliers applied here and the onboard calibration undone.
+//! - [`ulog`]: PX4 ULog through the `px4-ulog` crate, with our own framing walk
+//!   (resynchronisation, appended data) and the regressor topics.
+//! - [`dataflash`]: ArduPilot DataFlash `.bin`: our own framing (resynchronisation), payloads
+//!   decoded by the `ardupilot-binlog` crate, FMTU multipliers and the units of old logs applied
+//!   here, the onboard calibration undone, the regressor messages.
 //! - [`inspect`](mod@inspect): the file summary behind `magcomp inspect`.
 //!
 //! References: PX4 ULog file format (docs.px4.io, "ULog File Format"); ArduPilot DataFlash log
@@ -58,6 +60,12 @@ pub struct Geodetic {
 }
 
 /// An extra interference regressor sampled at the magnetometer times (battery current, throttle).
+///
+/// `battery_current_a` (A) and `throttle` (0–1) are the primary ones: samples in their gaps are
+/// dropped from the log. Any other regressor (`bat2_current_a`, `rcou_c3_us`,
+/// `actuator_output_5`, `esc1_current_a`, `thrust_z`, …) is NaN at the samples that fall in a
+/// gap of its stream. The binary readers' tables of names and units are in
+/// `log::dataflash::streams` and `log::ulog::streams`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Regressor {
     /// A name with its unit, for example `battery_current_a`.

@@ -42,7 +42,8 @@
 //!
 //! The reader finds the fields by name: GPS milliseconds of week `GMS`, or `TimeMS` when a `Week`
 //! field is present; the week `GWk` or `Week`; status `Status` (3 = 3D fix or better); `Lat`,
-//! `Lng`, `Alt` (above mean sea level).
+//! `Lng`, `Alt` (above mean sea level). A layout without a week field gives a position but no
+//! UTC (a time of week alone does not fix the date).
 
 /// The unit scale of a field of a log without `FMTU`: the factor from the decoded value (after
 /// the crate's division of `c/C/e/E` by 100) to the unit named beside it. `labels` are all the

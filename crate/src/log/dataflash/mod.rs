@@ -692,6 +692,17 @@ fn build_log(
         ));
     }
     provenance.push(units_sentence(c));
+    if !c.borrowed_time.is_empty() {
+        provenance.push(format!(
+            "time: messages without a clock of their own took the time of the message before \
+             them: {}",
+            c.borrowed_time
+                .iter()
+                .map(|(k, v)| format!("{k} ({v})"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     let (Some(mx), Some(my), Some(mz)) = (s.col("MagX"), s.col("MagY"), s.col("MagZ")) else {
         return Err(Error::invalid(format!(
             "message {name} has no MagX/MagY/MagZ fields"

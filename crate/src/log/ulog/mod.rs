@@ -19,7 +19,7 @@
 //! `CAL_MAGn_ROT` (the board rotation for internal sensors). To fit raw data in the body frame,
 //! a calibrated topic is undone as `R (S⁻¹ Rᵀ c + o)`: the rotation stays applied, so the body
 //! frame is FRD as the attitude expects and a wrong `CAL_MAGn_ROT` shows up as a disagreement
-//! between the field and the attitude (see [`super::inspect`]). `sensor_mag` samples are rotated
+//! between the field and the attitude (see [`super::inspect`](mod@super::inspect)). `sensor_mag` samples are rotated
 //! by `R` into the body frame; for PX4 < 1.12 they are already offset-corrected and are undone
 //! the same way.
 //!
