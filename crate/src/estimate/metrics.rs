@@ -23,7 +23,7 @@ use super::stats::{InputView, Sample};
 use nalgebra::Vector3;
 
 /// The most samples the metric pass scores.
-pub const METRIC_SAMPLES: usize = 200_000;
+pub const METRIC_SAMPLES: usize = 50_000;
 
 /// Root-mean-square scores of one model on a set of samples.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
