@@ -314,10 +314,12 @@ pub fn fit(
             return Err(Error::new(
                 ErrorKind::InsufficientExcitation,
                 format!(
-                    "{} The fitted parameters are not determined by these data: standard errors up to {:.3} in A_sm and {:.0} nT in H_p",
-                    excitation_message(&excitation, true),
+                    "the twelve parameters are not determined by these data: standard errors up to {:.3} in A_sm (limit {MAX_STD_ERROR_A_SM}) and {:.0} nT in H_p (limit {:.0} nT, 2 % of F), although the excitation λ_min = {:.2e} passes its threshold {:.1e}: the attitude noise is larger than assumed or the motion is nearly about one axis. Add pitch and roll of ±10° or more while turning, or fit a smaller model",
                     se.a_sm.max(),
-                    se.h_p_nt.max()
+                    se.h_p_nt.max(),
+                    MAX_STD_ERROR_H_P_OF_F * f_nt,
+                    excitation.lambda_min,
+                    excitation.reject_below
                 ),
             ));
         }

@@ -357,6 +357,12 @@ fn single_axis_rotation_is_refused_with_and_without_noise() {
             ErrorKind::InsufficientExcitation,
             "{noise_deg}°: {err}"
         );
+        // The message names the real cause: the excitation threshold, or (when λ_min passes
+        // it) the standard errors, never a threshold that λ_min in fact meets.
+        assert!(
+            err.message.contains("standard errors") != err.message.contains("needs at least"),
+            "{noise_deg}°: {err}"
+        );
     }
     // A pure pitch sweep is a single-axis rotation too (about body x of the paper's frame).
     let n = 360;
