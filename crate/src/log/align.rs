@@ -324,6 +324,10 @@ pub fn apply_window(
 /// kept one" would instead let one time stamp far in the future drop the rest of the stream,
 /// and sorting would move the sample to a time it was not measured at.
 pub fn increasing_subsequence(times: &[f64]) -> Vec<usize> {
+    // The usual case, a stream already in order, in one pass.
+    if times.iter().all(|t| t.is_finite()) && times.windows(2).all(|w| w[0] < w[1]) {
+        return (0..times.len()).collect();
+    }
     // tails[l]: the index ending the best run of length l + 1 found so far.
     let mut tails: Vec<usize> = Vec::new();
     let mut prev: Vec<Option<usize>> = vec![None; times.len()];
@@ -331,7 +335,10 @@ pub fn increasing_subsequence(times: &[f64]) -> Vec<usize> {
         if !t.is_finite() {
             continue;
         }
-        let l = tails.partition_point(|&j| times[j] < t);
+        let l = match tails.last() {
+            Some(&j) if times[j] < t => tails.len(),
+            _ => tails.partition_point(|&j| times[j] < t),
+        };
         prev[i] = l.checked_sub(1).map(|k| tails[k]);
         if l == tails.len() {
             tails.push(i);
