@@ -926,8 +926,11 @@ fn build_log(
             &mut provenance,
         );
     }
-    for why in &found.left_out {
-        provenance.push(format!("regressor left out: {why}"));
+    if !found.left_out.is_empty() {
+        provenance.push(format!(
+            "regressors left out: {}",
+            found.left_out.join("; ")
+        ));
     }
     if let Some(why) = found
         .left_out
@@ -1089,12 +1092,12 @@ pub fn inspect_streams(
                 .join(", ")
         }
     ));
-    ins.notes.extend(
-        found
-            .left_out
-            .iter()
-            .map(|w| format!("regressor left out: {w}")),
-    );
+    if !found.left_out.is_empty() {
+        ins.notes.push(format!(
+            "regressors left out: {}",
+            found.left_out.join("; ")
+        ));
+    }
     ins.notes.push(units_sentence(&c));
     if let Some(f) = &c.firmware {
         ins.notes.push(f.clone());

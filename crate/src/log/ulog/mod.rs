@@ -1135,8 +1135,11 @@ fn build_log(
             &mut provenance,
         );
     }
-    for why in &found.left_out {
-        provenance.push(format!("regressor left out: {why}"));
+    if !found.left_out.is_empty() {
+        provenance.push(format!(
+            "regressors left out: {}",
+            found.left_out.join("; ")
+        ));
     }
     let mut log = Log {
         time_s: mag_t,
@@ -1263,6 +1266,12 @@ pub fn inspect_streams(
                 .join(", ")
         }
     ));
+    if !found.left_out.is_empty() {
+        ins.notes.push(format!(
+            "regressors left out: {}",
+            found.left_out.join("; ")
+        ));
+    }
     ins.notes.push(UNITS_SENTENCE.to_string());
     if let Some(v) = c.ver_sw_release {
         ins.notes.push(format!(
