@@ -36,6 +36,7 @@
 //! Reference: ArduPilot `libraries/AP_Compass/AP_Compass_Backend.cpp` (`rotate_field`,
 //! `correct_field`) and `libraries/AP_Logger/LogStructure.h` (units and multipliers).
 
+mod calibration;
 pub mod frame;
 pub mod gps;
 pub mod legacy;
@@ -47,10 +48,9 @@ use ardupilot_binlog::FieldValue;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use super::inspect::{Inspection, PositionSummary, Source, Stream};
-use super::{
-    align, frames, units, Firmware, Format, Geodetic, Log, OnboardCalibration, ReadOptions,
-};
+use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
+use calibration::{ardupilot_calibration, compass_index};
 
 const MILLIGAUSS_NT: f64 = 100.0;
 
@@ -504,93 +504,6 @@ fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<(String, u8)> {
                 })
         }
     }
-}
-
-/// The compass instance index (0, 1, 2) of a MAG message.
-fn compass_index(name: &str, inst: u8) -> usize {
-    match name {
-        "MAG2" => 1,
-        "MAG3" => 2,
-        _ => inst as usize,
-    }
-}
-
-/// The calibration parameters of compass `k`.
-fn ardupilot_calibration(
-    params: &BTreeMap<String, f64>,
-    k: usize,
-) -> (OnboardCalibration, Matrix3<f64>, f64, Vector3<f64>) {
-    let sfx = if k == 0 {
-        String::new()
-    } else {
-        (k + 1).to_string()
-    };
-    let mut used = BTreeMap::new();
-    let mut get = |name: String, default: f64| {
-        let v = params.get(&name).copied();
-        if let Some(v) = v {
-            used.insert(name, v);
-        }
-        v.unwrap_or(default)
-    };
-    let ofs = Vector3::new(
-        get(format!("COMPASS_OFS{sfx}_X"), 0.0),
-        get(format!("COMPASS_OFS{sfx}_Y"), 0.0),
-        get(format!("COMPASS_OFS{sfx}_Z"), 0.0),
-    );
-    let mut dia = Vector3::new(
-        get(format!("COMPASS_DIA{sfx}_X"), 1.0),
-        get(format!("COMPASS_DIA{sfx}_Y"), 1.0),
-        get(format!("COMPASS_DIA{sfx}_Z"), 1.0),
-    );
-    if dia == Vector3::zeros() {
-        dia = Vector3::new(1.0, 1.0, 1.0);
-    }
-    let odi = Vector3::new(
-        get(format!("COMPASS_ODI{sfx}_X"), 0.0),
-        get(format!("COMPASS_ODI{sfx}_Y"), 0.0),
-        get(format!("COMPASS_ODI{sfx}_Z"), 0.0),
-    );
-    let mut scale = get(format!("COMPASS_SCALE{sfx}"), 1.0);
-    if !(scale > 0.0) {
-        scale = 1.0;
-    }
-    let orient = params.get(&format!("COMPASS_ORIENT{sfx}")).copied();
-    if let Some(o) = orient {
-        used.insert(format!("COMPASS_ORIENT{sfx}"), o);
-    }
-    for n in [
-        "COMPASS_EXTERNAL".to_string(),
-        format!("COMPASS_EXTERN{}", k + 1),
-        "AHRS_ORIENTATION".to_string(),
-        format!("COMPASS_MOTCT"),
-    ] {
-        if let Some(v) = params.get(&n) {
-            used.insert(n, *v);
-        }
-    }
-    let m = Matrix3::new(
-        dia.x, odi.x, odi.y, odi.x, dia.y, odi.z, odi.y, odi.z, dia.z,
-    );
-    let cal = OnboardCalibration {
-        firmware: Firmware::ArduPilot,
-        source: format!("COMPASS_*{sfx}"),
-        offsets_nt: [
-            ofs.x * MILLIGAUSS_NT,
-            ofs.y * MILLIGAUSS_NT,
-            ofs.z * MILLIGAUSS_NT,
-        ],
-        matrix: [
-            [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-            [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-            [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-        ],
-        scale,
-        motor_compensation_removed: false,
-        orientation: orient.map(|o| o as i64),
-        parameters: used,
-    };
-    (cal, m, scale, ofs)
 }
 
 /// Read a DataFlash file into a [`Log`].
