@@ -36,10 +36,12 @@
 //! Reference: ArduPilot `libraries/AP_Compass/AP_Compass_Backend.cpp` (`rotate_field`,
 //! `correct_field`) and `libraries/AP_Logger/LogStructure.h` (units and multipliers).
 
+mod calibration;
 pub mod frame;
 pub mod gps;
 pub mod legacy;
 pub mod streams;
+mod summary;
 
 use std::collections::BTreeMap;
 
@@ -47,10 +49,11 @@ use ardupilot_binlog::FieldValue;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use super::inspect::{Inspection, PositionSummary, Source, Stream};
-use super::{
-    align, frames, units, Firmware, Format, Geodetic, Log, OnboardCalibration, ReadOptions,
-};
+use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
+pub(crate) use calibration::ardupilot_calibration;
+use calibration::compass_index;
+pub use summary::inspect_streams;
 
 const MILLIGAUSS_NT: f64 = 100.0;
 
@@ -506,93 +509,6 @@ fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<(String, u8)> {
     }
 }
 
-/// The compass instance index (0, 1, 2) of a MAG message.
-fn compass_index(name: &str, inst: u8) -> usize {
-    match name {
-        "MAG2" => 1,
-        "MAG3" => 2,
-        _ => inst as usize,
-    }
-}
-
-/// The calibration parameters of compass `k`.
-pub(crate) fn ardupilot_calibration(
-    params: &BTreeMap<String, f64>,
-    k: usize,
-) -> (OnboardCalibration, Matrix3<f64>, f64, Vector3<f64>) {
-    let sfx = if k == 0 {
-        String::new()
-    } else {
-        (k + 1).to_string()
-    };
-    let mut used = BTreeMap::new();
-    let mut get = |name: String, default: f64| {
-        let v = params.get(&name).copied();
-        if let Some(v) = v {
-            used.insert(name, v);
-        }
-        v.unwrap_or(default)
-    };
-    let ofs = Vector3::new(
-        get(format!("COMPASS_OFS{sfx}_X"), 0.0),
-        get(format!("COMPASS_OFS{sfx}_Y"), 0.0),
-        get(format!("COMPASS_OFS{sfx}_Z"), 0.0),
-    );
-    let mut dia = Vector3::new(
-        get(format!("COMPASS_DIA{sfx}_X"), 1.0),
-        get(format!("COMPASS_DIA{sfx}_Y"), 1.0),
-        get(format!("COMPASS_DIA{sfx}_Z"), 1.0),
-    );
-    if dia == Vector3::zeros() {
-        dia = Vector3::new(1.0, 1.0, 1.0);
-    }
-    let odi = Vector3::new(
-        get(format!("COMPASS_ODI{sfx}_X"), 0.0),
-        get(format!("COMPASS_ODI{sfx}_Y"), 0.0),
-        get(format!("COMPASS_ODI{sfx}_Z"), 0.0),
-    );
-    let mut scale = get(format!("COMPASS_SCALE{sfx}"), 1.0);
-    if !(scale > 0.0) {
-        scale = 1.0;
-    }
-    let orient = params.get(&format!("COMPASS_ORIENT{sfx}")).copied();
-    if let Some(o) = orient {
-        used.insert(format!("COMPASS_ORIENT{sfx}"), o);
-    }
-    for n in [
-        "COMPASS_EXTERNAL".to_string(),
-        format!("COMPASS_EXTERN{}", k + 1),
-        "AHRS_ORIENTATION".to_string(),
-        format!("COMPASS_MOTCT"),
-    ] {
-        if let Some(v) = params.get(&n) {
-            used.insert(n, *v);
-        }
-    }
-    let m = Matrix3::new(
-        dia.x, odi.x, odi.y, odi.x, dia.y, odi.z, odi.y, odi.z, dia.z,
-    );
-    let cal = OnboardCalibration {
-        firmware: Firmware::ArduPilot,
-        source: format!("COMPASS_*{sfx}"),
-        offsets_nt: [
-            ofs.x * MILLIGAUSS_NT,
-            ofs.y * MILLIGAUSS_NT,
-            ofs.z * MILLIGAUSS_NT,
-        ],
-        matrix: [
-            [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-            [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-            [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-        ],
-        scale,
-        motor_compensation_removed: false,
-        orientation: orient.map(|o| o as i64),
-        parameters: used,
-    };
-    (cal, m, scale, ofs)
-}
-
 /// Read a DataFlash file into a [`Log`].
 pub fn read(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Log>> {
     let mut warnings = Vec::new();
@@ -926,8 +842,11 @@ fn build_log(
             &mut provenance,
         );
     }
-    for why in &found.left_out {
-        provenance.push(format!("regressor left out: {why}"));
+    if !found.left_out.is_empty() {
+        provenance.push(format!(
+            "regressors left out: {}",
+            found.left_out.join("; ")
+        ));
     }
     if let Some(why) = found
         .left_out
@@ -956,148 +875,4 @@ fn build_log(
     align::retain(&mut log, &keep);
     align::apply_window(&mut log, options.window_s, warnings)?;
     Ok(log)
-}
-
-/// The inspection of a DataFlash file: message counts, the candidates, compass parameters.
-pub fn inspect_streams(
-    bytes: &[u8],
-    file_name: &str,
-    options: &ReadOptions,
-    warnings: &mut Vec<Warning>,
-) -> Result<Inspection> {
-    let c = collect(bytes, warnings)?;
-    let mut ins = Inspection::empty(file_name, Format::Dataflash, bytes.len());
-    let mut t_min = f64::INFINITY;
-    let mut t_max = f64::NEG_INFINITY;
-    for (name, count) in &c.counts {
-        let series: Vec<&Series> = c
-            .series
-            .iter()
-            .filter(|((n, _), _)| n == name)
-            .map(|(_, s)| s)
-            .collect();
-        let (first, last, fields) = match series.first() {
-            Some(s) => {
-                let f = s
-                    .t_s
-                    .iter()
-                    .copied()
-                    .filter(|x| x.is_finite())
-                    .fold(f64::INFINITY, f64::min);
-                let l = s
-                    .t_s
-                    .iter()
-                    .copied()
-                    .filter(|x| x.is_finite())
-                    .fold(f64::NEG_INFINITY, f64::max);
-                (
-                    f.is_finite().then_some(f),
-                    l.is_finite().then_some(l),
-                    s.labels.clone(),
-                )
-            }
-            None => (None, None, Vec::new()),
-        };
-        if let (Some(f), Some(l)) = (first, last) {
-            t_min = t_min.min(f);
-            t_max = t_max.max(l);
-        }
-        let rate = match (first, last) {
-            (Some(f), Some(l)) if l > f && *count > 1 => Some((*count - 1) as f64 / (l - f)),
-            _ => None,
-        };
-        ins.streams.push(Stream {
-            name: name.clone(),
-            count: *count,
-            rate_hz: rate,
-            first_s: first,
-            last_s: last,
-            fields,
-        });
-    }
-    if t_min.is_finite() {
-        ins.time_span_s = Some([t_min, t_max]);
-        ins.duration_s = Some(t_max - t_min);
-    }
-    let chosen = choose_mag(&c, options).ok();
-    for (n, i, desc, k) in mag_candidates(&c) {
-        let s = &c.series[&(n.clone(), i)];
-        ins.magnetometers.push(Source {
-            id: if i == 0 {
-                n.clone()
-            } else {
-                format!("{n}:{i}")
-            },
-            description: desc,
-            samples: k,
-            rate_hz: align::rate_hz(&s.t_s),
-            selected: chosen.as_ref() == Some(&(n.clone(), i)),
-        });
-    }
-    let want = options
-        .attitude_source
-        .clone()
-        .unwrap_or_else(|| "ATT".into())
-        .to_ascii_uppercase();
-    for ((n, i), s) in &c.series {
-        if matches!(n.as_str(), "ATT" | "AHR2") || n.starts_with("NKQ") || n.starts_with("XKQ") {
-            let id = if *i == 0 {
-                n.clone()
-            } else {
-                format!("{n}:{i}")
-            };
-            ins.attitude_sources.push(Source {
-                selected: id == want || (*i == 0 && *n == want),
-                id,
-                description: if s.col("Q1").is_some() {
-                    "quaternion Q1..Q4".into()
-                } else {
-                    "Roll/Pitch/Yaw, degrees".into()
-                },
-                samples: s.t_s.len(),
-                rate_hz: align::rate_hz(&s.t_s),
-            });
-        }
-    }
-    for (k, v) in &c.params {
-        if k.starts_with("COMPASS_") || k == "AHRS_ORIENTATION" {
-            ins.parameters.insert(k.clone(), *v);
-        }
-    }
-    if let Some(g) = gps::fixes(&c) {
-        ins.position = Some(PositionSummary {
-            lat_deg: g.lat_rad[0].to_degrees(),
-            lon_deg: g.lon_rad[0].to_degrees(),
-            height_m: g.height_m[0],
-            samples: g.t_s.len(),
-        });
-        if let Some(off) = g.utc_offset_s() {
-            ins.utc_start = Some(units::format_iso8601(t_min + off));
-        }
-    }
-    let found = streams::find(&c);
-    ins.notes.push(format!(
-        "regressor streams: {}",
-        if found.streams.is_empty() {
-            "none".to_string()
-        } else {
-            found
-                .streams
-                .iter()
-                .map(|s| format!("{} ({})", s.name, s.source))
-                .collect::<Vec<_>>()
-                .join(", ")
-        }
-    ));
-    ins.notes.extend(
-        found
-            .left_out
-            .iter()
-            .map(|w| format!("regressor left out: {w}")),
-    );
-    ins.notes.push(units_sentence(&c));
-    if let Some(f) = &c.firmware {
-        ins.notes.push(f.clone());
-    }
-    Ok(ins)
 }

@@ -36,13 +36,18 @@ use px4_ulog::stream_parser::model::{DataMessage, FlattenedFieldType, ParameterM
 use px4_ulog::stream_parser::LogParser;
 
 use super::inspect::{Inspection, PositionSummary, Source, Stream};
-use super::{
-    align, frames, units, Firmware, Format, Geodetic, Log, OnboardCalibration, ReadOptions,
-};
+use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
+mod calibration;
 pub mod streams;
+mod summary;
 pub mod walk;
+
+use calibration::cal_index;
+pub(crate) use calibration::px4_calibration;
+pub use calibration::rotation_matrix;
+pub use summary::inspect_streams;
 
 use walk::{Skipped, Walker};
 
@@ -525,151 +530,6 @@ fn topic_index(name: &str) -> usize {
         .unwrap_or(usize::MAX)
 }
 
-/// PX4/ArduPilot rotation enum → the matrix taking sensor vectors into the body frame.
-pub fn rotation_matrix(rotation: i64) -> Option<Matrix3<f64>> {
-    // (roll, pitch, yaw) in degrees for ROTATION_* 0..=40, as in both firmwares' rotation tables.
-    const TABLE: [(f64, f64, f64); 41] = [
-        (0.0, 0.0, 0.0),
-        (0.0, 0.0, 45.0),
-        (0.0, 0.0, 90.0),
-        (0.0, 0.0, 135.0),
-        (0.0, 0.0, 180.0),
-        (0.0, 0.0, 225.0),
-        (0.0, 0.0, 270.0),
-        (0.0, 0.0, 315.0),
-        (180.0, 0.0, 0.0),
-        (180.0, 0.0, 45.0),
-        (180.0, 0.0, 90.0),
-        (180.0, 0.0, 135.0),
-        (0.0, 180.0, 0.0),
-        (180.0, 0.0, 225.0),
-        (180.0, 0.0, 270.0),
-        (180.0, 0.0, 315.0),
-        (90.0, 0.0, 0.0),
-        (90.0, 0.0, 45.0),
-        (90.0, 0.0, 90.0),
-        (90.0, 0.0, 135.0),
-        (270.0, 0.0, 0.0),
-        (270.0, 0.0, 45.0),
-        (270.0, 0.0, 90.0),
-        (270.0, 0.0, 135.0),
-        (0.0, 90.0, 0.0),
-        (0.0, 270.0, 0.0),
-        (0.0, 180.0, 90.0),
-        (0.0, 180.0, 270.0),
-        (90.0, 90.0, 0.0),
-        (180.0, 90.0, 0.0),
-        (270.0, 90.0, 0.0),
-        (90.0, 180.0, 0.0),
-        (270.0, 180.0, 0.0),
-        (90.0, 270.0, 0.0),
-        (180.0, 270.0, 0.0),
-        (270.0, 270.0, 0.0),
-        (90.0, 180.0, 90.0),
-        (90.0, 0.0, 270.0),
-        (90.0, 68.8, 293.3),
-        (0.0, 315.0, 0.0),
-        (90.0, 315.0, 0.0),
-    ];
-    let (r, p, y) = *TABLE.get(usize::try_from(rotation).ok()?)?;
-    let d = std::f64::consts::PI / 180.0;
-    let m = *UnitQuaternion::from_euler_angles(r * d, p * d, y * d)
-        .to_rotation_matrix()
-        .matrix();
-    // Snap the exact right angles.
-    Some(m.map(|v| {
-        if (v - v.round()).abs() < 1e-12 {
-            v.round()
-        } else {
-            v
-        }
-    }))
-}
-
-/// The CAL_MAGn index whose `CAL_MAGn_ID` is `device_id`, else `fallback`.
-fn cal_index(params: &BTreeMap<String, f64>, device_id: Option<f64>, fallback: usize) -> usize {
-    if let Some(id) = device_id.filter(|d| d.is_finite() && *d != 0.0) {
-        for k in 0..4 {
-            if params.get(&format!("CAL_MAG{k}_ID")) == Some(&id) {
-                return k;
-            }
-        }
-    }
-    fallback
-}
-
-/// The onboard calibration for CAL_MAGn, when its parameters exist.
-pub(crate) fn px4_calibration(
-    params: &BTreeMap<String, f64>,
-    k: usize,
-    external: Option<bool>,
-) -> Option<(OnboardCalibration, Matrix3<f64>, Matrix3<f64>, Vector3<f64>)> {
-    let p = |s: &str| params.get(&format!("CAL_MAG{k}_{s}")).copied();
-    let off = Vector3::new(p("XOFF")?, p("YOFF")?, p("ZOFF")?);
-    let diag = Vector3::new(
-        p("XSCALE").unwrap_or(1.0),
-        p("YSCALE").unwrap_or(1.0),
-        p("ZSCALE").unwrap_or(1.0),
-    );
-    let od = Vector3::new(
-        p("XODIAG").unwrap_or(0.0),
-        p("YODIAG").unwrap_or(0.0),
-        p("ZODIAG").unwrap_or(0.0),
-    );
-    let s = Matrix3::new(diag.x, od.x, od.y, od.x, diag.y, od.z, od.y, od.z, diag.z);
-    let rot_param = p("ROT");
-    let board = params.get("SENS_BOARD_ROT").copied();
-    // Internal sensors use the board rotation (PX4 sets CAL_MAGn_ROT to -1 for them).
-    let is_internal = external == Some(false) || rot_param.map(|r| r < 0.0).unwrap_or(false);
-    let rot_enum = if is_internal {
-        board.unwrap_or(0.0)
-    } else {
-        rot_param.unwrap_or(0.0)
-    } as i64;
-    // ROT = 100 (ROTATION_CUSTOM, PX4 ≥ 1.14) takes Euler 3-2-1 angles from CAL_MAGn_ROLL/PITCH/YAW.
-    let custom = (rot_enum == 100).then(|| {
-        let d = std::f64::consts::PI / 180.0;
-        let [r, p_, y] = ["ROLL", "PITCH", "YAW"].map(|a| p(a).unwrap_or(0.0) * d);
-        *UnitQuaternion::from_euler_angles(r, p_, y)
-            .to_rotation_matrix()
-            .matrix()
-    });
-    let r = custom
-        .or_else(|| rotation_matrix(rot_enum))
-        .unwrap_or_else(Matrix3::identity);
-    let mut used = BTreeMap::new();
-    for key in [
-        "ID", "ROT", "XOFF", "YOFF", "ZOFF", "XSCALE", "YSCALE", "ZSCALE", "XODIAG", "YODIAG",
-        "ZODIAG", "PRIO", "ROLL", "PITCH", "YAW",
-    ] {
-        if let Some(v) = p(key) {
-            used.insert(format!("CAL_MAG{k}_{key}"), v);
-        }
-    }
-    if let Some(b) = board {
-        used.insert("SENS_BOARD_ROT".into(), b);
-    }
-    let cal = OnboardCalibration {
-        firmware: Firmware::Px4,
-        source: format!("CAL_MAG{k}_"),
-        offsets_nt: [
-            off.x * GAUSS_TO_NT,
-            off.y * GAUSS_TO_NT,
-            off.z * GAUSS_TO_NT,
-        ],
-        matrix: [
-            [s[(0, 0)], s[(0, 1)], s[(0, 2)]],
-            [s[(1, 0)], s[(1, 1)], s[(1, 2)]],
-            [s[(2, 0)], s[(2, 1)], s[(2, 2)]],
-        ],
-        scale: 1.0,
-        motor_compensation_removed: false,
-        orientation: Some(rot_enum),
-        parameters: used,
-    };
-    Some((cal, s, r, off))
-}
-
 /// The magnetometer choice: topic index, instance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct MagChoice {
@@ -1145,8 +1005,11 @@ fn build_log(
             &mut provenance,
         );
     }
-    for why in &found.left_out {
-        provenance.push(format!("regressor left out: {why}"));
+    if !found.left_out.is_empty() {
+        provenance.push(format!(
+            "regressors left out: {}",
+            found.left_out.join("; ")
+        ));
     }
     let mut log = Log {
         time_s: mag_t,
@@ -1171,118 +1034,4 @@ fn build_log(
 fn nearest_idx(t: &[f64], idx: &[usize], x: f64) -> usize {
     let times: Vec<f64> = idx.iter().map(|&i| t[i]).collect();
     align::nearest(&times, x)
-}
-
-/// The inspection of a ULog file: every topic with counts and rates, the candidates.
-pub fn inspect_streams(
-    bytes: &[u8],
-    file_name: &str,
-    options: &ReadOptions,
-    warnings: &mut Vec<Warning>,
-) -> Result<Inspection> {
-    let c = collect(bytes, warnings)?;
-    let mut ins = Inspection::empty(file_name, Format::Ulog, bytes.len());
-    let mut t_min = f64::INFINITY;
-    let mut t_max = f64::NEG_INFINITY;
-    for ((name, inst), (count, first, last, fields)) in &c.streams {
-        let rate = if *count > 1 && last > first {
-            Some((*count - 1) as f64 / (last - first))
-        } else {
-            None
-        };
-        if first.is_finite() {
-            t_min = t_min.min(*first);
-            t_max = t_max.max(*last);
-        }
-        ins.streams.push(Stream {
-            name: format!("{name}:{inst}"),
-            count: *count,
-            rate_hz: rate,
-            first_s: first.is_finite().then_some(*first),
-            last_s: last.is_finite().then_some(*last),
-            fields: fields.iter().take(40).cloned().collect(),
-        });
-    }
-    if t_min.is_finite() {
-        ins.time_span_s = Some([t_min, t_max]);
-        ins.duration_s = Some(t_max - t_min);
-    }
-    let chosen = choose_mag(&c, options).ok();
-    for (m, desc, n) in mag_candidates(&c) {
-        let s = &c.series[&(m.topic, m.instance)];
-        ins.magnetometers.push(Source {
-            id: format!("{}:{}", TOPICS[m.topic].0, m.instance),
-            description: desc,
-            samples: n,
-            rate_hz: align::rate_hz(&s.t_s),
-            selected: chosen == Some(m),
-        });
-    }
-    for ((k, inst), s) in &c.series {
-        if *k == topic_index("vehicle_attitude") {
-            ins.attitude_sources.push(Source {
-                id: format!("vehicle_attitude:{inst}"),
-                description: "estimator attitude q (FRD → NED)".into(),
-                samples: s.t_s.len(),
-                rate_hz: align::rate_hz(&s.t_s),
-                selected: *inst == 0
-                    && options
-                        .attitude_source
-                        .as_deref()
-                        .map(|a| a == "vehicle_attitude" || a == "vehicle_attitude:0")
-                        .unwrap_or(true),
-            });
-        }
-    }
-    for (k, v) in &c.params {
-        if k.starts_with("CAL_MAG") || k == "SENS_BOARD_ROT" || k.starts_with("SENS_MAG") {
-            ins.parameters.insert(k.clone(), *v);
-        }
-    }
-    if let Some(g) = c.series.get(&(topic_index("vehicle_gps_position"), 0)) {
-        let valid: Vec<usize> = (0..g.t_s.len()).filter(|&i| g.cols[5][i] >= 3.0).collect();
-        if let Some(&i) = valid.first() {
-            ins.position = Some(PositionSummary {
-                lat_deg: g.cols[0][i] * 1e-7,
-                lon_deg: g.cols[1][i] * 1e-7,
-                height_m: if g.present[3] {
-                    g.cols[3][i]
-                } else {
-                    g.cols[2][i]
-                } * 1e-3,
-                samples: valid.len(),
-            });
-            if g.cols[4][i] > 1e15 {
-                ins.utc_start = Some(units::format_iso8601(
-                    g.cols[4][i] * 1e-6 - g.t_s[i] + t_min,
-                ));
-            }
-        }
-    }
-    let found = streams::find(&c);
-    ins.notes.push(format!(
-        "regressor streams: {}",
-        if found.streams.is_empty() {
-            "none".to_string()
-        } else {
-            found
-                .streams
-                .iter()
-                .map(|s| format!("{} ({})", s.name, s.source))
-                .collect::<Vec<_>>()
-                .join(", ")
-        }
-    ));
-    ins.notes.push(UNITS_SENTENCE.to_string());
-    if let Some(v) = c.ver_sw_release {
-        ins.notes.push(format!(
-            "PX4 {}{}",
-            version_text(v),
-            c.info
-                .get("ver_hw")
-                .map(|h| format!(" on {h}"))
-                .unwrap_or_default()
-        ));
-    }
-    Ok(ins)
 }
