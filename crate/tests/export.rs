@@ -490,9 +490,11 @@ fn measured_loss(text: &str, c: &Case, firmware: Firmware) -> (f64, f64, f64) {
     let bound = c.model.bind(&c.log).unwrap();
     let (mut n, mut sv, mut sf, mut nh, mut sh) = (0usize, 0.0, 0.0, 0usize, 0.0);
     for k in 0..c.log.len() {
-        if bound.attitude(k).is_none() {
+        // The model is used with the attitude at t + τ (the model's own lag interpolation), the
+        // firmware with the attitude at the time stamp.
+        let Some(q_model) = bound.attitude(k) else {
             continue;
-        }
+        };
         let (cur, thr) = regressor_values(&c.log, k);
         let m = c.log.mag_body_nt[k];
         let fw = match firmware {
@@ -507,11 +509,11 @@ fn measured_loss(text: &str, c: &Case, firmware: Firmware) -> (f64, f64, f64) {
             Firmware::Px4 => px4_apply(&p, 0, 0, &m, cur, thr),
         };
         let full = c.model.body(&m, &model_values(&c.model, &c.log, k));
-        n += 1;
-        sv += (fw - full).norm_squared();
-        sf += (fw.norm() - full.norm()).powi(2);
         let q: &UnitQuaternion<f64> = &c.log.q_ned_from_body[k];
-        let (a, b) = (q * fw, q * full);
+        let (a, b) = (q * fw, q_model * full);
+        n += 1;
+        sv += (a - b).norm_squared();
+        sf += (fw.norm() - full.norm()).powi(2);
         if b.xy().norm() >= 1000.0 {
             let mut dh = a.y.atan2(a.x) - b.y.atan2(b.x);
             dh = (dh + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)

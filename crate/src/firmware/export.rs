@@ -496,7 +496,11 @@ fn export_model(
                     rotation: projection.form.rotation,
                     regressor: kind.zip(values),
                 };
-                match refit::fit(d.log, d.field, &use_sample, &cand) {
+                let fitted = refit::fit_robust(d.log, d.field, &cand).or_else(|e| {
+                    refusals.push(format!("robust: {}", e.message));
+                    refit::fit(d.log, d.field, &use_sample, &cand)
+                });
+                match fitted {
                     Ok(f) => {
                         let row = score::score_form(d.log, d.field, &use_sample, &f, String::new());
                         if best

@@ -14,6 +14,11 @@
 //! are accumulated in one pass (memory independent of N) on centred, scaled columns and solved by
 //! SVD. A candidate whose scaled normal matrix has a condition number above 1e10 is undetermined
 //! and refused with that reason.
+//!
+//! [`fit_robust`] fits the same form with the estimator ([`crate::estimate`]) forced to the
+//! candidate (the rung, the one regressor or none, lag 0, no reference rotation), so the robust
+//! weights that keep spikes and crashes out of the model also keep them out of the firmware form;
+//! the export uses it first and falls back to [`fit`] when the estimator refuses.
 
 use super::{symmetrize, FirmwareForm, FormRegressor, RegressorKind};
 use crate::error::{Error, ErrorKind, Result};
@@ -207,6 +212,74 @@ pub fn fit(
     })
 }
 
+/// The firmware form fitted by the estimator forced to `candidate`, on the log's raw data turned
+/// by the candidate's rotation `Q` (so the fitted symmetric `L` is the form's `M`).
+pub fn fit_robust(
+    log: &Log,
+    field: &ReferenceField,
+    candidate: &Candidate,
+) -> Result<FirmwareForm> {
+    use crate::estimate::{self, LagChoice, ModelChoice, RegressorChoice, YawChoice};
+    if candidate.rung == Rung::Full {
+        return Err(Error::invalid(
+            "the full rung is not a firmware form; fit offsets, scale or symmetric",
+        ));
+    }
+    let q = candidate.rotation;
+    let rotated;
+    let log = if super::is_identity(&q) {
+        log
+    } else {
+        let mut l = log.clone();
+        for m in l.mag_body_nt.iter_mut() {
+            *m = q * *m;
+        }
+        rotated = l;
+        &rotated
+    };
+    let options = estimate::Options {
+        model: ModelChoice::Only(candidate.rung),
+        regressors: match candidate.regressor {
+            Some((kind, _)) => RegressorChoice::Named(vec![kind.name().to_string()]),
+            None => RegressorChoice::None,
+        },
+        lag: LagChoice::Fixed(0.0),
+        yaw: YawChoice::Off,
+        robust: true,
+        ..estimate::Options::default()
+    };
+    let input = estimate::Input {
+        log,
+        reference: crate::pipeline::fit_reference(field),
+        name: "log",
+    };
+    let e = estimate::estimate(&[input], &options)?;
+    let m = &e.model;
+    let wanted = candidate.regressor.map(|(k, _)| k.name());
+    let found = m.regressors.first().map(|t| t.name.as_str());
+    if m.rung > candidate.rung || m.regressors.len() > 1 || m.time_lag_s != 0.0 || found != wanted {
+        return Err(Error::invalid(format!(
+            "the estimator returned {} instead of the forced firmware candidate",
+            m.rung.name()
+        )));
+    }
+    let pol = super::polar(&m.l)?;
+    if super::rotation_angle_rad(&pol.u) > 1e-9 {
+        return Err(Error::invalid(
+            "the estimator's forced candidate is not symmetric",
+        ));
+    }
+    Ok(FirmwareForm {
+        rotation: q,
+        matrix: symmetrize(&m.l),
+        offset_nt: m.h_p_nt,
+        regressor: candidate.regressor.map(|(kind, _)| FormRegressor {
+            kind,
+            coefficients_nt: -(m.l * Vector3::from(m.regressors[0].coefficients_nt)),
+        }),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -244,5 +317,9 @@ mod tests {
         )
         .unwrap();
         assert_eq!(offsets.matrix, Matrix3::identity());
+        // The estimator's forced candidate agrees with the one-pass fit on clean data.
+        let robust = fit_robust(&sim.log, &field, &cand).unwrap();
+        assert!((robust.matrix - form.matrix).abs().max() < 1e-8);
+        assert!((robust.offset_nt - form.offset_nt).abs().max() < 1e-4);
     }
 }

@@ -15,7 +15,8 @@
 //! its lag, regressors and reference rotation) and the firmware form (at the magnetometer's time
 //! stamp, against the unrotated reference, as the firmware would run). The loss ([`loss`]) is the
 //! firmware form against the full model on the same samples: the same three numbers of the
-//! difference of the two corrected fields, with the sample's own attitude for both headings.
+//! difference of the two corrected fields in NED, each turned with the attitude it is used with
+//! (the firmware's at the time stamp, the model's at `t + τ`), so a time lag counts.
 
 use super::{params, FirmwareForm};
 use crate::error::Result;
@@ -254,12 +255,15 @@ pub fn loss(
     let mut scratch = Vec::new();
     let (mut n, mut sv, mut sf, mut nh, mut sh) = (0usize, 0.0, 0.0, 0usize, 0.0);
     for k in (0..log.len()).filter(|&k| use_sample(k)) {
-        if bound.attitude(k).is_none() {
+        let Some(q_model) = bound.attitude(k) else {
             continue;
-        }
+        };
         let full = bound.body(k, &mut scratch);
         let fw = form.apply(&log.mag_body_nt[k], values.map(|v| v[k]).unwrap_or(0.0));
-        let e = fw - full;
+        // In NED, each with the attitude it is used with: the firmware at the time stamp, the
+        // model at t + τ, so a time lag the firmware cannot hold shows as a loss.
+        let (a, b) = (log.q_ned_from_body[k] * fw, q_model * full);
+        let e = a - b;
         let df = fw.norm() - full.norm();
         if !(e.iter().all(|x| x.is_finite()) && df.is_finite()) {
             continue;
@@ -267,8 +271,6 @@ pub fn loss(
         n += 1;
         sv += e.norm_squared();
         sf += df * df;
-        let q = &log.q_ned_from_body[k];
-        let (a, b) = (q * fw, q * full);
         if b.xy().norm() >= MIN_HORIZONTAL_NT {
             let dh = wrap_rad(heading_rad(&a) - heading_rad(&b));
             nh += 1;
