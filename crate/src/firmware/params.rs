@@ -343,6 +343,29 @@ mod tests {
     }
 
     #[test]
+    fn random_bytes_and_mutated_files_never_panic() {
+        let mut rng = crate::rng::Rng::new(11);
+        let seed = b"# c\nCOMPASS_OFS_X,12.5\n1\t1\tCAL_MAG0_XOFF\t0.01\t9\n".to_vec();
+        for round in 0..2000 {
+            let mut bytes = if round % 2 == 0 {
+                seed.clone()
+            } else {
+                Vec::new()
+            };
+            let n = (rng.uniform() * 64.0) as usize;
+            for _ in 0..n {
+                let b = (rng.uniform() * 256.0) as u8;
+                let at = (rng.uniform() * (bytes.len() + 1) as f64) as usize;
+                bytes.insert(at.min(bytes.len()), b);
+            }
+            // Either parameters with warnings or an error; never a panic.
+            if let Ok(p) = read(&bytes) {
+                assert!(!p.value.values.is_empty());
+            }
+        }
+    }
+
+    #[test]
     fn ardupilot_undo_inverts_the_firmware_formula() {
         let mut p = BTreeMap::new();
         for (n, v) in [
