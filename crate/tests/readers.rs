@@ -2,6 +2,7 @@
 //! DataFlash fixtures written by the small writers in `readers_util`, the real files in
 //! `../../shared/data` when present, and never-panic properties on random and truncated bytes.
 
+mod common;
 mod readers_util;
 
 use magcomp::log::{read_log, Convention, MagUnit, ReadOptions};
@@ -843,15 +844,9 @@ fn random_and_truncated_binary_never_panics() {
     }
 }
 
+/// A real file from `../shared/data`; a missing one is a visible skip, and a failure under CI.
 fn shared(path: &str) -> Option<Vec<u8>> {
-    let full = format!("{}/../../shared/data/{path}", env!("CARGO_MANIFEST_DIR"));
-    match std::fs::read(&full) {
-        Ok(b) => Some(b),
-        Err(_) => {
-            println!("skipping: {full} is not there");
-            None
-        }
-    }
+    common::shared_file(path)
 }
 
 fn stream_count(ins: &magcomp::log::Inspection, name: &str) -> usize {
@@ -1025,4 +1020,14 @@ fn source_lines_give_header_and_rows() {
     let rows = log.source_rows.unwrap();
     assert_eq!(lines[rows[0]], b"0,30000,1000,40000,1,2,3,a");
     assert_eq!(lines[rows[1]], b"1,30000,1000,40000,1,2,30,b");
+}
+
+/// Fuzzing finding `fuzz/regressions/delimited/mapping-ragged-columns`: a one-column header line
+/// followed by a row of three values made the magnetometer guess index past a short column.
+#[test]
+fn ragged_columns_are_an_error_not_a_panic() {
+    let opts = magcomp::log::ReadOptions::default();
+    let bytes = b"2\n0 3 2";
+    let _ = magcomp::log::inspect(bytes, "ragged.txt", &opts);
+    let _ = magcomp::log::read_log(bytes, "ragged.txt", &opts);
 }

@@ -3,7 +3,8 @@
 // Run after `bash scripts/build-web.sh` (scripts/test.sh does both): `node tests/e2e/run.mjs`.
 // Optional arguments are substrings of test names to run only those. Screenshots of the main
 // states go to tests/e2e/screenshots/ for people reviewing changes. The last line printed is
-// `N passed, N failed`; the exit code is non-zero when any test failed.
+// `N passed, N failed`; the exit code is non-zero when any test failed. A test that passes only
+// on its retry is FLAKY and counts as failed; under CI (CI=true) a skipped test fails too.
 //
 // The CLI (`magcomp`, built here with `cargo build --release` when it is missing) makes the
 // reference results: the parameters the page shows must equal the CLI's report on the same
@@ -43,6 +44,18 @@ function cli() {
 }
 let magcomp;
 const run = (args, options = {}) => execFileSync(magcomp, args, { cwd: work, maxBuffer: 1 << 30, ...options });
+
+/** The message of a CLI run that must fail: its stderr without the `magcomp: error: ` prefix. */
+function cliError(args) {
+  try {
+    run(args, { stdio: ['ignore', 'ignore', 'pipe'] });
+  } catch (error) {
+    const stderr = String(error.stderr).trim();
+    assert(error.status !== 0 && stderr.startsWith('magcomp: error: '), `\`magcomp ${args.join(' ')}\` did not fail with one error line: ${stderr}`);
+    return stderr.slice('magcomp: error: '.length);
+  }
+  throw new Error(`\`magcomp ${args.join(' ')}\` succeeded; it should have refused the file`);
+}
 
 function simulateFile(name, args) {
   const file = path.join(work, name);
@@ -209,6 +222,76 @@ async function openFile(page, file) {
   return before;
 }
 
+const PROBE = 'http://example.invalid';
+
+/**
+ * Checks that a page's Content-Security-Policy is in force: a meta tag whose policy names no
+ * remote origin, and a connection, a script and a stylesheet from a remote origin each refused
+ * by the policy (a `securitypolicyviolation` event) before any request leaves the page. `.invalid`
+ * never resolves, so nothing could reach a network even if the policy failed.
+ */
+async function assertPolicyInForce(page, label) {
+  const policy = await page.$eval('meta[http-equiv="Content-Security-Policy"]', (meta) => meta.content).catch(() => null);
+  assert(policy, `${label}: no Content-Security-Policy meta tag`);
+  assert(/(^|; )connect-src 'self'/.test(policy), `${label}: connect-src is not 'self': ${policy}`);
+  assert(!/https?:|\*|'unsafe-inline'|'unsafe-eval'/.test(policy), `${label}: the policy allows a remote origin or inline code: ${policy}`);
+  // Chromium announces an element's request (script, stylesheet) before its policy check blocks
+  // it; such a request must then fail as blocked by the policy, not by the network.
+  const requests = new Map();
+  const onRequest = (request) => { if (request.url().startsWith(PROBE)) requests.set(request, 'announced, not failed'); };
+  const onFailed = (request) => { if (requests.has(request)) requests.set(request, request.failure()?.errorText || 'failed'); };
+  page.context().on('request', onRequest);
+  page.context().on('requestfailed', onFailed);
+  const outcome = await page.evaluate(async (probe) => {
+    const violations = [];
+    const listener = (event) => violations.push(`${event.effectiveDirective} ${event.blockedURI}`);
+    document.addEventListener('securitypolicyviolation', listener);
+    let fetched;
+    try {
+      await fetch(`${probe}/probe`);
+      fetched = 'resolved';
+    } catch (error) {
+      fetched = 'rejected';
+    }
+    const load = (element) => new Promise((resolve) => {
+      element.onload = () => resolve('loaded');
+      element.onerror = () => resolve('refused');
+      document.head.append(element);
+    });
+    const script = Object.assign(document.createElement('script'), { src: `${probe}/probe.js` });
+    const style = Object.assign(document.createElement('link'), { rel: 'stylesheet', href: `${probe}/probe.css` });
+    const loads = [await load(script), await load(style)];
+    script.remove();
+    style.remove();
+    // Violation events are queued as tasks; let them arrive.
+    await new Promise((resolve) => setTimeout(resolve, 200));
+    document.removeEventListener('securitypolicyviolation', listener);
+    return { fetched, loads, violations };
+  }, PROBE);
+  page.context().off('request', onRequest);
+  page.context().off('requestfailed', onFailed);
+  assert(outcome.fetched === 'rejected' && outcome.loads.every((l) => l === 'refused'), `${label}: a remote fetch ${outcome.fetched}, script and stylesheet ${outcome.loads.join(', ')}`);
+  for (const directive of ['connect-src', 'script-src-elem', 'style-src-elem']) {
+    assert(outcome.violations.some((v) => v.startsWith(directive) && v.includes('example.invalid')), `${label}: no ${directive} violation; seen: ${outcome.violations.join('; ') || 'none'}`);
+  }
+  const unblocked = [...requests].filter(([, outcome]) => !['csp', 'net::ERR_BLOCKED_BY_CSP'].includes(outcome));
+  assert(unblocked.length === 0, `${label}: requests to ${PROBE} not blocked by the policy: ${unblocked.map(([r, o]) => `${r.url()} (${o})`).join(', ')}`);
+  return policy;
+}
+
+/**
+ * Forgets what the probes provoked: the browser reports each refusal on the console, and the
+ * blocked element requests were announced. Checked above; not problems for the global checks.
+ */
+function forgetProbes() {
+  for (let i = consoleProblems.length - 1; i >= 0; i -= 1) {
+    if (consoleProblems[i].includes('example.invalid')) consoleProblems.splice(i, 1);
+  }
+  for (let i = foreignRequests.length - 1; i >= 0; i -= 1) {
+    if (foreignRequests[i].startsWith(PROBE)) foreignRequests.splice(i, 1);
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The tests.
 
@@ -227,6 +310,61 @@ test('the page starts ready, says the log stays local, and has the automation ho
   await context.close();
 });
 
+test('the Content-Security-Policy refuses every remote origin, and the page still works under it', async (browser) => {
+  try {
+    await policyTest(browser);
+  } finally {
+    forgetProbes();
+  }
+});
+
+async function policyTest(browser) {
+  for (const [file, label] of [[path.join(web, 'index.html'), 'web/index.html'], [path.join(web, 'dist', 'magcomp.html'), 'web/dist/magcomp.html']]) {
+    const tags = readFileSync(file, 'utf8').match(/<meta http-equiv="Content-Security-Policy" content="[^"]*">/g) || [];
+    assert(tags.length === 1, `${label} has ${tags.length} Content-Security-Policy meta tags, not 1`);
+  }
+  // Served: the page (the service worker and the compute worker run beside it; the demo fits).
+  {
+    const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+    await page.goto(base);
+    await ready(page);
+    await assertPolicyInForce(page, 'served page');
+    const before = await fittedCount(page);
+    await page.click('[data-testid=demo-button]');
+    await waitFit(page, before);
+    await page.evaluate(() => navigator.serviceWorker.ready);
+    await context.close();
+  }
+  // The single-file build from file://: the page, and its compute worker, which starts from a
+  // `data:` URL and so runs under the page's policy.
+  {
+    const { page, context } = await newPage(browser);
+    await page.goto(pathToFileURL(path.join(web, 'dist', 'magcomp.html')).href);
+    await ready(page);
+    await assertPolicyInForce(page, 'single-file build');
+    const worker = page.workers()[0];
+    assert(worker, 'the single-file build has no compute worker');
+    const inWorker = await worker.evaluate(async (probe) => {
+      const violations = [];
+      self.addEventListener('securitypolicyviolation', (event) => violations.push(`${event.effectiveDirective} ${event.blockedURI}`));
+      let fetched;
+      try {
+        await fetch(`${probe}/probe`);
+        fetched = 'resolved';
+      } catch (error) {
+        fetched = 'rejected';
+      }
+      await new Promise((resolve) => setTimeout(resolve, 200));
+      return { fetched, violations };
+    }, PROBE);
+    assert(inWorker.fetched === 'rejected' && inWorker.violations.some((v) => v.startsWith('connect-src')), `single-file worker: fetch ${inWorker.fetched}, violations: ${inWorker.violations.join('; ') || 'none'}`);
+    const before = await fittedCount(page);
+    await page.click('[data-testid=demo-button]');
+    await waitFit(page, before);
+    await context.close();
+  }
+}
+
 test('the simulated flight fits and shows its truth beside the result', async (browser) => {
   const { page, context } = await newPage(browser, { origin: new URL(base).origin });
   await page.goto(base);
@@ -237,6 +375,25 @@ test('the simulated flight fits and shows its truth beside the result', async (b
   const shown = await params(page);
   assert(Object.keys(shown).length === 12, 'not 12 parameters');
   assert(await page.isVisible('[data-testid=truth-table]'), 'the truth is not shown');
+  // The fitted parameters against the truth shown beside them, each within 4.5 of its own
+  // standard error: with 12 parameters a correct fit leaves them all inside with probability
+  // 1 − 8e-5. The truth cells print 7 significant digits, so their rounding is added.
+  const truth = await page.$$eval('[data-testid=truth-table] tbody tr', (rows) => rows.map((row) => [...row.querySelectorAll('td')].map((cell) => cell.firstChild.textContent)));
+  const errors = await page.$$eval('[data-testid=params-table] td[data-param]', (cells) => Object.fromEntries(cells.map((c) => [c.dataset.param, Number(c.querySelector('[data-se]')?.dataset.se)])));
+  assert(truth.length === 3 && truth.every((row) => row.length === 4), `the truth table is not 3 rows of A_sm and H_p: ${JSON.stringify(truth)}`);
+  for (let row = 0; row < 3; row += 1) {
+    for (let column = 0; column < 4; column += 1) {
+      const name = column < 3 ? `a_sm[${row}][${column}]` : `h_p[${row}]`;
+      const text = truth[row][column];
+      const want = Number(text.replace('\u2212', '-'));
+      const se = errors[name];
+      assert(Number.isFinite(want), `truth ${name} is not a number: ${text}`);
+      assert(se > 0, `no standard error shown for ${name}`);
+      const rounding = 5e-7 * Math.abs(want);
+      const off = Math.abs(shown[name] - want);
+      assert(off <= 4.5 * se + rounding, `${name}: fit ${shown[name]}, truth ${want}, ${(off / se).toFixed(1)} standard errors (${se}) apart`);
+    }
+  }
   assert(await page.isVisible('[data-testid=assumption]'), 'the decomposition assumption is not shown');
   assert((await page.$$('[data-testid=plots] .uplot')).length >= 6, 'the result plots are missing');
   assert(await page.isVisible('[data-testid=window-plot] .uplot'), 'the window plot is missing');
@@ -432,12 +589,16 @@ test('a broken file shows the crate’s error in the status area', async (browse
     const text = await settled(page);
     assert(text.includes(path.basename(file)), `the status does not name the file: ${text}`);
     assert(await page.$eval('[data-testid=status]', (el) => el.dataset.state === 'error'), `not shown as an error: ${text}`);
+    // The page says what `magcomp fit` says about the same file (its one stderr line, without
+    // the `magcomp: error: ` prefix); the CLI runs beside the file, so both name it alike.
+    const cli = cliError(['fit', path.basename(file)]);
+    assert(text.includes(cli), `the page's message differs from \`magcomp fit\`:\n  page: ${text}\n  CLI:  ${cli}`);
   }
   await screenshot(page, 'broken-file');
   await context.close();
 });
 
-test('real autopilot logs open and the page says why they cannot be fitted', async (browser) => {
+test('real autopilot logs open and fit the simplest model their motion determines', async (browser) => {
   // Real files that nobody on the project wrote live beside the project, not in it.
   const shared = path.join(root, '..', 'shared', 'data');
   const ulog = path.join(shared, 'ulog', 'sample_log_small.ulg');
@@ -449,9 +610,13 @@ test('real autopilot logs open and the page says why they cannot be fitted', asy
   for (const file of [ulog, dataflash]) {
     await mark(page);
     await page.setInputFiles('[data-testid=file-input]', file);
-    // Both logs barely move, so the crate refuses them and says what motion to add.
+    // Both logs barely move: the data determine only the simplest models, and the page shows the
+    // one chosen, with a validated error below the raw one.
     const status = await settled(page);
-    assert(status.includes('excitation') && await page.$eval('[data-testid=status]', (el) => el.dataset.state === 'error'), `${path.basename(file)}: ${status}`);
+    assert(status.includes('model: vector error') && await page.$eval('[data-testid=status]', (el) => el.dataset.state !== 'error'), `${path.basename(file)}: ${status}`);
+    const vector = (row) => page.getAttribute(`[data-testid=candidates-table] tr.${row}`, 'data-validated-vector-nt').then(Number);
+    const [validated, raw] = [await vector('chosen'), await vector('raw')];
+    assert(validated < raw, `${path.basename(file)}: validated ${validated} nT, raw ${raw} nT`);
     assert(await page.$('#map-mag_instance'), 'no magnetometer choice for a binary log');
   }
   // The PX4 log's magnetometer mounting is wrong; the sanity line says so.
@@ -594,6 +759,316 @@ test('after one visit the page reloads and fits with the server stopped', async 
   await context.close();
 });
 
+// ---------------------------------------------------------------------------------------------
+// The model ladder on the page (issue 8): the candidate table, the controls of step 4, excluded
+// segments, the lag, the regressor plot, heading metrics, and several logs fitted together.
+// Each of these tests also fails on any console error or warning of its own pages.
+
+/** The demo's scenario as `magcomp simulate` flags; web/app.js `DEMO` is the same scenario. */
+const DEMO_ARGS = ['--trajectory', 'yaw_tilt', '--tilt-deg', '20', '--rate-hz', '10', '--samples', '3000', '--seed', '3',
+  '--time-lag-s', '0.04', '--current-k-nt-per-a', '25,-15,40', '--spike-fraction', '0.01', '--spike-nt', '3000', '--crash-s', '200,5'];
+
+let modelFilesMade = null;
+/** The demo's log, its truth and CLI fits of it, and two logs of one vehicle; made once. */
+function modelFiles() {
+  if (modelFilesMade) return modelFilesMade;
+  const fitReport = (name, files, flags = []) => {
+    const out = path.join(work, name);
+    run(['fit', ...files, ...flags, '--out', out], { stdio: ['ignore', 'ignore', 'inherit'] });
+    return JSON.parse(readFileSync(out, 'utf8'));
+  };
+  const demoCsv = simulateFile('demo.csv', [...DEMO_ARGS, '--truth', path.join(work, 'demo-truth.json')]);
+  const demoTruth = JSON.parse(readFileSync(path.join(work, 'demo-truth.json'), 'utf8'));
+  // Two flights of the same vehicle (the simulator's default A_sm and H_p) with their own lags.
+  const flightA = simulateFile('flight-a.csv', ['--trajectory', 'yaw_tilt', '--tilt-deg', '15', '--rate-hz', '10', '--samples', '1500', '--seed', '41', '--time-lag-s', '0.02']);
+  const flightB = simulateFile('flight-b.csv', ['--trajectory', 'yaw_tilt', '--tilt-deg', '25', '--rate-hz', '10', '--samples', '1200', '--seed', '42', '--time-lag-s', '0.06']);
+  modelFilesMade = {
+    demoCsv,
+    demoTruth,
+    demoReport: fitReport('demo.json', [demoCsv]),
+    offsetsReport: fitReport('demo-offsets.json', [demoCsv], ['--model', 'offsets']),
+    plainReport: fitReport('demo-plain.json', [demoCsv], ['--model', 'full', '--time-lag', '0', '--regressor', 'none', '--no-robust']),
+    currentReport: fitReport('demo-current.json', [demoCsv], ['--regressor', 'battery_current_a', '--time-lag', '0.04']),
+    yawReport: fitReport('demo-yaw.json', [demoCsv], ['--reference-yaw', 'auto']),
+    flightA,
+    flightB,
+    multiReport: fitReport('multi.json', [flightA, flightB]),
+  };
+  return modelFilesMade;
+}
+
+function assertNoConsoleProblemsSince(start) {
+  const fresh = consoleProblems.slice(start);
+  assert(fresh.length === 0, `console:\n  ${fresh.join('\n  ')}`);
+}
+
+/** The cells of the model terms table: `k[name][i]`, `time_lag_s`, `reference_yaw_deg`. */
+async function modelTerms(page) {
+  return page.$$eval('[data-testid=model-terms-table] td[data-param]', (cells) => Object.fromEntries(cells.map((c) => [c.dataset.param, Number(c.dataset.value)])));
+}
+
+async function candidateRows(page) {
+  return page.$$eval('[data-testid=candidates-table] tbody tr[data-candidate]', (rows) => rows.map((r) => ({ id: r.dataset.candidate, verdict: r.dataset.verdict, highlighted: r.classList.contains('chosen') })));
+}
+
+function close(got, want, tolerance, what) {
+  assert(Math.abs(got - want) <= tolerance, `${what}: page ${got}, expected ${want} ± ${tolerance}`);
+}
+
+/** Fits again with whatever step 4 now says and waits for the result. */
+async function fitAgain(page) {
+  const before = await fittedCount(page);
+  await page.click('[data-testid=fit-button]');
+  await waitFit(page, before);
+}
+
+/**
+ * The time spans shaded on a time plot, read from its canvas: runs of pixel columns holding the
+ * band colour, converted to the x axis through the plotting area's box and the data's time range.
+ */
+async function shadedSpans(page, testid, [t0, t1]) {
+  return page.$eval(`[data-testid=${testid}]`, (box, [t0, t1]) => {
+    const canvas = box.querySelector('.uplot canvas');
+    const over = box.querySelector('.u-over').getBoundingClientRect();
+    const rect = canvas.getBoundingClientRect();
+    const scale = canvas.width / rect.width;
+    const data = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height).data;
+    const shaded = [];
+    for (let x = 0; x < canvas.width; x += 1) {
+      let hit = false;
+      for (let y = 0; y < canvas.height && !hit; y += 1) {
+        const i = 4 * (y * canvas.width + x);
+        // BAND_FILL of web/plots.js, rgba(163, 16, 31, 0.16), on a transparent canvas; the
+        // canvas stores colours premultiplied by alpha, so they come back within a few units.
+        hit = Math.abs(data[i] - 163) <= 6 && Math.abs(data[i + 1] - 16) <= 6 && Math.abs(data[i + 2] - 31) <= 6 && Math.abs(data[i + 3] - 41) <= 2;
+      }
+      shaded.push(hit);
+    }
+    const toTime = (px) => t0 + ((px / scale + rect.left - over.left) / over.width) * (t1 - t0);
+    const spans = [];
+    for (let x = 0; x < shaded.length; x += 1) {
+      if (shaded[x] && (x === 0 || !shaded[x - 1])) spans.push([x, x]);
+      if (shaded[x]) spans[spans.length - 1][1] = x + 1;
+    }
+    return spans.map(([a, b]) => [toTime(a), toTime(b)]);
+  }, [t0, t1]);
+}
+
+test('model: the demo shows the candidates, the chosen model and why, with the lag, current and crash of its truth', async (browser) => {
+  const since = consoleProblems.length;
+  const { demoCsv, demoTruth, demoReport } = modelFiles();
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const before = await fittedCount(page);
+  await page.click('[data-testid=demo-button]');
+  await waitFit(page, before);
+  // The page simulated the same log as the CLI with DEMO_ARGS, so the CLI's truth is its truth.
+  const [logDownload] = await Promise.all([page.waitForEvent('download'), page.click('[data-testid=log-download]')]);
+  const logPath = path.join(work, 'page-demo.csv');
+  await logDownload.saveAs(logPath);
+  // Native and wasm sin and cos may differ in the last bits, so numbers agree to 1e-9 relative.
+  const pageLines = readFileSync(logPath, 'utf8').trim().split('\n');
+  const cliLines = readFileSync(demoCsv, 'utf8').trim().split('\n');
+  const sameLog = pageLines.length === cliLines.length && pageLines[0] === cliLines[0] && pageLines.every((line, i) => {
+    const a = line.split(',');
+    const b = cliLines[i].split(',');
+    return a.length === b.length && a.every((cell, j) => cell === b[j] || Math.abs(Number(cell) - Number(b[j])) <= 1e-9 * Math.max(1, Math.abs(Number(b[j]))));
+  });
+  assert(sameLog, 'the demo log differs from `magcomp simulate` with DEMO_ARGS: update DEMO_ARGS or DEMO in web/app.js');
+
+  // The candidate table: the CLI's ladder, in its order, with the chosen row highlighted.
+  const rows = await candidateRows(page);
+  assert(rows.map((r) => r.id).join() === demoReport.candidates.map((c) => c.id).join(), `candidates ${rows.map((r) => r.id).join(', ')}; CLI ${demoReport.candidates.map((c) => c.id).join(', ')}`);
+  const chosen = rows.filter((r) => r.verdict === 'chosen');
+  assert(chosen.length === 1 && chosen[0].highlighted && rows.filter((r) => r.highlighted).length === 1, `chosen rows: ${JSON.stringify(chosen)}`);
+  // The truth has a general A_sm (misalignment), a battery-current term and a lag: all three.
+  assert(chosen[0].id === 'full+battery_current_a+lag', `the demo chose ${chosen[0].id}, not full+battery_current_a+lag`);
+  const why = await page.textContent('[data-testid=chosen-reason]');
+  assert(why.includes(demoReport.validation.rule), `the selection rule is not shown: ${why}`);
+  assert((await page.textContent('[data-testid=chosen-model]')).includes('Validated vector error'), 'the chosen model has no validated error');
+  const header = await page.textContent('[data-testid=candidates-table] thead');
+  for (const word of ['unknowns', 'in-sample', 'validated', 'vector', '|B|', 'heading', 'verdict', 'reason']) assert(header.includes(word), `the candidate table has no ${word} column`);
+
+  // The parameters: the CLI's to 1e-9, and the truth within what the noise allows.
+  assertParamsEqualReport(await params(page), demoReport);
+  const terms = await modelTerms(page);
+  close(terms.time_lag_s, demoReport.model.time_lag_s, 1e-9, 'time lag against the CLI');
+  // The issue's criterion: the lag to 1 ms on 10 Hz data.
+  close(terms.time_lag_s, demoTruth.time_lag_s, 1e-3, 'time lag against the truth');
+  demoTruth.current_k_nt_per_a.forEach((k, i) => {
+    // 2 %: the issue's criterion for current coefficients with 20 A swings.
+    close(terms[`k[battery_current_a][${i}]`], k, 0.02 * Math.abs(k), `K battery_current_a ${i} against the truth`);
+  });
+  assert(await page.$('[data-testid=model-terms-table] td[data-param=time_lag_s] [data-se]'), 'the lag has no standard error');
+  assert((await page.textContent('[data-testid=summary-lag]')).includes('ms ±'), 'the summary does not give the lag with its standard error');
+
+  // Heading error before and after, in-sample and validated, in the summary.
+  const heading = await page.$eval('[data-testid=heading-metrics]', (el) => ({ ...el.dataset, text: el.textContent }));
+  assert(heading.text.includes('validated') && heading.text.includes('in-sample'), `heading metrics: ${heading.text}`);
+  close(Number(heading.validated), demoReport.heading.after_validated_rms_deg, 1e-9, 'validated heading error against the CLI');
+  // 5 nT of noise in a 35 000 nT horizontal field is about 0.01°; the raw heading error is degrees.
+  assert(Number(heading.validated) < 0.05 && Number(heading.before) > 1, `heading error ${heading.before}° → ${heading.validated}° validated`);
+  assert(await page.isVisible('[data-testid=plot-heading] .uplot'), 'no heading error plot');
+
+  // The crash (200 s for 5 s) is an excluded segment, listed and shaded.
+  const segments = await page.$$eval('[data-testid=excluded-segments] tr[data-start]', (trs) => trs.map((tr) => ({ start: Number(tr.dataset.start), end: Number(tr.dataset.end), samples: Number(tr.dataset.samples) })));
+  assert(segments.length === demoReport.excluded_segments.length, `${segments.length} segments listed, the CLI has ${demoReport.excluded_segments.length}`);
+  const [crashStart, crashLength] = [200, 5];
+  const crash = segments.find((s) => s.samples >= 40);
+  // Half a second: the crash's first and last samples may sit inside the robust threshold.
+  assert(crash && Math.abs(crash.start - crashStart) <= 0.5 && Math.abs(crash.end - (crashStart + crashLength)) <= 0.5, `no excluded segment for the crash: ${JSON.stringify(segments.filter((s) => s.samples > 1))}`);
+  assert(Number(await page.getAttribute('[data-testid=plot-x]', 'data-bands')) === segments.length, 'the time plot does not shade every segment');
+  const spans = await shadedSpans(page, 'plot-x', [0, 299.9]);
+  const widest = spans.reduce((a, s) => (s[1] - s[0] > a[1] - a[0] ? s : a), [0, 0]);
+  // Two seconds: a pixel column of a ~600 px plot spans half a second of this 300 s log.
+  assert(Math.abs(widest[0] - crashStart) <= 2 && Math.abs(widest[1] - (crashStart + crashLength)) <= 2, `the widest shaded span is ${widest.map((t) => t.toFixed(1)).join('–')} s, not the crash`);
+  await page.waitForSelector('[data-testid=window-plot] .uplot');
+
+  // The residual against the battery current, before and after its term.
+  await page.waitForSelector('[data-testid=regressor-plot-battery_current_a] .uplot canvas');
+  assert((await page.textContent('[data-testid=regressor-plot-battery_current_a]')).includes('before'), 'the regressor plot has no before/after legend');
+  // The truth table names the lag and the current too.
+  assert((await page.textContent('[data-testid=truth-current]')).includes('true [25, −15, 40]'), 'the truth of the current is not shown');
+
+  await page.locator('#model').screenshot({ path: path.join(shots, 'model-ladder.png') });
+  await page.locator('[data-testid=plot-x]').screenshot({ path: path.join(shots, 'excluded-shading.png') });
+  await page.locator('[data-testid=regressor-plot-battery_current_a]').screenshot({ path: path.join(shots, 'regressor-plot.png') });
+  await screenshot(page, 'model-demo-full', { fullPage: true });
+  await context.close();
+  assertNoConsoleProblemsSince(since);
+});
+
+test('model: the controls of step 4 force the model, lag, regressors and robust weights like the CLI flags', async (browser) => {
+  const since = consoleProblems.length;
+  const { demoCsv, demoReport, offsetsReport, plainReport, currentReport, yawReport } = modelFiles();
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const before = await openFile(page, demoCsv);
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), demoReport);
+  // Step 4 appears once the crate has described the file, which follows the first fit.
+  await page.waitForSelector('[data-testid=model-select]', { state: 'visible', timeout: FIT_TIMEOUT });
+  for (const id of ['model-select', 'regressor-select', 'time-lag-input', 'reference-yaw-select', 'robust-toggle', 'regressor-battery_current_a']) {
+    assert(await page.isVisible(`[data-testid=${id}]`), `no visible data-testid=${id}`);
+  }
+
+  // --model offsets: A_sm is the identity and every candidate is an offsets one.
+  await page.selectOption('[data-testid=model-select]', 'offsets');
+  await fitAgain(page);
+  assertParamsEqualReport(await params(page), offsetsReport);
+  const offsets = await params(page);
+  for (let i = 0; i < 3; i += 1) for (let j = 0; j < 3; j += 1) assert(offsets[`a_sm[${i}][${j}]`] === (i === j ? 1 : 0), `a_sm[${i}][${j}] = ${offsets[`a_sm[${i}][${j}]`]} in the offsets model`);
+  const rows = await candidateRows(page);
+  assert(rows.every((r) => r.id.startsWith('offsets')), `candidates of a forced offsets fit: ${rows.map((r) => r.id).join(', ')}`);
+  const chosen = rows.find((r) => r.verdict === 'chosen');
+  assert(chosen.id === offsetsReport.candidates.find((c) => c.verdict === 'chosen').id && chosen.id !== 'full+battery_current_a+lag', `chosen ${chosen.id}`);
+  assert((await page.textContent('[data-testid=chosen-reason]')).includes('Forced by the fit settings: model offsets'), 'the forced model is not said');
+  assert(await page.getAttribute('[data-testid=params-table]', 'data-kind') === 'offsets', 'the parameters table is not marked offsets');
+
+  // --model full --time-lag 0 --regressor none --no-robust: plain least squares of the paper.
+  await page.selectOption('[data-testid=model-select]', 'full');
+  await page.fill('[data-testid=time-lag-input]', '0');
+  await page.selectOption('[data-testid=regressor-select]', 'none');
+  await page.uncheck('[data-testid=robust-toggle]');
+  await fitAgain(page);
+  assertParamsEqualReport(await params(page), plainReport);
+  const plainTerms = await modelTerms(page);
+  assert(plainTerms.time_lag_s === 0 && !Object.keys(plainTerms).some((k) => k.startsWith('k[')), `terms of the plain fit: ${JSON.stringify(plainTerms)}`);
+  assert((await candidateRows(page)).map((r) => r.id).join() === plainReport.candidates.map((c) => c.id).join(), 'the plain fit has other candidates than the CLI');
+  assert(await page.getAttribute('[data-testid=excluded-segments]', 'data-count') === '0', 'segments were excluded with robust weights off');
+  assert((await page.textContent('[data-testid=robust-summary]')).includes('off'), 'the robust summary does not say it was off');
+  assert(!(await page.$('[data-testid=regressor-plot-battery_current_a]')), 'a regressor plot without a regressor');
+  assert((await page.textContent('[data-testid=summary-lag]')).includes('off'), 'the summary does not say the lag is off');
+
+  // --regressor battery_current_a --time-lag 0.04: the ticked regressor and a fixed lag.
+  await page.selectOption('[data-testid=model-select]', 'auto');
+  await page.fill('[data-testid=time-lag-input]', '0.04');
+  await page.selectOption('[data-testid=regressor-select]', 'chosen');
+  await page.check('[data-testid=regressor-battery_current_a]');
+  await page.check('[data-testid=robust-toggle]');
+  await fitAgain(page);
+  assertParamsEqualReport(await params(page), currentReport);
+  const terms = await modelTerms(page);
+  close(terms.time_lag_s, 0.04, 0, 'the fixed lag');
+  currentReport.model.regressors[0].coefficients_nt.forEach((k, i) => close(terms[`k[battery_current_a][${i}]`], k, 1e-9 * Math.max(1, Math.abs(k)), `K ${i} against the CLI`));
+  await page.locator('#step-fit').screenshot({ path: path.join(shots, 'model-controls.png') });
+
+  // --reference-yaw auto: the rotation is offered as a candidate (the demo has none to find).
+  await page.fill('[data-testid=time-lag-input]', 'auto');
+  await page.selectOption('[data-testid=regressor-select]', 'auto');
+  await page.selectOption('[data-testid=reference-yaw-select]', 'auto');
+  await fitAgain(page);
+  assertParamsEqualReport(await params(page), yawReport);
+  assert((await candidateRows(page)).some((r) => r.id.endsWith('+yaw')), 'no candidate with the reference rotation');
+  close((await modelTerms(page)).reference_yaw_deg, yawReport.model.reference_yaw_deg, 1e-9, 'reference rotation against the CLI');
+
+  // A lag that is not a number is refused before anything is fitted, with what to type.
+  await page.fill('[data-testid=time-lag-input]', 'soon');
+  await page.click('[data-testid=fit-button]');
+  await page.waitForFunction(() => document.querySelector('[data-testid=status]').dataset.state === 'error');
+  assert((await page.textContent('[data-testid=status]')).includes('time lag'), 'the status does not name the time lag');
+  await context.close();
+  assertNoConsoleProblemsSince(since);
+});
+
+test('model: several logs of one vehicle, opened or dropped together, fit one model with a lag each', async (browser) => {
+  const since = consoleProblems.length;
+  const { flightA, flightB, multiReport } = modelFiles();
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  let before = await fittedCount(page);
+  await page.setInputFiles('[data-testid=file-input]', [flightA, flightB]);
+  await waitFit(page, before);
+  assert(multiReport.inputs.length === 2, 'the CLI did not fit two inputs');
+  assertParamsEqualReport(await params(page), multiReport);
+  const inputs = await page.$$eval('[data-testid=inputs-table] tbody tr', (trs) => trs.map((tr) => ({ name: tr.cells[0].textContent, lag: Number(tr.querySelector('[data-param^=time_lag_s]').dataset.value) })));
+  assert(inputs.length === 2 && inputs[0].name === 'flight-a.csv' && inputs[1].name === 'flight-b.csv', `inputs: ${JSON.stringify(inputs)}`);
+  inputs.forEach((input, i) => {
+    close(input.lag, multiReport.inputs[i].time_lag_s, 1e-9, `lag of input ${i} against the CLI`);
+    // Each flight's own simulated lag (20 and 60 ms), to the issue's 1 ms.
+    close(input.lag, [0.02, 0.06][i], 1e-3, `lag of input ${i} against the truth`);
+  });
+  assert((await page.textContent('[data-testid=open-logs]')).includes('2 logs'), 'the open logs are not listed');
+  assert((await page.textContent('[data-testid=summary]')).includes('flight-b.csv'), 'the summary does not name both files');
+  // The plots show the first log, and the selector switches to the second.
+  assert(await page.isVisible('[data-testid=input-select]'), 'no selector of the log shown');
+  assert(await page.getAttribute('[data-testid=plots]', 'data-input') === '0', 'the plots do not show the first log');
+  await page.selectOption('[data-testid=input-select]', '1');
+  await page.waitForFunction(() => document.querySelector('[data-testid=plots]').dataset.input === '1' && document.querySelector('[data-testid=plot-x] .uplot'));
+  await page.locator('#results').screenshot({ path: path.join(shots, 'multi-file.png') });
+  // The compensated CSV is the shown log's, with its own lag.
+  assert((await page.textContent('[data-testid=csv-download]')).includes('flight-b.csv'), 'the CSV button does not name the log shown');
+  const [csvDownload] = await Promise.all([page.waitForEvent('download', { timeout: FIT_TIMEOUT }), page.click('[data-testid=csv-download]')]);
+  assert(csvDownload.suggestedFilename() === 'flight-b-compensated.csv', `downloaded ${csvDownload.suggestedFilename()}`);
+  const csvPath = path.join(work, 'multi-b-compensated.csv');
+  await csvDownload.saveAs(csvPath);
+  const lines = readFileSync(csvPath, 'utf8').trim().split('\n');
+  const f = lines[0].split(',').indexOf('comp_f_nt');
+  assert(lines.length === 1201 && f > 0, `${lines.length - 1} rows of flight-b, header ${lines[0]}`);
+  // The lag takes the attitude from a neighbouring sample, so only the log's first or last sample
+  // may lack a compensated magnitude; the rest are within 100 nT (20 σ of the 5 nT noise) of the
+  // simulated 48 469 nT field.
+  const bad = lines.slice(1).filter((line) => !(Math.abs(Number(line.split(',')[f]) - 48_469.4) < 100));
+  assert(bad.length <= 1, `${bad.length} compensated magnitudes are not near the field, e.g. ${bad[0]}`);
+
+  // Dropping both files does the same.
+  before = await fittedCount(page);
+  await page.evaluate((files) => {
+    const transfer = new DataTransfer();
+    for (const { text, name } of files) transfer.items.add(new File([text], name, { type: 'text/csv' }));
+    const zone = document.querySelector('[data-testid=drop-zone]');
+    zone.dispatchEvent(new DragEvent('drop', { dataTransfer: transfer, bubbles: true, cancelable: true }));
+  }, [flightA, flightB].map((file) => ({ text: readFileSync(file, 'utf8'), name: path.basename(file) })));
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), multiReport);
+  assert((await page.$$('[data-testid=inputs-table] tbody tr')).length === 2, 'the dropped files are not two inputs');
+  await context.close();
+  assertNoConsoleProblemsSince(since);
+});
+
 test('no page wrote an error or warning to the console', async () => {
   assert(consoleProblems.length === 0, `console:\n  ${consoleProblems.join('\n  ')}`);
 });
@@ -615,19 +1090,33 @@ async function main() {
   let passed = 0;
   let failed = 0;
   let skipped = 0;
+  const flaky = [];
+  // CI runs with CI=true and has ../shared: a test that cannot run there is a failure, not a skip.
+  const inCi = !['', '0', 'false'].includes((process.env.CI || '').trim());
   for (const { name, fn } of selected) {
     const started = Date.now();
-    // A browser test on a loaded two-core machine can lose a race it should not; one retry is
-    // allowed, and a test that needed it is reported as flaky with its first failure.
+    // A test that fails is run once more, for the diagnosis only: one that then passes is
+    // FLAKY, printed with its first failure, and counts as failed, because a race a loaded
+    // machine can lose is a bug of the page or of the test.
     let firstFailure = null;
     for (let attempt = 1; attempt <= 2; attempt += 1) {
       try {
         await fn(browser);
-        passed += 1;
-        if (firstFailure) console.log(`ok   ${name} (${Date.now() - started} ms) FLAKY, passed on the second attempt; first failure:\n     ${firstFailure.split('\n').join('\n     ')}`);
-        else console.log(`ok   ${name} (${Date.now() - started} ms)`);
+        if (firstFailure) {
+          failed += 1;
+          flaky.push(name);
+          console.log(`FLAKY ${name} (${Date.now() - started} ms): failed, then passed on the second attempt; first failure:\n     ${firstFailure.split('\n').join('\n     ')}`);
+        } else {
+          passed += 1;
+          console.log(`ok   ${name} (${Date.now() - started} ms)`);
+        }
         break;
       } catch (error) {
+        if (error instanceof Skip && inCi) {
+          failed += 1;
+          console.log(`FAIL ${name}: skipped under CI, where it must run: ${error.message}`);
+          break;
+        }
         if (error instanceof Skip) {
           skipped += 1;
           console.log(`skip ${name}: ${error.message}`);
@@ -649,6 +1138,7 @@ async function main() {
   server.server.closeAllConnections();
   server.server.close();
   rmSync(work, { recursive: true, force: true });
+  if (flaky.length) console.log(`FLAKY (counted as failed): ${flaky.join('; ')}`);
   console.log(`${passed} passed, ${failed} failed${skipped ? `, ${skipped} skipped` : ''}`);
   process.exit(failed ? 1 : 0);
 }

@@ -14,17 +14,20 @@
 //! [`ReadOptions`].
 //!
 //! Submodules:
-//! - [`delimited`]: CSV, TSV, semicolon- and whitespace-separated text; dialect sniffing, a fast
-//!   numeric row parser, the canonical CSV of the core issue.
+//! - [`delimited`]: CSV, TSV, semicolon- and whitespace-separated text and Geosoft XYZ survey
+//!   exports; dialect sniffing, tokenising, an exact fast number parser, the row parser, the
+//!   canonical CSV of the core issue.
 //! - [`mapping`]: guessing which column plays which role from header names and values.
 //! - [`units`]: magnetometer, angle and time units; ISO 8601 date-times.
 //! - [`frames`]: the attitude conventions accepted at the edge (paper eq. 1 ENU, aerospace NED,
 //!   Hamilton quaternions).
 //! - [`align`]: putting attitude, position and regressors on the magnetometer time stamps
 //!   (slerp, unwrapped angles, gap cutting, windows).
-//! - [`ulog`]: PX4 ULog through the `px4-ulog` crate.
-//! - [`dataflash`]: ArduPilot DataFlash `.bin` through the `ardupilot-binlog` crate, with the
-//!   FMTU multipliers applied here and the onboard calibration undone.
+//! - [`ulog`]: PX4 ULog through the `px4-ulog` crate, with our own framing walk
+//!   (resynchronisation, appended data) and the regressor topics.
+//! - [`dataflash`]: ArduPilot DataFlash `.bin`: our own framing (resynchronisation), payloads
+//!   decoded by the `ardupilot-binlog` crate, FMTU multipliers and the units of old logs applied
+//!   here, the onboard calibration undone, the regressor messages.
 //! - [`inspect`](mod@inspect): the file summary behind `magcomp inspect`.
 //!
 //! References: PX4 ULog file format (docs.px4.io, "ULog File Format"); ArduPilot DataFlash log
@@ -52,6 +55,12 @@ pub use inspect::Inspection;
 pub use crate::geodetic::Geodetic;
 
 /// An extra interference regressor sampled at the magnetometer times (battery current, throttle).
+///
+/// `battery_current_a` (A) and `throttle` (0–1) are the primary ones: samples in their gaps are
+/// dropped from the log. Any other regressor (`bat2_current_a`, `rcou_c3_us`,
+/// `actuator_output_5`, `esc1_current_a`, `thrust_z`, …) is NaN at the samples that fall in a
+/// gap of its stream. The binary readers' tables of names and units are in
+/// `log::dataflash::streams` and `log::ulog::streams`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Regressor {
     /// A name with its unit, for example `battery_current_a`.
@@ -193,7 +202,8 @@ pub struct ReadOptions {
     pub header: Option<bool>,
     /// Delimited text: role → column, overriding the guess. Roles: `time`, `time_utc`,
     /// `mag_x mag_y mag_z`, `alpha beta gamma`, `roll pitch yaw`, `qw qx qy qz`,
-    /// `ref_n ref_e ref_d` or `ref_e ref_n ref_u`, `lat lon height`, `current`, `throttle`.
+    /// `ref_n ref_e ref_d` or `ref_e ref_n ref_u`, `lat lon height`, `current`, `throttle`,
+    /// `year doy` or `date` (the day of each row; `time` is then the time of day).
     /// A column is a header name or a 1-based index written `#3`. The value `none` unmaps a role.
     pub columns: BTreeMap<String, String>,
     /// The magnetometer unit; guessed from names and the median |B| when absent.
