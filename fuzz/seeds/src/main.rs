@@ -419,6 +419,14 @@ fn report_seeds(corpus: &mut Corpus, csv: &str) {
     );
     corpus.put("report_model", br#"{"a_sm": [[1e308, 0, 0], [0, 1e-308, 0], [0, 0, -0.0]], "h_p": [1e300, -1e300, 5e-324]}"#);
     corpus.put("report_model", br#"{"a_sm": [[1, 2, 3], [2, 4, 6], [0, 0, 1]], "h_p": [0, 0, 0], "schema": "magcomp-report/1"}"#);
+    // The exported parameter files of this report, for the parameter-file reader.
+    for firmware in [magcomp::log::Firmware::ArduPilot, magcomp::log::Firmware::Px4] {
+        if let Ok(out) = magcomp::firmware::export(&report, firmware, None, None) {
+            corpus.put("params", out.value.text.as_bytes());
+        }
+    }
+    corpus.put("params", b"COMPASS_OFS_X 1e38\nCOMPASS_DIA_X,0\nCOMPASS_DIA_Y,0\nCOMPASS_DIA_Z,0\nCOMPASS_SCALE,-1\n");
+    corpus.put("params", b"1\t1\tCAL_MAG0_XOFF\tnan\t9\n1\t1\tCAL_MAG0_ROT\t100\t6\n1\t1\tCAL_MAG0_XSCALE\t0\t9\n");
 }
 
 fn main() {
