@@ -12,6 +12,9 @@ import {
   renderParams, renderCompare, renderSummary, renderDiagnostics, renderDecomposition, renderTruth,
   renderModel, chosenCandidate, drawWindowPlot, drawPlots,
 } from './results.js';
+import {
+  FIRMWARES, buildCompassChoice, compassArgument, compassProblem, logFirmware, renderLoss, renderCalibrationCompare,
+} from './firmware.js';
 
 const query = new URLSearchParams(location.search);
 const embedded = query.has('embed') && query.get('embed') !== '0';
@@ -112,6 +115,8 @@ const state = {
   outcome: null,
   request: null,
   fitStale: false,
+  exports: new Map(), // `${firmware}:${compass choice}` → the crate's export of the shown fit (a promise)
+  shownExport: null, // the firmware whose export is shown
 };
 let logCounter = 0;
 
@@ -123,7 +128,11 @@ const buttons = {
   csv: $('#csv-download'),
   logDownload: $('#log-download'),
   apply: $('#apply-button'),
+  ardupilot: $('#export-ardupilot'),
+  px4: $('#export-px4'),
 };
+const compassSelect = $('#export-compass');
+buildCompassChoice(compassSelect);
 
 function updateButtons() {
   const busy = busyCount > 0;
@@ -132,6 +141,11 @@ function updateButtons() {
   buttons.demo.disabled = busy;
   buttons.report.disabled = busy || !state.outcome;
   buttons.csv.disabled = busy || !state.outcome;
+  for (const firmware of Object.keys(FIRMWARES)) {
+    const problem = compassProblem(firmware, compassSelect.value);
+    buttons[firmware].disabled = busy || !state.outcome || Boolean(problem);
+    buttons[firmware].title = problem || '';
+  }
   buttons.apply.disabled = busy || !($('#apply-model').files.length && $('#apply-log').files.length);
   buttons.fit.textContent = state.fitStale && state.outcome ? 'Fit again' : 'Fit';
   const shown = state.logs.length > 1 && state.logs[state.shownInput];
@@ -478,6 +492,9 @@ async function runFit({ note = '' } = {}) {
   if (state.log !== log) return;
   state.outcome = outcome;
   state.request = request;
+  state.exports = new Map();
+  $('#export-loss').hidden = true;
+  $('#calibration-compare').hidden = true;
   state.fitStale = false;
   state.shownInput = 0;
   if (!request.read.window_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt, { draw: false });
@@ -497,6 +514,10 @@ async function runFit({ note = '' } = {}) {
     : `vector error ${sig(report.metrics.before.vector_rms, 4)} → ${sig(report.metrics.after.vector_rms, 3)} nT RMS, heading error ${sig(report.heading.before_rms_deg, 3)}° → ${sig(report.heading.after_rms_deg, 3)}°`;
   setStatus(`Fitted ${report.samples_used} samples${what}${model}: ${scores}.${warned}${note ? ` ${note}` : ''}`, report.warnings.length ? 'warning' : 'ok');
   if (state.overviewStale) loadPreview();
+  // A log recorded with an onboard calibration gets it scored beside the new fit, and the loss
+  // of its own firmware's parameters, without a click.
+  const firmware = logFirmware(report);
+  if (firmware) exportFirmware(firmware, { save: false });
   updateButtons();
 }
 
@@ -637,6 +658,97 @@ function modelForInput(report, i) {
   const model = { ...report.model, time_lag_s: report.inputs[i].time_lag_s };
   return JSON.stringify({ a_sm: report.a_sm, h_p: report.h_p, model });
 }
+
+/**
+ * Exports the shown fit for `firmware` with the chosen compass (once per fit, firmware and
+ * compass), shows what it loses and the calibration comparison, and with `save` downloads it.
+ * The automatic export after a fit (`save: false`) leaves the status line alone.
+ */
+async function exportFirmware(firmware, { save }) {
+  const outcome = state.outcome;
+  if (!outcome) return;
+  const choice = compassSelect.value;
+  const problem = compassProblem(firmware, choice);
+  if (problem) {
+    setStatus(problem, 'warning');
+    return;
+  }
+  const key = `${firmware}:${choice}`;
+  const lossBox = $('#export-loss');
+  const name = FIRMWARES[firmware].name;
+  try {
+    // The promise is kept, so a click during the automatic export waits for it.
+    let pending = state.exports.get(key);
+    if (!pending) {
+      const log = state.logs[0] || state.log;
+      pending = work('export', {
+        log,
+        report: outcome.report_json,
+        firmware,
+        compass: compassArgument(firmware, choice),
+        request: state.request,
+      }, `Writing the ${name} parameters and measuring them on ${log.name}`, { quiet: !save });
+      state.exports.set(key, pending);
+      pending.catch(() => { if (state.exports.get(key) === pending) state.exports.delete(key); });
+    }
+    const output = await pending;
+    if (state.outcome !== outcome) return;
+    if (compassSelect.value === choice) showExport(firmware, choice, output);
+    if (save) {
+      download(output.blob, output.file_name);
+      const lost = output.loss ? ` Against the full model it loses ${sig(output.loss.vector_rms_nt, 3)} nT RMS (vector).` : '';
+      const warned = exportWarnings(output).length ? ' Read the warnings beside the buttons before loading it.' : '';
+      setStatus(`The ${name} parameters were downloaded as ${output.file_name} (${output.compass}).${lost}${warned}`, warned ? 'warning' : 'ok');
+    }
+  } catch (error) {
+    if (state.outcome !== outcome) return;
+    if (error.kind === 'cancelled') {
+      lossBox.hidden = true;
+      return;
+    }
+    $('#calibration-compare').hidden = true;
+    lossBox.hidden = false;
+    lossBox.dataset.state = 'error';
+    clear(lossBox).append(h('p', {}, `The ${name} export failed: ${error.message}`));
+    if (save) showError(error, `The ${name} export`);
+  }
+}
+
+/** An export's own warnings: those of reading the log again, which the fit showed, left out. */
+function exportWarnings(output) {
+  const text = (w) => (typeof w === 'string' ? w : w.message);
+  const shown = new Set(((state.outcome && state.outcome.warnings) || []).map(text));
+  return (output.warnings || []).filter((w) => !shown.has(text(w)));
+}
+
+/** Shows one export's loss and comparison. */
+function showExport(firmware, choice, output) {
+  const lossBox = $('#export-loss');
+  const warnings = exportWarnings(output);
+  lossBox.hidden = false;
+  delete lossBox.dataset.state;
+  lossBox.dataset.compass = choice;
+  renderLoss(lossBox, firmware, { ...output, warnings });
+  renderCalibrationCompare($('#calibration-compare'), firmware, output);
+  state.shownExport = firmware;
+}
+
+for (const firmware of Object.keys(FIRMWARES)) {
+  buttons[firmware].addEventListener('click', () => exportFirmware(firmware, { save: true }));
+}
+// The loss shown is always the chosen compass's: the one already made for it, or none yet.
+compassSelect.addEventListener('change', async () => {
+  updateButtons();
+  const firmware = state.shownExport;
+  const choice = compassSelect.value;
+  const pending = firmware && state.exports.get(`${firmware}:${choice}`);
+  $('#export-loss').hidden = true;
+  $('#calibration-compare').hidden = true;
+  if (!pending) return;
+  const outcome = state.outcome;
+  const output = await pending.catch(() => null);
+  if (output && state.outcome === outcome && compassSelect.value === choice) showExport(firmware, choice, output);
+});
 
 buttons.logDownload.addEventListener('click', () => {
   if (state.log && state.log.simulated) download(state.log.blob, state.log.name);

@@ -137,6 +137,17 @@ const operations = {
     return outcome;
   },
 
+  // The fitted model as firmware parameters. With the open log the firmware form is fitted and
+  // scored on it (the crate reads the log again with the fit's read options): a few seconds on a
+  // long flight, so it runs here like the fit.
+  async export(id, { log, report, firmware, compass, request }) {
+    const bytes = log ? await bytesOf(id, 'main', log) : undefined;
+    progress(id, 'exporting', log ? `Fitting the ${firmware === 'px4' ? 'PX4' : 'ArduPilot'} form on ${log.name}` : 'Writing the parameters');
+    const output = wasm.export_firmware(report, firmware, compass === null || compass === undefined ? undefined : compass, bytes, log ? log.name : undefined, request || {});
+    output.blob = new Blob([output.text], { type: 'text/plain' });
+    return output;
+  },
+
   async igrf(id, { request }) {
     return wasm.igrf(request || {});
   },

@@ -170,6 +170,48 @@ pub fn apply(
     to_js(&outcome)
 }
 
+/// What `export_firmware` returns: the firmware file with its loss and score rows, and the warnings.
+#[derive(Serialize)]
+struct ExportResult<'a> {
+    #[serde(flatten)]
+    output: &'a crate::firmware::ExportOutput,
+    warnings: &'a [crate::Warning],
+}
+
+/// Writes the fitted model as firmware parameters: `firmware` is `ardupilot` or `px4`,
+/// `compass` the ArduPilot compass 1–3 or the PX4 slot 0–3 (`undefined` for the log's own
+/// magnetometer). With the log's bytes the firmware form is fitted and scored on it, read with
+/// `request.read` and compared against `request.reference` (`auto`: the report's own reference).
+/// Returns `{ file_name, text, method, rung, loss, rows, …, warnings }` (see
+/// [`crate::firmware::ExportOutput`]).
+#[wasm_bindgen]
+pub fn export_firmware(
+    report_json: &str,
+    firmware: &str,
+    compass: Option<usize>,
+    log_bytes: Option<Vec<u8>>,
+    log_name: Option<String>,
+    request: JsValue,
+) -> Result<JsValue, JsValue> {
+    let request: FitRequest = from_js(request, "export")?;
+    let firmware = crate::firmware::firmware_from_name(firmware).map_err(|e| js_error(&e))?;
+    let name = log_name.unwrap_or_default();
+    let log_file = log_bytes.as_deref().map(|b| (b, name.as_str()));
+    let parsed = crate::firmware::export_bytes(
+        report_json,
+        firmware,
+        compass,
+        log_file,
+        &request.read,
+        &request.reference,
+    )
+    .map_err(|e| js_error(&e))?;
+    to_js(&ExportResult {
+        output: &parsed.value,
+        warnings: &parsed.warnings,
+    })
+}
+
 /// What `inspect` returns: the inspection and the warnings collected while making it.
 #[derive(Serialize)]
 struct InspectResult<'a> {

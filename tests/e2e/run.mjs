@@ -1069,6 +1069,116 @@ test('model: several logs of one vehicle, opened or dropped together, fit one mo
   assertNoConsoleProblemsSince(since);
 });
 
+// ---------------------------------------------------------------------------------------------
+// The firmware export: the page's .param / .params files are the CLI's for the same report.
+
+/** An ArduPilot `.param` file's `NAME,value` lines (comments skipped), as name → value text. */
+function parseArduPilotParams(text) {
+  const params = new Map();
+  for (const line of text.split('\n')) {
+    const trimmed = line.trim();
+    if (!trimmed || trimmed.startsWith('#')) continue;
+    const fields = trimmed.split(',');
+    assert(fields.length === 2 && /^[A-Z0-9_]+$/.test(fields[0]) && Number.isFinite(Number(fields[1])), `not a NAME,value line: ${line}`);
+    params.set(fields[0], fields[1]);
+  }
+  return params;
+}
+
+/** A QGroundControl `.params` file's rows `vehicle component name value type`, as name → row. */
+function parseQgcParams(text) {
+  const params = new Map();
+  for (const line of text.split('\n')) {
+    if (!line.trim() || line.startsWith('#')) continue;
+    const fields = line.split('\t');
+    assert(fields.length === 5 && /^\d+$/.test(fields[0]) && fields[1] === '1' && /^[A-Z0-9_]+$/.test(fields[2])
+      && Number.isFinite(Number(fields[3])) && ['6', '9'].includes(fields[4]), `not a QGC parameter row: ${JSON.stringify(line)}`);
+    params.set(fields[2], fields.slice(0, 2).concat(fields.slice(3)).join('\t'));
+  }
+  return params;
+}
+
+/** Clicks an export button and returns the downloaded file's name and text. */
+async function downloadExport(page, testid) {
+  const [download] = await Promise.all([page.waitForEvent('download', { timeout: FIT_TIMEOUT }), page.click(`[data-testid=${testid}]`)]);
+  const file = path.join(work, `page-${download.suggestedFilename()}`);
+  await download.saveAs(file);
+  return { name: download.suggestedFilename(), text: readFileSync(file, 'utf8') };
+}
+
+function assertSameParams(page, cli, parse, what) {
+  const [a, b] = [parse(page), parse(cli)];
+  assert(a.size > 0, `${what}: the page's file has no parameters`);
+  const differences = [...new Set([...a.keys(), ...b.keys()])].filter((k) => a.get(k) !== b.get(k)).map((k) => `${k}: page ${a.get(k)}, CLI ${b.get(k)}`);
+  assert(differences.length === 0, `${what}: the page's parameters differ from \`magcomp export\`:\n  ${differences.join('\n  ')}`);
+  assert(page === cli, `${what}: the page's file is not the CLI's text (the parameters agree, a header line differs)`);
+}
+
+test('real flights export ArduPilot and PX4 parameters equal to the CLI, with the loss and the existing calibration scored', async (browser) => {
+  const since = consoleProblems.length;
+  const flights = path.join(root, '..', 'shared', 'data', 'flights');
+  const logs = [
+    { file: path.join(flights, 'px4_190_fmuv3_esc_status.ulg'), firmware: 'px4', parse: parseQgcParams },
+    { file: path.join(flights, 'ap437_uob_auto_2023-07-06.bin'), firmware: 'ardupilot', parse: parseArduPilotParams },
+  ];
+  const missing = logs.filter((l) => !existsSync(l.file));
+  if (missing.length) throw new Skip(`no ${missing.map((l) => path.relative(root, l.file)).join(', ')} beside the project`);
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  const numbers = [];
+  for (const log of logs) {
+    const label = path.basename(log.file);
+    const before = await openFile(page, log.file);
+    await waitFit(page, before);
+    // The log's own firmware is exported without a click: its loss and the comparison appear.
+    await page.waitForSelector(`[data-testid=export-loss][data-firmware=${log.firmware}]:not([hidden])`, { timeout: FIT_TIMEOUT });
+    const [reportDownload] = await Promise.all([page.waitForEvent('download'), page.click('[data-testid=report-download]')]);
+    const reportFile = path.join(work, `page-${label}.report.json`);
+    await reportDownload.saveAs(reportFile);
+    for (const firmware of ['ardupilot', 'px4']) {
+      const parse = firmware === 'px4' ? parseQgcParams : parseArduPilotParams;
+      const got = await downloadExport(page, `export-${firmware}`);
+      assert(got.name.endsWith(firmware === 'px4' ? '-px4.params' : '-ardupilot.param'), `${label}: downloaded ${got.name}`);
+      const cli = run(['export', '--model', reportFile, '--firmware', firmware, log.file], { stdio: ['ignore', 'pipe', 'ignore'] }).toString();
+      assertSameParams(got.text, cli, parse, `${label} ${firmware}`);
+      // The loss beside the buttons is this firmware's, with all four numbers.
+      const loss = await page.$eval('[data-testid=export-loss]', (el) => ({ ...el.dataset, text: el.textContent }));
+      assert(loss.firmware === firmware && ['vectorNt', 'magnitudeNt', 'headingDeg', 'rotationDeg'].every((k) => Number.isFinite(Number(loss[k]))), `${label} ${firmware}: loss ${JSON.stringify(loss)}`);
+      assert(/residual rotation .*vector .*magnitude .*heading/.test(loss.text), `${label} ${firmware}: the loss text says ${loss.text}`);
+      // The comparison: the existing onboard calibration, the new fit and the firmware form.
+      const rows = await page.$$eval('[data-testid=calibration-compare] tr[data-kind]', (trs) => Object.fromEntries(trs.map((tr) => [tr.dataset.kind, {
+        vector: Number(tr.dataset.vectorNt), magnitude: Number(tr.dataset.magnitudeNt), heading: Number(tr.dataset.headingDeg), shown: tr.textContent,
+      }])));
+      for (const kind of ['existing', 'model', 'firmware']) {
+        assert(rows[kind] && Number.isFinite(rows[kind].vector) && Number.isFinite(rows[kind].magnitude), `${label} ${firmware}: no ${kind} row in ${JSON.stringify(rows)}`);
+      }
+      numbers.push(`${label} ${firmware}: existing ${rows.existing.vector.toFixed(1)}/${rows.existing.magnitude.toFixed(1)} nT/${rows.existing.heading.toFixed(2)}°, new ${rows.model.vector.toFixed(1)}/${rows.model.magnitude.toFixed(1)}/${rows.model.heading.toFixed(2)}°, firmware ${rows.firmware.vector.toFixed(1)}/${rows.firmware.magnitude.toFixed(1)}/${rows.firmware.heading.toFixed(2)}°; loss ${Number(loss.vectorNt).toFixed(2)}/${Number(loss.magnitudeNt).toFixed(2)} nT/${Number(loss.headingDeg).toFixed(3)}°, rotation ${Number(loss.rotationDeg).toFixed(3)}°`);
+    }
+    // The log's firmware for the log's magnetometer writes its slot; another compass another one.
+    await page.selectOption('[data-testid=export-compass]', '2');
+    const other = await downloadExport(page, `export-${log.firmware}`);
+    const otherCli = run(['export', '--model', reportFile, '--firmware', log.firmware, '--compass', log.firmware === 'px4' ? '1' : '2', log.file], { stdio: ['ignore', 'pipe', 'ignore'] }).toString();
+    assertSameParams(other.text, otherCli, log.parse, `${label} ${log.firmware}, second compass`);
+    const secondParam = log.firmware === 'px4' ? 'CAL_MAG1_XOFF' : 'COMPASS_OFS2_X';
+    assert(log.parse(other.text).has(secondParam), `${label}: the second compass's file has no ${secondParam}`);
+    assert(await page.$eval('[data-testid=export-loss]', (el) => el.dataset.compass) === '2', `${label}: the loss shown is not the second compass's`);
+    // Back to the log's own compass: its export, made before, is shown again.
+    await page.selectOption('[data-testid=export-compass]', 'auto');
+    await page.waitForSelector(`[data-testid=export-loss][data-compass=auto][data-firmware=${log.firmware}]:not([hidden])`, { timeout: 5000 });
+    if (log.firmware === 'ardupilot') {
+      await page.selectOption('[data-testid=export-compass]', '4');
+      assert(await page.$eval('[data-testid=export-ardupilot]', (b) => b.disabled) && !await page.$eval('[data-testid=export-px4]', (b) => b.disabled), 'a fourth compass does not disable only ArduPilot');
+      await page.selectOption('[data-testid=export-compass]', 'auto');
+    }
+    await page.locator('#export-title').scrollIntoViewIfNeeded();
+    await page.locator('section:has(#export-title)').screenshot({ path: path.join(shots, `export-${log.firmware}.png`) });
+  }
+  console.log(`     ${numbers.join('\n     ')}`);
+  await context.close();
+  assertNoConsoleProblemsSince(since);
+});
+
 test('no page wrote an error or warning to the console', async () => {
   assert(consoleProblems.length === 0, `console:\n  ${consoleProblems.join('\n  ')}`);
 });

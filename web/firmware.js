@@ -1,0 +1,133 @@
+// The firmware export on the page: the compass choice, what the ArduPilot or PX4 parameters lose
+// against the full model, and the onboard calibration scored beside the new fit.
+//
+// Every number comes from the crate (`firmware::export::export_bytes`, through the worker's
+// `export` operation); this module only draws them. An export is made for one fit, one firmware
+// and one compass; the page keeps the results of the current fit so that a download after the
+// automatic export of the log's own firmware needs no second computation.
+
+import { h, clear, fixed, warningList } from './ui.js';
+
+export const FIRMWARES = {
+  ardupilot: { name: 'ArduPilot', file: '.param' },
+  px4: { name: 'PX4', file: '.params' },
+};
+
+/**
+ * The compass choice: `auto` (the one the log's magnetometer is) or the n-th compass, which is
+ * ArduPilot compass n (`COMPASS_`, `COMPASS_*2`, `COMPASS_*3`) and PX4 calibration slot n − 1
+ * (`CAL_MAG0_` …); PX4 has a fourth slot that ArduPilot does not.
+ */
+export const COMPASS_CHOICES = [
+  { value: 'auto', label: 'the log’s magnetometer' },
+  { value: '1', label: 'first: ArduPilot compass 1 (COMPASS_OFS_*), PX4 slot 0 (CAL_MAG0_*)' },
+  { value: '2', label: 'second: ArduPilot compass 2 (COMPASS_OFS2_*), PX4 slot 1 (CAL_MAG1_*)' },
+  { value: '3', label: 'third: ArduPilot compass 3 (COMPASS_OFS3_*), PX4 slot 2 (CAL_MAG2_*)' },
+  { value: '4', label: 'fourth: PX4 slot 3 (CAL_MAG3_*) only' },
+];
+
+/** The crate's `compass` argument for a choice: ArduPilot 1–3, PX4 slot 0–3, or `null`. */
+export function compassArgument(firmware, choice) {
+  if (choice === 'auto') return null;
+  const n = Number(choice);
+  return firmware === 'px4' ? n - 1 : n;
+}
+
+/** Why a firmware cannot take a compass choice, or `null` when it can. */
+export function compassProblem(firmware, choice) {
+  if (firmware === 'ardupilot' && choice === '4') return 'ArduPilot calibrates three compasses; choose the first, second or third for ArduPilot.';
+  return null;
+}
+
+/** The firmware of the onboard calibration the fitted log carries (`ardupilot`, `px4`), if any. */
+export function logFirmware(report) {
+  const inputs = (report && report.inputs) || [];
+  const onboard = (inputs[0] && inputs[0].onboard_calibration) || (report && report.input && report.input.onboard_calibration);
+  if (!onboard || !onboard.firmware) return null;
+  const name = String(onboard.firmware).toLowerCase().replace(/[^a-z0-9]/g, '');
+  return name in FIRMWARES ? name : null;
+}
+
+function degrees(value, digits = 3) {
+  return value === null || value === undefined ? '–' : `${fixed(value, digits)}°`;
+}
+
+function ntValue(value, digits = 1) {
+  return value === null || value === undefined ? '–' : `${fixed(value, digits)} nT`;
+}
+
+const METHODS = {
+  exact: 'exact: the model fits the firmware’s form, so the parameters reproduce it to float32',
+  refit: 'fitted on the log: the best form the firmware can hold (symmetric at most, one regressor, no lag)',
+  projection: 'projected from the model',
+};
+
+/** Describes one export: what was written, what it loses, and the warnings about limits. */
+export function renderLoss(container, firmware, output) {
+  clear(container);
+  const loss = output.loss;
+  container.dataset.firmware = firmware;
+  container.dataset.method = output.method;
+  container.dataset.rotationDeg = String(output.residual_rotation_deg);
+  if (loss) {
+    container.dataset.vectorNt = String(loss.vector_rms_nt);
+    container.dataset.magnitudeNt = String(loss.magnitude_rms_nt);
+    container.dataset.headingDeg = String(loss.heading_rms_deg);
+  } else {
+    for (const key of ['vectorNt', 'magnitudeNt', 'headingDeg']) delete container.dataset[key];
+  }
+  const what = `${FIRMWARES[firmware].name}, ${output.compass}: ${output.rung} form${output.regressor ? ` with ${output.regressor}` : ''}, ${METHODS[output.method] || output.method}.`;
+  container.append(h('p', {}, h('strong', {}, 'Written: '), what, ' ', h('code', {}, output.file_name)));
+  container.append(h('p', { 'data-testid': 'export-loss-numbers' },
+    h('strong', {}, 'Lost against the full model: '),
+    loss
+      ? `residual rotation ${degrees(output.residual_rotation_deg)}; vector ${ntValue(loss.vector_rms_nt, 2)}, magnitude ${ntValue(loss.magnitude_rms_nt, 2)}, heading ${degrees(loss.heading_rms_deg)} RMS over ${loss.samples} samples of the log.`
+      : `residual rotation ${degrees(output.residual_rotation_deg)} (no log to measure the rest on).`));
+  if (output.not_representable && output.not_representable.length) {
+    container.append(h('p', { class: 'hint' }, 'What the firmware cannot hold:'), h('ul', { class: 'dropped' }, output.not_representable.map((d) => h('li', {}, d))));
+  }
+  if (output.orientation_check && output.orientation_check.verdict) {
+    container.append(h('p', { class: 'hint' }, `Orientation check: ${output.orientation_check.verdict}`));
+  }
+  const list = warningList(output.warnings);
+  if (list) container.append(h('div', { class: 'warnings', 'data-testid': 'export-warnings' }, list));
+}
+
+const ROW_LABELS = {
+  raw: 'raw magnetometer',
+  existing: 'existing onboard calibration',
+  model: 'new fit (full model)',
+  firmware: 'firmware form (the exported parameters)',
+};
+
+/** The score rows of an export as the comparison table: raw, existing, new fit, firmware form. */
+export function renderCalibrationCompare(container, firmware, output) {
+  clear(container);
+  const rows = output.rows || [];
+  container.hidden = rows.length === 0;
+  if (!rows.length) return;
+  const existing = rows.some((r) => r.kind === 'existing');
+  container.dataset.firmware = firmware;
+  container.append(
+    h('p', { class: 'hint' }, existing
+      ? `The calibration the log was recorded with, the new fit and the ${FIRMWARES[firmware].name} parameters, each applied to the raw log and compared with the reference (RMS; heading in degrees).`
+      : `The new fit and the ${FIRMWARES[firmware].name} parameters against the reference (RMS; heading in degrees). The log carries no onboard calibration to compare with.`,
+    ' The firmware form is scored as the autopilot runs it: at the magnetometer’s time stamp and against the unrotated reference; what the model’s time lag or reference rotation gains is the difference between the last two rows (the loss above compares the two corrected fields sample by sample).'),
+    h('div', { class: 'table-wrap' }, h('table', { 'data-testid': 'calibration-table' },
+      h('thead', {}, h('tr', {}, h('th', { scope: 'col' }, ''), h('th', { scope: 'col' }, 'vector'), h('th', { scope: 'col' }, '|B|'), h('th', { scope: 'col' }, 'heading'))),
+      h('tbody', {}, rows.map((r) => h('tr', {
+        class: r.kind,
+        dataset: { kind: r.kind, vectorNt: String(r.vector_rms_nt), magnitudeNt: String(r.magnitude_rms_nt), headingDeg: String(r.heading_rms_deg), samples: String(r.samples) },
+      },
+      h('th', { scope: 'row', title: r.label }, ROW_LABELS[r.kind] || r.label),
+      h('td', {}, ntValue(r.vector_rms_nt)),
+      h('td', {}, ntValue(r.magnitude_rms_nt)),
+      h('td', {}, degrees(r.heading_rms_deg, 2))))))));
+}
+
+/** Fills the compass choice once. */
+export function buildCompassChoice(select) {
+  if (select.options.length) return;
+  for (const { value, label } of COMPASS_CHOICES) select.append(h('option', { value }, label));
+  select.value = 'auto';
+}
