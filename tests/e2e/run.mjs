@@ -1131,6 +1131,14 @@ test('real flights export ArduPilot and PX4 parameters equal to the CLI, with th
     const label = path.basename(log.file);
     const before = await openFile(page, log.file);
     await waitFit(page, before);
+    // The export runs in the worker: the main thread only draws two small tables meanwhile.
+    await page.evaluate(() => {
+      window.__longestTaskMs = 0;
+      window.__exportStarted = performance.now();
+      new PerformanceObserver((list) => {
+        for (const entry of list.getEntries()) window.__longestTaskMs = Math.max(window.__longestTaskMs, entry.duration);
+      }).observe({ type: 'longtask' });
+    });
     // The log's own firmware is exported without a click: its loss and the comparison appear.
     await page.waitForSelector(`[data-testid=export-loss][data-firmware=${log.firmware}]:not([hidden])`, { timeout: FIT_TIMEOUT });
     const [reportDownload] = await Promise.all([page.waitForEvent('download'), page.click('[data-testid=report-download]')]);
@@ -1171,6 +1179,11 @@ test('real flights export ArduPilot and PX4 parameters equal to the CLI, with th
       assert(await page.$eval('[data-testid=export-ardupilot]', (b) => b.disabled) && !await page.$eval('[data-testid=export-px4]', (b) => b.disabled), 'a fourth compass does not disable only ArduPilot');
       await page.selectOption('[data-testid=export-compass]', 'auto');
     }
+    const { longest, elapsed } = await page.evaluate(() => ({ longest: window.__longestTaskMs, elapsed: performance.now() - window.__exportStarted }));
+    // 200 ms: four times the 50 ms a long task starts at, room for a loaded 2-core machine, and
+    // well under the time of the export itself (a refit and scoring of the whole log).
+    assert(longest < 200, `${label}: a ${longest.toFixed(0)} ms task blocked the page during the exports (${elapsed.toFixed(0)} ms in all)`);
+    numbers.push(`${label}: exports took ${elapsed.toFixed(0)} ms, longest main-thread task ${longest.toFixed(0)} ms`);
     await page.locator('#export-title').scrollIntoViewIfNeeded();
     await page.locator('section:has(#export-title)').screenshot({ path: path.join(shots, `export-${log.firmware}.png`) });
   }
