@@ -155,14 +155,18 @@ fn fit_reports_progress_and_preview_covers_the_whole_log() {
     let record: js_sys::Function = record.bind0(&stages);
     wasm::fit(&csv, "sim.csv", js("{}"), Some(record)).expect("fit succeeds");
     let seen: Value = serde_wasm_bindgen::from_value(stages.into()).unwrap();
-    let names: Vec<&str> = seen
+    let mut names: Vec<&str> = seen
         .as_array()
         .unwrap()
         .iter()
         .map(|s| s[0].as_str().unwrap())
         .collect();
+    // The fit reports `fitting` once per candidate; the stages come in this order.
+    names.dedup();
     assert_eq!(names, ["reading", "reference", "fitting", "done"]);
-    assert_eq!(seen[3][1], 1.0);
+    let last = seen.as_array().unwrap().last().unwrap();
+    assert_eq!(last[0], "done");
+    assert_eq!(last[1], 1.0);
 
     // A progress callback that throws does not break the fit.
     let throwing = js_sys::Function::new_with_args("", "throw new Error('ignored')");
@@ -308,10 +312,13 @@ fn errors_arrive_as_js_errors_with_the_crate_message() {
         serde_json::to_value(native.kind).unwrap().as_str().unwrap()
     );
 
-    // Yaw-only motion is refused for lack of excitation, with the crate's explanation.
+    // The full model forced on yaw-only motion is refused for lack of excitation, with the
+    // crate's explanation (unforced, the page gets the offsets the motion determines).
     let (_, yaw) = simulated(r#"{"trajectory": "yaw_only", "samples": 400}"#);
-    let native = pipeline::fit_bytes(&yaw, "yaw.csv", &Default::default()).unwrap_err();
-    let (message, kind) = error_of(wasm::fit(&yaw, "yaw.csv", js("{}"), None));
+    let forced = r#"{"fit": {"model": "full"}}"#;
+    let request: pipeline::FitRequest = serde_json::from_str(forced).unwrap();
+    let native = pipeline::fit_bytes(&yaw, "yaw.csv", &request).unwrap_err();
+    let (message, kind) = error_of(wasm::fit(&yaw, "yaw.csv", js(forced), None));
     assert_eq!(message, native.message);
     assert_eq!(kind, "insufficient_excitation");
 
@@ -343,4 +350,80 @@ fn errors_arrive_as_js_errors_with_the_crate_message() {
         message.starts_with("the IGRF options are not valid"),
         "{message}"
     );
+}
+
+#[wasm_bindgen_test]
+fn export_writes_the_native_file_with_its_loss_and_rows() {
+    let (_, csv) = simulated(r#"{"samples": 600, "seed": 11}"#);
+    let fit = value(wasm::fit(&csv, "sim.csv", js("{}"), None).unwrap());
+    let report = fit["report_json"].as_str().unwrap();
+    let request = js("{}");
+    let out = value(
+        wasm::export_firmware(
+            report,
+            "ardupilot",
+            None,
+            Some(csv.clone()),
+            Some("sim.csv".into()),
+            request,
+        )
+        .expect("export succeeds"),
+    );
+    // The same file and numbers as the native call the CLI makes.
+    let native = magcomp::firmware::export_bytes(
+        report,
+        magcomp::log::Firmware::ArduPilot,
+        None,
+        Some((&csv, "sim.csv")),
+        &Default::default(),
+        &Default::default(),
+    )
+    .unwrap();
+    assert_eq!(out["text"], native.value.text.as_str());
+    assert_eq!(out["file_name"], native.value.file_name.as_str());
+    assert!(out["text"].as_str().unwrap().contains("COMPASS_OFS_X,"));
+    assert_eq!(
+        out["rows"],
+        serde_json::to_value(&native.value.rows).unwrap()
+    );
+    assert!(out["rows"]
+        .as_array()
+        .is_some_and(|r| r.iter().any(|row| row["kind"] == "firmware")));
+    assert!(out["warnings"].is_array());
+    assert!(
+        out.get("loss").is_some(),
+        "the loss is a field (null when exact)"
+    );
+
+    // PX4 with a chosen slot, and without the log: no rows, the file still written.
+    let px4 = value(
+        wasm::export_firmware(report, "px4", Some(2), None, None, JsValue::UNDEFINED).unwrap(),
+    );
+    let text = px4["text"].as_str().unwrap();
+    assert!(text.contains("\tCAL_MAG2_XOFF\t"), "{text}");
+    assert_eq!(px4["rows"].as_array().map(Vec::len), Some(0));
+    assert!(px4["loss"].is_null());
+}
+
+#[wasm_bindgen_test]
+fn export_refusals_arrive_with_their_kind() {
+    let (message, kind) = error_of(wasm::export_firmware(
+        r#"{"a_sm": [[1,0,0],[0,1,0],[0,0,1]], "h_p": [0,0,0]}"#,
+        "betaflight",
+        None,
+        None,
+        None,
+        JsValue::UNDEFINED,
+    ));
+    assert_eq!(kind, "invalid_input");
+    assert!(message.contains("ardupilot or px4"), "{message}");
+    let (message, _) = error_of(wasm::export_firmware(
+        r#"{"a_sm": [[1,0,0],[0,1,0],[0,0,1]], "h_p": [0,0,0]}"#,
+        "ardupilot",
+        Some(0),
+        None,
+        None,
+        JsValue::UNDEFINED,
+    ));
+    assert!(message.contains("1 to 3"), "{message}");
 }
