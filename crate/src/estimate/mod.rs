@@ -701,14 +701,14 @@ fn refusal(all: &[(usize, Solved, Candidate)]) -> Error {
                 ErrorKind::Singular
             };
             let what = if all.iter().all(|(_, _, x)| x.rung == c.rung) {
-                format!("the {} model", c.rung.name())
+                format!("the {} model cannot", c.rung.name())
             } else {
-                "not even the offsets".to_string()
+                "not even the offsets can".to_string()
             };
             Error::new(
                 kind,
                 format!(
-                    "{what} can be determined from these data ({}): {}",
+                    "{what} be determined from these data ({}): {}",
                     c.id, c.reason
                 ),
             )
