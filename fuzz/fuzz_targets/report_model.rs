@@ -12,6 +12,9 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     if let Ok(model) = magcomp::report::model_from_json(text) {
-        let _ = model.body(&Vector3::new(25529.5, 36591.5, -16208.6));
+        // One value per regressor the model names, as a bound log would supply them.
+        let regressors = vec![1.0; model.regressors.len()];
+        let _ = model.body(&Vector3::new(25529.5, 36591.5, -16208.6), &regressors);
+        let _ = model.rotate_reference(&Vector3::new(20000.0, 1000.0, 40000.0));
     }
 });
