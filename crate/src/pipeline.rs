@@ -578,6 +578,20 @@ fn assemble_report(
                 regressors: l.log.regressors.iter().map(|r| r.name.clone()).collect(),
             })
             .collect(),
+        calibration_scores: {
+            let model = model_for_input(est, 0);
+            crate::firmware::score::score_rows(
+                &first.log,
+                &first.field,
+                &|_| true,
+                &model,
+                None,
+                first.log.onboard_calibration.as_ref(),
+            )
+            .ok()
+            .and_then(|rows| serde_json::to_value(rows).ok())
+            .unwrap_or(serde_json::Value::Null)
+        },
         options: OptionsJson {
             attitude_sigma_deg: options.fit.attitude_sigma_rad.to_degrees(),
             model: settings.model.clone().unwrap_or_else(|| "auto".into()),

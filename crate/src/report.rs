@@ -385,6 +385,12 @@ pub struct Report {
     pub input: InputJson,
     /// Every input (several logs of one vehicle share one model).
     pub inputs: Vec<InputRecord>,
+    /// The first input scored three ways on the same samples, with the same metrics: `raw`, the
+    /// calibration the log was recorded with (`existing`, when the reader found one) and the
+    /// fitted `model`; each {`kind`, `label`, `vector_rms_nt`, `magnitude_rms_nt`,
+    /// `heading_rms_deg`, `samples`}. `magcomp export` adds the firmware form.
+    #[serde(default)]
+    pub calibration_scores: serde_json::Value,
     pub options: OptionsJson,
 }
 

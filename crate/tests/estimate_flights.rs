@@ -92,3 +92,22 @@ fn every_sample_log_gets_a_model_or_a_real_refusal() {
         }
     }
 }
+
+#[test]
+fn the_recorded_calibration_is_scored_beside_the_new_fit() {
+    let Some(outcome) = fit("flights/px4_190_fmuv3_esc_status.ulg") else {
+        return;
+    };
+    let r = outcome.unwrap().report;
+    let rows = r.calibration_scores.as_array().expect("score rows");
+    let get = |kind: &str| {
+        rows.iter()
+            .find(|row| row["kind"] == kind)
+            .and_then(|row| row["vector_rms_nt"].as_f64())
+            .unwrap_or_else(|| panic!("no {kind} row in {rows:?}"))
+    };
+    // The three rows score the same samples; the new fit beats what the vehicle flew with,
+    // which in turn beats the raw sensor.
+    let (raw, existing, model) = (get("raw"), get("existing"), get("model"));
+    assert!(model < existing && existing < raw, "{raw} {existing} {model}");
+}

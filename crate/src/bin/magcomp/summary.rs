@@ -211,6 +211,25 @@ pub fn summary(r: &Report) -> String {
             );
         }
     }
+    if let Some(rows) = r.calibration_scores.as_array() {
+        if rows.iter().any(|row| row["kind"] == "existing") {
+            let _ = writeln!(
+                s,
+                "\nthe log's own calibration against the new fit (all samples)   vector RMS   magnitude RMS (nT)   heading RMS (°)"
+            );
+            for row in rows {
+                let v = |k: &str| row[k].as_f64().unwrap_or(f64::NAN);
+                let _ = writeln!(
+                    s,
+                    "  {:<60} {:>10.2}   {:>10.2}           {:>8.3}",
+                    row["label"].as_str().unwrap_or(""),
+                    v("vector_rms_nt"),
+                    v("magnitude_rms_nt"),
+                    v("heading_rms_deg")
+                );
+            }
+        }
+    }
     if !r.excluded_segments.is_empty() {
         let _ = writeln!(
             s,
