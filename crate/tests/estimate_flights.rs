@@ -109,5 +109,8 @@ fn the_recorded_calibration_is_scored_beside_the_new_fit() {
     // The three rows score the same samples; the new fit beats what the vehicle flew with,
     // which in turn beats the raw sensor.
     let (raw, existing, model) = (get("raw"), get("existing"), get("model"));
-    assert!(model < existing && existing < raw, "{raw} {existing} {model}");
+    assert!(
+        model < existing && existing < raw,
+        "{raw} {existing} {model}"
+    );
 }
