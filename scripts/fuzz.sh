@@ -88,7 +88,7 @@ for target in "${targets[@]}"; do
   done
 done
 
-open_findings=$(find fuzz/regressions/open -type f 2>/dev/null | sort)
+open_findings=$(find fuzz/regressions/open -type f 2>/dev/null | sort || true)
 if [ -n "$open_findings" ]; then
   log "known open findings, not replayed (fuzz/regressions/README.md):"
   printf '  %s\n' $open_findings >&2
@@ -96,7 +96,7 @@ fi
 
 summary=()
 for target in "${targets[@]}"; do
-  before=$(find "fuzz/artifacts/$target" -type f | sort)
+  before=$(find "fuzz/artifacts/$target" -type f 2>/dev/null | sort || true)
   log "fuzzing $target for ${SECONDS_PER_TARGET} s"
   fuzz run -a -s "$SANITIZER" "$target" "fuzz/corpus/$target" -- \
     -max_total_time="$SECONDS_PER_TARGET" -max_len="$MAX_LEN" -timeout="$TIMEOUT_S" \
@@ -111,7 +111,7 @@ for target in "${targets[@]}"; do
   rate=$([ -n "$execs" ] && [ "${elapsed:-0}" -gt 0 ] && echo $((execs / elapsed)) || echo "?")
   cov=$(sed -nE 's/.* cov: ([0-9]+).*/\1/p' <<<"$stats")
   counts=$(sed -nE 's/.*oom\/timeout\/crash: ([0-9]+\/[0-9]+\/[0-9]+).*/\1/p' <<<"$stats")
-  after=$(find "fuzz/artifacts/$target" -type f | sort)
+  after=$(find "fuzz/artifacts/$target" -type f 2>/dev/null | sort || true)
   new=$(comm -13 <(printf '%s\n' "$before") <(printf '%s\n' "$after") | sed '/^$/d')
   findings=$(printf '%s' "$new" | grep -c . || true)
   if [ -z "$stats" ]; then
