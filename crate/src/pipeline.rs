@@ -943,17 +943,29 @@ pub fn bench_fit(samples: usize, repeats: usize, now_ms: &dyn Fn() -> f64) -> Re
         ..Scenario::default()
     });
     let reference = fit::Reference::Constant(sim.scenario.reference_ned_nt);
-    let mut best_ms = f64::INFINITY;
-    for _ in 0..repeats.max(1) {
-        let t0 = now_ms();
-        let f = fit::fit(
+    best_of(samples, repeats, now_ms, || {
+        fit::fit(
             &sim.log.mag_body_nt,
             &sim.log.q_ned_from_body,
             reference,
             &FitOptions::default(),
-        )?;
+        )
+    })
+}
+
+/// The fastest of `repeats` runs of `work`, timed with the caller's clock.
+fn best_of<T>(
+    samples: usize,
+    repeats: usize,
+    now_ms: &dyn Fn() -> f64,
+    mut work: impl FnMut() -> Result<T>,
+) -> Result<BenchFit> {
+    let mut best_ms = f64::INFINITY;
+    for _ in 0..repeats.max(1) {
+        let t0 = now_ms();
+        let out = work()?;
         let elapsed = now_ms() - t0;
-        std::hint::black_box(f);
+        std::hint::black_box(out);
         best_ms = best_ms.min(elapsed);
     }
     Ok(BenchFit {
@@ -988,19 +1000,8 @@ pub fn bench_estimate(
         reference: fit::Reference::Constant(sim.scenario.reference_ned_nt),
         name: "bench",
     };
-    let mut best_ms = f64::INFINITY;
-    for _ in 0..repeats.max(1) {
-        let t0 = now_ms();
-        let e = estimate::estimate(std::slice::from_ref(&input), &estimate::Options::default())?;
-        let elapsed = now_ms() - t0;
-        std::hint::black_box(e);
-        best_ms = best_ms.min(elapsed);
-    }
-    Ok(BenchFit {
-        samples,
-        repeats: repeats.max(1),
-        best_ms,
-        samples_per_s: samples as f64 / (best_ms / 1000.0),
+    best_of(samples, repeats, now_ms, || {
+        estimate::estimate(std::slice::from_ref(&input), &estimate::Options::default())
     })
 }
 

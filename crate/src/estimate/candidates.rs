@@ -129,7 +129,7 @@ pub fn solve_candidate(run: &ConfigRun, spec: &Spec, inputs: usize, judge: &Judg
     // Cross-validation over the blocks.
     if run.blocks.len() >= 2 {
         let mut ok = true;
-        for (f, held) in per_block.iter().enumerate() {
+        for held in &per_block {
             let mut train = all.clone();
             train.n -= &held.n;
             train.g -= &held.g;
@@ -150,7 +150,6 @@ pub fn solve_candidate(run: &ConfigRun, spec: &Spec, inputs: usize, judge: &Judg
                 _ => {
                     ok = false;
                     out.folds.push(None);
-                    let _ = f;
                 }
             }
         }

@@ -109,16 +109,23 @@ pub fn run(
 
     if lag_estimated {
         for i in 0..inputs.len() {
-            ev.lag_s[i] = scan(inputs, i, &ev, &design, lag_range_s, 0.05, |ev, v| {
+            ev.lag_s[i] = scan(inputs, &[i], &ev, &design, lag_range_s, 0.05, |ev, v| {
                 ev.lag_s[i] = v
             });
         }
     }
     if yaw_estimated {
         let range = 45f64.to_radians();
-        let v = scan_all(inputs, &ev, &design, range, 5f64.to_radians(), |ev, v| {
-            ev.yaw_rad = v
-        });
+        let all: Vec<usize> = (0..inputs.len()).collect();
+        let v = scan(
+            inputs,
+            &all,
+            &ev,
+            &design,
+            range,
+            5f64.to_radians(),
+            |ev, v| ev.yaw_rad = v,
+        );
         ev.yaw_rad = v;
     }
 
@@ -323,10 +330,11 @@ fn strip_nuisance(design: &Design, n: &Normal) -> Normal {
     }
 }
 
-/// Scans one input's setting over `[−range, range]` in `step`s and returns the best value.
+/// Scans a setting of the given inputs over `[−range, range]` in `step`s and returns the best
+/// value.
 fn scan(
     inputs: &[InputView<'_>],
-    i: usize,
+    which: &[usize],
     ev: &Evaluator,
     design: &Design,
     range: f64,
@@ -336,24 +344,7 @@ fn scan(
     best_of(range, step, |v| {
         let mut e = ev.clone();
         set(&mut e, v);
-        subsample_rss(inputs, &[i], &e, design)
-    })
-}
-
-/// Scans a setting shared by all inputs.
-fn scan_all(
-    inputs: &[InputView<'_>],
-    ev: &Evaluator,
-    design: &Design,
-    range: f64,
-    step: f64,
-    set: impl Fn(&mut Evaluator, f64),
-) -> f64 {
-    let all: Vec<usize> = (0..inputs.len()).collect();
-    best_of(range, step, |v| {
-        let mut e = ev.clone();
-        set(&mut e, v);
-        subsample_rss(inputs, &all, &e, design)
+        subsample_rss(inputs, which, &e, design)
     })
 }
 

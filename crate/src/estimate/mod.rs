@@ -262,6 +262,8 @@ pub fn estimate_with_progress(
     let subsets = regressor_subsets(m, &options.regressors);
 
     let mut runs: Vec<ConfigRun> = Vec::new();
+    // The raw scores of the first configuration's scoring pass (lag 0 when the lag is compared).
+    let mut raw: Option<Scores> = None;
     let mut all: Vec<(usize, Solved, Candidate)> = Vec::new();
     let nconf = configs.len() as f64;
     for (ci, &(lag, yaw)) in configs.iter().enumerate() {
@@ -299,6 +301,7 @@ pub fn estimate_with_progress(
             }
         }
         let scores = metrics::score(&views, &run, &solved);
+        raw.get_or_insert(scores.raw);
         for (si, s) in solved.into_iter().enumerate() {
             let cand = describe(&s, &run, &names, scores.fit[si], scores.validation[si]);
             all.push((runs.len(), s, cand));
@@ -374,7 +377,7 @@ pub fn estimate_with_progress(
                 .unwrap()
         });
     }
-    let raw = metrics::score(&views, &runs[0], &[]).raw;
+    let raw = raw.unwrap_or_default();
     Ok(Estimate {
         time_lags_s: chosen_c.time_lags_s.clone(),
         errors: chosen_c.errors.clone().unwrap_or(ParamErrors {
