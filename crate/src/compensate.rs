@@ -79,6 +79,54 @@ impl MetricsAccumulator {
         }
     }
 
+    /// Adds one sample's errors with its heading error (radians, `None` when the reference is
+    /// vertical); like [`MetricsAccumulator::add`] followed by the heading when the sample counts.
+    #[inline]
+    pub fn add_scored(
+        &mut self,
+        e_body: &Vector3<f64>,
+        e_ned: &Vector3<f64>,
+        de: f64,
+        heading_rad: Option<f64>,
+    ) {
+        let before = self.n;
+        self.add(e_body, e_ned, de);
+        if self.n > before {
+            if let Some(h) = heading_rad {
+                self.add_heading(h.to_degrees());
+            }
+        }
+    }
+
+    /// Adds the sums of another accumulator (another run of samples).
+    pub fn merge(&mut self, other: &MetricsAccumulator) {
+        self.n += other.n;
+        self.heading_n += other.heading_n;
+        for i in 0..7 {
+            self.sum[i] += other.sum[i];
+            self.sum2[i] += other.sum2[i];
+            self.max[i] = self.max[i].max(other.max[i]);
+        }
+        self.heading[0] += other.heading[0];
+        self.heading[1] += other.heading[1];
+        self.heading[2] = self.heading[2].max(other.heading[2]);
+    }
+
+    /// Adds a body-frame vector `v` with the attitude `q` used for it and the reference `r` in
+    /// NED: the error against `q⁻¹ r` per body and earth axis, of the magnitude and the heading.
+    #[inline]
+    pub fn add_sample(&mut self, v: &Vector3<f64>, q: &UnitQuaternion<f64>, r: &Vector3<f64>) {
+        let b = q.inverse_transform_vector(r);
+        let e = v - b;
+        let down = q.inverse_transform_vector(&Vector3::z());
+        self.add_scored(
+            &e,
+            &(q * e),
+            v.norm() - r.norm(),
+            heading_error_rad(v, &b, &down),
+        );
+    }
+
     /// Adds one heading error, degrees.
     pub fn add_heading(&mut self, e_deg: f64) {
         if e_deg.is_finite() {
@@ -157,16 +205,7 @@ fn add_sample(
     q: &UnitQuaternion<f64>,
     r: &Vector3<f64>,
 ) {
-    let b = q.inverse_transform_vector(r);
-    let e = v - b;
-    let before = acc.n;
-    acc.add(&e, &(q * e), v.norm() - r.norm());
-    if acc.n > before {
-        let down = q.inverse_transform_vector(&Vector3::z());
-        if let Some(h) = heading_error_rad(v, &b, &down) {
-            acc.add_heading(h.to_degrees());
-        }
-    }
+    acc.add_sample(v, q, r);
 }
 
 /// Before and after compensation, on the same samples and reference.

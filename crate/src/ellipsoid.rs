@@ -175,6 +175,24 @@ pub fn score_baseline(
     q_ned_from_body: &[UnitQuaternion<f64>],
     reference_ned_nt: impl Fn(usize) -> Vector3<f64> + Copy,
 ) -> BaselineScores {
+    let rotation = procrustes_rotation(ellipsoid, mag_body_nt, q_ned_from_body, reference_ned_nt);
+    score_baseline_with(
+        ellipsoid,
+        rotation,
+        mag_body_nt,
+        q_ned_from_body,
+        reference_ned_nt,
+    )
+}
+
+/// [`score_baseline`] with the Procrustes rotation already found.
+pub fn score_baseline_with(
+    ellipsoid: &Ellipsoid,
+    rotation: Option<Matrix3<f64>>,
+    mag_body_nt: &[Vector3<f64>],
+    q_ned_from_body: &[UnitQuaternion<f64>],
+    reference_ned_nt: impl Fn(usize) -> Vector3<f64> + Copy,
+) -> BaselineScores {
     let n = mag_body_nt.len().min(q_ned_from_body.len());
     let plain = score(
         n,
@@ -182,7 +200,6 @@ pub fn score_baseline(
         q_ned_from_body,
         reference_ned_nt,
     );
-    let rotation = procrustes_rotation(ellipsoid, mag_body_nt, q_ned_from_body, reference_ned_nt);
     let rotated = rotation.map(|r| {
         score(
             n,

@@ -58,10 +58,12 @@ pub mod igrf;
 pub mod inspect_igrf;
 pub mod log;
 pub mod model;
+pub mod parallel;
 pub mod pipeline;
 pub mod reference;
 pub mod report;
 pub mod rng;
+pub mod scoring;
 pub mod series;
 pub mod simulate;
 

@@ -20,6 +20,7 @@ use crate::report::{
     InputRecord, MetricsJson, OptionsJson, Report, RobustJson, ScoresJson, SegmentJson,
     ValidationJson,
 };
+use crate::scoring;
 use crate::series::{self, Series};
 use crate::simulate::{self, Convention, Scenario, Trajectory};
 use nalgebra::{Matrix3, Vector3};
@@ -418,16 +419,63 @@ pub fn fit_logs(
             }
             e
         })?;
-    let report = assemble_report(logs, &est, settings, &options, inclination)?;
-    progress(0.9);
-    let mut series = Vec::with_capacity(logs.len());
+    progress(0.8);
+    // The one scoring pass per input: metrics, baseline and calibration rows (first input), and
+    // the plot series.
+    let half_nt = {
+        let fit = est.candidates[est.chosen].fit.unwrap_or_default();
+        scoring::histogram_half_nt(fit.vector_rms_nt, fit.magnitude_rms_nt)
+    };
+    let baseline = baseline_fit(&logs[0]);
+    let mut scored = Vec::with_capacity(logs.len());
     for (i, l) in logs.iter().enumerate() {
         let model = model_for_input(&est, i);
         let bound = model.bind(&l.log)?;
-        series.push(series::build(&bound, |k| l.field.at(k), plot_buckets));
+        let extras = scoring::Extras {
+            baseline: match (i, &baseline) {
+                (0, Ok((e, rotation))) => Some((e, *rotation)),
+                _ => None,
+            },
+            rows: i == 0,
+            onboard: l.log.onboard_calibration.as_ref(),
+        };
+        scored.push(scoring::score(
+            &bound,
+            &l.field,
+            plot_buckets,
+            half_nt,
+            &extras,
+        ));
+        progress(0.8 + 0.2 * (i + 1) as f64 / logs.len() as f64);
     }
+    let report = assemble_report(
+        logs,
+        &est,
+        settings,
+        &options,
+        inclination,
+        &baseline,
+        &mut scored,
+    )?;
+    let series = scored.into_iter().map(|s| s.series).collect();
     progress(1.0);
     Ok((report, series))
+}
+
+/// The ellipsoid baseline of a log and its Procrustes rotation, both fitted on an even subsample
+/// of at most [`estimate::METRIC_SAMPLES`] samples: a quadric of nine parameters is fixed by that
+/// many samples to far better than the baseline's own error, and the scoring pass then scores it
+/// on every sample.
+fn baseline_fit(l: &LoadedLog) -> Result<(ellipsoid::Ellipsoid, Option<Matrix3<f64>>)> {
+    let log = &l.log;
+    let n = log.len().min(log.q_ned_from_body.len());
+    let stride = n.div_ceil(estimate::METRIC_SAMPLES).max(1);
+    let picks: Vec<usize> = (0..n).step_by(stride).collect();
+    let mag: Vec<Vector3<f64>> = picks.iter().map(|&k| log.mag_body_nt[k]).collect();
+    let q: Vec<_> = picks.iter().map(|&k| log.q_ned_from_body[k]).collect();
+    let e = ellipsoid::fit_ellipsoid(&mag, l.mean_f_nt)?;
+    let rotation = ellipsoid::procrustes_rotation(&e, &mag, &q, |j| l.field.at(picks[j]));
+    Ok((e, rotation))
 }
 
 /// The chosen model with input `i`'s own lag.
@@ -445,6 +493,8 @@ fn assemble_report(
     settings: &FitSettings,
     options: &estimate::Options,
     inclination: Vec<String>,
+    baseline_fit: &Result<(ellipsoid::Ellipsoid, Option<Matrix3<f64>>)>,
+    scored: &mut [scoring::Scored],
 ) -> Result<Report> {
     let first = &logs[0];
     let mut warnings = est.warnings.clone();
@@ -460,31 +510,18 @@ fn assemble_report(
     warnings.extend(inclination);
 
     // Scores on every input together: the raw data and the chosen model.
-    let mut before = Vec::new();
-    let mut after = Vec::new();
-    for (i, l) in logs.iter().enumerate() {
-        let model = model_for_input(est, i);
-        let bound = model.bind(&l.log)?;
-        let s = before_after(&bound, |k| l.field.at(k));
-        before.push(s.before);
-        after.push(s.after);
-    }
+    let before: Vec<_> = scored.iter().map(|s| s.before_after.before).collect();
+    let after: Vec<_> = scored.iter().map(|s| s.before_after.after).collect();
     let scores = BeforeAfter {
         before: merge_metrics(&before),
         after: merge_metrics(&after),
     };
     // The ellipsoid baseline is fitted to the first input's raw magnetometer.
-    let reference_at = |k: usize| first.field.at(k);
-    let baseline_result =
-        ellipsoid::fit_ellipsoid(&first.log.mag_body_nt, first.mean_f_nt).map(|e| {
-            let s = ellipsoid::score_baseline(
-                &e,
-                &first.log.mag_body_nt,
-                &first.log.q_ned_from_body,
-                reference_at,
-            );
-            (e, s)
-        });
+    let baseline_result = match (baseline_fit, scored[0].baseline.take()) {
+        (Ok((e, _)), Some(s)) => Ok((e.clone(), s)),
+        (Err(e), _) => Err(e.clone()),
+        (Ok(_), None) => Err(Error::invalid("the ellipsoid baseline was not scored")),
+    };
     let baseline = BaselineJson::from(&baseline_result);
     let (a_sm, h_p, l, p, std_errors) = Report::parameters(est);
     let chosen = &est.candidates[est.chosen];
@@ -558,6 +595,10 @@ fn assemble_report(
             rejected_samples: est.robust.rejected,
             iterations: est.robust.iterations,
         },
+        passes: Some(report::PassesJson {
+            over_all_samples: est.passes.0 + logs.len(),
+            over_subsamples: est.passes.1,
+        }),
         reference: first.record.clone(),
         input: input_json(first),
         inputs: logs
@@ -578,20 +619,11 @@ fn assemble_report(
                 regressors: l.log.regressors.iter().map(|r| r.name.clone()).collect(),
             })
             .collect(),
-        calibration_scores: {
-            let model = model_for_input(est, 0);
-            crate::firmware::score::score_rows(
-                &first.log,
-                &first.field,
-                &|_| true,
-                &model,
-                None,
-                first.log.onboard_calibration.as_ref(),
-            )
-            .ok()
+        calibration_scores: scored[0]
+            .rows
+            .take()
             .and_then(|rows| serde_json::to_value(rows).ok())
-            .unwrap_or(serde_json::Value::Null)
-        },
+            .unwrap_or(serde_json::Value::Null),
         options: OptionsJson {
             attitude_sigma_deg: options.fit.attitude_sigma_rad.to_degrees(),
             model: settings.model.clone().unwrap_or_else(|| "auto".into()),
@@ -643,9 +675,12 @@ fn merge_metrics(parts: &[crate::compensate::Metrics]) -> crate::compensate::Met
 
 /// Compares the inclination of the raw field rotated into NED with the reference's: a large
 /// difference means the magnetometer axes and the attitude do not belong together.
+/// The means are over an even subsample of at most [`estimate::METRIC_SAMPLES`] samples, which
+/// fixes a mean direction far better than the 20° this check looks for.
 fn inclination_check(log: &Log, field: &ReferenceField) -> Option<String> {
     let (mut sum_raw, mut sum_ref, mut n) = (Vector3::zeros(), Vector3::zeros(), 0usize);
-    for k in 0..log.len() {
+    let len = log.len().min(log.q_ned_from_body.len());
+    for k in (0..len).step_by(len.div_ceil(estimate::METRIC_SAMPLES).max(1)) {
         let raw = log.q_ned_from_body[k] * log.mag_body_nt[k];
         let r = field.at(k);
         if raw.iter().chain(r.iter()).all(|v| v.is_finite()) && raw.norm() > 0.0 && r.norm() > 0.0 {
@@ -707,6 +742,10 @@ pub fn load_log(bytes: &[u8], file_name: &str, req: &FitRequest) -> Result<Parse
         warnings,
     })
 }
+
+/// The progress fraction of the `"fitting"` stage at which the estimator is done and the scoring
+/// pass begins.
+pub const SCORING_PROGRESS: f64 = 0.6 + 0.4 * 0.8;
 
 /// Reads several logs of one vehicle, resolves each one's reference and fits one model to all.
 pub fn fit_files_with_progress(

@@ -328,6 +328,16 @@ pub struct RobustJson {
     pub iterations: usize,
 }
 
+/// How many times the fit went over the data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PassesJson {
+    /// Passes over every sample: one per estimator configuration, one scoring pass per input.
+    pub over_all_samples: usize,
+    /// Passes over bounded subsamples (lag and rotation scans, iterations, robust scale,
+    /// candidate scores); their cost does not grow with the log.
+    pub over_subsamples: usize,
+}
+
 /// One input log of the fit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct InputRecord {
@@ -379,6 +389,9 @@ pub struct Report {
     pub validation: ValidationJson,
     pub heading: HeadingJson,
     pub robust: RobustJson,
+    /// Passes over the data (absent in reports before this field).
+    #[serde(default)]
+    pub passes: Option<PassesJson>,
     /// Which reference field was used (for the first input) and how to reproduce it.
     pub reference: serde_json::Value,
     /// The first input.

@@ -7,7 +7,6 @@
 //! `2 · buckets` samples are passed through unchanged.
 
 use crate::compensate::compensated_sample;
-use crate::estimate::heading_error_rad;
 use crate::model::BoundModel;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
@@ -72,66 +71,29 @@ pub struct RegressorSeries {
     pub after_nt: Vec<f64>,
 }
 
-const SERIES: usize = 13;
+/// The values per sample the time plots draw, in order: raw body x, y, z; compensated x, y, z;
+/// the reference in the body frame x, y, z; the magnitude error before and after, nT; the
+/// heading error before and after, degrees. The scoring pass ([`crate::scoring`]) computes them.
+pub const SERIES: usize = 13;
 
-/// Builds the plot series with at most about `2 · buckets` points per series.
-pub fn build(
+/// Assembles the plot series of a log from the scoring pass's decimation and histogram, and adds
+/// the attitude coverage and the residual-against-regressor plots, each on an even subsample of
+/// about `2 · buckets` samples.
+pub fn assemble(
     bound: &BoundModel<'_>,
     reference_ned_nt: impl Fn(usize) -> Vector3<f64>,
     buckets: usize,
+    decimation: (Vec<f64>, Vec<Vec<f64>>, bool),
+    histogram: Histogram,
 ) -> Series {
     let log = bound.log;
-    let time_s = &log.time_s;
-    let mag_body_nt = &log.mag_body_nt;
-    let q_ned_from_body = &log.q_ned_from_body;
-    let n = mag_body_nt
+    let n = log
+        .mag_body_nt
         .len()
-        .min(q_ned_from_body.len())
-        .min(time_s.len());
+        .min(log.q_ned_from_body.len())
+        .min(log.time_s.len());
     let buckets = buckets.max(16);
-    let scratch = std::cell::RefCell::new(Vec::new());
-    let values = |k: usize| -> [f64; SERIES] {
-        let h = mag_body_nt[k];
-        let r = reference_ned_nt(k);
-        let b_raw = q_ned_from_body[k].inverse_transform_vector(&r);
-        let f = r.norm();
-        let down_raw = q_ned_from_body[k].inverse_transform_vector(&Vector3::z());
-        let deg = |v: Option<f64>| v.map(f64::to_degrees).unwrap_or(f64::NAN);
-        let (c, b, hb, ha) = match compensated_sample(bound, k, &r, &mut scratch.borrow_mut()) {
-            Some((c, q, r_used)) => {
-                let b = q.inverse_transform_vector(&r_used);
-                let down = q.inverse_transform_vector(&Vector3::z());
-                (
-                    c,
-                    b,
-                    deg(heading_error_rad(&h, &b_raw, &down_raw)),
-                    deg(heading_error_rad(&c, &b, &down)),
-                )
-            }
-            None => (
-                Vector3::repeat(f64::NAN),
-                b_raw,
-                deg(heading_error_rad(&h, &b_raw, &down_raw)),
-                f64::NAN,
-            ),
-        };
-        [
-            h.x,
-            h.y,
-            h.z,
-            c.x,
-            c.y,
-            c.z,
-            b.x,
-            b.y,
-            b.z,
-            h.norm() - f,
-            c.norm() - f,
-            hb,
-            ha,
-        ]
-    };
-    let (time, cols, decimated) = decimate(time_s, n, buckets, values);
+    let (time, cols, decimated) = decimation;
     let mut it = cols.into_iter();
     let mut take3 = || {
         [
@@ -158,8 +120,8 @@ pub fn build(
         magnitude_error_after_nt,
         heading_error_before_deg,
         heading_error_after_deg,
-        histogram: histogram(n, &values),
-        coverage: coverage(n, q_ned_from_body, &reference_ned_nt, buckets),
+        histogram,
+        coverage: coverage(n, &log.q_ned_from_body, &reference_ned_nt, buckets),
         regressors: regressor_series(bound, &reference_ned_nt, 2 * buckets),
     }
 }
@@ -215,96 +177,186 @@ pub fn decimate<const K: usize>(
     values: impl Fn(usize) -> [f64; K],
 ) -> (Vec<f64>, Vec<Vec<f64>>, bool) {
     let n = n.min(time_s.len());
-    let buckets = buckets.max(1);
-    let clean = |v: f64| if v.is_finite() { v } else { f64::NAN };
-    let mut time = Vec::new();
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); K];
-    let decimated = n > 2 * buckets;
-    if !decimated {
-        for k in 0..n {
-            time.push(time_s[k]);
-            for (col, v) in cols.iter_mut().zip(values(k)) {
-                col.push(clean(v));
-            }
-        }
-        return (time, cols, false);
+    let mut d = Decimation::<K>::new(time_s, n, buckets);
+    for k in 0..n {
+        d.push(k, values(k));
     }
-    for bucket in 0..buckets {
-        let (start, end) = (bucket * n / buckets, (bucket + 1) * n / buckets);
-        if start >= end {
-            continue;
-        }
-        let mut lo = [(f64::INFINITY, 0usize); K];
-        let mut hi = [(f64::NEG_INFINITY, 0usize); K];
-        for k in start..end {
-            for (s, v) in values(k).into_iter().enumerate() {
-                if v < lo[s].0 {
-                    lo[s] = (v, k);
-                }
-                if v > hi[s].0 {
-                    hi[s] = (v, k);
-                }
-            }
-        }
-        time.push(time_s[start]);
-        time.push(time_s[end - 1]);
-        for s in 0..K {
-            // The extremes go out in the order they occur, so the drawn line keeps its shape.
-            let (first, second) = if lo[s].1 <= hi[s].1 {
-                (lo[s].0, hi[s].0)
-            } else {
-                (hi[s].0, lo[s].0)
-            };
-            cols[s].push(clean(first));
-            cols[s].push(clean(second));
-        }
-    }
-    (time, cols, true)
+    d.finish()
 }
 
-fn histogram(n: usize, values: &impl Fn(usize) -> [f64; SERIES]) -> Histogram {
-    const BINS: usize = 41;
-    let mut sum2 = [0.0; 4];
-    let mut count = 0usize;
-    let err = |v: &[f64; SERIES]| [v[3] - v[6], v[4] - v[7], v[5] - v[8], v[10]];
-    for k in 0..n {
-        let e = err(&values(k));
-        if e.iter().all(|x| x.is_finite()) {
-            for i in 0..4 {
-                sum2[i] += e[i] * e[i];
-            }
-            count += 1;
+/// The streaming form of [`decimate`]: samples pushed in increasing order, from any starting
+/// sample. A run of pushes that starts and ends on bucket boundaries (see
+/// [`Decimation::bucket_start`]) can be decimated on its own and [`Decimation::append`]ed to the
+/// run before it, which is how the scoring pass decimates in parallel.
+pub struct Decimation<'a, const K: usize> {
+    time_s: &'a [f64],
+    n: usize,
+    buckets: usize,
+    decimated: bool,
+    time: Vec<f64>,
+    cols: Vec<Vec<f64>>,
+    /// The current bucket: its first and one-past-last sample, the extremes so far.
+    bucket: Option<(usize, usize)>,
+    lo: [(f64, usize); K],
+    hi: [(f64, usize); K],
+}
+
+impl<'a, const K: usize> Decimation<'a, K> {
+    pub fn new(time_s: &'a [f64], n: usize, buckets: usize) -> Self {
+        let n = n.min(time_s.len());
+        let buckets = buckets.max(1);
+        Decimation {
+            time_s,
+            n,
+            buckets,
+            decimated: n > 2 * buckets,
+            time: Vec::new(),
+            cols: vec![Vec::new(); K],
+            bucket: None,
+            lo: [(f64::INFINITY, 0); K],
+            hi: [(f64::NEG_INFINITY, 0); K],
         }
     }
-    let rms_max = sum2
-        .iter()
-        .map(|s| (s / count.max(1) as f64).sqrt())
-        .fold(0.0, f64::max);
-    let half = if rms_max > 0.0 { 4.0 * rms_max } else { 1.0 };
-    let width = 2.0 * half / BINS as f64;
-    let edges_nt = (0..=BINS).map(|i| -half + i as f64 * width).collect();
-    let mut counts = [
-        vec![0u32; BINS],
-        vec![0u32; BINS],
-        vec![0u32; BINS],
-        vec![0u32; BINS],
-    ];
-    for k in 0..n {
-        let e = err(&values(k));
-        for i in 0..4 {
-            if e[i].is_finite() {
-                let bin = (((e[i] + half) / width).floor().max(0.0) as usize).min(BINS - 1);
-                counts[i][bin] += 1;
+
+    /// The first sample of bucket `b` (of `buckets` over `n` samples).
+    pub fn bucket_start(n: usize, buckets: usize, b: usize) -> usize {
+        b * n / buckets.max(1)
+    }
+
+    /// The bucket that holds sample `k`.
+    fn bucket_of(&self, k: usize) -> (usize, usize) {
+        let (n, m) = (self.n, self.buckets);
+        let mut b = (k * m / n.max(1)).min(m - 1);
+        while b + 1 < m && (b + 1) * n / m <= k {
+            b += 1;
+        }
+        while b > 0 && b * n / m > k {
+            b -= 1;
+        }
+        (b * n / m, (b + 1) * n / m)
+    }
+
+    #[inline]
+    pub fn push(&mut self, k: usize, values: [f64; K]) {
+        let clean = |v: f64| if v.is_finite() { v } else { f64::NAN };
+        if !self.decimated {
+            self.time.push(self.time_s[k]);
+            for (col, v) in self.cols.iter_mut().zip(values) {
+                col.push(clean(v));
+            }
+            return;
+        }
+        match self.bucket {
+            Some((_, end)) if k < end => {}
+            _ => {
+                self.flush();
+                self.bucket = Some(self.bucket_of(k));
+            }
+        }
+        for (s, v) in values.into_iter().enumerate() {
+            if v < self.lo[s].0 {
+                self.lo[s] = (v, k);
+            }
+            if v > self.hi[s].0 {
+                self.hi[s] = (v, k);
             }
         }
     }
-    let [x, y, z, magnitude] = counts;
-    Histogram {
-        edges_nt,
-        x,
-        y,
-        z,
-        magnitude,
+
+    fn flush(&mut self) {
+        let Some((start, end)) = self.bucket.take() else {
+            return;
+        };
+        let clean = |v: f64| if v.is_finite() { v } else { f64::NAN };
+        self.time.push(self.time_s[start]);
+        self.time.push(self.time_s[end - 1]);
+        for s in 0..K {
+            // The extremes go out in the order they occur, so the drawn line keeps its shape.
+            let (first, second) = if self.lo[s].1 <= self.hi[s].1 {
+                (self.lo[s].0, self.hi[s].0)
+            } else {
+                (self.hi[s].0, self.lo[s].0)
+            };
+            self.cols[s].push(clean(first));
+            self.cols[s].push(clean(second));
+        }
+        self.lo = [(f64::INFINITY, 0); K];
+        self.hi = [(f64::NEG_INFINITY, 0); K];
+    }
+
+    /// Appends the decimation of the samples that follow this one's.
+    pub fn append(&mut self, mut next: Decimation<'a, K>) {
+        self.flush();
+        next.flush();
+        self.time.append(&mut next.time);
+        for (a, b) in self.cols.iter_mut().zip(next.cols.iter_mut()) {
+            a.append(b);
+        }
+    }
+
+    /// The times, the series and whether they were decimated.
+    pub fn finish(mut self) -> (Vec<f64>, Vec<Vec<f64>>, bool) {
+        self.flush();
+        (self.time, self.cols, self.decimated)
+    }
+}
+
+/// Bins of the histogram.
+const BINS: usize = 41;
+
+/// The error histogram, filled sample by sample. Its bins span `±half_nt`, chosen before the
+/// pass (the scoring pass uses four times the chosen model's error scale).
+#[derive(Debug, Clone)]
+pub struct HistogramAcc {
+    half_nt: f64,
+    counts: [[u32; BINS]; 4],
+}
+
+impl HistogramAcc {
+    pub fn new(half_nt: f64) -> Self {
+        HistogramAcc {
+            half_nt: if half_nt.is_finite() && half_nt > 0.0 {
+                half_nt
+            } else {
+                1.0
+            },
+            counts: [[0; BINS]; 4],
+        }
+    }
+
+    /// Errors of body x, y, z and of the magnitude, nT; non-finite ones are left out.
+    #[inline]
+    pub fn add(&mut self, e: [f64; 4]) {
+        let width = 2.0 * self.half_nt / BINS as f64;
+        for (i, v) in e.into_iter().enumerate() {
+            if v.is_finite() {
+                // Truncation is the floor for the non-negative values `max` leaves.
+                let bin = (((v + self.half_nt) / width).max(0.0) as usize).min(BINS - 1);
+                self.counts[i][bin] += 1;
+            }
+        }
+    }
+
+    pub fn merge(&mut self, other: &HistogramAcc) {
+        for (a, b) in self.counts.iter_mut().zip(other.counts.iter()) {
+            for (x, y) in a.iter_mut().zip(b.iter()) {
+                *x += y;
+            }
+        }
+    }
+
+    pub fn finish(&self) -> Histogram {
+        let width = 2.0 * self.half_nt / BINS as f64;
+        let [x, y, z, magnitude] = self.counts.map(|c| c.to_vec());
+        Histogram {
+            edges_nt: (0..=BINS)
+                .map(|i| -self.half_nt + i as f64 * width)
+                .collect(),
+            x,
+            y,
+            z,
+            magnitude,
+        }
     }
 }
 
@@ -334,48 +386,4 @@ fn coverage(
         }
     }
     c
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use nalgebra::Matrix3;
-
-    #[test]
-    fn decimation_keeps_the_envelope() {
-        let n = 10_000;
-        let time: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
-        let mag: Vec<Vector3<f64>> = (0..n)
-            .map(|k| {
-                Vector3::new(
-                    (k as f64 * 0.37).sin() * 100.0,
-                    0.0,
-                    if k == 5_000 { 1e6 } else { 0.0 },
-                )
-            })
-            .collect();
-        let att = vec![UnitQuaternion::identity(); n];
-        let model = crate::model::Model::affine(
-            crate::model::Rung::Offsets,
-            Matrix3::identity(),
-            Vector3::zeros(),
-        )
-        .unwrap();
-        let log = crate::log::Log {
-            time_s: time,
-            mag_body_nt: mag,
-            q_ned_from_body: att,
-            ..Default::default()
-        };
-        let bound = model.bind(&log).unwrap();
-        let s = build(&bound, |_| Vector3::new(1.0, 0.0, 0.0), 100);
-        assert!(s.decimated);
-        assert_eq!(s.time_s.len(), 200);
-        let max_z = s.raw_body_nt[2].iter().cloned().fold(f64::MIN, f64::max);
-        assert_eq!(max_z, 1e6, "the single spike survives decimation");
-        let max_x = s.raw_body_nt[0].iter().cloned().fold(f64::MIN, f64::max);
-        assert!(max_x > 99.9);
-        assert_eq!(s.histogram.x.iter().sum::<u32>() as usize, n);
-        assert!(s.coverage.roll_deg.len() <= 100);
-    }
 }

@@ -8,13 +8,21 @@
 //!    even subsample of each input (the weighting model refitted at every step), so the
 //!    Gauss–Newton steps below start near the optimum; likewise for the rotation (5° steps over
 //!    ±45°).
-//! 2. Iterations, each one pass over all samples: accumulate the weighted statistics at the
-//!    current `τ_ℓ`, `ψ`; solve the weighting model (the full rung with every regressor and the
-//!    lag and rotation corrections, with a tiny ridge so that it exists even on data that cannot
-//!    determine it); move `τ_ℓ` and `ψ` by its corrections (a Gauss–Newton step, since `y0` is
-//!    linearised in both); re-estimate the robust scale on a subsample. Stop when the steps are
-//!    below 10 µs and 1e-6 rad and the scale has settled, or after [`MAX_ITERATIONS`].
-//! 3. The final pass with rejection weights, which records the excluded segments.
+//! 2. Iterations on an even subsample of at most [`ITERATION_SAMPLES`] samples: accumulate the
+//!    weighted statistics at the current `τ_ℓ`, `ψ`; solve the weighting model (the full rung
+//!    with every regressor and the lag and rotation corrections, with a tiny ridge so that it
+//!    exists even on data that cannot determine it); move `τ_ℓ` and `ψ` by its corrections (a
+//!    Gauss–Newton step, since `y0` is linearised in both); re-estimate the robust scale on a
+//!    subsample. Stop when the steps are below 10 µs and 1e-6 rad and the scale has settled, or
+//!    after [`MAX_ITERATIONS`]. A subsample of that size fixes `τ`, `ψ` and the weights far
+//!    better than they need to be for the final pass, whose own linearised corrections (one more
+//!    Gauss–Newton step, on all samples) then set the candidates' lags.
+//! 3. The one pass over every sample: rejection weights from the weighting model, the block
+//!    statistics of every candidate, and the excluded segments. Blocks are independent, so the
+//!    pass runs in parallel natively ([`crate::parallel`]).
+//!
+//! Cost: steps 1 and 2 are bounded by the subsample sizes, so a configuration makes one pass
+//! over a long log.
 
 use super::design::{solve, Design, Normal, Params, Spec};
 use super::robust::{self, SegmentTracker, REJECT_AT, SCALE_SAMPLES};
@@ -24,8 +32,10 @@ use nalgebra::Vector3;
 
 /// The most iterations of step 2.
 pub const MAX_ITERATIONS: usize = 12;
+/// Samples, over all inputs together, of the iterations (step 2).
+pub const ITERATION_SAMPLES: usize = 50_000;
 /// Samples per input in the coarse scans.
-const SCAN_SAMPLES: usize = 20_000;
+const SCAN_SAMPLES: usize = 10_000;
 /// The ridge (relative to the scaled diagonal) of the weighting model.
 const WEIGHTING_RIDGE: f64 = 1e-10;
 
@@ -49,6 +59,9 @@ pub struct ConfigRun {
     pub rejected: usize,
     pub iterations: usize,
     pub usable: usize,
+    /// Passes over subsamples (scan steps, iterations, scale estimates); the configuration makes
+    /// one pass over every sample besides.
+    pub subsample_passes: usize,
 }
 
 /// Runs the passes of one configuration.
@@ -107,8 +120,10 @@ pub fn run(
         total_blocks,
     );
 
+    let mut subsample_passes = 0;
     if lag_estimated {
         for i in 0..inputs.len() {
+            subsample_passes += scan_steps(lag_range_s, 0.05);
             ev.lag_s[i] = scan(inputs, &[i], &ev, &design, lag_range_s, 0.05, |ev, v| {
                 ev.lag_s[i] = v
             });
@@ -116,6 +131,7 @@ pub fn run(
     }
     if yaw_estimated {
         let range = 45f64.to_radians();
+        subsample_passes += scan_steps(range, 5f64.to_radians());
         let all: Vec<usize> = (0..inputs.len()).collect();
         let v = scan(
             inputs,
@@ -134,9 +150,12 @@ pub fn run(
     let mut scale: Option<f64> = None;
     let mut iterations = 0;
     let needs_iteration = lag_estimated || yaw_estimated || robust_on;
+    let total_samples: usize = inputs.iter().map(|i| i.len()).sum();
+    let stride = total_samples.div_ceil(ITERATION_SAMPLES).max(1);
     for it in 0..MAX_ITERATIONS {
         iterations = it + 1;
-        let blocks = pass(inputs, &ev, &ranges, yq, |s| match (&weighting, scale) {
+        subsample_passes += 1 + usize::from(robust_on);
+        let blocks = strided(inputs, &ev, stride, yq, |s| match (&weighting, scale) {
             (Some(w), Some(sc)) => robust::biweight(residual(w, s, &spec.regressors), sc),
             _ => 1.0,
         });
@@ -177,14 +196,11 @@ pub fn run(
     let weighting = weighting?;
     let threshold = scale.map(|s| REJECT_AT * s);
 
-    // The final pass with rejection weights; it also records the excluded segments.
-    let mut trackers: Vec<SegmentTracker> = Vec::new();
-    let mut blocks = Vec::with_capacity(ranges.len());
-    for &(i, start, end) in &ranges {
-        if trackers.len() <= i {
-            trackers.resize_with(i + 1, SegmentTracker::default);
-        }
+    // The final pass over every sample, with rejection weights, block by block in parallel; the
+    // rejected samples of each block are replayed in order afterwards into the excluded segments.
+    let finals = crate::parallel::map(&ranges, |&(i, start, end)| {
         let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
+        let mut rejections = Rejections::default();
         let input = &inputs[i];
         for k in start..end {
             let Some(s) = ev.sample(input, i, k) else {
@@ -193,12 +209,12 @@ pub fn run(
             let w = match threshold {
                 Some(thr) => {
                     let e = residual(&weighting, &s, &spec.regressors);
-                    let rejected = !(e <= thr);
-                    trackers[i].record(i, input.log.time_s[k], rejected, e, thr);
-                    if rejected {
-                        0.0
-                    } else {
+                    if e <= thr {
+                        rejections.accepted = true;
                         1.0
+                    } else {
+                        rejections.push(k, e);
+                        0.0
                     }
                 }
                 None => 1.0,
@@ -206,12 +222,30 @@ pub fn run(
             b.add(&s, w, yq);
         }
         b.finish();
+        (b, rejections)
+    });
+    let mut trackers: Vec<SegmentTracker> = Vec::new();
+    trackers.resize_with(inputs.len(), SegmentTracker::default);
+    let thr = threshold.unwrap_or(0.0);
+    let mut blocks = Vec::with_capacity(finals.len());
+    for (b, r) in finals {
+        let i = b.input;
+        let t = &mut trackers[i];
+        for &(k, e, broken) in &r.events {
+            if broken {
+                t.close(i, thr);
+            }
+            t.record(i, inputs[i].log.time_s[k], true, e, thr);
+        }
+        if r.accepted {
+            t.close(i, thr);
+        }
         blocks.push(b);
     }
     let mut segments = Vec::new();
     let mut rejected = 0;
     for (i, mut t) in trackers.into_iter().enumerate() {
-        t.close(i, threshold.unwrap_or(0.0));
+        t.close(i, thr);
         rejected += t.rejected;
         segments.append(&mut t.segments);
     }
@@ -227,6 +261,7 @@ pub fn run(
         rejected,
         iterations,
         usable,
+        subsample_passes,
     })
 }
 
@@ -236,20 +271,39 @@ pub fn residual(w: &Params, s: &Sample, slots: &[usize]) -> f64 {
     robust::residual_norm(&w.compensate(&s.z, slots), &s.y[0])
 }
 
-/// One weighted pass over all samples into block statistics.
-fn pass(
+/// The rejected samples of one block in the final pass, in order: sample index, residual norm,
+/// and whether an accepted sample came between it and the previous rejected one of the block
+/// (which ends a run of rejections). `accepted` is whether an accepted sample came after the
+/// last rejected one (or anywhere, when none was rejected).
+#[derive(Default)]
+struct Rejections {
+    events: Vec<(usize, f64, bool)>,
+    accepted: bool,
+}
+
+impl Rejections {
+    fn push(&mut self, k: usize, e: f64) {
+        self.events.push((k, e, self.accepted));
+        self.accepted = false;
+    }
+}
+
+/// One weighted pass over an even subsample (every `stride`-th sample of each input) into one
+/// block of statistics per input.
+fn strided(
     inputs: &[InputView<'_>],
     ev: &Evaluator,
-    ranges: &[(usize, usize, usize)],
+    stride: usize,
     yq: usize,
     weight: impl Fn(&Sample) -> f64,
 ) -> Vec<BlockStats> {
-    ranges
+    inputs
         .iter()
-        .map(|&(i, start, end)| {
-            let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
-            for k in start..end {
-                if let Some(s) = ev.sample(&inputs[i], i, k) {
+        .enumerate()
+        .map(|(i, input)| {
+            let mut b = BlockStats::new(i, 0, input.len(), ev.d, ev.dir_shift);
+            for k in (0..input.len()).step_by(stride) {
+                if let Some(s) = ev.sample(input, i, k) {
                     b.add(&s, weight(&s), yq);
                 }
             }
@@ -346,6 +400,11 @@ fn scan(
         set(&mut e, v);
         subsample_rss(inputs, which, &e, design)
     })
+}
+
+/// The number of settings a scan over `[−range, range]` in `step`s tries.
+fn scan_steps(range: f64, step: f64) -> usize {
+    2 * (range / step).round() as usize + 1
 }
 
 fn best_of(range: f64, step: f64, f: impl Fn(f64) -> f64) -> f64 {

@@ -81,15 +81,37 @@ pub fn heading_error_rad(
     reference: &Vector3<f64>,
     down: &Vector3<f64>,
 ) -> Option<f64> {
-    let rh = reference - down * reference.dot(down);
-    let ch = comp - down * comp.dot(down);
-    if rh.norm_squared() < 1e-4 * reference.norm_squared() {
+    // With the horizontal parts r_h = r − d (r·d) and c_h = c − d (c·d) of a unit d:
+    // |r_h|² = |r|² − (r·d)², r_h·c_h = r·c − (r·d)(c·d), and d·(r_h × c_h) = d·(r × c), since
+    // the parts along d drop out of the component of the cross product along d.
+    let (rd, cd, rr) = (
+        reference.dot(down),
+        comp.dot(down),
+        reference.norm_squared(),
+    );
+    if rr - rd * rd < 1e-4 * rr {
         return None;
     }
     // A rotation about down by +ψ takes north toward east, so the sign is that of d·(r × c).
-    let s = down.dot(&rh.cross(&ch));
-    let c = rh.dot(&ch);
-    Some(s.atan2(c))
+    let s = down.dot(&reference.cross(comp));
+    let c = reference.dot(comp) - rd * cd;
+    Some(angle_of(s, c))
+}
+
+/// `s.atan2(c)`, with a series for the small angles that compensated data mostly have: for
+/// `|s| ≤ c / 64` the odd series of `atan(s / c)` to the `t¹¹` term is exact to rounding
+/// (the first term left out is below `t¹³ / 13 < 2.4e-25`). It is several times cheaper than
+/// `atan2`, which dominated the scoring passes.
+#[inline]
+pub fn angle_of(s: f64, c: f64) -> f64 {
+    if c > 0.0 && s.abs() * 64.0 <= c {
+        let t = s / c;
+        let t2 = t * t;
+        t * (1.0
+            - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 / 11.0)))))
+    } else {
+        s.atan2(c)
+    }
 }
 
 /// In-sample and validated scores per candidate, and the raw scores.
@@ -160,6 +182,23 @@ fn add(acc: &mut Acc, p: &Params, s: &Sample, input: usize, slots: &[usize]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_small_angle_series_is_atan2_to_rounding() {
+        let mut worst = 0.0f64;
+        for i in 0..=20_000 {
+            let t = (i as f64 / 20_000.0 - 0.5) * 2.0 / 64.0;
+            for c in [1e-3, 1.0, 4.8e4] {
+                let (a, b) = (angle_of(t * c, c), (t * c).atan2(c));
+                worst = worst.max((a - b).abs() / b.abs().max(f64::MIN_POSITIVE));
+            }
+        }
+        // A few units in the last place: the series and atan2 round differently.
+        assert!(worst < 1e-15, "relative difference {worst:e}");
+        assert_eq!(angle_of(1.0, 0.0), 1f64.atan2(0.0));
+        assert_eq!(angle_of(-1.0, -1.0), (-1f64).atan2(-1.0));
+        assert!(angle_of(f64::NAN, 1.0).is_nan());
+    }
 
     #[test]
     fn heading_error_sign_and_size() {

@@ -38,7 +38,7 @@ mod robust;
 mod stats;
 
 pub use candidates::ParamErrors;
-pub use metrics::{heading_error_rad, Scores, METRIC_SAMPLES};
+pub use metrics::{angle_of, heading_error_rad, Scores, METRIC_SAMPLES};
 pub use robust::{Segment, BIWEIGHT_C, REJECT_AT};
 
 use crate::error::{Error, ErrorKind, Result};
@@ -181,6 +181,9 @@ pub struct RobustSummary {
 #[derive(Debug, Clone)]
 pub struct Estimate {
     pub model: Model,
+    /// Passes over every sample (one per configuration) and over subsamples (scans,
+    /// iterations, scale estimates, candidate scoring on at most [`METRIC_SAMPLES`]).
+    pub passes: (usize, usize),
     /// The chosen model's lag per input, s (the model carries the first input's).
     pub time_lags_s: Vec<f64>,
     pub errors: ParamErrors,
@@ -379,6 +382,10 @@ pub fn estimate_with_progress(
     }
     let raw = raw.unwrap_or_default();
     Ok(Estimate {
+        passes: (
+            runs.len(),
+            runs.iter().map(|r| r.subsample_passes + 1).sum(),
+        ),
         time_lags_s: chosen_c.time_lags_s.clone(),
         errors: chosen_c.errors.clone().unwrap_or(ParamErrors {
             a_sm: Matrix3::zeros(),

@@ -17,7 +17,7 @@
 
 use crate::fit::Reference;
 use crate::log::Log;
-use crate::model::{gap_limit_s, rotate_about_down};
+use crate::model::{gap_limit_s, rotate_about_down, rotation_exp, rotation_log};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// The most regressors one configuration carries.
@@ -159,7 +159,7 @@ fn attitude_at(
         if !(dt > 0.0) || dt > input.gap_s {
             return None;
         }
-        Some(shortest(&(q[j].inverse() * q[j + 1])).scaled_axis() / dt)
+        Some(rotation_log(&(q[j].inverse() * q[j + 1])) / dt)
     };
     if lag_s == 0.0 {
         if !want_rate {
@@ -191,20 +191,10 @@ fn attitude_at(
     if !(dt > 0.0) || dt > input.gap_s {
         return None;
     }
-    let rel = shortest(&(q[j].inverse() * q[j + 1]));
-    let axis = rel.scaled_axis();
+    let axis = rotation_log(&(q[j].inverse() * q[j + 1]));
     let u = (target - t[j]) / dt;
-    let at = q[j] * UnitQuaternion::from_scaled_axis(axis * u);
+    let at = q[j] * rotation_exp(&(axis * u));
     Some((at, axis / dt))
-}
-
-#[inline]
-fn shortest(q: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
-    if q.w < 0.0 {
-        UnitQuaternion::new_unchecked(-q.into_inner())
-    } else {
-        *q
-    }
 }
 
 /// The sums of one contiguous block of one input.

@@ -59,18 +59,14 @@ struct Acc {
 
 const MIN_HORIZONTAL_NT: f64 = 1000.0;
 
-fn heading_rad(v_ned: &Vector3<f64>) -> f64 {
-    v_ned.y.atan2(v_ned.x)
-}
-
-fn wrap_rad(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    let w = (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI;
-    if w.is_finite() {
-        w
-    } else {
-        a
-    }
+/// The heading of `v_ned` minus that of `r_ned` (NED, radians, wrapped into (−π, π]): the angle
+/// from the horizontal part of `r` to that of `v`, positive toward east.
+#[inline]
+fn heading_difference_rad(v_ned: &Vector3<f64>, r_ned: &Vector3<f64>) -> f64 {
+    crate::estimate::angle_of(
+        r_ned.x * v_ned.y - r_ned.y * v_ned.x,
+        r_ned.x * v_ned.x + r_ned.y * v_ned.y,
+    )
 }
 
 impl Acc {
@@ -94,7 +90,7 @@ impl Acc {
         self.sum_f2 += df * df;
         if r_ned.xy().norm() >= MIN_HORIZONTAL_NT {
             let v_ned = q_v * v_body;
-            let dh = wrap_rad(heading_rad(&v_ned) - heading_rad(r_ned));
+            let dh = heading_difference_rad(&v_ned, r_ned);
             if dh.is_finite() {
                 self.n_h += 1;
                 self.sum_h2 += dh * dh;
@@ -166,54 +162,20 @@ pub fn score_rows(
     form: Option<&FirmwareForm>,
     onboard: Option<&OnboardCalibration>,
 ) -> Result<Vec<ScoreRow>> {
-    let n = log.len();
-    let usable = |k: usize| use_sample(k) && field.is_finite_at(k);
-    let mut rows = Vec::new();
-    let mut raw = Acc::default();
-    for k in (0..n).filter(|&k| usable(k)) {
-        let q = &log.q_ned_from_body[k];
-        raw.add(&log.mag_body_nt[k], q, &field.at(k), q);
-    }
-    rows.push(raw.row(
-        "raw",
-        "raw magnetometer (onboard calibration undone)".into(),
-    ));
-    if let Some(cal) = onboard {
-        let existing = params::OnboardApply::new(cal, log);
-        let mut acc = Acc::default();
-        for k in (0..n).filter(|&k| usable(k)) {
-            let q = &log.q_ned_from_body[k];
-            acc.add(&existing.apply(k, &log.mag_body_nt[k]), q, &field.at(k), q);
-        }
-        let who = match cal.firmware {
-            Firmware::ArduPilot => "ArduPilot",
-            Firmware::Px4 => "PX4",
-        };
-        rows.push(acc.row(
-            "existing",
-            format!(
-                "existing {who} calibration {} as recorded{}",
-                cal.source,
-                existing.note()
-            ),
-        ));
-    }
     let bound = model.bind(log)?;
+    let existing = onboard.map(|cal| params::OnboardApply::new(cal, log));
+    let mut rows = RowsAcc::default();
     let mut scratch = Vec::new();
-    let mut acc = Acc::default();
-    for k in (0..n).filter(|&k| usable(k)) {
-        let Some(q) = bound.attitude(k) else { continue };
-        let v = bound.body(k, &mut scratch);
-        acc.add(&v, &q, &model.rotate_reference(&field.at(k)), &q);
+    for k in 0..log.len() {
+        if use_sample(k) && field.is_finite_at(k) {
+            let r = field.at(k);
+            let comp = bound
+                .attitude(k)
+                .map(|q| (bound.body(k, &mut scratch), q, model.rotate_reference(&r)));
+            rows.add(log, k, &r, existing.as_ref(), comp.as_ref());
+        }
     }
-    rows.push(acc.row(
-        "model",
-        format!(
-            "fitted model ({}{})",
-            model.rung.name(),
-            describe_extras(model)
-        ),
-    ));
+    let mut rows = rows.finish(model, onboard, existing.as_ref());
     if let Some(form) = form {
         rows.push(score_form(
             log,
@@ -224,6 +186,90 @@ pub fn score_rows(
         ));
     }
     Ok(rows)
+}
+
+/// The sums of the raw, existing and model rows, added sample by sample (so that the scoring
+/// pass of [`crate::scoring`] can fill them along with everything else) and merged across runs
+/// of samples.
+#[derive(Default)]
+pub(crate) struct RowsAcc {
+    raw: Acc,
+    existing: Acc,
+    model: Acc,
+}
+
+impl RowsAcc {
+    /// Sample `k` with its finite reference `r_ned`: the raw magnetometer, the existing
+    /// calibration applied to it, and the model's output `(body vector, lagged attitude, rotated
+    /// reference)` when the model has an attitude for the sample.
+    #[inline]
+    pub(crate) fn add(
+        &mut self,
+        log: &Log,
+        k: usize,
+        r_ned: &Vector3<f64>,
+        existing: Option<&params::OnboardApply<'_>>,
+        model: Option<&(Vector3<f64>, UnitQuaternion<f64>, Vector3<f64>)>,
+    ) {
+        let q = &log.q_ned_from_body[k];
+        let h = &log.mag_body_nt[k];
+        self.raw.add(h, q, r_ned, q);
+        if let Some(e) = existing {
+            self.existing.add(&e.apply(k, h), q, r_ned, q);
+        }
+        if let Some((v, q_lag, r_used)) = model {
+            self.model.add(v, q_lag, r_used, q_lag);
+        }
+    }
+
+    pub(crate) fn merge(&mut self, other: &RowsAcc) {
+        for (a, b) in [
+            (&mut self.raw, &other.raw),
+            (&mut self.existing, &other.existing),
+            (&mut self.model, &other.model),
+        ] {
+            a.n += b.n;
+            a.sum_v2 += b.sum_v2;
+            a.sum_f2 += b.sum_f2;
+            a.n_h += b.n_h;
+            a.sum_h2 += b.sum_h2;
+        }
+    }
+
+    pub(crate) fn finish(
+        &self,
+        model: &Model,
+        onboard: Option<&OnboardCalibration>,
+        existing: Option<&params::OnboardApply<'_>>,
+    ) -> Vec<ScoreRow> {
+        let mut rows = vec![self.raw.row(
+            "raw",
+            "raw magnetometer (onboard calibration undone)".into(),
+        )];
+        if let (Some(cal), Some(existing)) = (onboard, existing) {
+            let who = match cal.firmware {
+                Firmware::ArduPilot => "ArduPilot",
+                Firmware::Px4 => "PX4",
+            };
+            rows.push(self.existing.row(
+                "existing",
+                format!(
+                    "existing {who} calibration {} as recorded{}",
+                    cal.source,
+                    existing.note()
+                ),
+            ));
+        }
+        rows.push(self.model.row(
+            "model",
+            format!(
+                "fitted model ({}{})",
+                model.rung.name(),
+                describe_extras(model)
+            ),
+        ));
+        rows
+    }
 }
 
 fn describe_extras(model: &Model) -> String {
@@ -272,7 +318,7 @@ pub fn loss(
         sv += e.norm_squared();
         sf += df * df;
         if b.xy().norm() >= MIN_HORIZONTAL_NT {
-            let dh = wrap_rad(heading_rad(&a) - heading_rad(&b));
+            let dh = heading_difference_rad(&a, &b);
             nh += 1;
             sh += dh * dh;
         }
@@ -296,7 +342,13 @@ mod tests {
 
     #[test]
     fn headings_wrap_across_south() {
-        assert!((wrap_rad(3.1 - (-3.1)) - (6.2 - std::f64::consts::TAU)).abs() < 1e-12);
-        assert_eq!(wrap_rad(0.25), 0.25);
+        let at = |deg: f64| {
+            let a = deg.to_radians();
+            Vector3::new(a.cos(), a.sin(), 0.3) * 20_000.0
+        };
+        // 177.6° and −177.6° are 4.8° apart across south, not 355.2°.
+        let d = heading_difference_rad(&at(-177.6), &at(177.6));
+        assert!((d.to_degrees() - 4.8).abs() < 1e-9, "{}", d.to_degrees());
+        assert!((heading_difference_rad(&at(14.0), &at(0.0)).to_degrees() - 14.0).abs() < 1e-9);
     }
 }

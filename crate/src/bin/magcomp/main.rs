@@ -132,6 +132,10 @@ struct FitArgs {
     /// Plain least squares: no robust weights, nothing excluded.
     #[arg(long)]
     no_robust: bool,
+    /// Print where the time went (reading, parsing and reference, estimator, scoring pass) to
+    /// standard error.
+    #[arg(long)]
+    timings: bool,
     /// Write the report JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -242,6 +246,7 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
 }
 
 fn fit(a: &FitArgs) -> Result<()> {
+    let clock = std::time::Instant::now();
     let mut contents = Vec::with_capacity(a.files.len());
     for path in &a.files {
         contents.push((read_file(path)?, file_name(path)));
@@ -263,11 +268,40 @@ fn fit(a: &FitArgs) -> Result<()> {
         .iter()
         .map(|(b, n)| (b.as_slice(), n.as_str()))
         .collect();
-    let outcome = pipeline::fit_files_with_progress(&files, &req, &mut |_, _| {})?;
+    let read_s = clock.elapsed().as_secs_f64();
+    // Stage boundaries from the pipeline's progress: "fitting" starts after every file is parsed
+    // and has its reference; the estimator reports up to 0.8 of the fit, the scoring pass the rest.
+    let (mut fitting_s, mut scoring_s) = (None, None);
+    let outcome = pipeline::fit_files_with_progress(&files, &req, &mut |stage, f| {
+        let now = clock.elapsed().as_secs_f64();
+        if stage == "fitting" {
+            fitting_s.get_or_insert(now);
+            if f >= pipeline::SCORING_PROGRESS {
+                scoring_s.get_or_insert(now);
+            }
+        }
+    })?;
+    let fitted_s = clock.elapsed().as_secs_f64();
     if let Some(path) = &a.out {
         write_file(path, &json(&outcome.report)?)?;
     }
-    write_stdout(&summary::summary(&outcome.report))
+    write_stdout(&summary::summary(&outcome.report))?;
+    if a.timings {
+        let fitting = fitting_s.unwrap_or(fitted_s);
+        let scoring = scoring_s.unwrap_or(fitted_s);
+        let ms = |a: f64, b: f64| 1e3 * (b - a).max(0.0);
+        eprintln!(
+            "magcomp: timings: read files {:.0} ms, parse and reference {:.0} ms, estimator {:.0} ms, scoring pass {:.0} ms, report and summary {:.0} ms; total {:.0} ms ({} threads)",
+            1e3 * read_s,
+            ms(read_s, fitting),
+            ms(fitting, scoring),
+            ms(scoring, fitted_s),
+            ms(fitted_s, clock.elapsed().as_secs_f64()),
+            1e3 * clock.elapsed().as_secs_f64(),
+            magcomp::parallel::threads()
+        );
+    }
+    Ok(())
 }
 
 fn apply(a: &ApplyArgs) -> Result<()> {

@@ -104,6 +104,13 @@ pub fn summary(r: &Report) -> String {
         "excitation λ_min {:.2e} ({}), scaled condition number {cond}",
         r.excitation.lambda_min, r.excitation.verdict
     );
+    if let Some(p) = &r.passes {
+        let _ = writeln!(
+            s,
+            "passes over the data: {} over every sample, {} over bounded subsamples",
+            p.over_all_samples, p.over_subsamples
+        );
+    }
 
     let _ = writeln!(
         s,

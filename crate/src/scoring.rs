@@ -1,0 +1,409 @@
+//! The one pass over a fitted log that scores and draws it.
+//!
+//! Once the estimator has chosen a model, everything the report and the page show about a log
+//! comes from a single pass over its samples, which evaluates each sample once:
+//!
+//! - the before/after metrics ([`crate::compensate`]): the raw `H_o` against `C_bn H_n`, and the
+//!   compensated `Ĥ_b` against `C_bn(t + τ) R_D(ψ) H_n`, on the samples the model compensates;
+//! - the ellipsoid baseline, alone and followed by its Procrustes rotation
+//!   ([`crate::ellipsoid`]), on every sample (first input only);
+//! - the calibration rows raw / existing / model ([`crate::firmware::score`]) (first input only);
+//! - the min/max-decimated plot series and the error histogram ([`crate::series`]).
+//!
+//! The pass is cut into contiguous runs of whole plot buckets, scored in parallel natively
+//! ([`crate::parallel`]) and merged in order, so the decimated series are the same as from one
+//! thread. Sums are merged per run, so the last digits of an RMS may depend on the number of
+//! threads; the counts and extremes do not.
+//!
+//! The histogram's bins must be fixed before the pass: they span four times the model's error
+//! scale from the estimator's in-sample scores (see [`histogram_half_nt`]).
+
+use crate::compensate::{compensated_sample, BeforeAfter, MetricsAccumulator};
+use crate::ellipsoid::{BaselineScores, Ellipsoid};
+use crate::estimate::heading_error_rad;
+use crate::firmware::params::OnboardApply;
+use crate::firmware::score::{RowsAcc, ScoreRow};
+use crate::log::OnboardCalibration;
+use crate::model::BoundModel;
+use crate::reference::ReferenceField;
+use crate::series::{self, Decimation, HistogramAcc, Series, SERIES};
+use nalgebra::{Matrix3, Vector3};
+
+/// What to score besides the before/after metrics and the series.
+pub struct Extras<'a> {
+    /// The ellipsoid baseline and its Procrustes rotation.
+    pub baseline: Option<(&'a Ellipsoid, Option<Matrix3<f64>>)>,
+    /// The calibration rows, with the calibration the log was recorded with.
+    pub rows: bool,
+    pub onboard: Option<&'a OnboardCalibration>,
+}
+
+/// Everything the pass produces for one log.
+pub struct Scored {
+    pub before_after: BeforeAfter,
+    pub baseline: Option<BaselineScores>,
+    pub rows: Option<Vec<ScoreRow>>,
+    pub series: Series,
+}
+
+/// The half-width of the histogram's bins, nT: four times the larger of the per-axis error the
+/// vector RMS implies (`vector_rms / √3`) and the magnitude RMS.
+pub fn histogram_half_nt(vector_rms_nt: f64, magnitude_rms_nt: f64) -> f64 {
+    4.0 * (vector_rms_nt / 3f64.sqrt()).max(magnitude_rms_nt)
+}
+
+/// One run of samples' share of the pass.
+struct Part<'a> {
+    before: MetricsAccumulator,
+    after: MetricsAccumulator,
+    ellipsoid: MetricsAccumulator,
+    rotated: MetricsAccumulator,
+    rows: RowsAcc,
+    decimation: Decimation<'a, SERIES>,
+    histogram: HistogramAcc,
+}
+
+/// Scores and draws one log under its bound model.
+pub fn score(
+    bound: &BoundModel<'_>,
+    field: &ReferenceField,
+    buckets: usize,
+    histogram_half_nt: f64,
+    extras: &Extras<'_>,
+) -> Scored {
+    let log = bound.log;
+    let n = log
+        .mag_body_nt
+        .len()
+        .min(log.q_ned_from_body.len())
+        .min(log.time_s.len());
+    let buckets = buckets.max(16);
+    let existing = extras
+        .onboard
+        .filter(|_| extras.rows)
+        .map(|cal| OnboardApply::new(cal, log));
+    // Runs of whole buckets (or of samples, when the series are not decimated), a few per thread.
+    let decimated = n > 2 * buckets;
+    let runs = (crate::parallel::threads() * 4).min(buckets);
+    let ranges: Vec<(usize, usize)> = (0..runs)
+        .map(|r| {
+            if decimated {
+                (
+                    Decimation::<SERIES>::bucket_start(n, buckets, r * buckets / runs),
+                    Decimation::<SERIES>::bucket_start(n, buckets, (r + 1) * buckets / runs),
+                )
+            } else {
+                (r * n / runs, (r + 1) * n / runs)
+            }
+        })
+        .filter(|(a, b)| a < b)
+        .collect();
+    let parts = crate::parallel::map(&ranges, |&(start, end)| {
+        let mut p = Part {
+            before: MetricsAccumulator::default(),
+            after: MetricsAccumulator::default(),
+            ellipsoid: MetricsAccumulator::default(),
+            rotated: MetricsAccumulator::default(),
+            rows: RowsAcc::default(),
+            decimation: Decimation::new(&log.time_s, n, buckets),
+            histogram: HistogramAcc::new(histogram_half_nt),
+        };
+        let mut scratch = Vec::new();
+        for k in start..end {
+            sample(
+                bound,
+                field,
+                extras,
+                existing.as_ref(),
+                k,
+                &mut p,
+                &mut scratch,
+            );
+        }
+        p
+    });
+    let mut parts = parts.into_iter();
+    let mut all = match parts.next() {
+        Some(p) => p,
+        None => Part {
+            before: MetricsAccumulator::default(),
+            after: MetricsAccumulator::default(),
+            ellipsoid: MetricsAccumulator::default(),
+            rotated: MetricsAccumulator::default(),
+            rows: RowsAcc::default(),
+            decimation: Decimation::new(&log.time_s, n, buckets),
+            histogram: HistogramAcc::new(histogram_half_nt),
+        },
+    };
+    for p in parts {
+        all.before.merge(&p.before);
+        all.after.merge(&p.after);
+        all.ellipsoid.merge(&p.ellipsoid);
+        all.rotated.merge(&p.rotated);
+        all.rows.merge(&p.rows);
+        all.histogram.merge(&p.histogram);
+        all.decimation.append(p.decimation);
+    }
+    let baseline = extras.baseline.map(|(_, rotation)| BaselineScores {
+        ellipsoid: all.ellipsoid.finish(),
+        ellipsoid_rotated: rotation.map(|_| all.rotated.finish()),
+        rotation_angle_rad: rotation.map(|r| ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos()),
+    });
+    let rows = extras.rows.then(|| {
+        all.rows
+            .finish(bound.model, extras.onboard, existing.as_ref())
+    });
+    let series = series::assemble(
+        bound,
+        |k| field.at(k),
+        buckets,
+        all.decimation.finish(),
+        all.histogram.finish(),
+    );
+    Scored {
+        before_after: BeforeAfter {
+            before: all.before.finish(),
+            after: all.after.finish(),
+        },
+        baseline,
+        rows,
+        series,
+    }
+}
+
+/// Everything about sample `k`.
+#[inline]
+fn sample(
+    bound: &BoundModel<'_>,
+    field: &ReferenceField,
+    extras: &Extras<'_>,
+    existing: Option<&OnboardApply<'_>>,
+    k: usize,
+    p: &mut Part<'_>,
+    scratch: &mut Vec<f64>,
+) {
+    let log = bound.log;
+    let h = log.mag_body_nt[k];
+    let q = log.q_ned_from_body[k];
+    let r = field.at(k);
+    let f = r.norm();
+    let b_raw = q.inverse_transform_vector(&r);
+    let down_raw = q.inverse_transform_vector(&Vector3::z());
+    let heading_before = heading_error_rad(&h, &b_raw, &down_raw);
+    let comp = compensated_sample(bound, k, &r, scratch);
+    let (c, b, heading_after) = match &comp {
+        Some((c, q_lag, r_used)) => {
+            let b = q_lag.inverse_transform_vector(r_used);
+            let down = q_lag.inverse_transform_vector(&Vector3::z());
+            let heading = heading_error_rad(c, &b, &down);
+            p.before.add_scored(
+                &(h - b_raw),
+                &(q * (h - b_raw)),
+                h.norm() - f,
+                heading_before,
+            );
+            p.after.add_scored(
+                &(c - b),
+                &(q_lag * (c - b)),
+                c.norm() - r_used.norm(),
+                heading,
+            );
+            (*c, b, heading)
+        }
+        None => (Vector3::repeat(f64::NAN), b_raw, None),
+    };
+    let deg = |v: Option<f64>| v.map(f64::to_degrees).unwrap_or(f64::NAN);
+    let (dc_f, e) = (c.norm() - f, c - b);
+    p.decimation.push(
+        k,
+        [
+            h.x,
+            h.y,
+            h.z,
+            c.x,
+            c.y,
+            c.z,
+            b.x,
+            b.y,
+            b.z,
+            h.norm() - f,
+            dc_f,
+            deg(heading_before),
+            deg(heading_after),
+        ],
+    );
+    if e.iter().all(|v| v.is_finite()) && dc_f.is_finite() {
+        p.histogram.add([e.x, e.y, e.z, dc_f]);
+    }
+    if let Some((ellipsoid, rotation)) = extras.baseline {
+        let corrected = ellipsoid.correct(&h);
+        p.ellipsoid.add_sample(&corrected, &q, &r);
+        if let Some(rot) = rotation {
+            p.rotated.add_sample(&(rot * corrected), &q, &r);
+        }
+    }
+    if extras.rows && field.is_finite_at(k) {
+        // The model row counts every sample with an attitude at `t + τ`, as `score_rows` does.
+        let model = comp.or_else(|| {
+            bound.attitude(k).map(|q_lag| {
+                (
+                    bound.body(k, scratch),
+                    q_lag,
+                    bound.model.rotate_reference(&r),
+                )
+            })
+        });
+        p.rows.add(log, k, &r, existing, model.as_ref());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::compensate::Metrics;
+    use crate::model::{Model, Rung};
+    use nalgebra::UnitQuaternion;
+
+    fn spiky_log(n: usize) -> crate::log::Log {
+        crate::log::Log {
+            time_s: (0..n).map(|k| k as f64 * 0.01).collect(),
+            mag_body_nt: (0..n)
+                .map(|k| {
+                    Vector3::new(
+                        (k as f64 * 0.37).sin() * 100.0,
+                        0.0,
+                        if k == 5_000 { 1e6 } else { 0.0 },
+                    )
+                })
+                .collect(),
+            q_ned_from_body: (0..n)
+                .map(|k| UnitQuaternion::from_euler_angles(0.0, 0.0, k as f64 * 1e-3))
+                .collect(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn decimation_keeps_the_envelope() {
+        let n = 10_000;
+        let log = spiky_log(n);
+        let model = Model::affine(Rung::Offsets, Matrix3::identity(), Vector3::zeros()).unwrap();
+        let bound = model.bind(&log).unwrap();
+        let field = ReferenceField::Constant(Vector3::new(1.0, 0.0, 0.0));
+        let extras = Extras {
+            baseline: None,
+            rows: false,
+            onboard: None,
+        };
+        let s = score(&bound, &field, 100, 1e3, &extras).series;
+        assert!(s.decimated);
+        assert_eq!(s.time_s.len(), 200);
+        let max_z = s.raw_body_nt[2].iter().cloned().fold(f64::MIN, f64::max);
+        assert_eq!(max_z, 1e6, "the single spike survives decimation");
+        let max_x = s.raw_body_nt[0].iter().cloned().fold(f64::MIN, f64::max);
+        assert!(max_x > 99.9);
+        assert_eq!(s.histogram.x.iter().sum::<u32>() as usize, n);
+        assert!(s.coverage.roll_deg.len() <= 100);
+    }
+
+    #[test]
+    fn the_pass_matches_the_separate_scorers() {
+        // The fused pass against `before_after`, `score_rows` and `score_baseline`, each its own
+        // pass, on a log the model compensates only in part (a lag leaves the ends out).
+        let n = 20_000;
+        let log = spiky_log(n);
+        let mut model = Model::affine(
+            Rung::Full,
+            Matrix3::new(1.02, 0.01, 0.0, -0.01, 0.98, 0.02, 0.0, 0.0, 1.01),
+            Vector3::new(30.0, -20.0, 10.0),
+        )
+        .unwrap();
+        model.time_lag_s = 0.025;
+        let bound = model.bind(&log).unwrap();
+        // Horizontal enough (over 1000 nT) for the rows' heading errors.
+        let field = ReferenceField::Constant(Vector3::new(20_000.0, 3_000.0, 40_000.0));
+        let ellipsoid = Ellipsoid {
+            centre_nt: Vector3::new(1.0, 2.0, 3.0),
+            soft_iron: Matrix3::identity() * 1.1,
+            f_nt: 45.0,
+            residual_rms_magnitude_nt: 0.0,
+        };
+        let rotation = Some(*nalgebra::Rotation3::from_euler_angles(0.1, 0.0, 0.2).matrix());
+        let extras = Extras {
+            baseline: Some((&ellipsoid, rotation)),
+            rows: true,
+            onboard: None,
+        };
+        let fused = score(&bound, &field, 300, 1e3, &extras);
+        let separate = crate::compensate::before_after(&bound, |k| field.at(k));
+        let close = |a: &Metrics, b: &Metrics| {
+            assert_eq!(a.samples, b.samples);
+            for (x, y) in [
+                (a.vector_rms, b.vector_rms),
+                (a.magnitude.rms, b.magnitude.rms),
+                (a.heading_deg.rms, b.heading_deg.rms),
+                (a.north.max, b.north.max),
+            ] {
+                assert!((x - y).abs() <= 1e-9 * y.abs().max(1.0), "{x} vs {y}");
+            }
+        };
+        close(&fused.before_after.before, &separate.before);
+        close(&fused.before_after.after, &separate.after);
+        assert!(
+            fused.before_after.after.samples < n,
+            "the lag leaves samples out"
+        );
+        let rows = crate::firmware::score::score_rows(&log, &field, &|_| true, &model, None, None)
+            .unwrap();
+        for (a, b) in fused.rows.unwrap().iter().zip(rows.iter()) {
+            assert_eq!((a.kind.as_str(), a.samples), (b.kind.as_str(), b.samples));
+            assert!((a.vector_rms_nt - b.vector_rms_nt).abs() <= 1e-9 * b.vector_rms_nt);
+            assert!(b.heading_rms_deg.is_finite());
+            assert!((a.heading_rms_deg - b.heading_rms_deg).abs() <= 1e-9 * b.heading_rms_deg);
+        }
+        let base = crate::ellipsoid::score_baseline_with(
+            &ellipsoid,
+            rotation,
+            &log.mag_body_nt,
+            &log.q_ned_from_body,
+            |k| field.at(k),
+        );
+        let fb = fused.baseline.unwrap();
+        close(&fb.ellipsoid, &base.ellipsoid);
+        close(
+            fb.ellipsoid_rotated.as_ref().unwrap(),
+            base.ellipsoid_rotated.as_ref().unwrap(),
+        );
+    }
+
+    #[test]
+    fn parallel_runs_decimate_like_one() {
+        let n = 7_919;
+        let time: Vec<f64> = (0..n).map(|k| k as f64).collect();
+        let value = |k: usize| [((k * 7919) % 1013) as f64, -(k as f64)];
+        let (t1, c1, d1) = series::decimate(&time, n, 97, value);
+        let mut whole = Decimation::<2>::new(&time, n, 97);
+        let cuts = [0usize, 10, 11, 50, 97];
+        let mut first = true;
+        for w in cuts.windows(2) {
+            let (a, b) = (
+                Decimation::<2>::bucket_start(n, 97, w[0]),
+                Decimation::<2>::bucket_start(n, 97, w[1]),
+            );
+            let mut part = Decimation::<2>::new(&time, n, 97);
+            for k in a..b {
+                part.push(k, value(k));
+            }
+            if first {
+                whole = part;
+                first = false;
+            } else {
+                whole.append(part);
+            }
+        }
+        let (t2, c2, d2) = whole.finish();
+        assert!(d1 && d2);
+        assert_eq!(t1, t2);
+        assert_eq!(c1, c2);
+    }
+}
