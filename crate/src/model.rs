@@ -306,22 +306,9 @@ pub fn lagged_attitude(
     }
     let n = time_s.len().min(q.len());
     let t = time_s.get(k)? + lag_s;
-    // Walk from k to the interval [j, j + 1] that holds t; lags are short, so this is a few steps.
-    let mut j = k;
-    if lag_s > 0.0 {
-        while j + 1 < n && time_s[j + 1] < t {
-            j += 1;
-        }
-        if j + 1 >= n {
-            return None;
-        }
-    } else {
-        while j > 0 && time_s[j] > t {
-            j -= 1;
-        }
-        if time_s[j] > t || j + 1 >= n {
-            return None;
-        }
+    let j = interval_at(time_s, n, k, t);
+    if j + 1 >= n || time_s[j] > t {
+        return None;
     }
     let (t0, t1) = (time_s[j], time_s[j + 1]);
     let dt = t1 - t0;
@@ -334,6 +321,33 @@ pub fn lagged_attitude(
     }
     let u = ((t - t0) / dt).clamp(0.0, 1.0);
     Some(slerp(&q[j], &q[j + 1], u))
+}
+
+/// The sample `j` whose interval `[t_j, t_(j+1)]` holds `target`, found from sample `k`: a guess
+/// from the local spacing (so a lag of many samples costs no walk on an evenly sampled log),
+/// then a walk down while `t_j > target` and up while `t_(j+1) < target`. When `target` lies
+/// outside the log, `j` is the first or the last sample; the caller checks.
+#[inline]
+pub fn interval_at(time_s: &[f64], n: usize, k: usize, target: f64) -> usize {
+    let n = n.min(time_s.len());
+    if k >= n {
+        return k;
+    }
+    let mut j = k;
+    if k + 1 < n {
+        let dt = time_s[k + 1] - time_s[k];
+        let steps = ((target - time_s[k]) / dt).floor();
+        if dt > 0.0 && steps.is_finite() {
+            j = (k as f64 + steps).clamp(0.0, (n - 1) as f64) as usize;
+        }
+    }
+    while j > 0 && time_s[j] > target {
+        j -= 1;
+    }
+    while j + 1 < n && time_s[j + 1] < target {
+        j += 1;
+    }
+    j
 }
 
 /// Shortest-path spherical interpolation that never fails (nearly equal or opposite inputs):
@@ -555,6 +569,29 @@ mod tests {
                 a * UnitQuaternion::from_scaled_axis((a.inverse() * b).scaled_axis() * u);
             let d = (slerp(&a, &b, u).coords - expected.coords).norm();
             assert!(d < 1e-15, "u = {u}: {d:e}");
+        }
+    }
+
+    #[test]
+    fn interval_at_agrees_with_a_linear_search() {
+        // Uneven spacing, a repeated time and a gap; targets on, between and beyond samples.
+        let t = [0.0, 0.1, 0.2, 0.2, 0.35, 0.4, 2.0, 2.01, 2.02];
+        let n = t.len();
+        for k in 0..n {
+            for step in -30..=30 {
+                let target = t[k] + step as f64 * 0.05;
+                let j = interval_at(&t, n, k, target);
+                if target < t[0] {
+                    assert_eq!(j, 0);
+                } else if target > t[n - 1] {
+                    assert_eq!(j, n - 1);
+                } else {
+                    assert!(
+                        t[j] <= target && (j + 1 == n || target <= t[j + 1]),
+                        "k {k} target {target}: j {j}"
+                    );
+                }
+            }
         }
     }
 }

@@ -35,7 +35,7 @@ pub const MAX_ITERATIONS: usize = 12;
 /// Samples, over all inputs together, of the iterations (step 2).
 pub const ITERATION_SAMPLES: usize = 50_000;
 /// Samples per input in the coarse scans.
-const SCAN_SAMPLES: usize = 10_000;
+const SCAN_SAMPLES: usize = 4_000;
 /// The ridge (relative to the scaled diagonal) of the weighting model.
 const WEIGHTING_RIDGE: f64 = 1e-10;
 

@@ -17,7 +17,7 @@
 
 use crate::fit::Reference;
 use crate::log::Log;
-use crate::model::{gap_limit_s, rotate_about_down, rotation_exp, rotation_log};
+use crate::model::{gap_limit_s, interval_at, rotate_about_down, rotation_exp, rotation_log};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// The most regressors one configuration carries.
@@ -174,16 +174,7 @@ fn attitude_at(
         return Some((q[k], w));
     }
     let target = t[k] + lag_s;
-    let mut j = k;
-    if lag_s > 0.0 {
-        while j + 1 < n && t[j + 1] < target {
-            j += 1;
-        }
-    } else {
-        while j > 0 && t[j] > target {
-            j -= 1;
-        }
-    }
+    let j = interval_at(t, n, k, target);
     if j + 1 >= n || t[j] > target || t[j + 1] < target {
         return None;
     }
