@@ -41,7 +41,9 @@
 //! - [`log`]: the input representation and the file readers.
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
 //! - [`inspect_igrf`]: the inspection's comparison with the field the site should have.
+//! - [`scoring`]: the one pass over a fitted log that scores and draws it.
 //! - [`series`]: decimated plot series; [`report`]: the JSON report.
+//! - [`parallel`]: the passes' data parallelism (threads natively, one thread in wasm).
 //! - [`firmware`]: the model as ArduPilot / PX4 parameters, with what they cannot hold measured.
 //! - [`pipeline`]: the operations the CLI and the page share.
 
