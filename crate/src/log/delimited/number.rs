@@ -2,8 +2,9 @@
 //! path for cells that need trimming, quotes or a decimal comma.
 //!
 //! [`parse_number`] reads a decimal at a byte offset without allocating. Short decimals (at most
-//! 16 integer and 8 fraction digits, no exponent) go through a SWAR path that converts eight
-//! digits per step; everything else through a scalar loop. Both are exact: the Clinger fast path
+//! 16 integer and 7 fraction digits, no exponent, 32 bytes of text left from the number's start)
+//! go through a SWAR path that converts eight digits per step inside a fixed 32-byte window;
+//! everything else through a scalar loop. Both are exact: the Clinger fast path
 //! (mantissa ≤ 2⁵³, |exponent| ≤ 22, so one correctly rounded IEEE multiplication or division
 //! gives the correctly rounded result) is taken only when it applies, and every other number goes
 //! to the standard library's `str::parse::<f64>` (correctly rounded). The tests below check the
@@ -31,28 +32,38 @@ const POW10: [f64; 23] = [
     1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
 ];
 
-/// Parse a decimal number at `bytes[i..]`, returning the value and the index after it.
+/// Parse a decimal number at `bytes[i..]` (after blanks), returning the value and the index
+/// after it.
 ///
 /// Exact: the Clinger fast path is taken only when the decimal mantissa is at most 2⁵³ and the
 /// power of ten at most 22 in magnitude (both exactly representable, so one IEEE operation gives
 /// the correctly rounded result); everything else goes to `str::parse::<f64>`. Returns `None` when
 /// no number starts at `i`.
 #[inline]
-pub fn parse_number(bytes: &[u8], i: usize) -> Option<(f64, usize)> {
-    if i + 24 <= bytes.len() {
-        if let Some(r) = parse_number_swar(bytes, i) {
-            return Some(r);
+pub fn parse_number(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
+    while bytes.get(i) == Some(&b' ') {
+        i += 1;
+    }
+    if let Some(window) = bytes
+        .get(i..i + SWAR_WINDOW)
+        .and_then(|w| <&[u8; SWAR_WINDOW]>::try_from(w).ok())
+    {
+        if let Some((v, len)) = parse_number_swar(window) {
+            return Some((v, i + len));
         }
     }
     parse_number_scalar(bytes, i)
 }
 
-/// Up to eight ASCII digits at `bytes[i..i + 8]`: their value and count (SWAR, no loop).
+/// The bytes the eight-digit path may read from where the number starts: a sign, 16 integer
+/// digits, the point, 8 fraction digits and the byte after them (27), rounded up. A fixed-size
+/// window lets the compiler drop the bounds checks inside it.
+const SWAR_WINDOW: usize = 32;
+
+/// Up to eight ASCII digits at the start of `chunk` (little-endian bytes): their value and
+/// count (SWAR, no loop).
 #[inline(always)]
-fn eight_digits(bytes: &[u8], i: usize) -> (u64, usize) {
-    let mut a = [0u8; 8];
-    a.copy_from_slice(&bytes[i..i + 8]);
-    let chunk = u64::from_le_bytes(a);
+fn eight_digits(chunk: u64) -> (u64, usize) {
     let sub = chunk.wrapping_sub(0x3030_3030_3030_3030);
     // A byte is a digit when (b − '0') < 10; borrows and carries only move towards later bytes,
     // which lie after the first non-digit and are masked off.
@@ -71,6 +82,14 @@ fn eight_digits(bytes: &[u8], i: usize) -> (u64, usize) {
     (v, count)
 }
 
+/// The eight bytes of the window from `i`, little-endian.
+#[inline(always)]
+fn load8(window: &[u8; SWAR_WINDOW], i: usize) -> u64 {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&window[i..i + 8]);
+    u64::from_le_bytes(a)
+}
+
 const POW10_U64: [u64; 9] = [
     1,
     10,
@@ -83,51 +102,44 @@ const POW10_U64: [u64; 9] = [
     100_000_000,
 ];
 
-/// The fast path for short decimals (at most 16 integer and 8 fraction digits, no exponent):
-/// `None` hands the number to the scalar parser.
+/// The fast path for short decimals (at most 16 integer and 7 fraction digits, no exponent) at
+/// the start of the window: the value and its length, or `None` to hand the number to the scalar
+/// parser.
 #[inline(always)]
-fn parse_number_swar(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
-    while bytes[i] == b' ' {
-        i += 1;
-        if i + 24 > bytes.len() {
-            return None;
-        }
-    }
-    let neg = bytes[i] == b'-';
-    if neg || bytes[i] == b'+' {
-        i += 1;
-    }
-    let (mut mant, n1) = eight_digits(bytes, i);
+fn parse_number_swar(w: &[u8; SWAR_WINDOW]) -> Option<(f64, usize)> {
+    let neg = w[0] == b'-';
+    let mut i = (neg || w[0] == b'+') as usize;
+    let (mut mant, n1) = eight_digits(load8(w, i));
     i += n1;
     let mut digits = n1;
     if n1 == 8 {
-        let (m2, n2) = eight_digits(bytes, i);
+        let (m2, n2) = eight_digits(load8(w, i));
         if n2 == 8 {
             return None;
         }
-        mant = mant.checked_mul(POW10_U64[n2])?.checked_add(m2)?;
+        // At most 16 digits: below 10¹⁶, no overflow.
+        mant = mant * POW10_U64[n2] + m2;
         i += n2;
         digits += n2;
     }
-    let mut exp = 0i32;
-    if bytes[i] == b'.' {
-        let (f, nf) = eight_digits(bytes, i + 1);
+    let mut fraction = 0;
+    if w[i] == b'.' {
+        let (f, nf) = eight_digits(load8(w, i + 1));
         if nf == 8 {
             return None;
         }
+        // Up to 10¹⁶ · 10⁷ may pass 2⁶⁴: checked.
         mant = mant.checked_mul(POW10_U64[nf])?.checked_add(f)?;
+        fraction = nf;
         digits += nf;
-        exp = -(nf as i32);
         i += 1 + nf;
     }
-    if digits == 0 || bytes[i] == b'e' || bytes[i] == b'E' || mant > (1u64 << 53) {
+    // `| 0x20` folds 'E' into 'e'.
+    if digits == 0 || w[i] | 0x20 == b'e' || mant > (1u64 << 53) {
         return None;
     }
-    // exp is 0 or −(fraction digits); 10^0 = 1 keeps the path branch-free, and the sign is
-    // applied by a multiplication with ±1.
-    let v = mant as f64 / POW10[(-exp) as usize];
-    let sign = f64::from_bits(((neg as u64) << 63) | 1.0f64.to_bits());
-    Some((v * sign, i))
+    let v = mant as f64 / POW10[fraction];
+    Some((if neg { -v } else { v }, i))
 }
 
 /// The general scalar parser (any length, exponents), exact like [`parse_number`].

@@ -14,6 +14,7 @@
 use super::dialect::{Delimiter, Dialect};
 use super::number::{parse_cell, parse_number};
 use super::tokenize::{field_text, is_line_marker, is_missing};
+use crate::error::Result;
 use crate::log::units;
 
 /// How one slot of the row parser converts its cell.
@@ -43,6 +44,8 @@ pub(crate) struct Columns {
     pub(crate) missing_rows: usize,
     /// The first such rows: `line 12: FLUXB_X = mag_x`.
     pub(crate) missing_examples: Vec<String>,
+    /// The physical line after the last one parsed (when the text ended with a line end).
+    pub(crate) end_line: usize,
 }
 
 /// How many threads the row parser may use: one on WebAssembly, up to four natively, or the
@@ -63,234 +66,183 @@ fn parse_threads() -> usize {
     }
 }
 
-/// `f(0..count)` in order, on parallel chunks for large native inputs.
-pub(crate) fn par_map<T: Send, F: Fn(usize) -> T + Sync>(count: usize, f: &F) -> Vec<T> {
-    let threads = parse_threads();
-    if threads < 2 || count < 200_000 {
-        return (0..count).map(f).collect();
-    }
-    par_map_threads(count, threads, f)
+/// What the row parser needs to know: the dialect and, per column and slot, what to convert.
+pub(crate) struct RowSpec<'a> {
+    pub dialect: &'a Dialect,
+    /// Per column: its slot, or `usize::MAX` for a column that is skipped.
+    pub col_slot: &'a [usize],
+    pub kinds: &'a [SlotKind],
+    /// Per slot, for messages.
+    pub slot_names: &'a [String],
+    /// Bit `s` is set when a missing value (`*`) in slot `s` drops the row.
+    pub required: u64,
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-fn par_map_threads<T: Send, F: Fn(usize) -> T + Sync>(
-    count: usize,
-    threads: usize,
-    f: &F,
-) -> Vec<T> {
-    let chunk = count.div_ceil(threads);
-    let parts: Vec<Vec<T>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                let (a, b) = (t * chunk, ((t + 1) * chunk).min(count));
-                scope.spawn(move || (a..b).map(f).collect::<Vec<T>>())
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().ok())
-            .collect::<Option<Vec<_>>>()
-    })
-    .unwrap_or_default();
-    if parts.len() != threads {
-        return (0..count).map(f).collect();
-    }
-    let mut out = Vec::with_capacity(count);
-    for p in parts {
-        out.extend(p);
-    }
-    out
-}
-
-#[cfg(target_arch = "wasm32")]
-fn par_map_threads<T: Send, F: Fn(usize) -> T + Sync>(
-    count: usize,
-    _threads: usize,
-    f: &F,
-) -> Vec<T> {
-    (0..count).map(f).collect()
-}
-
-/// Parse all data lines, in parallel chunks split at line starts for large native inputs.
-pub(crate) fn parse_all(
-    bytes: &[u8],
-    dialect: &Dialect,
-    col_slot: &[usize],
-    kinds: &[SlotKind],
-    slot_names: &[String],
-    required: u64,
-) -> Columns {
-    let start = dialect.first_data_offset;
-    let threads = parse_threads();
-    if threads < 2 || bytes.len().saturating_sub(start) < (8 << 20) {
-        return parse_rows(
-            bytes,
-            start,
-            dialect.first_data_line,
-            dialect,
-            col_slot,
-            kinds,
-            slot_names,
-            required,
-        );
-    }
-    let mut cuts = vec![start];
-    for t in 1..threads {
-        let mut p = start + (bytes.len() - start) * t / threads;
-        while p < bytes.len() && bytes[p - 1] != b'\n' {
-            p += 1;
+impl Columns {
+    /// No rows yet, `slots` empty columns.
+    pub(crate) fn empty(slots: usize) -> Columns {
+        Columns {
+            values: vec![Vec::new(); slots],
+            lines: Vec::new(),
+            bad_rows: 0,
+            bad_examples: Vec::new(),
+            nan_rows: 0,
+            short_rows: 0,
+            rows_seen: 0,
+            unzoned_iso: false,
+            missing_rows: 0,
+            missing_examples: Vec::new(),
+            end_line: 0,
         }
-        cuts.push(p.max(*cuts.last().unwrap_or(&start)));
     }
-    cuts.push(bytes.len());
-    // Absolute line numbers at each cut, so messages name the right lines.
-    let mut first_lines = vec![dialect.first_data_line];
-    for t in 1..threads {
-        let newlines = bytes[cuts[t - 1]..cuts[t]]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count();
-        first_lines.push(first_lines[t - 1] + newlines);
-    }
-    let parts: Vec<Columns> = parse_chunks(
-        bytes,
-        &cuts,
-        &first_lines,
-        dialect,
-        col_slot,
-        kinds,
-        slot_names,
-        required,
-    );
-    let mut parts = parts.into_iter();
-    let mut all = parts.next().unwrap_or_else(|| {
-        parse_rows(
-            bytes,
-            start,
-            dialect.first_data_line,
-            dialect,
-            col_slot,
-            kinds,
-            slot_names,
-            required,
-        )
-    });
-    for p in parts {
-        for (a, b) in all.values.iter_mut().zip(p.values) {
+
+    /// Append the rows and counts of the columns that follow these in the file (the first five
+    /// examples of each kind are kept).
+    pub(crate) fn append(&mut self, p: Columns) {
+        for (a, b) in self.values.iter_mut().zip(p.values) {
             a.extend_from_slice(&b);
         }
-        all.lines.extend_from_slice(&p.lines);
-        all.bad_rows += p.bad_rows;
-        all.nan_rows += p.nan_rows;
-        all.short_rows += p.short_rows;
-        all.rows_seen += p.rows_seen;
-        all.unzoned_iso |= p.unzoned_iso;
-        all.missing_rows += p.missing_rows;
+        self.lines.extend_from_slice(&p.lines);
+        self.end_line = p.end_line;
+        self.bad_rows += p.bad_rows;
+        self.nan_rows += p.nan_rows;
+        self.short_rows += p.short_rows;
+        self.rows_seen += p.rows_seen;
+        self.unzoned_iso |= p.unzoned_iso;
+        self.missing_rows += p.missing_rows;
         for e in p.missing_examples {
-            if all.missing_examples.len() < 5 {
-                all.missing_examples.push(e);
+            if self.missing_examples.len() < 5 {
+                self.missing_examples.push(e);
             }
         }
         for e in p.bad_examples {
-            if all.bad_examples.len() < 5 {
-                all.bad_examples.push(e);
+            if self.bad_examples.len() < 5 {
+                self.bad_examples.push(e);
             }
         }
     }
-    all
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[allow(clippy::too_many_arguments)]
-fn parse_chunks(
+/// How text is cut into pieces parsed in parallel.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Split {
+    pub threads: usize,
+    /// Below this many bytes per piece a chunk is parsed in fewer pieces.
+    pub min_piece_bytes: usize,
+}
+
+impl Split {
+    /// [`parse_threads`] threads, pieces of at least 1 MiB (a thread costs more than it saves on
+    /// less).
+    pub fn from_env() -> Split {
+        Split {
+            threads: parse_threads(),
+            min_piece_bytes: 1 << 20,
+        }
+    }
+}
+
+/// Parse the data lines of `bytes[start..]` (`start` is a line start, on physical line
+/// `first_line`), cut at line starts into up to `split.threads` pieces parsed in parallel.
+/// `finish` runs on each piece's columns in the thread that parsed it, while they are in its
+/// cache; the results are in file order. An error only when a parser thread stopped (a bug).
+pub(crate) fn parse_pieces<T: Send>(
     bytes: &[u8],
-    cuts: &[usize],
-    first_lines: &[usize],
-    dialect: &Dialect,
-    col_slot: &[usize],
-    kinds: &[SlotKind],
-    slot_names: &[String],
-    required: u64,
-) -> Vec<Columns> {
+    start: usize,
+    first_line: usize,
+    spec: &RowSpec,
+    split: Split,
+    finish: &(dyn Fn(Columns) -> T + Sync),
+) -> Result<Vec<T>> {
+    let start = start.min(bytes.len());
+    let len = bytes.len() - start;
+    let pieces = split.threads.min(len / split.min_piece_bytes.max(1)).max(1);
+    let mut cuts = vec![start];
+    for t in 1..pieces {
+        let guess = start + len * t / pieces;
+        let cut = memchr::memchr(b'\n', &bytes[guess..]).map_or(bytes.len(), |k| guess + k + 1);
+        cuts.push(cut.max(cuts[t - 1]));
+    }
+    cuts.push(bytes.len());
+    // Absolute line numbers at each cut, so messages name the right lines.
+    let mut first_lines = vec![first_line];
+    for t in 1..pieces {
+        let newlines = memchr::memchr_iter(b'\n', &bytes[cuts[t - 1]..cuts[t]]).count();
+        first_lines.push(first_lines[t - 1] + newlines);
+    }
+    let piece = |t: usize| {
+        finish(parse_rows(
+            &bytes[..cuts[t + 1]],
+            cuts[t],
+            first_lines[t],
+            spec,
+        ))
+    };
+    run_pieces(pieces, &piece)
+}
+
+/// `piece(0..count)` in order: the first in this thread, the others in their own.
+#[cfg(not(target_arch = "wasm32"))]
+fn run_pieces<T: Send>(count: usize, piece: &(dyn Fn(usize) -> T + Sync)) -> Result<Vec<T>> {
+    if count < 2 {
+        return Ok((0..count).map(piece).collect());
+    }
     std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..cuts.len() - 1)
-            .map(|t| {
-                let (a, b, line) = (cuts[t], cuts[t + 1], first_lines[t]);
-                scope.spawn(move || {
-                    parse_rows(
-                        &bytes[..b],
-                        a,
-                        line,
-                        dialect,
-                        col_slot,
-                        kinds,
-                        slot_names,
-                        required,
-                    )
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join().unwrap_or_else(|_| Columns {
-                    values: vec![Vec::new(); kinds.len()],
-                    lines: Vec::new(),
-                    bad_rows: 0,
-                    bad_examples: vec!["a parser thread failed".into()],
-                    nan_rows: 0,
-                    short_rows: 0,
-                    rows_seen: 0,
-                    unzoned_iso: false,
-                    missing_rows: 0,
-                    missing_examples: Vec::new(),
-                })
-            })
-            .collect()
+        let handles: Vec<_> = (1..count).map(|t| scope.spawn(move || piece(t))).collect();
+        let mut out = vec![piece(0)];
+        for h in handles {
+            out.push(h.join().map_err(|_| {
+                crate::error::Error::new(
+                    crate::error::ErrorKind::Format,
+                    "a row parser thread stopped; set MAGCOMP_READ_THREADS=1 to read in one \
+                     thread, and please report this",
+                )
+            })?);
+        }
+        Ok(out)
     })
 }
 
+/// WebAssembly runs in one thread.
 #[cfg(target_arch = "wasm32")]
-#[allow(clippy::too_many_arguments)]
-fn parse_chunks(
-    bytes: &[u8],
-    cuts: &[usize],
-    first_lines: &[usize],
-    dialect: &Dialect,
-    col_slot: &[usize],
-    kinds: &[SlotKind],
-    slot_names: &[String],
-    required: u64,
-) -> Vec<Columns> {
-    (0..cuts.len() - 1)
-        .map(|t| {
-            parse_rows(
-                &bytes[..cuts[t + 1]],
-                cuts[t],
-                first_lines[t],
-                dialect,
-                col_slot,
-                kinds,
-                slot_names,
-                required,
-            )
-        })
-        .collect()
+fn run_pieces<T: Send>(count: usize, piece: &(dyn Fn(usize) -> T + Sync)) -> Result<Vec<T>> {
+    Ok((0..count).map(piece).collect())
+}
+
+/// `f` on each of `items`, in up to [`parse_threads`] contiguous parallel runs for large native
+/// inputs (in place, so nothing is copied).
+#[cfg(not(target_arch = "wasm32"))]
+pub(crate) fn par_for_each<T: Send>(items: &mut [T], f: &(dyn Fn(&mut T) + Sync)) {
+    let threads = parse_threads();
+    if threads < 2 || items.len() < 100_000 {
+        items.iter_mut().for_each(f);
+        return;
+    }
+    let run = items.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        for part in items.chunks_mut(run) {
+            scope.spawn(move || part.iter_mut().for_each(f));
+        }
+    });
+}
+
+/// WebAssembly runs in one thread.
+#[cfg(target_arch = "wasm32")]
+pub(crate) fn par_for_each<T: Send>(items: &mut [T], f: &(dyn Fn(&mut T) + Sync)) {
+    items.iter_mut().for_each(f);
 }
 
 /// Parse the data lines from byte `start` (a line start, physical line `first_line`) to the end
 /// of `bytes`, converting the cells of the mapped columns.
 #[allow(clippy::too_many_arguments)]
-fn parse_rows(
-    bytes: &[u8],
-    start: usize,
-    first_line: usize,
-    dialect: &Dialect,
-    col_slot: &[usize],
-    kinds: &[SlotKind],
-    slot_names: &[String],
-    required: u64,
-) -> Columns {
+fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> Columns {
+    let RowSpec {
+        dialect,
+        col_slot,
+        kinds,
+        slot_names,
+        required,
+    } = *spec;
     let n = bytes.len();
     let k = kinds.len();
     let estimate = (n.saturating_sub(start)) / 40 + 1;
@@ -307,6 +259,7 @@ fn parse_rows(
         unzoned_iso: false,
         missing_rows: 0,
         missing_examples: Vec::new(),
+        end_line: first_line,
     };
     let delim = match dialect.delimiter {
         Delimiter::Byte(b) => b,
@@ -532,6 +485,7 @@ fn parse_rows(
         }
         cols.lines.push(this_line);
     }
+    cols.end_line = line_no;
     cols
 }
 

@@ -1,0 +1,327 @@
+//! Gathering parsed rows into samples: the magnetometer and attitude columns of each parsed
+//! piece become vectors and quaternions in the thread that parsed it, and their columns are
+//! dropped there; the other columns (time, reference, position, day, regressors) are appended
+//! whole for the clock and the unit guesses that need every row.
+//!
+//! The magnetometer stays in the file's unit until the unit is guessed from all rows (the median
+//! |B| of a subsample); then every vector is scaled in place. The attitude becomes quaternions at
+//! once when the angle unit is known before reading (given, or named in the columns, or a
+//! quaternion); when it is guessed from the largest |angle| of all rows, each element holds the
+//! raw angles until then ([`Gathered::pending_angles`]) and is converted in place. So the samples
+//! are built without a second copy of the columns, and a file read in chunks
+//! ([`super::stream`]) holds one chunk's columns at a time.
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+use super::plan::Plan;
+use super::rows::{parse_pieces, Columns, RowSpec, Split};
+use crate::error::Result;
+use crate::log::mapping::Role;
+use crate::log::{frames, Convention};
+
+/// How each piece's magnetometer and attitude columns are converted.
+pub(crate) struct Converter {
+    pub convention: Convention,
+    /// The factor to radians of the attitude angles when it is known before reading; `None`
+    /// leaves the raw angles in the quaternions' place (see [`Gathered::pending_angles`]).
+    pub to_rad: Option<f64>,
+    /// The slots of the magnetometer components and of the attitude columns.
+    pub mag: [usize; 3],
+    pub att: Vec<usize>,
+}
+
+impl Converter {
+    pub fn new(plan: &Plan, to_rad: Option<f64>) -> Option<Converter> {
+        let mag = [
+            plan.slot(Role::MagX)?,
+            plan.slot(Role::MagY)?,
+            plan.slot(Role::MagZ)?,
+        ];
+        let att = plan
+            .attitude_roles
+            .iter()
+            .map(|r| plan.slot(*r))
+            .collect::<Option<Vec<usize>>>()?;
+        Some(Converter {
+            convention: plan.convention,
+            to_rad: if plan.convention == Convention::Quaternion {
+                Some(1.0)
+            } else {
+                to_rad
+            },
+            mag,
+            att,
+        })
+    }
+
+    /// Whether slot `s` is converted here (and its column dropped).
+    fn converts(&self, s: usize) -> bool {
+        self.mag.contains(&s) || self.att.contains(&s)
+    }
+
+    /// The rotation of row `i`: `None` for a quaternion whose norm is not near 1.
+    #[inline]
+    fn rotation(&self, v: &[Vec<f64>], i: usize, k: f64) -> Option<UnitQuaternion<f64>> {
+        let a = &self.att;
+        match self.convention {
+            Convention::Paper => Some(frames::q_from_paper_fast(
+                v[a[0]][i] * k,
+                v[a[1]][i] * k,
+                v[a[2]][i] * k,
+            )),
+            Convention::Aerospace => Some(frames::q_from_aerospace_fast(
+                v[a[0]][i] * k,
+                v[a[1]][i] * k,
+                v[a[2]][i] * k,
+            )),
+            Convention::Quaternion => {
+                frames::q_from_components(v[a[0]][i], v[a[1]][i], v[a[2]][i], v[a[3]][i])
+            }
+        }
+    }
+
+    /// Convert one parsed piece: its magnetometer vectors and rotations, the other columns kept.
+    pub fn convert(&self, mut cols: Columns) -> Gathered {
+        let n = cols.lines.len();
+        let v = &cols.values;
+        let [sx, sy, sz] = self.mag;
+        let mag_raw: Vec<Vector3<f64>> = (0..n)
+            .map(|i| Vector3::new(v[sx][i], v[sy][i], v[sz][i]))
+            .collect();
+        let euler = self.convention != Convention::Quaternion;
+        let att_max_abs = if euler {
+            self.att
+                .iter()
+                .flat_map(|&s| v[s].iter())
+                .fold(0.0f64, |a, x| a.max(x.abs()))
+        } else {
+            0.0
+        };
+        let mut bad_quat = Vec::new();
+        let quats: Vec<UnitQuaternion<f64>> = match self.to_rad {
+            Some(k) => (0..n)
+                .map(|i| {
+                    self.rotation(v, i, k).unwrap_or_else(|| {
+                        bad_quat.push(i);
+                        UnitQuaternion::identity()
+                    })
+                })
+                .collect(),
+            // The raw angles in the vector part, until the unit is known.
+            None => (0..n)
+                .map(|i| {
+                    UnitQuaternion::new_unchecked(Quaternion::new(
+                        0.0,
+                        v[self.att[0]][i],
+                        v[self.att[1]][i],
+                        v[self.att[2]][i],
+                    ))
+                })
+                .collect(),
+        };
+        for (s, column) in cols.values.iter_mut().enumerate() {
+            if self.converts(s) {
+                *column = Vec::new();
+            }
+        }
+        Gathered {
+            columns: cols,
+            mag_raw,
+            quats,
+            pending_angles: self.to_rad.is_none(),
+            att_max_abs,
+            bad_quat,
+        }
+    }
+}
+
+/// The rows read so far.
+pub(crate) struct Gathered {
+    /// The slots not converted here (the magnetometer and attitude slots are empty), the source
+    /// line of each row and the counts of dropped rows.
+    pub columns: Columns,
+    /// The magnetometer, in the file's unit.
+    pub mag_raw: Vec<Vector3<f64>>,
+    /// The rotations body → NED; while [`Self::pending_angles`], the raw angles of the row in
+    /// the vector part `(i, j, k)` instead.
+    pub quats: Vec<UnitQuaternion<f64>>,
+    pub pending_angles: bool,
+    /// The largest |angle| of the Euler attitude columns (NaN ignored), for the unit guess.
+    pub att_max_abs: f64,
+    /// The rows whose quaternion is not a rotation.
+    pub bad_quat: Vec<usize>,
+}
+
+impl Gathered {
+    pub fn empty(slots: usize, pending_angles: bool) -> Gathered {
+        Gathered {
+            columns: Columns::empty(slots),
+            mag_raw: Vec::new(),
+            quats: Vec::new(),
+            pending_angles,
+            att_max_abs: 0.0,
+            bad_quat: Vec::new(),
+        }
+    }
+
+    /// The number of rows kept.
+    pub fn len(&self) -> usize {
+        self.columns.lines.len()
+    }
+
+    /// Append the rows of the piece that follows in the file.
+    pub fn append(&mut self, piece: Gathered) {
+        let offset = self.len();
+        self.bad_quat
+            .extend(piece.bad_quat.iter().map(|i| i + offset));
+        self.columns.append(piece.columns);
+        self.mag_raw.extend_from_slice(&piece.mag_raw);
+        self.quats.extend_from_slice(&piece.quats);
+        self.att_max_abs = self.att_max_abs.max(piece.att_max_abs);
+    }
+
+    /// Parse the data lines of `bytes[start..]` (a line start on physical line `first_line`) and
+    /// append them.
+    pub fn parse_and_append(
+        &mut self,
+        bytes: &[u8],
+        start: usize,
+        first_line: usize,
+        spec: &RowSpec,
+        converter: &Converter,
+        split: Split,
+    ) -> Result<()> {
+        let pieces = parse_pieces(bytes, start, first_line, spec, split, &|c| {
+            converter.convert(c)
+        })?;
+        for piece in pieces {
+            self.append(piece);
+        }
+        Ok(())
+    }
+}
+
+/// The largest chunk of text parsed at once; its columns are the only ones held.
+pub const CHUNK_BYTES: usize = 16 << 20;
+
+/// Parse every data line of a file in memory, in chunks of about `chunk_bytes`.
+pub(crate) fn gather_bytes(
+    bytes: &[u8],
+    plan: &Plan,
+    spec: &RowSpec,
+    converter: &Converter,
+    chunk_bytes: usize,
+    split: Split,
+) -> Result<Gathered> {
+    let mut gathered = Gathered::empty(plan.kinds.len(), converter.to_rad.is_none());
+    let mut start = spec.dialect.first_data_offset.min(bytes.len());
+    let mut line = spec.dialect.first_data_line;
+    while start < bytes.len() {
+        let guess = (start + chunk_bytes.max(1)).min(bytes.len());
+        let end = memchr::memchr(b'\n', &bytes[guess..]).map_or(bytes.len(), |k| guess + k + 1);
+        gathered.parse_and_append(&bytes[..end], start, line, spec, converter, split)?;
+        line = gathered.columns.end_line;
+        start = end;
+    }
+    Ok(gathered)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::Warning;
+    use crate::log::delimited::{assemble, layout};
+    use crate::log::{Log, ReadOptions};
+
+    /// A CSV with every kind of row the parser treats apart: comments, blank lines, quoted,
+    /// empty, non-numeric, NaN and missing (`*`) cells, short rows, and a decimal exponent.
+    fn awkward_csv(header: &str, rows: usize) -> String {
+        let mut text = format!("# generated\n{header}\n");
+        for i in 0..rows {
+            let t = i as f64 * 0.01;
+            let line = match i % 997 {
+                5 => format!("{t},abc,2,3,1,2,3"),
+                17 => format!("{t},1,2"),
+                33 => format!("{t},nan,2,3,1,2,3"),
+                41 => format!("{t},*,2,3,1,2,3"),
+                55 => "# a comment between rows".to_string(),
+                60 => String::new(),
+                71 => format!("{t},\"{}\",2,3,1,2,3", 20000 + i),
+                88 => format!("{t},1.5e4,,3,1,2,3"),
+                _ => format!(
+                    "{t},{},{},{},{},{},{}",
+                    20000 + i % 1000,
+                    (i % 77) as f64 - 3000.0,
+                    40000 - i % 500,
+                    (i % 60) as f64 - 30.0,
+                    (i % 40) as f64 * 0.5,
+                    (i % 360) as f64 - 180.0
+                ),
+            };
+            text.push_str(&line);
+            text.push('\n');
+        }
+        text
+    }
+
+    fn read_split(text: &str, chunk_bytes: usize, split: Split) -> (Log, Vec<Warning>) {
+        let options = ReadOptions::default();
+        let crate::error::Parsed {
+            value: layout,
+            mut warnings,
+        } = layout(text.as_bytes(), &options).unwrap();
+        let plan = Plan::new(&layout, "t.csv").unwrap();
+        let spec = plan.row_spec(&layout.dialect);
+        let converter = super::super::converter(&layout, &plan, &options).unwrap();
+        let gathered = gather_bytes(
+            text.as_bytes(),
+            &plan,
+            &spec,
+            &converter,
+            chunk_bytes,
+            split,
+        )
+        .unwrap();
+        let (log, _) =
+            assemble::assemble(gathered, &plan, &layout, "t.csv", &options, &mut warnings).unwrap();
+        (log, warnings)
+    }
+
+    #[test]
+    fn chunks_and_pieces_give_the_same_log_and_warnings() {
+        for header in [
+            "time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg",
+            // No angle unit in the names: the quaternions wait for the guess.
+            "time,mag_x,mag_y,mag_z,roll,pitch,yaw",
+        ] {
+            let text = awkward_csv(header, 20_000);
+            let whole = read_split(
+                &text,
+                usize::MAX / 2,
+                Split {
+                    threads: 1,
+                    min_piece_bytes: usize::MAX,
+                },
+            );
+            assert!(whole.0.len() > 19_000 && whole.0.len() < 20_000);
+            assert!(whole.1.iter().any(|w| w.message.contains("dropped")));
+            for (chunk, threads) in [(4096, 1), (50_000, 3), (7_777, 4)] {
+                let split = Split {
+                    threads,
+                    min_piece_bytes: 100,
+                };
+                let parts = read_split(&text, chunk, split);
+                // Debug text, so the NaN of the missing cells compare equal.
+                assert_eq!(
+                    format!("{:?}", parts.0),
+                    format!("{:?}", whole.0),
+                    "{header}: chunk {chunk}, {threads} threads"
+                );
+                assert_eq!(
+                    parts.1, whole.1,
+                    "{header}: chunk {chunk}, {threads} threads"
+                );
+            }
+        }
+    }
+}
