@@ -1,5 +1,5 @@
-// Times the fit as WebAssembly under node (the same pipeline::bench_fit as natively) and prints
-// the numbers. Usage: node scripts/bench-wasm.mjs DIR, where DIR holds a wasm-pack --target web
+// Times the fit and the delimited-text reader as WebAssembly under node (the same
+// pipeline::bench_fit and log::delimited::bench::bench_read as natively) and prints the numbers. Usage: node scripts/bench-wasm.mjs DIR, where DIR holds a wasm-pack --target web
 // build named magcomp.
 import { readFileSync } from "node:fs";
 import { resolve } from "node:path";
@@ -16,4 +16,9 @@ for (const samples of [10_000, 100_000, 1_000_000]) {
 for (const samples of [10_000, 100_000, 1_000_000]) {
   const r = glue.bench_estimate(samples, 3);
   console.log(`estimate wasm (auto, lag, robust, 1 regressor): ${String(samples).padStart(8)} samples  best ${r.best_ms.toFixed(2).padStart(8)} ms  (target for 1e6: 172 ms)`);
+}
+for (const rows of [100_000, 1_000_000]) {
+  const r = glue.bench_read_csv(rows, 3);
+  const mb = (r.bytes / 1e6).toFixed(1);
+  console.log(`read csv wasm: ${String(rows).padStart(8)} rows (${mb} MB)  best ${r.best_ms.toFixed(1).padStart(8)} ms  ${r.mb_per_s.toFixed(0).padStart(5)} MB/s  (target: 400 MB/s on one thread)`);
 }

@@ -270,6 +270,16 @@ pub fn bench_fit(samples: usize, repeats: usize) -> Result<JsValue, JsValue> {
     to_js(&output)
 }
 
+/// Times the delimited-text reader on a generated CSV of `rows` rows (7 columns, about 76 bytes
+/// a row), parsed from memory into a log, best of `repeats`:
+/// `{ rows, bytes, repeats, best_ms, mb_per_s, samples }`.
+#[wasm_bindgen]
+pub fn bench_read_csv(rows: usize, repeats: usize) -> Result<JsValue, JsValue> {
+    let output = crate::log::delimited::bench::bench_read(rows, repeats, &now_ms)
+        .map_err(|e| js_error(&e))?;
+    to_js(&output)
+}
+
 /// `performance.now()` where the host has it (browsers, workers, Node), else `Date.now()`.
 fn now_ms() -> f64 {
     let global = js_sys::global();
