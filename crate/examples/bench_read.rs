@@ -3,8 +3,9 @@
 //! file given with `--file`) and a large generated ULog, read back and parsed with
 //! `magcomp::log::read_log`.
 //!
-//! Run with `cargo run --release --example bench_read [-- [ROWS] [csv] [--file PATH]]` (`csv`:
-//! skip the ULog). Prints MB/s for the parse alone (bytes already in memory, including dialect
+//! Run with `cargo run --release --example bench_read [-- [ROWS] [csv] [--file PATH [--peak]]]`
+//! (`csv`: skip the ULog; `--peak`: only the peak resident memory of reading the file, from a
+//! stream and from bytes in memory). Prints MB/s for the parse alone (bytes already in memory, including dialect
 //! sniffing, the mapping guess, unit guesses and the conversion into the internal frames) on one
 //! and on two threads, and for file read plus parse, beside the targets of issue 11 (≥ 800 MB/s
 //! natively on two threads; the WebAssembly target, ≥ 400 MB/s on one thread, is timed by
@@ -16,7 +17,7 @@ mod readers_util;
 
 use std::time::Instant;
 
-use magcomp::log::{read_log, ReadOptions};
+use magcomp::log::{read_log, read_log_from, ReadOptions};
 
 /// CPU seconds used by this process so far (user + system, from /proc; `None` elsewhere).
 fn cpu_s() -> Option<f64> {
@@ -43,6 +44,47 @@ fn load_line() -> String {
         }
         Err(_) => format!("load average: not available here; {cpus} CPUs"),
     }
+}
+
+/// The peak resident memory of this process (VmHWM, bytes), from /proc.
+fn peak_rss() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// Reset the peak resident memory to the current one (Linux: `5` to /proc/self/clear_refs).
+fn reset_peak() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// The peak memory of reading `path` once from a stream and once from its bytes in memory.
+fn peak_memory(path: &std::path::Path) {
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0) as f64;
+    let name = path.display().to_string();
+    let base = peak_rss().unwrap_or(0.0);
+    let report = |what: &str, samples: usize| match peak_rss() {
+        Some(peak) => println!(
+            "peak  {what}: {:.0} MB resident at most ({:.2}× the {:.1} MB file; {:.0} MB before \
+             reading), {samples} samples; target for a whole fit ≤ 1.5×",
+            peak / 1e6,
+            peak / size,
+            size / 1e6,
+            base / 1e6
+        ),
+        None => println!("peak  {what}: not available here (no /proc)"),
+    };
+    let file = std::fs::File::open(path).expect("open");
+    let log = read_log_from(file, &name, &ReadOptions::default()).expect("parse");
+    report("read_log_from (chunks from the file)", log.value.len());
+    drop(log);
+    if !reset_peak() {
+        println!("peak  (the peak cannot be reset here; the next figure includes the one above)");
+    }
+    let bytes = std::fs::read(path).expect("read");
+    let log = read_log(&bytes, &name, &ReadOptions::default()).expect("parse");
+    report("read_log (the whole file in memory)", log.value.len());
 }
 
 /// The best wall-clock and CPU seconds of `repeats` runs of `work`.
@@ -75,6 +117,10 @@ fn main() {
         .map(std::path::PathBuf::from);
     let dir = std::env::temp_dir();
     println!("{}", load_line());
+    if let (Some(path), true) = (&given, args.iter().any(|a| a == "--peak")) {
+        peak_memory(path);
+        return;
+    }
 
     let generated = dir.join(format!("magcomp_bench_{}.csv", std::process::id()));
     let path = match &given {

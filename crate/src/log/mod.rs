@@ -275,6 +275,33 @@ pub fn read_log(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<
     Ok(parsed)
 }
 
+/// [`read_log`] from a stream (an open file, standard input): the same log and warnings, with
+/// less memory. Delimited text is read in chunks of [`delimited::CHUNK_BYTES`] and never held
+/// whole; ULog and DataFlash (detected from the first bytes, the options or the name, as
+/// [`detect_format`] does) are read whole first.
+pub fn read_log_from(
+    mut reader: impl std::io::Read,
+    file_name: &str,
+    options: &ReadOptions,
+) -> Result<Parsed<Log>> {
+    use std::io::Read as _;
+    let io =
+        |e: std::io::Error| Error::new(ErrorKind::Io, format!("{file_name}: reading failed: {e}"));
+    let mut head = Vec::new();
+    (&mut reader)
+        .take(4096)
+        .read_to_end(&mut head)
+        .map_err(io)?;
+    let format = detect_format(&head, file_name, options);
+    if format != Format::Delimited {
+        reader.read_to_end(&mut head).map_err(io)?;
+        return read_log(&head, file_name, options);
+    }
+    let parsed = delimited::read_from(reader, head, file_name, options, delimited::CHUNK_BYTES)?;
+    require_samples(&parsed.value, file_name, format)?;
+    Ok(parsed)
+}
+
 /// Refuse a log without samples, saying how to look into the file.
 pub(crate) fn require_samples(log: &Log, file_name: &str, format: Format) -> Result<()> {
     if log.is_empty() {

@@ -202,7 +202,7 @@ impl Gathered {
 }
 
 /// The largest chunk of text parsed at once; its columns are the only ones held.
-pub const CHUNK_BYTES: usize = 16 << 20;
+pub const CHUNK_BYTES: usize = 8 << 20;
 
 /// Parse every data line of a file in memory, in chunks of about `chunk_bytes`.
 pub(crate) fn gather_bytes(

@@ -39,8 +39,9 @@
 //! comma; [`tokenize`] splits lines and fields; [`number`] parses numbers exactly; [`rows`] is the
 //! one-pass row parser over the mapped columns; `plan` chooses the slots of the row parser;
 //! `gather` turns parsed pieces into samples; `assemble` chooses the units and builds the [`Log`]
-//! (with `clock`, the log clock and UTC from the time and day columns); [`bench`] times the
-//! reader alike natively and in WebAssembly. This module guesses the layout (dialect and mapping,
+//! (with `clock`, the log clock and UTC from the time and day columns); [`stream`] reads from a
+//! stream in chunks, never holding the whole text; [`bench`] times the reader alike natively
+//! and in WebAssembly. This module guesses the layout (dialect and mapping,
 //! [`super::mapping`]) and ties them together.
 
 use super::mapping::{self, ColumnInfo, Mapping, Role};
@@ -56,11 +57,13 @@ mod gather;
 pub mod number;
 mod plan;
 pub mod rows;
+pub mod stream;
 pub mod tokenize;
 
 pub use dialect::{sniff, Delimiter, Dialect};
 pub use gather::CHUNK_BYTES;
 pub use number::{parse_cell, parse_number};
+pub use stream::read_from;
 pub use tokenize::{lines, split_fields};
 
 use gather::Converter;

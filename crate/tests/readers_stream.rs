@@ -1,0 +1,127 @@
+//! The streaming reader (`read_log_from`, `delimited::read_from`) against the reader of bytes in
+//! memory (`read_log`): the same log, the same warnings with the same line numbers, the same
+//! errors, on the real logs beside the repository (binary ones are read whole) and on generated
+//! delimited text cut into chunks of many sizes, down to chunks shorter than a line.
+
+use std::io::Cursor;
+
+use magcomp::log::{delimited, read_log, read_log_from, ReadOptions};
+
+/// Debug text of a read: logs with NaN (missing cells) compare equal this way.
+fn shown<T: std::fmt::Debug>(r: &magcomp::Result<T>) -> String {
+    format!("{r:?}")
+}
+
+/// Text with comments, blank lines, a header after a comment, quoted, empty, non-numeric, NaN and
+/// missing (`*`) cells, short rows, exponents and a last line without a line end.
+fn awkward_csv(header: &str, rows: usize) -> String {
+    let mut text = format!("# generated\n\n{header}\n");
+    for i in 0..rows {
+        let t = i as f64 * 0.01;
+        let line = match i % 211 {
+            5 => format!("{t},abc,2,3,1,2,3"),
+            17 => format!("{t},1,2"),
+            33 => format!("{t},nan,2,3,1,2,3"),
+            41 => format!("{t},*,2,3,1,2,3"),
+            55 => "# a comment between rows".to_string(),
+            60 => String::new(),
+            71 => format!("{t},\"{}\",2,3,1,2,3", 20000 + i),
+            88 => format!("{t},1.5e4,,3,1,2,3"),
+            99 => format!("{t},2.5E+4,-3000.125,40000,1,2,3\r"),
+            _ => format!(
+                "{t},{},{},{},{},{},{}",
+                20000 + i % 1000,
+                (i % 77) as f64 - 3000.0,
+                40000 - i % 500,
+                (i % 60) as f64 - 30.0,
+                (i % 40) as f64 * 0.5,
+                (i % 360) as f64 - 180.0
+            ),
+        };
+        text.push_str(&line);
+        if i + 1 < rows {
+            text.push('\n');
+        }
+    }
+    text
+}
+
+#[test]
+fn chunked_text_reads_like_bytes() {
+    let opts = ReadOptions::default();
+    for header in [
+        "time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg",
+        "time,mag_x,mag_y,mag_z,roll,pitch,yaw",
+    ] {
+        let text = awkward_csv(header, 3000);
+        let want = shown(&read_log(text.as_bytes(), "a.csv", &opts));
+        assert!(want.contains("dropped"), "{header}: the drops are reported");
+        assert_eq!(shown(&read_log_from(text.as_bytes(), "a.csv", &opts)), want);
+        for chunk in [7, 100, 1000, 4096, 65_536] {
+            for head in [0, 10, 4096] {
+                let head = text.as_bytes()[..head].to_vec();
+                let rest = Cursor::new(&text.as_bytes()[head.len()..]);
+                let got = delimited::read_from(rest, head, "a.csv", &opts, chunk);
+                assert_eq!(shown(&got), want, "{header}: chunks of {chunk}");
+            }
+        }
+    }
+}
+
+#[test]
+fn comments_longer_than_a_chunk_and_errors_read_alike() {
+    let opts = ReadOptions::default();
+    // The first chunk grows until it holds the rows the layout is guessed from.
+    let mut text = "# comment line of some length\n".repeat(500);
+    text.push_str(&awkward_csv(
+        "time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg",
+        1000,
+    ));
+    let want = shown(&read_log(text.as_bytes(), "c.csv", &opts));
+    assert!(want.starts_with("Ok"), "{want}");
+    let got = delimited::read_from(text.as_bytes(), Vec::new(), "c.csv", &opts, 512);
+    assert_eq!(shown(&got), want);
+    // No magnetometer: the same refusal.
+    let bad = "time_s,a,b,c\n".to_string() + &"1,2,3,4\n".repeat(300);
+    let want = shown(&read_log(bad.as_bytes(), "b.csv", &opts));
+    assert!(want.starts_with("Err"), "{want}");
+    let got = delimited::read_from(bad.as_bytes(), Vec::new(), "b.csv", &opts, 100);
+    assert_eq!(shown(&got), want);
+    assert_eq!(shown(&read_log_from(bad.as_bytes(), "b.csv", &opts)), want);
+    // Empty input.
+    assert_eq!(
+        shown(&read_log_from(&b""[..], "e.csv", &opts)),
+        shown(&read_log(b"", "e.csv", &opts))
+    );
+}
+
+#[test]
+fn real_logs_read_alike() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    let mut seen = 0;
+    for dir in ["flights", "ulog", "dataflash", "survey"] {
+        let Ok(entries) = std::fs::read_dir(root.join(dir)) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            let name = path.file_name().unwrap().to_string_lossy().to_string();
+            if name.ends_with(".txt") || name.ends_with(".md") {
+                continue;
+            }
+            let bytes = std::fs::read(&path).unwrap();
+            let opts = ReadOptions::default();
+            let want = shown(&read_log(&bytes, &name, &opts));
+            let file = std::fs::File::open(&path).unwrap();
+            assert_eq!(shown(&read_log_from(file, &name, &opts)), want, "{name}");
+            if name.ends_with(".xyz") {
+                for chunk in [64, 1000] {
+                    let got = delimited::read_from(&bytes[..], Vec::new(), &name, &opts, chunk);
+                    assert_eq!(shown(&got), want, "{name}: chunks of {chunk}");
+                }
+            }
+            seen += 1;
+        }
+    }
+    eprintln!("{seen} real logs compared");
+}
