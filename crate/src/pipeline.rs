@@ -719,10 +719,31 @@ pub fn fit_bytes_with_progress(
 
 /// Reads one log and resolves its reference.
 pub fn load_log(bytes: &[u8], file_name: &str, req: &FitRequest) -> Result<Parsed<LoadedLog>> {
+    let log = log::read_log(bytes, file_name, &req.read)?;
+    with_reference(log, file_name, req)
+}
+
+/// [`load_log`] from a stream (an open file): delimited text is parsed chunk by chunk and never
+/// held whole (see [`log::read_log_from`]), which is what keeps the CLI's memory near the size of
+/// the parsed log.
+pub fn load_log_from(
+    reader: impl std::io::Read,
+    file_name: &str,
+    req: &FitRequest,
+) -> Result<Parsed<LoadedLog>> {
+    let log = log::read_log_from(reader, file_name, &req.read)?;
+    with_reference(log, file_name, req)
+}
+
+fn with_reference(
+    parsed: Parsed<Log>,
+    file_name: &str,
+    req: &FitRequest,
+) -> Result<Parsed<LoadedLog>> {
     let Parsed {
         value: log,
         mut warnings,
-    } = log::read_log(bytes, file_name, &req.read)?;
+    } = parsed;
     let Parsed {
         value: (field, record),
         warnings: ref_warnings,
@@ -757,12 +778,31 @@ pub fn fit_files_with_progress(
         return Err(Error::invalid("no file to fit"));
     }
     progress("reading", 0.0);
-    let mut logs = Vec::with_capacity(files.len());
-    let mut warnings = Vec::new();
+    let mut loaded = Vec::with_capacity(files.len());
     for (i, (bytes, name)) in files.iter().enumerate() {
-        let Parsed { value, warnings: w } = load_log(bytes, name, req)?;
+        loaded.push(load_log(bytes, name, req)?);
+        progress("reference", 0.5 * (i + 1) as f64 / files.len() as f64);
+    }
+    fit_loaded(loaded, req, progress)
+}
+
+/// Fits logs already read (with [`load_log`] or [`load_log_from`]): one model for all, the
+/// readers' warnings carried into the report (located by file when there are several).
+pub fn fit_loaded(
+    loaded: Vec<Parsed<LoadedLog>>,
+    req: &FitRequest,
+    progress: &mut dyn FnMut(&str, f64),
+) -> Result<FitOutcome> {
+    if loaded.is_empty() {
+        return Err(Error::invalid("no file to fit"));
+    }
+    let several = loaded.len() > 1;
+    let mut logs = Vec::with_capacity(loaded.len());
+    let mut warnings = Vec::new();
+    for Parsed { value, warnings: w } in loaded {
         for mut w in w {
-            if files.len() > 1 {
+            if several {
+                let name = &value.file_name;
                 w.location = Some(match w.location.take() {
                     Some(l) => format!("{name}: {l}"),
                     None => name.to_string(),
@@ -771,7 +811,6 @@ pub fn fit_files_with_progress(
             warnings.push(w);
         }
         logs.push(value);
-        progress("reference", 0.5 * (i + 1) as f64 / files.len() as f64);
     }
     progress("fitting", 0.6);
     let (mut report, series_by_input) = fit_logs(

@@ -247,10 +247,6 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
 
 fn fit(a: &FitArgs) -> Result<()> {
     let clock = std::time::Instant::now();
-    let mut contents = Vec::with_capacity(a.files.len());
-    for path in &a.files {
-        contents.push((read_file(path)?, file_name(path)));
-    }
     let req = FitRequest {
         read: a.read.to_options()?,
         reference: a.reference.to_spec()?,
@@ -264,15 +260,23 @@ fn fit(a: &FitArgs) -> Result<()> {
         },
         plot_buckets: Some(16),
     };
-    let files: Vec<(&[u8], &str)> = contents
-        .iter()
-        .map(|(b, n)| (b.as_slice(), n.as_str()))
-        .collect();
+    // Each file is parsed as it is read (delimited text in chunks, never held whole), so the
+    // peak memory is about that of the parsed logs.
+    let mut loaded = Vec::with_capacity(a.files.len());
+    for path in &a.files {
+        let file = std::fs::File::open(path).map_err(|e| {
+            Error::new(
+                ErrorKind::Io,
+                format!("cannot read {}: {e}", path.display()),
+            )
+        })?;
+        loaded.push(pipeline::load_log_from(file, &file_name(path), &req)?);
+    }
     let read_s = clock.elapsed().as_secs_f64();
-    // Stage boundaries from the pipeline's progress: "fitting" starts after every file is parsed
-    // and has its reference; the estimator reports up to 0.8 of the fit, the scoring pass the rest.
+    // Stage boundaries from the pipeline's progress: the estimator reports up to 0.8 of the
+    // fitting stage, the scoring pass the rest.
     let (mut fitting_s, mut scoring_s) = (None, None);
-    let outcome = pipeline::fit_files_with_progress(&files, &req, &mut |stage, f| {
+    let outcome = pipeline::fit_loaded(loaded, &req, &mut |stage, f| {
         let now = clock.elapsed().as_secs_f64();
         if stage == "fitting" {
             fitting_s.get_or_insert(now);
@@ -291,10 +295,9 @@ fn fit(a: &FitArgs) -> Result<()> {
         let scoring = scoring_s.unwrap_or(fitted_s);
         let ms = |a: f64, b: f64| 1e3 * (b - a).max(0.0);
         eprintln!(
-            "magcomp: timings: read files {:.0} ms, parse and reference {:.0} ms, estimator {:.0} ms, scoring pass {:.0} ms, report and summary {:.0} ms; total {:.0} ms ({} threads)",
+            "magcomp: timings: read, parse and reference {:.0} ms, estimator {:.0} ms, scoring pass {:.0} ms, report and summary {:.0} ms; total {:.0} ms ({} threads)",
             1e3 * read_s,
-            ms(read_s, fitting),
-            ms(fitting, scoring),
+            ms(fitting.max(read_s), scoring),
             ms(scoring, fitted_s),
             ms(fitted_s, clock.elapsed().as_secs_f64()),
             1e3 * clock.elapsed().as_secs_f64(),
