@@ -1,18 +1,27 @@
 // Performance of the page, measured in Chromium on this machine (`npm run perf`, which builds the
-// page first). Prints numbers; it is not part of the test suite's pass/fail.
+// page first). Prints numbers beside the targets of issue 11; it is not part of the test suite's
+// pass/fail.
 //
-// 1. A 1e6-sample CSV (simulated by the CLI) is opened in the served page; the time from the file
-//    input's `change` event (the same File a drop delivers) to the first result plot on screen, and
-//    to the last plot, against the target of 3 s.
+// 1. A 1e6-sample CSV (simulated by the CLI, cached in the system's temporary folder) is opened in
+//    the served page; the time from the file input's `change` event (the same File a drop
+//    delivers) to the fitted result on screen (the first result plot, target 1.0 s) and to the last
+//    plot, with where the time goes: the compute worker's own timeline of the fit (reading the
+//    file, parsing, reference, fitting with series, handing the result to JavaScript, the
+//    transfer to the page) and the page's drawing.
 // 2. The longest main-thread task in that time, from a Long Tasks observer installed before the
-//    page loads, against the target of 100 ms.
-// 3. The fit alone as WebAssembly under Node (`bench_fit`), for 1e4, 1e5 and 1e6 samples.
+//    page loads, against the target of 50 ms.
+// 3. The memory: the worker's WebAssembly memory after the fit (it grows and never shrinks), and
+//    the page's and the worker's JavaScript heaps (CDP `Runtime.getHeapUsage` on each target).
+// 4. With --large: the same for a 4e6-sample CSV (about 588 MB), against the target of 3 s; one
+//    run (it takes a while, and its file takes 588 MB of the temporary folder).
+// 5. The fit alone as WebAssembly under Node (`bench_fit`), for 1e4, 1e5 and 1e6 samples.
 //
-// Options: --samples N (default 1000000), --runs N (default 3; the median is reported).
+// Options: --samples N (default 1000000), --runs N (default 3; the median is reported),
+// --large (add the 4e6-sample case), --only-large (just that case), --no-bench (skip 5).
 
 import { chromium } from 'playwright-core';
 import { execFileSync } from 'node:child_process';
-import { closeSync, existsSync, mkdirSync, openSync, readFileSync, renameSync, statSync } from 'node:fs';
+import { closeSync, existsSync, mkdirSync, openSync, readdirSync, readFileSync, renameSync, statSync } from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { fileURLToPath, pathToFileURL } from 'node:url';
@@ -25,8 +34,12 @@ const option = (name, fallback) => {
   const i = args.indexOf(name);
   return i >= 0 ? Number(args[i + 1]) : fallback;
 };
+const flag = (name) => args.includes(name);
 const samples = option('--samples', 1_000_000);
 const runs = option('--runs', 3);
+const LARGE_SAMPLES = 4_000_000;
+
+const TARGETS = { fitMs: 1000, largeMs: 3000, taskMs: 50 };
 
 function cli() {
   const targetDir = process.env.CARGO_TARGET_DIR ? path.resolve(process.env.CARGO_TARGET_DIR) : path.join(root, 'target');
@@ -35,74 +48,165 @@ function cli() {
   return binary;
 }
 
-const median = (values) => [...values].sort((a, b) => a - b)[Math.floor(values.length / 2)];
-
-async function pagePerf() {
+/** The simulated CSV of `n` samples (seed 3), written by the CLI once and kept in the temp folder. */
+function simulated(n) {
   const dir = path.join(os.tmpdir(), 'magcomp-perf');
   mkdirSync(dir, { recursive: true });
-  const file = path.join(dir, `sim-${samples}.csv`);
+  const file = path.join(dir, `sim-${n}.csv`);
   if (!existsSync(file)) {
-    console.log(`[perf] simulating ${samples} samples with the CLI`);
+    console.log(`[perf] simulating ${n} samples with the CLI into ${file}`);
     const out = openSync(`${file}.part`, 'w');
-    execFileSync(cli(), ['simulate', '--samples', String(samples), '--seed', '3'], { stdio: ['ignore', out, 'inherit'] });
+    execFileSync(cli(), ['simulate', '--samples', String(n), '--seed', '3'], { stdio: ['ignore', out, 'inherit'] });
     closeSync(out);
     renameSync(`${file}.part`, file);
   }
-  const size = statSync(file).size;
-  const { server, url } = await serve({ root: web, port: 0 });
-  const browser = await chromium.launch({
-    executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-  });
+  return file;
+}
+
+const median = (values) => [...values].sort((a, b) => a - b)[Math.floor(values.length / 2)];
+const mb = (bytes) => (bytes === null || bytes === undefined ? '?' : `${(bytes / 1024 / 1024).toFixed(0)} MB`);
+const load = () => os.loadavg().map((l) => l.toFixed(1)).join(' ');
+
+/**
+ * The stages of one fit on the page's clock, from the `change` event: the worker's timeline
+ * (`[stage, epoch ms]` pairs, see web/worker.js) and the page's marks, as `[label, ms]` spans.
+ */
+function breakdown(measured) {
+  const fit = measured.timelines.find((t) => t.op === 'fit' || t.op === 'fit_many');
+  if (!fit) return [];
+  // The first mark of a stage, or its last: the worker's own `reading` (the file) comes before
+  // the crate's, and the crate reports `fitting` several times.
+  const at = (stage, last = false) => {
+    const found = last ? fit.timeline.findLast(([s]) => s === stage) : fit.timeline.find(([s]) => s === stage);
+    return found ? found[1] - measured.openedEpoch : null;
+  };
+  const points = [
+    ['page: change event → request sent to the worker', 0],
+    ['worker: request received', at('received')],
+    ['worker: file read (Blob → bytes)', at('file read')],
+    ['worker: bytes in wasm, options read (parse starts)', at('reading', true)],
+    ['wasm: parsed and aligned, reference resolved', at('fitting')],
+    ['wasm: fitted, scored, series built', at('done')],
+    ['worker: result handed to JavaScript (report JSON, series)', at('returned')],
+    ['page: result received (structured clone)', at('page received')],
+    ['page: first result plot drawn', measured.firstPlotMs],
+    ['page: all plots drawn', measured.allPlotsMs],
+  ].filter(([, t]) => t !== null && Number.isFinite(t));
+  const spans = [];
+  for (let i = 1; i < points.length; i += 1) spans.push([points[i][0], points[i][1] - points[i - 1][1], points[i][1]]);
+  return spans;
+}
+
+/** Opens `file` in a fresh page `count` times; returns the measurements of each run. */
+async function pagePerf(browser, url, file, count) {
   const results = [];
-  results.version = browser.version();
-  try {
-    for (let run = 0; run < runs; run += 1) {
-      const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
-      const page = await context.newPage();
-      await page.addInitScript(() => {
-        window.__perf = { longTasks: [], opened: null };
-        new PerformanceObserver((list) => {
-          for (const entry of list.getEntries()) window.__perf.longTasks.push({ start: entry.startTime, duration: entry.duration });
-        }).observe({ type: 'longtask', buffered: true });
-        window.__perf.stages = [];
-        document.addEventListener('DOMContentLoaded', () => {
-          const status = document.querySelector('[data-testid=status]');
-          new MutationObserver(() => window.__perf.stages.push([performance.now(), status.textContent])).observe(status, { childList: true, characterData: true, subtree: true });
-        });
-        document.addEventListener('change', (event) => {
-          if (event.target && event.target.dataset && event.target.dataset.testid === 'file-input') window.__perf.opened = performance.now();
-        }, true);
-      });
-      await page.goto(url);
-      await page.waitForSelector('body[data-ready="1"]', { timeout: 30_000 });
-      await page.setInputFiles('[data-testid=file-input]', file);
-      await page.waitForFunction(() => Number(document.body.dataset.fitted || 0) > 0 || document.querySelector('[data-testid=status]').dataset.state === 'error', null, { timeout: 120_000 });
-      const measured = await page.evaluate(() => {
-        const perf = window.__perf;
-        const first = Number(document.body.dataset.firstPlot);
-        const done = Number(document.body.dataset.plotsDone || first);
-        const during = perf.longTasks.filter((t) => t.start + t.duration >= perf.opened && t.start <= done);
-        return {
-          status: document.querySelector('[data-testid=status]').textContent,
-          firstPlotMs: first - perf.opened,
-          allPlotsMs: done - perf.opened,
-          longestTaskMs: during.reduce((m, t) => Math.max(m, t.duration), 0),
-          longTasks: during.length,
-          stages: perf.stages.filter(([t]) => t >= perf.opened).map(([t, text]) => `${(t - perf.opened).toFixed(0).padStart(5)} ms  ${text}`),
-        };
-      });
-      results.push(measured);
-      if (run === 0) console.log(`[perf] where the time goes (first run):\n  ${measured.stages.join('\n  ')}`);
-      console.log(`[perf] run ${run + 1}: first plot ${measured.firstPlotMs.toFixed(0)} ms, all plots ${measured.allPlotsMs.toFixed(0)} ms, longest main-thread task ${measured.longestTaskMs.toFixed(0)} ms (${measured.longTasks} tasks over 50 ms); status: ${measured.status}`);
-      await context.close();
+  for (let run = 0; run < count; run += 1) {
+    const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
+    const page = await context.newPage();
+    await page.addInitScript(() => {
+      window.__perf = { longTasks: [], opened: null, openedEpoch: null, timelines: [] };
+      new PerformanceObserver((list) => {
+        for (const entry of list.getEntries()) window.__perf.longTasks.push({ start: entry.startTime, duration: entry.duration });
+      }).observe({ type: 'longtask', buffered: true });
+      addEventListener('magcomp:timeline', (event) => window.__perf.timelines.push(event.detail));
+      document.addEventListener('change', (event) => {
+        if (event.target && event.target.dataset && event.target.dataset.testid === 'file-input') {
+          window.__perf.opened = performance.now();
+          window.__perf.openedEpoch = performance.timeOrigin + window.__perf.opened;
+        }
+      }, true);
+    });
+    await page.goto(url);
+    await page.waitForSelector('body[data-ready="1"]', { timeout: 30_000 });
+    // The warm-up fit (web/client.js) runs right after start-up; a user takes longer than that to
+    // choose a file.
+    await page.waitForFunction(() => window.__perf.timelines.some((t) => t.op === 'warmup'), null, { timeout: 60_000 });
+    await page.setInputFiles('[data-testid=file-input]', file);
+    await page.waitForFunction(() => Number(document.body.dataset.fitted || 0) > 0 || document.querySelector('[data-testid=status]').dataset.state === 'error', null, { timeout: 300_000 });
+    const measured = await page.evaluate(() => {
+      const perf = window.__perf;
+      const first = Number(document.body.dataset.firstPlot);
+      const done = Number(document.body.dataset.plotsDone || first);
+      const during = perf.longTasks.filter((t) => t.start + t.duration >= perf.opened && t.start <= done);
+      return {
+        status: document.querySelector('[data-testid=status]').textContent,
+        openedEpoch: perf.openedEpoch,
+        firstPlotMs: first - perf.opened,
+        allPlotsMs: done - perf.opened,
+        longestTaskMs: during.reduce((m, t) => Math.max(m, t.duration), 0),
+        longTasks: during.length,
+        longTaskList: during.map((t) => [t.start - perf.opened, t.duration]),
+        timelines: perf.timelines,
+      };
+    });
+    const fit = measured.timelines.find((t) => t.op === 'fit' || t.op === 'fit_many');
+    measured.wasmMemoryBytes = fit ? fit.memoryBytes : null;
+    measured.heaps = await heaps(page);
+    measured.renderer = rendererMemory();
+    results.push(measured);
+    if (run === 0) {
+      console.log(`[perf] ${path.basename(file)}: where the time goes (first run), ms from choosing the file:`);
+      for (const [label, span, end] of breakdown(measured)) console.log(`  ${span.toFixed(0).padStart(6)}  (to ${end.toFixed(0).padStart(5)})  ${label}`);
+      if (measured.longTaskList.length) console.log(`  main-thread tasks over 50 ms: ${measured.longTaskList.map(([start, duration]) => `${duration.toFixed(0)} ms at ${start.toFixed(0)}`).join(', ')}`);
     }
-  } finally {
-    await browser.close();
-    server.closeAllConnections();
-    server.close();
+    console.log(`[perf] run ${run + 1}: fitted result ${measured.firstPlotMs.toFixed(0)} ms, all plots ${measured.allPlotsMs.toFixed(0)} ms, longest main-thread task ${measured.longestTaskMs.toFixed(0)} ms (${measured.longTasks} over 50 ms); wasm memory ${mb(measured.wasmMemoryBytes)}, tab (renderer process) ${mb(measured.renderer.rss)} now, ${mb(measured.renderer.peak)} at its peak, page JS heap ${mb(measured.heaps.page)}; load ${load()}; status: ${measured.status.slice(0, 90)}`);
+    await context.close();
   }
-  return { size, results, version: results.version };
+  return results;
+}
+
+/** The page's JavaScript heap in use (the worker's wasm memory is reported by the worker). */
+async function heaps(page) {
+  try {
+    const session = await page.context().newCDPSession(page);
+    const { usedSize, backingStorageSize } = await session.send('Runtime.getHeapUsage');
+    await session.detach();
+    return { page: usedSize + (backingStorageSize || 0) };
+  } catch {
+    return { page: null };
+  }
+}
+
+/**
+ * The memory of the tab: the resident and the peak resident size (Linux `VmRSS`, `VmHWM`) of the
+ * largest Chromium renderer process started by this script (the page and its worker live in one).
+ */
+function rendererMemory() {
+  const kb = (text, key) => {
+    const match = text.match(new RegExp(`^${key}:\\s+(\\d+) kB`, 'm'));
+    return match ? Number(match[1]) * 1024 : 0;
+  };
+  const parents = new Map();
+  let pids = [];
+  try {
+    pids = readdirSync('/proc').filter((name) => /^\d+$/.test(name));
+  } catch {
+    return { rss: null, peak: null };
+  }
+  for (const pid of pids) {
+    try {
+      const stat = readFileSync(`/proc/${pid}/stat`, 'utf8');
+      parents.set(pid, stat.slice(stat.lastIndexOf(')') + 2).split(' ')[1]);
+    } catch {
+      // The process ended meanwhile.
+    }
+  }
+  const ours = (pid) => {
+    for (let p = pid, hops = 0; p && p !== '0' && hops < 16; p = parents.get(p), hops += 1) if (p === String(process.pid)) return true;
+    return false;
+  };
+  let best = { rss: null, peak: null };
+  for (const pid of parents.keys()) {
+    try {
+      if (!ours(pid) || !readFileSync(`/proc/${pid}/cmdline`, 'utf8').includes('--type=renderer')) continue;
+      const status = readFileSync(`/proc/${pid}/status`, 'utf8');
+      const found = { rss: kb(status, 'VmRSS'), peak: kb(status, 'VmHWM') };
+      if (best.peak === null || found.peak > best.peak) best = found;
+    } catch {
+      // The process ended meanwhile.
+    }
+  }
+  return best;
 }
 
 async function wasmBench() {
@@ -113,16 +217,46 @@ async function wasmBench() {
   return rows;
 }
 
-const { size, results, version } = await pagePerf();
-const first = median(results.map((r) => r.firstPlotMs));
-const all = median(results.map((r) => r.allPlotsMs));
-const longest = Math.max(...results.map((r) => r.longestTaskMs));
-const bench = await wasmBench();
+const cases = [];
+if (!flag('--only-large')) cases.push({ file: simulated(samples), samples, runs, targetMs: samples === 1_000_000 ? TARGETS.fitMs : null });
+if (flag('--large') || flag('--only-large')) cases.push({ file: simulated(LARGE_SAMPLES), samples: LARGE_SAMPLES, runs: 1, targetMs: TARGETS.largeMs });
 
+const { server, url } = await serve({ root: web, port: 0 });
+const browser = await chromium.launch({
+  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
+  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+});
+const version = browser.version();
+try {
+  for (const c of cases) c.results = await pagePerf(browser, url, c.file, c.runs);
+} finally {
+  await browser.close();
+  server.closeAllConnections();
+  server.close();
+}
+const bench = flag('--no-bench') ? [] : await wasmBench();
+
+const verdict = (value, target) => (target === null ? '' : `(target ≤ ${target} ms: ${value <= target ? 'met' : 'NOT met'})`);
 console.log('');
-console.log(`Chromium ${version} (headless) on ${os.cpus().length} cores, load average ${os.loadavg()[0].toFixed(1)}; ${samples} samples, ${(size / 1024 / 1024).toFixed(1)} MB CSV, median of ${runs} runs:`);
-console.log(`  open → first result plot:  ${first.toFixed(0)} ms   (target < 3000 ms: ${first < 3000 ? 'met' : 'NOT met'})`);
-console.log(`  open → all result plots:   ${all.toFixed(0)} ms`);
-console.log(`  longest main-thread task:  ${longest.toFixed(0)} ms   (target ≤ 100 ms: ${longest <= 100 ? 'met' : 'NOT met'}; worst of all runs)`);
-console.log('WebAssembly under Node, the fit alone (bench_fit, best of repeats):');
-for (const row of bench) console.log(`  ${String(row.samples).padStart(8)} samples: ${row.best_ms.toFixed(1)} ms (${(row.samples_per_s / 1e6).toFixed(1)} M samples/s)`);
+console.log(`Chromium ${version} (headless) on ${os.cpus().length} cores, load average ${load()} (1, 5, 15 min):`);
+for (const c of cases) {
+  const size = statSync(c.file).size;
+  const first = median(c.results.map((r) => r.firstPlotMs));
+  const all = median(c.results.map((r) => r.allPlotsMs));
+  const longest = Math.max(...c.results.map((r) => r.longestTaskMs));
+  const memory = Math.max(...c.results.map((r) => r.wasmMemoryBytes || 0));
+  const peak = Math.max(...c.results.map((r) => r.renderer.peak || 0));
+  const spans = breakdown(c.results[0]);
+  const core = spans.filter(([label]) => label.startsWith('wasm:')).reduce((s, [, span]) => s + span, 0);
+  console.log(`${c.samples} samples, ${mb(size)} CSV, ${c.runs > 1 ? `median of ${c.runs} runs` : 'one run'}:`);
+  console.log(`  choosing the file → fitted result (first plot): ${first.toFixed(0).padStart(5)} ms  ${verdict(first, c.targetMs)}`);
+  console.log(`  choosing the file → all plots drawn:            ${all.toFixed(0).padStart(5)} ms`);
+  console.log(`  of which parse + fit inside wasm (first run):   ${core.toFixed(0).padStart(5)} ms (${((100 * core) / c.results[0].firstPlotMs).toFixed(0)} %)`);
+  console.log(`  longest main-thread task:                       ${longest.toFixed(0).padStart(5)} ms  ${verdict(longest, TARGETS.taskMs)} (worst of the runs)`);
+  console.log(`  worker's wasm memory after the fit:             ${mb(memory).padStart(8)} (${(memory / size).toFixed(2)} × the file)`);
+  console.log(`  tab's peak resident memory (renderer process):  ${mb(peak).padStart(8)} (${(peak / size).toFixed(2)} × the file)`);
+}
+if (bench.length) {
+  console.log('WebAssembly under Node, the fit alone (bench_fit, best of repeats):');
+  for (const row of bench) console.log(`  ${String(row.samples).padStart(8)} samples: ${row.best_ms.toFixed(1)} ms (${(row.samples_per_s / 1e6).toFixed(1)} M samples/s)`);
+}

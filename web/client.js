@@ -119,6 +119,11 @@ export class ComputeClient {
       return;
     }
     this.pending.delete(message.id);
+    if (message.timeline) {
+      // The worker's timeline of the request, for `npm run perf` (scripts/perf.mjs) to read.
+      const received = performance.timeOrigin + performance.now();
+      dispatchEvent(new CustomEvent('magcomp:timeline', { detail: { op: request.op, timeline: [...message.timeline, ['page received', received]], memoryBytes: message.memory_bytes } }));
+    }
     if (message.type === 'result') {
       request.resolve(message.value);
     } else {

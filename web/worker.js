@@ -14,13 +14,29 @@
 import init, * as wasm from './pkg/magcomp.js';
 
 let ready = null;
+let instance = null;
+
+/** The size of the wasm instance's memory, bytes (it grows and never shrinks). */
+function wasmMemoryBytes() {
+  return instance && instance.memory ? instance.memory.buffer.byteLength : null;
+}
 const slots = new Map();
+
+// Each request's timeline: `[stage, ms]` pairs on the shared clock (`performance.timeOrigin +
+// performance.now()`, so that the page can put them beside its own), sent with the result for
+// `npm run perf` to show where the time goes.
+const timelines = new Map();
+function mark(id, stage) {
+  const timeline = timelines.get(id);
+  if (timeline) timeline.push([stage, performance.timeOrigin + performance.now()]);
+}
 
 function post(message, transfer) {
   self.postMessage(message, transfer || []);
 }
 
 function progress(id, stage, message, fraction = null) {
+  mark(id, stage);
   post({ id, type: 'progress', stage, message, fraction });
 }
 
@@ -40,7 +56,9 @@ async function bytesOf(id, slot, log) {
     for (const name of [...slots.keys()]) if (name.startsWith('main:')) slots.delete(name);
   }
   progress(id, 'reading', `Reading ${log.name} (${formatSize(log.blob.size)})`);
+  mark(id, 'read file');
   const bytes = new Uint8Array(await log.blob.arrayBuffer());
+  mark(id, 'file read');
   slots.set(slot, { key: log.key, bytes });
   return bytes;
 }
@@ -67,7 +85,7 @@ const operations = {
       // hands over the bytes it decoded from the page.
       ready = wasmBytes ? init({ module_or_path: wasmBytes }) : init();
     }
-    await ready;
+    instance = await ready;
     return { version: typeof wasm.version === 'function' ? wasm.version() : null };
   },
 
@@ -165,8 +183,10 @@ self.onmessage = async (event) => {
       if (!ready) throw new Error('The compute worker was used before it was initialised.');
       await ready;
     }
+    timelines.set(id, [['received', performance.timeOrigin + performance.now()]]);
     const value = await operation(id, args);
-    post({ id, type: 'result', value });
+    mark(id, 'returned');
+    post({ id, type: 'result', value, timeline: timelines.get(id), memory_bytes: wasmMemoryBytes() });
   } catch (error) {
     // A Rust `Error` arrives as a plain JS Error carrying `kind`. A WebAssembly.RuntimeError is a
     // trap (panic, out of memory): the instance cannot be trusted after it.
@@ -181,5 +201,7 @@ self.onmessage = async (event) => {
       kind: (error && error.kind) || (fatal ? 'crash' : 'internal'),
       fatal,
     });
+  } finally {
+    timelines.delete(id);
   }
 };
