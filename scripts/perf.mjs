@@ -83,7 +83,8 @@ function breakdown(measured) {
   const points = [
     ['page: change event → request sent to the worker', 0],
     ['worker: request received', at('received')],
-    ['worker: file read (Blob → bytes)', at('file read')],
+    ['worker: wasm buffer for the file allocated', at('allocated')],
+    ['worker: file read (Blob → bytes in wasm)', at('file read')],
     ['worker: bytes in wasm, options read (parse starts)', at('reading', true)],
     ['wasm: parsed and aligned, reference resolved', at('fitting')],
     ['wasm: fitted, scored, series built', at('done')],
@@ -108,6 +109,18 @@ async function pagePerf(browser, url, file, count) {
       new PerformanceObserver((list) => {
         for (const entry of list.getEntries()) window.__perf.longTasks.push({ start: entry.startTime, duration: entry.duration });
       }).observe({ type: 'longtask', buffered: true });
+      // Long animation frames say what a long task was made of: scripts, style and layout.
+      window.__perf.frames = [];
+      new PerformanceObserver((list) => {
+        for (const f of list.getEntries()) {
+          window.__perf.frames.push({
+            start: f.startTime,
+            duration: f.duration,
+            layout: f.styleAndLayoutStart ? f.startTime + f.duration - f.styleAndLayoutStart : 0,
+            scripts: f.scripts.map((s) => `${s.invoker || s.name} ${s.duration.toFixed(0)} ms`),
+          });
+        }
+      }).observe({ type: 'long-animation-frame', buffered: true });
       addEventListener('magcomp:timeline', (event) => window.__perf.timelines.push(event.detail));
       document.addEventListener('change', (event) => {
         if (event.target && event.target.dataset && event.target.dataset.testid === 'file-input') {
@@ -123,6 +136,7 @@ async function pagePerf(browser, url, file, count) {
     await page.waitForFunction(() => window.__perf.timelines.some((t) => t.op === 'warmup'), null, { timeout: 60_000 });
     await page.setInputFiles('[data-testid=file-input]', file);
     await page.waitForFunction(() => Number(document.body.dataset.fitted || 0) > 0 || document.querySelector('[data-testid=status]').dataset.state === 'error', null, { timeout: 300_000 });
+    if (process.env.PERF_TIMELINE) console.log(JSON.stringify(await page.evaluate(() => window.__perf.timelines.filter((t) => t.op === 'fit').map((t) => t.timeline.map(([s, at]) => [s, Math.round(at - window.__perf.openedEpoch)])))));
     const measured = await page.evaluate(() => {
       const perf = window.__perf;
       const first = Number(document.body.dataset.firstPlot);
@@ -136,6 +150,10 @@ async function pagePerf(browser, url, file, count) {
         longestTaskMs: during.reduce((m, t) => Math.max(m, t.duration), 0),
         longTasks: during.length,
         longTaskList: during.map((t) => [t.start - perf.opened, t.duration]),
+        frames: perf.frames.filter((f) => f.start + f.duration >= perf.opened && f.start <= done && f.duration > 50)
+          .map((f) => `${f.duration.toFixed(0)} ms frame at ${(f.start - perf.opened).toFixed(0)} (style and layout ${f.layout.toFixed(0)} ms; ${f.scripts.join(', ') || 'no script'})`),
+        drawing: performance.getEntriesByType('measure').filter((m) => m.name.startsWith('magcomp:') && m.startTime >= perf.opened)
+          .map((m) => [m.name.slice(8), m.startTime - perf.opened, m.duration]),
         timelines: perf.timelines,
       };
     });
@@ -144,10 +162,14 @@ async function pagePerf(browser, url, file, count) {
     measured.heaps = await heaps(page);
     measured.renderer = rendererMemory();
     results.push(measured);
+    if (measured.longTaskList.length) {
+      console.log(`[perf] run ${run + 1}: tasks over 50 ms: ${measured.longTaskList.map(([start, duration]) => `${duration.toFixed(0)} ms at ${start.toFixed(0)}`).join(', ')}`);
+      for (const frame of measured.frames) console.log(`    ${frame}`);
+    }
     if (run === 0) {
       console.log(`[perf] ${path.basename(file)}: where the time goes (first run), ms from choosing the file:`);
       for (const [label, span, end] of breakdown(measured)) console.log(`  ${span.toFixed(0).padStart(6)}  (to ${end.toFixed(0).padStart(5)})  ${label}`);
-      if (measured.longTaskList.length) console.log(`  main-thread tasks over 50 ms: ${measured.longTaskList.map(([start, duration]) => `${duration.toFixed(0)} ms at ${start.toFixed(0)}`).join(', ')}`);
+      if (measured.drawing.length) console.log(`  the page's drawing (script only, without layout): ${measured.drawing.map(([name, start, duration]) => `${name} ${duration.toFixed(0)} ms at ${start.toFixed(0)}`).join(', ')}`);
     }
     console.log(`[perf] run ${run + 1}: fitted result ${measured.firstPlotMs.toFixed(0)} ms, all plots ${measured.allPlotsMs.toFixed(0)} ms, longest main-thread task ${measured.longestTaskMs.toFixed(0)} ms (${measured.longTasks} over 50 ms); wasm memory ${mb(measured.wasmMemoryBytes)}, tab (renderer process) ${mb(measured.renderer.rss)} now, ${mb(measured.renderer.peak)} at its peak, page JS heap ${mb(measured.heaps.page)}; load ${load()}; status: ${measured.status.slice(0, 90)}`);
     await context.close();

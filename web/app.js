@@ -3,7 +3,7 @@
 // worker, see client.js); this module only moves data between the worker and the page.
 
 import { ComputeClient } from './client.js';
-import { h, $, clear, download, bytes, warningList, baseName, sig, seconds } from './ui.js';
+import { h, $, clear, download, bytes, warningList, baseName, sig, seconds, timed } from './ui.js';
 import { MappingStep, headerKey, recallMapping, rememberMapping } from './mapping.js';
 import { ReferenceStep } from './reference.js';
 import { FitSettingsStep } from './fit-settings.js';
@@ -572,17 +572,19 @@ async function showResults(outcome) {
   $('#results-empty').hidden = true;
   $('#results-body').hidden = false;
   $('#to-results').hidden = false;
-  renderSummary($('#summary'), report);
-  renderModel($('#model'), report);
-  renderParams($('#params'), report);
+  timed('summary', () => renderSummary($('#summary'), report));
+  timed('model', () => renderModel($('#model'), report));
+  timed('params', () => renderParams($('#params'), report));
   // The rest of the text in a task of its own, after the browser has painted the first part.
   await nextTask();
-  renderDiagnostics($('#diagnostics'), report);
-  renderCompare($('#compare'), report);
-  renderDecomposition($('#decomposition'), report);
-  $('#truth-card').hidden = !state.truth;
-  if (state.truth) renderTruth($('#truth'), state.truth, report);
-  renderInputChoice(report);
+  timed('diagnostics', () => {
+    renderDiagnostics($('#diagnostics'), report);
+    renderCompare($('#compare'), report);
+    renderDecomposition($('#decomposition'), report);
+    $('#truth-card').hidden = !state.truth;
+    if (state.truth) renderTruth($('#truth'), state.truth, report);
+    renderInputChoice(report);
+  });
   // Each chart is drawn in a task of its own, so that no single task blocks the page for long.
   await nextTask();
   await drawInputPlots(outcome, 0, {
@@ -591,7 +593,7 @@ async function showResults(outcome) {
     },
   });
   await nextTask();
-  drawWindow();
+  timed('window plot', () => drawWindow());
   document.body.dataset.plotsDone = String(performance.now());
   document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);
 }
@@ -645,7 +647,7 @@ buttons.csv.addEventListener('click', async () => {
     const i = state.shownInput < state.logs.length ? state.shownInput : 0;
     const log = state.logs[i] || state.log;
     const model = i === 0 ? state.outcome.report_json : modelForInput(state.outcome.report, i);
-    const outcome = await work('apply', { log, slot: i ? `main:${i}` : 'main', model, request }, `Writing the compensated data of ${log.name}`);
+    const outcome = await work('apply', { log, model, request }, `Writing the compensated data of ${log.name}`);
     download(outcome.blob, outcome.file_name);
     setStatus(`The compensated data was downloaded as ${outcome.file_name}: every input column, then comp_x_nt … comp_f_nt.`, 'ok');
   } catch (error) {
@@ -765,7 +767,7 @@ buttons.apply.addEventListener('click', async () => {
     logCounter += 1;
     const log = { key: `apply-${logCounter}`, blob: logFile, name: logFile.name };
     const request = { read: await mappingFor(logFile), reference: reference.spec(), fit: {} };
-    const outcome = await work('apply', { log, slot: 'other', model, request }, `Applying ${modelFile.name} to ${logFile.name}`);
+    const outcome = await work('apply', { log, model, request }, `Applying ${modelFile.name} to ${logFile.name}`);
     download(outcome.blob, outcome.file_name);
     const m = outcome.metrics;
     box.append(h('p', { 'data-testid': 'apply-summary' }, m

@@ -29,6 +29,16 @@ function locateAssets() {
   return { workerUrl: new URL('./worker.js', import.meta.url), async wasmBytes() { return null; } };
 }
 
+/**
+ * A WebAssembly memory grows and never shrinks: after a large log the worker keeps the memory its
+ * largest request needed (about four times the file for a fit) although it has freed the bytes
+ * inside. A worker whose memory is larger than this is replaced by a fresh one once it has been
+ * idle for `RECYCLE_IDLE_MS`, which gives that memory back; the worker keeps no state between
+ * requests (see worker.js), so the next request only waits for the fresh one to start.
+ */
+const RECYCLE_BYTES = 256 * 1024 * 1024;
+const RECYCLE_IDLE_MS = 2000;
+
 export class ComputeError extends Error {
   constructor(message, kind) {
     super(message);
@@ -69,6 +79,18 @@ export class ComputeClient {
     this.ready.catch(() => {});
     // The warm-up runs behind the page's back; its failure changes nothing for the user.
     this.ready.then(() => this.send('warmup', {}, { initialising: true, quiet: true })).catch(() => {});
+  }
+
+  /** Replaces the worker by a fresh one when it is still idle `RECYCLE_IDLE_MS` from now. */
+  scheduleRecycle() {
+    clearTimeout(this.recycleTimer);
+    const generation = this.generation;
+    this.recycleTimer = setTimeout(() => {
+      // Work in flight reschedules this when its result arrives.
+      if (generation !== this.generation || this.pending.size > 0) return;
+      this.worker.terminate();
+      this.start();
+    }, RECYCLE_IDLE_MS);
   }
 
   /** Rejects everything in flight with `kind`, then starts a fresh worker. */
@@ -124,6 +146,7 @@ export class ComputeClient {
       const received = performance.timeOrigin + performance.now();
       dispatchEvent(new CustomEvent('magcomp:timeline', { detail: { op: request.op, timeline: [...message.timeline, ['page received', received]], memoryBytes: message.memory_bytes } }));
     }
+    if (message.memory_bytes > RECYCLE_BYTES) this.scheduleRecycle();
     if (message.type === 'result') {
       request.resolve(message.value);
     } else {

@@ -111,3 +111,16 @@ export function warningList(warnings) {
 export function baseName(name) {
   return String(name || 'log').replace(/\.[^.]*$/, '') || 'log';
 }
+
+/**
+ * Runs `work()` and records how long it took as the user-timing measure `magcomp:name`, which
+ * `npm run perf` (scripts/perf.mjs) reads to say where the page's own time goes.
+ */
+export function timed(name, work) {
+  const start = performance.now();
+  try {
+    return work();
+  } finally {
+    performance.measure(`magcomp:${name}`, { start });
+  }
+}

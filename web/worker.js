@@ -4,12 +4,15 @@
 // answers with any number of `{ id, type: 'progress', stage, message }` followed by exactly one
 // `{ id, type: 'result', value }` or `{ id, type: 'error', message, kind, fatal }`. `fatal` means
 // the wasm instance may be damaged (a Rust panic or an out-of-memory trap): the page then throws
-// this worker away and starts a fresh one.
+// this worker away and starts a fresh one. Both also carry `timeline` (the request's stages, for
+// scripts/perf.mjs) and `memory_bytes` (the size of the wasm memory, which the page uses to replace
+// a worker that a large log has left holding much memory).
 //
 // Logs travel as `{ key, blob, name }`. A Blob or File is passed by reference, so sending it with
-// every request is cheap; the worker reads its bytes once and keeps them under `key` until a
-// different log arrives in the same slot. The open log is slot `main`; when several logs are
-// fitted together, the others are `main:1`, `main:2`, … (dropped when a new `main` arrives).
+// every request is cheap. The worker keeps no file: for each request it reads the Blob (which is
+// backed by the file on disk, or by the browser's blob store) straight into wasm memory and frees
+// those bytes when the request is done, so a re-fit reads the file again (about 0.1 s per 100 MB)
+// instead of the worker holding a copy of every file it has seen.
 
 import init, * as wasm from './pkg/magcomp.js';
 
@@ -20,7 +23,6 @@ let instance = null;
 function wasmMemoryBytes() {
   return instance && instance.memory ? instance.memory.buffer.byteLength : null;
 }
-const slots = new Map();
 
 // Each request's timeline: `[stage, ms]` pairs on the shared clock (`performance.timeOrigin +
 // performance.now()`, so that the page can put them beside its own), sent with the result for
@@ -48,19 +50,49 @@ const FIT_STAGES = {
   done: 'Sending the result to the page',
 };
 
-async function bytesOf(id, slot, log) {
+/** How much of a file is read from its Blob at a time: a transient copy of this size. */
+const CHUNK_BYTES = 32 * 1024 * 1024;
+
+/**
+ * Reads a log's Blob straight into a `FileBytes` buffer in wasm memory, chunk by chunk (the next
+ * chunk is read while the previous one is copied), so that the file never lives whole in the
+ * JavaScript heap. The caller frees the buffer when it is done with it.
+ */
+async function readIntoWasm(id, log) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
-  const cached = slots.get(slot);
-  if (cached && cached.key === log.key) return cached.bytes;
-  if (slot === 'main') {
-    for (const name of [...slots.keys()]) if (name.startsWith('main:')) slots.delete(name);
-  }
-  progress(id, 'reading', `Reading ${log.name} (${formatSize(log.blob.size)})`);
+  const size = log.blob.size;
+  progress(id, 'reading', `Reading ${log.name} (${formatSize(size)})`);
   mark(id, 'read file');
-  const bytes = new Uint8Array(await log.blob.arrayBuffer());
+  const file = new wasm.FileBytes(size, log.name);
+  mark(id, 'allocated');
+  const read = (offset) => log.blob.slice(offset, Math.min(size, offset + CHUNK_BYTES)).arrayBuffer();
+  try {
+    let next = size > 0 ? read(0) : null;
+    for (let offset = 0; offset < size; offset += CHUNK_BYTES) {
+      const chunk = new Uint8Array(await next);
+      next = offset + CHUNK_BYTES < size ? read(offset + CHUNK_BYTES) : null;
+      // A fresh view for each chunk: memory.buffer is replaced whenever the memory grows.
+      new Uint8Array(instance.memory.buffer, file.ptr() + offset, chunk.length).set(chunk);
+    }
+  } catch (error) {
+    file.free();
+    if (error && error.name === 'NotReadableError') {
+      throw Object.assign(new Error(`${log.name} could not be read any more (${error.message}): it was probably moved or changed after it was opened. Open it again.`), { kind: 'invalid_input' });
+    }
+    throw error;
+  }
   mark(id, 'file read');
-  slots.set(slot, { key: log.key, bytes });
-  return bytes;
+  return file;
+}
+
+/** Runs `use(file)` on the log read into wasm memory, and frees the bytes afterwards. */
+async function withFile(id, log, use) {
+  const file = await readIntoWasm(id, log);
+  try {
+    return use(file);
+  } finally {
+    file.free();
+  }
 }
 
 function formatSize(bytes) {
@@ -112,44 +144,46 @@ const operations = {
   },
 
   async inspect(id, { log, read }) {
-    const bytes = await bytesOf(id, 'main', log);
-    progress(id, 'parsing', `Reading the columns of ${log.name}`);
-    return wasm.inspect(bytes, log.name, read || {});
+    return withFile(id, log, (file) => {
+      progress(id, 'parsing', `Reading the columns of ${log.name}`);
+      return wasm.inspect_file(file, read || {});
+    });
   },
 
   async fit(id, { log, request }) {
-    const bytes = await bytesOf(id, 'main', log);
     // The crate calls back between stages; each message reaches the page while the fit goes on.
-    return shareFirstSeries(wasm.fit(bytes, log.name, request || {}, (stage, fraction) => {
+    return withFile(id, log, (file) => shareFirstSeries(wasm.fit_file(file, request || {}, (stage, fraction) => {
       progress(id, stage, FIT_STAGES[stage] || stage, fraction);
-    }));
+    })));
   },
 
   // Several logs of one vehicle, one shared model (each with its own reference and lag).
+  // The files are handed over to the crate, which frees them when the call returns.
   async fit_many(id, { logs, request }) {
     const files = [];
-    for (let i = 0; i < logs.length; i += 1) {
-      files.push({ name: logs[i].name, bytes: await bytesOf(id, i ? `main:${i}` : 'main', logs[i]) });
+    try {
+      for (const log of logs) files.push(await readIntoWasm(id, log));
+    } catch (error) {
+      for (const file of files) file.free();
+      throw error;
     }
-    for (const name of [...slots.keys()]) {
-      if (name.startsWith('main:') && Number(name.slice(5)) >= logs.length) slots.delete(name);
-    }
-    return shareFirstSeries(wasm.fit_many(files, request || {}, (stage, fraction) => {
+    return shareFirstSeries(wasm.fit_many_files(files, request || {}, (stage, fraction) => {
       progress(id, stage, FIT_STAGES[stage] || stage, fraction);
     }));
   },
 
   async preview(id, { log, read, buckets }) {
-    const bytes = await bytesOf(id, 'main', log);
-    progress(id, 'preview', `Drawing ${log.name}`);
-    return wasm.preview(bytes, log.name, read || {}, buckets || 1000);
+    return withFile(id, log, (file) => {
+      progress(id, 'preview', `Drawing ${log.name}`);
+      return wasm.preview_file(file, read || {}, buckets || 1000);
+    });
   },
 
-
-  async apply(id, { log, slot, model, request }) {
-    const bytes = await bytesOf(id, slot || 'other', log);
-    progress(id, 'applying', `Applying the model to ${log.name}`);
-    const outcome = wasm.apply(bytes, log.name, model, request || {});
+  async apply(id, { log, model, request }) {
+    const outcome = await withFile(id, log, (file) => {
+      progress(id, 'applying', `Applying the model to ${log.name}`);
+      return wasm.apply_file(file, model, request || {});
+    });
     outcome.blob = new Blob([outcome.csv], { type: 'text/csv' });
     delete outcome.csv;
     return outcome;
@@ -159,9 +193,13 @@ const operations = {
   // scored on it (the crate reads the log again with the fit's read options): a few seconds on a
   // long flight, so it runs here like the fit.
   async export(id, { log, report, firmware, compass, request }) {
-    const bytes = log ? await bytesOf(id, 'main', log) : undefined;
-    progress(id, 'exporting', log ? `Fitting the ${firmware === 'px4' ? 'PX4' : 'ArduPilot'} form on ${log.name}` : 'Writing the parameters');
-    const output = wasm.export_firmware(report, firmware, compass === null || compass === undefined ? undefined : compass, bytes, log ? log.name : undefined, request || {});
+    const slot = compass === null || compass === undefined ? undefined : compass;
+    const output = log
+      ? await withFile(id, log, (file) => {
+        progress(id, 'exporting', `Fitting the ${firmware === 'px4' ? 'PX4' : 'ArduPilot'} form on ${log.name}`);
+        return wasm.export_firmware_file(report, firmware, slot, file, request || {});
+      })
+      : wasm.export_firmware(report, firmware, slot, undefined, undefined, request || {});
     output.blob = new Blob([output.text], { type: 'text/plain' });
     return output;
   },
@@ -200,6 +238,7 @@ self.onmessage = async (event) => {
         : text,
       kind: (error && error.kind) || (fatal ? 'crash' : 'internal'),
       fatal,
+      memory_bytes: fatal ? null : wasmMemoryBytes(),
     });
   } finally {
     timelines.delete(id);

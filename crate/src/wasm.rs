@@ -10,6 +10,12 @@
 //!
 //! The fit result also carries `report_json`: the report written by the same `serde_json` call as
 //! the CLI's `--out`, so a report downloaded from the page is the CLI's file byte for byte.
+//!
+//! Files reach the crate in one of two ways. The functions taking `bytes: &[u8]` copy a
+//! JavaScript `Uint8Array` into wasm memory. The `*_file` functions take a [`FileBytes`] instead:
+//! a buffer inside wasm memory that JavaScript fills in place, chunk by chunk, straight from a
+//! `Blob`, so that a file crosses once and never lives whole in the JavaScript heap (the page's
+//! worker uses these and frees the buffer after each call).
 
 use serde::Serialize;
 use wasm_bindgen::prelude::*;
@@ -63,6 +69,58 @@ pub fn version() -> String {
     env!("CARGO_PKG_VERSION").to_string()
 }
 
+/// A file's bytes inside the wasm instance's memory, with the file's name.
+///
+/// `new FileBytes(len, name)` allocates `len` bytes; JavaScript then writes the file into
+/// `new Uint8Array(memory.buffer, file.ptr(), file.len)` (taking a fresh view after anything that
+/// may grow the memory, which replaces `memory.buffer`), and `file.free()` returns the bytes to the
+/// instance's allocator once the file is no longer needed.
+#[wasm_bindgen]
+pub struct FileBytes {
+    name: String,
+    bytes: Vec<u8>,
+}
+
+#[wasm_bindgen]
+impl FileBytes {
+    /// Allocates `len` zeroed bytes, or says that the file does not fit in wasm memory.
+    #[wasm_bindgen(constructor)]
+    pub fn new(len: usize, name: String) -> Result<FileBytes, JsValue> {
+        let mut bytes = Vec::new();
+        bytes.try_reserve_exact(len).map_err(|_| {
+            js_error(&Error::invalid(format!(
+                "{name} ({:.0} MB) does not fit in the browser's WebAssembly memory (4 GB in all, for the file and what is read from it): use the magcomp command line, or cut the file",
+                len as f64 / 1e6
+            )))
+        })?;
+        bytes.resize(len, 0);
+        Ok(FileBytes { name, bytes })
+    }
+
+    /// Where the bytes start in wasm memory.
+    pub fn ptr(&self) -> *const u8 {
+        self.bytes.as_ptr()
+    }
+
+    /// The number of bytes.
+    #[wasm_bindgen(getter)]
+    pub fn len(&self) -> usize {
+        self.bytes.len()
+    }
+
+    /// Whether the file is empty.
+    #[wasm_bindgen(js_name = isEmpty)]
+    pub fn is_empty(&self) -> bool {
+        self.bytes.is_empty()
+    }
+
+    /// The file's name.
+    #[wasm_bindgen(getter)]
+    pub fn name(&self) -> String {
+        self.name.clone()
+    }
+}
+
 /// Simulates a log: `{ file_name, csv, truth }`. `request` is a `SimulateRequest` (`{}` for the
 /// default scenario).
 #[wasm_bindgen]
@@ -91,6 +149,30 @@ pub fn fit(
     progress: Option<js_sys::Function>,
 ) -> Result<JsValue, JsValue> {
     fit_files(&[(bytes, file_name)], request, progress)
+}
+
+/// [`fit`] on a file already in wasm memory.
+#[wasm_bindgen]
+pub fn fit_file(
+    file: &FileBytes,
+    request: JsValue,
+    progress: Option<js_sys::Function>,
+) -> Result<JsValue, JsValue> {
+    fit_files(&[(&file.bytes, &file.name)], request, progress)
+}
+
+/// [`fit_many`] on files already in wasm memory; they are consumed (freed when the call returns).
+#[wasm_bindgen]
+pub fn fit_many_files(
+    files: Vec<FileBytes>,
+    request: JsValue,
+    progress: Option<js_sys::Function>,
+) -> Result<JsValue, JsValue> {
+    let refs: Vec<(&[u8], &str)> = files
+        .iter()
+        .map(|f| (f.bytes.as_slice(), f.name.as_str()))
+        .collect();
+    fit_files(&refs, request, progress)
 }
 
 /// Several logs of one vehicle, one shared model: `files` is an array of
@@ -170,6 +252,16 @@ pub fn apply(
     to_js(&outcome)
 }
 
+/// [`apply`] on a file already in wasm memory.
+#[wasm_bindgen]
+pub fn apply_file(
+    file: &FileBytes,
+    model_json: &str,
+    request: JsValue,
+) -> Result<JsValue, JsValue> {
+    apply(&file.bytes, &file.name, model_json, request)
+}
+
 /// What `export_firmware` returns: the firmware file with its loss and score rows, and the warnings.
 #[derive(Serialize)]
 struct ExportResult<'a> {
@@ -193,10 +285,38 @@ pub fn export_firmware(
     log_name: Option<String>,
     request: JsValue,
 ) -> Result<JsValue, JsValue> {
-    let request: FitRequest = from_js(request, "export")?;
-    let firmware = crate::firmware::firmware_from_name(firmware).map_err(|e| js_error(&e))?;
     let name = log_name.unwrap_or_default();
     let log_file = log_bytes.as_deref().map(|b| (b, name.as_str()));
+    export_with(report_json, firmware, compass, log_file, request)
+}
+
+/// [`export_firmware`] fitted and scored on a log already in wasm memory.
+#[wasm_bindgen]
+pub fn export_firmware_file(
+    report_json: &str,
+    firmware: &str,
+    compass: Option<usize>,
+    file: &FileBytes,
+    request: JsValue,
+) -> Result<JsValue, JsValue> {
+    export_with(
+        report_json,
+        firmware,
+        compass,
+        Some((&file.bytes, &file.name)),
+        request,
+    )
+}
+
+fn export_with(
+    report_json: &str,
+    firmware: &str,
+    compass: Option<usize>,
+    log_file: Option<(&[u8], &str)>,
+    request: JsValue,
+) -> Result<JsValue, JsValue> {
+    let request: FitRequest = from_js(request, "export")?;
+    let firmware = crate::firmware::firmware_from_name(firmware).map_err(|e| js_error(&e))?;
     let parsed = crate::firmware::export_bytes(
         report_json,
         firmware,
@@ -230,6 +350,12 @@ pub fn inspect(bytes: &[u8], file_name: &str, read: JsValue) -> Result<JsValue, 
     })
 }
 
+/// [`inspect`] on a file already in wasm memory.
+#[wasm_bindgen]
+pub fn inspect_file(file: &FileBytes, read: JsValue) -> Result<JsValue, JsValue> {
+    inspect(&file.bytes, &file.name, read)
+}
+
 /// The whole log decimated for the time plot, ignoring any window: `{ preview, warnings }` with
 /// `preview = { samples, decimated, time_s, mag_body_nt, intensity_nt, roll_deg, pitch_deg,
 /// yaw_deg }`. `buckets` min/max pairs (default 1000).
@@ -247,6 +373,16 @@ pub fn preview(
         preview: &parsed.value,
         warnings: &parsed.warnings,
     })
+}
+
+/// [`preview`] on a file already in wasm memory.
+#[wasm_bindgen]
+pub fn preview_file(
+    file: &FileBytes,
+    read: JsValue,
+    buckets: Option<usize>,
+) -> Result<JsValue, JsValue> {
+    preview(&file.bytes, &file.name, read, buckets)
 }
 
 #[derive(Serialize)]
