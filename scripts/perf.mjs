@@ -90,6 +90,7 @@ function breakdown(measured) {
     ['wasm: fitted, scored, series built', at('done')],
     ['worker: result handed to JavaScript (report JSON, series)', at('returned')],
     ['page: result received (structured clone)', at('page received')],
+    ['page: summary and parameters drawn', measured.resultShownMs],
     ['page: first result plot drawn', measured.firstPlotMs],
     ['page: all plots drawn', measured.allPlotsMs],
   ].filter(([, t]) => t !== null && Number.isFinite(t));
@@ -146,14 +147,13 @@ async function pagePerf(browser, url, file, count) {
         status: document.querySelector('[data-testid=status]').textContent,
         openedEpoch: perf.openedEpoch,
         firstPlotMs: first - perf.opened,
+        resultShownMs: Number(document.body.dataset.resultShown) - perf.opened,
         allPlotsMs: done - perf.opened,
         longestTaskMs: during.reduce((m, t) => Math.max(m, t.duration), 0),
         longTasks: during.length,
         longTaskList: during.map((t) => [t.start - perf.opened, t.duration]),
         frames: perf.frames.filter((f) => f.start + f.duration >= perf.opened && f.start <= done && f.duration > 50)
           .map((f) => `${f.duration.toFixed(0)} ms frame at ${(f.start - perf.opened).toFixed(0)} (style and layout ${f.layout.toFixed(0)} ms; ${f.scripts.join(', ') || 'no script'})`),
-        drawing: performance.getEntriesByType('measure').filter((m) => m.name.startsWith('magcomp:') && m.startTime >= perf.opened)
-          .map((m) => [m.name.slice(8), m.startTime - perf.opened, m.duration]),
         timelines: perf.timelines,
       };
     });
@@ -161,7 +161,21 @@ async function pagePerf(browser, url, file, count) {
     measured.wasmMemoryBytes = fit ? fit.memoryBytes : null;
     measured.heaps = await heaps(page);
     measured.renderer = rendererMemory();
+    // A worker left with a large wasm memory is replaced once idle (web/client.js): the memory
+    // of the tab after that, when it happens within 20 s.
+    const recycled = await page.waitForFunction(() => window.__perf.timelines.filter((t) => t.op === 'warmup').length > 1, null, { timeout: 20_000 }).then(() => true, () => false);
+    measured.afterRecycle = recycled ? rendererMemory().rss : null;
+    // The longest task from choosing the file until then: also the description of the columns
+    // after the fit, and the worker's replacement.
+    measured.untilIdle = await page.evaluate(() => {
+      const perf = window.__perf;
+      const tasks = perf.longTasks.filter((t) => t.start + t.duration >= perf.opened);
+      return { longestTaskMs: tasks.reduce((m, t) => Math.max(m, t.duration), 0), tasks: tasks.map((t) => `${t.duration.toFixed(0)} ms at ${(t.start - perf.opened).toFixed(0)}`) };
+    });
+    measured.drawing = await page.evaluate(() => performance.getEntriesByType('measure').filter((m) => m.name.startsWith('magcomp:') && m.startTime >= window.__perf.opened)
+      .map((m) => [m.name.slice(8), m.startTime - window.__perf.opened, m.duration]));
     results.push(measured);
+    if (measured.untilIdle.tasks.length > measured.longTaskList.length) console.log(`[perf] run ${run + 1}: tasks over 50 ms until idle: ${measured.untilIdle.tasks.join(', ')}`);
     if (measured.longTaskList.length) {
       console.log(`[perf] run ${run + 1}: tasks over 50 ms: ${measured.longTaskList.map(([start, duration]) => `${duration.toFixed(0)} ms at ${start.toFixed(0)}`).join(', ')}`);
       for (const frame of measured.frames) console.log(`    ${frame}`);
@@ -171,7 +185,7 @@ async function pagePerf(browser, url, file, count) {
       for (const [label, span, end] of breakdown(measured)) console.log(`  ${span.toFixed(0).padStart(6)}  (to ${end.toFixed(0).padStart(5)})  ${label}`);
       if (measured.drawing.length) console.log(`  the page's drawing (script only, without layout): ${measured.drawing.map(([name, start, duration]) => `${name} ${duration.toFixed(0)} ms at ${start.toFixed(0)}`).join(', ')}`);
     }
-    console.log(`[perf] run ${run + 1}: fitted result ${measured.firstPlotMs.toFixed(0)} ms, all plots ${measured.allPlotsMs.toFixed(0)} ms, longest main-thread task ${measured.longestTaskMs.toFixed(0)} ms (${measured.longTasks} over 50 ms); wasm memory ${mb(measured.wasmMemoryBytes)}, tab (renderer process) ${mb(measured.renderer.rss)} now, ${mb(measured.renderer.peak)} at its peak, page JS heap ${mb(measured.heaps.page)}; load ${load()}; status: ${measured.status.slice(0, 90)}`);
+    console.log(`[perf] run ${run + 1}: summary ${measured.resultShownMs.toFixed(0)} ms, first plot ${measured.firstPlotMs.toFixed(0)} ms, all plots ${measured.allPlotsMs.toFixed(0)} ms, longest main-thread task ${measured.longestTaskMs.toFixed(0)} ms (${measured.longTasks} over 50 ms); wasm memory ${mb(measured.wasmMemoryBytes)}, tab (renderer process) ${mb(measured.renderer.rss)} after the fit, ${mb(measured.renderer.peak)} at its peak, ${measured.afterRecycle === null ? 'worker not replaced' : `${mb(measured.afterRecycle)} once the idle worker was replaced`}, page JS heap ${mb(measured.heaps.page)}; load ${load()}; status: ${measured.status.slice(0, 90)}`);
     await context.close();
   }
   return results;
@@ -264,6 +278,7 @@ console.log(`Chromium ${version} (headless) on ${os.cpus().length} cores, load a
 for (const c of cases) {
   const size = statSync(c.file).size;
   const first = median(c.results.map((r) => r.firstPlotMs));
+  const shown = median(c.results.map((r) => r.resultShownMs));
   const all = median(c.results.map((r) => r.allPlotsMs));
   const longest = Math.max(...c.results.map((r) => r.longestTaskMs));
   const memory = Math.max(...c.results.map((r) => r.wasmMemoryBytes || 0));
@@ -271,12 +286,17 @@ for (const c of cases) {
   const spans = breakdown(c.results[0]);
   const core = spans.filter(([label]) => label.startsWith('wasm:')).reduce((s, [, span]) => s + span, 0);
   console.log(`${c.samples} samples, ${mb(size)} CSV, ${c.runs > 1 ? `median of ${c.runs} runs` : 'one run'}:`);
+  console.log(`  choosing the file → summary and parameters:     ${shown.toFixed(0).padStart(5)} ms`);
   console.log(`  choosing the file → fitted result (first plot): ${first.toFixed(0).padStart(5)} ms  ${verdict(first, c.targetMs)}`);
   console.log(`  choosing the file → all plots drawn:            ${all.toFixed(0).padStart(5)} ms`);
   console.log(`  of which parse + fit inside wasm (first run):   ${core.toFixed(0).padStart(5)} ms (${((100 * core) / c.results[0].firstPlotMs).toFixed(0)} %)`);
   console.log(`  longest main-thread task:                       ${longest.toFixed(0).padStart(5)} ms  ${verdict(longest, TARGETS.taskMs)} (worst of the runs)`);
+  const idle = Math.max(...c.results.map((r) => r.untilIdle.longestTaskMs));
+  console.log(`  … until the page is idle again:                 ${idle.toFixed(0).padStart(5)} ms  (the columns described, the worker replaced)`);
   console.log(`  worker's wasm memory after the fit:             ${mb(memory).padStart(8)} (${(memory / size).toFixed(2)} × the file)`);
   console.log(`  tab's peak resident memory (renderer process):  ${mb(peak).padStart(8)} (${(peak / size).toFixed(2)} × the file)`);
+  const after = c.results.map((r) => r.afterRecycle).filter((v) => v !== null);
+  if (after.length) console.log(`  tab's resident memory once the worker idled:    ${mb(Math.max(...after)).padStart(8)} (the worker replaced, its wasm memory given back)`);
 }
 if (bench.length) {
   console.log('WebAssembly under Node, the fit alone (bench_fit, best of repeats):');

@@ -3,7 +3,7 @@
 // worker, see client.js); this module only moves data between the worker and the page.
 
 import { ComputeClient } from './client.js';
-import { h, $, clear, download, bytes, warningList, baseName, sig, seconds, timed } from './ui.js';
+import { h, $, clear, download, bytes, warningList, baseName, sig, seconds, timed, afterPaint } from './ui.js';
 import { MappingStep, headerKey, recallMapping, rememberMapping } from './mapping.js';
 import { ReferenceStep } from './reference.js';
 import { FitSettingsStep } from './fit-settings.js';
@@ -195,7 +195,11 @@ async function reinspect() {
   }
 }
 
-function showInspection({ inspection, warnings }, { rebuild }) {
+function showInspection(result, options) {
+  timed('inspection', () => renderInspection(result, options));
+}
+
+function renderInspection({ inspection, warnings }, { rebuild }) {
   state.inspection = inspection;
   if (rebuild) mapping.build(inspection);
   else mapping.update(inspection);
@@ -572,11 +576,17 @@ async function showResults(outcome) {
   $('#results-empty').hidden = true;
   $('#results-body').hidden = false;
   $('#to-results').hidden = false;
-  timed('summary', () => renderSummary($('#summary'), report));
+  // The result in pieces, each drawn before the next is made, so that no piece blocks the page
+  // for long: the summary and the parameters first, then the candidate ladder, then the rest.
+  timed('summary', () => {
+    renderSummary($('#summary'), report);
+    renderParams($('#params'), report);
+  });
+  await afterPaint();
+  // For scripts/perf.mjs: the fitted parameters are on screen.
+  document.body.dataset.resultShown = String(performance.now());
   timed('model', () => renderModel($('#model'), report));
-  timed('params', () => renderParams($('#params'), report));
-  // The rest of the text in a task of its own, after the browser has painted the first part.
-  await nextTask();
+  await afterPaint();
   timed('diagnostics', () => {
     renderDiagnostics($('#diagnostics'), report);
     renderCompare($('#compare'), report);
@@ -586,13 +596,13 @@ async function showResults(outcome) {
     renderInputChoice(report);
   });
   // Each chart is drawn in a task of its own, so that no single task blocks the page for long.
-  await nextTask();
+  await afterPaint();
   await drawInputPlots(outcome, 0, {
     onFirst: () => {
       document.body.dataset.firstPlot = String(performance.now());
     },
   });
-  await nextTask();
+  await afterPaint();
   timed('window plot', () => drawWindow());
   document.body.dataset.plotsDone = String(performance.now());
   document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);

@@ -3,7 +3,7 @@
 // decomposition, the simulation's truth and the plots. Everything shown is a
 // field of the crate's report or series; this module only lays it out.
 
-import { h, clear, sig, fixed, timed } from './ui.js';
+import { h, clear, sig, fixed, timed, afterPaint } from './ui.js';
 import { COLORS, lineChart, histogramChart, scatterChart, plotBox, destroyCharts } from './plots.js';
 
 const AXES = ['x', 'y', 'z'];
@@ -643,8 +643,8 @@ export async function drawPlots(container, series, { onFirst, bands = [] } = {})
   for (let i = 0; i < tasks.length; i += 1) {
     timed(`plot ${i + 1}`, tasks[i]);
     if (i === 0 && onFirst) onFirst();
-    // Yield to the browser between charts.
-    await new Promise((resolve) => setTimeout(resolve, 0));
+    // Let the browser draw each chart before the next is made.
+    await afterPaint();
   }
 }
 

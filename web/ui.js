@@ -124,3 +124,27 @@ export function timed(name, work) {
     performance.measure(`magcomp:${name}`, { start });
   }
 }
+
+/**
+ * Waits until the browser has drawn what was added so far (the next animation frame, then a task
+ * after it), so that work split with it is laid out and painted piece by piece instead of in one
+ * long task. A hidden page draws no frames; it only waits for a task.
+ */
+export function afterPaint() {
+  return new Promise((resolve) => {
+    if (document.hidden) {
+      setTimeout(resolve, 0);
+      return;
+    }
+    let done = false;
+    const finish = () => {
+      if (!done) {
+        done = true;
+        resolve();
+      }
+    };
+    requestAnimationFrame(() => setTimeout(finish, 0));
+    // A page hidden meanwhile draws no frame.
+    setTimeout(finish, 200);
+  });
+}

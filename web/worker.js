@@ -9,9 +9,10 @@
 // a worker that a large log has left holding much memory).
 //
 // Logs travel as `{ key, blob, name }`. A Blob or File is passed by reference, so sending it with
-// every request is cheap. The worker keeps no file: for each request it reads the Blob (which is
-// backed by the file on disk, or by the browser's blob store) straight into wasm memory and frees
-// those bytes when the request is done, so a re-fit reads the file again (about 0.1 s per 100 MB)
+// every request is cheap. The worker keeps no copy of a file for long: it reads the Blob (backed
+// by the file on disk, or by the browser's blob store) straight into wasm memory, holds those
+// bytes while requests about the same log follow one another, and frees them 1.5 s after the last
+// (see `withFile`), so a re-fit minutes later reads the file again (about 0.3 s per 100 MB here)
 // instead of the worker holding a copy of every file it has seen.
 
 import init, * as wasm from './pkg/magcomp.js';
@@ -85,13 +86,64 @@ async function readIntoWasm(id, log) {
   return file;
 }
 
-/** Runs `use(file)` on the log read into wasm memory, and frees the bytes afterwards. */
+/**
+ * The last log read, held while requests about it follow one another (opening a log sends a fit,
+ * then an inspection, then perhaps a preview or an export): `{ key, file, users, timer }`, with
+ * `file` the promise of its `FileBytes`. It is freed `HOLD_MS` after its last request ended, or
+ * when another log is read while it is not in use. Holding it costs no memory that the worker
+ * would otherwise give back: wasm memory does not shrink, and the next request reuses the space.
+ */
+let held = null;
+const HOLD_MS = 1500;
+
+function freeEntry(entry) {
+  entry.file.then((file) => file.free(), () => {});
+}
+
+/** Runs `use(file)` on the log's bytes in wasm memory: those held, or read now. */
 async function withFile(id, log, use) {
-  const file = await readIntoWasm(id, log);
+  if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
+  let entry = held && held.key === log.key ? held : null;
+  if (!entry) {
+    if (held && held.users === 0) {
+      clearTimeout(held.timer);
+      freeEntry(held);
+      held = null;
+    }
+    entry = { key: log.key, file: readIntoWasm(id, log), users: 0, timer: null };
+    if (!held) held = entry;
+  }
+  clearTimeout(entry.timer);
+  entry.users += 1;
   try {
-    return use(file);
+    return use(await entry.file);
+  } catch (error) {
+    // A file that could not be read is not held (readIntoWasm has freed it).
+    if (held === entry) entry.file.catch(() => { if (held === entry) held = null; });
+    throw error;
   } finally {
-    file.free();
+    entry.users -= 1;
+    if (entry.users === 0) {
+      if (held !== entry) {
+        freeEntry(entry);
+      } else {
+        entry.timer = setTimeout(() => {
+          if (held === entry && entry.users === 0) {
+            held = null;
+            freeEntry(entry);
+          }
+        }, HOLD_MS);
+      }
+    }
+  }
+}
+
+/** Frees the held log now, when no request is using it. */
+function dropHeld() {
+  if (held && held.users === 0) {
+    clearTimeout(held.timer);
+    freeEntry(held);
+    held = null;
   }
 }
 
@@ -160,6 +212,7 @@ const operations = {
   // Several logs of one vehicle, one shared model (each with its own reference and lag).
   // The files are handed over to the crate, which frees them when the call returns.
   async fit_many(id, { logs, request }) {
+    dropHeld();
     const files = [];
     try {
       for (const log of logs) files.push(await readIntoWasm(id, log));
@@ -179,14 +232,20 @@ const operations = {
     });
   },
 
+  // The compensated CSV arrives as bytes in wasm memory; the Blob copies them out.
   async apply(id, { log, model, request }) {
-    const outcome = await withFile(id, log, (file) => {
+    return withFile(id, log, (file) => {
       progress(id, 'applying', `Applying the model to ${log.name}`);
-      return wasm.apply_file(file, model, request || {});
+      const outcome = wasm.apply_file(file, model, request || {});
+      const csv = outcome.csv;
+      try {
+        outcome.blob = new Blob([new Uint8Array(instance.memory.buffer, csv.ptr(), csv.len)], { type: 'text/csv' });
+      } finally {
+        csv.free();
+      }
+      delete outcome.csv;
+      return outcome;
     });
-    outcome.blob = new Blob([outcome.csv], { type: 'text/csv' });
-    delete outcome.csv;
-    return outcome;
   },
 
   // The fitted model as firmware parameters. With the open log the firmware form is fitted and

@@ -84,6 +84,10 @@ pub struct FileBytes {
 #[wasm_bindgen]
 impl FileBytes {
     /// Allocates `len` zeroed bytes, or says that the file does not fit in wasm memory.
+    ///
+    /// The reservation is fallible, so a file too large is an error the page shows rather than a
+    /// trap. Zeroing costs little beside the page faults of fresh memory, which the copy into it
+    /// would take anyway (measured under Node: 85 ms for 146 MB of fresh memory, 9 ms reused).
     #[wasm_bindgen(constructor)]
     pub fn new(len: usize, name: String) -> Result<FileBytes, JsValue> {
         let mut bytes = Vec::new();
@@ -252,14 +256,26 @@ pub fn apply(
     to_js(&outcome)
 }
 
-/// [`apply`] on a file already in wasm memory.
+/// [`apply`] on a file already in wasm memory. The compensated CSV comes back as `csv`, a
+/// [`FileBytes`] (the text as UTF-8 in wasm memory) rather than a string: the page makes a `Blob`
+/// straight from a view of it and frees it, so a long log's output is never a JavaScript string.
 #[wasm_bindgen]
 pub fn apply_file(
     file: &FileBytes,
     model_json: &str,
     request: JsValue,
 ) -> Result<JsValue, JsValue> {
-    apply(&file.bytes, &file.name, model_json, request)
+    let request: FitRequest = from_js(request, "apply")?;
+    let mut outcome = pipeline::apply_bytes(&file.bytes, &file.name, model_json, &request)
+        .map_err(|e| js_error(&e))?;
+    let csv = FileBytes {
+        name: outcome.file_name.clone(),
+        bytes: std::mem::take(&mut outcome.csv).into_bytes(),
+    };
+    let result = to_js(&outcome)?;
+    // Setting a property on a fresh object cannot fail.
+    let _ = js_sys::Reflect::set(&result, &JsValue::from_str("csv"), &JsValue::from(csv));
+    Ok(result)
 }
 
 /// What `export_firmware` returns: the firmware file with its loss and score rows, and the warnings.
