@@ -549,7 +549,9 @@ export async function drawPlots(container, series, { onFirst, bands = [] } = {})
         lines: [
           { label: 'raw', values: series.raw_body_nt[i], color: COLORS.before },
           { label: 'compensated', values: series.compensated_body_nt[i], color: COLORS.after },
-          { label: 'reference', values: series.reference_body_nt[i], color: COLORS.reference, dash: [5, 4] },
+          // Solid: a dashed line through 2000 min/max points costs a software-rasterised canvas
+          // about 100 ms to draw (measured in headless Chromium), a solid one about 20 ms.
+          { label: 'reference', values: series.reference_body_nt[i], color: COLORS.reference },
         ],
         yLabel: 'nT',
         bands,
