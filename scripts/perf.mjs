@@ -83,7 +83,7 @@ function breakdown(measured) {
   const points = [
     ['page: change event → request sent to the worker', 0],
     ['worker: request received', at('received')],
-    ['worker: wasm buffer for the file allocated', at('allocated')],
+    ['worker: wasm buffer for the file allocated (the first reads under way)', at('allocated')],
     ['worker: file read (Blob → bytes in wasm)', at('file read')],
     ['worker: bytes in wasm, options read (parse starts)', at('reading', true)],
     ['wasm: parsed and aligned, reference resolved', at('fitting')],

@@ -52,46 +52,48 @@ const FIT_STAGES = {
 };
 
 /**
- * A file is read from its Blob in chunks of `CHUNK_BYTES`, `READS_IN_FLIGHT` at a time, each
- * copied into wasm memory as it arrives: at most their product lives in the JavaScript heap.
- * Measured on the 588 MB log under load (scripts/perf.mjs): 32 MB × 4 at 1.2–1.3 s, one read
- * of the whole file 1.5–3.0 s, one 32 MB chunk after another 1.7–2.9 s.
+ * A file is read from its Blob in chunks of `CHUNK_BYTES`, with `READS_IN_FLIGHT` reads under
+ * way at a time, each chunk copied into wasm memory in order: at most their product lives in the
+ * JavaScript heap. Measured on the 588 MB log under load (scripts/perf.mjs): 32 MB × 4 at
+ * 1.2–1.3 s, one read of the whole file 1.5–3.0 s, one 32 MB chunk after another 1.7–2.9 s.
  */
 const CHUNK_BYTES = 32 * 1024 * 1024;
 const READS_IN_FLIGHT = 4;
 
 /**
  * Reads a log's Blob straight into a `FileBytes` buffer in wasm memory, so that the file never
- * lives whole in the JavaScript heap. The caller frees the buffer when it is done with it.
+ * lives whole in the JavaScript heap. The first reads start before the buffer is allocated: the
+ * allocation touches fresh memory (about 0.5 ms per MB here), which then overlaps them. The
+ * caller frees the buffer when it is done with it.
  */
 async function readIntoWasm(id, log) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
   const size = log.blob.size;
   progress(id, 'reading', `Reading ${log.name} (${formatSize(size)})`);
   mark(id, 'read file');
+  const reads = [];
+  let next = 0;
+  const launch = () => {
+    const offset = next;
+    next = Math.min(size, next + CHUNK_BYTES);
+    const buffer = log.blob.slice(offset, next).arrayBuffer();
+    // Awaited below; a read left behind by an error must not be reported as unhandled.
+    buffer.catch(() => {});
+    reads.push({ offset, buffer });
+  };
+  while (next < size && reads.length < READS_IN_FLIGHT) launch();
   const file = new wasm.FileBytes(size, log.name);
   mark(id, 'allocated');
   const ptr = file.ptr();
-  let next = 0;
-  const inFlight = new Set();
-  const readChunk = () => {
-    const offset = next;
-    next = Math.min(size, next + CHUNK_BYTES);
-    const reading = log.blob.slice(offset, next).arrayBuffer().then((buffer) => {
-      // A fresh view for each chunk: memory.buffer is replaced whenever the memory grows.
-      new Uint8Array(instance.memory.buffer, ptr + offset, buffer.byteLength).set(new Uint8Array(buffer));
-      inFlight.delete(reading);
-    });
-    inFlight.add(reading);
-  };
   try {
-    while (next < size || inFlight.size) {
-      while (next < size && inFlight.size < READS_IN_FLIGHT) readChunk();
-      await Promise.race(inFlight);
+    while (reads.length) {
+      const { offset, buffer } = reads.shift();
+      const chunk = new Uint8Array(await buffer);
+      if (next < size) launch();
+      // A fresh view for each chunk: memory.buffer is replaced whenever the memory grows.
+      new Uint8Array(instance.memory.buffer, ptr + offset, chunk.length).set(chunk);
     }
   } catch (error) {
-    // The reads still in flight must not write into the freed buffer.
-    await Promise.allSettled(inFlight);
     file.free();
     if (error && error.name === 'NotReadableError') {
       throw Object.assign(new Error(`${log.name} could not be read any more (${error.message}): it was probably moved or changed after it was opened. Open it again.`), { kind: 'invalid_input' });
