@@ -438,11 +438,26 @@ test('dragging across the time plot fits only that window', async (browser) => {
 
 test('a log opened with the file input gives the CLI parameters to 1e-9', async (browser) => {
   const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  // The compute worker's timeline of each request (web/worker.js), to see when it read the file.
+  await page.addInitScript(() => {
+    window.__timelines = [];
+    addEventListener('magcomp:timeline', (event) => window.__timelines.push({ op: event.detail.op, stages: event.detail.timeline.map(([stage]) => stage) }));
+  });
   await page.goto(base);
   await ready(page);
   const before = await openFile(page, simCsv);
   await waitFit(page, before);
   assertParamsEqualReport(await params(page), cliReport);
+  // The worker frees the file's bytes once the requests about it have ended (1.5 s after the
+  // description that follows the fit); fitting again reads the File again, to the same result.
+  await page.waitForFunction(() => window.__timelines.some((t) => t.op === 'inspect'), null, { timeout: FIT_TIMEOUT });
+  await page.waitForTimeout(2500);
+  const again = await fittedCount(page);
+  await page.click('[data-testid=fit-button]');
+  await waitFit(page, again);
+  assertParamsEqualReport(await params(page), cliReport);
+  const fits = await page.evaluate(() => window.__timelines.filter((t) => t.op === 'fit').map((t) => t.stages));
+  assert(fits.length === 2 && fits.every((stages) => stages.includes('file read')), `the fits' timelines: ${JSON.stringify(fits)}`);
   await context.close();
 });
 
