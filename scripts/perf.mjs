@@ -17,7 +17,9 @@
 // 5. The fit alone as WebAssembly under Node (`bench_fit`), for 1e4, 1e5 and 1e6 samples.
 //
 // Options: --samples N (default 1000000), --runs N (default 3; the median is reported),
-// --large (add the 4e6-sample case), --only-large (just that case), --no-bench (skip 5).
+// --large (add the 4e6-sample case), --only-large (just that case), --no-bench (skip 5),
+// --web DIR (measure another copy of web/, e.g. `git archive` of an older commit with this
+// build's web/pkg copied in, to compare two versions under the same load).
 
 import { chromium } from 'playwright-core';
 import { execFileSync } from 'node:child_process';
@@ -28,13 +30,14 @@ import { fileURLToPath, pathToFileURL } from 'node:url';
 import { serve } from './serve.mjs';
 
 const root = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..');
-const web = path.join(root, 'web');
 const args = process.argv.slice(2);
 const option = (name, fallback) => {
   const i = args.indexOf(name);
   return i >= 0 ? Number(args[i + 1]) : fallback;
 };
 const flag = (name) => args.includes(name);
+// Another copy of web/ (an older commit's, with a web/pkg built), to compare under the same load.
+const web = args.includes('--web') ? path.resolve(args[args.indexOf('--web') + 1]) : path.join(root, 'web');
 const samples = option('--samples', 1_000_000);
 const runs = option('--runs', 3);
 const LARGE_SAMPLES = 4_000_000;
@@ -286,7 +289,7 @@ for (const c of cases) {
   const spans = breakdown(c.results[0]);
   const core = spans.filter(([label]) => label.startsWith('wasm:')).reduce((s, [, span]) => s + span, 0);
   console.log(`${c.samples} samples, ${mb(size)} CSV, ${c.runs > 1 ? `median of ${c.runs} runs` : 'one run'}:`);
-  console.log(`  choosing the file → summary and parameters:     ${shown.toFixed(0).padStart(5)} ms`);
+  if (Number.isFinite(shown)) console.log(`  choosing the file → summary and parameters:     ${shown.toFixed(0).padStart(5)} ms`);
   console.log(`  choosing the file → fitted result (first plot): ${first.toFixed(0).padStart(5)} ms  ${verdict(first, c.targetMs)}`);
   console.log(`  choosing the file → all plots drawn:            ${all.toFixed(0).padStart(5)} ms`);
   console.log(`  of which parse + fit inside wasm (first run):   ${core.toFixed(0).padStart(5)} ms (${((100 * core) / c.results[0].firstPlotMs).toFixed(0)} %)`);

@@ -118,16 +118,21 @@ function freeEntry(entry) {
   entry.file.then((file) => file.free(), () => {});
 }
 
+/** Frees the held log now, when no request is using it. */
+function dropHeld() {
+  if (held && held.users === 0) {
+    clearTimeout(held.timer);
+    freeEntry(held);
+    held = null;
+  }
+}
+
 /** Runs `use(file)` on the log's bytes in wasm memory: those held, or read now. */
 async function withFile(id, log, use) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
   let entry = held && held.key === log.key ? held : null;
   if (!entry) {
-    if (held && held.users === 0) {
-      clearTimeout(held.timer);
-      freeEntry(held);
-      held = null;
-    }
+    dropHeld();
     entry = { key: log.key, file: readIntoWasm(id, log), users: 0, timer: null };
     if (!held) held = entry;
   }
@@ -153,15 +158,6 @@ async function withFile(id, log, use) {
         }, HOLD_MS);
       }
     }
-  }
-}
-
-/** Frees the held log now, when no request is using it. */
-function dropHeld() {
-  if (held && held.users === 0) {
-    clearTimeout(held.timer);
-    freeEntry(held);
-    held = null;
   }
 }
 
