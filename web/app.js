@@ -10,7 +10,7 @@ import { FitSettingsStep } from './fit-settings.js';
 import { showSelection } from './plots.js';
 import {
   renderParams, renderCompare, renderSummary, renderDiagnostics, renderDecomposition, renderTruth,
-  renderModel, chosenCandidate, drawWindowPlot, drawPlots,
+  renderModel, renderModelDetails, chosenCandidate, drawWindowPlot, drawPlots,
 } from './results.js';
 import {
   FIRMWARES, buildCompassChoice, compassArgument, compassProblem, logFirmware, renderLoss, renderCalibrationCompare,
@@ -586,6 +586,8 @@ async function showResults(outcome) {
   // For scripts/perf.mjs: the fitted parameters are on screen.
   document.body.dataset.resultShown = String(performance.now());
   timed('model', () => renderModel($('#model'), report));
+  await afterPaint();
+  timed('model details', () => renderModelDetails($('#model'), report));
   await afterPaint();
   timed('diagnostics', () => {
     renderDiagnostics($('#diagnostics'), report);

@@ -138,10 +138,7 @@ function scoreCells(scores) {
   ];
 }
 
-/**
- * The chosen model and why, the candidate ladder, the robust weights with the excluded segments,
- * and the inputs with their lags.
- */
+/** The chosen model and why, and the candidate ladder (`renderModelDetails` adds the rest). */
 export function renderModel(container, report) {
   clear(container);
   const chosen = chosenCandidate(report);
@@ -198,6 +195,15 @@ export function renderModel(container, report) {
     h('h3', {}, 'Every candidate'),
     h('div', { class: 'table-wrap' }, h('table', { 'data-testid': 'candidates-table', id: 'candidates-table', class: 'candidates' }, header, h('tbody', {}, rows, rawRow))),
     h('p', { class: 'hint' }, `Validated scores come from ${validation.blocks} contiguous time blocks, each predicted by a fit to the others; a richer candidate must lower the validated vector error by more than ${fixed(100 * validation.margin, 0)} %. Candidates the data cannot determine are listed greyed, with the reason.`));
+}
+
+/**
+ * The rest of the model card, after `renderModel`: the robust weights with the excluded segments
+ * and the inputs with their lags. A separate step, so that the page can draw it in a task of its
+ * own (a long flight has dozens of excluded segments).
+ */
+export function renderModelDetails(container, report) {
+  if (!chosenCandidate(report) || !report.validation) return;
   renderRobust(container, report);
   renderInputs(container, report);
 }
