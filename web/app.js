@@ -3,14 +3,14 @@
 // worker, see client.js); this module only moves data between the worker and the page.
 
 import { ComputeClient } from './client.js';
-import { h, $, clear, download, bytes, warningList, baseName, sig, seconds } from './ui.js';
+import { h, $, clear, download, bytes, warningList, baseName, sig, seconds, timed, afterPaint } from './ui.js';
 import { MappingStep, headerKey, recallMapping, rememberMapping } from './mapping.js';
 import { ReferenceStep } from './reference.js';
 import { FitSettingsStep } from './fit-settings.js';
 import { showSelection } from './plots.js';
 import {
   renderParams, renderCompare, renderSummary, renderDiagnostics, renderDecomposition, renderTruth,
-  renderModel, chosenCandidate, drawWindowPlot, drawPlots,
+  renderModel, renderModelDetails, chosenCandidate, drawWindowPlot, drawPlots,
 } from './results.js';
 import {
   FIRMWARES, buildCompassChoice, compassArgument, compassProblem, logFirmware, renderLoss, renderCalibrationCompare,
@@ -195,7 +195,11 @@ async function reinspect() {
   }
 }
 
-function showInspection({ inspection, warnings }, { rebuild }) {
+function showInspection(result, options) {
+  timed('inspection', () => renderInspection(result, options));
+}
+
+function renderInspection({ inspection, warnings }, { rebuild }) {
   state.inspection = inspection;
   if (rebuild) mapping.build(inspection);
   else mapping.update(inspection);
@@ -572,26 +576,36 @@ async function showResults(outcome) {
   $('#results-empty').hidden = true;
   $('#results-body').hidden = false;
   $('#to-results').hidden = false;
-  renderSummary($('#summary'), report);
-  renderModel($('#model'), report);
-  renderParams($('#params'), report);
-  // The rest of the text in a task of its own, after the browser has painted the first part.
-  await nextTask();
-  renderDiagnostics($('#diagnostics'), report);
-  renderCompare($('#compare'), report);
-  renderDecomposition($('#decomposition'), report);
-  $('#truth-card').hidden = !state.truth;
-  if (state.truth) renderTruth($('#truth'), state.truth, report);
-  renderInputChoice(report);
+  // The result in pieces, each drawn before the next is made, so that no piece blocks the page
+  // for long: the summary and the parameters first, then the candidate ladder, then the rest.
+  timed('summary', () => {
+    renderSummary($('#summary'), report);
+    renderParams($('#params'), report);
+  });
+  await afterPaint();
+  // For scripts/perf.mjs: the fitted parameters are on screen.
+  document.body.dataset.resultShown = String(performance.now());
+  timed('model', () => renderModel($('#model'), report));
+  await afterPaint();
+  timed('model details', () => renderModelDetails($('#model'), report));
+  await afterPaint();
+  timed('diagnostics', () => {
+    renderDiagnostics($('#diagnostics'), report);
+    renderCompare($('#compare'), report);
+    renderDecomposition($('#decomposition'), report);
+    $('#truth-card').hidden = !state.truth;
+    if (state.truth) renderTruth($('#truth'), state.truth, report);
+    renderInputChoice(report);
+  });
   // Each chart is drawn in a task of its own, so that no single task blocks the page for long.
-  await nextTask();
+  await afterPaint();
   await drawInputPlots(outcome, 0, {
     onFirst: () => {
       document.body.dataset.firstPlot = String(performance.now());
     },
   });
-  await nextTask();
-  drawWindow();
+  await afterPaint();
+  timed('window plot', () => drawWindow());
   document.body.dataset.plotsDone = String(performance.now());
   document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);
 }
@@ -645,7 +659,7 @@ buttons.csv.addEventListener('click', async () => {
     const i = state.shownInput < state.logs.length ? state.shownInput : 0;
     const log = state.logs[i] || state.log;
     const model = i === 0 ? state.outcome.report_json : modelForInput(state.outcome.report, i);
-    const outcome = await work('apply', { log, slot: i ? `main:${i}` : 'main', model, request }, `Writing the compensated data of ${log.name}`);
+    const outcome = await work('apply', { log, model, request }, `Writing the compensated data of ${log.name}`);
     download(outcome.blob, outcome.file_name);
     setStatus(`The compensated data was downloaded as ${outcome.file_name}: every input column, then comp_x_nt … comp_f_nt.`, 'ok');
   } catch (error) {
@@ -765,7 +779,7 @@ buttons.apply.addEventListener('click', async () => {
     logCounter += 1;
     const log = { key: `apply-${logCounter}`, blob: logFile, name: logFile.name };
     const request = { read: await mappingFor(logFile), reference: reference.spec(), fit: {} };
-    const outcome = await work('apply', { log, slot: 'other', model, request }, `Applying ${modelFile.name} to ${logFile.name}`);
+    const outcome = await work('apply', { log, model, request }, `Applying ${modelFile.name} to ${logFile.name}`);
     download(outcome.blob, outcome.file_name);
     const m = outcome.metrics;
     box.append(h('p', { 'data-testid': 'apply-summary' }, m

@@ -3,7 +3,7 @@
 // decomposition, the simulation's truth and the plots. Everything shown is a
 // field of the crate's report or series; this module only lays it out.
 
-import { h, clear, sig, fixed } from './ui.js';
+import { h, clear, sig, fixed, timed, afterPaint } from './ui.js';
 import { COLORS, lineChart, histogramChart, scatterChart, plotBox, destroyCharts } from './plots.js';
 
 const AXES = ['x', 'y', 'z'];
@@ -138,10 +138,7 @@ function scoreCells(scores) {
   ];
 }
 
-/**
- * The chosen model and why, the candidate ladder, the robust weights with the excluded segments,
- * and the inputs with their lags.
- */
+/** The chosen model and why, and the candidate ladder (`renderModelDetails` adds the rest). */
 export function renderModel(container, report) {
   clear(container);
   const chosen = chosenCandidate(report);
@@ -198,6 +195,15 @@ export function renderModel(container, report) {
     h('h3', {}, 'Every candidate'),
     h('div', { class: 'table-wrap' }, h('table', { 'data-testid': 'candidates-table', id: 'candidates-table', class: 'candidates' }, header, h('tbody', {}, rows, rawRow))),
     h('p', { class: 'hint' }, `Validated scores come from ${validation.blocks} contiguous time blocks, each predicted by a fit to the others; a richer candidate must lower the validated vector error by more than ${fixed(100 * validation.margin, 0)} %. Candidates the data cannot determine are listed greyed, with the reason.`));
+}
+
+/**
+ * The rest of the model card, after `renderModel`: the robust weights with the excluded segments
+ * and the inputs with their lags. A separate step, so that the page can draw it in a task of its
+ * own (a long flight has dozens of excluded segments).
+ */
+export function renderModelDetails(container, report) {
+  if (!chosenCandidate(report) || !report.validation) return;
   renderRobust(container, report);
   renderInputs(container, report);
 }
@@ -549,7 +555,9 @@ export async function drawPlots(container, series, { onFirst, bands = [] } = {})
         lines: [
           { label: 'raw', values: series.raw_body_nt[i], color: COLORS.before },
           { label: 'compensated', values: series.compensated_body_nt[i], color: COLORS.after },
-          { label: 'reference', values: series.reference_body_nt[i], color: COLORS.reference, dash: [5, 4] },
+          // Solid: a dashed line through 2000 min/max points costs a software-rasterised canvas
+          // about 100 ms to draw (measured in headless Chromium), a solid one about 20 ms.
+          { label: 'reference', values: series.reference_body_nt[i], color: COLORS.reference },
         ],
         yLabel: 'nT',
         bands,
@@ -641,10 +649,10 @@ export async function drawPlots(container, series, { onFirst, bands = [] } = {})
     });
   });
   for (let i = 0; i < tasks.length; i += 1) {
-    tasks[i]();
+    timed(`plot ${i + 1}`, tasks[i]);
     if (i === 0 && onFirst) onFirst();
-    // Yield to the browser between charts.
-    await new Promise((resolve) => setTimeout(resolve, 0));
+    // Let the browser draw each chart before the next is made.
+    await afterPaint();
   }
 }
 

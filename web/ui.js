@@ -111,3 +111,40 @@ export function warningList(warnings) {
 export function baseName(name) {
   return String(name || 'log').replace(/\.[^.]*$/, '') || 'log';
 }
+
+/**
+ * Runs `work()` and records how long it took as the user-timing measure `magcomp:name`, which
+ * `npm run perf` (scripts/perf.mjs) reads to say where the page's own time goes.
+ */
+export function timed(name, work) {
+  const start = performance.now();
+  try {
+    return work();
+  } finally {
+    performance.measure(`magcomp:${name}`, { start });
+  }
+}
+
+/**
+ * Waits until the browser has drawn what was added so far (the next animation frame, then a task
+ * after it), so that work split with it is laid out and painted piece by piece instead of in one
+ * long task. A hidden page draws no frames; it only waits for a task.
+ */
+export function afterPaint() {
+  return new Promise((resolve) => {
+    if (document.hidden) {
+      setTimeout(resolve, 0);
+      return;
+    }
+    let done = false;
+    const finish = () => {
+      if (!done) {
+        done = true;
+        resolve();
+      }
+    };
+    requestAnimationFrame(() => setTimeout(finish, 0));
+    // A page hidden meanwhile draws no frame.
+    setTimeout(finish, 200);
+  });
+}

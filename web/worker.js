@@ -4,23 +4,42 @@
 // answers with any number of `{ id, type: 'progress', stage, message }` followed by exactly one
 // `{ id, type: 'result', value }` or `{ id, type: 'error', message, kind, fatal }`. `fatal` means
 // the wasm instance may be damaged (a Rust panic or an out-of-memory trap): the page then throws
-// this worker away and starts a fresh one.
+// this worker away and starts a fresh one. Both also carry `timeline` (the request's stages, for
+// scripts/perf.mjs) and `memory_bytes` (the size of the wasm memory, which the page uses to replace
+// a worker that a large log has left holding much memory).
 //
 // Logs travel as `{ key, blob, name }`. A Blob or File is passed by reference, so sending it with
-// every request is cheap; the worker reads its bytes once and keeps them under `key` until a
-// different log arrives in the same slot. The open log is slot `main`; when several logs are
-// fitted together, the others are `main:1`, `main:2`, … (dropped when a new `main` arrives).
+// every request is cheap. The worker keeps no copy of a file for long: it reads the Blob (backed
+// by the file on disk, or by the browser's blob store) straight into wasm memory, holds those
+// bytes while requests about the same log follow one another, and frees them 1.5 s after the last
+// (see `withFile`), so a re-fit minutes later reads the file again (about 0.3 s per 100 MB here)
+// instead of the worker holding a copy of every file it has seen.
 
 import init, * as wasm from './pkg/magcomp.js';
 
 let ready = null;
-const slots = new Map();
+let instance = null;
+
+/** The size of the wasm instance's memory, bytes (it grows and never shrinks). */
+function wasmMemoryBytes() {
+  return instance && instance.memory ? instance.memory.buffer.byteLength : null;
+}
+
+// Each request's timeline: `[stage, ms]` pairs on the shared clock (`performance.timeOrigin +
+// performance.now()`, so that the page can put them beside its own), sent with the result for
+// `npm run perf` to show where the time goes.
+const timelines = new Map();
+function mark(id, stage) {
+  const timeline = timelines.get(id);
+  if (timeline) timeline.push([stage, performance.timeOrigin + performance.now()]);
+}
 
 function post(message, transfer) {
   self.postMessage(message, transfer || []);
 }
 
 function progress(id, stage, message, fraction = null) {
+  mark(id, stage);
   post({ id, type: 'progress', stage, message, fraction });
 }
 
@@ -32,17 +51,114 @@ const FIT_STAGES = {
   done: 'Sending the result to the page',
 };
 
-async function bytesOf(id, slot, log) {
+/**
+ * A file is read from its Blob in chunks of `CHUNK_BYTES`, with `READS_IN_FLIGHT` reads under
+ * way at a time, each chunk copied into wasm memory in order: at most their product lives in the
+ * JavaScript heap. Measured on the 588 MB log under load (scripts/perf.mjs): 32 MB × 4 at
+ * 1.2–1.3 s, one read of the whole file 1.5–3.0 s, one 32 MB chunk after another 1.7–2.9 s.
+ */
+const CHUNK_BYTES = 32 * 1024 * 1024;
+const READS_IN_FLIGHT = 4;
+
+/**
+ * Reads a log's Blob straight into a `FileBytes` buffer in wasm memory, so that the file never
+ * lives whole in the JavaScript heap. The first reads start before the buffer is allocated: the
+ * allocation touches fresh memory (about 0.5 ms per MB here), which then overlaps them. The
+ * caller frees the buffer when it is done with it.
+ */
+async function readIntoWasm(id, log) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
-  const cached = slots.get(slot);
-  if (cached && cached.key === log.key) return cached.bytes;
-  if (slot === 'main') {
-    for (const name of [...slots.keys()]) if (name.startsWith('main:')) slots.delete(name);
+  const size = log.blob.size;
+  progress(id, 'reading', `Reading ${log.name} (${formatSize(size)})`);
+  mark(id, 'read file');
+  const reads = [];
+  let next = 0;
+  const launch = () => {
+    const offset = next;
+    next = Math.min(size, next + CHUNK_BYTES);
+    const buffer = log.blob.slice(offset, next).arrayBuffer();
+    // Awaited below; a read left behind by an error must not be reported as unhandled.
+    buffer.catch(() => {});
+    reads.push({ offset, buffer });
+  };
+  while (next < size && reads.length < READS_IN_FLIGHT) launch();
+  const file = new wasm.FileBytes(size, log.name);
+  mark(id, 'allocated');
+  const ptr = file.ptr();
+  try {
+    while (reads.length) {
+      const { offset, buffer } = reads.shift();
+      const chunk = new Uint8Array(await buffer);
+      if (next < size) launch();
+      // A fresh view for each chunk: memory.buffer is replaced whenever the memory grows.
+      new Uint8Array(instance.memory.buffer, ptr + offset, chunk.length).set(chunk);
+    }
+  } catch (error) {
+    file.free();
+    if (error && error.name === 'NotReadableError') {
+      throw Object.assign(new Error(`${log.name} could not be read any more (${error.message}): it was probably moved or changed after it was opened. Open it again.`), { kind: 'invalid_input' });
+    }
+    throw error;
   }
-  progress(id, 'reading', `Reading ${log.name} (${formatSize(log.blob.size)})`);
-  const bytes = new Uint8Array(await log.blob.arrayBuffer());
-  slots.set(slot, { key: log.key, bytes });
-  return bytes;
+  mark(id, 'file read');
+  return file;
+}
+
+/**
+ * The last log read, held while requests about it follow one another (opening a log sends a fit,
+ * then an inspection, then perhaps a preview or an export): `{ key, file, users, timer }`, with
+ * `file` the promise of its `FileBytes`. It is freed `HOLD_MS` after its last request ended, or
+ * when another log is read while it is not in use. Holding it costs no memory that the worker
+ * would otherwise give back: wasm memory does not shrink, and the next request reuses the space.
+ */
+let held = null;
+const HOLD_MS = 1500;
+
+function freeEntry(entry) {
+  entry.file.then((file) => file.free(), () => {});
+}
+
+/** Frees the held log now, when no request is using it. */
+function dropHeld() {
+  if (held && held.users === 0) {
+    clearTimeout(held.timer);
+    freeEntry(held);
+    held = null;
+  }
+}
+
+/** Runs `use(file)` on the log's bytes in wasm memory: those held, or read now. */
+async function withFile(id, log, use) {
+  if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
+  let entry = held && held.key === log.key ? held : null;
+  if (!entry) {
+    dropHeld();
+    entry = { key: log.key, file: readIntoWasm(id, log), users: 0, timer: null };
+    if (!held) held = entry;
+  }
+  clearTimeout(entry.timer);
+  entry.users += 1;
+  try {
+    return use(await entry.file);
+  } catch (error) {
+    // A file that could not be read is not held (readIntoWasm has freed it).
+    if (held === entry) entry.file.catch(() => { if (held === entry) held = null; });
+    throw error;
+  } finally {
+    entry.users -= 1;
+    if (entry.users === 0) {
+      if (held !== entry) {
+        freeEntry(entry);
+      } else {
+        entry.timer = setTimeout(() => {
+          if (held === entry && entry.users === 0) {
+            held = null;
+            freeEntry(entry);
+          }
+        }, HOLD_MS);
+      }
+    }
+  }
 }
 
 function formatSize(bytes) {
@@ -67,7 +183,7 @@ const operations = {
       // hands over the bytes it decoded from the page.
       ready = wasmBytes ? init({ module_or_path: wasmBytes }) : init();
     }
-    await ready;
+    instance = await ready;
     return { version: typeof wasm.version === 'function' ? wasm.version() : null };
   },
 
@@ -94,56 +210,69 @@ const operations = {
   },
 
   async inspect(id, { log, read }) {
-    const bytes = await bytesOf(id, 'main', log);
-    progress(id, 'parsing', `Reading the columns of ${log.name}`);
-    return wasm.inspect(bytes, log.name, read || {});
+    return withFile(id, log, (file) => {
+      progress(id, 'parsing', `Reading the columns of ${log.name}`);
+      return wasm.inspect_file(file, read || {});
+    });
   },
 
   async fit(id, { log, request }) {
-    const bytes = await bytesOf(id, 'main', log);
     // The crate calls back between stages; each message reaches the page while the fit goes on.
-    return shareFirstSeries(wasm.fit(bytes, log.name, request || {}, (stage, fraction) => {
+    return withFile(id, log, (file) => shareFirstSeries(wasm.fit_file(file, request || {}, (stage, fraction) => {
       progress(id, stage, FIT_STAGES[stage] || stage, fraction);
-    }));
+    })));
   },
 
   // Several logs of one vehicle, one shared model (each with its own reference and lag).
+  // The files are handed over to the crate, which frees them when the call returns.
   async fit_many(id, { logs, request }) {
+    dropHeld();
     const files = [];
-    for (let i = 0; i < logs.length; i += 1) {
-      files.push({ name: logs[i].name, bytes: await bytesOf(id, i ? `main:${i}` : 'main', logs[i]) });
+    try {
+      for (const log of logs) files.push(await readIntoWasm(id, log));
+    } catch (error) {
+      for (const file of files) file.free();
+      throw error;
     }
-    for (const name of [...slots.keys()]) {
-      if (name.startsWith('main:') && Number(name.slice(5)) >= logs.length) slots.delete(name);
-    }
-    return shareFirstSeries(wasm.fit_many(files, request || {}, (stage, fraction) => {
+    return shareFirstSeries(wasm.fit_many_files(files, request || {}, (stage, fraction) => {
       progress(id, stage, FIT_STAGES[stage] || stage, fraction);
     }));
   },
 
   async preview(id, { log, read, buckets }) {
-    const bytes = await bytesOf(id, 'main', log);
-    progress(id, 'preview', `Drawing ${log.name}`);
-    return wasm.preview(bytes, log.name, read || {}, buckets || 1000);
+    return withFile(id, log, (file) => {
+      progress(id, 'preview', `Drawing ${log.name}`);
+      return wasm.preview_file(file, read || {}, buckets || 1000);
+    });
   },
 
-
-  async apply(id, { log, slot, model, request }) {
-    const bytes = await bytesOf(id, slot || 'other', log);
-    progress(id, 'applying', `Applying the model to ${log.name}`);
-    const outcome = wasm.apply(bytes, log.name, model, request || {});
-    outcome.blob = new Blob([outcome.csv], { type: 'text/csv' });
-    delete outcome.csv;
-    return outcome;
+  // The compensated CSV arrives as bytes in wasm memory; the Blob copies them out.
+  async apply(id, { log, model, request }) {
+    return withFile(id, log, (file) => {
+      progress(id, 'applying', `Applying the model to ${log.name}`);
+      const outcome = wasm.apply_file(file, model, request || {});
+      const csv = outcome.csv;
+      try {
+        outcome.blob = new Blob([new Uint8Array(instance.memory.buffer, csv.ptr(), csv.len)], { type: 'text/csv' });
+      } finally {
+        csv.free();
+      }
+      delete outcome.csv;
+      return outcome;
+    });
   },
 
   // The fitted model as firmware parameters. With the open log the firmware form is fitted and
   // scored on it (the crate reads the log again with the fit's read options): a few seconds on a
   // long flight, so it runs here like the fit.
   async export(id, { log, report, firmware, compass, request }) {
-    const bytes = log ? await bytesOf(id, 'main', log) : undefined;
-    progress(id, 'exporting', log ? `Fitting the ${firmware === 'px4' ? 'PX4' : 'ArduPilot'} form on ${log.name}` : 'Writing the parameters');
-    const output = wasm.export_firmware(report, firmware, compass === null || compass === undefined ? undefined : compass, bytes, log ? log.name : undefined, request || {});
+    const slot = compass === null || compass === undefined ? undefined : compass;
+    const output = log
+      ? await withFile(id, log, (file) => {
+        progress(id, 'exporting', `Fitting the ${firmware === 'px4' ? 'PX4' : 'ArduPilot'} form on ${log.name}`);
+        return wasm.export_firmware_file(report, firmware, slot, file, request || {});
+      })
+      : wasm.export_firmware(report, firmware, slot, undefined, undefined, request || {});
     output.blob = new Blob([output.text], { type: 'text/plain' });
     return output;
   },
@@ -165,8 +294,10 @@ self.onmessage = async (event) => {
       if (!ready) throw new Error('The compute worker was used before it was initialised.');
       await ready;
     }
+    timelines.set(id, [['received', performance.timeOrigin + performance.now()]]);
     const value = await operation(id, args);
-    post({ id, type: 'result', value });
+    mark(id, 'returned');
+    post({ id, type: 'result', value, timeline: timelines.get(id), memory_bytes: wasmMemoryBytes() });
   } catch (error) {
     // A Rust `Error` arrives as a plain JS Error carrying `kind`. A WebAssembly.RuntimeError is a
     // trap (panic, out of memory): the instance cannot be trusted after it.
@@ -180,6 +311,9 @@ self.onmessage = async (event) => {
         : text,
       kind: (error && error.kind) || (fatal ? 'crash' : 'internal'),
       fatal,
+      memory_bytes: fatal ? null : wasmMemoryBytes(),
     });
+  } finally {
+    timelines.delete(id);
   }
 };
