@@ -2,16 +2,25 @@
 # Coverage-guided fuzzing (cargo-fuzz, libFuzzer) of every target in fuzz/fuzz_targets/:
 #
 #   scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]      (default 60 s, every target)
+#   FUZZ_RUNS=1000000 scripts/fuzz.sh 3600 ulog_read     (stop at 10^6 executions, or the time)
+#
+# Each reader has two targets: `<reader>_read` (the reader and `inspect` alone, hundreds to
+# thousands of executions per second: the one that reaches the 10^6 executions of issue 10) and
+# `<reader>` (end to end with the fit, tens per second: the one that finds estimator bugs). The
+# twins share their input layout, seeds and regression inputs.
 #
 # 1. writes the seed corpora into fuzz/corpus/<target>/ (generated fixtures, and shortened copies
 #    of the real logs in ../shared/data when present; nothing of them is committed), and adds the
-#    committed crash inputs of fuzz/regressions/<target>/;
-# 2. replays every file of fuzz/regressions/<target>/ once: each is a crash that was fixed, and
+#    committed crash inputs of fuzz/regressions/<target>/ (for `<reader>_read`, also those of
+#    fuzz/regressions/<reader>/);
+# 2. replays every one of those regression inputs once: each is a crash that was fixed, and
 #    must stay fixed (fuzz/regressions/open/ holds the reported, unfixed ones: listed, not run);
 # 3. builds the targets with overflow checks and debug assertions (`-a`) and AddressSanitizer,
-#    and runs each for SECONDS_PER_TARGET in libFuzzer's fork mode, which goes on after a crash,
+#    and runs each for SECONDS_PER_TARGET (or until FUZZ_RUNS executions, when set and sooner)
+#    in libFuzzer's fork mode with one job (run it under `nice -n 19` on a shared machine), which goes on after a crash,
 #    timeout or out-of-memory and saves each input to fuzz/artifacts/<target>/;
-# 4. prints executions, executions per second, coverage and findings per target.
+# 4. prints executions, seconds, executions per second, coverage (cov: edges, ft: features) and
+#    findings per target, and the total time.
 #
 # Findings are panics (overflow included), hangs over TIMEOUT_S, and allocations over
 # MALLOC_LIMIT_MB; leaks are not looked for (-detect_leaks=0: they cost a third of the speed and
@@ -26,6 +35,8 @@ cd "$(dirname "$0")/.."
 
 SECONDS_PER_TARGET="${1:-60}"
 shift || true
+FUZZ_RUNS="${FUZZ_RUNS:-}"   # stop a target after this many executions (libFuzzer -runs)
+STARTED_S=$(date +%s)
 MAX_LEN=16384            # the seeds are at most 16 KiB (fuzz/seeds)
 TIMEOUT_S=10             # one input running longer than this is a hang
 RSS_LIMIT_MB=2048        # the resident set; a single allocation above MALLOC_LIMIT_MB is an OOM finding
@@ -58,11 +69,22 @@ fi
 log "seed corpora"
 cargo run -q --release --manifest-path fuzz/Cargo.toml -p magcomp-fuzz-seeds -- \
   "$PWD/fuzz/corpus" "$PWD/../shared/data"
+# The regression inputs of a target: its own, and for a reader-only twin `<reader>_read` those of
+# `<reader>` (the same input layout).
+regressions() {
+  local dir
+  for dir in "fuzz/regressions/$1" "fuzz/regressions/${1%_read}"; do
+    [ -d "$dir" ] || continue
+    find "$dir" -maxdepth 1 -type f
+    [ "$1" != "${1%_read}" ] || break
+  done | sort
+}
+
 for target in "${targets[@]}"; do
   mkdir -p "fuzz/corpus/$target" "fuzz/artifacts/$target"
-  if [ -d "fuzz/regressions/$target" ]; then
-    cp -f fuzz/regressions/"$target"/* "fuzz/corpus/$target/" 2>/dev/null || true
-  fi
+  for input in $(regressions "$target"); do
+    cp -f "$input" "fuzz/corpus/$target/"
+  done
 done
 
 log "building ${targets[*]} (overflow checks, debug assertions, sanitizer: $SANITIZER)"
@@ -76,8 +98,7 @@ done
 failed=0
 mkdir -p fuzz/logs
 for target in "${targets[@]}"; do
-  for input in fuzz/regressions/"$target"/*; do
-    [ -f "$input" ] || continue
+  for input in $(regressions "$target"); do
     if fuzz run -a -s "$SANITIZER" "$target" "$input" >"fuzz/logs/$target.replay.log" 2>&1; then
       log "regression ok: $input"
     else
@@ -95,11 +116,15 @@ if [ -n "$open_findings" ]; then
 fi
 
 summary=()
+runs=()
+if [ -n "$FUZZ_RUNS" ]; then
+  runs=(-runs="$FUZZ_RUNS")
+fi
 for target in "${targets[@]}"; do
   before=$(find "fuzz/artifacts/$target" -type f 2>/dev/null | sort || true)
-  log "fuzzing $target for ${SECONDS_PER_TARGET} s"
+  log "fuzzing $target for ${SECONDS_PER_TARGET} s${FUZZ_RUNS:+ or $FUZZ_RUNS executions}"
   fuzz run -a -s "$SANITIZER" "$target" "fuzz/corpus/$target" -- \
-    -max_total_time="$SECONDS_PER_TARGET" -max_len="$MAX_LEN" -timeout="$TIMEOUT_S" \
+    -max_total_time="$SECONDS_PER_TARGET" "${runs[@]}" -max_len="$MAX_LEN" -timeout="$TIMEOUT_S" \
     -rss_limit_mb="$RSS_LIMIT_MB" -malloc_limit_mb="$MALLOC_LIMIT_MB" \
     -fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1 -detect_leaks=0 \
     >"fuzz/logs/$target.log" 2>&1 || true
@@ -110,6 +135,7 @@ for target in "${targets[@]}"; do
   elapsed=$(sed -nE 's/.* time: ([0-9]+)s.*/\1/p' <<<"$stats")
   rate=$([ -n "$execs" ] && [ "${elapsed:-0}" -gt 0 ] && echo $((execs / elapsed)) || echo "?")
   cov=$(sed -nE 's/.* cov: ([0-9]+).*/\1/p' <<<"$stats")
+  ft=$(sed -nE 's/.* ft: ([0-9]+).*/\1/p' <<<"$stats")
   counts=$(sed -nE 's/.*oom\/timeout\/crash: ([0-9]+\/[0-9]+\/[0-9]+).*/\1/p' <<<"$stats")
   after=$(find "fuzz/artifacts/$target" -type f 2>/dev/null | sort || true)
   new=$(comm -13 <(printf '%s\n' "$before") <(printf '%s\n' "$after") | sed '/^$/d')
@@ -125,10 +151,11 @@ for target in "${targets[@]}"; do
     printf '  %s\n' $new >&2
     grep -m5 -E "panicked at|ERROR: libFuzzer|out-of-memory|timeout" "fuzz/logs/$target.log" >&2 || true
   fi
-  summary+=("$(printf '%-14s %8s s %12s execs %8s exec/s  cov %6s  oom/timeout/crash %-7s  new inputs %s' \
-    "$target" "$SECONDS_PER_TARGET" "${execs:-?}" "${rate:-?}" "${cov:-?}" "${counts:-?}" "$findings")")
+  summary+=("$(printf '%-15s %6s s %10s execs %7s exec/s  cov %5s  ft %6s  oom/timeout/crash %-7s  new inputs %s' \
+    "$target" "${elapsed:-?}" "${execs:-?}" "${rate:-?}" "${cov:-?}" "${ft:-?}" "${counts:-?}" "$findings")")
 done
 
 echo "== fuzzing summary (sanitizer: $SANITIZER; logs in fuzz/logs/, findings in fuzz/artifacts/)"
 printf '%s\n' "${summary[@]}"
+echo "== total $(( $(date +%s) - STARTED_S )) s (seed corpora, builds, replays and fuzzing)"
 exit "$failed"

@@ -1,5 +1,8 @@
-//! ArduPilot DataFlash: the reader, `inspect`, and the pipeline's fit (IGRF along the track when the log has
-//! position and UTC), none of which may panic, overflow, hang or allocate without bound.
+//! ArduPilot DataFlash, end to end: the reader, `inspect`, and the pipeline's whole fit per input (IGRF
+//! along the track when the log has position and UTC), none of which may panic, overflow, hang
+//! or allocate without bound. The slow target (tens of executions per second: the estimator
+//! dominates); it finds the estimator's bugs on parsed logs. `dataflash_read` is its fast
+//! reader-only twin.
 //!
 //! The whole input is the file. The length's lowest bit chooses whether the onboard calibration
 //! is undone (the default) or kept, so that both paths are explored.

@@ -1,5 +1,6 @@
 //! Writes the seed corpora of the fuzz targets into `CORPUS/<target>/`:
-//! `magcomp-fuzz-seeds CORPUS [SHARED_DATA]`.
+//! `magcomp-fuzz-seeds CORPUS [SHARED_DATA]`. A reader's end-to-end target and its reader-only
+//! twin (`dataflash` and `dataflash_read`, …) get the same seeds.
 //!
 //! Seeds are generated here (simulated CSVs in every attitude convention and several dialects,
 //! a ULog and DataFlash fixture made with the test writers of `crate/tests/readers_util`, report
@@ -43,8 +44,24 @@ struct Corpus {
     written: BTreeMap<&'static str, usize>,
 }
 
+/// The reader-only targets and the end-to-end target whose input layout each shares: a seed of
+/// the one is a seed of the other.
+const TWINS: [(&str, &str); 3] = [
+    ("dataflash", "dataflash_read"),
+    ("ulog", "ulog_read"),
+    ("delimited", "delimited_read"),
+];
+
 impl Corpus {
+    /// Writes a seed of `target`, and of its reader-only twin when it has one.
     fn put(&mut self, target: &'static str, bytes: &[u8]) {
+        self.put_one(target, bytes);
+        if let Some(&(_, twin)) = TWINS.iter().find(|(t, _)| *t == target) {
+            self.put_one(twin, bytes);
+        }
+    }
+
+    fn put_one(&mut self, target: &'static str, bytes: &[u8]) {
         let dir = self.root.join(target);
         std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
         // FNV-1a: a stable name for the same content.
@@ -420,13 +437,19 @@ fn report_seeds(corpus: &mut Corpus, csv: &str) {
     corpus.put("report_model", br#"{"a_sm": [[1e308, 0, 0], [0, 1e-308, 0], [0, 0, -0.0]], "h_p": [1e300, -1e300, 5e-324]}"#);
     corpus.put("report_model", br#"{"a_sm": [[1, 2, 3], [2, 4, 6], [0, 0, 1]], "h_p": [0, 0, 0], "schema": "magcomp-report/1"}"#);
     // The exported parameter files of this report, for the parameter-file reader.
-    for firmware in [magcomp::log::Firmware::ArduPilot, magcomp::log::Firmware::Px4] {
+    for firmware in [
+        magcomp::log::Firmware::ArduPilot,
+        magcomp::log::Firmware::Px4,
+    ] {
         if let Ok(out) = magcomp::firmware::export(&report, firmware, None, None) {
             corpus.put("params", out.value.text.as_bytes());
         }
     }
     corpus.put("params", b"COMPASS_OFS_X 1e38\nCOMPASS_DIA_X,0\nCOMPASS_DIA_Y,0\nCOMPASS_DIA_Z,0\nCOMPASS_SCALE,-1\n");
-    corpus.put("params", b"1\t1\tCAL_MAG0_XOFF\tnan\t9\n1\t1\tCAL_MAG0_ROT\t100\t6\n1\t1\tCAL_MAG0_XSCALE\t0\t9\n");
+    corpus.put(
+        "params",
+        b"1\t1\tCAL_MAG0_XOFF\tnan\t9\n1\t1\tCAL_MAG0_ROT\t100\t6\n1\t1\tCAL_MAG0_XSCALE\t0\t9\n",
+    );
 }
 
 fn main() {
