@@ -3,6 +3,7 @@
 #
 #   scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]      (default 60 s, every target)
 #   FUZZ_RUNS=1000000 scripts/fuzz.sh 3600 ulog_read     (stop at 10^6 executions, or the time)
+#   FUZZ_SANITIZER=none scripts/fuzz.sh ...               (no AddressSanitizer: 2-3 times faster)
 #
 # Each reader has two targets: `<reader>_read` (the reader and `inspect` alone, hundreds to
 # thousands of executions per second: the one that reaches the 10^6 executions of issue 10) and
@@ -50,11 +51,16 @@ if ! command -v cargo-fuzz >/dev/null 2>&1; then
 fi
 if rustup toolchain list 2>/dev/null | grep -q '^nightly'; then
   fuzz() { cargo +nightly fuzz "$@"; }
-  SANITIZER=address
+  SANITIZER="${FUZZ_SANITIZER:-address}"
 else
   log "no nightly toolchain: stable with RUSTC_BOOTSTRAP=1, without AddressSanitizer"
   fuzz() { RUSTC_BOOTSTRAP=1 cargo fuzz "$@"; }
   SANITIZER=none
+fi
+# Each sanitizer builds into a directory of its own, so that switching does not rebuild all.
+BUILD=()
+if [ "$SANITIZER" != address ]; then
+  BUILD=(--target-dir "fuzz/target-$SANITIZER")
 fi
 
 if [ "$#" -gt 0 ]; then
@@ -89,7 +95,7 @@ done
 
 log "building ${targets[*]} (overflow checks, debug assertions, sanitizer: $SANITIZER)"
 for target in "${targets[@]}"; do
-  fuzz build -a -s "$SANITIZER" "$target" >/dev/null 2>fuzz/build.log || {
+  fuzz build "${BUILD[@]}" -a -s "$SANITIZER" "$target" >/dev/null 2>fuzz/build.log || {
     cat fuzz/build.log >&2
     exit 1
   }
@@ -99,7 +105,7 @@ failed=0
 mkdir -p fuzz/logs
 for target in "${targets[@]}"; do
   for input in $(regressions "$target"); do
-    if fuzz run -a -s "$SANITIZER" "$target" "$input" >"fuzz/logs/$target.replay.log" 2>&1; then
+    if fuzz run "${BUILD[@]}" -a -s "$SANITIZER" "$target" "$input" >"fuzz/logs/$target.replay.log" 2>&1; then
       log "regression ok: $input"
     else
       log "REGRESSION FAILS: $input (fuzz/logs/$target.replay.log)"
@@ -123,7 +129,7 @@ fi
 for target in "${targets[@]}"; do
   before=$(find "fuzz/artifacts/$target" -type f 2>/dev/null | sort || true)
   log "fuzzing $target for ${SECONDS_PER_TARGET} s${FUZZ_RUNS:+ or $FUZZ_RUNS executions}"
-  fuzz run -a -s "$SANITIZER" "$target" "fuzz/corpus/$target" -- \
+  fuzz run "${BUILD[@]}" -a -s "$SANITIZER" "$target" "fuzz/corpus/$target" -- \
     -max_total_time="$SECONDS_PER_TARGET" "${runs[@]}" -max_len="$MAX_LEN" -timeout="$TIMEOUT_S" \
     -rss_limit_mb="$RSS_LIMIT_MB" -malloc_limit_mb="$MALLOC_LIMIT_MB" \
     -fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1 -detect_leaks=0 \
