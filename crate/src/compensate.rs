@@ -117,13 +117,27 @@ impl MetricsAccumulator {
     #[inline]
     pub fn add_sample(&mut self, v: &Vector3<f64>, q: &UnitQuaternion<f64>, r: &Vector3<f64>) {
         let b = q.inverse_transform_vector(r);
-        let e = v - b;
         let down = q.inverse_transform_vector(&Vector3::z());
+        self.add_sample_with(v, q, r, &b, &down);
+    }
+
+    /// [`MetricsAccumulator::add_sample`] with the reference in the body frame `b = q⁻¹ r` and
+    /// the down axis `q⁻¹ ẑ` already computed.
+    #[inline]
+    pub fn add_sample_with(
+        &mut self,
+        v: &Vector3<f64>,
+        q: &UnitQuaternion<f64>,
+        r: &Vector3<f64>,
+        b: &Vector3<f64>,
+        down: &Vector3<f64>,
+    ) {
+        let e = v - b;
         self.add_scored(
             &e,
             &(q * e),
             v.norm() - r.norm(),
-            heading_error_rad(v, &b, &down),
+            heading_error_rad(v, b, down),
         );
     }
 

@@ -22,7 +22,7 @@ use crate::compensate::{compensated_sample, BeforeAfter, MetricsAccumulator};
 use crate::ellipsoid::{BaselineScores, Ellipsoid};
 use crate::estimate::heading_error_rad;
 use crate::firmware::params::OnboardApply;
-use crate::firmware::score::{RowsAcc, ScoreRow};
+use crate::firmware::score::{KnownSample, RowsAcc, ScoreRow};
 use crate::log::OnboardCalibration;
 use crate::model::BoundModel;
 use crate::reference::ReferenceField;
@@ -171,7 +171,8 @@ pub fn score(
     }
 }
 
-/// Everything about sample `k`.
+/// Everything about sample `k`. The raw and the compensated errors are computed once and feed
+/// the metrics, the calibration rows, the series and the histogram.
 #[inline]
 fn sample(
     bound: &BoundModel<'_>,
@@ -189,30 +190,41 @@ fn sample(
     let f = r.norm();
     let b_raw = q.inverse_transform_vector(&r);
     let down_raw = q.inverse_transform_vector(&Vector3::z());
-    let heading_before = heading_error_rad(&h, &b_raw, &down_raw);
+    let raw = KnownSample {
+        v_body: &h,
+        q: &q,
+        r_ned: &r,
+        e_body: h - b_raw,
+        df: h.norm() - f,
+        heading_rad: heading_error_rad(&h, &b_raw, &down_raw),
+    };
     let comp = compensated_sample(bound, k, &r, scratch);
-    let (c, b, heading_after) = match &comp {
-        Some((c, q_lag, r_used)) => {
-            let b = q_lag.inverse_transform_vector(r_used);
-            let down = q_lag.inverse_transform_vector(&Vector3::z());
-            let heading = heading_error_rad(c, &b, &down);
-            p.before.add_scored(
-                &(h - b_raw),
-                &(q * (h - b_raw)),
-                h.norm() - f,
-                heading_before,
-            );
-            p.after.add_scored(
-                &(c - b),
-                &(q_lag * (c - b)),
-                c.norm() - r_used.norm(),
-                heading,
-            );
-            (*c, b, heading)
-        }
+    let model = comp.as_ref().map(|(c, q_lag, r_used)| {
+        let b = q_lag.inverse_transform_vector(r_used);
+        let down = q_lag.inverse_transform_vector(&Vector3::z());
+        (
+            KnownSample {
+                v_body: c,
+                q: q_lag,
+                r_ned: r_used,
+                e_body: c - b,
+                df: c.norm() - r_used.norm(),
+                heading_rad: heading_error_rad(c, &b, &down),
+            },
+            b,
+        )
+    });
+    if let Some((m, _)) = &model {
+        p.before
+            .add_scored(&raw.e_body, &(q * raw.e_body), raw.df, raw.heading_rad);
+        p.after
+            .add_scored(&m.e_body, &(*m.q * m.e_body), m.df, m.heading_rad);
+    }
+    let deg = |v: Option<f64>| v.map(f64::to_degrees).unwrap_or(f64::NAN);
+    let (c, b, heading_after) = match &model {
+        Some((m, b)) => (*m.v_body, *b, m.heading_rad),
         None => (Vector3::repeat(f64::NAN), b_raw, None),
     };
-    let deg = |v: Option<f64>| v.map(f64::to_degrees).unwrap_or(f64::NAN);
     let (dc_f, e) = (c.norm() - f, c - b);
     p.decimation.push(
         k,
@@ -226,9 +238,9 @@ fn sample(
             b.x,
             b.y,
             b.z,
-            h.norm() - f,
+            raw.df,
             dc_f,
-            deg(heading_before),
+            deg(raw.heading_rad),
             deg(heading_after),
         ],
     );
@@ -236,24 +248,18 @@ fn sample(
         p.histogram.add([e.x, e.y, e.z, dc_f]);
     }
     if let Some((ellipsoid, rotation)) = extras.baseline {
+        // Scored with the log's own attitude against the raw reference, as `score_baseline`.
         let corrected = ellipsoid.correct(&h);
-        p.ellipsoid.add_sample(&corrected, &q, &r);
+        p.ellipsoid
+            .add_sample_with(&corrected, &q, &r, &b_raw, &down_raw);
         if let Some(rot) = rotation {
-            p.rotated.add_sample(&(rot * corrected), &q, &r);
+            p.rotated
+                .add_sample_with(&(rot * corrected), &q, &r, &b_raw, &down_raw);
         }
     }
     if extras.rows && field.is_finite_at(k) {
-        // The model row counts every sample with an attitude at `t + τ`, as `score_rows` does.
-        let model = comp.or_else(|| {
-            bound.attitude(k).map(|q_lag| {
-                (
-                    bound.body(k, scratch),
-                    q_lag,
-                    bound.model.rotate_reference(&r),
-                )
-            })
-        });
-        p.rows.add(log, k, &r, existing, model.as_ref());
+        p.rows
+            .add_known(log, k, &raw, existing, model.as_ref().map(|(m, _)| m));
     }
 }
 

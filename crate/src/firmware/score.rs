@@ -98,6 +98,31 @@ impl Acc {
         }
     }
 
+    /// One sample whose error is already known (the scoring pass computes it once for several
+    /// scores): as [`Acc::add`] with `q_v = q_r`.
+    #[inline]
+    fn add_known(&mut self, s: &KnownSample<'_>) {
+        let v2 = s.e_body.norm_squared();
+        if !(v2.is_finite() && s.df.is_finite()) {
+            return;
+        }
+        self.n += 1;
+        self.sum_v2 += v2;
+        self.sum_f2 += s.df * s.df;
+        if s.r_ned.xy().norm() >= MIN_HORIZONTAL_NT {
+            // The heading error about the down axis is this heading difference in NED; it is
+            // only missing when the reference is near vertical, which the test above excludes
+            // for any plausible field, but is computed then all the same.
+            let dh = s
+                .heading_rad
+                .unwrap_or_else(|| heading_difference_rad(&(s.q * s.v_body), s.r_ned));
+            if dh.is_finite() {
+                self.n_h += 1;
+                self.sum_h2 += dh * dh;
+            }
+        }
+    }
+
     fn finish(&self) -> (f64, f64, f64, usize) {
         let n = self.n.max(1) as f64;
         let h = if self.n_h > 0 {
@@ -188,6 +213,18 @@ pub fn score_rows(
     Ok(rows)
 }
 
+/// A sample scored against its reference: the vector and the attitude used for it, the reference
+/// in NED, the body-frame error, the magnitude error and the heading error about the down axis
+/// when known.
+pub(crate) struct KnownSample<'a> {
+    pub v_body: &'a Vector3<f64>,
+    pub q: &'a UnitQuaternion<f64>,
+    pub r_ned: &'a Vector3<f64>,
+    pub e_body: Vector3<f64>,
+    pub df: f64,
+    pub heading_rad: Option<f64>,
+}
+
 /// The sums of the raw, existing and model rows, added sample by sample (so that the scoring
 /// pass of [`crate::scoring`] can fill them along with everything else) and merged across runs
 /// of samples.
@@ -219,6 +256,28 @@ impl RowsAcc {
         }
         if let Some((v, q_lag, r_used)) = model {
             self.model.add(v, q_lag, r_used, q_lag);
+        }
+    }
+
+    /// Sample `k` from errors the caller already has: the raw magnetometer's, and the model's
+    /// when it compensates the sample (only the existing calibration is scored here).
+    #[inline]
+    pub(crate) fn add_known(
+        &mut self,
+        log: &Log,
+        k: usize,
+        raw: &KnownSample<'_>,
+        existing: Option<&params::OnboardApply<'_>>,
+        model: Option<&KnownSample<'_>>,
+    ) {
+        self.raw.add_known(raw);
+        if let Some(e) = existing {
+            let q = &log.q_ned_from_body[k];
+            self.existing
+                .add(&e.apply(k, &log.mag_body_nt[k]), q, raw.r_ned, q);
+        }
+        if let Some(m) = model {
+            self.model.add_known(m);
         }
     }
 
