@@ -59,71 +59,76 @@ impl Converter {
         self.mag.contains(&s) || self.att.contains(&s)
     }
 
-    /// The rotation of row `i`: `None` for a quaternion whose norm is not near 1.
+    /// The rotation of a row: `None` for a quaternion whose norm is not near 1.
     #[inline]
-    fn rotation(&self, v: &[Vec<f64>], i: usize, k: f64) -> Option<UnitQuaternion<f64>> {
+    fn rotation(&self, row: &[f64], k: f64) -> Option<UnitQuaternion<f64>> {
         let a = &self.att;
         match self.convention {
             Convention::Paper => Some(frames::q_from_paper_fast(
-                v[a[0]][i] * k,
-                v[a[1]][i] * k,
-                v[a[2]][i] * k,
+                row[a[0]] * k,
+                row[a[1]] * k,
+                row[a[2]] * k,
             )),
             Convention::Aerospace => Some(frames::q_from_aerospace_fast(
-                v[a[0]][i] * k,
-                v[a[1]][i] * k,
-                v[a[2]][i] * k,
+                row[a[0]] * k,
+                row[a[1]] * k,
+                row[a[2]] * k,
             )),
             Convention::Quaternion => {
-                frames::q_from_components(v[a[0]][i], v[a[1]][i], v[a[2]][i], v[a[3]][i])
+                frames::q_from_components(row[a[0]], row[a[1]], row[a[2]], row[a[3]])
             }
         }
     }
 
-    /// Convert one parsed piece: its magnetometer vectors and rotations, the other columns kept.
+    /// Convert one parsed piece: its magnetometer vectors and rotations, and a column for each
+    /// other slot.
     pub fn convert(&self, mut cols: Columns) -> Gathered {
-        let n = cols.lines.len();
-        let v = &cols.values;
+        let slots = cols.values.len().max(1);
+        let rows = std::mem::take(&mut cols.rows);
         let [sx, sy, sz] = self.mag;
-        let mag_raw: Vec<Vector3<f64>> = (0..n)
-            .map(|i| Vector3::new(v[sx][i], v[sy][i], v[sz][i]))
+        let mag_raw: Vec<Vector3<f64>> = rows
+            .chunks_exact(slots)
+            .map(|r| Vector3::new(r[sx], r[sy], r[sz]))
             .collect();
         let euler = self.convention != Convention::Quaternion;
         let att_max_abs = if euler {
-            self.att
-                .iter()
-                .flat_map(|&s| v[s].iter())
+            rows.chunks_exact(slots)
+                .flat_map(|r| self.att.iter().map(move |&s| r[s]))
                 .fold(0.0f64, |a, x| a.max(x.abs()))
         } else {
             0.0
         };
         let mut bad_quat = Vec::new();
         let quats: Vec<UnitQuaternion<f64>> = match self.to_rad {
-            Some(k) => (0..n)
-                .map(|i| {
-                    self.rotation(v, i, k).unwrap_or_else(|| {
+            Some(k) => rows
+                .chunks_exact(slots)
+                .enumerate()
+                .map(|(i, r)| {
+                    self.rotation(r, k).unwrap_or_else(|| {
                         bad_quat.push(i);
                         UnitQuaternion::identity()
                     })
                 })
                 .collect(),
             // The raw angles in the vector part, until the unit is known.
-            None => (0..n)
-                .map(|i| {
+            None => rows
+                .chunks_exact(slots)
+                .map(|r| {
                     UnitQuaternion::new_unchecked(Quaternion::new(
                         0.0,
-                        v[self.att[0]][i],
-                        v[self.att[1]][i],
-                        v[self.att[2]][i],
+                        r[self.att[0]],
+                        r[self.att[1]],
+                        r[self.att[2]],
                     ))
                 })
                 .collect(),
         };
         for (s, column) in cols.values.iter_mut().enumerate() {
-            if self.converts(s) {
-                *column = Vec::new();
+            if !self.converts(s) {
+                *column = rows.chunks_exact(slots).map(|r| r[s]).collect();
             }
         }
+        drop(rows);
         Gathered {
             columns: cols,
             mag_raw,

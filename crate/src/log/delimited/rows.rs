@@ -30,9 +30,12 @@ pub(crate) enum SlotKind {
     Date,
 }
 
-/// Parsed mapped columns: one vector per slot, plus the physical line of each row.
+/// Parsed mapped columns: the row parser writes the values row by row (`rows`, one value per
+/// slot and row, row-major); [`super::gather`] turns them into one vector per slot (`values`).
+/// Plus the physical line of each row and the counts of dropped rows.
 pub(crate) struct Columns {
     pub(crate) values: Vec<Vec<f64>>,
+    pub(crate) rows: Vec<f64>,
     pub(crate) lines: Vec<usize>,
     pub(crate) bad_rows: usize,
     pub(crate) bad_examples: Vec<String>,
@@ -83,6 +86,7 @@ impl Columns {
     pub(crate) fn empty(slots: usize) -> Columns {
         Columns {
             values: vec![Vec::new(); slots],
+            rows: Vec::new(),
             lines: Vec::new(),
             bad_rows: 0,
             bad_examples: Vec::new(),
@@ -102,6 +106,7 @@ impl Columns {
         for (a, b) in self.values.iter_mut().zip(p.values) {
             a.extend_from_slice(&b);
         }
+        self.rows.extend_from_slice(&p.rows);
         self.lines.extend_from_slice(&p.lines);
         self.end_line = p.end_line;
         self.bad_rows += p.bad_rows;
@@ -245,11 +250,11 @@ fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> 
     } = *spec;
     let n = bytes.len();
     let k = kinds.len();
-    let estimate = (n.saturating_sub(start)) / 40 + 1;
+    // At most one row per line: the capacity that is never exceeded, and no more.
+    let estimate = memchr::memchr_iter(b'\n', &bytes[start.min(n)..]).count() + 1;
     let mut cols = Columns {
-        values: (0..k)
-            .map(|_| Vec::with_capacity(estimate.min(1 << 26)))
-            .collect(),
+        values: vec![Vec::new(); k],
+        rows: Vec::with_capacity(estimate.min(1 << 26) * k),
         lines: Vec::with_capacity(estimate.min(1 << 26)),
         bad_rows: 0,
         bad_examples: Vec::new(),
@@ -480,9 +485,7 @@ fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> 
                     .push(format!("line {}: {}", this_line + 1, which.join(", ")));
             }
         }
-        for s in 0..k {
-            cols.values[s].push(row[s]);
-        }
+        cols.rows.extend_from_slice(&row);
         cols.lines.push(this_line);
     }
     cols.end_line = line_no;
