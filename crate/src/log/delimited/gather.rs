@@ -82,61 +82,57 @@ impl Converter {
 
     /// Convert one parsed piece: its magnetometer vectors and rotations, and a column for each
     /// other slot.
-    pub fn convert(&self, mut cols: Columns) -> Gathered {
+    pub fn convert(&self, cols: Columns) -> Gathered {
+        let mut out = Gathered::empty(cols.values.len(), self.to_rad.is_none());
+        self.convert_into(cols, &mut out);
+        out
+    }
+
+    /// [`Self::convert`], appending to `out` (the rows that come before in the file) directly.
+    pub fn convert_into(&self, mut cols: Columns, out: &mut Gathered) {
         let slots = cols.values.len().max(1);
         let rows = std::mem::take(&mut cols.rows);
+        let offset = out.len();
         let [sx, sy, sz] = self.mag;
-        let mag_raw: Vec<Vector3<f64>> = rows
-            .chunks_exact(slots)
-            .map(|r| Vector3::new(r[sx], r[sy], r[sz]))
-            .collect();
-        let euler = self.convention != Convention::Quaternion;
-        let att_max_abs = if euler {
+        out.mag_raw.extend(
             rows.chunks_exact(slots)
+                .map(|r| Vector3::new(r[sx], r[sy], r[sz])),
+        );
+        if self.convention != Convention::Quaternion {
+            let max_abs = rows
+                .chunks_exact(slots)
                 .flat_map(|r| self.att.iter().map(move |&s| r[s]))
-                .fold(0.0f64, |a, x| a.max(x.abs()))
-        } else {
-            0.0
-        };
-        let mut bad_quat = Vec::new();
-        let quats: Vec<UnitQuaternion<f64>> = match self.to_rad {
-            Some(k) => rows
-                .chunks_exact(slots)
-                .enumerate()
-                .map(|(i, r)| {
-                    self.rotation(r, k).unwrap_or_else(|| {
-                        bad_quat.push(i);
-                        UnitQuaternion::identity()
-                    })
-                })
-                .collect(),
+                .fold(0.0f64, |a, x| a.max(x.abs()));
+            out.att_max_abs = out.att_max_abs.max(max_abs);
+        }
+        match self.to_rad {
+            Some(k) => {
+                let bad = &mut out.bad_quat;
+                out.quats
+                    .extend(rows.chunks_exact(slots).enumerate().map(|(i, r)| {
+                        self.rotation(r, k).unwrap_or_else(|| {
+                            bad.push(offset + i);
+                            UnitQuaternion::identity()
+                        })
+                    }));
+            }
             // The raw angles in the vector part, until the unit is known.
-            None => rows
-                .chunks_exact(slots)
-                .map(|r| {
-                    UnitQuaternion::new_unchecked(Quaternion::new(
-                        0.0,
-                        r[self.att[0]],
-                        r[self.att[1]],
-                        r[self.att[2]],
-                    ))
-                })
-                .collect(),
-        };
+            None => out.quats.extend(rows.chunks_exact(slots).map(|r| {
+                UnitQuaternion::new_unchecked(Quaternion::new(
+                    0.0,
+                    r[self.att[0]],
+                    r[self.att[1]],
+                    r[self.att[2]],
+                ))
+            })),
+        }
         for (s, column) in cols.values.iter_mut().enumerate() {
             if !self.converts(s) {
-                *column = rows.chunks_exact(slots).map(|r| r[s]).collect();
+                column.extend(rows.chunks_exact(slots).map(|r| r[s]));
             }
         }
         drop(rows);
-        Gathered {
-            columns: cols,
-            mag_raw,
-            quats,
-            pending_angles: self.to_rad.is_none(),
-            att_max_abs,
-            bad_quat,
-        }
+        out.columns.append(cols);
     }
 }
 
@@ -174,6 +170,19 @@ impl Gathered {
         self.columns.lines.len()
     }
 
+    /// Room for `rows` more rows, so appending never moves the samples (WebAssembly has no
+    /// `mremap`: a grown vector is copied).
+    pub fn reserve(&mut self, rows: usize, converter: &Converter) {
+        self.mag_raw.reserve(rows);
+        self.quats.reserve(rows);
+        self.columns.lines.reserve(rows);
+        for (s, column) in self.columns.values.iter_mut().enumerate() {
+            if !converter.converts(s) {
+                column.reserve(rows);
+            }
+        }
+    }
+
     /// Append the rows of the piece that follows in the file.
     pub fn append(&mut self, piece: Gathered) {
         let offset = self.len();
@@ -196,6 +205,13 @@ impl Gathered {
         converter: &Converter,
         split: Split,
     ) -> Result<()> {
+        if split.pieces(bytes.len().saturating_sub(start)) < 2 {
+            // One piece: converted straight into these vectors, no copy.
+            for cols in parse_pieces(bytes, start, first_line, spec, split, &|c| c)? {
+                converter.convert_into(cols, self);
+            }
+            return Ok(());
+        }
         let pieces = parse_pieces(bytes, start, first_line, spec, split, &|c| {
             converter.convert(c)
         })?;
@@ -221,6 +237,11 @@ pub(crate) fn gather_bytes(
     let mut gathered = Gathered::empty(plan.kinds.len(), converter.to_rad.is_none());
     let mut start = spec.dialect.first_data_offset.min(bytes.len());
     let mut line = spec.dialect.first_data_line;
+    // At most one row per line.
+    gathered.reserve(
+        memchr::memchr_iter(b'\n', &bytes[start..]).count() + 1,
+        converter,
+    );
     while start < bytes.len() {
         let guess = (start + chunk_bytes.max(1)).min(bytes.len());
         let end = memchr::memchr(b'\n', &bytes[guess..]).map_or(bytes.len(), |k| guess + k + 1);

@@ -145,6 +145,11 @@ impl Split {
             min_piece_bytes: 1 << 20,
         }
     }
+
+    /// The number of pieces `len` bytes are cut into.
+    pub fn pieces(&self, len: usize) -> usize {
+        self.threads.min(len / self.min_piece_bytes.max(1)).max(1)
+    }
 }
 
 /// Parse the data lines of `bytes[start..]` (`start` is a line start, on physical line
