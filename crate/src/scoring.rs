@@ -98,16 +98,17 @@ pub fn score(
         })
         .filter(|(a, b)| a < b)
         .collect();
+    let empty = || Part {
+        before: MetricsAccumulator::default(),
+        after: MetricsAccumulator::default(),
+        ellipsoid: MetricsAccumulator::default(),
+        rotated: MetricsAccumulator::default(),
+        rows: RowsAcc::default(),
+        decimation: Decimation::new(&log.time_s, n, buckets),
+        histogram: HistogramAcc::new(histogram_half_nt),
+    };
     let parts = crate::parallel::map(&ranges, |&(start, end)| {
-        let mut p = Part {
-            before: MetricsAccumulator::default(),
-            after: MetricsAccumulator::default(),
-            ellipsoid: MetricsAccumulator::default(),
-            rotated: MetricsAccumulator::default(),
-            rows: RowsAcc::default(),
-            decimation: Decimation::new(&log.time_s, n, buckets),
-            histogram: HistogramAcc::new(histogram_half_nt),
-        };
+        let mut p = empty();
         let mut scratch = Vec::new();
         for k in start..end {
             sample(
@@ -123,18 +124,7 @@ pub fn score(
         p
     });
     let mut parts = parts.into_iter();
-    let mut all = match parts.next() {
-        Some(p) => p,
-        None => Part {
-            before: MetricsAccumulator::default(),
-            after: MetricsAccumulator::default(),
-            ellipsoid: MetricsAccumulator::default(),
-            rotated: MetricsAccumulator::default(),
-            rows: RowsAcc::default(),
-            decimation: Decimation::new(&log.time_s, n, buckets),
-            histogram: HistogramAcc::new(histogram_half_nt),
-        },
-    };
+    let mut all = parts.next().unwrap_or_else(empty);
     for p in parts {
         all.before.merge(&p.before);
         all.after.merge(&p.after);

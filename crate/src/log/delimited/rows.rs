@@ -258,18 +258,10 @@ fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> 
     // At most one row per line: the capacity that is never exceeded, and no more.
     let estimate = memchr::memchr_iter(b'\n', &bytes[start.min(n)..]).count() + 1;
     let mut cols = Columns {
-        values: vec![Vec::new(); k],
         rows: Vec::with_capacity(estimate.min(1 << 26) * k),
         lines: Vec::with_capacity(estimate.min(1 << 26)),
-        bad_rows: 0,
-        bad_examples: Vec::new(),
-        nan_rows: 0,
-        short_rows: 0,
-        rows_seen: 0,
-        unzoned_iso: false,
-        missing_rows: 0,
-        missing_examples: Vec::new(),
         end_line: first_line,
+        ..Columns::empty(k)
     };
     let delim = match dialect.delimiter {
         Delimiter::Byte(b) => b,
