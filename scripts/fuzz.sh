@@ -3,7 +3,7 @@
 #
 #   scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]      (default 60 s, every target)
 #   FUZZ_RUNS=1000000 scripts/fuzz.sh 3600 ulog_read     (stop at 10^6 executions, or the time)
-#   FUZZ_SANITIZER=none scripts/fuzz.sh ...               (no AddressSanitizer: 2-3 times faster)
+#   FUZZ_SANITIZER=none scripts/fuzz.sh ...               (no AddressSanitizer: 3-5 times faster)
 #
 # Each reader has two targets: `<reader>_read` (the reader and `inspect` alone, hundreds to
 # thousands of executions per second: the one that reaches the 10^6 executions of issue 10) and
