@@ -207,19 +207,9 @@ pub fn score_with(
         let Some((v, q, r)) = sample(k) else {
             continue;
         };
-        add_sample(&mut acc, &v, &q, &r);
+        acc.add_sample(&v, &q, &r);
     }
     acc.finish()
-}
-
-#[inline]
-fn add_sample(
-    acc: &mut MetricsAccumulator,
-    v: &Vector3<f64>,
-    q: &UnitQuaternion<f64>,
-    r: &Vector3<f64>,
-) {
-    acc.add_sample(v, q, r);
 }
 
 /// Before and after compensation, on the same samples and reference.
@@ -259,13 +249,8 @@ pub fn before_after(
     for k in 0..log.len() {
         let r = reference_ned_nt(k);
         if let Some((v, q, r_used)) = compensated_sample(bound, k, &r, &mut scratch) {
-            add_sample(
-                &mut before,
-                &log.mag_body_nt[k],
-                &log.q_ned_from_body[k],
-                &r,
-            );
-            add_sample(&mut after, &v, &q, &r_used);
+            before.add_sample(&log.mag_body_nt[k], &log.q_ned_from_body[k], &r);
+            after.add_sample(&v, &q, &r_used);
         }
     }
     BeforeAfter {

@@ -72,11 +72,7 @@ pub fn score(
     extras: &Extras<'_>,
 ) -> Scored {
     let log = bound.log;
-    let n = log
-        .mag_body_nt
-        .len()
-        .min(log.q_ned_from_body.len())
-        .min(log.time_s.len());
+    let n = series::plotted_len(log);
     let buckets = buckets.max(16);
     let existing = extras
         .onboard

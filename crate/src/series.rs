@@ -76,6 +76,14 @@ pub struct RegressorSeries {
 /// heading error before and after, degrees. The scoring pass ([`crate::scoring`]) computes them.
 pub const SERIES: usize = 13;
 
+/// The samples the series cover: those with a magnetometer value, an attitude and a time.
+pub fn plotted_len(log: &crate::log::Log) -> usize {
+    log.mag_body_nt
+        .len()
+        .min(log.q_ned_from_body.len())
+        .min(log.time_s.len())
+}
+
 /// Assembles the plot series of a log from the scoring pass's decimation and histogram, and adds
 /// the attitude coverage and the residual-against-regressor plots, each on an even subsample of
 /// about `2 · buckets` samples.
@@ -87,11 +95,7 @@ pub fn assemble(
     histogram: Histogram,
 ) -> Series {
     let log = bound.log;
-    let n = log
-        .mag_body_nt
-        .len()
-        .min(log.q_ned_from_body.len())
-        .min(log.time_s.len());
+    let n = plotted_len(log);
     let buckets = buckets.max(16);
     let (time, cols, decimated) = decimation;
     let mut it = cols.into_iter();
