@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 
 use super::gather::Gathered;
 use super::plan::Plan;
-use super::rows::par_for_each;
+use super::rows::{par_for_each, Example};
 use super::{clock, hint, Layout};
 use crate::error::{Error, ErrorKind, Result, Warning};
 use crate::log::mapping::{self, Role};
@@ -78,10 +78,12 @@ pub(crate) fn assemble(
     let convention = plan.convention;
     let (ref_ned, ref_enu, has_pos) = (plan.ref_ned, plan.ref_enu, plan.has_pos);
     let slot = |role: Role| slots.iter().position(|s| s.0 == role);
+    let bad_examples = Example::texts(&parsed.bad_examples);
+    let missing_examples = Example::texts(&parsed.missing_examples);
     let dropped = parsed.bad_rows + parsed.short_rows + parsed.nan_rows;
     if dropped > 0 {
         warnings.push(Warning::at(
-            parsed.bad_examples.first().cloned().unwrap_or_default(),
+            bad_examples.first().cloned().unwrap_or_default(),
             format!(
                 "{dropped} of {} rows were dropped ({} with a non-numeric, empty or missing (*) \
                  cell, {} too short, {} with NaN/inf) in the columns used; first cases: {}",
@@ -89,7 +91,7 @@ pub(crate) fn assemble(
                 parsed.bad_rows,
                 parsed.short_rows,
                 parsed.nan_rows,
-                parsed.bad_examples.join("; ")
+                bad_examples.join("; ")
             ),
         ));
     }
@@ -100,20 +102,20 @@ pub(crate) fn assemble(
             format!(
                 "{file_name}: none of the {} data rows could be read; first problems: {}",
                 parsed.rows_seen,
-                parsed.bad_examples.join("; ")
+                bad_examples.join("; ")
             ),
         ));
     }
     if parsed.missing_rows > 0 {
         warnings.push(Warning::at(
-            parsed.missing_examples.first().cloned().unwrap_or_default(),
+            missing_examples.first().cloned().unwrap_or_default(),
             format!(
                 "{} of {} rows have a missing value (*) in the magnetometer, attitude, reference \
                  or regressor columns; they are kept with NaN there and the fit skips them; \
                  first cases: {}",
                 parsed.missing_rows,
                 parsed.rows_seen,
-                parsed.missing_examples.join("; ")
+                missing_examples.join("; ")
             ),
         ));
     }

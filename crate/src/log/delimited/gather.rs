@@ -84,6 +84,8 @@ impl Converter {
     /// other slot.
     pub fn convert(&self, cols: Columns) -> Gathered {
         let mut out = Gathered::empty(cols.values.len(), self.to_rad.is_none());
+        // A piece numbered from its own start stays so until it is appended to what precedes it.
+        out.columns.relative_lines = cols.relative_lines;
         self.convert_into(cols, &mut out);
         out
     }
@@ -237,11 +239,8 @@ pub(crate) fn gather_bytes(
     let mut gathered = Gathered::empty(plan.kinds.len(), converter.to_rad.is_none());
     let mut start = spec.dialect.first_data_offset.min(bytes.len());
     let mut line = spec.dialect.first_data_line;
-    // At most one row per line.
-    gathered.reserve(
-        memchr::memchr_iter(b'\n', &bytes[start..]).count() + 1,
-        converter,
-    );
+    // At most one row per line (estimated: counting them would be a pass of its own).
+    gathered.reserve(super::rows::estimate_lines(bytes, start), converter);
     while start < bytes.len() {
         let guess = (start + chunk_bytes.max(1)).min(bytes.len());
         let end = memchr::memchr(b'\n', &bytes[guess..]).map_or(bytes.len(), |k| guess + k + 1);

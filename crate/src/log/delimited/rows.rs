@@ -30,6 +30,27 @@ pub(crate) enum SlotKind {
     Date,
 }
 
+/// One located case of a dropped or incomplete row: its physical line (0-based) and the text that
+/// follows `line N` in the message. The line is kept apart so that a piece parsed with line
+/// numbers relative to its start can be moved to its place in the file ([`Columns::append`]).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Example {
+    pub line: usize,
+    pub rest: String,
+}
+
+impl Example {
+    /// `line 12, column 2 (mag_x): 'abc' is not a number`.
+    pub(crate) fn text(&self) -> String {
+        format!("line {}{}", self.line + 1, self.rest)
+    }
+
+    /// The texts of `examples`.
+    pub(crate) fn texts(examples: &[Example]) -> Vec<String> {
+        examples.iter().map(Example::text).collect()
+    }
+}
+
 /// Parsed mapped columns: the row parser writes the values row by row (`rows`, one value per
 /// slot and row, row-major); [`super::gather`] turns them into one vector per slot (`values`).
 /// Plus the physical line of each row and the counts of dropped rows.
@@ -38,7 +59,7 @@ pub(crate) struct Columns {
     pub(crate) rows: Vec<f64>,
     pub(crate) lines: Vec<usize>,
     pub(crate) bad_rows: usize,
-    pub(crate) bad_examples: Vec<String>,
+    pub(crate) bad_examples: Vec<Example>,
     pub(crate) nan_rows: usize,
     pub(crate) short_rows: usize,
     pub(crate) rows_seen: usize,
@@ -46,9 +67,13 @@ pub(crate) struct Columns {
     /// Rows kept with NaN where a cell was the missing mark `*`.
     pub(crate) missing_rows: usize,
     /// The first such rows: `line 12: FLUXB_X = mag_x`.
-    pub(crate) missing_examples: Vec<String>,
+    pub(crate) missing_examples: Vec<Example>,
     /// The physical line after the last one parsed (when the text ended with a line end).
     pub(crate) end_line: usize,
+    /// Whether the line numbers (`lines`, the examples, `end_line`) count from the start of
+    /// this piece rather than of the file: a piece after the first of a chunk is parsed before
+    /// the lines above it are counted, and [`Columns::append`] moves it to its place.
+    pub(crate) relative_lines: bool,
 }
 
 /// How many threads the row parser may use: one on WebAssembly, up to four natively, or the
@@ -97,12 +122,26 @@ impl Columns {
             missing_rows: 0,
             missing_examples: Vec::new(),
             end_line: 0,
+            relative_lines: false,
         }
     }
 
     /// Append the rows and counts of the columns that follow these in the file (the first five
-    /// examples of each kind are kept).
-    pub(crate) fn append(&mut self, p: Columns) {
+    /// examples of each kind are kept). A piece with relative line numbers starts on the line
+    /// these end on (the result is relative when these are).
+    pub(crate) fn append(&mut self, mut p: Columns) {
+        if p.relative_lines {
+            let offset = self.end_line;
+            p.lines.iter_mut().for_each(|l| *l += offset);
+            for e in p
+                .bad_examples
+                .iter_mut()
+                .chain(p.missing_examples.iter_mut())
+            {
+                e.line += offset;
+            }
+            p.end_line += offset;
+        }
         for (a, b) in self.values.iter_mut().zip(p.values) {
             a.extend_from_slice(&b);
         }
@@ -155,7 +194,9 @@ impl Split {
 /// Parse the data lines of `bytes[start..]` (`start` is a line start, on physical line
 /// `first_line`), cut at line starts into up to `split.threads` pieces parsed in parallel.
 /// `finish` runs on each piece's columns in the thread that parsed it, while they are in its
-/// cache; the results are in file order. An error only when a parser thread stopped (a bug).
+/// cache; the results are in file order. The pieces after the first number their lines from
+/// their own start ([`Columns::relative_lines`]): counting the lines above a cut would be a
+/// serial pass over the text. An error only when a parser thread stopped (a bug).
 pub(crate) fn parse_pieces<T: Send>(
     bytes: &[u8],
     start: usize,
@@ -166,7 +207,7 @@ pub(crate) fn parse_pieces<T: Send>(
 ) -> Result<Vec<T>> {
     let start = start.min(bytes.len());
     let len = bytes.len() - start;
-    let pieces = split.threads.min(len / split.min_piece_bytes.max(1)).max(1);
+    let pieces = split.pieces(len);
     let mut cuts = vec![start];
     for t in 1..pieces {
         let guess = start + len * t / pieces;
@@ -174,21 +215,32 @@ pub(crate) fn parse_pieces<T: Send>(
         cuts.push(cut.max(cuts[t - 1]));
     }
     cuts.push(bytes.len());
-    // Absolute line numbers at each cut, so messages name the right lines.
-    let mut first_lines = vec![first_line];
-    for t in 1..pieces {
-        let newlines = memchr::memchr_iter(b'\n', &bytes[cuts[t - 1]..cuts[t]]).count();
-        first_lines.push(first_lines[t - 1] + newlines);
-    }
     let piece = |t: usize| {
-        finish(parse_rows(
+        let mut cols = parse_rows(
             &bytes[..cuts[t + 1]],
             cuts[t],
-            first_lines[t],
+            if t == 0 { first_line } else { 0 },
             spec,
-        ))
+        );
+        cols.relative_lines = t > 0;
+        finish(cols)
     };
     run_pieces(pieces, &piece)
+}
+
+/// An upper estimate of the lines of `bytes[start..]`, for reserving room: exact when the text
+/// is short; otherwise from the mean line length of its first 64 KiB, with 5 % to spare (a
+/// vector that outgrows it still grows, at the cost of a copy). Counting every line end would be
+/// a pass over the text of its own.
+pub(crate) fn estimate_lines(bytes: &[u8], start: usize) -> usize {
+    const SAMPLE: usize = 64 << 10;
+    let rest = &bytes[start.min(bytes.len())..];
+    if rest.len() <= 2 * SAMPLE {
+        return memchr::memchr_iter(b'\n', rest).count() + 1;
+    }
+    let lines = memchr::memchr_iter(b'\n', &rest[..SAMPLE]).count().max(1);
+    let estimate = rest.len() as f64 / (SAMPLE as f64 / lines as f64) * 1.05;
+    estimate as usize + 64
 }
 
 /// `piece(0..count)` in order: the first in this thread, the others in their own.
@@ -255,8 +307,8 @@ fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> 
     } = *spec;
     let n = bytes.len();
     let k = kinds.len();
-    // At most one row per line: the capacity that is never exceeded, and no more.
-    let estimate = memchr::memchr_iter(b'\n', &bytes[start.min(n)..]).count() + 1;
+    // At most one row per line.
+    let estimate = estimate_lines(bytes, start);
     let mut cols = Columns {
         rows: Vec::with_capacity(estimate.min(1 << 26) * k),
         lines: Vec::with_capacity(estimate.min(1 << 26)),
@@ -386,14 +438,16 @@ fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> 
                                 ));
                             }
                             if cols.bad_examples.len() < 5 && bad.map(|b| b.0) == Some(slot) {
-                                cols.bad_examples.push(format!(
-                                    "line {}, column {} ({}): '{}' is {}",
-                                    line_no + 1,
-                                    col + 1,
-                                    slot_names[slot],
-                                    truncate(&text, 40),
-                                    bad.map(|b| b.1).unwrap_or("bad")
-                                ));
+                                cols.bad_examples.push(Example {
+                                    line: line_no,
+                                    rest: format!(
+                                        ", column {} ({}): '{}' is {}",
+                                        col + 1,
+                                        slot_names[slot],
+                                        truncate(&text, 40),
+                                        bad.map(|b| b.1).unwrap_or("bad")
+                                    ),
+                                });
                             }
                         }
                     }
@@ -447,11 +501,10 @@ fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> 
                     .filter(|&s| filled & (1u64 << s) == 0)
                     .map(|s| slot_names[s].as_str())
                     .collect();
-                cols.bad_examples.push(format!(
-                    "line {}: the row ends before column(s) {}",
-                    this_line + 1,
-                    missing.join(", ")
-                ));
+                cols.bad_examples.push(Example {
+                    line: this_line,
+                    rest: format!(": the row ends before column(s) {}", missing.join(", ")),
+                });
             }
             continue;
         }
@@ -463,11 +516,10 @@ fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> 
                     .filter(|&s| non_finite(s))
                     .map(|s| slot_names[s].as_str())
                     .collect();
-                cols.bad_examples.push(format!(
-                    "line {}: NaN or infinite value in {}",
-                    this_line + 1,
-                    which.join(", ")
-                ));
+                cols.bad_examples.push(Example {
+                    line: this_line,
+                    rest: format!(": NaN or infinite value in {}", which.join(", ")),
+                });
             }
             continue;
         }
@@ -478,8 +530,10 @@ fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> 
                     .filter(|&s| missing & (1u64 << s) != 0)
                     .map(|s| slot_names[s].as_str())
                     .collect();
-                cols.missing_examples
-                    .push(format!("line {}: {}", this_line + 1, which.join(", ")));
+                cols.missing_examples.push(Example {
+                    line: this_line,
+                    rest: format!(": {}", which.join(", ")),
+                });
             }
         }
         cols.rows.extend_from_slice(&row);
