@@ -72,6 +72,7 @@ pub(crate) fn assemble(
         pending_angles,
         att_max_abs,
         bad_quat: bad_quat_rows,
+        ..
     } = gathered;
     let slots = &plan.slots;
     let kinds = &plan.kinds;

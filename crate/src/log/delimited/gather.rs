@@ -11,6 +11,8 @@
 //! are built without a second copy of the columns, and a file read in chunks
 //! ([`super::stream`]) holds one chunk's columns at a time.
 
+use std::sync::Mutex;
+
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::plan::Plan;
@@ -80,17 +82,9 @@ impl Converter {
         }
     }
 
-    /// Convert one parsed piece: its magnetometer vectors and rotations, and a column for each
-    /// other slot.
-    pub fn convert(&self, cols: Columns) -> Gathered {
-        let mut out = Gathered::empty(cols.values.len(), self.to_rad.is_none());
-        // A piece numbered from its own start stays so until it is appended to what precedes it.
-        out.columns.relative_lines = cols.relative_lines;
-        self.convert_into(cols, &mut out);
-        out
-    }
-
-    /// [`Self::convert`], appending to `out` (the rows that come before in the file) directly.
+    /// Convert one parsed piece, appending to `out` (the rows that come before in the file): its
+    /// magnetometer vectors and rotations, and a column for each other slot. The vector the rows
+    /// were parsed into is kept in `out` for the next piece.
     pub fn convert_into(&self, mut cols: Columns, out: &mut Gathered) {
         let slots = cols.values.len().max(1);
         let rows = std::mem::take(&mut cols.rows);
@@ -133,8 +127,8 @@ impl Converter {
                 column.extend(rows.chunks_exact(slots).map(|r| r[s]));
             }
         }
-        drop(rows);
-        out.columns.append(cols);
+        out.spare_rows = rows;
+        out.columns.append(&mut cols);
     }
 }
 
@@ -153,6 +147,10 @@ pub(crate) struct Gathered {
     pub att_max_abs: f64,
     /// The rows whose quaternion is not a rotation.
     pub bad_quat: Vec<usize>,
+    /// The vector the last piece's rows were parsed into, kept for the next one.
+    spare_rows: Vec<f64>,
+    /// One converted piece per parser thread, emptied after each chunk and kept for the next.
+    scratch: Vec<Gathered>,
 }
 
 impl Gathered {
@@ -164,6 +162,8 @@ impl Gathered {
             pending_angles,
             att_max_abs: 0.0,
             bad_quat: Vec::new(),
+            spare_rows: Vec::new(),
+            scratch: Vec::new(),
         }
     }
 
@@ -185,19 +185,24 @@ impl Gathered {
         }
     }
 
-    /// Append the rows of the piece that follows in the file.
-    pub fn append(&mut self, piece: Gathered) {
+    /// Append the rows of the piece that follows in the file, and leave `piece` empty with its
+    /// room kept.
+    fn append(&mut self, piece: &mut Gathered) {
         let offset = self.len();
         self.bad_quat
-            .extend(piece.bad_quat.iter().map(|i| i + offset));
-        self.columns.append(piece.columns);
+            .extend(piece.bad_quat.drain(..).map(|i| i + offset));
+        self.columns.append(&mut piece.columns);
         self.mag_raw.extend_from_slice(&piece.mag_raw);
+        piece.mag_raw.clear();
         self.quats.extend_from_slice(&piece.quats);
+        piece.quats.clear();
         self.att_max_abs = self.att_max_abs.max(piece.att_max_abs);
+        piece.att_max_abs = 0.0;
     }
 
     /// Parse the data lines of `bytes[start..]` (a line start on physical line `first_line`) and
-    /// append them.
+    /// append them. With several parser threads, each converts its piece into a vector of its
+    /// own ([`Self::scratch`], reused from chunk to chunk), copied here in file order.
     pub fn parse_and_append(
         &mut self,
         bytes: &[u8],
@@ -207,20 +212,49 @@ impl Gathered {
         converter: &Converter,
         split: Split,
     ) -> Result<()> {
-        if split.pieces(bytes.len().saturating_sub(start)) < 2 {
+        let pieces = split.pieces(bytes.len().saturating_sub(start));
+        if pieces < 2 {
             // One piece: converted straight into these vectors, no copy.
-            for cols in parse_pieces(bytes, start, first_line, spec, split, &|c| c)? {
+            let room = Mutex::new(std::mem::take(&mut self.spare_rows));
+            let take =
+                |_: usize| std::mem::take(&mut *room.lock().unwrap_or_else(|e| e.into_inner()));
+            for cols in parse_pieces(bytes, start, first_line, spec, split, &take, &|_, c| c)? {
                 converter.convert_into(cols, self);
             }
             return Ok(());
         }
-        let pieces = parse_pieces(bytes, start, first_line, spec, split, &|c| {
-            converter.convert(c)
-        })?;
-        for piece in pieces {
-            self.append(piece);
+        let slots = self.columns.values.len();
+        let pending = self.pending_angles;
+        let mut scratch = std::mem::take(&mut self.scratch);
+        scratch.resize_with(pieces, || Gathered::empty(slots, pending));
+        let scratch: Vec<Mutex<Gathered>> = scratch.into_iter().map(Mutex::new).collect();
+        let lock = |t: usize| scratch[t].lock().unwrap_or_else(|e| e.into_inner());
+        parse_pieces(
+            bytes,
+            start,
+            first_line,
+            spec,
+            split,
+            &|t| std::mem::take(&mut lock(t).spare_rows),
+            &|t, cols| {
+                let mut piece = lock(t);
+                // Numbered from its own start until it is appended to what precedes it.
+                piece.columns.relative_lines = cols.relative_lines;
+                converter.convert_into(cols, &mut piece);
+            },
+        )?;
+        for piece in scratch {
+            let mut piece = piece.into_inner().unwrap_or_else(|e| e.into_inner());
+            self.append(&mut piece);
+            self.scratch.push(piece);
         }
         Ok(())
+    }
+
+    /// Frees the room kept for further chunks, once the last one is parsed.
+    pub fn release_room(&mut self) {
+        self.spare_rows = Vec::new();
+        self.scratch = Vec::new();
     }
 }
 
@@ -248,6 +282,7 @@ pub(crate) fn gather_bytes(
         line = gathered.columns.end_line;
         start = end;
     }
+    gathered.release_room();
     Ok(gathered)
 }
 

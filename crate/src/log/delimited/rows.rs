@@ -127,43 +127,43 @@ impl Columns {
     }
 
     /// Append the rows and counts of the columns that follow these in the file (the first five
-    /// examples of each kind are kept). A piece with relative line numbers starts on the line
-    /// these end on (the result is relative when these are).
-    pub(crate) fn append(&mut self, mut p: Columns) {
-        if p.relative_lines {
-            let offset = self.end_line;
-            p.lines.iter_mut().for_each(|l| *l += offset);
-            for e in p
-                .bad_examples
-                .iter_mut()
-                .chain(p.missing_examples.iter_mut())
-            {
-                e.line += offset;
-            }
-            p.end_line += offset;
-        }
-        for (a, b) in self.values.iter_mut().zip(p.values) {
-            a.extend_from_slice(&b);
+    /// examples of each kind are kept), and leave `p` empty with its room kept, for the next
+    /// piece. A piece with relative line numbers starts on the line these end on (the result is
+    /// relative when these are).
+    pub(crate) fn append(&mut self, p: &mut Columns) {
+        let offset = if p.relative_lines { self.end_line } else { 0 };
+        for (a, b) in self.values.iter_mut().zip(p.values.iter_mut()) {
+            a.extend_from_slice(b);
+            b.clear();
         }
         self.rows.extend_from_slice(&p.rows);
-        self.lines.extend_from_slice(&p.lines);
-        self.end_line = p.end_line;
+        p.rows.clear();
+        self.lines.extend(p.lines.drain(..).map(|l| l + offset));
+        self.end_line = p.end_line + offset;
         self.bad_rows += p.bad_rows;
         self.nan_rows += p.nan_rows;
         self.short_rows += p.short_rows;
         self.rows_seen += p.rows_seen;
         self.unzoned_iso |= p.unzoned_iso;
         self.missing_rows += p.missing_rows;
-        for e in p.missing_examples {
-            if self.missing_examples.len() < 5 {
-                self.missing_examples.push(e);
+        for (mine, theirs) in [
+            (&mut self.missing_examples, &mut p.missing_examples),
+            (&mut self.bad_examples, &mut p.bad_examples),
+        ] {
+            for mut e in theirs.drain(..) {
+                if mine.len() < 5 {
+                    e.line += offset;
+                    mine.push(e);
+                }
             }
         }
-        for e in p.bad_examples {
-            if self.bad_examples.len() < 5 {
-                self.bad_examples.push(e);
-            }
-        }
+        let room = std::mem::take(&mut p.values);
+        *p = Columns {
+            values: room,
+            rows: std::mem::take(&mut p.rows),
+            lines: std::mem::take(&mut p.lines),
+            ..Columns::empty(0)
+        };
     }
 }
 
@@ -194,7 +194,9 @@ impl Split {
 /// Parse the data lines of `bytes[start..]` (`start` is a line start, on physical line
 /// `first_line`), cut at line starts into up to `split.threads` pieces parsed in parallel.
 /// `finish` runs on each piece's columns in the thread that parsed it, while they are in its
-/// cache; the results are in file order. The pieces after the first number their lines from
+/// cache; the results are in file order. `room(t)` gives piece `t` the vector its rows are
+/// written into (its allocation is reused: fresh memory costs a page fault per 4 KiB, and in
+/// virtual machines a costly one). The pieces after the first number their lines from
 /// their own start ([`Columns::relative_lines`]): counting the lines above a cut would be a
 /// serial pass over the text. An error only when a parser thread stopped (a bug).
 pub(crate) fn parse_pieces<T: Send>(
@@ -203,7 +205,8 @@ pub(crate) fn parse_pieces<T: Send>(
     first_line: usize,
     spec: &RowSpec,
     split: Split,
-    finish: &(dyn Fn(Columns) -> T + Sync),
+    room: &(dyn Fn(usize) -> Vec<f64> + Sync),
+    finish: &(dyn Fn(usize, Columns) -> T + Sync),
 ) -> Result<Vec<T>> {
     let start = start.min(bytes.len());
     let len = bytes.len() - start;
@@ -221,9 +224,10 @@ pub(crate) fn parse_pieces<T: Send>(
             cuts[t],
             if t == 0 { first_line } else { 0 },
             spec,
+            room(t),
         );
         cols.relative_lines = t > 0;
-        finish(cols)
+        finish(t, cols)
     };
     run_pieces(pieces, &piece)
 }
@@ -295,9 +299,15 @@ pub(crate) fn par_for_each<T: Send>(items: &mut [T], f: &(dyn Fn(&mut T) + Sync)
 }
 
 /// Parse the data lines from byte `start` (a line start, physical line `first_line`) to the end
-/// of `bytes`, converting the cells of the mapped columns.
+/// of `bytes`, converting the cells of the mapped columns; the rows are written into `room`.
 #[allow(clippy::too_many_arguments)]
-fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> Columns {
+fn parse_rows(
+    bytes: &[u8],
+    start: usize,
+    first_line: usize,
+    spec: &RowSpec,
+    mut room: Vec<f64>,
+) -> Columns {
     let RowSpec {
         dialect,
         col_slot,
@@ -309,8 +319,10 @@ fn parse_rows(bytes: &[u8], start: usize, first_line: usize, spec: &RowSpec) -> 
     let k = kinds.len();
     // At most one row per line.
     let estimate = estimate_lines(bytes, start);
+    room.clear();
+    room.reserve(estimate.min(1 << 26) * k);
     let mut cols = Columns {
-        rows: Vec::with_capacity(estimate.min(1 << 26) * k),
+        rows: room,
         lines: Vec::with_capacity(estimate.min(1 << 26)),
         end_line: first_line,
         ..Columns::empty(k)

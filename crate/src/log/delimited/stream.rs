@@ -131,6 +131,7 @@ pub fn read_from_units(
         buffer.drain(..cut);
     }
     drop(buffer);
+    gathered.release_room();
     let read = assemble::assemble(gathered, &plan, &layout, file_name, options, &mut warnings)?;
     Ok(Parsed {
         value: read,
