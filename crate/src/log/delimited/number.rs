@@ -2,13 +2,15 @@
 //! path for cells that need trimming, quotes or a decimal comma.
 //!
 //! [`parse_number`] reads a decimal at a byte offset without allocating. Short decimals (at most
-//! 16 integer and 7 fraction digits, no exponent, 32 bytes of text left from the number's start)
-//! go through a SWAR path that converts eight digits per step inside a fixed 32-byte window;
-//! everything else through a scalar loop. Both are exact: the Clinger fast path
+//! 16 integer and 15 fraction digits, no exponent, 32 bytes of text left from the number's
+//! start) go through a SWAR path that converts eight digits per step inside a fixed 32-byte
+//! window; everything else through a scalar loop. Both are exact: the Clinger fast path
 //! (mantissa ≤ 2⁵³, |exponent| ≤ 22, so one correctly rounded IEEE multiplication or division
-//! gives the correctly rounded result) is taken only when it applies, and every other number goes
-//! to the standard library's `str::parse::<f64>` (correctly rounded). The tests below check the
-//! paths against `str::parse` and against each other.
+//! gives the correctly rounded result) is taken only when it applies, and every other number
+//! (more digits, as in the 17-digit output of shortest round-trip printers, or exponents beyond
+//! it) goes to `fast-float2` (Eisel–Lemire with an exact fallback, correctly rounded). The tests
+//! below and `tests/number_rounding.rs` check every path bit for bit against the standard
+//! library's `str::parse::<f64>`.
 //!
 //! Reference: W. D. Clinger, *How to read floating point numbers accurately*, PLDI 1990.
 
@@ -90,7 +92,7 @@ fn load8(window: &[u8; SWAR_WINDOW], i: usize) -> u64 {
     u64::from_le_bytes(a)
 }
 
-const POW10_U64: [u64; 9] = [
+const POW10_U64: [u64; 16] = [
     1,
     10,
     100,
@@ -100,6 +102,13 @@ const POW10_U64: [u64; 9] = [
     1_000_000,
     10_000_000,
     100_000_000,
+    1_000_000_000,
+    10_000_000_000,
+    100_000_000_000,
+    1_000_000_000_000,
+    10_000_000_000_000,
+    100_000_000_000_000,
+    1_000_000_000_000_000,
 ];
 
 /// The fast path for short decimals (at most 16 integer and 7 fraction digits, no exponent) at
@@ -124,22 +133,46 @@ fn parse_number_swar(w: &[u8; SWAR_WINDOW]) -> Option<(f64, usize)> {
     }
     let mut fraction = 0;
     if w[i] == b'.' {
-        let (f, nf) = eight_digits(load8(w, i + 1));
+        let (mut f, mut nf) = eight_digits(load8(w, i + 1));
         if nf == 8 {
-            return None;
+            // A second group of fraction digits, when the window holds it and the byte after.
+            if i + 17 > SWAR_WINDOW {
+                return None;
+            }
+            let (f2, nf2) = eight_digits(load8(w, i + 9));
+            if nf2 == 8 {
+                return None;
+            }
+            // Below 10⁸ · 10⁷ + 10⁷: no overflow.
+            f = f * POW10_U64[nf2] + f2;
+            nf = 8 + nf2;
         }
-        // Up to 10¹⁶ · 10⁷ may pass 2⁶⁴: checked.
+        // Up to 10¹⁶ · 10¹⁵ may pass 2⁶⁴: checked.
         mant = mant.checked_mul(POW10_U64[nf])?.checked_add(f)?;
         fraction = nf;
         digits += nf;
         i += 1 + nf;
     }
     // `| 0x20` folds 'E' into 'e'.
-    if digits == 0 || w[i] | 0x20 == b'e' || mant > (1u64 << 53) {
+    if digits == 0 || w[i] | 0x20 == b'e' {
         return None;
+    }
+    if mant > (1u64 << 53) {
+        // Up to 19 digits (17 is what a shortest round-trip printer writes): beyond Clinger's
+        // fast path, so the exact general parser reads the same text.
+        return exact(&w[..i]).map(|v| (v, i));
     }
     let v = mant as f64 / POW10[fraction];
     Some((if neg { -v } else { v }, i))
+}
+
+/// The correctly rounded value of the decimal text `text` (a sign, digits, a point, digits, an
+/// exponent; nothing else), for the numbers the fast paths cannot take: `fast-float2`
+/// (Eisel–Lemire, with an exact big-decimal fallback; correctly rounded like `str::parse`, about
+/// twice as fast on such numbers and without the UTF-8 check).
+#[inline]
+fn exact(text: &[u8]) -> Option<f64> {
+    fast_float2::parse::<f64, _>(text).ok()
 }
 
 /// The general scalar parser (any length, exponents), exact like [`parse_number`].
@@ -215,8 +248,7 @@ fn parse_number_scalar(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
         };
         return Some((if neg { -v } else { v }, i));
     }
-    let text = std::str::from_utf8(&bytes[start..i]).ok()?;
-    text.parse::<f64>().ok().map(|v| (v, i))
+    exact(&bytes[start..i]).map(|v| (v, i))
 }
 
 #[cfg(test)]
@@ -255,6 +287,24 @@ mod tests {
     }
 
     #[test]
+    fn shortest_round_trip_text_reads_back_exactly() {
+        // What Rust, Python and JavaScript print for computed values: up to 17 significant
+        // digits, which the two-group fraction path and `fast-float2` take.
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..20000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = (x >> 11) as f64 / (1u64 << 53) as f64 * 10f64.powi((x % 13) as i32 - 4)
+                - 0.5 * 10f64.powi((x % 5) as i32);
+            let padded = format!("{v},1.5,2.25,3,4,5,6,7,8,9,10");
+            let (got, end) = parse_number(padded.as_bytes(), 0).unwrap();
+            assert_eq!(got.to_bits(), v.to_bits(), "{padded}");
+            assert_eq!(padded.as_bytes()[end], b',', "{padded}");
+        }
+    }
+
+    #[test]
     fn swar_matches_scalar() {
         let mut x: u64 = 12345;
         for _ in 0..20000 {
@@ -262,7 +312,7 @@ mod tests {
             x ^= x >> 7;
             x ^= x << 17;
             let int_digits = (x % 22) as usize;
-            let frac_digits = ((x >> 8) % 10) as usize;
+            let frac_digits = ((x >> 8) % 18) as usize;
             let mut t = String::new();
             if x & (1 << 20) != 0 {
                 t.push('-');
