@@ -1031,3 +1031,19 @@ fn ragged_columns_are_an_error_not_a_panic() {
     let _ = magcomp::log::inspect(bytes, "ragged.txt", &opts);
     let _ = magcomp::log::read_log(bytes, "ragged.txt", &opts);
 }
+
+/// Fuzzing finding `fuzz/regressions/delimited/mapping-ragged-quaternion` (`delimited_read`, a
+/// 4.8 kB Geosoft-like text): the quaternion guess of a headerless file checked the unit norm
+/// over the rows of the first of four columns and indexed past the shorter others. This is the
+/// same shape in three rows; the file reads (the short row is dropped and counted) instead.
+#[test]
+fn ragged_quaternion_columns_are_read_not_a_panic() {
+    let opts = magcomp::log::ReadOptions::default();
+    let bytes =
+        b"40000 1000 1000 0.5 0.5 0.5 0.5\n40000 1000 1000 0.5\n40000 1000 1000 0.5 0.5 0.5 0.5\n";
+    magcomp::log::inspect(bytes, "ragged.txt", &opts).unwrap();
+    let read = magcomp::log::read_log(bytes, "ragged.txt", &opts);
+    if let Ok(parsed) = read {
+        assert_eq!(parsed.value.len(), 2);
+    }
+}

@@ -1240,14 +1240,16 @@ fn guess_from_values(
         .filter(|&i| is_free(used_cols, i) && numeric[i])
         .collect();
     if free.len() >= 4 {
-        let unit_norm = (0..values[free[0]].len()).all(|k| {
+        // Sampled columns can differ in length on ragged rows; use the rows all four have.
+        let rows = (0..4).map(|j| values[free[j]].len()).min().unwrap_or(0);
+        let unit_norm = (0..rows).all(|k| {
             let n = (0..4)
                 .map(|j| values[free[j]][k].powi(2))
                 .sum::<f64>()
                 .sqrt();
             (n - 1.0).abs() < 0.02
         });
-        if unit_norm && !values[free[0]].is_empty() {
+        if unit_norm && rows > 0 {
             for (j, role) in [Role::Qw, Role::Qx, Role::Qy, Role::Qz]
                 .into_iter()
                 .enumerate()
