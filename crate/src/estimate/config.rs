@@ -393,7 +393,7 @@ fn scan(
     design: &Design,
     range: f64,
     step: f64,
-    set: impl Fn(&mut Evaluator, f64),
+    set: impl Fn(&mut Evaluator, f64) + Sync,
 ) -> f64 {
     best_of(range, step, |v| {
         let mut e = ev.clone();
@@ -407,12 +407,15 @@ fn scan_steps(range: f64, step: f64) -> usize {
     2 * (range / step).round() as usize + 1
 }
 
-fn best_of(range: f64, step: f64, f: impl Fn(f64) -> f64) -> f64 {
+/// The setting of `[−range, range]` in `step`s with the least `f`. The settings are tried in
+/// parallel natively (each is independent) and the best is picked in the order of the scan, so
+/// the result does not depend on the number of threads.
+fn best_of(range: f64, step: f64, f: impl Fn(f64) -> f64 + Sync) -> f64 {
     let steps = (range / step).round() as i64;
+    let settings: Vec<f64> = (-steps..=steps).map(|s| s as f64 * step).collect();
+    let scores = crate::parallel::map(&settings, |&v| f(v));
     let mut best: (f64, f64) = (f64::INFINITY, 0.0);
-    for s in -steps..=steps {
-        let v = s as f64 * step;
-        let rss = f(v);
+    for (&v, &rss) in settings.iter().zip(&scores) {
         // Ties go to the value nearest zero, the order of the scan from the centre outwards.
         if rss < best.0 || (rss == best.0 && v.abs() < best.1.abs()) {
             best = (rss, v);
