@@ -735,7 +735,9 @@ pub fn load_log_from(
     with_reference(log, file_name, req)
 }
 
-fn with_reference(
+/// A log already read (by [`log::read_log`], or parsed while its bytes arrived) with its
+/// reference resolved: what [`load_log`] does after reading.
+pub fn with_reference(
     parsed: Parsed<Log>,
     file_name: &str,
     req: &FitRequest,

@@ -165,6 +165,99 @@ pub fn fit_file(
     fit_files(&[(&file.bytes, &file.name)], request, progress)
 }
 
+/// A log parsed while its bytes arrive in a [`FileBytes`]: the page's worker writes a file into
+/// wasm memory in large reads, several under way at once, and calls [`LogStream::feed`] as each
+/// lands in order, so delimited text is parsed while the rest is still being read; then
+/// [`fit_stream`] parses what is left and fits. ULog and DataFlash files (detected from the
+/// first bytes, as [`crate::log::detect_format`] does) are read whole at the end.
+#[wasm_bindgen]
+pub struct LogStream {
+    request: FitRequest,
+    /// `None` until the first bytes are seen, then whether the file is delimited text.
+    delimited: Option<bool>,
+    stream: crate::log::delimited::stream::Stream,
+    /// The bytes the stream has consumed (every complete line once the layout is known).
+    consumed: usize,
+}
+
+#[wasm_bindgen]
+impl LogStream {
+    /// A stream for `file` fitted with `request` (the `fit` request).
+    #[wasm_bindgen(constructor)]
+    pub fn new(file: &FileBytes, request: JsValue) -> Result<LogStream, JsValue> {
+        let request: FitRequest = from_js(request, "fit")?;
+        let stream = crate::log::delimited::stream::Stream::new(&file.name, &request.read);
+        Ok(LogStream {
+            request,
+            delimited: None,
+            stream,
+            consumed: 0,
+        })
+    }
+
+    /// The first `available` bytes of `file` have arrived: parse what can be parsed of them.
+    pub fn feed(&mut self, file: &FileBytes, available: usize) -> Result<(), JsValue> {
+        let bytes = &file.bytes[..available.min(file.bytes.len())];
+        let delimited = *self.delimited.get_or_insert_with(|| {
+            let head = &bytes[..bytes.len().min(4096)];
+            crate::log::detect_format(head, &file.name, &self.request.read)
+                == crate::log::Format::Delimited
+        });
+        if delimited && self.consumed < bytes.len() {
+            self.consumed += self
+                .stream
+                .feed(&bytes[self.consumed..])
+                .map_err(|e| js_error(&e))?;
+        }
+        Ok(())
+    }
+}
+
+/// [`fit_file`] on a file whose bytes have all arrived, with what `stream` parsed of them while
+/// they did; the stream is consumed.
+#[wasm_bindgen]
+pub fn fit_stream(
+    file: &FileBytes,
+    stream: LogStream,
+    progress: Option<js_sys::Function>,
+) -> Result<JsValue, JsValue> {
+    let LogStream {
+        request,
+        delimited,
+        stream,
+        consumed,
+    } = stream;
+    let whole = (&file.bytes[..], file.name.as_str());
+    let delimited = delimited.unwrap_or_else(|| {
+        crate::log::detect_format(
+            &file.bytes[..file.bytes.len().min(4096)],
+            &file.name,
+            &request.read,
+        ) == crate::log::Format::Delimited
+    });
+    if !delimited {
+        return fit_requested(&[whole], &request, progress);
+    }
+    let mut report_progress = progress_callback(progress);
+    report_progress("reading", 0.0);
+    let name = file.name.as_str();
+    let parsed = stream
+        .finish(&file.bytes[consumed.min(file.bytes.len())..])
+        .and_then(|p| {
+            crate::log::require_samples(&p.value.0, name, crate::log::Format::Delimited)?;
+            Ok(crate::error::Parsed {
+                value: p.value.0,
+                warnings: p.warnings,
+            })
+        })
+        .and_then(|parsed| pipeline::with_reference(parsed, name, &request))
+        .map_err(|e| js_error(&e))?;
+    report_progress("reference", 0.5);
+    let outcome = pipeline::fit_loaded(vec![parsed], &request, &mut report_progress)
+        .map_err(|e| js_error(&e))?;
+    fit_result(&outcome)
+}
+
 /// [`fit_many`] on files already in wasm memory; they are consumed (freed when the call returns).
 #[wasm_bindgen]
 pub fn fit_many_files(
@@ -218,7 +311,12 @@ fn fit_files(
     progress: Option<js_sys::Function>,
 ) -> Result<JsValue, JsValue> {
     let request: FitRequest = from_js(request, "fit")?;
-    let mut report_progress = |stage: &str, fraction: f64| {
+    fit_requested(files, &request, progress)
+}
+
+/// `progress(stage, fraction)` as the pipeline's progress callback (nothing without one).
+fn progress_callback(progress: Option<js_sys::Function>) -> impl FnMut(&str, f64) {
+    move |stage: &str, fraction: f64| {
         if let Some(callback) = &progress {
             let _ = callback.call2(
                 &JsValue::NULL,
@@ -226,9 +324,22 @@ fn fit_files(
                 &JsValue::from_f64(fraction),
             );
         }
-    };
-    let outcome = pipeline::fit_files_with_progress(files, &request, &mut report_progress)
+    }
+}
+
+fn fit_requested(
+    files: &[(&[u8], &str)],
+    request: &FitRequest,
+    progress: Option<js_sys::Function>,
+) -> Result<JsValue, JsValue> {
+    let mut report_progress = progress_callback(progress);
+    let outcome = pipeline::fit_files_with_progress(files, request, &mut report_progress)
         .map_err(|e| js_error(&e))?;
+    fit_result(&outcome)
+}
+
+/// The outcome as the page receives it.
+fn fit_result(outcome: &pipeline::FitOutcome) -> Result<JsValue, JsValue> {
     // The CLI writes `--out` with `serde_json::to_string_pretty` too.
     let report_json = serde_json::to_string_pretty(&outcome.report).map_err(|e| {
         js_error(&Error::invalid(format!(
@@ -236,7 +347,7 @@ fn fit_files(
         )))
     })?;
     to_js(&FitResult {
-        outcome: &outcome,
+        outcome,
         report_json,
     })
 }

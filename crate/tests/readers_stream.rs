@@ -125,3 +125,54 @@ fn real_logs_read_alike() {
     }
     eprintln!("{seen} real logs compared");
 }
+
+/// The text pushed into a [`delimited::stream::Stream`] as a holder of the whole bytes does (the
+/// page's worker): `step` more bytes become available each time, and each feed gets the text
+/// from the first byte not consumed yet.
+fn pushed(
+    bytes: &[u8],
+    name: &str,
+    opts: &ReadOptions,
+    step: usize,
+) -> magcomp::Result<magcomp::Parsed<magcomp::log::Log>> {
+    let mut stream = delimited::stream::Stream::new(name, opts);
+    let (mut consumed, mut available) = (0, 0);
+    while available < bytes.len() {
+        available = (available + step).min(bytes.len());
+        consumed += stream.feed(&bytes[consumed..available])?;
+    }
+    stream.finish(&bytes[consumed..]).map(|p| magcomp::Parsed {
+        value: p.value.0,
+        warnings: p.warnings,
+    })
+}
+
+#[test]
+fn pushed_text_reads_like_bytes() {
+    let opts = ReadOptions::default();
+    let mut text = "# comment line of some length\n".repeat(50);
+    text.push_str(&awkward_csv(
+        "time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg",
+        3000,
+    ));
+    let want = shown(&read_log(text.as_bytes(), "p.csv", &opts));
+    assert!(want.contains("dropped"), "the drops are reported");
+    for step in [1, 333, 4096, 50_000, usize::MAX / 2] {
+        assert_eq!(
+            shown(&pushed(text.as_bytes(), "p.csv", &opts, step)),
+            want,
+            "steps of {step}"
+        );
+    }
+    // A file that ends before the layout could be guessed, and one that cannot be read.
+    let short = awkward_csv(
+        "time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg",
+        50,
+    );
+    let want = shown(&read_log(short.as_bytes(), "s.csv", &opts));
+    assert_eq!(shown(&pushed(short.as_bytes(), "s.csv", &opts, 100)), want);
+    let bad = "time_s,a,b,c\n".to_string() + &"1,2,3,4\n".repeat(300);
+    let want = shown(&read_log(bad.as_bytes(), "b.csv", &opts));
+    assert!(want.starts_with("Err"), "{want}");
+    assert_eq!(shown(&pushed(bad.as_bytes(), "b.csv", &opts, 1000)), want);
+}

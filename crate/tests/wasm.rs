@@ -427,3 +427,47 @@ fn export_refusals_arrive_with_their_kind() {
     ));
     assert!(message.contains("1 to 3"), "{message}");
 }
+
+/// A `FileBytes` holding `bytes`, written the way the worker writes a file: through its pointer
+/// into wasm memory.
+fn file_bytes(bytes: &[u8], name: &str) -> wasm::FileBytes {
+    let file = wasm::FileBytes::new(bytes.len(), name.to_string()).unwrap();
+    // SAFETY: `ptr()` points at `len()` bytes owned by `file`, which nothing else reads or
+    // writes while this copy runs (the page's worker writes them the same way from JavaScript).
+    unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), file.ptr() as *mut u8, bytes.len()) };
+    file
+}
+
+#[wasm_bindgen_test]
+fn a_log_parsed_while_it_arrives_fits_like_the_whole_file() {
+    let (_, csv) = simulated(r#"{"samples": 3000, "seed": 5}"#);
+    let file = file_bytes(&csv, "sim.csv");
+    let whole = value(wasm::fit_file(&file, js("{}"), None).expect("fit succeeds"));
+    // The reads land in order, in steps that cut lines anywhere; the last call sees them all.
+    for step in [7_000, 50_000, csv.len()] {
+        let mut stream = wasm::LogStream::new(&file, js("{}")).unwrap();
+        let mut available = 0;
+        while available < csv.len() {
+            available = (available + step).min(csv.len());
+            stream.feed(&file, available).unwrap();
+        }
+        let streamed = value(wasm::fit_stream(&file, stream, None).expect("fit succeeds"));
+        assert_eq!(
+            streamed["report_json"], whole["report_json"],
+            "steps of {step}"
+        );
+        assert_eq!(streamed["series"], whole["series"], "steps of {step}");
+    }
+    // Never fed: everything is parsed at the end.
+    let stream = wasm::LogStream::new(&file, js("{}")).unwrap();
+    let streamed = value(wasm::fit_stream(&file, stream, None).unwrap());
+    assert_eq!(streamed["report_json"], whole["report_json"]);
+    // A refusal arrives as from `fit_file`.
+    let bad = file_bytes(b"time_s,a,b\n1,2,3\n", "bad.csv");
+    let mut stream = wasm::LogStream::new(&bad, js("{}")).unwrap();
+    stream.feed(&bad, bad.len()).unwrap();
+    assert_eq!(
+        error_of(wasm::fit_stream(&bad, stream, None)),
+        error_of(wasm::fit_file(&bad, js("{}"), None))
+    );
+}

@@ -1,12 +1,14 @@
-//! Reading delimited text from a stream (a file, standard input) in chunks, so that the text is
-//! never whole in memory: only one chunk of text and its parsed columns are held besides the
-//! samples of the log being built.
+//! Reading delimited text as it arrives, so that the text need not be whole in memory before
+//! parsing starts: from a stream (a file, standard input) in chunks, holding only one chunk of
+//! text and its parsed columns besides the samples of the log being built
+//! ([`read_from`]), or pushed by a caller that holds the bytes and parses each large read
+//! while the next ones are under way ([`Stream`], the page's worker).
 //!
-//! The first chunk is read until it holds the lines the dialect sniffer and the mapping guess
+//! Nothing is parsed until the text holds the lines the dialect sniffer and the mapping guess
 //! look at (200 data rows), so the layout is the one [`super::read`] finds on the whole file.
-//! Each chunk ends at a line end (the rest of its last line starts the next chunk) and is parsed
-//! by the parallel row parser with the physical line number it starts on, so the log, the
-//! warnings and their line numbers are those of [`super::read`] on the same bytes.
+//! Each piece ends at a line end (the rest of its last line starts the next) and is parsed by
+//! the parallel row parser with the physical line number it starts on, so the log, the warnings
+//! and their line numbers are those of [`super::read`] on the same bytes.
 
 use std::io::Read;
 
@@ -61,7 +63,8 @@ pub fn read_from(
     })
 }
 
-/// [`read_from`], also returning the units it used.
+/// [`read_from`], also returning the units it used: a [`Stream`] fed from a buffer that holds the
+/// unparsed rest of the text (the unfinished last line moves to its front).
 pub fn read_from_units(
     mut reader: impl Read,
     mut buffer: Vec<u8>,
@@ -70,71 +73,159 @@ pub fn read_from_units(
     chunk_bytes: usize,
 ) -> Result<Parsed<(Log, ChosenUnits)>> {
     let chunk_bytes = chunk_bytes.max(1);
-    // The first chunk: at least chunk_bytes, and the rows the layout is guessed from.
+    let mut stream = Stream::new(file_name, options);
+    // The first chunk: at least chunk_bytes; while the layout cannot be guessed yet, twice as
+    // much more each time.
     let first = chunk_bytes.saturating_sub(buffer.len());
     let mut more = fill(&mut reader, &mut buffer, first, file_name)?;
     let mut want = chunk_bytes;
-    let mut end = if more {
-        after_last_newline(&buffer)
-    } else {
-        Some(buffer.len())
-    };
     while more {
-        if let Some(cut) = end {
-            if let Ok(p) = super::sniff(&buffer[..cut], options) {
-                if sample_rows(&buffer[..cut], &p.value, LAYOUT_ROWS).len() >= LAYOUT_ROWS {
-                    break;
+        let consumed = stream.feed(&buffer)?;
+        buffer.drain(..consumed);
+        let grow = if stream.started() {
+            chunk_bytes
+        } else {
+            let w = want;
+            want = want.saturating_mul(2);
+            w
+        };
+        more = fill(&mut reader, &mut buffer, grow, file_name)?;
+    }
+    stream.finish(&buffer)
+}
+
+/// A delimited file parsed as its bytes arrive, for a reader that holds them (the page's worker
+/// writes a file into WebAssembly memory in large reads and parses each one while the next are
+/// read) or a buffer that drops what was parsed ([`read_from_units`]).
+///
+/// [`Stream::feed`] takes the text from the first byte not yet consumed: until it holds the
+/// rows the layout is guessed from ([`LAYOUT_ROWS`] data rows, so that the layout is the one
+/// [`super::read`] finds on the whole file) it consumes nothing; then it parses every complete
+/// line and says how many bytes that was. [`Stream::finish`] parses the rest and builds the
+/// log: the same log and warnings as [`super::read`] on the same bytes, line numbers included.
+pub struct Stream {
+    file_name: String,
+    options: ReadOptions,
+    reading: Option<Reading>,
+}
+
+/// What a stream knows once the layout is guessed.
+struct Reading {
+    layout: super::Layout,
+    plan: Plan,
+    converter: super::gather::Converter,
+    gathered: Gathered,
+    warnings: Vec<crate::error::Warning>,
+    split: Split,
+}
+
+impl Stream {
+    pub fn new(file_name: &str, options: &ReadOptions) -> Stream {
+        Stream {
+            file_name: file_name.to_string(),
+            options: options.clone(),
+            reading: None,
+        }
+    }
+
+    /// Whether the layout is known (and the rows are being parsed).
+    pub fn started(&self) -> bool {
+        self.reading.is_some()
+    }
+
+    /// Parse what can be parsed of `bytes`, the text from the first byte not consumed yet, and
+    /// return how many bytes were consumed: every complete line once the layout is known, none
+    /// before.
+    pub fn feed(&mut self, bytes: &[u8]) -> Result<usize> {
+        let Some(cut) = after_last_newline(bytes) else {
+            return Ok(0);
+        };
+        match &mut self.reading {
+            Some(r) => {
+                r.parse(&bytes[..cut])?;
+                Ok(cut)
+            }
+            None => {
+                let enough = super::sniff(&bytes[..cut], &self.options).is_ok_and(|p| {
+                    sample_rows(&bytes[..cut], &p.value, LAYOUT_ROWS).len() >= LAYOUT_ROWS
+                });
+                if !enough {
+                    return Ok(0);
                 }
+                self.start(&bytes[..cut])?;
+                Ok(cut)
             }
         }
-        more = fill(&mut reader, &mut buffer, want, file_name)?;
-        want = want.saturating_mul(2);
-        end = if more {
-            after_last_newline(&buffer)
-        } else {
-            Some(buffer.len())
-        };
     }
-    let cut = end.unwrap_or(buffer.len());
-    let Parsed {
-        value: layout,
-        mut warnings,
-    } = layout(&buffer[..cut], options)?;
-    let plan = Plan::new(&layout, file_name)?;
-    let converter = converter(&layout, &plan, options)?;
-    let spec = plan.row_spec(&layout.dialect);
-    let split = Split::from_env();
-    let mut gathered = Gathered::empty(plan.kinds.len(), converter.to_rad.is_none());
-    gathered.parse_and_append(
-        &buffer[..cut],
-        layout.dialect.first_data_offset,
-        layout.dialect.first_data_line,
-        &spec,
-        &converter,
-        split,
-    )?;
-    // The rest, chunk by chunk; the unfinished last line moves to the front of the buffer.
-    buffer.drain(..cut);
-    while more {
-        more = fill(&mut reader, &mut buffer, chunk_bytes, file_name)?;
-        let cut = if more {
-            match after_last_newline(&buffer) {
-                Some(cut) => cut,
-                // A line longer than the chunk: read on until it ends.
-                None => continue,
-            }
-        } else {
-            buffer.len()
+
+    /// Parse the rest of the text, `bytes` (from the first byte not consumed to the end of the
+    /// file), and build the log; also the units it used.
+    pub fn finish(mut self, bytes: &[u8]) -> Result<Parsed<(Log, ChosenUnits)>> {
+        match &mut self.reading {
+            Some(r) => r.parse(bytes)?,
+            None => self.start(bytes)?,
+        }
+        let Some(Reading {
+            layout,
+            plan,
+            mut gathered,
+            mut warnings,
+            ..
+        }) = self.reading
+        else {
+            unreachable!("start() sets the reading state or fails");
         };
-        let line = gathered.columns.end_line;
-        gathered.parse_and_append(&buffer[..cut], 0, line, &spec, &converter, split)?;
-        buffer.drain(..cut);
+        gathered.release_room();
+        let read = assemble::assemble(
+            gathered,
+            &plan,
+            &layout,
+            &self.file_name,
+            &self.options,
+            &mut warnings,
+        )?;
+        Ok(Parsed {
+            value: read,
+            warnings,
+        })
     }
-    drop(buffer);
-    gathered.release_room();
-    let read = assemble::assemble(gathered, &plan, &layout, file_name, options, &mut warnings)?;
-    Ok(Parsed {
-        value: read,
-        warnings,
-    })
+
+    /// Guess the layout from `text` (the start of the file, whole lines) and parse its rows.
+    fn start(&mut self, text: &[u8]) -> Result<()> {
+        let Parsed {
+            value: layout,
+            warnings,
+        } = layout(text, &self.options)?;
+        let plan = Plan::new(&layout, &self.file_name)?;
+        let converter = converter(&layout, &plan, &self.options)?;
+        let gathered = Gathered::empty(plan.kinds.len(), converter.to_rad.is_none());
+        let mut reading = Reading {
+            layout,
+            plan,
+            converter,
+            gathered,
+            warnings,
+            split: Split::from_env(),
+        };
+        let dialect = &reading.layout.dialect;
+        let (offset, line) = (dialect.first_data_offset, dialect.first_data_line);
+        reading.parse_from(text, offset, line)?;
+        self.reading = Some(reading);
+        Ok(())
+    }
+}
+
+impl Reading {
+    /// Parse the data lines of `text`, which follow the lines parsed so far.
+    fn parse(&mut self, text: &[u8]) -> Result<()> {
+        let line = self.gathered.columns.end_line;
+        self.parse_from(text, 0, line)
+    }
+
+    /// Parse the data lines of `text[start..]`; `start` is on physical line `line`.
+    fn parse_from(&mut self, text: &[u8], start: usize, line: usize) -> Result<()> {
+        let spec = self.plan.row_spec(&self.layout.dialect);
+        self.gathered
+            .parse_and_append(text, start, line, &spec, &self.converter, self.split)
+    }
 }
