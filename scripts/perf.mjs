@@ -87,9 +87,9 @@ function breakdown(measured) {
     ['page: change event → request sent to the worker', 0],
     ['worker: request received', at('received')],
     ['worker: wasm buffer for the file allocated (the first reads under way)', at('allocated')],
-    ['worker: file read (Blob → bytes in wasm)', at('file read')],
-    ['worker: bytes in wasm, options read (parse starts)', at('reading', true)],
-    ['wasm: parsed and aligned, reference resolved', at('fitting')],
+    ['worker: file read (Blob → bytes in wasm; delimited text parsed as each read lands)', at('file read')],
+    ['worker: bytes in wasm (the parse of the rest starts)', at('reading', true)],
+    ['wasm: rest parsed, aligned, reference resolved', at('fitting')],
     ['wasm: fitted, scored, series built', at('done')],
     ['worker: result handed to JavaScript (report JSON, series)', at('returned')],
     ['page: result received (structured clone)', at('page received')],
@@ -292,7 +292,7 @@ for (const c of cases) {
   if (Number.isFinite(shown)) console.log(`  choosing the file → summary and parameters:     ${shown.toFixed(0).padStart(5)} ms`);
   console.log(`  choosing the file → fitted result (first plot): ${first.toFixed(0).padStart(5)} ms  ${verdict(first, c.targetMs)}`);
   console.log(`  choosing the file → all plots drawn:            ${all.toFixed(0).padStart(5)} ms`);
-  console.log(`  of which parse + fit inside wasm (first run):   ${core.toFixed(0).padStart(5)} ms (${((100 * core) / c.results[0].firstPlotMs).toFixed(0)} %)`);
+  console.log(`  of which the rest of the parse + fit in wasm:   ${core.toFixed(0).padStart(5)} ms (${((100 * core) / c.results[0].firstPlotMs).toFixed(0)} %; delimited text is mostly parsed while it is read)`);
   console.log(`  longest main-thread task:                       ${longest.toFixed(0).padStart(5)} ms  ${verdict(longest, TARGETS.taskMs)} (worst of the runs)`);
   const idle = Math.max(...c.results.map((r) => r.untilIdle.longestTaskMs));
   console.log(`  … until the page is idle again:                 ${idle.toFixed(0).padStart(5)} ms  (the columns described, the worker replaced)`);

@@ -63,10 +63,11 @@ const READS_IN_FLIGHT = 4;
 /**
  * Reads a log's Blob straight into a `FileBytes` buffer in wasm memory, so that the file never
  * lives whole in the JavaScript heap. The first reads start before the buffer is allocated: the
- * allocation touches fresh memory (about 0.5 ms per MB here), which then overlaps them. The
- * caller frees the buffer when it is done with it.
+ * allocation touches fresh memory (about 0.5 ms per MB here), which then overlaps them. Each
+ * read that lands in order is handed to `onChunk(file, bytesSoFar)` (the fit parses it there
+ * while the next reads are under way). The caller frees the buffer when it is done with it.
  */
-async function readIntoWasm(id, log) {
+async function readIntoWasm(id, log, onChunk = null) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
   const size = log.blob.size;
   progress(id, 'reading', `Reading ${log.name} (${formatSize(size)})`);
@@ -92,6 +93,7 @@ async function readIntoWasm(id, log) {
       if (next < size) launch();
       // A fresh view for each chunk: memory.buffer is replaced whenever the memory grows.
       new Uint8Array(instance.memory.buffer, ptr + offset, chunk.length).set(chunk);
+      if (onChunk) onChunk(file, offset + chunk.length);
     }
   } catch (error) {
     file.free();
@@ -127,24 +129,46 @@ function dropHeld() {
   }
 }
 
-/** Runs `use(file)` on the log's bytes in wasm memory: those held, or read now. */
-async function withFile(id, log, use) {
+/**
+ * Runs `use(file, stream)` on the log's bytes in wasm memory: those held, or read now. With a
+ * `fitRequest`, a log read now is parsed while it arrives, and `stream` is the `LogStream` of
+ * what was parsed (for `fit_stream`, which consumes it); otherwise, or when the early parse
+ * failed (the fit then reads the whole file and reports why), `stream` is null.
+ */
+async function withFile(id, log, use, fitRequest = null) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
   let entry = held && held.key === log.key ? held : null;
+  let stream = null;
   if (!entry) {
     dropHeld();
-    entry = { key: log.key, file: readIntoWasm(id, log), users: 0, timer: null };
+    let failed = false;
+    const onChunk = fitRequest && ((file, available) => {
+      if (failed) return;
+      try {
+        if (!stream) stream = new wasm.LogStream(file, fitRequest);
+        stream.feed(file, available);
+      } catch (error) {
+        failed = true;
+        if (stream) stream.free();
+        stream = null;
+      }
+    });
+    entry = { key: log.key, file: readIntoWasm(id, log, onChunk), users: 0, timer: null };
     if (!held) held = entry;
   }
   clearTimeout(entry.timer);
   entry.users += 1;
   try {
-    return use(await entry.file);
+    const file = await entry.file;
+    const parsed = stream;
+    stream = null;
+    return use(file, parsed);
   } catch (error) {
     // A file that could not be read is not held (readIntoWasm has freed it).
     if (held === entry) entry.file.catch(() => { if (held === entry) held = null; });
     throw error;
   } finally {
+    if (stream) stream.free();
     entry.users -= 1;
     if (entry.users === 0) {
       if (held !== entry) {
@@ -218,9 +242,10 @@ const operations = {
 
   async fit(id, { log, request }) {
     // The crate calls back between stages; each message reaches the page while the fit goes on.
-    return withFile(id, log, (file) => shareFirstSeries(wasm.fit_file(file, request || {}, (stage, fraction) => {
-      progress(id, stage, FIT_STAGES[stage] || stage, fraction);
-    })));
+    const report = (stage, fraction) => progress(id, stage, FIT_STAGES[stage] || stage, fraction);
+    return withFile(id, log, (file, stream) => shareFirstSeries(stream
+      ? wasm.fit_stream(file, stream, report)
+      : wasm.fit_file(file, request || {}, report)), request || {});
   },
 
   // Several logs of one vehicle, one shared model (each with its own reference and lag).
