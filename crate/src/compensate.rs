@@ -75,7 +75,7 @@ impl MetricsAccumulator {
         for (i, v) in values.iter().enumerate() {
             self.sum[i] += v;
             self.sum2[i] += v * v;
-            self.max[i] = self.max[i].max(v.abs());
+            raise(&mut self.max[i], v.abs());
         }
     }
 
@@ -147,7 +147,7 @@ impl MetricsAccumulator {
             self.heading_n += 1;
             self.heading[0] += e_deg;
             self.heading[1] += e_deg * e_deg;
-            self.heading[2] = self.heading[2].max(e_deg.abs());
+            raise(&mut self.heading[2], e_deg.abs());
         }
     }
 
@@ -262,6 +262,15 @@ pub fn before_after(
 /// The model a bare `(L, P)` pair stands for, for callers that hold the inverse form.
 pub fn affine_model(a_sm: &nalgebra::Matrix3<f64>, h_p_nt: &Vector3<f64>) -> Option<Model> {
     Model::affine(crate::model::Rung::Full, *a_sm, *h_p_nt).ok()
+}
+
+/// `*max = max.max(v)` for a `v` that is not NaN, as a comparison: in WebAssembly `f64::max` is
+/// a call (its NaN rule differs from the instruction's), and this runs several times per sample.
+#[inline(always)]
+fn raise(max: &mut f64, v: f64) {
+    if v > *max {
+        *max = v;
+    }
 }
 
 #[cfg(test)]

@@ -98,7 +98,9 @@ impl Converter {
             let max_abs = rows
                 .chunks_exact(slots)
                 .flat_map(|r| self.att.iter().map(move |&s| r[s]))
-                .fold(0.0f64, |a, x| a.max(x.abs()));
+                // A comparison rather than `f64::max` (a call in WebAssembly); NaN is ignored
+                // either way.
+                .fold(0.0f64, |a, x| if x.abs() > a { x.abs() } else { a });
             out.att_max_abs = out.att_max_abs.max(max_abs);
         }
         match self.to_rad {
