@@ -186,7 +186,11 @@ impl LogStream {
     #[wasm_bindgen(constructor)]
     pub fn new(file: &FileBytes, request: JsValue) -> Result<LogStream, JsValue> {
         let request: FitRequest = from_js(request, "fit")?;
-        let stream = crate::log::delimited::stream::Stream::new(&file.name, &request.read);
+        let stream = crate::log::delimited::stream::Stream::with_total_bytes(
+            &file.name,
+            &request.read,
+            file.bytes.len(),
+        );
         Ok(LogStream {
             request,
             delimited: None,

@@ -135,7 +135,12 @@ fn pushed(
     opts: &ReadOptions,
     step: usize,
 ) -> magcomp::Result<magcomp::Parsed<magcomp::log::Log>> {
-    let mut stream = delimited::stream::Stream::new(name, opts);
+    // Told the size (as the page's worker does) for odd steps, not for even ones.
+    let mut stream = if step % 2 == 1 {
+        delimited::stream::Stream::with_total_bytes(name, opts, bytes.len())
+    } else {
+        delimited::stream::Stream::new(name, opts)
+    };
     let (mut consumed, mut available) = (0, 0);
     while available < bytes.len() {
         available = (available + step).min(bytes.len());
@@ -157,7 +162,7 @@ fn pushed_text_reads_like_bytes() {
     ));
     let want = shown(&read_log(text.as_bytes(), "p.csv", &opts));
     assert!(want.contains("dropped"), "the drops are reported");
-    for step in [1, 333, 4096, 50_000, usize::MAX / 2] {
+    for step in [1, 333, 4096, 50_000, 50_001, usize::MAX / 2] {
         assert_eq!(
             shown(&pushed(text.as_bytes(), "p.csv", &opts, step)),
             want,

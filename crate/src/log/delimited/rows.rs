@@ -237,13 +237,20 @@ pub(crate) fn parse_pieces<T: Send>(
 /// vector that outgrows it still grows, at the cost of a copy). Counting every line end would be
 /// a pass over the text of its own.
 pub(crate) fn estimate_lines(bytes: &[u8], start: usize) -> usize {
-    const SAMPLE: usize = 64 << 10;
     let rest = &bytes[start.min(bytes.len())..];
-    if rest.len() <= 2 * SAMPLE {
-        return memchr::memchr_iter(b'\n', rest).count() + 1;
+    estimate_lines_from(rest, rest.len())
+}
+
+/// [`estimate_lines`] of a text of `total_len` bytes that starts with `head` (exact when `head`
+/// is short and the whole text).
+pub(crate) fn estimate_lines_from(head: &[u8], total_len: usize) -> usize {
+    const SAMPLE: usize = 64 << 10;
+    if head.len() >= total_len && total_len <= 2 * SAMPLE {
+        return memchr::memchr_iter(b'\n', head).count() + 1;
     }
-    let lines = memchr::memchr_iter(b'\n', &rest[..SAMPLE]).count().max(1);
-    let estimate = rest.len() as f64 / (SAMPLE as f64 / lines as f64) * 1.05;
+    let sample = &head[..head.len().min(SAMPLE)];
+    let lines = memchr::memchr_iter(b'\n', sample).count().max(1);
+    let estimate = total_len as f64 / (sample.len().max(1) as f64 / lines as f64) * 1.05;
     estimate as usize + 64
 }
 

@@ -107,6 +107,9 @@ pub struct Stream {
     file_name: String,
     options: ReadOptions,
     reading: Option<Reading>,
+    /// The size of the whole text, when known: room for its rows is reserved at once, so the
+    /// samples never move (in WebAssembly a grown vector is copied, and the old space stays).
+    total_bytes: Option<usize>,
 }
 
 /// What a stream knows once the layout is guessed.
@@ -125,6 +128,15 @@ impl Stream {
             file_name: file_name.to_string(),
             options: options.clone(),
             reading: None,
+            total_bytes: None,
+        }
+    }
+
+    /// [`Stream::new`] for a text of `total_bytes` bytes.
+    pub fn with_total_bytes(file_name: &str, options: &ReadOptions, total_bytes: usize) -> Stream {
+        Stream {
+            total_bytes: Some(total_bytes),
+            ..Stream::new(file_name, options)
         }
     }
 
@@ -198,7 +210,13 @@ impl Stream {
         } = layout(text, &self.options)?;
         let plan = Plan::new(&layout, &self.file_name)?;
         let converter = converter(&layout, &plan, &self.options)?;
-        let gathered = Gathered::empty(plan.kinds.len(), converter.to_rad.is_none());
+        let mut gathered = Gathered::empty(plan.kinds.len(), converter.to_rad.is_none());
+        if let Some(total) = self.total_bytes {
+            let offset = layout.dialect.first_data_offset.min(text.len());
+            let rows =
+                super::rows::estimate_lines_from(&text[offset..], total.saturating_sub(offset));
+            gathered.reserve(rows, &converter);
+        }
         let mut reading = Reading {
             layout,
             plan,
