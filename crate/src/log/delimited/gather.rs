@@ -89,46 +89,51 @@ impl Converter {
         let slots = cols.values.len().max(1);
         let rows = std::mem::take(&mut cols.rows);
         let offset = out.len();
+        let n = rows.len() / slots;
         let [sx, sy, sz] = self.mag;
-        out.mag_raw.extend(
-            rows.chunks_exact(slots)
-                .map(|r| Vector3::new(r[sx], r[sy], r[sz])),
-        );
-        if self.convention != Convention::Quaternion {
-            let max_abs = rows
-                .chunks_exact(slots)
-                .flat_map(|r| self.att.iter().map(move |&s| r[s]))
-                // A comparison rather than `f64::max` (a call in WebAssembly); NaN is ignored
-                // either way.
-                .fold(0.0f64, |a, x| if x.abs() > a { x.abs() } else { a });
-            out.att_max_abs = out.att_max_abs.max(max_abs);
+        // The other slots go straight into `out`'s columns, so that appending copies nothing.
+        let others: Vec<usize> = (0..cols.values.len())
+            .filter(|&s| !self.converts(s))
+            .collect();
+        for &s in &others {
+            out.columns.values[s].reserve(n);
         }
-        match self.to_rad {
-            Some(k) => {
-                let bad = &mut out.bad_quat;
-                out.quats
-                    .extend(rows.chunks_exact(slots).enumerate().map(|(i, r)| {
-                        self.rotation(r, k).unwrap_or_else(|| {
-                            bad.push(offset + i);
-                            UnitQuaternion::identity()
-                        })
-                    }));
+        out.mag_raw.reserve(n);
+        out.quats.reserve(n);
+        let euler = self.convention != Convention::Quaternion;
+        let mut max_abs = out.att_max_abs;
+        // One pass over the rows (several would read the piece from memory again each time).
+        for (i, r) in rows.chunks_exact(slots).enumerate() {
+            out.mag_raw.push(Vector3::new(r[sx], r[sy], r[sz]));
+            if euler {
+                for &s in &self.att {
+                    // A comparison rather than `f64::max` (a call in WebAssembly); NaN is
+                    // ignored either way.
+                    let a = r[s].abs();
+                    if a > max_abs {
+                        max_abs = a;
+                    }
+                }
             }
-            // The raw angles in the vector part, until the unit is known.
-            None => out.quats.extend(rows.chunks_exact(slots).map(|r| {
-                UnitQuaternion::new_unchecked(Quaternion::new(
+            let q = match self.to_rad {
+                Some(k) => self.rotation(r, k).unwrap_or_else(|| {
+                    out.bad_quat.push(offset + i);
+                    UnitQuaternion::identity()
+                }),
+                // The raw angles in the vector part, until the unit is known.
+                None => UnitQuaternion::new_unchecked(Quaternion::new(
                     0.0,
                     r[self.att[0]],
                     r[self.att[1]],
                     r[self.att[2]],
-                ))
-            })),
-        }
-        for (s, column) in cols.values.iter_mut().enumerate() {
-            if !self.converts(s) {
-                column.extend(rows.chunks_exact(slots).map(|r| r[s]));
+                )),
+            };
+            out.quats.push(q);
+            for &s in &others {
+                out.columns.values[s].push(r[s]);
             }
         }
+        out.att_max_abs = max_abs;
         out.spare_rows = rows;
         out.columns.append(&mut cols);
     }
