@@ -147,8 +147,13 @@ fn parse_number_swar(w: &[u8; SWAR_WINDOW]) -> Option<(f64, usize)> {
             f = f * POW10_U64[nf2] + f2;
             nf = 8 + nf2;
         }
-        // Up to 10¹⁶ · 10¹⁵ may pass 2⁶⁴: checked.
-        mant = mant.checked_mul(POW10_U64[nf])?.checked_add(f)?;
+        // At most 19 digits stay below 10¹⁹ < 2⁶⁴; more go to the scalar parser. (Counting
+        // digits rather than `checked_mul`, which is a 128-bit multiplication call in
+        // WebAssembly.)
+        if digits + nf > 19 {
+            return None;
+        }
+        mant = mant * POW10_U64[nf] + f;
         fraction = nf;
         digits += nf;
         i += 1 + nf;
