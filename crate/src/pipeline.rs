@@ -766,6 +766,33 @@ pub fn with_reference(
     })
 }
 
+/// [`fit_bytes_with_progress`] on delimited text parsed while it arrived: `stream` has consumed
+/// the file up to `rest`, the bytes that follow. The same outcome as on the whole file.
+pub fn fit_stream(
+    stream: log::delimited::stream::Stream,
+    rest: &[u8],
+    file_name: &str,
+    req: &FitRequest,
+    progress: &mut dyn FnMut(&str, f64),
+) -> Result<FitOutcome> {
+    progress("reading", 0.0);
+    let Parsed {
+        value: (log, _units),
+        warnings,
+    } = stream.finish(rest)?;
+    log::require_samples(&log, file_name, log::Format::Delimited)?;
+    let loaded = with_reference(
+        Parsed {
+            value: log,
+            warnings,
+        },
+        file_name,
+        req,
+    )?;
+    progress("reference", 0.5);
+    fit_loaded(vec![loaded], req, progress)
+}
+
 /// The progress fraction of the `"fitting"` stage at which the estimator is done and the scoring
 /// pass begins.
 pub const SCORING_PROGRESS: f64 = 0.6 + 0.4 * 0.8;

@@ -202,11 +202,9 @@ impl LogStream {
     /// The first `available` bytes of `file` have arrived: parse what can be parsed of them.
     pub fn feed(&mut self, file: &FileBytes, available: usize) -> Result<(), JsValue> {
         let bytes = &file.bytes[..available.min(file.bytes.len())];
-        let delimited = *self.delimited.get_or_insert_with(|| {
-            let head = &bytes[..bytes.len().min(4096)];
-            crate::log::detect_format(head, &file.name, &self.request.read)
-                == crate::log::Format::Delimited
-        });
+        let delimited = *self
+            .delimited
+            .get_or_insert_with(|| is_delimited(bytes, &file.name, &self.request.read));
         if delimited && self.consumed < bytes.len() {
             self.consumed += self
                 .stream
@@ -215,6 +213,13 @@ impl LogStream {
         }
         Ok(())
     }
+}
+
+/// Whether a file starting with `bytes` is delimited text ([`crate::log::detect_format`] on its
+/// first 4 kB, as the reader of a stream decides).
+fn is_delimited(bytes: &[u8], file_name: &str, read: &ReadOptions) -> bool {
+    crate::log::detect_format(&bytes[..bytes.len().min(4096)], file_name, read)
+        == crate::log::Format::Delimited
 }
 
 /// [`fit_file`] on a file whose bytes have all arrived, with what `stream` parsed of them while
@@ -232,32 +237,14 @@ pub fn fit_stream(
         consumed,
     } = stream;
     let whole = (&file.bytes[..], file.name.as_str());
-    let delimited = delimited.unwrap_or_else(|| {
-        crate::log::detect_format(
-            &file.bytes[..file.bytes.len().min(4096)],
-            &file.name,
-            &request.read,
-        ) == crate::log::Format::Delimited
-    });
+    let delimited =
+        delimited.unwrap_or_else(|| is_delimited(&file.bytes, &file.name, &request.read));
     if !delimited {
         return fit_requested(&[whole], &request, progress);
     }
     let mut report_progress = progress_callback(progress);
-    report_progress("reading", 0.0);
-    let name = file.name.as_str();
-    let parsed = stream
-        .finish(&file.bytes[consumed.min(file.bytes.len())..])
-        .and_then(|p| {
-            crate::log::require_samples(&p.value.0, name, crate::log::Format::Delimited)?;
-            Ok(crate::error::Parsed {
-                value: p.value.0,
-                warnings: p.warnings,
-            })
-        })
-        .and_then(|parsed| pipeline::with_reference(parsed, name, &request))
-        .map_err(|e| js_error(&e))?;
-    report_progress("reference", 0.5);
-    let outcome = pipeline::fit_loaded(vec![parsed], &request, &mut report_progress)
+    let rest = &file.bytes[consumed.min(file.bytes.len())..];
+    let outcome = pipeline::fit_stream(stream, rest, &file.name, &request, &mut report_progress)
         .map_err(|e| js_error(&e))?;
     fit_result(&outcome)
 }

@@ -181,3 +181,31 @@ fn pushed_text_reads_like_bytes() {
     assert!(want.starts_with("Err"), "{want}");
     assert_eq!(shown(&pushed(bad.as_bytes(), "b.csv", &opts, 1000)), want);
 }
+
+/// `pipeline::fit_stream` (what the page's worker calls) on text pushed in steps gives the
+/// report `fit_bytes` gives on the whole text.
+#[test]
+fn a_fit_of_pushed_text_is_the_fit_of_the_bytes() {
+    let sim = magcomp::pipeline::simulate(&magcomp::pipeline::SimulateRequest {
+        samples: Some(4000),
+        seed: Some(11),
+        ..Default::default()
+    })
+    .unwrap();
+    let bytes = sim.csv.as_bytes();
+    let req = magcomp::pipeline::FitRequest::default();
+    let whole = magcomp::pipeline::fit_bytes(bytes, "sim.csv", &req).unwrap();
+    let mut stream = delimited::stream::Stream::with_total_bytes("sim.csv", &req.read, bytes.len());
+    let mut consumed = 0;
+    for end in (30_000..bytes.len()).step_by(30_000) {
+        consumed += stream.feed(&bytes[consumed..end]).unwrap();
+    }
+    let pushed =
+        magcomp::pipeline::fit_stream(stream, &bytes[consumed..], "sim.csv", &req, &mut |_, _| {})
+            .unwrap();
+    assert!(consumed > 0, "the text was parsed while it arrived");
+    assert_eq!(
+        serde_json::to_string(&pushed.report).unwrap(),
+        serde_json::to_string(&whole.report).unwrap()
+    );
+}
