@@ -111,9 +111,9 @@ const POW10_U64: [u64; 16] = [
     1_000_000_000_000_000,
 ];
 
-/// The fast path for short decimals (at most 16 integer and 7 fraction digits, no exponent) at
-/// the start of the window: the value and its length, or `None` to hand the number to the scalar
-/// parser.
+/// The fast path for short decimals (at most 16 integer and 15 fraction digits, 19 in all, no
+/// exponent) at the start of the window: the value and its length, or `None` to hand the number
+/// to the scalar parser. Mantissas above 2⁵³ go to `fast-float2` from here.
 #[inline(always)]
 fn parse_number_swar(w: &[u8; SWAR_WINDOW]) -> Option<(f64, usize)> {
     let neg = w[0] == b'-';
