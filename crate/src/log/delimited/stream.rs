@@ -164,7 +164,7 @@ impl Stream {
                 if !enough {
                     return Ok(0);
                 }
-                self.start(&bytes[..cut])?;
+                self.reading = Some(self.start(&bytes[..cut])?);
                 Ok(cut)
             }
         }
@@ -172,20 +172,19 @@ impl Stream {
 
     /// Parse the rest of the text, `bytes` (from the first byte not consumed to the end of the
     /// file), and build the log; also the units it used.
-    pub fn finish(mut self, bytes: &[u8]) -> Result<Parsed<(Log, ChosenUnits)>> {
-        match &mut self.reading {
-            Some(r) => r.parse(bytes)?,
-            None => self.start(bytes)?,
-        }
-        let Some(Reading {
+    pub fn finish(self, bytes: &[u8]) -> Result<Parsed<(Log, ChosenUnits)>> {
+        let Reading {
             layout,
             plan,
             mut gathered,
             mut warnings,
             ..
-        }) = self.reading
-        else {
-            unreachable!("start() sets the reading state or fails");
+        } = match self.reading {
+            Some(mut r) => {
+                r.parse(bytes)?;
+                r
+            }
+            None => self.start(bytes)?,
         };
         gathered.release_room();
         let read = assemble::assemble(
@@ -203,7 +202,7 @@ impl Stream {
     }
 
     /// Guess the layout from `text` (the start of the file, whole lines) and parse its rows.
-    fn start(&mut self, text: &[u8]) -> Result<()> {
+    fn start(&self, text: &[u8]) -> Result<Reading> {
         let Parsed {
             value: layout,
             warnings,
@@ -228,8 +227,7 @@ impl Stream {
         let dialect = &reading.layout.dialect;
         let (offset, line) = (dialect.first_data_offset, dialect.first_data_line);
         reading.parse_from(text, offset, line)?;
-        self.reading = Some(reading);
-        Ok(())
+        Ok(reading)
     }
 }
 
