@@ -44,6 +44,7 @@
 //! - [`scoring`]: the one pass over a fitted log that scores and draws it.
 //! - [`series`]: decimated plot series; [`report`]: the JSON report.
 //! - [`parallel`]: the passes' data parallelism (threads natively, one thread in wasm).
+//! - [`trig`]: fast `sin_cos` and `atan2` for the passes, the same natively and in wasm.
 //! - [`firmware`]: the model as ArduPilot / PX4 parameters, with what they cannot hold measured.
 //! - [`pipeline`]: the operations the CLI and the page share.
 
@@ -68,6 +69,7 @@ pub mod rng;
 pub mod scoring;
 pub mod series;
 pub mod simulate;
+pub mod trig;
 
 /// The JavaScript boundary: the only module that knows wasm-bindgen.
 #[cfg(target_arch = "wasm32")]

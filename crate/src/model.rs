@@ -365,7 +365,7 @@ const SERIES_HALF_ANGLE: f64 = 1.0 / 32.0;
 /// The rotation vector (axis times angle, radians) of a unit quaternion, on the shortest path
 /// (`q` and `−q` give the same vector). For half-angles up to 1/32 rad it sums the series of
 /// `atan(t) / t` to the `t¹⁰` term, exact to rounding (the next term is below `t¹² / 13 < 1e-19`);
-/// larger ones use `atan2`. Interpolating attitudes spent most of its time in `atan2`, `sin` and
+/// larger ones use [`crate::trig::atan2`]. Interpolating attitudes spent most of its time in `atan2`, `sin` and
 /// `cos` before.
 #[inline]
 pub fn rotation_log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
@@ -386,14 +386,14 @@ pub fn rotation_log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
                 - t2 * (1.0 / 3.0
                     - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 / 11.0)))))
     } else {
-        2.0 * s.atan2(w) / s
+        2.0 * crate::trig::atan2(s, w) / s
     };
     v * factor
 }
 
 /// The unit quaternion of a rotation vector (axis times angle, radians): `(cos φ, sin φ · r / |r|)`
 /// with `φ = |r| / 2`. For `φ` up to 1/32 rad the Taylor series of `cos φ` and `sin φ / φ` to the
-/// `φ¹⁰` term are exact to rounding; larger angles use `sin_cos`.
+/// `φ¹⁰` term are exact to rounding; larger angles use [`crate::trig::sin_cos`].
 #[inline]
 pub fn rotation_exp(r: &Vector3<f64>) -> UnitQuaternion<f64> {
     let p2 = r.norm_squared() / 4.0;
@@ -406,7 +406,7 @@ pub fn rotation_exp(r: &Vector3<f64>) -> UnitQuaternion<f64> {
         )
     } else {
         let p = p2.sqrt();
-        let (sn, cs) = p.sin_cos();
+        let (sn, cs) = crate::trig::sin_cos(p);
         (cs, sn / p)
     };
     UnitQuaternion::new_unchecked(nalgebra::Quaternion::from_parts(c, r * (0.5 * sinc)))

@@ -10,6 +10,7 @@
 //! The conversions themselves are [`crate::attitude`]'s; this module adds the reader's
 //! tolerance for quaternions and the tests that pin the conventions to DOMAIN.md's numbers.
 
+use crate::trig::sin_cos;
 use nalgebra::{Quaternion, UnitQuaternion};
 
 pub use crate::attitude::{enu_from_ned, ned_from_enu, paper_a_g, q_from_aerospace, q_from_paper};
@@ -57,56 +58,12 @@ mod tests {
     }
 }
 
-/// `sin` and `cos` of an angle in radians, to within about one ulp, several times faster than
-/// the C library's for the angles attitude files hold (fdlibm's kernels on [−π/4, π/4] after a
-/// Cody–Waite reduction by π/2; beyond |x| = 1e6 the standard library is used).
-#[inline]
-pub fn sin_cos_fast(x: f64) -> (f64, f64) {
-    if !(x.abs() < 1e6) {
-        return x.sin_cos();
-    }
-    const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
-    const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
-    const PIO2_1T: f64 = 6.077_100_506_506_192_249_32e-11;
-    // Round to nearest without a library call: adding 1.5 · 2^52 leaves the integer part.
-    const SHIFTER: f64 = 6_755_399_441_055_744.0;
-    let n = (x * TWO_OVER_PI + SHIFTER) - SHIFTER;
-    let r = (x - n * PIO2_1) - n * PIO2_1T;
-    let z = r * r;
-    // fdlibm __kernel_sin and __kernel_cos.
-    const S1: f64 = -1.666_666_666_666_663_243_48e-01;
-    const S2: f64 = 8.333_333_333_322_489_461_24e-03;
-    const S3: f64 = -1.984_126_982_985_794_931_34e-04;
-    const S4: f64 = 2.755_731_370_707_006_767_89e-06;
-    const S5: f64 = -2.505_076_025_340_686_341_95e-08;
-    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-    const C1: f64 = 4.166_666_666_666_660_190_37e-02;
-    const C2: f64 = -1.388_888_888_887_410_957_49e-03;
-    const C3: f64 = 2.480_158_728_947_672_941_78e-05;
-    const C4: f64 = -2.755_731_435_139_066_330_35e-07;
-    const C5: f64 = 2.087_572_321_298_174_827_90e-09;
-    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
-    let v = z * r;
-    let sp = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
-    let s = r + v * (S1 + z * sp);
-    let cr = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    let c = w + (((1.0 - w) - hz) + z * cr);
-    match (n as i64).rem_euclid(4) {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
-}
-
-/// [`q_from_aerospace`] with [`sin_cos_fast`]: the same quaternion to about 1e-16.
+/// [`q_from_aerospace`] with [`crate::trig::sin_cos`]: the same quaternion to about 1e-16.
 #[inline]
 pub fn q_from_aerospace_fast(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> UnitQuaternion<f64> {
-    let (sr, cr) = sin_cos_fast(roll_rad * 0.5);
-    let (sp, cp) = sin_cos_fast(pitch_rad * 0.5);
-    let (sy, cy) = sin_cos_fast(yaw_rad * 0.5);
+    let (sr, cr) = sin_cos(roll_rad * 0.5);
+    let (sp, cp) = sin_cos(pitch_rad * 0.5);
+    let (sy, cy) = sin_cos(yaw_rad * 0.5);
     UnitQuaternion::new_unchecked(Quaternion::new(
         cr * cp * cy + sr * sp * sy,
         sr * cp * cy - cr * sp * sy,
@@ -136,16 +93,7 @@ mod fast_tests {
     use super::*;
 
     #[test]
-    fn fast_trig_and_quaternions_agree() {
-        let mut x = -1000.0f64;
-        while x < 1000.0 {
-            let (s, c) = sin_cos_fast(x);
-            assert!(
-                (s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16,
-                "{x}"
-            );
-            x += 0.0137;
-        }
+    fn fast_quaternions_agree() {
         let d = std::f64::consts::PI / 180.0;
         for (a, b, g) in [
             (30.0, 10.0, -20.0),
