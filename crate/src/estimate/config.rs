@@ -26,7 +26,9 @@
 
 use super::design::{solve, Design, Normal, Params, Spec};
 use super::robust::{self, SegmentTracker, REJECT_AT, SCALE_SAMPLES};
-use super::stats::{block_ranges, BlockStats, Evaluator, InputView, Sample, MAX_REGRESSORS};
+use super::stats::{
+    block_ranges, subsample_runs, BlockStats, Evaluator, InputView, Sample, MAX_REGRESSORS,
+};
 use crate::model::Rung;
 use nalgebra::Vector3;
 
@@ -289,28 +291,43 @@ impl Rejections {
 }
 
 /// One weighted pass over an even subsample (every `stride`-th sample of each input) into one
-/// block of statistics per input.
+/// block of statistics per input. The subsample is accumulated in fixed runs in parallel
+/// natively and merged in order ([`subsample_runs`]).
 fn strided(
     inputs: &[InputView<'_>],
     ev: &Evaluator,
     stride: usize,
     yq: usize,
-    weight: impl Fn(&Sample) -> f64,
+    weight: impl Fn(&Sample) -> f64 + Sync,
 ) -> Vec<BlockStats> {
-    inputs
+    let runs: Vec<(usize, usize, usize)> = inputs
         .iter()
         .enumerate()
-        .map(|(i, input)| {
-            let mut b = BlockStats::new(i, 0, input.len(), ev.d, ev.dir_shift);
-            for k in (0..input.len()).step_by(stride) {
-                if let Some(s) = ev.sample(input, i, k) {
-                    b.add(&s, weight(&s), yq);
-                }
-            }
-            b.finish();
-            b
+        .flat_map(|(i, input)| {
+            subsample_runs(input.len(), stride)
+                .into_iter()
+                .map(move |(a, b)| (i, a, b))
         })
-        .collect()
+        .collect();
+    let parts = crate::parallel::map(&runs, |&(i, start, end)| {
+        let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
+        for k in (start..end).step_by(stride) {
+            if let Some(s) = ev.sample(&inputs[i], i, k) {
+                b.add(&s, weight(&s), yq);
+            }
+        }
+        b
+    });
+    let mut out: Vec<BlockStats> = (0..inputs.len())
+        .map(|i| BlockStats::new(i, 0, inputs[i].len(), ev.d, ev.dir_shift))
+        .collect();
+    for part in &parts {
+        out[part.input].merge(part);
+    }
+    for b in &mut out {
+        b.finish();
+    }
+    out
 }
 
 fn total(design: &Design, blocks: &[BlockStats]) -> Normal {
@@ -321,7 +338,8 @@ fn total(design: &Design, blocks: &[BlockStats]) -> Normal {
     n
 }
 
-/// The robust scale of the weighting model's residuals on an even subsample.
+/// The robust scale of the weighting model's residuals on an even subsample (its runs in
+/// parallel natively; the median does not depend on their order).
 fn subsample_scale(
     inputs: &[InputView<'_>],
     ev: &Evaluator,
@@ -330,15 +348,22 @@ fn subsample_scale(
 ) -> Option<f64> {
     let total: usize = inputs.iter().map(|i| i.len()).sum();
     let stride = total.div_ceil(SCALE_SAMPLES).max(1);
-    let mut norms = Vec::with_capacity(SCALE_SAMPLES + inputs.len());
-    for (i, input) in inputs.iter().enumerate() {
-        for k in (0..input.len()).step_by(stride) {
-            if let Some(s) = ev.sample(input, i, k) {
-                norms.push(residual(w, &s, slots));
-            }
-        }
-    }
-    robust::scale_from(norms)
+    let runs: Vec<(usize, usize, usize)> = inputs
+        .iter()
+        .enumerate()
+        .flat_map(|(i, input)| {
+            subsample_runs(input.len(), stride)
+                .into_iter()
+                .map(move |(a, b)| (i, a, b))
+        })
+        .collect();
+    let parts = crate::parallel::map(&runs, |&(i, start, end)| {
+        (start..end)
+            .step_by(stride)
+            .filter_map(|k| ev.sample(&inputs[i], i, k).map(|s| residual(w, &s, slots)))
+            .collect::<Vec<f64>>()
+    });
+    robust::scale_from(parts.concat())
 }
 
 /// The residual sum of squares per sample of the weighting design at one setting, on an even

@@ -61,6 +61,14 @@ impl Acc {
         }
     }
 
+    fn merge(&mut self, other: &Acc) {
+        self.v2 += other.v2;
+        self.m2 += other.m2;
+        self.h2 += other.h2;
+        self.n += other.n;
+        self.nh += other.nh;
+    }
+
     fn finish(&self) -> Scores {
         let n = self.n.max(1) as f64;
         Scores {
@@ -100,8 +108,9 @@ pub fn heading_error_rad(
 
 /// `s.atan2(c)`, with a series for the small angles that compensated data mostly have: for
 /// `|s| ≤ c / 64` the odd series of `atan(s / c)` to the `t¹¹` term is exact to rounding
-/// (the first term left out is below `t¹³ / 13 < 2.4e-25`). It is several times cheaper than
-/// `atan2`, which dominated the scoring passes.
+/// (the first term left out is below `t¹³ / 13 < 2.4e-25`); other angles use
+/// [`crate::trig::atan2`]. Both are several times cheaper than the C library's `atan2`, which
+/// dominated the scoring passes.
 #[inline]
 pub fn angle_of(s: f64, c: f64) -> f64 {
     if c > 0.0 && s.abs() * 64.0 <= c {
@@ -110,7 +119,7 @@ pub fn angle_of(s: f64, c: f64) -> f64 {
         t * (1.0
             - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 / 11.0)))))
     } else {
-        s.atan2(c)
+        crate::trig::atan2(s, c)
     }
 }
 
@@ -121,17 +130,21 @@ pub struct CandidateScores {
     pub raw: Scores,
 }
 
-/// One pass over a configuration's samples scoring every candidate in `solved`.
+/// One pass over a configuration's samples scoring every candidate in `solved`. The blocks are
+/// scored in parallel natively and their sums merged in block order, so the scores do not depend
+/// on the number of threads.
 pub fn score(inputs: &[InputView<'_>], run: &ConfigRun, solved: &[Solved]) -> CandidateScores {
     let total: usize = inputs.iter().map(|i| i.len()).sum();
     let stride = total.div_ceil(METRIC_SAMPLES).max(1);
     let c = solved.len();
-    let mut fit = vec![Acc::default(); c];
-    let mut val = vec![Acc::default(); c];
-    let mut raw = Acc::default();
     let threshold = run.scale_nt.map(|s| super::robust::REJECT_AT * s);
     let slots_w: Vec<usize> = (0..run.ev.d - 4).collect();
-    for (bi, block) in run.blocks.iter().enumerate() {
+    let indexed: Vec<usize> = (0..run.blocks.len()).collect();
+    let parts = crate::parallel::map(&indexed, |&bi| {
+        let block = &run.blocks[bi];
+        let mut fit = vec![Acc::default(); c];
+        let mut val = vec![Acc::default(); c];
+        let mut raw = Acc::default();
         let input = &inputs[block.input];
         let i = block.input;
         let first = block.start.div_ceil(stride) * stride;
@@ -156,6 +169,17 @@ pub fn score(inputs: &[InputView<'_>], run: &ConfigRun, solved: &[Solved]) -> Ca
                 }
             }
         }
+        (fit, val, raw)
+    });
+    let mut fit = vec![Acc::default(); c];
+    let mut val = vec![Acc::default(); c];
+    let mut raw = Acc::default();
+    for (f, v, r) in &parts {
+        for ci in 0..c {
+            fit[ci].merge(&f[ci]);
+            val[ci].merge(&v[ci]);
+        }
+        raw.merge(r);
     }
     CandidateScores {
         fit: solved
@@ -196,7 +220,7 @@ mod tests {
         // A few units in the last place: the series and atan2 round differently.
         assert!(worst < 1e-15, "relative difference {worst:e}");
         assert_eq!(angle_of(1.0, 0.0), 1f64.atan2(0.0));
-        assert_eq!(angle_of(-1.0, -1.0), (-1f64).atan2(-1.0));
+        assert_eq!(angle_of(-1.0, -1.0), crate::trig::atan2(-1.0, -1.0));
         assert!(angle_of(f64::NAN, 1.0).is_nan());
     }
 

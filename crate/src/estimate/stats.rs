@@ -85,7 +85,7 @@ pub struct Evaluator {
 impl Evaluator {
     /// The sample `k` of input `i`, or `None` when it is not usable (non-finite or implausible
     /// values, no reference, or an attitude at `t + τ` outside the log or inside a gap).
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, input: &InputView<'_>, i: usize, k: usize) -> Option<Sample> {
         let log = input.log;
         let h = log.mag_body_nt[k];
@@ -141,7 +141,7 @@ impl Evaluator {
 /// The attitude at `t_k + lag_s` (slerp in the log's attitude sequence) and, when asked, the
 /// body-frame angular rate of the interpolation interval (the mean of the two neighbouring
 /// intervals when `t_k + lag_s` falls on a sample).
-#[inline]
+#[inline(always)]
 fn attitude_at(
     input: &InputView<'_>,
     k: usize,
@@ -243,35 +243,79 @@ impl BlockStats {
     /// Adds one sample with weight `w` (`yq` says how many responses are needed).
     #[inline]
     pub fn add(&mut self, s: &Sample, w: f64, yq: usize) {
+        // One copy of the loops per dimension, so that each is unrolled at its fixed size and
+        // carries no bounds checks; the short loops of a dynamic `d` cost several times more.
+        match self.d {
+            4 => self.add_sized::<4>(s, w, yq),
+            5 => self.add_sized::<5>(s, w, yq),
+            6 => self.add_sized::<6>(s, w, yq),
+            7 => self.add_sized::<7>(s, w, yq),
+            8 => self.add_sized::<8>(s, w, yq),
+            9 => self.add_sized::<9>(s, w, yq),
+            10 => self.add_sized::<10>(s, w, yq),
+            11 => self.add_sized::<11>(s, w, yq),
+            _ => self.add_sized::<MAX_D>(s, w, yq),
+        }
+    }
+
+    #[inline(always)]
+    fn add_sized<const D: usize>(&mut self, s: &Sample, w: f64, yq: usize) {
         self.usable += 1;
         if w <= 0.0 {
             return;
         }
-        let d = self.d;
+        let z = &s.z;
         self.n += w;
-        for p in 0..d {
-            let wz = w * s.z[p];
-            let row = &mut self.szz[p * d..p * d + d];
-            for r in p..d {
-                row[r] += wz * s.z[r];
+        let szz = &mut self.szz[..D * D];
+        for p in 0..D {
+            let wz = w * z[p];
+            for r in p..D {
+                szz[p * D + r] += wz * z[r];
             }
         }
+        let yq = yq.min(3);
+        let syz = &mut self.syz[..9 * D];
         for q in 0..yq {
-            let y = s.y[q];
             for a in 0..3 {
-                let wy = w * y[a];
-                let row = &mut self.syz[(q * 3 + a) * d..(q * 3 + a) * d + d];
-                for p in 0..d {
-                    row[p] += wy * s.z[p];
+                let wy = w * s.y[q][a];
+                for p in 0..D {
+                    syz[(q * 3 + a) * D + p] += wy * z[p];
                 }
             }
             for r in q..yq {
-                self.syy[q][r] += w * y.dot(&s.y[r]);
+                self.syy[q][r] += w * s.y[q].dot(&s.y[r]);
             }
         }
         let dd = s.dir - self.dir_shift;
-        self.s_d += dd * w;
-        self.s_dd += dd * dd.transpose() * w;
+        let wd = dd * w;
+        self.s_d += wd;
+        for c in 0..3 {
+            for r in 0..3 {
+                self.s_dd[(r, c)] += wd[r] * dd[c];
+            }
+        }
+    }
+
+    /// Adds the sums of `other` (a later run of samples of the same input and configuration),
+    /// before either is finished.
+    pub fn merge(&mut self, other: &BlockStats) {
+        debug_assert_eq!(self.d, other.d);
+        self.end = self.end.max(other.end);
+        self.n += other.n;
+        self.usable += other.usable;
+        for (a, b) in self.szz.iter_mut().zip(&other.szz) {
+            *a += b;
+        }
+        for (a, b) in self.syz.iter_mut().zip(&other.syz) {
+            *a += b;
+        }
+        for q in 0..3 {
+            for r in 0..3 {
+                self.syy[q][r] += other.syy[q][r];
+            }
+        }
+        self.s_d += other.s_d;
+        self.s_dd += other.s_dd;
     }
 
     /// Completes the symmetric halves after accumulation.
@@ -289,6 +333,27 @@ impl BlockStats {
         }
     }
 }
+
+/// The runs of an even subsample (every `stride`-th sample of `0..len`) that the subsample passes
+/// accumulate in parallel: [`SUBSAMPLE_RUNS`] contiguous ranges of `0..len` whose starts are
+/// multiples of `stride`, so that stepping each by `stride` visits the subsample exactly once.
+/// Their number is fixed, not the number of threads, so the merged sums do not depend on the
+/// machine.
+pub fn subsample_runs(len: usize, stride: usize) -> Vec<(usize, usize)> {
+    let picks = len.div_ceil(stride.max(1));
+    let runs = SUBSAMPLE_RUNS.min(picks.max(1));
+    (0..runs)
+        .map(|r| {
+            let a = (r * picks / runs) * stride;
+            let b = ((r + 1) * picks / runs * stride).min(len);
+            (a, b)
+        })
+        .filter(|(a, b)| a < b)
+        .collect()
+}
+
+/// The number of runs a subsample pass is cut into (see [`subsample_runs`]).
+pub const SUBSAMPLE_RUNS: usize = 8;
 
 /// Splits each input into contiguous blocks, about `total_blocks` over all inputs together
 /// (at least one per input), in proportion to their lengths.
@@ -311,6 +376,31 @@ pub fn block_ranges(lengths: &[usize], total_blocks: usize) -> Vec<(usize, usize
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn subsample_runs_visit_the_subsample_once() {
+        for (len, stride) in [
+            (0, 1),
+            (1, 1),
+            (7, 3),
+            (1000, 20),
+            (1001, 20),
+            (5, 10),
+            (100, 1),
+        ] {
+            let runs = subsample_runs(len, stride);
+            let visited: Vec<usize> = runs
+                .iter()
+                .flat_map(|&(a, b)| (a..b).step_by(stride))
+                .collect();
+            assert_eq!(
+                visited,
+                (0..len).step_by(stride).collect::<Vec<_>>(),
+                "{len} {stride}"
+            );
+            assert!(runs.len() <= SUBSAMPLE_RUNS);
+        }
+    }
 
     #[test]
     fn blocks_cover_every_sample_once() {
