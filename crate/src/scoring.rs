@@ -158,7 +158,10 @@ pub fn score(
 }
 
 /// Everything about sample `k`. The raw and the compensated errors are computed once and feed
-/// the metrics, the calibration rows, the series and the histogram.
+/// the metrics, the calibration rows, the series and the histogram. Each attitude becomes one
+/// rotation matrix: it takes the reference into the body frame (`Rᵀ r`), gives the down axis in
+/// the body frame (its third row) and turns every body-frame error into NED (`R e`), and a model
+/// without lag or reference rotation reuses the raw attitude's.
 #[inline]
 fn sample(
     bound: &BoundModel<'_>,
@@ -174,8 +177,8 @@ fn sample(
     let q = log.q_ned_from_body[k];
     let r = field.at(k);
     let f = r.norm();
-    let b_raw = q.inverse_transform_vector(&r);
-    let down_raw = q.inverse_transform_vector(&Vector3::z());
+    let rot = q.to_rotation_matrix().into_inner();
+    let (b_raw, down_raw) = body_frame(&rot, &r);
     let raw = KnownSample {
         v_body: &h,
         q: &q,
@@ -186,29 +189,36 @@ fn sample(
     };
     let comp = compensated_sample(bound, k, &r, scratch);
     let model = comp.as_ref().map(|(c, q_lag, r_used)| {
-        let b = q_lag.inverse_transform_vector(r_used);
-        let down = q_lag.inverse_transform_vector(&Vector3::z());
+        let same = q_lag.coords == q.coords && *r_used == r;
+        let (rot_lag, b, down) = if same {
+            (rot, b_raw, down_raw)
+        } else {
+            let rot_lag = q_lag.to_rotation_matrix().into_inner();
+            let (b, down) = body_frame(&rot_lag, r_used);
+            (rot_lag, b, down)
+        };
         (
             KnownSample {
                 v_body: c,
                 q: q_lag,
                 r_ned: r_used,
                 e_body: c - b,
-                df: c.norm() - r_used.norm(),
+                df: c.norm() - if same { f } else { r_used.norm() },
                 heading_rad: heading_error_rad(c, &b, &down),
             },
             b,
+            rot_lag,
         )
     });
-    if let Some((m, _)) = &model {
+    if let Some((m, _, rot_lag)) = &model {
         p.before
-            .add_scored(&raw.e_body, &(q * raw.e_body), raw.df, raw.heading_rad);
+            .add_scored(&raw.e_body, &(rot * raw.e_body), raw.df, raw.heading_rad);
         p.after
-            .add_scored(&m.e_body, &(*m.q * m.e_body), m.df, m.heading_rad);
+            .add_scored(&m.e_body, &(rot_lag * m.e_body), m.df, m.heading_rad);
     }
     let deg = |v: Option<f64>| v.map(f64::to_degrees).unwrap_or(f64::NAN);
     let (c, b, heading_after) = match &model {
-        Some((m, b)) => (*m.v_body, *b, m.heading_rad),
+        Some((m, b, _)) => (*m.v_body, *b, m.heading_rad),
         None => (Vector3::repeat(f64::NAN), b_raw, None),
     };
     let (dc_f, e) = (c.norm() - f, c - b);
@@ -235,18 +245,35 @@ fn sample(
     }
     if let Some((ellipsoid, rotation)) = extras.baseline {
         // Scored with the log's own attitude against the raw reference, as `score_baseline`.
+        let against_raw = |acc: &mut MetricsAccumulator, v: &Vector3<f64>| {
+            let e = v - b_raw;
+            acc.add_scored(
+                &e,
+                &(rot * e),
+                v.norm() - f,
+                heading_error_rad(v, &b_raw, &down_raw),
+            );
+        };
         let corrected = ellipsoid.correct(&h);
-        p.ellipsoid
-            .add_sample_with(&corrected, &q, &r, &b_raw, &down_raw);
+        against_raw(&mut p.ellipsoid, &corrected);
         if let Some(rot) = rotation {
-            p.rotated
-                .add_sample_with(&(rot * corrected), &q, &r, &b_raw, &down_raw);
+            against_raw(&mut p.rotated, &(rot * corrected));
         }
     }
     if extras.rows && field.is_finite_at(k) {
         p.rows
-            .add_known(log, k, &raw, existing, model.as_ref().map(|(m, _)| m));
+            .add_known(log, k, &raw, existing, model.as_ref().map(|(m, _, _)| m));
     }
+}
+
+/// The reference `r` (NED) in the body frame of the attitude whose body → NED matrix is `rot`,
+/// and the down axis in that body frame.
+#[inline]
+fn body_frame(rot: &Matrix3<f64>, r: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    (
+        rot.tr_mul(r),
+        Vector3::new(rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]),
+    )
 }
 
 #[cfg(test)]
