@@ -116,21 +116,24 @@ impl Evaluator {
             return None;
         }
         let n_used = rotate_about_down(&n, self.yaw_rad);
-        let y0 = q.inverse_transform_vector(&n_used);
+        // One rotation matrix (body → NED) serves every vector: Rᵀ v takes v into the body
+        // frame, and the down axis in the body frame is its third row.
+        let rot = q.to_rotation_matrix().into_inner();
+        let y0 = rot.tr_mul(&n_used);
         let y1 = if self.want_lag_derivative {
             -omega_body.cross(&y0)
         } else {
             Vector3::zeros()
         };
         let y2 = if self.want_yaw_derivative {
-            q.inverse_transform_vector(&Vector3::new(-n_used.y, n_used.x, 0.0))
+            rot.tr_mul(&Vector3::new(-n_used.y, n_used.x, 0.0))
         } else {
             Vector3::zeros()
         };
         Some(Sample {
             z,
             y: [y0, y1, y2],
-            down_body: q.inverse_transform_vector(&Vector3::z()),
+            down_body: Vector3::new(rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]),
             f_nt,
             dir: y0 / f_nt,
             h_nt: h,
