@@ -406,6 +406,15 @@ fn parse_rows(
                 let mut done = false;
                 if kind == SlotKind::Number {
                     if let Some((v, end)) = parse_number(bytes, pos) {
+                        // The common case, a number that runs up to the delimiter: what the
+                        // general steps below would do, without them.
+                        if !ws && delim != b' ' && end < n && bytes[end] == delim {
+                            row[slot] = v;
+                            filled |= 1u64 << slot;
+                            pos = end + 1;
+                            col += 1;
+                            continue;
+                        }
                         let mut e = end;
                         while e < n && bytes[e] == b' ' && !ws {
                             e += 1;
@@ -476,7 +485,7 @@ fn parse_rows(
                 if pos < n && bytes[pos] == b'"' {
                     let (_, end) = field_text(bytes, pos, delim, ws);
                     pos = end;
-                } else {
+                } else if ws {
                     while pos < n {
                         let b = bytes[pos];
                         if b == b'\n' || is_sep(b) {
@@ -484,6 +493,8 @@ fn parse_rows(
                         }
                         pos += 1;
                     }
+                } else {
+                    pos = memchr::memchr2(delim, b'\n', &bytes[pos..]).map_or(n, |k| pos + k);
                 }
             }
             // At a separator, a line end or the end of the file.
