@@ -22,12 +22,14 @@
 //!    pass runs in parallel natively ([`crate::parallel`]).
 //!
 //! Cost: steps 1 and 2 are bounded by the subsample sizes, so a configuration makes one pass
-//! over a long log.
+//! over a long log. The subsamples (here, for the robust scale and for the candidates' scores)
+//! are runs of 64 consecutive samples spread evenly over each input ([`picks`]), so that they
+//! read memory in order; a log of up to that many samples is used whole.
 
 use super::design::{solve, Design, Normal, Params, Spec};
 use super::robust::{self, SegmentTracker, REJECT_AT, SCALE_SAMPLES};
 use super::stats::{
-    block_ranges, subsample_runs, BlockStats, Evaluator, InputView, Sample, MAX_REGRESSORS,
+    block_ranges, picks, subsample_runs, BlockStats, Evaluator, InputView, Sample, MAX_REGRESSORS,
 };
 use crate::model::Rung;
 use nalgebra::Vector3;
@@ -290,7 +292,7 @@ impl Rejections {
     }
 }
 
-/// One weighted pass over an even subsample (every `stride`-th sample of each input) into one
+/// One weighted pass over an even subsample ([`picks`] of stride `stride` of each input) into one
 /// block of statistics per input. The subsample is accumulated in fixed runs in parallel
 /// natively and merged in order ([`subsample_runs`]).
 fn strided(
@@ -304,14 +306,14 @@ fn strided(
         .iter()
         .enumerate()
         .flat_map(|(i, input)| {
-            subsample_runs(input.len(), stride)
+            subsample_runs(input.len())
                 .into_iter()
                 .map(move |(a, b)| (i, a, b))
         })
         .collect();
     let parts = crate::parallel::map(&runs, |&(i, start, end)| {
         let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
-        for k in (start..end).step_by(stride) {
+        for k in picks(start, end, stride) {
             if let Some(s) = ev.sample(&inputs[i], i, k) {
                 b.add(&s, weight(&s), yq);
             }
@@ -352,14 +354,13 @@ fn subsample_scale(
         .iter()
         .enumerate()
         .flat_map(|(i, input)| {
-            subsample_runs(input.len(), stride)
+            subsample_runs(input.len())
                 .into_iter()
                 .map(move |(a, b)| (i, a, b))
         })
         .collect();
     let parts = crate::parallel::map(&runs, |&(i, start, end)| {
-        (start..end)
-            .step_by(stride)
+        picks(start, end, stride)
             .filter_map(|k| ev.sample(&inputs[i], i, k).map(|s| residual(w, &s, slots)))
             .collect::<Vec<f64>>()
     });
@@ -379,7 +380,7 @@ fn subsample_rss(
         let input = &inputs[i];
         let stride = input.len().div_ceil(SCAN_SAMPLES).max(1);
         let mut b = BlockStats::new(i, 0, input.len(), ev.d, ev.dir_shift);
-        for k in (0..input.len()).step_by(stride) {
+        for k in picks(0, input.len(), stride) {
             if let Some(s) = ev.sample(input, i, k) {
                 b.add(&s, 1.0, 1);
             }

@@ -19,7 +19,7 @@
 use super::candidates::Solved;
 use super::config::{residual, ConfigRun};
 use super::design::Params;
-use super::stats::{InputView, Sample};
+use super::stats::{picks, InputView, Sample};
 use nalgebra::Vector3;
 
 /// The most samples the metric pass scores.
@@ -147,8 +147,7 @@ pub fn score(inputs: &[InputView<'_>], run: &ConfigRun, solved: &[Solved]) -> Ca
         let mut raw = Acc::default();
         let input = &inputs[block.input];
         let i = block.input;
-        let first = block.start.div_ceil(stride) * stride;
-        for k in (first..block.end).step_by(stride) {
+        for k in picks(block.start, block.end, stride) {
             let Some(s) = run.ev.sample(input, i, k) else {
                 continue;
             };

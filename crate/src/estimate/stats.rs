@@ -337,25 +337,33 @@ impl BlockStats {
     }
 }
 
-/// The runs of an even subsample (every `stride`-th sample of `0..len`) that the subsample passes
-/// accumulate in parallel: [`SUBSAMPLE_RUNS`] contiguous ranges of `0..len` whose starts are
-/// multiples of `stride`, so that stepping each by `stride` visits the subsample exactly once.
-/// Their number is fixed, not the number of threads, so the merged sums do not depend on the
-/// machine.
-pub fn subsample_runs(len: usize, stride: usize) -> Vec<(usize, usize)> {
-    let picks = len.div_ceil(stride.max(1));
-    let runs = SUBSAMPLE_RUNS.min(picks.max(1));
-    (0..runs)
-        .map(|r| {
-            let a = (r * picks / runs) * stride;
-            let b = ((r + 1) * picks / runs * stride).min(len);
-            (a, b)
-        })
+/// Consecutive samples per run of an even subsample (see [`picks`]).
+pub const PICK_RUN: usize = 64;
+
+/// The samples of `start..end` in the even subsample of stride `stride`: whole runs of
+/// [`PICK_RUN`] consecutive samples, the runs whose number (counted from sample 0) is a multiple
+/// of `stride`, so about one sample in `stride`. A pass over them reads each column in order;
+/// every `stride`-th sample alone would touch a new cache line of every column for each sample.
+/// Because the runs are numbered from sample 0, the picks of consecutive ranges join into the
+/// picks of their union, and a stride of 1 picks every sample.
+pub fn picks(start: usize, end: usize, stride: usize) -> impl Iterator<Item = usize> {
+    let stride = stride.max(1);
+    (start / PICK_RUN..end.div_ceil(PICK_RUN))
+        .filter(move |r| r % stride == 0)
+        .flat_map(move |r| (r * PICK_RUN).max(start)..((r + 1) * PICK_RUN).min(end))
+}
+
+/// `0..len` cut into [`SUBSAMPLE_RUNS`] contiguous ranges, which the subsample passes
+/// accumulate in parallel ([`picks`] of each range in turn are the picks of the whole). Their
+/// number is fixed, not the number of threads, so the merged sums do not depend on the machine.
+pub fn subsample_runs(len: usize) -> Vec<(usize, usize)> {
+    (0..SUBSAMPLE_RUNS)
+        .map(|r| (r * len / SUBSAMPLE_RUNS, (r + 1) * len / SUBSAMPLE_RUNS))
         .filter(|(a, b)| a < b)
         .collect()
 }
 
-/// The number of runs a subsample pass is cut into (see [`subsample_runs`]).
+/// The number of ranges a subsample pass is cut into (see [`subsample_runs`]).
 pub const SUBSAMPLE_RUNS: usize = 8;
 
 /// Splits each input into contiguous blocks, about `total_blocks` over all inputs together
@@ -381,28 +389,28 @@ mod tests {
     use super::*;
 
     #[test]
-    fn subsample_runs_visit_the_subsample_once() {
+    fn picks_are_whole_runs_and_join_over_ranges() {
         for (len, stride) in [
             (0, 1),
             (1, 1),
             (7, 3),
             (1000, 20),
-            (1001, 20),
+            (1001, 3),
             (5, 10),
             (100, 1),
         ] {
-            let runs = subsample_runs(len, stride);
-            let visited: Vec<usize> = runs
+            let all: Vec<usize> = picks(0, len, stride).collect();
+            let joined: Vec<usize> = subsample_runs(len)
                 .iter()
-                .flat_map(|&(a, b)| (a..b).step_by(stride))
+                .flat_map(|&(a, b)| picks(a, b, stride))
                 .collect();
-            assert_eq!(
-                visited,
-                (0..len).step_by(stride).collect::<Vec<_>>(),
-                "{len} {stride}"
-            );
-            assert!(runs.len() <= SUBSAMPLE_RUNS);
+            assert_eq!(joined, all, "{len} {stride}");
+            let expect: Vec<usize> = (0..len).filter(|k| (k / PICK_RUN) % stride == 0).collect();
+            assert_eq!(all, expect, "{len} {stride}");
         }
+        assert_eq!(picks(0, 100, 1).count(), 100);
+        // About one sample in `stride`.
+        assert_eq!(picks(0, 64_000, 10).count(), 6_400);
     }
 
     #[test]
