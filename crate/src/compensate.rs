@@ -228,7 +228,20 @@ pub fn compensated_sample(
     reference_ned_nt: &Vector3<f64>,
     scratch: &mut Vec<f64>,
 ) -> Option<(Vector3<f64>, UnitQuaternion<f64>, Vector3<f64>)> {
-    let q = bound.attitude(k)?;
+    compensated_sample_at(bound, k, bound.attitude(k), reference_ned_nt, scratch)
+}
+
+/// [`compensated_sample`] with the model's attitude for sample `k` already computed
+/// (`bound.attitude(k)`, which a pass may compute for a batch of samples at a time).
+#[inline]
+pub fn compensated_sample_at(
+    bound: &BoundModel<'_>,
+    k: usize,
+    attitude: Option<UnitQuaternion<f64>>,
+    reference_ned_nt: &Vector3<f64>,
+    scratch: &mut Vec<f64>,
+) -> Option<(Vector3<f64>, UnitQuaternion<f64>, Vector3<f64>)> {
+    let q = attitude?;
     let v = bound.body(k, scratch);
     if !v.iter().all(|c| c.is_finite()) {
         return None;

@@ -18,16 +18,16 @@
 //! The histogram's bins must be fixed before the pass: they span four times the model's error
 //! scale from the estimator's in-sample scores (see [`histogram_half_nt`]).
 
-use crate::compensate::{compensated_sample, BeforeAfter, MetricsAccumulator};
+use crate::compensate::{compensated_sample_at, BeforeAfter, MetricsAccumulator};
 use crate::ellipsoid::{BaselineScores, Ellipsoid};
-use crate::estimate::heading_error_rad;
+use crate::estimate::{heading_error_rad, ATTITUDE_BATCH};
 use crate::firmware::params::OnboardApply;
 use crate::firmware::score::{KnownSample, RowsAcc, ScoreRow};
 use crate::log::OnboardCalibration;
 use crate::model::BoundModel;
 use crate::reference::ReferenceField;
 use crate::series::{self, Decimation, HistogramAcc, Series, SERIES};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// What to score besides the before/after metrics and the series.
 pub struct Extras<'a> {
@@ -106,13 +106,27 @@ pub fn score(
     let parts = crate::parallel::map(&ranges, |&(start, end)| {
         let mut p = empty();
         let mut scratch = Vec::new();
+        // The model's attitudes (interpolated at t + τ for a lagged model) a batch at a time, in
+        // a loop of their own: the processor overlaps their long chains (see
+        // `Evaluator::attitudes`).
+        let mut batch = [None; ATTITUDE_BATCH];
         for k in start..end {
+            let o = (k - start) % ATTITUDE_BATCH;
+            if o == 0 {
+                for (j, a) in batch[..(end - k).min(ATTITUDE_BATCH)]
+                    .iter_mut()
+                    .enumerate()
+                {
+                    *a = bound.attitude(k + j);
+                }
+            }
             sample(
                 bound,
                 field,
                 extras,
                 existing.as_ref(),
                 k,
+                batch[o],
                 &mut p,
                 &mut scratch,
             );
@@ -169,6 +183,7 @@ fn sample(
     extras: &Extras<'_>,
     existing: Option<&OnboardApply<'_>>,
     k: usize,
+    attitude: Option<UnitQuaternion<f64>>,
     p: &mut Part<'_>,
     scratch: &mut Vec<f64>,
 ) {
@@ -187,7 +202,7 @@ fn sample(
         df: h.norm() - f,
         heading_rad: heading_error_rad(&h, &b_raw, &down_raw),
     };
-    let comp = compensated_sample(bound, k, &r, scratch);
+    let comp = compensated_sample_at(bound, k, attitude, &r, scratch);
     let model = comp.as_ref().map(|(c, q_lag, r_used)| {
         let same = q_lag.coords == q.coords && *r_used == r;
         let (rot_lag, b, down) = if same {

@@ -29,7 +29,8 @@
 use super::design::{solve, Design, Normal, Params, Spec};
 use super::robust::{self, SegmentTracker, REJECT_AT, SCALE_SAMPLES};
 use super::stats::{
-    block_ranges, picks, subsample_runs, BlockStats, Evaluator, InputView, Sample, MAX_REGRESSORS,
+    block_ranges, picks, subsample_runs, BlockStats, Evaluator, InputView, Sample, ATTITUDE_BATCH,
+    MAX_REGRESSORS,
 };
 use crate::model::Rung;
 use nalgebra::Vector3;
@@ -206,8 +207,14 @@ pub fn run(
         let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
         let mut rejections = Rejections::default();
         let input = &inputs[i];
+        let mut batch = [None; ATTITUDE_BATCH];
         for k in start..end {
-            let Some(s) = ev.sample(input, i, k) else {
+            let o = (k - start) % ATTITUDE_BATCH;
+            if o == 0 {
+                let m = (end - k).min(ATTITUDE_BATCH);
+                ev.attitudes(input, i, k, &mut batch[..m]);
+            }
+            let Some(s) = ev.sample_at(input, k, || batch[o]) else {
                 continue;
             };
             let w = match threshold {

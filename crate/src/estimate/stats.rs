@@ -87,6 +87,34 @@ impl Evaluator {
     /// values, no reference, or an attitude at `t + τ` outside the log or inside a gap).
     #[inline(always)]
     pub fn sample(&self, input: &InputView<'_>, i: usize, k: usize) -> Option<Sample> {
+        self.sample_at(input, k, || self.attitude(input, i, k))
+    }
+
+    /// The attitude at `t_k + τ_i` and the body rate of its interval (see [`attitude_at`]).
+    #[inline(always)]
+    pub fn attitude(&self, input: &InputView<'_>, i: usize, k: usize) -> Attitude {
+        attitude_at(input, k, self.lag_s[i], self.want_lag_derivative)
+    }
+
+    /// The attitudes of samples `start..start + out.len()` of input `i`, in a loop of their own:
+    /// the interpolation of each is one long chain of dependent steps (a square root, `atan2`,
+    /// `sin_cos`, divisions), and apart from the rest of a sample's work the processor overlaps
+    /// the chains of consecutive samples. Passes over every sample call this per batch.
+    pub fn attitudes(&self, input: &InputView<'_>, i: usize, start: usize, out: &mut [Attitude]) {
+        for (o, a) in out.iter_mut().enumerate() {
+            *a = self.attitude(input, i, start + o);
+        }
+    }
+
+    /// [`Evaluator::sample`] with the attitude computed by `attitude` (only when the rest of
+    /// the sample is usable, or already, by [`Evaluator::attitudes`]).
+    #[inline(always)]
+    pub fn sample_at(
+        &self,
+        input: &InputView<'_>,
+        k: usize,
+        attitude: impl FnOnce() -> Attitude,
+    ) -> Option<Sample> {
         let log = input.log;
         let h = log.mag_body_nt[k];
         if !h.iter().all(|v| v.is_finite() && v.abs() < IMPLAUSIBLE_NT) {
@@ -111,7 +139,7 @@ impl Evaluator {
         z[1] = dh.y;
         z[2] = dh.z;
         z[3] = 1.0;
-        let (q, omega_body) = attitude_at(input, k, self.lag_s[i], self.want_lag_derivative)?;
+        let (q, omega_body) = attitude()?;
         if !q.coords.iter().all(|v| v.is_finite()) {
             return None;
         }
@@ -141,16 +169,18 @@ impl Evaluator {
     }
 }
 
+/// An attitude at `t + τ` and the body rate of its interval, or `None` outside the log or in a
+/// gap.
+pub type Attitude = Option<(UnitQuaternion<f64>, Vector3<f64>)>;
+
+/// Samples per batch of [`Evaluator::attitudes`].
+pub const ATTITUDE_BATCH: usize = 64;
+
 /// The attitude at `t_k + lag_s` (slerp in the log's attitude sequence) and, when asked, the
 /// body-frame angular rate of the interpolation interval (the mean of the two neighbouring
 /// intervals when `t_k + lag_s` falls on a sample).
 #[inline(always)]
-fn attitude_at(
-    input: &InputView<'_>,
-    k: usize,
-    lag_s: f64,
-    want_rate: bool,
-) -> Option<(UnitQuaternion<f64>, Vector3<f64>)> {
+fn attitude_at(input: &InputView<'_>, k: usize, lag_s: f64, want_rate: bool) -> Attitude {
     let t = &input.log.time_s;
     let q = &input.log.q_ned_from_body;
     let n = t.len().min(q.len());
