@@ -9,8 +9,9 @@
 # ${TMPDIR:-/tmp}/magcomp-side-by-side/. Both programs get the same constant reference field.
 # Prints the best and median wall time of three runs of each, magcomp's stages (`--timings`), the
 # peak resident memory of each against the file size, the ratio against the target
-# (magcomp ≤ 1/3 of Python) and the machine's load. Without Python and pandas it says so and
-# times magcomp alone. Numbers, never pass/fail.
+# (magcomp ≤ 1/3 of Python) and the machine's load. A second magcomp row fits what the Python
+# script fits (the full form, no lag, no robust weights), for a like-for-like comparison.
+# Without Python and pandas it says so and times magcomp alone. Numbers, never pass/fail.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROWS="${1:-1000000}"
@@ -52,6 +53,11 @@ summarise() { # label, then lines "seconds kB" on stdin
 : > "$DIR/stderr.txt"
 for _ in 1 2 3; do measure "$BIN" fit "$FILE" --reference-ned "$REF" --timings; done > "$DIR/magcomp.txt"
 grep 'timings' "$DIR/stderr.txt" | tail -1 | sed 's/^magcomp: /  magcomp stages (last run): /' >&2 || true
+# The same least squares as the Python script (the full form, no lag, no robust weights), with
+# the same scoring pass and report as any fit: a like-for-like row beside the target's.
+for _ in 1 2 3; do
+  measure "$BIN" fit "$FILE" --reference-ned "$REF" --model full --time-lag 0 --no-robust
+done > "$DIR/magcomp-plain.txt"
 
 PY=""
 if command -v python3 >/dev/null 2>&1 && python3 -c 'import pandas, numpy' 2>/dev/null; then
@@ -62,11 +68,14 @@ fi
 echo
 echo "side by side on $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg); $ROWS rows, $((SIZE / 1000000)) MB CSV ($FILE):"
 summarise "magcomp fit (full estimator)" < "$DIR/magcomp.txt"
+summarise "magcomp fit, the same lstsq" < "$DIR/magcomp-plain.txt"
 if [ -n "$PY" ]; then
   summarise "pandas + numpy lstsq" < "$DIR/python.txt"
   M=$(sort -n "$DIR/magcomp.txt" | head -1 | cut -d' ' -f1)
+  Q=$(sort -n "$DIR/magcomp-plain.txt" | head -1 | cut -d' ' -f1)
   P=$(sort -n "$DIR/python.txt" | head -1 | cut -d' ' -f1)
   awk -v m="$M" -v p="$P" 'BEGIN { r = m / p; printf "magcomp / python (best of 3): %.2f   (target ≤ 0.33: %s)\n", r, (r <= 1 / 3 ? "met" : "NOT met") }'
+  awk -v m="$Q" -v p="$P" 'BEGIN { printf "the same lstsq (--model full --time-lag 0 --no-robust) / python: %.2f   (for comparison; the target is the full estimator'"'"'s)\n", m / p }'
   echo "python versions: $(python3 -c 'import pandas, numpy, sys; print("python", sys.version.split()[0], "pandas", pandas.__version__, "numpy", numpy.__version__)')"
 else
   echo "Python with pandas and numpy is not installed here (pip install pandas numpy), so only magcomp was timed."
