@@ -309,15 +309,7 @@ fn strided(
     yq: usize,
     weight: impl Fn(&Sample) -> f64 + Sync,
 ) -> Vec<BlockStats> {
-    let runs: Vec<(usize, usize, usize)> = inputs
-        .iter()
-        .enumerate()
-        .flat_map(|(i, input)| {
-            subsample_runs(input.len())
-                .into_iter()
-                .map(move |(a, b)| (i, a, b))
-        })
-        .collect();
+    let runs = subsample_runs(inputs);
     let parts = crate::parallel::map(&runs, |&(i, start, end)| {
         let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
         for k in picks(start, end, stride) {
@@ -357,15 +349,7 @@ fn subsample_scale(
 ) -> Option<f64> {
     let total: usize = inputs.iter().map(|i| i.len()).sum();
     let stride = total.div_ceil(SCALE_SAMPLES).max(1);
-    let runs: Vec<(usize, usize, usize)> = inputs
-        .iter()
-        .enumerate()
-        .flat_map(|(i, input)| {
-            subsample_runs(input.len())
-                .into_iter()
-                .map(move |(a, b)| (i, a, b))
-        })
-        .collect();
+    let runs = subsample_runs(inputs);
     let parts = crate::parallel::map(&runs, |&(i, start, end)| {
         picks(start, end, stride)
             .filter_map(|k| ev.sample(&inputs[i], i, k).map(|s| residual(w, &s, slots)))

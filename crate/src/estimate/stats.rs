@@ -383,10 +383,24 @@ pub fn picks(start: usize, end: usize, stride: usize) -> impl Iterator<Item = us
         .flat_map(move |r| (r * PICK_RUN).max(start)..((r + 1) * PICK_RUN).min(end))
 }
 
-/// `0..len` cut into [`SUBSAMPLE_RUNS`] contiguous ranges, which the subsample passes
-/// accumulate in parallel ([`picks`] of each range in turn are the picks of the whole). Their
-/// number is fixed, not the number of threads, so the merged sums do not depend on the machine.
-pub fn subsample_runs(len: usize) -> Vec<(usize, usize)> {
+/// Each input's samples cut into [`SUBSAMPLE_RUNS`] contiguous ranges `(input, start, end)`,
+/// which the subsample passes accumulate in parallel ([`picks`] of each range in turn are the
+/// picks of the whole). Their number is fixed, not the number of threads, so the merged sums do
+/// not depend on the machine.
+pub fn subsample_runs(inputs: &[InputView<'_>]) -> Vec<(usize, usize, usize)> {
+    inputs
+        .iter()
+        .enumerate()
+        .flat_map(|(i, input)| {
+            ranges_of(input.len())
+                .into_iter()
+                .map(move |(a, b)| (i, a, b))
+        })
+        .collect()
+}
+
+/// `0..len` in [`SUBSAMPLE_RUNS`] contiguous ranges.
+fn ranges_of(len: usize) -> Vec<(usize, usize)> {
     (0..SUBSAMPLE_RUNS)
         .map(|r| (r * len / SUBSAMPLE_RUNS, (r + 1) * len / SUBSAMPLE_RUNS))
         .filter(|(a, b)| a < b)
@@ -430,7 +444,7 @@ mod tests {
             (100, 1),
         ] {
             let all: Vec<usize> = picks(0, len, stride).collect();
-            let joined: Vec<usize> = subsample_runs(len)
+            let joined: Vec<usize> = ranges_of(len)
                 .iter()
                 .flat_map(|&(a, b)| picks(a, b, stride))
                 .collect();
