@@ -350,6 +350,42 @@ pub fn interval_at(time_s: &[f64], n: usize, k: usize, target: f64) -> usize {
     j
 }
 
+/// Samples per batch of [`batched`].
+pub const ATTITUDE_BATCH: usize = 64;
+
+/// Calls `each(k, attitude(k))` for every `k` in `start..end`, in order, with the attitudes
+/// computed [`ATTITUDE_BATCH`] at a time in a loop of their own. An interpolated attitude is one
+/// long chain of dependent steps (a square root, `atan2`, `sin_cos`, divisions); apart from the
+/// rest of a sample's work, the processor overlaps the chains of consecutive samples. The passes
+/// over every sample (the estimator's and the scoring pass) go through this.
+#[inline(always)]
+pub fn batched<A: Copy + Default>(
+    start: usize,
+    end: usize,
+    attitude: impl Fn(usize) -> A,
+    mut each: impl FnMut(usize, A),
+) {
+    let mut batch = [A::default(); ATTITUDE_BATCH];
+    let mut k0 = start;
+    while k0 < end {
+        let m = (end - k0).min(ATTITUDE_BATCH);
+        fill(&mut batch[..m], k0, &attitude);
+        for (j, &a) in batch[..m].iter().enumerate() {
+            each(k0 + j, a);
+        }
+        k0 += m;
+    }
+}
+
+/// `out[j] = attitude(k0 + j)`: a function of its own, so that the interpolations form one
+/// short loop rather than sharing registers with the work on each sample.
+#[inline(never)]
+fn fill<A>(out: &mut [A], k0: usize, attitude: &impl Fn(usize) -> A) {
+    for (j, a) in out.iter_mut().enumerate() {
+        *a = attitude(k0 + j);
+    }
+}
+
 /// Shortest-path spherical interpolation that never fails (nearly equal or opposite inputs):
 /// `a · exp(u · log(a⁻¹ b))`.
 #[inline]
@@ -365,8 +401,8 @@ const SERIES_HALF_ANGLE: f64 = 1.0 / 32.0;
 /// The rotation vector (axis times angle, radians) of a unit quaternion, on the shortest path
 /// (`q` and `−q` give the same vector). For half-angles up to 1/32 rad it sums the series of
 /// `atan(t) / t` to the `t¹⁰` term, exact to rounding (the next term is below `t¹² / 13 < 1e-19`);
-/// larger ones use [`crate::trig::atan2`]. Interpolating attitudes spent most of its time in `atan2`, `sin` and
-/// `cos` before.
+/// larger ones use [`crate::trig::atan2`]. Interpolating attitudes spent most of its time in
+/// `atan2`, `sin` and `cos` before.
 #[inline]
 pub fn rotation_log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
     let (w, v) = if q.w < 0.0 {

@@ -20,11 +20,11 @@
 
 use crate::compensate::{compensated_sample_at, BeforeAfter, MetricsAccumulator};
 use crate::ellipsoid::{BaselineScores, Ellipsoid};
-use crate::estimate::{heading_error_rad, ATTITUDE_BATCH};
+use crate::estimate::heading_error_rad;
 use crate::firmware::params::OnboardApply;
 use crate::firmware::score::{KnownSample, RowsAcc, ScoreRow};
 use crate::log::OnboardCalibration;
-use crate::model::BoundModel;
+use crate::model::{batched, BoundModel};
 use crate::reference::ReferenceField;
 use crate::series::{self, Decimation, HistogramAcc, Series, SERIES};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -106,31 +106,24 @@ pub fn score(
     let parts = crate::parallel::map(&ranges, |&(start, end)| {
         let mut p = empty();
         let mut scratch = Vec::new();
-        // The model's attitudes (interpolated at t + τ for a lagged model) a batch at a time, in
-        // a loop of their own: the processor overlaps their long chains (see
-        // `Evaluator::attitudes`).
-        let mut batch = [None; ATTITUDE_BATCH];
-        for k in start..end {
-            let o = (k - start) % ATTITUDE_BATCH;
-            if o == 0 {
-                for (j, a) in batch[..(end - k).min(ATTITUDE_BATCH)]
-                    .iter_mut()
-                    .enumerate()
-                {
-                    *a = bound.attitude(k + j);
-                }
-            }
-            sample(
-                bound,
-                field,
-                extras,
-                existing.as_ref(),
-                k,
-                batch[o],
-                &mut p,
-                &mut scratch,
-            );
-        }
+        // The model's attitudes (interpolated at t + τ for a lagged model) a batch at a time.
+        batched(
+            start,
+            end,
+            |k| bound.attitude(k),
+            |k, attitude| {
+                sample(
+                    bound,
+                    field,
+                    extras,
+                    existing.as_ref(),
+                    k,
+                    attitude,
+                    &mut p,
+                    &mut scratch,
+                );
+            },
+        );
         p
     });
     let mut parts = parts.into_iter();

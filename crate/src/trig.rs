@@ -6,7 +6,7 @@
 //! quaternion, then `sin_cos` of part of its angle) and every heading error (`atan2`). The C
 //! library's versions are correctly rounded or nearly so over the whole range of `f64` and pay
 //! for it; these use fdlibm's kernels on the ranges a log can produce and hand everything else
-//! (huge, infinite or NaN arguments, zeros, extreme ratios) to the standard library.
+//! (huge, infinite or NaN arguments, zeros) to the standard library.
 //!
 //! - [`sin_cos`]: a Cody–Waite reduction by `π/2` to `[−π/4, π/4]`, then fdlibm's
 //!   `__kernel_sin` / `__kernel_cos`; the standard library beyond `|x| = 1e6`.

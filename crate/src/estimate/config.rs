@@ -29,10 +29,9 @@
 use super::design::{solve, Design, Normal, Params, Spec};
 use super::robust::{self, SegmentTracker, REJECT_AT, SCALE_SAMPLES};
 use super::stats::{
-    block_ranges, picks, subsample_runs, BlockStats, Evaluator, InputView, Sample, ATTITUDE_BATCH,
-    MAX_REGRESSORS,
+    block_ranges, picks, subsample_runs, BlockStats, Evaluator, InputView, Sample, MAX_REGRESSORS,
 };
-use crate::model::Rung;
+use crate::model::{batched, Rung};
 use nalgebra::Vector3;
 
 /// The most iterations of step 2.
@@ -207,15 +206,10 @@ pub fn run(
         let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
         let mut rejections = Rejections::default();
         let input = &inputs[i];
-        let mut batch = [None; ATTITUDE_BATCH];
-        for k in start..end {
-            let o = (k - start) % ATTITUDE_BATCH;
-            if o == 0 {
-                let m = (end - k).min(ATTITUDE_BATCH);
-                ev.attitudes(input, i, k, &mut batch[..m]);
-            }
-            let Some(s) = ev.sample_at(input, k, || batch[o]) else {
-                continue;
+        let attitude = |k| ev.attitude(input, i, k);
+        batched(start, end, attitude, |k, a| {
+            let Some(s) = ev.sample_at(input, k, || a) else {
+                return;
             };
             let w = match threshold {
                 Some(thr) => {
@@ -231,7 +225,7 @@ pub fn run(
                 None => 1.0,
             };
             b.add(&s, w, yq);
-        }
+        });
         b.finish();
         (b, rejections)
     });

@@ -40,7 +40,6 @@ mod stats;
 pub use candidates::ParamErrors;
 pub use metrics::{angle_of, heading_error_rad, Scores, METRIC_SAMPLES};
 pub use robust::{Segment, BIWEIGHT_C, REJECT_AT};
-pub use stats::ATTITUDE_BATCH;
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, excitation_from_moments, Excitation, FitOptions, Reference};

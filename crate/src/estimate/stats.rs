@@ -96,18 +96,8 @@ impl Evaluator {
         attitude_at(input, k, self.lag_s[i], self.want_lag_derivative)
     }
 
-    /// The attitudes of samples `start..start + out.len()` of input `i`, in a loop of their own:
-    /// the interpolation of each is one long chain of dependent steps (a square root, `atan2`,
-    /// `sin_cos`, divisions), and apart from the rest of a sample's work the processor overlaps
-    /// the chains of consecutive samples. Passes over every sample call this per batch.
-    pub fn attitudes(&self, input: &InputView<'_>, i: usize, start: usize, out: &mut [Attitude]) {
-        for (o, a) in out.iter_mut().enumerate() {
-            *a = self.attitude(input, i, start + o);
-        }
-    }
-
     /// [`Evaluator::sample`] with the attitude computed by `attitude` (only when the rest of
-    /// the sample is usable, or already, by [`Evaluator::attitudes`]).
+    /// the sample is usable, or already, in a batch: [`crate::model::batched`]).
     #[inline(always)]
     pub fn sample_at(
         &self,
@@ -172,9 +162,6 @@ impl Evaluator {
 /// An attitude at `t + τ` and the body rate of its interval, or `None` outside the log or in a
 /// gap.
 pub type Attitude = Option<(UnitQuaternion<f64>, Vector3<f64>)>;
-
-/// Samples per batch of [`Evaluator::attitudes`].
-pub const ATTITUDE_BATCH: usize = 64;
 
 /// The attitude at `t_k + lag_s` (slerp in the log's attitude sequence) and, when asked, the
 /// body-frame angular rate of the interpolation interval (the mean of the two neighbouring
