@@ -86,7 +86,7 @@ function breakdown(measured) {
   const points = [
     ['page: change event → request sent to the worker', 0],
     ['worker: request received', at('received')],
-    ['worker: wasm buffer for the file allocated (the first reads under way)', at('allocated')],
+    ['worker: room for the file reserved in wasm (the first reads under way)', at('allocated')],
     ['worker: file read (Blob → bytes in wasm; delimited text parsed as each read lands)', at('file read')],
     ['worker: bytes in wasm (the parse of the rest starts)', at('reading', true)],
     ['wasm: rest parsed, aligned, reference resolved', at('fitting')],

@@ -52,20 +52,26 @@ const FIT_STAGES = {
 };
 
 /**
- * A file is read from its Blob in chunks of `CHUNK_BYTES`, with `READS_IN_FLIGHT` reads under
- * way at a time, each chunk copied into wasm memory in order: at most their product lives in the
- * JavaScript heap. Measured on the 588 MB log under load (scripts/perf.mjs): 32 MB × 4 at
- * 1.2–1.3 s, one read of the whole file 1.5–3.0 s, one 32 MB chunk after another 1.7–2.9 s.
+ * A file is read from its Blob in chunks, with `READS_IN_FLIGHT` reads under way at a time, each
+ * chunk copied into wasm memory in order: at most `READS_IN_FLIGHT × CHUNK_BYTES` lives in the
+ * JavaScript heap. The first chunks are small (`FIRST_CHUNK_BYTES`, then doubling), so that the
+ * parse starts a few milliseconds after the file is chosen instead of after a whole 32 MB read;
+ * later ones are large, so that few reads are needed. Measured on the 588 MB log under load
+ * (scripts/perf.mjs): 32 MB × 4 at 1.2–1.3 s, one read of the whole file 1.5–3.0 s, one 32 MB
+ * chunk after another 1.7–2.9 s. On the 139 MB log, a first chunk of 32 MB landed 185 ms after
+ * the file was chosen, one of 2 MB after ? ms.
  */
 const CHUNK_BYTES = 32 * 1024 * 1024;
+const FIRST_CHUNK_BYTES = 2 * 1024 * 1024;
 const READS_IN_FLIGHT = 4;
 
 /**
  * Reads a log's Blob straight into a `FileBytes` buffer in wasm memory, so that the file never
- * lives whole in the JavaScript heap. The first reads start before the buffer is allocated: the
- * allocation touches fresh memory (about 0.5 ms per MB here), which then overlaps them. Each
- * read that lands in order is handed to `onChunk(file, bytesSoFar)` (the fit parses it there
- * while the next reads are under way). The caller frees the buffer when it is done with it.
+ * lives whole in the JavaScript heap. The buffer only reserves its room: each chunk's pages are
+ * touched when it lands (`grow_to`), so the first one is written without waiting for the whole
+ * file's page faults. Each read that lands in order is handed to `onChunk(file, bytesSoFar)` (the
+ * fit parses it there while the next reads are under way). The caller frees the buffer when it is
+ * done with it.
  */
 async function readIntoWasm(id, log, onChunk = null) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
@@ -74,9 +80,11 @@ async function readIntoWasm(id, log, onChunk = null) {
   mark(id, 'read file');
   const reads = [];
   let next = 0;
+  let chunkBytes = FIRST_CHUNK_BYTES;
   const launch = () => {
     const offset = next;
-    next = Math.min(size, next + CHUNK_BYTES);
+    next = Math.min(size, next + chunkBytes);
+    chunkBytes = Math.min(CHUNK_BYTES, chunkBytes * 2);
     const buffer = log.blob.slice(offset, next).arrayBuffer();
     // Awaited below; a read left behind by an error must not be reported as unhandled.
     buffer.catch(() => {});
@@ -91,6 +99,7 @@ async function readIntoWasm(id, log, onChunk = null) {
       const { offset, buffer } = reads.shift();
       const chunk = new Uint8Array(await buffer);
       if (next < size) launch();
+      file.grow_to(offset + chunk.length);
       // A fresh view for each chunk: memory.buffer is replaced whenever the memory grows.
       new Uint8Array(instance.memory.buffer, ptr + offset, chunk.length).set(chunk);
       if (onChunk) onChunk(file, offset + chunk.length);

@@ -71,34 +71,57 @@ pub fn version() -> String {
 
 /// A file's bytes inside the wasm instance's memory, with the file's name.
 ///
-/// `new FileBytes(len, name)` allocates `len` bytes; JavaScript then writes the file into
-/// `new Uint8Array(memory.buffer, file.ptr(), file.len)` (taking a fresh view after anything that
-/// may grow the memory, which replaces `memory.buffer`), and `file.free()` returns the bytes to the
-/// instance's allocator once the file is no longer needed.
+/// `new FileBytes(size, name)` reserves room for a file of `size` bytes and holds none yet.
+/// JavaScript writes the file in order, chunk by chunk: `file.grow_to(end)` first makes the bytes
+/// up to `end` part of the file, then the chunk goes into
+/// `new Uint8Array(memory.buffer, file.ptr() + offset, length)` (a fresh view each time: anything
+/// that grows the memory replaces `memory.buffer`). `ptr()` does not move, because the file never
+/// grows past the room reserved. `file.free()` returns the bytes to the instance's allocator once
+/// the file is no longer needed.
 #[wasm_bindgen]
 pub struct FileBytes {
     name: String,
+    /// The bytes written so far: every one up to the last `grow_to`.
     bytes: Vec<u8>,
+    /// The size the file has once written whole (the room reserved).
+    size: usize,
 }
 
 #[wasm_bindgen]
 impl FileBytes {
-    /// Allocates `len` zeroed bytes, or says that the file does not fit in wasm memory.
+    /// Reserves room for a file of `size` bytes, or says that it does not fit in wasm memory.
     ///
     /// The reservation is fallible, so a file too large is an error the page shows rather than a
-    /// trap. Zeroing costs little beside the page faults of fresh memory, which the copy into it
-    /// would take anyway (measured under Node: 85 ms for 146 MB of fresh memory, 9 ms reused).
+    /// trap. It touches no page: fresh memory costs a page fault per page when first written
+    /// (about 0.45 ms per MB here), and [`FileBytes::grow_to`] takes those chunk by chunk as the
+    /// reads land, so the first chunk is written and parsed without waiting for the whole file's
+    /// (measured in Chromium on 139 MB: the first chunk could be written 75 ms after the request
+    /// when the whole buffer was zeroed up front, 4 ms now).
     #[wasm_bindgen(constructor)]
-    pub fn new(len: usize, name: String) -> Result<FileBytes, JsValue> {
+    pub fn new(size: usize, name: String) -> Result<FileBytes, JsValue> {
         let mut bytes = Vec::new();
-        bytes.try_reserve_exact(len).map_err(|_| {
+        bytes.try_reserve_exact(size).map_err(|_| {
             js_error(&Error::invalid(format!(
                 "{name} ({:.0} MB) does not fit in the browser's WebAssembly memory (4 GB in all, for the file and what is read from it): use the magcomp command line, or cut the file",
-                len as f64 / 1e6
+                size as f64 / 1e6
             )))
         })?;
-        bytes.resize(len, 0);
-        Ok(FileBytes { name, bytes })
+        Ok(FileBytes { name, bytes, size })
+    }
+
+    /// Makes the first `len` bytes part of the file (those new to it are zeroed, for JavaScript to
+    /// overwrite), within the size given when it was created. A file never shrinks.
+    pub fn grow_to(&mut self, len: usize) -> Result<(), JsValue> {
+        if len > self.size {
+            return Err(js_error(&Error::invalid(format!(
+                "{} grew to {len} bytes, more than the {} it had when opened: it changed while it was read; open it again",
+                self.name, self.size
+            ))));
+        }
+        if len > self.bytes.len() {
+            self.bytes.resize(len, 0);
+        }
+        Ok(())
     }
 
     /// Where the bytes start in wasm memory.
@@ -189,7 +212,7 @@ impl LogStream {
         let stream = crate::log::delimited::stream::Stream::with_total_bytes(
             &file.name,
             &request.read,
-            file.bytes.len(),
+            file.size,
         );
         Ok(LogStream {
             request,
@@ -370,9 +393,11 @@ pub fn apply_file(
     let request: FitRequest = from_js(request, "apply")?;
     let mut outcome = pipeline::apply_bytes(&file.bytes, &file.name, model_json, &request)
         .map_err(|e| js_error(&e))?;
+    let bytes = std::mem::take(&mut outcome.csv).into_bytes();
     let csv = FileBytes {
         name: outcome.file_name.clone(),
-        bytes: std::mem::take(&mut outcome.csv).into_bytes(),
+        size: bytes.len(),
+        bytes,
     };
     let result = to_js(&outcome)?;
     // Setting a property on a fresh object cannot fail.

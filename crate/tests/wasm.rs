@@ -431,11 +431,34 @@ fn export_refusals_arrive_with_their_kind() {
 /// A `FileBytes` holding `bytes`, written the way the worker writes a file: through its pointer
 /// into wasm memory.
 fn file_bytes(bytes: &[u8], name: &str) -> wasm::FileBytes {
-    let file = wasm::FileBytes::new(bytes.len(), name.to_string()).unwrap();
+    let mut file = wasm::FileBytes::new(bytes.len(), name.to_string()).unwrap();
+    file.grow_to(bytes.len()).unwrap();
     // SAFETY: `ptr()` points at `len()` bytes owned by `file`, which nothing else reads or
     // writes while this copy runs (the page's worker writes them the same way from JavaScript).
     unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), file.ptr() as *mut u8, bytes.len()) };
     file
+}
+
+#[wasm_bindgen_test]
+fn a_file_grows_in_place_up_to_the_size_it_was_opened_with() {
+    let mut file = wasm::FileBytes::new(100, "grow.csv".to_string()).unwrap();
+    assert_eq!(file.len(), 0);
+    let ptr = file.ptr();
+    file.grow_to(40).unwrap();
+    file.grow_to(10).unwrap();
+    assert_eq!(file.len(), 40, "a file never shrinks");
+    file.grow_to(100).unwrap();
+    assert_eq!(
+        (file.len(), file.ptr()),
+        (100, ptr),
+        "the bytes do not move"
+    );
+    let (message, kind) = error_of(file.grow_to(101).map(|()| JsValue::UNDEFINED));
+    assert_eq!(kind, "invalid_input");
+    assert!(
+        message.contains("grow.csv") && message.contains("open it again"),
+        "{message}"
+    );
 }
 
 #[wasm_bindgen_test]
