@@ -3,7 +3,8 @@
 //! to even), bit for bit, on random strings of many digit counts and exponents and on
 //! adversarial ones: exact halfway points between neighbouring doubles and their nearest
 //! neighbours above and below, mantissas of 20 and more digits, subnormals, huge exponents, `-0`
-//! and leading zeros. Fixed seeds. Each string is parsed where the fast eight-digit path can
+//! and leading zeros, and decimals of 16–19 digits just below and above halfway points (the
+//! hardest for Eisel–Lemire on the parsed mantissa). Fixed seeds. Each string is parsed where the fast eight-digit path can
 //! read it (followed by more cells) and at the end of the text (the scalar path), and once more
 //! through the whole reader as a magnetometer column.
 
@@ -228,6 +229,32 @@ fn halfway_points_round_like_std() {
     for case in &cases {
         check(case);
     }
+}
+
+#[test]
+fn short_near_halfway_decimals_round_like_std() {
+    // The hardest inputs for Eisel–Lemire on a mantissa of at most 19 digits: the halfway point
+    // between two doubles cut to 16–19 significant digits (just below it) and the next decimal of
+    // that length (just above), for doubles from about 10^−45 to 10^69, where its table applies.
+    let mut rng = XorShift(0x5EED_0004);
+    let mut checked = 0;
+    for _ in 0..20_000 {
+        let field = 925 + rng.below(330) as u64;
+        let m = (rng.next() & ((1 << 52) - 1)) | (1 << 52);
+        let (digits, power) = exact_decimal(2 * m + 1, field as i32 - 1075 - 1);
+        for keep in 16..=19 {
+            if digits.len() <= keep {
+                continue;
+            }
+            let cut = (digits.len() - keep) as i32;
+            let below: u64 = digits[..keep].parse().unwrap();
+            for mantissa in [below, below + 1] {
+                check(&scientific(&mantissa.to_string(), power + cut));
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 100_000, "{checked} cases");
 }
 
 #[test]

@@ -53,6 +53,7 @@ mod assemble;
 pub mod bench;
 mod clock;
 pub mod dialect;
+mod eisel_lemire;
 mod gather;
 pub mod number;
 mod plan;

@@ -6,13 +6,16 @@
 //! start) go through a SWAR path that converts eight digits per step inside a fixed 32-byte
 //! window; everything else through a scalar loop. Both are exact: the Clinger fast path
 //! (mantissa ≤ 2⁵³, |exponent| ≤ 22, so one correctly rounded IEEE multiplication or division
-//! gives the correctly rounded result) is taken only when it applies, and every other number
-//! (more digits, as in the 17-digit output of shortest round-trip printers, or exponents beyond
-//! it) goes to `fast-float2` (Eisel–Lemire with an exact fallback, correctly rounded). The tests
-//! below and `tests/number_rounding.rs` check every path bit for bit against the standard
-//! library's `str::parse::<f64>`.
+//! gives the correctly rounded result) is taken only when it applies. Other numbers of at most 19
+//! digits (as the 17-digit output of shortest round-trip printers) go to Eisel–Lemire on the
+//! mantissa already read ([`super::eisel_lemire`]); the rest (more digits, powers of ten beyond
+//! its table, and its rare undecided products) to `fast-float2`, which parses the text exactly.
+//! The tests below and `tests/number_rounding.rs` check every path bit for bit against the
+//! standard library's `str::parse::<f64>`.
 //!
 //! Reference: W. D. Clinger, *How to read floating point numbers accurately*, PLDI 1990.
+
+use super::eisel_lemire;
 
 /// Parse a cell as a number the slow way: trimmed, unquoted, decimal comma allowed.
 pub fn parse_cell(text: &str, decimal_comma: bool) -> Option<f64> {
@@ -113,7 +116,7 @@ const POW10_U64: [u64; 16] = [
 
 /// The fast path for short decimals (at most 16 integer and 15 fraction digits, 19 in all, no
 /// exponent) at the start of the window: the value and its length, or `None` to hand the number
-/// to the scalar parser. Mantissas above 2⁵³ go to `fast-float2` from here.
+/// to the scalar parser. Mantissas above 2⁵³ go to Eisel–Lemire from here.
 #[inline(always)]
 fn parse_number_swar(w: &[u8; SWAR_WINDOW]) -> Option<(f64, usize)> {
     let neg = w[0] == b'-';
@@ -164,8 +167,12 @@ fn parse_number_swar(w: &[u8; SWAR_WINDOW]) -> Option<(f64, usize)> {
     }
     if mant > (1u64 << 53) {
         // Up to 19 digits (17 is what a shortest round-trip printer writes): beyond Clinger's
-        // fast path, so the exact general parser reads the same text.
-        return exact(&w[..i]).map(|v| (v, i));
+        // fast path, so Eisel–Lemire on the mantissa read, or else the exact general parser on
+        // the same text.
+        return match eisel_lemire::to_f64(mant, -(fraction as i32)) {
+            Some(v) => Some((if neg { -v } else { v }, i)),
+            None => exact(&w[..i]).map(|v| (v, i)),
+        };
     }
     let v = mant as f64 / POW10[fraction];
     Some((if neg { -v } else { v }, i))
@@ -244,12 +251,18 @@ fn parse_number_scalar(bytes: &[u8], mut i: usize) -> Option<(f64, usize)> {
         exp += if eneg { -e } else { e };
         i = j;
     }
-    if digits <= 19 && mant <= (1u64 << 53) && (-22..=22).contains(&exp) {
-        let m = mant as f64;
-        let v = if exp < 0 {
-            m / POW10[(-exp) as usize]
+    if digits <= 19 {
+        let v = if mant <= (1u64 << 53) && (-22..=22).contains(&exp) {
+            let m = mant as f64;
+            if exp < 0 {
+                m / POW10[(-exp) as usize]
+            } else {
+                m * POW10[exp as usize]
+            }
+        } else if let Some(v) = eisel_lemire::to_f64(mant, exp) {
+            v
         } else {
-            m * POW10[exp as usize]
+            return exact(&bytes[start..i]).map(|v| (v, i));
         };
         return Some((if neg { -v } else { v }, i));
     }
