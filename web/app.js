@@ -307,8 +307,9 @@ function unitName(unit) {
 
 /**
  * Opens a log: fits it straight away with the crate's guesses (or the mapping remembered for its
- * header line), then asks the crate to describe it for the mapping step. Fitting first puts the
- * result on screen after one pass over the file; the description follows while the user reads.
+ * header line); the fit of delimited text also describes the file for the mapping step from the
+ * rows it read, so the file is parsed once. A binary log, or a log the fit refused, is described
+ * by a request of its own, which follows while the user reads.
  */
 async function openLog(blob, name, { simulated = false, truth = null, others = [] } = {}) {
   logCounter += 1;
@@ -336,8 +337,9 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
   updateButtons();
 
   let fitError = null;
+  let described = null;
   try {
-    await runFit({ note: recalled ? 'Used the mapping you chose last time for files with this header.' : '' });
+    described = await runFit({ note: recalled ? 'Used the mapping you chose last time for files with this header.' : '', describe: true });
   } catch (error) {
     if (error.kind === 'cancelled' || state.log !== log) {
       if (state.log === log) showError(error, `Opening ${name}`);
@@ -346,7 +348,9 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
     fitError = error;
   }
   try {
-    const result = await work('inspect', { log, read: mapping.readOptions() }, `Describing the columns of ${name}`, { quiet: !fitError });
+    // The fit describes the file from the rows it read; a fit that failed, or a binary log,
+    // leaves that to its own request.
+    const result = described || await work('inspect', { log, read: mapping.readOptions() }, `Describing the columns of ${name}`, { quiet: !fitError });
     if (state.log !== log) return;
     showInspection(result, { rebuild: true });
     if (!fitError) return;
@@ -483,8 +487,12 @@ function excludedBands(i) {
   return report.excluded_segments.filter((s) => s.input === i).map((s) => [s.start_s, s.end_s]);
 }
 
-/** Fits the open log (or logs) with the current mapping, reference, window and model settings. */
-async function runFit({ note = '' } = {}) {
+/**
+ * Fits the open log (or logs) with the current mapping, reference, window and model settings.
+ * With `describe` (a single log, no window), returns the worker's description of the file made
+ * from the rows the fit read (the `inspect` result), or null.
+ */
+async function runFit({ note = '', describe = false } = {}) {
   const log = state.log;
   const logs = state.logs;
   const problem = fitSettings.problem();
@@ -492,8 +500,10 @@ async function runFit({ note = '' } = {}) {
   const request = fitRequest();
   const outcome = logs.length > 1
     ? await work('fit_many', { logs, request }, `Fitting ${logs.length} logs together`)
-    : await work('fit', { log, request }, `Fitting ${log.name}`);
-  if (state.log !== log) return;
+    : await work('fit', { log, request, describe: describe && !request.read.window_s }, `Fitting ${log.name}`);
+  if (state.log !== log) return null;
+  const described = outcome.described || null;
+  delete outcome.described;
   state.outcome = outcome;
   state.request = request;
   state.exports = new Map();
@@ -523,6 +533,7 @@ async function runFit({ note = '' } = {}) {
   const firmware = logFirmware(report);
   if (firmware) exportFirmware(firmware, { save: false });
   updateButtons();
+  return described;
 }
 
 /** The Fit button: fits and reports any failure in the status area. */

@@ -117,7 +117,7 @@ async function readIntoWasm(id, log, onChunk = null) {
 
 /**
  * The last log read, held while requests about it follow one another (opening a log sends a fit,
- * then an inspection, then perhaps a preview or an export): `{ key, file, users, timer }`, with
+ * then, unless the fit described the file, an inspection, then perhaps a preview or an export): `{ key, file, users, timer }`, with
  * `file` the promise of its `FileBytes`. It is freed `HOLD_MS` after its last request ended, or
  * when another log is read while it is not in use. Holding it costs no memory that the worker
  * would otherwise give back: wasm memory does not shrink, and the next request reuses the space.
@@ -249,11 +249,14 @@ const operations = {
     });
   },
 
-  async fit(id, { log, request }) {
+  // With `describe`, a fit of delimited text parsed as it arrived also returns `described`: the
+  // `inspect` result for the file, made from the rows the fit read, so that opening a log parses
+  // it once (the page asks `inspect` itself when it is absent).
+  async fit(id, { log, request, describe }) {
     // The crate calls back between stages; each message reaches the page while the fit goes on.
     const report = (stage, fraction) => progress(id, stage, FIT_STAGES[stage] || stage, fraction);
     return withFile(id, log, (file, stream) => shareFirstSeries(stream
-      ? wasm.fit_stream(file, stream, report)
+      ? wasm.fit_stream(file, stream, report, Boolean(describe))
       : wasm.fit_file(file, request || {}, report)), request || {});
   },
 

@@ -743,13 +743,14 @@ pub fn with_reference(
     req: &FitRequest,
 ) -> Result<Parsed<LoadedLog>> {
     let Parsed {
-        value: log,
+        value: mut log,
         mut warnings,
     } = parsed;
+    // The fit never reads the log's reference columns again: they become the field.
     let Parsed {
         value: (field, record),
         warnings: ref_warnings,
-    } = reference::resolve(&log, &req.reference)?;
+    } = reference::resolve_owned(&mut log, &req.reference)?;
     warnings.extend(ref_warnings);
     let mean_f_nt = record.mean_f_nt;
     let record = serde_json::to_value(&record)
@@ -768,19 +769,30 @@ pub fn with_reference(
 
 /// [`fit_bytes_with_progress`] on delimited text parsed while it arrived: `stream` has consumed
 /// the file up to `rest`, the bytes that follow. The same outcome as on the whole file.
+///
+/// With `describe`, the whole file: the outcome comes with [`inspect`]'s description of it
+/// (options `req.read`), made from the rows this fit read rather than by reading them again, or
+/// `None` when it cannot be made (the caller then inspects the file itself).
 pub fn fit_stream(
     stream: log::delimited::stream::Stream,
     rest: &[u8],
     file_name: &str,
     req: &FitRequest,
+    describe: Option<&[u8]>,
     progress: &mut dyn FnMut(&str, f64),
-) -> Result<FitOutcome> {
+) -> Result<(FitOutcome, Option<Parsed<log::Inspection>>)> {
     progress("reading", 0.0);
     let Parsed {
-        value: (log, _units),
+        value: (log, units),
         warnings,
     } = stream.finish(rest)?;
     log::require_samples(&log, file_name, log::Format::Delimited)?;
+    let described = describe.and_then(|whole| {
+        let mut parsed =
+            log::inspect_read(whole, file_name, &req.read, &log, &warnings, &units).ok()?;
+        crate::inspect_igrf::compare(&mut parsed.value);
+        Some(parsed)
+    });
     let loaded = with_reference(
         Parsed {
             value: log,
@@ -790,7 +802,7 @@ pub fn fit_stream(
         req,
     )?;
     progress("reference", 0.5);
-    fit_loaded(vec![loaded], req, progress)
+    Ok((fit_loaded(vec![loaded], req, progress)?, described))
 }
 
 /// The progress fraction of the `"fitting"` stage at which the estimator is done and the scoring

@@ -29,6 +29,8 @@
 //! samples; the caller excludes samples whose [`ReferenceField::at`] is not finite (see
 //! [`ReferenceField::is_finite_at`]). When no sample has a usable reference, [`resolve`] fails.
 
+use std::borrow::Cow;
+
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use crate::igrf;
 use crate::log::Log;
@@ -159,6 +161,31 @@ pub fn resolve(
     log: &Log,
     spec: &ReferenceSpec,
 ) -> Result<Parsed<(ReferenceField, ReferenceRecord)>> {
+    resolve_with(
+        log,
+        log.reference_ned_nt.as_deref().map(Cow::Borrowed),
+        spec,
+    )
+}
+
+/// [`resolve`] for a log the caller owns and keeps only for the fit: when the log's reference
+/// columns are the reference, they become the field without a copy (24 bytes a sample, which in
+/// WebAssembly is fresh memory that costs a page fault per 64 KiB page first written).
+/// `log.reference_ned_nt` is `None` afterwards, whatever the choice.
+pub fn resolve_owned(
+    log: &mut Log,
+    spec: &ReferenceSpec,
+) -> Result<Parsed<(ReferenceField, ReferenceRecord)>> {
+    let columns = log.reference_ned_nt.take();
+    resolve_with(log, columns.map(Cow::Owned), spec)
+}
+
+/// [`resolve`] with the log's reference columns given apart (borrowed from it, or taken out).
+fn resolve_with(
+    log: &Log,
+    reference_ned_nt: Option<Cow<'_, [Vector3<f64>]>>,
+    spec: &ReferenceSpec,
+) -> Result<Parsed<(ReferenceField, ReferenceRecord)>> {
     let n = log.len();
     let mut warnings = Vec::new();
     let mut record = ReferenceRecord {
@@ -181,7 +208,7 @@ pub fn resolve(
     };
     let choice = match &spec.choice {
         ReferenceChoice::Auto => {
-            if log.reference_ned_nt.is_some() {
+            if reference_ned_nt.is_some() {
                 ReferenceChoice::Columns
             } else if log.position.is_some() && log.utc_unix_s.is_some() {
                 ReferenceChoice::IgrfTrack
@@ -222,7 +249,7 @@ pub fn resolve(
         }
         ReferenceChoice::Columns => {
             record.kind = "columns".into();
-            let Some(columns) = &log.reference_ned_nt else {
+            let Some(columns) = reference_ned_nt else {
                 return Err(Error::invalid(format!(
                     "the reference columns were chosen but the log has none. Add reference \
                      columns to the file, or choose {CHOICES}."
@@ -249,7 +276,7 @@ pub fn resolve(
                 ));
             }
             description = "the per-sample reference columns of the log".into();
-            ReferenceField::PerSample(columns.clone())
+            ReferenceField::PerSample(columns.into_owned())
         }
         ReferenceChoice::IgrfSite {
             lat_deg,
@@ -646,6 +673,26 @@ mod tests {
         log.reference_ned_nt = None;
         let e = resolve(&log, &spec(ReferenceChoice::Columns)).unwrap_err();
         assert!(e.message.contains("--site"), "{}", e.message);
+    }
+
+    #[test]
+    fn an_owned_log_gives_its_columns_to_the_field() {
+        let mut log = log_of(4);
+        let cols: Vec<_> = (0..4)
+            .map(|k| Vector3::new(30_000.0 + k as f64, 0.0, 40_000.0))
+            .collect();
+        log.reference_ned_nt = Some(cols.clone());
+        let borrowed = resolve(&log, &spec(ReferenceChoice::Auto)).unwrap();
+        let owned = resolve_owned(&mut log, &spec(ReferenceChoice::Auto)).unwrap();
+        assert!(log.reference_ned_nt.is_none(), "the columns were moved");
+        assert_eq!(owned.value.1.kind, "columns");
+        assert_eq!(owned.value.1.mean_f_nt, borrowed.value.1.mean_f_nt);
+        for k in 0..4 {
+            assert_eq!(owned.value.0.at(k), cols[k]);
+            assert_eq!(borrowed.value.0.at(k), cols[k]);
+        }
+        // With the columns taken, the automatic choice no longer sees them.
+        assert!(resolve_owned(&mut log, &spec(ReferenceChoice::Auto)).is_err());
     }
 
     #[test]

@@ -246,12 +246,15 @@ fn is_delimited(bytes: &[u8], file_name: &str, read: &ReadOptions) -> bool {
 }
 
 /// [`fit_file`] on a file whose bytes have all arrived, with what `stream` parsed of them while
-/// they did; the stream is consumed.
+/// they did; the stream is consumed. With `describe`, delimited text's result also carries
+/// `described`: what [`inspect_file`] returns for the file with the fit's read options, made from
+/// the rows the fit read (absent when it cannot be made so; the page then inspects the file).
 #[wasm_bindgen]
 pub fn fit_stream(
     file: &FileBytes,
     stream: LogStream,
     progress: Option<js_sys::Function>,
+    describe: Option<bool>,
 ) -> Result<JsValue, JsValue> {
     let LogStream {
         request,
@@ -267,9 +270,26 @@ pub fn fit_stream(
     }
     let mut report_progress = progress_callback(progress);
     let rest = &file.bytes[consumed.min(file.bytes.len())..];
-    let outcome = pipeline::fit_stream(stream, rest, &file.name, &request, &mut report_progress)
-        .map_err(|e| js_error(&e))?;
-    fit_result(&outcome)
+    let describe = describe.unwrap_or(false).then_some(&file.bytes[..]);
+    let (outcome, described) = pipeline::fit_stream(
+        stream,
+        rest,
+        &file.name,
+        &request,
+        describe,
+        &mut report_progress,
+    )
+    .map_err(|e| js_error(&e))?;
+    let result = fit_result(&outcome)?;
+    if let Some(parsed) = described {
+        let described = to_js(&InspectResult {
+            inspection: &parsed.value,
+            warnings: &parsed.warnings,
+        })?;
+        // Setting a property on a fresh object cannot fail.
+        let _ = js_sys::Reflect::set(&result, &JsValue::from_str("described"), &described);
+    }
+    Ok(result)
 }
 
 /// [`fit_many`] on files already in wasm memory; they are consumed (freed when the call returns).

@@ -200,12 +200,83 @@ fn a_fit_of_pushed_text_is_the_fit_of_the_bytes() {
     for end in (30_000..bytes.len()).step_by(30_000) {
         consumed += stream.feed(&bytes[consumed..end]).unwrap();
     }
-    let pushed =
-        magcomp::pipeline::fit_stream(stream, &bytes[consumed..], "sim.csv", &req, &mut |_, _| {})
-            .unwrap();
+    let (pushed, described) = magcomp::pipeline::fit_stream(
+        stream,
+        &bytes[consumed..],
+        "sim.csv",
+        &req,
+        Some(bytes),
+        &mut |_, _| {},
+    )
+    .unwrap();
     assert!(consumed > 0, "the text was parsed while it arrived");
     assert_eq!(
         serde_json::to_string(&pushed.report).unwrap(),
         serde_json::to_string(&whole.report).unwrap()
     );
+    // The description made from the fit's rows is the inspection of the file, word for word.
+    let inspected = magcomp::pipeline::inspect(bytes, "sim.csv", &req.read).unwrap();
+    let described = described.expect("delimited text is described");
+    assert_eq!(
+        serde_json::to_string(&described.value).unwrap(),
+        serde_json::to_string(&inspected.value).unwrap()
+    );
+    assert_eq!(described.warnings, inspected.warnings);
+}
+
+/// The description that comes with a fit of pushed text is the inspection of the file for
+/// files with warnings, units to guess and a position too.
+#[test]
+fn a_fit_of_pushed_text_describes_the_file_like_inspect() {
+    // Angles without units in their names (guessed), a bad row, a latitude/longitude track.
+    let mut text = String::from("t,bx,by,bz,roll,pitch,yaw,lat,lon\n");
+    for k in 0..3000 {
+        let a = k as f64 * 0.01;
+        text.push_str(&format!(
+            "{a},{},{},{},{},{},{},{},{}\n",
+            20_000.0 + 9_000.0 * (a * 1.3).sin(),
+            3_000.0 + 9_000.0 * (a * 0.7).cos(),
+            40_000.0 + 5_000.0 * (a * 0.9).sin(),
+            40.0 * (a * 0.5).sin(),
+            30.0 * (a * 0.4).cos(),
+            (a * 20.0) % 360.0 - 180.0,
+            48.1 + a * 1e-5,
+            11.5
+        ));
+        if k == 1000 {
+            text.push_str("oops,1,2\n");
+        }
+    }
+    let bytes = text.as_bytes();
+    let req = magcomp::pipeline::FitRequest {
+        reference: magcomp::reference::ReferenceSpec {
+            choice: magcomp::reference::ReferenceChoice::ConstantNed {
+                ned_nt: [20_000.0, 1_000.0, 44_000.0],
+            },
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut stream = delimited::stream::Stream::with_total_bytes("t.csv", &req.read, bytes.len());
+    let consumed = stream.feed(&bytes[..bytes.len() / 2]).unwrap();
+    let described = magcomp::pipeline::fit_stream(
+        stream,
+        &bytes[consumed..],
+        "t.csv",
+        &req,
+        Some(bytes),
+        &mut |_, _| {},
+    )
+    .expect("the fit succeeds")
+    .1
+    .expect("delimited text is described");
+    let inspected = magcomp::pipeline::inspect(bytes, "t.csv", &req.read).unwrap();
+    assert_eq!(
+        serde_json::to_string(&described.value).unwrap(),
+        serde_json::to_string(&inspected.value).unwrap()
+    );
+    assert_eq!(described.warnings, inspected.warnings);
+    assert!(!inspected.warnings.is_empty(), "the bad row is reported");
+    assert!(inspected.value.position.is_some());
+    assert!(inspected.value.units.is_some());
 }

@@ -474,23 +474,34 @@ fn a_log_parsed_while_it_arrives_fits_like_the_whole_file() {
             available = (available + step).min(csv.len());
             stream.feed(&file, available).unwrap();
         }
-        let streamed = value(wasm::fit_stream(&file, stream, None).expect("fit succeeds"));
+        let streamed = value(wasm::fit_stream(&file, stream, None, None).expect("fit succeeds"));
         assert_eq!(
             streamed["report_json"], whole["report_json"],
             "steps of {step}"
         );
         assert_eq!(streamed["series"], whole["series"], "steps of {step}");
+        assert!(
+            streamed.get("described").is_none(),
+            "described only when asked"
+        );
     }
+    // Asked to, it describes the file as `inspect_file` does, from the rows it read.
+    let mut stream = wasm::LogStream::new(&file, js("{}")).unwrap();
+    stream.feed(&file, csv.len() / 2).unwrap();
+    let streamed = value(wasm::fit_stream(&file, stream, None, Some(true)).unwrap());
+    let inspected = value(wasm::inspect_file(&file, js("{}")).unwrap());
+    assert_eq!(streamed["described"], inspected);
+    assert_eq!(streamed["report_json"], whole["report_json"]);
     // Never fed: everything is parsed at the end.
     let stream = wasm::LogStream::new(&file, js("{}")).unwrap();
-    let streamed = value(wasm::fit_stream(&file, stream, None).unwrap());
+    let streamed = value(wasm::fit_stream(&file, stream, None, None).unwrap());
     assert_eq!(streamed["report_json"], whole["report_json"]);
     // A refusal arrives as from `fit_file`.
     let bad = file_bytes(b"time_s,a,b\n1,2,3\n", "bad.csv");
     let mut stream = wasm::LogStream::new(&bad, js("{}")).unwrap();
     stream.feed(&bad, bad.len()).unwrap();
     assert_eq!(
-        error_of(wasm::fit_stream(&bad, stream, None)),
+        error_of(wasm::fit_stream(&bad, stream, None, Some(true))),
         error_of(wasm::fit_file(&bad, js("{}"), None))
     );
 }

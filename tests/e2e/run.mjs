@@ -448,9 +448,17 @@ test('a log opened with the file input gives the CLI parameters to 1e-9', async 
   const before = await openFile(page, simCsv);
   await waitFit(page, before);
   assertParamsEqualReport(await params(page), cliReport);
-  // The worker frees the file's bytes once the requests about it have ended (1.5 s after the
-  // description that follows the fit); fitting again reads the File again, to the same result.
-  await page.waitForFunction(() => window.__timelines.some((t) => t.op === 'inspect'), null, { timeout: FIT_TIMEOUT });
+  // The fit of delimited text describes the file from the rows it read: the mapping step shows
+  // the file's columns with no request of its own, so the file was parsed once.
+  await page.waitForFunction(() => {
+    const summary = document.querySelector('[data-testid=file-summary]');
+    return summary && !summary.hidden && /samples/.test(summary.textContent);
+  }, null, { timeout: FIT_TIMEOUT });
+  const ops = await page.evaluate(() => window.__timelines.map((t) => t.op));
+  assert(!ops.includes('inspect'), `the requests after opening: ${JSON.stringify(ops)}`);
+  assert((await page.locator('[data-testid=mapping-form] select').count()) > 0, 'the mapping step offers the columns');
+  // The worker frees the file's bytes 1.5 s after the last request about it has ended; fitting
+  // again reads the File again, to the same result.
   await page.waitForTimeout(2500);
   const again = await fittedCount(page);
   await page.click('[data-testid=fit-button]');

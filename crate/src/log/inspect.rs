@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 use nalgebra::Vector3;
 
 use super::{align, delimited, units, Format, Log, ReadOptions};
-use crate::error::{Parsed, Result, Warning};
+use crate::error::{Error, Parsed, Result, Warning};
 
 /// One message stream (binary logs) or the rows of a delimited file.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -271,9 +271,49 @@ fn read_for_inspection(
 
 /// Inspect a file of any supported format.
 pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Inspection>> {
+    let (format, mut ins, mut warnings) = describe_streams(bytes, file_name, options)?;
+    let read = read_for_inspection(bytes, file_name, options, format);
+    let read = match &read {
+        Ok((parsed, chosen)) => Ok((&parsed.value, parsed.warnings.as_slice(), chosen.as_ref())),
+        Err(e) => Err(e),
+    };
+    describe_log(&mut ins, &mut warnings, bytes, file_name, options, read);
+    Ok(finish(ins, warnings))
+}
+
+/// [`inspect`] of delimited text that the caller has already read with `options` (the log, the
+/// reader's warnings and the units it chose, as `delimited::read_detailed` or a stream give
+/// them): the same inspection, without reading the rows again. The page's first fit of a log
+/// uses it, so that opening a log parses it once.
+pub fn inspect_read(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+    log: &Log,
+    read_warnings: &[Warning],
+    chosen: &units::ChosenUnits,
+) -> Result<Parsed<Inspection>> {
+    let (format, mut ins, mut warnings) = describe_streams(bytes, file_name, options)?;
+    if format != Format::Delimited {
+        return Err(Error::invalid(format!(
+            "{file_name} is not delimited text, so it cannot be described from rows already read"
+        )));
+    }
+    let read = Ok((log, read_warnings, Some(chosen)));
+    describe_log(&mut ins, &mut warnings, bytes, file_name, options, read);
+    Ok(finish(ins, warnings))
+}
+
+/// The format and what the file holds before its log is read: delimited text's layout and row
+/// count, a binary log's streams.
+fn describe_streams(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+) -> Result<(Format, Inspection, Vec<Warning>)> {
     let format = super::detect_format(bytes, file_name, options);
     let mut warnings: Vec<Warning> = Vec::new();
-    let mut ins = match format {
+    let ins = match format {
         Format::Delimited => {
             let Parsed {
                 value: layout,
@@ -281,7 +321,7 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
             } = delimited::layout(bytes, options)?;
             warnings.extend(w);
             let mut ins = Inspection::empty(file_name, format, bytes.len());
-            let rows = delimited::lines(bytes).count();
+            let rows = delimited::count_lines(bytes);
             ins.streams.push(Stream {
                 name: "rows".into(),
                 count: rows.saturating_sub(layout.dialect.first_data_line),
@@ -299,10 +339,23 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
             super::dataflash::inspect_streams(bytes, file_name, options, &mut warnings)?
         }
     };
-    match read_for_inspection(bytes, file_name, options, format) {
-        Ok((parsed, chosen)) => {
-            ins.units = chosen;
-            let s = summarize(&parsed.value);
+    Ok((format, ins, warnings))
+}
+
+/// Adds the log a fit would get (or why there is none) to the inspection.
+fn describe_log(
+    ins: &mut Inspection,
+    warnings: &mut Vec<Warning>,
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+    read: std::result::Result<(&Log, &[Warning], Option<&units::ChosenUnits>), &Error>,
+) {
+    let format = ins.format;
+    match read {
+        Ok((log, read_warnings, chosen)) => {
+            ins.units = chosen.cloned();
+            let s = summarize(log);
             if format == Format::Delimited {
                 if let Some(st) = ins.streams.first_mut() {
                     st.rate_hz = s.rate_hz;
@@ -313,18 +366,18 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
                     ins.time_span_s = s.time_span_s;
                     ins.duration_s = s.time_span_s.map(|t| t[1] - t[0]);
                 }
-                if let Some(p) = parsed.value.position.as_ref().and_then(|p| p.first()) {
+                if let Some(p) = log.position.as_ref().and_then(|p| p.first()) {
                     ins.position = Some(PositionSummary {
                         lat_deg: p.lat_rad.to_degrees(),
                         lon_deg: p.lon_rad.to_degrees(),
                         height_m: p.height_m,
-                        samples: parsed.value.len(),
+                        samples: log.len(),
                     });
                 }
                 ins.utc_start = ins.utc_start.clone().or(s.utc_start.clone());
             }
             // The field as the firmware saw it, when a calibration was undone.
-            let calibrated = if parsed.value.onboard_calibration.is_some() {
+            let calibrated = if log.onboard_calibration.is_some() {
                 let mut o = options.clone();
                 o.keep_onboard_calibration = true;
                 super::read_log(bytes, file_name, &o)
@@ -334,18 +387,22 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
                 None
             };
             ins.onboard_calibrated_log = calibrated;
-            warnings.extend(parsed.warnings);
+            warnings.extend(read_warnings.iter().cloned());
             ins.log = Some(s);
         }
         Err(e) => {
             ins.log_error = Some(e.message.clone());
         }
     }
+}
+
+/// The inspection with each warning once.
+fn finish(ins: Inspection, mut warnings: Vec<Warning>) -> Parsed<Inspection> {
     // The readers run twice (streams, then the log): keep each warning once.
     let mut seen = std::collections::HashSet::new();
     warnings.retain(|w| seen.insert(w.to_string()));
-    Ok(Parsed {
+    Parsed {
         value: ins,
         warnings,
-    })
+    }
 }

@@ -322,3 +322,5 @@ pub(crate) fn require_samples(log: &Log, file_name: &str, format: Format) -> Res
 pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Inspection>> {
     inspect::inspect(bytes, file_name, options)
 }
+
+pub use inspect::inspect_read;

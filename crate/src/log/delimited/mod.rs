@@ -65,7 +65,7 @@ pub use dialect::{sniff, Delimiter, Dialect};
 pub use gather::CHUNK_BYTES;
 pub use number::{parse_cell, parse_number};
 pub use stream::read_from;
-pub use tokenize::{lines, split_fields};
+pub use tokenize::{count_lines, lines, split_fields};
 
 use gather::Converter;
 use plan::Plan;

@@ -25,6 +25,19 @@ pub fn lines(bytes: &[u8]) -> impl Iterator<Item = &[u8]> {
     })
 }
 
+/// The number of [`lines`], counted with `memchr` (several times faster than iterating them).
+pub fn count_lines(bytes: &[u8]) -> usize {
+    let bytes = strip_bom(bytes);
+    let newlines = memchr::memchr_iter(b'\n', bytes).count();
+    // The text after the last line end is a line, unless it is empty (a final `\n`); an empty
+    // text is one empty line.
+    if bytes.last() == Some(&b'\n') {
+        newlines
+    } else {
+        newlines + 1
+    }
+}
+
 pub(crate) fn strip_bom(bytes: &[u8]) -> &[u8] {
     bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
 }
@@ -200,6 +213,28 @@ pub(crate) fn field_text(bytes: &[u8], mut pos: usize, delim: u8, ws: bool) -> (
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lines_are_counted_as_iterated() {
+        for text in [
+            "",
+            "\n",
+            "a",
+            "a\n",
+            "a\nb",
+            "a\r\nb\r\n",
+            "\n\n",
+            "\u{feff}",
+            "\u{feff}a\n",
+            "a\n\nb\n\n",
+        ] {
+            assert_eq!(
+                count_lines(text.as_bytes()),
+                lines(text.as_bytes()).count(),
+                "{text:?}"
+            );
+        }
+    }
 
     #[test]
     fn comments_markers_and_missing() {
