@@ -588,7 +588,9 @@ async function showResults(outcome) {
   $('#results-body').hidden = false;
   $('#to-results').hidden = false;
   // The result in pieces, each drawn before the next is made, so that no piece blocks the page
-  // for long: the summary and the parameters first, then the candidate ladder, then the rest.
+  // for long: the summary and the parameters first, then the candidate ladder with its details
+  // and the diagnostics (together about 20 ms of script, so one task: a frame between each cost
+  // the plots two frames, about 35 ms), then each plot.
   timed('summary', () => {
     renderSummary($('#summary'), report);
     renderParams($('#params'), report);
@@ -597,9 +599,7 @@ async function showResults(outcome) {
   // For scripts/perf.mjs: the fitted parameters are on screen.
   document.body.dataset.resultShown = String(performance.now());
   timed('model', () => renderModel($('#model'), report));
-  await afterPaint();
   timed('model details', () => renderModelDetails($('#model'), report));
-  await afterPaint();
   timed('diagnostics', () => {
     renderDiagnostics($('#diagnostics'), report);
     renderCompare($('#compare'), report);
