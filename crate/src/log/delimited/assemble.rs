@@ -3,8 +3,6 @@
 //! the position and the regressors, with the provenance of each and warnings for what was
 //! guessed or dropped.
 
-use nalgebra::Vector3;
-
 use super::gather::Gathered;
 use super::plan::Plan;
 use super::rows::{par_for_each, Example};
@@ -66,8 +64,9 @@ pub(crate) fn assemble(
     let mut chosen = ChosenUnits::default();
     let m = &layout.mapping;
     let Gathered {
-        columns: parsed,
+        columns: mut parsed,
         mut mag_raw,
+        ref_raw,
         mut quats,
         pending_angles,
         att_max_abs,
@@ -260,7 +259,19 @@ pub(crate) fn assemble(
         &mut provenance,
     );
     chosen.time_unit = clock.unit;
-    let (time_s, utc) = (clock.time_s, clock.utc_unix_s);
+    let utc = clock.utc_unix_s;
+    let time_s = match clock.time_column {
+        // The time column becomes the log clock in place; nothing below reads it.
+        Some((s, k)) => {
+            let mut t = std::mem::take(&mut parsed.values[s]);
+            if k != 1.0 {
+                par_for_each(&mut t, &|x| *x *= k);
+            }
+            t
+        }
+        None => clock.time_s,
+    };
+    let v = &parsed.values;
 
     // Samples: the magnetometer in nT, the raw angles (if any) as rotations, bad quaternions
     // dropped.
@@ -309,19 +320,6 @@ pub(crate) fn assemble(
     });
 
     let reference = if ref_ned || ref_enu {
-        let (a, b, c) = if ref_ned {
-            (
-                slot(Role::RefN).unwrap(),
-                slot(Role::RefE).unwrap(),
-                slot(Role::RefD).unwrap(),
-            )
-        } else {
-            (
-                slot(Role::RefE).unwrap(),
-                slot(Role::RefN).unwrap(),
-                slot(Role::RefU).unwrap(),
-            )
-        };
         let ref_unit = match hint(layout, Role::RefN).or_else(|| hint(layout, Role::RefE)) {
             Some(AnyUnit::Mag(u)) => u,
             _ => mag_unit,
@@ -333,18 +331,15 @@ pub(crate) fn assemble(
             ref_unit.symbol(),
             "converted to NED nT"
         ));
-        Some(
-            (0..count)
-                .map(|i| {
-                    let x = Vector3::new(v[a][i], v[b][i], v[c][i]) * k;
-                    if ref_ned {
-                        x
-                    } else {
-                        frames::ned_from_enu(&x)
-                    }
-                })
-                .collect::<Vec<_>>(),
-        )
+        // Converted in place: the vectors were gathered from the columns as the rows were read.
+        let mut reference = ref_raw;
+        par_for_each(&mut reference, &|x| {
+            *x *= k;
+            if !ref_ned {
+                *x = frames::ned_from_enu(x);
+            }
+        });
+        Some(reference)
     } else {
         None
     };

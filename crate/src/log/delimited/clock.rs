@@ -29,7 +29,12 @@ pub(crate) struct ClockInput<'a> {
 
 /// The log clock, seconds.
 pub(crate) struct Clock {
+    /// Empty when [`Self::time_column`] says where it is.
     pub time_s: Vec<f64>,
+    /// When the log clock is the time column itself times a factor (a relative time in any
+    /// unit, the common case): its slot and the factor. The caller takes the column instead of
+    /// this copying it (8 bytes a row of fresh memory).
+    pub time_column: Option<(usize, f64)>,
     /// UTC as Unix seconds, when the file gives absolute time.
     pub utc_unix_s: Option<Vec<f64>>,
     /// The unit the time column was read in.
@@ -55,6 +60,7 @@ pub(crate) fn log_clock(
     let names = mapping::list_names(&layout.columns);
     let slot = |role: Role| roles.iter().position(|r| *r == role);
     let mut time_unit: Option<UnitChoice> = None;
+    let mut time_column = None;
     // Time: the log clock in seconds, and UTC when the file gives absolute time.
     let mut utc: Option<Vec<f64>> = None;
     // The Unix seconds of each row's midnight, from YEAR + DOY or a DATE column.
@@ -114,7 +120,11 @@ pub(crate) fn log_clock(
                 Some(AnyUnit::Time(u)) => Some(u),
                 _ => None,
             };
-            let med = units::median(&v[s]);
+            // The median of a subsample is as good for telling units apart, and needs no copy
+            // of the whole column.
+            let step = (count / 20_000).max(1);
+            let sampled: Vec<f64> = v[s].iter().step_by(step).copied().collect();
+            let med = units::median(&sampled);
             let clock = kinds[s] == SlotKind::Clock;
             let (unit, choice) = if clock {
                 (
@@ -195,9 +205,10 @@ pub(crate) fn log_clock(
             };
             time_unit = Some(choice);
             let k = unit.to_s();
-            let t: Vec<f64> = v[s].iter().map(|x| x * k).collect();
+            let scaled = || -> Vec<f64> { v[s].iter().map(|x| x * k).collect() };
             let absolute = unit == TimeUnit::UnixS || (med * k > 9e8 && med * k < 4e9);
             if let Some((days, from)) = &day_start {
+                let t = scaled();
                 // UTC = the row's midnight + the time of day; the log clock counts from the
                 // midnight of the first row's day, so it stays monotonic across midnight.
                 let mut bad = 0usize;
@@ -229,6 +240,7 @@ pub(crate) fn log_clock(
                 utc = Some(u);
                 clock
             } else if absolute {
+                let t = scaled();
                 utc = Some(t.clone());
                 let t0 = t[0];
                 provenance.push(
@@ -236,7 +248,8 @@ pub(crate) fn log_clock(
                 );
                 t.iter().map(|x| x - t0).collect()
             } else {
-                t
+                time_column = Some((s, k));
+                Vec::new()
             }
         }
     };
@@ -251,6 +264,7 @@ pub(crate) fn log_clock(
 
     Clock {
         time_s,
+        time_column,
         utc_unix_s: utc,
         unit: time_unit,
     }

@@ -3,6 +3,9 @@
 //! dropped there; the other columns (time, reference, position, day, regressors) are appended
 //! whole for the clock and the unit guesses that need every row.
 //!
+//! The reference field columns, when the file has them, become vectors the same way (in the
+//! file's unit and order, converted in place once the unit is known).
+//!
 //! The magnetometer stays in the file's unit until the unit is guessed from all rows (the median
 //! |B| of a subsample); then every vector is scaled in place. The attitude becomes quaternions at
 //! once when the angle unit is known before reading (given, or named in the columns, or a
@@ -30,6 +33,8 @@ pub(crate) struct Converter {
     /// The slots of the magnetometer components and of the attitude columns.
     pub mag: [usize; 3],
     pub att: Vec<usize>,
+    /// The slots of the reference field columns, when the file has them: N, E, D or E, N, U.
+    pub reference: Option<[usize; 3]>,
 }
 
 impl Converter {
@@ -44,6 +49,20 @@ impl Converter {
             .iter()
             .map(|r| plan.slot(*r))
             .collect::<Option<Vec<usize>>>()?;
+        let reference = if plan.ref_ned {
+            [Role::RefN, Role::RefE, Role::RefD]
+        } else {
+            [Role::RefE, Role::RefN, Role::RefU]
+        };
+        let reference = if plan.ref_ned || plan.ref_enu {
+            Some([
+                plan.slot(reference[0])?,
+                plan.slot(reference[1])?,
+                plan.slot(reference[2])?,
+            ])
+        } else {
+            None
+        };
         Some(Converter {
             convention: plan.convention,
             to_rad: if plan.convention == Convention::Quaternion {
@@ -53,12 +72,15 @@ impl Converter {
             },
             mag,
             att,
+            reference,
         })
     }
 
     /// Whether slot `s` is converted here (and its column dropped).
     fn converts(&self, s: usize) -> bool {
-        self.mag.contains(&s) || self.att.contains(&s)
+        self.mag.contains(&s)
+            || self.att.contains(&s)
+            || self.reference.is_some_and(|r| r.contains(&s))
     }
 
     /// The rotation of a row: `None` for a quaternion whose norm is not near 1.
@@ -100,11 +122,17 @@ impl Converter {
         }
         out.mag_raw.reserve(n);
         out.quats.reserve(n);
+        if self.reference.is_some() {
+            out.ref_raw.reserve(n);
+        }
         let euler = self.convention != Convention::Quaternion;
         let mut max_abs = out.att_max_abs;
         // One pass over the rows (several would read the piece from memory again each time).
         for (i, r) in rows.chunks_exact(slots).enumerate() {
             out.mag_raw.push(Vector3::new(r[sx], r[sy], r[sz]));
+            if let Some([a, b, c]) = self.reference {
+                out.ref_raw.push(Vector3::new(r[a], r[b], r[c]));
+            }
             if euler {
                 for &s in &self.att {
                     // A comparison rather than `f64::max` (a call in WebAssembly); NaN is
@@ -146,6 +174,9 @@ pub(crate) struct Gathered {
     pub columns: Columns,
     /// The magnetometer, in the file's unit.
     pub mag_raw: Vec<Vector3<f64>>,
+    /// The reference field columns, in the file's unit and order (N, E, D or E, N, U), when it
+    /// has them; empty otherwise.
+    pub ref_raw: Vec<Vector3<f64>>,
     /// The rotations body → NED; while [`Self::pending_angles`], the raw angles of the row in
     /// the vector part `(i, j, k)` instead.
     pub quats: Vec<UnitQuaternion<f64>>,
@@ -165,6 +196,7 @@ impl Gathered {
         Gathered {
             columns: Columns::empty(slots),
             mag_raw: Vec::new(),
+            ref_raw: Vec::new(),
             quats: Vec::new(),
             pending_angles,
             att_max_abs: 0.0,
@@ -184,6 +216,9 @@ impl Gathered {
     pub fn reserve(&mut self, rows: usize, converter: &Converter) {
         self.mag_raw.reserve(rows);
         self.quats.reserve(rows);
+        if converter.reference.is_some() {
+            self.ref_raw.reserve(rows);
+        }
         self.columns.lines.reserve(rows);
         for (s, column) in self.columns.values.iter_mut().enumerate() {
             if !converter.converts(s) {
@@ -201,6 +236,8 @@ impl Gathered {
         self.columns.append(&mut piece.columns);
         self.mag_raw.extend_from_slice(&piece.mag_raw);
         piece.mag_raw.clear();
+        self.ref_raw.extend_from_slice(&piece.ref_raw);
+        piece.ref_raw.clear();
         self.quats.extend_from_slice(&piece.quats);
         piece.quats.clear();
         self.att_max_abs = self.att_max_abs.max(piece.att_max_abs);
