@@ -86,9 +86,9 @@ function breakdown(measured) {
   const points = [
     ['page: change event → request sent to the worker', 0],
     ['worker: request received', at('received')],
-    ['worker: room for the file reserved in wasm (the first reads under way)', at('allocated')],
-    ['worker: file read (Blob → bytes in wasm; delimited text parsed as each read lands)', at('file read')],
-    ['worker: bytes in wasm (the parse of the rest starts)', at('reading', true)],
+    ['worker: the first reads under way', at('allocated')],
+    ['worker: file read (delimited text parsed as each read lands; other files copied into wasm)', at('file read')],
+    ['worker: all read (the parse of the rest starts)', at('reading', true)],
     ['wasm: rest parsed, aligned, reference resolved', at('fitting')],
     ['wasm: fitted, scored, series built', at('done')],
     ['worker: result handed to JavaScript (report JSON, series)', at('returned')],

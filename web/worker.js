@@ -9,11 +9,13 @@
 // a worker that a large log has left holding much memory).
 //
 // Logs travel as `{ key, blob, name }`. A Blob or File is passed by reference, so sending it with
-// every request is cheap. The worker keeps no copy of a file for long: it reads the Blob (backed
-// by the file on disk, or by the browser's blob store) straight into wasm memory, holds those
-// bytes while requests about the same log follow one another, and frees them 1.5 s after the last
-// (see `withFile`), so a re-fit minutes later reads the file again (about 0.3 s per 100 MB here)
-// instead of the worker holding a copy of every file it has seen.
+// every request is cheap. The worker keeps no copy of a file for long. A fit of delimited text
+// reads the Blob (backed by the file on disk, or by the browser's blob store) chunk by chunk and
+// parses each chunk as it lands, so the file is never whole in wasm memory (`fitAsItArrives`).
+// Other requests read it straight into wasm memory, hold those bytes while requests about the
+// same log follow one another, and free them 1.5 s after the last (see `withFile`), so a request
+// minutes later reads the file again (about 0.1–0.3 s per 100 MB here) instead of the worker
+// holding a copy of every file it has seen.
 
 import init, * as wasm from './pkg/magcomp.js';
 
@@ -66,14 +68,11 @@ const FIRST_CHUNK_BYTES = 2 * 1024 * 1024;
 const READS_IN_FLIGHT = 4;
 
 /**
- * Reads a log's Blob straight into a `FileBytes` buffer in wasm memory, so that the file never
- * lives whole in the JavaScript heap. The buffer only reserves its room: each chunk's pages are
- * touched when it lands (`grow_to`), so the first one is written without waiting for the whole
- * file's page faults. Each read that lands in order is handed to `onChunk(file, bytesSoFar)` (the
- * fit parses it there while the next reads are under way). The caller frees the buffer when it is
- * done with it.
+ * Reads a log's Blob in order, chunk by chunk (see `CHUNK_BYTES`), handing each chunk as it lands
+ * to `onChunk(chunk, offset)`, a `Uint8Array` of the JavaScript heap; `onChunk` returns false to
+ * stop reading. `onStart()` runs once the first reads are under way.
  */
-async function readIntoWasm(id, log, onChunk = null) {
+async function readChunks(id, log, onChunk, onStart = () => {}) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
   const size = log.blob.size;
   progress(id, 'reading', `Reading ${log.name} (${formatSize(size)})`);
@@ -91,28 +90,77 @@ async function readIntoWasm(id, log, onChunk = null) {
     reads.push({ offset, buffer });
   };
   while (next < size && reads.length < READS_IN_FLIGHT) launch();
-  const file = new wasm.FileBytes(size, log.name);
+  onStart();
   mark(id, 'allocated');
-  const ptr = file.ptr();
   try {
     while (reads.length) {
       const { offset, buffer } = reads.shift();
       const chunk = new Uint8Array(await buffer);
       if (next < size) launch();
-      file.grow_to(offset + chunk.length);
-      // A fresh view for each chunk: memory.buffer is replaced whenever the memory grows.
-      new Uint8Array(instance.memory.buffer, ptr + offset, chunk.length).set(chunk);
-      if (onChunk) onChunk(file, offset + chunk.length);
+      if (onChunk(chunk, offset) === false) return false;
     }
   } catch (error) {
-    file.free();
     if (error && error.name === 'NotReadableError') {
       throw Object.assign(new Error(`${log.name} could not be read any more (${error.message}): it was probably moved or changed after it was opened. Open it again.`), { kind: 'invalid_input' });
     }
     throw error;
   }
   mark(id, 'file read');
+  return true;
+}
+
+/**
+ * Reads a log's Blob straight into a `FileBytes` buffer in wasm memory, so that the file never
+ * lives whole in the JavaScript heap. The buffer only reserves its room: each chunk's pages are
+ * touched when it lands (`grow_to`), so the first one is written without waiting for the whole
+ * file's page faults. The caller frees the buffer when it is done with it.
+ */
+async function readIntoWasm(id, log) {
+  let file = null;
+  try {
+    await readChunks(id, log, (chunk, offset) => {
+      file.grow_to(offset + chunk.length);
+      // A fresh view for each chunk: memory.buffer is replaced whenever the memory grows.
+      new Uint8Array(instance.memory.buffer, file.ptr() + offset, chunk.length).set(chunk);
+    }, () => {
+      file = new wasm.FileBytes(log.blob.size, log.name);
+    });
+  } catch (error) {
+    if (file) file.free();
+    throw error;
+  }
   return file;
+}
+
+/**
+ * Fits delimited text while it is read: each chunk is pushed into a `LogStream` as it lands,
+ * which parses every complete line of it, so the file is never whole in wasm memory and is parsed
+ * while the rest is read. Returns null, having read no more than the first chunk, when the file is
+ * not delimited text or the early parse refused it (the caller then fits the file read whole,
+ * which also reports any refusal in full).
+ */
+async function fitAsItArrives(id, log, request, describe, report) {
+  const stream = new wasm.LogStream(log.blob.size, log.name, request);
+  let usable = true;
+  try {
+    await readChunks(id, log, (chunk) => {
+      try {
+        usable = stream.push(chunk);
+      } catch (error) {
+        usable = false;
+      }
+      return usable;
+    });
+  } catch (error) {
+    stream.free();
+    throw error;
+  }
+  if (!usable) {
+    stream.free();
+    return null;
+  }
+  // `fit_stream` consumes the stream.
+  return wasm.fit_stream(stream, report, Boolean(describe));
 }
 
 /**
@@ -138,46 +186,24 @@ function dropHeld() {
   }
 }
 
-/**
- * Runs `use(file, stream)` on the log's bytes in wasm memory: those held, or read now. With a
- * `fitRequest`, a log read now is parsed while it arrives, and `stream` is the `LogStream` of
- * what was parsed (for `fit_stream`, which consumes it); otherwise, or when the early parse
- * failed (the fit then reads the whole file and reports why), `stream` is null.
- */
-async function withFile(id, log, use, fitRequest = null) {
+/** Runs `use(file)` on the log's bytes in wasm memory: those held, or read now. */
+async function withFile(id, log, use) {
   if (!log || !log.blob) throw Object.assign(new Error('No log is open yet: open a file or try the simulated flight first.'), { kind: 'invalid_input' });
   let entry = held && held.key === log.key ? held : null;
-  let stream = null;
   if (!entry) {
     dropHeld();
-    let failed = false;
-    const onChunk = fitRequest && ((file, available) => {
-      if (failed) return;
-      try {
-        if (!stream) stream = new wasm.LogStream(file, fitRequest);
-        stream.feed(file, available);
-      } catch (error) {
-        failed = true;
-        if (stream) stream.free();
-        stream = null;
-      }
-    });
-    entry = { key: log.key, file: readIntoWasm(id, log, onChunk), users: 0, timer: null };
+    entry = { key: log.key, file: readIntoWasm(id, log), users: 0, timer: null };
     if (!held) held = entry;
   }
   clearTimeout(entry.timer);
   entry.users += 1;
   try {
-    const file = await entry.file;
-    const parsed = stream;
-    stream = null;
-    return use(file, parsed);
+    return use(await entry.file);
   } catch (error) {
     // A file that could not be read is not held (readIntoWasm has freed it).
     if (held === entry) entry.file.catch(() => { if (held === entry) held = null; });
     throw error;
   } finally {
-    if (stream) stream.free();
     entry.users -= 1;
     if (entry.users === 0) {
       if (held !== entry) {
@@ -249,15 +275,19 @@ const operations = {
     });
   },
 
-  // With `describe`, a fit of delimited text parsed as it arrived also returns `described`: the
+  // Delimited text is fitted while it is read (`fitAsItArrives`), unless its bytes are held
+  // from a request just before; with `describe`, that fit also returns `described`: the
   // `inspect` result for the file, made from the rows the fit read, so that opening a log parses
-  // it once (the page asks `inspect` itself when it is absent).
+  // it once (the page asks `inspect` itself when it is absent). Other files are read whole.
   async fit(id, { log, request, describe }) {
     // The crate calls back between stages; each message reaches the page while the fit goes on.
     const report = (stage, fraction) => progress(id, stage, FIT_STAGES[stage] || stage, fraction);
-    return withFile(id, log, (file, stream) => shareFirstSeries(stream
-      ? wasm.fit_stream(file, stream, report, Boolean(describe))
-      : wasm.fit_file(file, request || {}, report)), request || {});
+    if (!(held && held.key === log.key)) {
+      dropHeld();
+      const outcome = await fitAsItArrives(id, log, request || {}, describe, report);
+      if (outcome) return shareFirstSeries(outcome);
+    }
+    return withFile(id, log, (file) => shareFirstSeries(wasm.fit_file(file, request || {}, report)));
   },
 
   // Several logs of one vehicle, one shared model (each with its own reference and lag).

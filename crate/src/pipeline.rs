@@ -770,28 +770,38 @@ pub fn with_reference(
 /// [`fit_bytes_with_progress`] on delimited text parsed while it arrived: `stream` has consumed
 /// the file up to `rest`, the bytes that follow. The same outcome as on the whole file.
 ///
-/// With `describe`, the whole file: the outcome comes with [`inspect`]'s description of it
-/// (options `req.read`), made from the rows this fit read rather than by reading them again, or
-/// `None` when it cannot be made (the caller then inspects the file itself).
+/// With `describe`, the file's size and number of physical lines: the outcome comes with
+/// [`inspect`]'s description of the file (options `req.read`), made from the rows this fit read
+/// rather than by reading them again.
 pub fn fit_stream(
     stream: log::delimited::stream::Stream,
     rest: &[u8],
     file_name: &str,
     req: &FitRequest,
-    describe: Option<&[u8]>,
+    describe: Option<FileFacts>,
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<(FitOutcome, Option<Parsed<log::Inspection>>)> {
     progress("reading", 0.0);
-    let Parsed {
-        value: (log, units),
-        warnings,
-    } = stream.finish(rest)?;
+    let (
+        Parsed {
+            value: (log, units),
+            warnings,
+        },
+        layout,
+    ) = stream.finish_with_layout(rest)?;
     log::require_samples(&log, file_name, log::Format::Delimited)?;
-    let described = describe.and_then(|whole| {
-        let mut parsed =
-            log::inspect_read(whole, file_name, &req.read, &log, &warnings, &units).ok()?;
+    let described = describe.map(|facts| {
+        let mut parsed = log::inspect_read(
+            file_name,
+            layout,
+            facts.size_bytes,
+            facts.lines,
+            &log,
+            &warnings,
+            &units,
+        );
         crate::inspect_igrf::compare(&mut parsed.value);
-        Some(parsed)
+        parsed
     });
     let loaded = with_reference(
         Parsed {
@@ -803,6 +813,14 @@ pub fn fit_stream(
     )?;
     progress("reference", 0.5);
     Ok((fit_loaded(vec![loaded], req, progress)?, described))
+}
+
+/// What [`fit_stream`] needs to describe a file it did not hold whole: its size and its number
+/// of physical lines ([`log::delimited::count_lines`]).
+#[derive(Debug, Clone, Copy)]
+pub struct FileFacts {
+    pub size_bytes: usize,
+    pub lines: usize,
 }
 
 /// The progress fraction of the `"fitting"` stage at which the estimator is done and the scoring

@@ -188,53 +188,74 @@ pub fn fit_file(
     fit_files(&[(&file.bytes, &file.name)], request, progress)
 }
 
-/// A log parsed while its bytes arrive in a [`FileBytes`]: the page's worker writes a file into
-/// wasm memory in large reads, several under way at once, and calls [`LogStream::feed`] as each
-/// lands in order, so delimited text is parsed while the rest is still being read; then
-/// [`fit_stream`] parses what is left and fits. ULog and DataFlash files (detected from the
-/// first bytes, as [`crate::log::detect_format`] does) are read whole at the end.
+/// Delimited text parsed while its bytes arrive: the page's worker reads a file in chunks, several
+/// reads under way at once, and pushes each as it lands in order ([`LogStream::push`]); every
+/// complete line is parsed at once and only the line the chunk cut is kept for the next, so the
+/// file never lives whole in wasm memory (for a 588 MB log, 588 MB of fresh memory not touched,
+/// which here costs a page fault per 64 KiB page). [`fit_stream`] then parses the rest and fits.
+/// A file that is not delimited text (a ULog or DataFlash log, detected from the first chunk as
+/// [`crate::log::detect_format`] does) is refused by the first push, and the worker reads it
+/// whole for [`fit_file`].
 #[wasm_bindgen]
 pub struct LogStream {
     request: FitRequest,
-    /// `None` until the first bytes are seen, then whether the file is delimited text.
+    file_name: String,
+    /// The size of the whole file, bytes.
+    size: usize,
+    /// `None` until the first bytes are pushed, then whether the file is delimited text.
     delimited: Option<bool>,
     stream: crate::log::delimited::stream::Stream,
-    /// The bytes the stream has consumed (every complete line once the layout is known).
-    consumed: usize,
+    /// The bytes pushed and not consumed yet: the start of the line the last chunk cut (or all
+    /// of them, until the stream has the rows it guesses the layout from).
+    pending: Vec<u8>,
+    /// The bytes pushed so far, the line ends among them and the last byte.
+    pushed: usize,
+    newlines: usize,
+    last_byte: Option<u8>,
 }
 
 #[wasm_bindgen]
 impl LogStream {
-    /// A stream for `file` fitted with `request` (the `fit` request).
+    /// A stream for a file of `size` bytes named `file_name`, fitted with `request` (the `fit`
+    /// request).
     #[wasm_bindgen(constructor)]
-    pub fn new(file: &FileBytes, request: JsValue) -> Result<LogStream, JsValue> {
+    pub fn new(size: usize, file_name: String, request: JsValue) -> Result<LogStream, JsValue> {
         let request: FitRequest = from_js(request, "fit")?;
         let stream = crate::log::delimited::stream::Stream::with_total_bytes(
-            &file.name,
+            &file_name,
             &request.read,
-            file.size,
+            size,
         );
         Ok(LogStream {
             request,
+            file_name,
+            size,
             delimited: None,
             stream,
-            consumed: 0,
+            pending: Vec::new(),
+            pushed: 0,
+            newlines: 0,
+            last_byte: None,
         })
     }
 
-    /// The first `available` bytes of `file` have arrived: parse what can be parsed of them.
-    pub fn feed(&mut self, file: &FileBytes, available: usize) -> Result<(), JsValue> {
-        let bytes = &file.bytes[..available.min(file.bytes.len())];
+    /// The next bytes of the file, in order: parses every complete line. Returns whether the
+    /// file is delimited text (decided at the first push); when it is not, nothing is kept and
+    /// the stream cannot fit it.
+    pub fn push(&mut self, chunk: &[u8]) -> Result<bool, JsValue> {
         let delimited = *self
             .delimited
-            .get_or_insert_with(|| is_delimited(bytes, &file.name, &self.request.read));
-        if delimited && self.consumed < bytes.len() {
-            self.consumed += self
-                .stream
-                .feed(&bytes[self.consumed..])
-                .map_err(|e| js_error(&e))?;
+            .get_or_insert_with(|| is_delimited(chunk, &self.file_name, &self.request.read));
+        if !delimited || chunk.is_empty() {
+            return Ok(delimited);
         }
-        Ok(())
+        self.pushed += chunk.len();
+        self.newlines += memchr::memchr_iter(b'\n', chunk).count();
+        self.last_byte = chunk.last().copied();
+        self.pending.extend_from_slice(chunk);
+        let consumed = self.stream.feed(&self.pending).map_err(|e| js_error(&e))?;
+        self.pending.drain(..consumed);
+        Ok(true)
     }
 }
 
@@ -245,36 +266,53 @@ fn is_delimited(bytes: &[u8], file_name: &str, read: &ReadOptions) -> bool {
         == crate::log::Format::Delimited
 }
 
-/// [`fit_file`] on a file whose bytes have all arrived, with what `stream` parsed of them while
-/// they did; the stream is consumed. With `describe`, delimited text's result also carries
-/// `described`: what [`inspect_file`] returns for the file with the fit's read options, made from
-/// the rows the fit read (absent when it cannot be made so; the page then inspects the file).
+/// Fits the file pushed into `stream`, whole, the same as [`fit_file`] on its bytes; the stream is
+/// consumed. With `describe`, the result also carries `described`: what [`inspect_file`] returns
+/// for the file with the fit's read options, made from the rows the fit read.
 #[wasm_bindgen]
 pub fn fit_stream(
-    file: &FileBytes,
     stream: LogStream,
     progress: Option<js_sys::Function>,
     describe: Option<bool>,
 ) -> Result<JsValue, JsValue> {
     let LogStream {
         request,
+        file_name,
+        size,
         delimited,
         stream,
-        consumed,
+        pending,
+        pushed,
+        newlines,
+        last_byte,
     } = stream;
-    let whole = (&file.bytes[..], file.name.as_str());
-    let delimited =
-        delimited.unwrap_or_else(|| is_delimited(&file.bytes, &file.name, &request.read));
-    if !delimited {
-        return fit_requested(&[whole], &request, progress);
+    if delimited != Some(true) && size > 0 {
+        return Err(js_error(&Error::invalid(format!(
+            "{file_name} is not delimited text, so it cannot be fitted as it arrives; fit it whole"
+        ))));
     }
+    if pushed != size {
+        return Err(js_error(&Error::invalid(format!(
+            "{file_name} gave {pushed} bytes where it had {size} when opened: it changed while it \
+             was read; open it again"
+        ))));
+    }
+    // The number of physical lines, as `count_lines` counts them: the text after the last line
+    // end is a line unless it is empty (the same with a byte-order mark, which is no line end).
+    let lines = if last_byte == Some(b'\n') {
+        newlines
+    } else {
+        newlines + 1
+    };
+    let describe = describe.unwrap_or(false).then_some(pipeline::FileFacts {
+        size_bytes: size,
+        lines,
+    });
     let mut report_progress = progress_callback(progress);
-    let rest = &file.bytes[consumed.min(file.bytes.len())..];
-    let describe = describe.unwrap_or(false).then_some(&file.bytes[..]);
     let (outcome, described) = pipeline::fit_stream(
         stream,
-        rest,
-        &file.name,
+        &pending,
+        &file_name,
         &request,
         describe,
         &mut report_progress,

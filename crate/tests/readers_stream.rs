@@ -205,7 +205,10 @@ fn a_fit_of_pushed_text_is_the_fit_of_the_bytes() {
         &bytes[consumed..],
         "sim.csv",
         &req,
-        Some(bytes),
+        Some(magcomp::pipeline::FileFacts {
+            size_bytes: bytes.len(),
+            lines: delimited::count_lines(bytes),
+        }),
         &mut |_, _| {},
     )
     .unwrap();
@@ -264,7 +267,10 @@ fn a_fit_of_pushed_text_describes_the_file_like_inspect() {
         &bytes[consumed..],
         "t.csv",
         &req,
-        Some(bytes),
+        Some(magcomp::pipeline::FileFacts {
+            size_bytes: bytes.len(),
+            lines: delimited::count_lines(bytes),
+        }),
         &mut |_, _| {},
     )
     .expect("the fit succeeds")

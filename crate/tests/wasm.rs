@@ -466,15 +466,16 @@ fn a_log_parsed_while_it_arrives_fits_like_the_whole_file() {
     let (_, csv) = simulated(r#"{"samples": 3000, "seed": 5}"#);
     let file = file_bytes(&csv, "sim.csv");
     let whole = value(wasm::fit_file(&file, js("{}"), None).expect("fit succeeds"));
-    // The reads land in order, in steps that cut lines anywhere; the last call sees them all.
-    for step in [7_000, 50_000, csv.len()] {
-        let mut stream = wasm::LogStream::new(&file, js("{}")).unwrap();
-        let mut available = 0;
-        while available < csv.len() {
-            available = (available + step).min(csv.len());
-            stream.feed(&file, available).unwrap();
+    let pushed = |step: usize, describe: Option<bool>| {
+        let mut stream = wasm::LogStream::new(csv.len(), "sim.csv".into(), js("{}")).unwrap();
+        for chunk in csv.chunks(step) {
+            assert!(stream.push(chunk).unwrap(), "delimited text");
         }
-        let streamed = value(wasm::fit_stream(&file, stream, None, None).expect("fit succeeds"));
+        wasm::fit_stream(stream, None, describe)
+    };
+    // Chunks that cut lines anywhere, and one chunk of the whole file.
+    for step in [7_000, 50_000, csv.len()] {
+        let streamed = value(pushed(step, None).expect("fit succeeds"));
         assert_eq!(
             streamed["report_json"], whole["report_json"],
             "steps of {step}"
@@ -486,22 +487,32 @@ fn a_log_parsed_while_it_arrives_fits_like_the_whole_file() {
         );
     }
     // Asked to, it describes the file as `inspect_file` does, from the rows it read.
-    let mut stream = wasm::LogStream::new(&file, js("{}")).unwrap();
-    stream.feed(&file, csv.len() / 2).unwrap();
-    let streamed = value(wasm::fit_stream(&file, stream, None, Some(true)).unwrap());
+    let streamed = value(pushed(7_000, Some(true)).unwrap());
     let inspected = value(wasm::inspect_file(&file, js("{}")).unwrap());
     assert_eq!(streamed["described"], inspected);
     assert_eq!(streamed["report_json"], whole["report_json"]);
-    // Never fed: everything is parsed at the end.
-    let stream = wasm::LogStream::new(&file, js("{}")).unwrap();
-    let streamed = value(wasm::fit_stream(&file, stream, None, None).unwrap());
-    assert_eq!(streamed["report_json"], whole["report_json"]);
     // A refusal arrives as from `fit_file`.
-    let bad = file_bytes(b"time_s,a,b\n1,2,3\n", "bad.csv");
-    let mut stream = wasm::LogStream::new(&bad, js("{}")).unwrap();
-    stream.feed(&bad, bad.len()).unwrap();
+    let bad_csv = b"time_s,a,b\n1,2,3\n";
+    let bad = file_bytes(bad_csv, "bad.csv");
+    let mut stream = wasm::LogStream::new(bad_csv.len(), "bad.csv".into(), js("{}")).unwrap();
+    stream.push(bad_csv).unwrap();
     assert_eq!(
-        error_of(wasm::fit_stream(&bad, stream, None, Some(true))),
+        error_of(wasm::fit_stream(stream, None, Some(true))),
         error_of(wasm::fit_file(&bad, js("{}"), None))
     );
+    // A file that changed size while it was read, and a binary log, are refused.
+    let mut stream = wasm::LogStream::new(csv.len() + 1, "sim.csv".into(), js("{}")).unwrap();
+    stream.push(&csv).unwrap();
+    let (message, kind) = error_of(wasm::fit_stream(stream, None, None));
+    assert!(
+        message.contains("open it again") && kind == "invalid_input",
+        "{message}"
+    );
+    let mut ulog = b"ULog\x01\x12\x35".to_vec();
+    ulog.extend_from_slice(&[1, 0, 0, 0, 0, 0, 0, 0]);
+    let mut stream = wasm::LogStream::new(ulog.len(), "x.ulg".into(), js("{}")).unwrap();
+    assert!(!stream.push(&ulog).unwrap(), "a ULog is not delimited text");
+    assert!(error_of(wasm::fit_stream(stream, None, None))
+        .0
+        .contains("not delimited"));
 }

@@ -277,31 +277,35 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
         Ok((parsed, chosen)) => Ok((&parsed.value, parsed.warnings.as_slice(), chosen.as_ref())),
         Err(e) => Err(e),
     };
-    describe_log(&mut ins, &mut warnings, bytes, file_name, options, read);
+    describe_log(
+        &mut ins,
+        &mut warnings,
+        Some((bytes, options)),
+        file_name,
+        read,
+    );
     Ok(finish(ins, warnings))
 }
 
-/// [`inspect`] of delimited text that the caller has already read with `options` (the log, the
-/// reader's warnings and the units it chose, as `delimited::read_detailed` or a stream give
-/// them): the same inspection, without reading the rows again. The page's first fit of a log
-/// uses it, so that opening a log parses it once.
+/// [`inspect`] of delimited text that the caller has already read (as the page's fit reads a
+/// file pushed chunk by chunk): the layout it was read with, the file's size and its number of
+/// physical lines ([`delimited::count_lines`]), and the log, the reader's warnings and the units
+/// it chose. The same inspection, without the file's bytes and without reading the rows again.
 pub fn inspect_read(
-    bytes: &[u8],
     file_name: &str,
-    options: &ReadOptions,
+    layout: delimited::Layout,
+    size_bytes: usize,
+    lines: usize,
     log: &Log,
     read_warnings: &[Warning],
     chosen: &units::ChosenUnits,
-) -> Result<Parsed<Inspection>> {
-    let (format, mut ins, mut warnings) = describe_streams(bytes, file_name, options)?;
-    if format != Format::Delimited {
-        return Err(Error::invalid(format!(
-            "{file_name} is not delimited text, so it cannot be described from rows already read"
-        )));
-    }
+) -> Parsed<Inspection> {
+    let mut ins = describe_delimited(file_name, size_bytes, layout, lines);
+    // The reader's warnings begin with the layout's, which `inspect` lists first.
+    let mut warnings = Vec::new();
     let read = Ok((log, read_warnings, Some(chosen)));
-    describe_log(&mut ins, &mut warnings, bytes, file_name, options, read);
-    Ok(finish(ins, warnings))
+    describe_log(&mut ins, &mut warnings, None, file_name, read);
+    finish(ins, warnings)
 }
 
 /// The format and what the file holds before its log is read: delimited text's layout and row
@@ -320,19 +324,12 @@ fn describe_streams(
                 warnings: w,
             } = delimited::layout(bytes, options)?;
             warnings.extend(w);
-            let mut ins = Inspection::empty(file_name, format, bytes.len());
-            let rows = delimited::count_lines(bytes);
-            ins.streams.push(Stream {
-                name: "rows".into(),
-                count: rows.saturating_sub(layout.dialect.first_data_line),
-                rate_hz: None,
-                first_s: None,
-                last_s: None,
-                fields: layout.dialect.names.clone(),
-            });
-            ins.magnetometers = delimited_magnetometers(&layout, rows);
-            ins.layout = Some(layout);
-            ins
+            describe_delimited(
+                file_name,
+                bytes.len(),
+                layout,
+                delimited::count_lines(bytes),
+            )
         }
         Format::Ulog => super::ulog::inspect_streams(bytes, file_name, options, &mut warnings)?,
         Format::Dataflash => {
@@ -342,13 +339,37 @@ fn describe_streams(
     Ok((format, ins, warnings))
 }
 
+/// Delimited text of `size_bytes` bytes and `lines` physical lines, read with `layout`, before
+/// its log is added.
+fn describe_delimited(
+    file_name: &str,
+    size_bytes: usize,
+    layout: delimited::Layout,
+    lines: usize,
+) -> Inspection {
+    let mut ins = Inspection::empty(file_name, Format::Delimited, size_bytes);
+    ins.streams.push(Stream {
+        name: "rows".into(),
+        count: lines.saturating_sub(layout.dialect.first_data_line),
+        rate_hz: None,
+        first_s: None,
+        last_s: None,
+        fields: layout.dialect.names.clone(),
+    });
+    ins.magnetometers = delimited_magnetometers(&layout, lines);
+    ins.layout = Some(layout);
+    ins
+}
+
 /// Adds the log a fit would get (or why there is none) to the inspection.
+///
+/// `file`, the bytes and the read options, are for a binary log recorded with an onboard
+/// calibration: it is read once more with the calibration kept (delimited text has none).
 fn describe_log(
     ins: &mut Inspection,
     warnings: &mut Vec<Warning>,
-    bytes: &[u8],
+    file: Option<(&[u8], &ReadOptions)>,
     file_name: &str,
-    options: &ReadOptions,
     read: std::result::Result<(&Log, &[Warning], Option<&units::ChosenUnits>), &Error>,
 ) {
     let format = ins.format;
@@ -377,14 +398,15 @@ fn describe_log(
                 ins.utc_start = ins.utc_start.clone().or(s.utc_start.clone());
             }
             // The field as the firmware saw it, when a calibration was undone.
-            let calibrated = if log.onboard_calibration.is_some() {
-                let mut o = options.clone();
-                o.keep_onboard_calibration = true;
-                super::read_log(bytes, file_name, &o)
-                    .ok()
-                    .map(|p| summarize(&p.value))
-            } else {
-                None
+            let calibrated = match file {
+                Some((bytes, options)) if log.onboard_calibration.is_some() => {
+                    let mut o = options.clone();
+                    o.keep_onboard_calibration = true;
+                    super::read_log(bytes, file_name, &o)
+                        .ok()
+                        .map(|p| summarize(&p.value))
+                }
+                _ => None,
             };
             ins.onboard_calibrated_log = calibrated;
             warnings.extend(read_warnings.iter().cloned());

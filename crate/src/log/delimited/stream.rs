@@ -173,6 +173,15 @@ impl Stream {
     /// Parse the rest of the text, `bytes` (from the first byte not consumed to the end of the
     /// file), and build the log; also the units it used.
     pub fn finish(self, bytes: &[u8]) -> Result<Parsed<(Log, ChosenUnits)>> {
+        self.finish_with_layout(bytes).map(|(read, _)| read)
+    }
+
+    /// [`Stream::finish`], with the layout the text was read with (what [`super::layout`] finds
+    /// on the whole file).
+    pub fn finish_with_layout(
+        self,
+        bytes: &[u8],
+    ) -> Result<(Parsed<(Log, ChosenUnits)>, super::Layout)> {
         let Reading {
             layout,
             plan,
@@ -195,10 +204,13 @@ impl Stream {
             &self.options,
             &mut warnings,
         )?;
-        Ok(Parsed {
-            value: read,
-            warnings,
-        })
+        Ok((
+            Parsed {
+                value: read,
+                warnings,
+            },
+            layout,
+        ))
     }
 
     /// Guess the layout from `text` (the start of the file, whole lines) and parse its rows.
