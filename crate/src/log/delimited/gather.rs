@@ -267,31 +267,41 @@ impl Gathered {
             }
             return Ok(());
         }
+        // The first piece is converted straight into these vectors, in the thread that parsed
+        // it; each later one into a vector of its own, appended here in file order once all are
+        // done (a copy in one thread, so the fewer rows it copies the better).
         let slots = self.columns.values.len();
         let pending = self.pending_angles;
         let mut scratch = std::mem::take(&mut self.scratch);
-        scratch.resize_with(pieces, || Gathered::empty(slots, pending));
-        let scratch: Vec<Mutex<Gathered>> = scratch.into_iter().map(Mutex::new).collect();
-        let lock = |t: usize| scratch[t].lock().unwrap_or_else(|e| e.into_inner());
-        parse_pieces(
-            bytes,
-            start,
-            first_line,
-            spec,
-            split,
-            &|t| std::mem::take(&mut lock(t).spare_rows),
-            &|t, cols| {
-                let mut piece = lock(t);
-                // Numbered from its own start until it is appended to what precedes it.
-                piece.columns.relative_lines = cols.relative_lines;
-                converter.convert_into(cols, &mut piece);
-            },
-        )?;
-        for piece in scratch {
-            let mut piece = piece.into_inner().unwrap_or_else(|e| e.into_inner());
-            self.append(&mut piece);
-            self.scratch.push(piece);
+        scratch.resize_with(pieces - 1, || Gathered::empty(slots, pending));
+        {
+            let first = Mutex::new(&mut *self);
+            let later: Vec<Mutex<&mut Gathered>> = scratch.iter_mut().map(Mutex::new).collect();
+            let lock = |t: usize| {
+                let target = if t == 0 { &first } else { &later[t - 1] };
+                target.lock().unwrap_or_else(|e| e.into_inner())
+            };
+            parse_pieces(
+                bytes,
+                start,
+                first_line,
+                spec,
+                split,
+                &|t| std::mem::take(&mut lock(t).spare_rows),
+                &|t, cols| {
+                    let mut target = lock(t);
+                    if t > 0 {
+                        // Numbered from its own start until it is appended to what precedes it.
+                        target.columns.relative_lines = cols.relative_lines;
+                    }
+                    converter.convert_into(cols, &mut target);
+                },
+            )?;
         }
+        for piece in scratch.iter_mut() {
+            self.append(piece);
+        }
+        self.scratch = scratch;
         Ok(())
     }
 
