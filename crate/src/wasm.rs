@@ -190,8 +190,8 @@ pub fn fit_file(
 
 /// Delimited text parsed while its bytes arrive: the page's worker reads a file in chunks, several
 /// reads under way at once, and pushes each as it lands in order ([`LogStream::push`]); every
-/// complete line is parsed at once and only the line the chunk cut is kept for the next, so the
-/// file never lives whole in wasm memory (for a 588 MB log, 588 MB of fresh memory not touched,
+/// complete line is parsed at once, where the chunk lies, and only the line the chunk cut is kept
+/// for the next, so the file never lives whole in wasm memory (for a 588 MB log, 588 MB of fresh memory not touched,
 /// which here costs a page fault per 64 KiB page). [`fit_stream`] then parses the rest and fits.
 /// A file that is not delimited text (a ULog or DataFlash log, detected from the first chunk as
 /// [`crate::log::detect_format`] does) is refused by the first push, and the worker reads it
@@ -252,10 +252,38 @@ impl LogStream {
         self.pushed += chunk.len();
         self.newlines += memchr::memchr_iter(b'\n', chunk).count();
         self.last_byte = chunk.last().copied();
-        self.pending.extend_from_slice(chunk);
+        let first_line_end = memchr::memchr(b'\n', chunk);
+        match first_line_end {
+            // Once the layout is known, the line the last chunk cut is completed and parsed,
+            // then the chunk is parsed where it lies: only the line it cuts is copied.
+            Some(end) if self.stream.started() => {
+                self.pending.extend_from_slice(&chunk[..=end]);
+                self.feed_pending()?;
+                let rest = &chunk[end + 1..];
+                if self.pending.is_empty() {
+                    let consumed = self.stream.feed(rest).map_err(|e| js_error(&e))?;
+                    self.pending.extend_from_slice(&rest[consumed..]);
+                } else {
+                    self.pending.extend_from_slice(rest);
+                    self.feed_pending()?;
+                }
+            }
+            // Before, the rows the layout is guessed from must lie together.
+            _ => {
+                self.pending.extend_from_slice(chunk);
+                self.feed_pending()?;
+            }
+        }
+        Ok(true)
+    }
+}
+
+impl LogStream {
+    /// Parses what the stream can of the pending bytes and keeps the rest.
+    fn feed_pending(&mut self) -> Result<(), JsValue> {
         let consumed = self.stream.feed(&self.pending).map_err(|e| js_error(&e))?;
         self.pending.drain(..consumed);
-        Ok(true)
+        Ok(())
     }
 }
 

@@ -473,8 +473,8 @@ fn a_log_parsed_while_it_arrives_fits_like_the_whole_file() {
         }
         wasm::fit_stream(stream, None, describe)
     };
-    // Chunks that cut lines anywhere, and one chunk of the whole file.
-    for step in [7_000, 50_000, csv.len()] {
+    // Chunks shorter than a line, chunks that cut lines anywhere, and one chunk of the file.
+    for step in [100, 7_000, 50_000, csv.len()] {
         let streamed = value(pushed(step, None).expect("fit succeeds"));
         assert_eq!(
             streamed["report_json"], whole["report_json"],
