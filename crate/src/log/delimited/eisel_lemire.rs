@@ -158,6 +158,20 @@ const fn big_ge(a: &Big, b: &Big) -> bool {
     true
 }
 
+const fn big_add(a: &Big, b: &Big) -> Big {
+    let mut out = [0u64; 8];
+    let mut carry = 0u64;
+    let mut i = 0;
+    while i < 8 {
+        let (s, c1) = a[i].overflowing_add(b[i]);
+        let (s, c2) = s.overflowing_add(carry);
+        out[i] = s;
+        carry = (c1 || c2) as u64;
+        i += 1;
+    }
+    out
+}
+
 const fn big_sub(a: &Big, b: &Big) -> Big {
     let mut out = [0u64; 8];
     let mut borrow = 0u64;
@@ -240,18 +254,7 @@ const fn power_of_five(q: i32) -> (u64, u64) {
     let mut k = 0;
     while k < q.unsigned_abs() {
         // × 5 = × 4 + × 1.
-        let four = big_shl1(&big_shl1(&power5, 0), 0);
-        let mut sum = [0u64; 8];
-        let mut carry = 0u64;
-        let mut i = 0;
-        while i < 8 {
-            let (s, c1) = four[i].overflowing_add(power5[i]);
-            let (s, c2) = s.overflowing_add(carry);
-            sum[i] = s;
-            carry = (c1 || c2) as u64;
-            i += 1;
-        }
-        power5 = sum;
+        power5 = big_add(&big_shl1(&big_shl1(&power5, 0), 0), &power5);
         k += 1;
     }
     let mut c = if q >= 0 {
