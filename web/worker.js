@@ -55,13 +55,14 @@ const FIT_STAGES = {
 
 /**
  * A file is read from its Blob in chunks, with `READS_IN_FLIGHT` reads under way at a time, each
- * chunk copied into wasm memory in order: at most `READS_IN_FLIGHT × CHUNK_BYTES` lives in the
- * JavaScript heap. The first chunks are small (`FIRST_CHUNK_BYTES`, then doubling), so that the
- * parse starts a few milliseconds after the file is chosen instead of after a whole 32 MB read;
- * later ones are large, so that few reads are needed. Measured on the 588 MB log under load
- * (scripts/perf.mjs): 32 MB × 4 at 1.2–1.3 s, one read of the whole file 1.5–3.0 s, one 32 MB
- * chunk after another 1.7–2.9 s. On the 139 MB log, a first chunk of 32 MB landed 185 ms after
- * the file was chosen, one of 2 MB after ? ms.
+ * chunk handed on in order: at most `READS_IN_FLIGHT × CHUNK_BYTES` lives in the JavaScript heap.
+ * The first chunks are small (`FIRST_CHUNK_BYTES`, then doubling), so that the parse starts a few
+ * milliseconds after the file is chosen instead of after a whole 32 MB read; later ones are
+ * large, so that few reads are needed. Measured on the 588 MB log under load (scripts/perf.mjs):
+ * 32 MB × 4 at 1.2–1.3 s, one read of the whole file 1.5–3.0 s, one 32 MB chunk after another
+ * 1.7–2.9 s. On the 139 MB log a first chunk of 32 MB landed 185 ms after the file was chosen,
+ * one of 2 MB after 28 ms; on this 2-core machine that gains little in the end, because the reads
+ * and the parse share the two cores, but with more cores it is the parse's head start.
  */
 const CHUNK_BYTES = 32 * 1024 * 1024;
 const FIRST_CHUNK_BYTES = 2 * 1024 * 1024;
@@ -135,8 +136,8 @@ async function readIntoWasm(id, log) {
 /**
  * Fits delimited text while it is read: each chunk is pushed into a `LogStream` as it lands,
  * which parses every complete line of it, so the file is never whole in wasm memory and is parsed
- * while the rest is read. Returns null, having read no more than the first chunk, when the file is
- * not delimited text or the early parse refused it (the caller then fits the file read whole,
+ * while the rest is read. Returns null, having stopped reading at the chunk that told, when the
+ * file is not delimited text or the early parse refused it (the caller then fits the file read whole,
  * which also reports any refusal in full).
  */
 async function fitAsItArrives(id, log, request, describe, report) {
