@@ -767,38 +767,32 @@ pub fn with_reference(
     })
 }
 
-/// [`fit_bytes_with_progress`] on delimited text parsed while it arrived: `stream` has consumed
-/// the file up to `rest`, the bytes that follow. The same outcome as on the whole file.
+/// [`fit_bytes_with_progress`] on delimited text parsed while it arrived: `stream` was given the
+/// whole file by [`log::delimited::stream::Stream::push`]. The same outcome as on the bytes.
 ///
-/// With `describe`, the file's size and number of physical lines: the outcome comes with
-/// [`inspect`]'s description of the file (options `req.read`), made from the rows this fit read
-/// rather than by reading them again.
+/// With `describe`, the outcome comes with [`inspect`]'s description of the file (options
+/// `req.read`), made from the rows this fit read and the stream's count of the file's bytes and
+/// lines, rather than by reading the rows again.
 pub fn fit_stream(
     stream: log::delimited::stream::Stream,
-    rest: &[u8],
     file_name: &str,
     req: &FitRequest,
-    describe: Option<FileFacts>,
+    describe: bool,
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<(FitOutcome, Option<Parsed<log::Inspection>>)> {
     progress("reading", 0.0);
+    let (size_bytes, lines) = (stream.pushed_bytes(), stream.pushed_lines());
     let (
         Parsed {
             value: (log, units),
             warnings,
         },
         layout,
-    ) = stream.finish_with_layout(rest)?;
+    ) = stream.finish_pushed()?;
     log::require_samples(&log, file_name, log::Format::Delimited)?;
-    let described = describe.map(|facts| {
+    let described = describe.then(|| {
         let mut parsed = log::inspect_read(
-            file_name,
-            layout,
-            facts.size_bytes,
-            facts.lines,
-            &log,
-            &warnings,
-            &units,
+            file_name, layout, size_bytes, lines, &log, &warnings, &units,
         );
         crate::inspect_igrf::compare(&mut parsed.value);
         parsed
@@ -813,14 +807,6 @@ pub fn fit_stream(
     )?;
     progress("reference", 0.5);
     Ok((fit_loaded(vec![loaded], req, progress)?, described))
-}
-
-/// What [`fit_stream`] needs to describe a file it did not hold whole: its size and its number
-/// of physical lines ([`log::delimited::count_lines`]).
-#[derive(Debug, Clone, Copy)]
-pub struct FileFacts {
-    pub size_bytes: usize,
-    pub lines: usize,
 }
 
 /// The progress fraction of the `"fitting"` stage at which the estimator is done and the scoring

@@ -205,13 +205,6 @@ pub struct LogStream {
     /// `None` until the first bytes are pushed, then whether the file is delimited text.
     delimited: Option<bool>,
     stream: crate::log::delimited::stream::Stream,
-    /// The bytes pushed and not consumed yet: the start of the line the last chunk cut (or all
-    /// of them, until the stream has the rows it guesses the layout from).
-    pending: Vec<u8>,
-    /// The bytes pushed so far, the line ends among them and the last byte.
-    pushed: usize,
-    newlines: usize,
-    last_byte: Option<u8>,
 }
 
 #[wasm_bindgen]
@@ -232,58 +225,21 @@ impl LogStream {
             size,
             delimited: None,
             stream,
-            pending: Vec::new(),
-            pushed: 0,
-            newlines: 0,
-            last_byte: None,
         })
     }
 
-    /// The next bytes of the file, in order: parses every complete line. Returns whether the
-    /// file is delimited text (decided at the first push); when it is not, nothing is kept and
-    /// the stream cannot fit it.
+    /// The next bytes of the file, in order: parses every complete line
+    /// ([`crate::log::delimited::stream::Stream::push`]). Returns whether the file is delimited
+    /// text (decided at the first push); when it is not, nothing is kept and the stream cannot
+    /// fit it.
     pub fn push(&mut self, chunk: &[u8]) -> Result<bool, JsValue> {
         let delimited = *self
             .delimited
             .get_or_insert_with(|| is_delimited(chunk, &self.file_name, &self.request.read));
-        if !delimited || chunk.is_empty() {
-            return Ok(delimited);
+        if delimited {
+            self.stream.push(chunk).map_err(|e| js_error(&e))?;
         }
-        self.pushed += chunk.len();
-        self.newlines += memchr::memchr_iter(b'\n', chunk).count();
-        self.last_byte = chunk.last().copied();
-        let first_line_end = memchr::memchr(b'\n', chunk);
-        match first_line_end {
-            // Once the layout is known, the line the last chunk cut is completed and parsed,
-            // then the chunk is parsed where it lies: only the line it cuts is copied.
-            Some(end) if self.stream.started() => {
-                self.pending.extend_from_slice(&chunk[..=end]);
-                self.feed_pending()?;
-                let rest = &chunk[end + 1..];
-                if self.pending.is_empty() {
-                    let consumed = self.stream.feed(rest).map_err(|e| js_error(&e))?;
-                    self.pending.extend_from_slice(&rest[consumed..]);
-                } else {
-                    self.pending.extend_from_slice(rest);
-                    self.feed_pending()?;
-                }
-            }
-            // Before, the rows the layout is guessed from must lie together.
-            _ => {
-                self.pending.extend_from_slice(chunk);
-                self.feed_pending()?;
-            }
-        }
-        Ok(true)
-    }
-}
-
-impl LogStream {
-    /// Parses what the stream can of the pending bytes and keeps the rest.
-    fn feed_pending(&mut self) -> Result<(), JsValue> {
-        let consumed = self.stream.feed(&self.pending).map_err(|e| js_error(&e))?;
-        self.pending.drain(..consumed);
-        Ok(())
+        Ok(delimited)
     }
 }
 
@@ -309,40 +265,25 @@ pub fn fit_stream(
         size,
         delimited,
         stream,
-        pending,
-        pushed,
-        newlines,
-        last_byte,
     } = stream;
     if delimited != Some(true) && size > 0 {
         return Err(js_error(&Error::invalid(format!(
             "{file_name} is not delimited text, so it cannot be fitted as it arrives; fit it whole"
         ))));
     }
+    let pushed = stream.pushed_bytes();
     if pushed != size {
         return Err(js_error(&Error::invalid(format!(
             "{file_name} gave {pushed} bytes where it had {size} when opened: it changed while it \
              was read; open it again"
         ))));
     }
-    // The number of physical lines, as `count_lines` counts them: the text after the last line
-    // end is a line unless it is empty (the same with a byte-order mark, which is no line end).
-    let lines = if last_byte == Some(b'\n') {
-        newlines
-    } else {
-        newlines + 1
-    };
-    let describe = describe.unwrap_or(false).then_some(pipeline::FileFacts {
-        size_bytes: size,
-        lines,
-    });
     let mut report_progress = progress_callback(progress);
     let (outcome, described) = pipeline::fit_stream(
         stream,
-        &pending,
         &file_name,
         &request,
-        describe,
+        describe.unwrap_or(false),
         &mut report_progress,
     )
     .map_err(|e| js_error(&e))?;

@@ -126,9 +126,8 @@ fn real_logs_read_alike() {
     eprintln!("{seen} real logs compared");
 }
 
-/// The text pushed into a [`delimited::stream::Stream`] as a holder of the whole bytes does (the
-/// page's worker): `step` more bytes become available each time, and each feed gets the text
-/// from the first byte not consumed yet.
+/// The text given to a [`delimited::stream::Stream`] `step` bytes at a time: pushed (as the
+/// page's worker and the reader of a stream do), or fed from the first byte not consumed yet.
 fn pushed(
     bytes: &[u8],
     name: &str,
@@ -141,6 +140,19 @@ fn pushed(
     } else {
         delimited::stream::Stream::new(name, opts)
     };
+    // Every third step size pushes the chunks (the stream keeps what it has not parsed); the
+    // others feed the text from the first byte not consumed, as a holder of the bytes does.
+    if step % 3 == 0 {
+        for chunk in bytes.chunks(step.max(1)) {
+            stream.push(chunk)?;
+        }
+        assert_eq!(stream.pushed_bytes(), bytes.len());
+        assert_eq!(stream.pushed_lines(), delimited::count_lines(bytes));
+        return stream.finish_pushed().map(|(p, _)| magcomp::Parsed {
+            value: p.value.0,
+            warnings: p.warnings,
+        });
+    }
     let (mut consumed, mut available) = (0, 0);
     while available < bytes.len() {
         available = (available + step).min(bytes.len());
@@ -196,23 +208,12 @@ fn a_fit_of_pushed_text_is_the_fit_of_the_bytes() {
     let req = magcomp::pipeline::FitRequest::default();
     let whole = magcomp::pipeline::fit_bytes(bytes, "sim.csv", &req).unwrap();
     let mut stream = delimited::stream::Stream::with_total_bytes("sim.csv", &req.read, bytes.len());
-    let mut consumed = 0;
-    for end in (30_000..bytes.len()).step_by(30_000) {
-        consumed += stream.feed(&bytes[consumed..end]).unwrap();
+    for chunk in bytes.chunks(30_000) {
+        stream.push(chunk).unwrap();
     }
-    let (pushed, described) = magcomp::pipeline::fit_stream(
-        stream,
-        &bytes[consumed..],
-        "sim.csv",
-        &req,
-        Some(magcomp::pipeline::FileFacts {
-            size_bytes: bytes.len(),
-            lines: delimited::count_lines(bytes),
-        }),
-        &mut |_, _| {},
-    )
-    .unwrap();
-    assert!(consumed > 0, "the text was parsed while it arrived");
+    assert!(stream.started(), "the text was parsed while it arrived");
+    let (pushed, described) =
+        magcomp::pipeline::fit_stream(stream, "sim.csv", &req, true, &mut |_, _| {}).unwrap();
     assert_eq!(
         serde_json::to_string(&pushed.report).unwrap(),
         serde_json::to_string(&whole.report).unwrap()
@@ -261,21 +262,13 @@ fn a_fit_of_pushed_text_describes_the_file_like_inspect() {
         ..Default::default()
     };
     let mut stream = delimited::stream::Stream::with_total_bytes("t.csv", &req.read, bytes.len());
-    let consumed = stream.feed(&bytes[..bytes.len() / 2]).unwrap();
-    let described = magcomp::pipeline::fit_stream(
-        stream,
-        &bytes[consumed..],
-        "t.csv",
-        &req,
-        Some(magcomp::pipeline::FileFacts {
-            size_bytes: bytes.len(),
-            lines: delimited::count_lines(bytes),
-        }),
-        &mut |_, _| {},
-    )
-    .expect("the fit succeeds")
-    .1
-    .expect("delimited text is described");
+    let (first, second) = bytes.split_at(bytes.len() / 2);
+    stream.push(first).unwrap();
+    stream.push(second).unwrap();
+    let described = magcomp::pipeline::fit_stream(stream, "t.csv", &req, true, &mut |_, _| {})
+        .expect("the fit succeeds")
+        .1
+        .expect("delimited text is described");
     let inspected = magcomp::pipeline::inspect(bytes, "t.csv", &req.read).unwrap();
     assert_eq!(
         serde_json::to_string(&described.value).unwrap(),

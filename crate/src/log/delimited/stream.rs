@@ -1,8 +1,9 @@
 //! Reading delimited text as it arrives, so that the text need not be whole in memory before
 //! parsing starts: from a stream (a file, standard input) in chunks, holding only one chunk of
 //! text and its parsed columns besides the samples of the log being built
-//! ([`read_from`]), or pushed by a caller that holds the bytes and parses each large read
-//! while the next ones are under way ([`Stream`], the page's worker).
+//! ([`read_from`]), or pushed chunk by chunk by a caller that reads them ([`Stream::push`], the
+//! page's worker, which parses each read while the next ones are under way). Both push: the
+//! stream parses every complete line where the chunk lies and keeps only the line it cuts.
 //!
 //! Nothing is parsed until the text holds the lines the dialect sniffer and the mapping guess
 //! look at (200 data rows), so the layout is the one [`super::read`] finds on the whole file.
@@ -15,6 +16,7 @@ use std::io::Read;
 use super::gather::Gathered;
 use super::plan::Plan;
 use super::rows::Split;
+use super::tokenize::LineCount;
 use super::{assemble, converter, layout, sample_rows};
 use crate::error::{Error, ErrorKind, Parsed, Result};
 use crate::log::units::ChosenUnits;
@@ -63,8 +65,8 @@ pub fn read_from(
     })
 }
 
-/// [`read_from`], also returning the units it used: a [`Stream`] fed from a buffer that holds the
-/// unparsed rest of the text (the unfinished last line moves to its front).
+/// [`read_from`], also returning the units it used: each chunk read is pushed into a [`Stream`],
+/// which keeps only the line the chunk cuts.
 pub fn read_from_units(
     mut reader: impl Read,
     mut buffer: Vec<u8>,
@@ -79,9 +81,11 @@ pub fn read_from_units(
     let first = chunk_bytes.saturating_sub(buffer.len());
     let mut more = fill(&mut reader, &mut buffer, first, file_name)?;
     let mut want = chunk_bytes;
-    while more {
-        let consumed = stream.feed(&buffer)?;
-        buffer.drain(..consumed);
+    loop {
+        stream.push(&buffer)?;
+        if !more {
+            break;
+        }
         let grow = if stream.started() {
             chunk_bytes
         } else {
@@ -89,14 +93,15 @@ pub fn read_from_units(
             want = want.saturating_mul(2);
             w
         };
+        buffer.clear();
         more = fill(&mut reader, &mut buffer, grow, file_name)?;
     }
-    stream.finish(&buffer)
+    stream.finish_pushed().map(|(read, _)| read)
 }
 
-/// A delimited file parsed as its bytes arrive, for a reader that holds them (the page's worker
-/// writes a file into WebAssembly memory in large reads and parses each one while the next are
-/// read) or a buffer that drops what was parsed ([`read_from_units`]).
+/// A delimited file parsed as its bytes arrive: pushed chunk by chunk ([`Stream::push`], then
+/// [`Stream::finish_pushed`]; the page's worker and [`read_from_units`]), or fed by a caller that
+/// holds the whole text.
 ///
 /// [`Stream::feed`] takes the text from the first byte not yet consumed: until it holds the
 /// rows the layout is guessed from ([`LAYOUT_ROWS`] data rows, so that the layout is the one
@@ -110,6 +115,12 @@ pub struct Stream {
     /// The size of the whole text, when known: room for its rows is reserved at once, so the
     /// samples never move (in WebAssembly a grown vector is copied, and the old space stays).
     total_bytes: Option<usize>,
+    /// The text pushed ([`Stream::push`]) and not parsed yet: the start of the line the last
+    /// chunk cut, or all of it until the layout is known.
+    pending: Vec<u8>,
+    /// The bytes pushed so far and their line ends.
+    pushed_bytes: usize,
+    pushed_lines: LineCount,
 }
 
 /// What a stream knows once the layout is guessed.
@@ -129,6 +140,9 @@ impl Stream {
             options: options.clone(),
             reading: None,
             total_bytes: None,
+            pending: Vec::new(),
+            pushed_bytes: 0,
+            pushed_lines: LineCount::default(),
         }
     }
 
@@ -168,6 +182,61 @@ impl Stream {
                 Ok(cut)
             }
         }
+    }
+
+    /// The next bytes of the text, in order (the other way to give a stream its text, for a
+    /// caller that does not keep it): parses every complete line once the layout is known, where
+    /// the chunk lies, and keeps only the line the chunk cuts (before the layout is known, all of
+    /// it: the rows the layout is guessed from must lie together). [`Stream::finish_pushed`]
+    /// parses the rest.
+    pub fn push(&mut self, chunk: &[u8]) -> Result<()> {
+        self.pushed_bytes += chunk.len();
+        self.pushed_lines.add(chunk);
+        match memchr::memchr(b'\n', chunk) {
+            Some(end) if self.started() => {
+                // The line the last chunk cut, completed and parsed; then the chunk in place.
+                self.pending.extend_from_slice(&chunk[..=end]);
+                self.feed_pending()?;
+                let rest = &chunk[end + 1..];
+                if self.pending.is_empty() {
+                    let consumed = self.feed(rest)?;
+                    self.pending.extend_from_slice(&rest[consumed..]);
+                } else {
+                    self.pending.extend_from_slice(rest);
+                    self.feed_pending()?;
+                }
+            }
+            _ => {
+                self.pending.extend_from_slice(chunk);
+                self.feed_pending()?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Parses what can be parsed of the pending text and keeps the rest.
+    fn feed_pending(&mut self) -> Result<()> {
+        let pending = std::mem::take(&mut self.pending);
+        let consumed = self.feed(&pending);
+        self.pending = pending;
+        self.pending.drain(..consumed?);
+        Ok(())
+    }
+
+    /// The bytes pushed so far.
+    pub fn pushed_bytes(&self) -> usize {
+        self.pushed_bytes
+    }
+
+    /// The physical lines of the text pushed so far, as [`super::count_lines`] counts them.
+    pub fn pushed_lines(&self) -> usize {
+        self.pushed_lines.lines()
+    }
+
+    /// [`Stream::finish_with_layout`] of a stream given its text by [`Stream::push`].
+    pub fn finish_pushed(mut self) -> Result<(Parsed<(Log, ChosenUnits)>, super::Layout)> {
+        let rest = std::mem::take(&mut self.pending);
+        self.finish_with_layout(&rest)
     }
 
     /// Parse the rest of the text, `bytes` (from the first byte not consumed to the end of the
