@@ -147,6 +147,52 @@ fn lag_is_recovered_within_a_millisecond() {
 }
 
 #[test]
+fn no_lag_is_estimated_where_the_attitude_cannot_be_interpolated() {
+    // A random attitude at every sample: the samples do not follow any motion, so the lag
+    // candidates are listed as not determined with the reason, and their pass is not run.
+    let sim = simulate(&Scenario {
+        samples: 3000,
+        ..Scenario::default()
+    });
+    let est = run(&sim, &Options::default());
+    let lagged: Vec<_> = est.candidates.iter().filter(|c| c.lag).collect();
+    assert_eq!(
+        lagged.len(),
+        4,
+        "one lag candidate per rung is still listed"
+    );
+    for c in &lagged {
+        assert_eq!(c.verdict, Verdict::NotDetermined, "{}", c.id);
+        assert!(
+            c.reason
+                .starts_with("no lag: the attitude turns by a median"),
+            "{}",
+            c.reason
+        );
+        assert!(c.model.is_none() && c.validation.is_none());
+    }
+    // The unknowns are those of the lag candidates of a log that can be interpolated: the
+    // rung's and the lag.
+    let plain = est.candidates.iter().find(|c| c.id == "full").unwrap();
+    let full_lag = lagged.iter().find(|c| c.id == "full+lag").unwrap();
+    assert_eq!(full_lag.unknowns, plain.unknowns + 1);
+    assert_eq!(est.passes.0, 1, "one configuration, lag 0");
+    assert_eq!(est.candidates[est.chosen].id, "full");
+    // The same log with its attitude moving smoothly (the paper's sweep) estimates a lag.
+    let smooth = simulate(&Scenario {
+        samples: 3000,
+        trajectory: Trajectory::PaperSweep,
+        ..Scenario::default()
+    });
+    let est = run(&smooth, &Options::default());
+    assert_eq!(est.passes.0, 2);
+    assert!(est
+        .candidates
+        .iter()
+        .any(|c| c.lag && c.verdict != Verdict::NotDetermined));
+}
+
+#[test]
 fn current_coefficients_within_two_percent() {
     let k = Vector3::new(12.0, -8.0, 25.0);
     let s = Scenario {

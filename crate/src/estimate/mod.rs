@@ -12,7 +12,11 @@
 //! together) × lag (fixed at 0, or estimated per input) × reference rotation (fixed, or estimated
 //! when asked). A *configuration* is one regressor set (all requested regressors) with one lag
 //! and rotation treatment; its passes over the data (see `config`) leave block statistics from
-//! which all its candidates are solved without another pass.
+//! which all its candidates are solved without another pass. The lag is estimated only when the
+//! samples follow the attitude's motion: when some log's attitude turns by a median of more than
+//! [`MAX_LAG_STEP_DEG`] between consecutive samples, the attitude at `t + τ` cannot be
+//! interpolated, the lag candidates are listed as not determined with that reason, and their
+//! configuration is not run.
 //!
 //! ## Selection
 //! Candidates the data cannot determine are listed with the reason (see `candidates`). Among the
@@ -244,9 +248,16 @@ pub fn estimate_with_progress(
         .collect();
     let total_samples: usize = inputs.iter().map(|i| i.log.len()).sum();
 
-    let lag_modes: Vec<Nuisance> = match options.lag {
-        LagChoice::Auto => vec![Nuisance::Fixed(0.0), Nuisance::Estimated],
-        LagChoice::Fixed(v) => vec![Nuisance::Fixed(v)],
+    // A lag is estimated only where the samples follow the attitude's motion: otherwise its
+    // candidates are listed as not determined, with the reason, and their pass is not run.
+    let aliased = match options.lag {
+        LagChoice::Auto => aliased_attitude(inputs, &views),
+        LagChoice::Fixed(_) => None,
+    };
+    let lag_modes: Vec<Nuisance> = match (options.lag, &aliased) {
+        (LagChoice::Auto, None) => vec![Nuisance::Fixed(0.0), Nuisance::Estimated],
+        (LagChoice::Auto, Some(_)) => vec![Nuisance::Fixed(0.0)],
+        (LagChoice::Fixed(v), _) => vec![Nuisance::Fixed(v)],
     };
     let yaw_modes: Vec<Nuisance> = match options.yaw {
         YawChoice::Off => vec![Nuisance::Fixed(0.0)],
@@ -331,6 +342,21 @@ pub fn estimate_with_progress(
         return Err(refusal(&all));
     };
     let mut candidates: Vec<Candidate> = all.iter().map(|(_, _, c)| c.clone()).collect();
+    if let Some(reason) = &aliased {
+        for &(_, yaw) in &configs {
+            for &rung in &rungs {
+                for subset in &subsets {
+                    let spec = Spec {
+                        rung,
+                        regressors: subset.clone(),
+                        lag: true,
+                        yaw: yaw == Nuisance::Estimated,
+                    };
+                    candidates.push(not_interpolable(&spec, &names, inputs.len(), reason));
+                }
+            }
+        }
+    }
     let not_validated_choice = candidates[chosen].verdict == Verdict::NotValidated;
     candidates[chosen].verdict = Verdict::Chosen;
     let run = &runs[all[chosen].0];
@@ -592,6 +618,54 @@ fn summaries(run: &ConfigRun, m: usize, fit_options: &FitOptions) -> (Excitation
         })
         .collect();
     (excitation, f_nt, reg_std)
+}
+
+/// The largest median attitude step (between consecutive samples) at which a lag is estimated.
+pub const MAX_LAG_STEP_DEG: f64 = 45.0;
+
+/// Why no lag can be estimated, when some input's attitude turns by more than
+/// [`MAX_LAG_STEP_DEG`] between consecutive samples (the median step): its samples do not follow
+/// the motion, so the attitude at `t + τ` cannot be interpolated between them. `None` when every
+/// input's samples follow it.
+fn aliased_attitude(inputs: &[Input<'_>], views: &[InputView<'_>]) -> Option<String> {
+    inputs.iter().zip(views).find_map(|(input, view)| {
+        let step_deg = view.median_attitude_step_rad()?.to_degrees();
+        (step_deg > MAX_LAG_STEP_DEG).then(|| {
+            format!(
+                "no lag: the attitude turns by a median {step_deg:.0}° between consecutive samples of {} (more than {MAX_LAG_STEP_DEG:.0}°), too far to interpolate it at t + τ",
+                input.name
+            )
+        })
+    })
+}
+
+/// A lag candidate of a log whose attitude cannot be interpolated: listed, not fitted.
+fn not_interpolable(spec: &Spec, names: &[String], inputs: usize, reason: &str) -> Candidate {
+    let regressors: Vec<String> = spec.regressors.iter().map(|&j| names[j].clone()).collect();
+    let mut id = spec.rung.name().to_string();
+    for r in &regressors {
+        id.push('+');
+        id.push_str(r);
+    }
+    id.push_str("+lag");
+    if spec.yaw {
+        id.push_str("+yaw");
+    }
+    Candidate {
+        id,
+        rung: spec.rung,
+        regressors,
+        lag: true,
+        yaw: spec.yaw,
+        unknowns: design::Design::new(spec, inputs).len(),
+        model: None,
+        time_lags_s: Vec::new(),
+        errors: None,
+        fit: None,
+        validation: None,
+        verdict: Verdict::NotDetermined,
+        reason: reason.to_string(),
+    }
 }
 
 fn describe(

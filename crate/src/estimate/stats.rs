@@ -51,6 +51,43 @@ impl<'a> InputView<'a> {
     }
 }
 
+/// Intervals the median attitude step ([`InputView::median_attitude_step_rad`]) looks at.
+const STEP_INTERVALS: usize = 4096;
+
+impl InputView<'_> {
+    /// The median angle (radians) the attitude turns between consecutive samples, over at most
+    /// [`STEP_INTERVALS`] intervals spread evenly over the log (intervals longer than the gap
+    /// limit, or not increasing in time, are left out); `None` when there is no such interval.
+    ///
+    /// The lag is estimated by interpolating the attitude between neighbouring samples, which
+    /// assumes the samples follow the vehicle's motion. A median step of many degrees says they
+    /// do not: the attitude is aliased (a simulated random attitude at every sample turns by a
+    /// median of about 126°, an ordinary flight log by a fraction of a degree).
+    pub fn median_attitude_step_rad(&self) -> Option<f64> {
+        let t = &self.log.time_s;
+        let q = &self.log.q_ned_from_body;
+        let n = t.len().min(q.len());
+        if n < 2 {
+            return None;
+        }
+        let step = ((n - 1) / STEP_INTERVALS).max(1);
+        let mut angles: Vec<f64> = (0..n - 1)
+            .step_by(step)
+            .filter(|&j| {
+                let dt = t[j + 1] - t[j];
+                dt > 0.0 && dt <= self.gap_s
+            })
+            .map(|j| (q[j].inverse() * q[j + 1]).angle())
+            .filter(|a| a.is_finite())
+            .collect();
+        if angles.is_empty() {
+            return None;
+        }
+        let mid = angles.len() / 2;
+        Some(*angles.select_nth_unstable_by(mid, f64::total_cmp).1)
+    }
+}
+
 /// Everything the estimator needs of one sample.
 #[derive(Debug, Clone, Copy)]
 pub struct Sample {
@@ -418,6 +455,40 @@ pub fn block_ranges(lengths: &[usize], total_blocks: usize) -> Vec<(usize, usize
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn median_attitude_step_is_the_turn_between_samples() {
+        // A yaw turning 2° a sample at 10 Hz, with one long gap whose 90° jump is left out.
+        let n = 500;
+        let mut time_s: Vec<f64> = (0..n).map(|k| k as f64 * 0.1).collect();
+        for t in &mut time_s[300..] {
+            *t += 100.0;
+        }
+        let q_ned_from_body = (0..n)
+            .map(|k| {
+                let extra = if k >= 300 { 90.0 } else { 0.0 };
+                UnitQuaternion::from_euler_angles(0.0, 0.0, (2.0 * k as f64 + extra).to_radians())
+            })
+            .collect();
+        let log = Log {
+            time_s,
+            mag_body_nt: vec![Vector3::zeros(); n],
+            q_ned_from_body,
+            ..Default::default()
+        };
+        let view = InputView::new(&log, Reference::Constant(Vector3::x()), vec![]);
+        let step = view.median_attitude_step_rad().unwrap().to_degrees();
+        // Rounding of the quaternion products and the angle: far below 1e-9°.
+        assert!((step - 2.0).abs() < 1e-9, "{step}");
+        let one = Log {
+            time_s: vec![0.0],
+            mag_body_nt: vec![Vector3::zeros()],
+            q_ned_from_body: vec![UnitQuaternion::identity()],
+            ..Default::default()
+        };
+        let view = InputView::new(&one, Reference::Constant(Vector3::x()), vec![]);
+        assert_eq!(view.median_attitude_step_rad(), None);
+    }
 
     #[test]
     fn picks_are_whole_runs_and_join_over_ranges() {
