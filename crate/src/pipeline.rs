@@ -781,14 +781,15 @@ pub fn fit_stream(
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<(FitOutcome, Option<Parsed<log::Inspection>>)> {
     progress("reading", 0.0);
-    let (size_bytes, lines) = (stream.pushed_bytes(), stream.pushed_lines());
-    let (
-        Parsed {
+    let size_bytes = stream.pushed_bytes();
+    let log::delimited::stream::Finished {
+        read: Parsed {
             value: (log, units),
             warnings,
         },
         layout,
-    ) = stream.finish_pushed()?;
+        lines,
+    } = stream.finish_pushed()?;
     log::require_samples(&log, file_name, log::Format::Delimited)?;
     let described = describe.then(|| {
         let mut parsed = log::inspect_read(

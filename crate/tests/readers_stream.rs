@@ -147,10 +147,16 @@ fn pushed(
             stream.push(chunk)?;
         }
         assert_eq!(stream.pushed_bytes(), bytes.len());
-        assert_eq!(stream.pushed_lines(), delimited::count_lines(bytes));
-        return stream.finish_pushed().map(|(p, _)| magcomp::Parsed {
-            value: p.value.0,
-            warnings: p.warnings,
+        return stream.finish_pushed().map(|f| {
+            assert_eq!(
+                f.lines,
+                delimited::count_lines(bytes),
+                "the parser's line count"
+            );
+            magcomp::Parsed {
+                value: f.read.value.0,
+                warnings: f.read.warnings,
+            }
         });
     }
     let (mut consumed, mut available) = (0, 0);
@@ -192,6 +198,43 @@ fn pushed_text_reads_like_bytes() {
     let want = shown(&read_log(bad.as_bytes(), "b.csv", &opts));
     assert!(want.starts_with("Err"), "{want}");
     assert_eq!(shown(&pushed(bad.as_bytes(), "b.csv", &opts, 1000)), want);
+}
+
+/// The row parser's count of the lines (what describes a file read as it arrived) is
+/// `count_lines` of the text, whatever follows the last row: a line end or none, blank lines,
+/// blanks, comments, CR LF.
+#[test]
+fn the_parser_counts_the_lines_as_count_lines_does() {
+    let opts = ReadOptions::default();
+    let body = awkward_csv(
+        "time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg",
+        400,
+    );
+    for tail in [
+        "",
+        "\n",
+        "\n\n",
+        "\n  ",
+        "\n# end\n",
+        "\n# end",
+        "\r\n",
+        "\n \t\r\n\n",
+    ] {
+        let text = format!("# a comment\n\n{body}{tail}");
+        let bytes = text.as_bytes();
+        for step in [3, 999, bytes.len()] {
+            let mut stream = delimited::stream::Stream::new("l.csv", &opts);
+            for chunk in bytes.chunks(step) {
+                stream.push(chunk).unwrap();
+            }
+            let finished = stream.finish_pushed().unwrap();
+            assert_eq!(
+                finished.lines,
+                delimited::count_lines(bytes),
+                "tail {tail:?}, steps of {step}"
+            );
+        }
+    }
 }
 
 /// `pipeline::fit_stream` (what the page's worker calls) on text pushed in steps gives the

@@ -16,7 +16,6 @@ use std::io::Read;
 use super::gather::Gathered;
 use super::plan::Plan;
 use super::rows::Split;
-use super::tokenize::LineCount;
 use super::{assemble, converter, layout, sample_rows};
 use crate::error::{Error, ErrorKind, Parsed, Result};
 use crate::log::units::ChosenUnits;
@@ -96,7 +95,17 @@ pub fn read_from_units(
         buffer.clear();
         more = fill(&mut reader, &mut buffer, grow, file_name)?;
     }
-    stream.finish_pushed().map(|(read, _)| read)
+    stream.finish_pushed().map(|f| f.read)
+}
+
+/// What a finished stream gives: the log with its warnings and units, the layout the text was
+/// read with (what [`super::layout`] finds on the whole file), and the text's physical lines as
+/// [`super::count_lines`] counts them. The row parser counts every line end as it goes (the line
+/// numbers of its warnings), so the count costs no pass of its own.
+pub struct Finished {
+    pub read: Parsed<(Log, ChosenUnits)>,
+    pub layout: super::Layout,
+    pub lines: usize,
 }
 
 /// A delimited file parsed as its bytes arrive: pushed chunk by chunk ([`Stream::push`], then
@@ -118,9 +127,8 @@ pub struct Stream {
     /// The text pushed ([`Stream::push`]) and not parsed yet: the start of the line the last
     /// chunk cut, or all of it until the layout is known.
     pending: Vec<u8>,
-    /// The bytes pushed so far and their line ends.
+    /// The bytes pushed so far.
     pushed_bytes: usize,
-    pushed_lines: LineCount,
 }
 
 /// What a stream knows once the layout is guessed.
@@ -142,7 +150,6 @@ impl Stream {
             total_bytes: None,
             pending: Vec::new(),
             pushed_bytes: 0,
-            pushed_lines: LineCount::default(),
         }
     }
 
@@ -191,7 +198,6 @@ impl Stream {
     /// parses the rest.
     pub fn push(&mut self, chunk: &[u8]) -> Result<()> {
         self.pushed_bytes += chunk.len();
-        self.pushed_lines.add(chunk);
         match memchr::memchr(b'\n', chunk) {
             Some(end) if self.started() => {
                 // The line the last chunk cut, completed and parsed; then the chunk in place.
@@ -228,13 +234,8 @@ impl Stream {
         self.pushed_bytes
     }
 
-    /// The physical lines of the text pushed so far, as [`super::count_lines`] counts them.
-    pub fn pushed_lines(&self) -> usize {
-        self.pushed_lines.lines()
-    }
-
     /// [`Stream::finish_with_layout`] of a stream given its text by [`Stream::push`].
-    pub fn finish_pushed(mut self) -> Result<(Parsed<(Log, ChosenUnits)>, super::Layout)> {
+    pub fn finish_pushed(mut self) -> Result<Finished> {
         let rest = std::mem::take(&mut self.pending);
         self.finish_with_layout(&rest)
     }
@@ -242,15 +243,11 @@ impl Stream {
     /// Parse the rest of the text, `bytes` (from the first byte not consumed to the end of the
     /// file), and build the log; also the units it used.
     pub fn finish(self, bytes: &[u8]) -> Result<Parsed<(Log, ChosenUnits)>> {
-        self.finish_with_layout(bytes).map(|(read, _)| read)
+        self.finish_with_layout(bytes).map(|f| f.read)
     }
 
-    /// [`Stream::finish`], with the layout the text was read with (what [`super::layout`] finds
-    /// on the whole file).
-    pub fn finish_with_layout(
-        self,
-        bytes: &[u8],
-    ) -> Result<(Parsed<(Log, ChosenUnits)>, super::Layout)> {
+    /// [`Stream::finish`], with the layout and the line count ([`Finished`]).
+    pub fn finish_with_layout(self, bytes: &[u8]) -> Result<Finished> {
         let Reading {
             layout,
             plan,
@@ -265,6 +262,9 @@ impl Stream {
             None => self.start(bytes)?,
         };
         gathered.release_room();
+        // The parser has passed every line end: the line after the last, counted from 0, is
+        // the count of lines (a last line without a line end included).
+        let lines = gathered.columns.end_line;
         let read = assemble::assemble(
             gathered,
             &plan,
@@ -273,13 +273,14 @@ impl Stream {
             &self.options,
             &mut warnings,
         )?;
-        Ok((
-            Parsed {
+        Ok(Finished {
+            read: Parsed {
                 value: read,
                 warnings,
             },
             layout,
-        ))
+            lines,
+        })
     }
 
     /// Guess the layout from `text` (the start of the file, whole lines) and parse its rows.

@@ -25,38 +25,16 @@ pub fn lines(bytes: &[u8]) -> impl Iterator<Item = &[u8]> {
     })
 }
 
-/// The number of [`lines`], counted with `memchr` (several times faster than iterating them).
+/// The number of [`lines`], counted with `memchr` (several times faster than iterating them):
+/// the text after the last line end is a line, unless it is empty (a final `\n`); an empty text
+/// is one empty line. (A byte-order mark, which holds no line end, changes nothing.)
 pub fn count_lines(bytes: &[u8]) -> usize {
-    let mut count = LineCount::default();
-    count.add(strip_bom(bytes));
-    count.lines()
-}
-
-/// [`count_lines`] of a text given in pieces, in order.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct LineCount {
-    newlines: usize,
-    last: Option<u8>,
-}
-
-impl LineCount {
-    /// The next piece of the text.
-    pub fn add(&mut self, piece: &[u8]) {
-        self.newlines += memchr::memchr_iter(b'\n', piece).count();
-        if let Some(&b) = piece.last() {
-            self.last = Some(b);
-        }
-    }
-
-    /// The physical lines so far: the text after the last line end is a line, unless it is
-    /// empty (a final `\n`); an empty text is one empty line. (A byte-order mark, which holds no
-    /// line end, changes nothing.)
-    pub fn lines(&self) -> usize {
-        if self.last == Some(b'\n') {
-            self.newlines
-        } else {
-            self.newlines + 1
-        }
+    let bytes = strip_bom(bytes);
+    let newlines = memchr::memchr_iter(b'\n', bytes).count();
+    if bytes.last() == Some(&b'\n') {
+        newlines
+    } else {
+        newlines + 1
     }
 }
 
@@ -252,14 +230,6 @@ mod tests {
         ] {
             let bytes = text.as_bytes();
             assert_eq!(count_lines(bytes), lines(bytes).count(), "{text:?}");
-            // In pieces, cut anywhere (empty pieces included).
-            for cut in 0..=bytes.len() {
-                let mut count = LineCount::default();
-                count.add(&bytes[..cut]);
-                count.add(&[]);
-                count.add(&bytes[cut..]);
-                assert_eq!(count.lines(), count_lines(bytes), "{text:?} cut at {cut}");
-            }
         }
     }
 
