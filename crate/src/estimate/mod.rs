@@ -642,17 +642,8 @@ fn aliased_attitude(inputs: &[Input<'_>], views: &[InputView<'_>]) -> Option<Str
 /// A lag candidate of a log whose attitude cannot be interpolated: listed, not fitted.
 fn not_interpolable(spec: &Spec, names: &[String], inputs: usize, reason: &str) -> Candidate {
     let regressors: Vec<String> = spec.regressors.iter().map(|&j| names[j].clone()).collect();
-    let mut id = spec.rung.name().to_string();
-    for r in &regressors {
-        id.push('+');
-        id.push_str(r);
-    }
-    id.push_str("+lag");
-    if spec.yaw {
-        id.push_str("+yaw");
-    }
     Candidate {
-        id,
+        id: candidate_id(spec.rung, &regressors, "+lag", spec.yaw),
         rung: spec.rung,
         regressors,
         lag: true,
@@ -668,6 +659,20 @@ fn not_interpolable(spec: &Spec, names: &[String], inputs: usize, reason: &str) 
     }
 }
 
+/// A candidate's short name: `symmetric+battery_current_a+lag+yaw`.
+fn candidate_id(rung: Rung, regressors: &[String], lag: &str, yaw: bool) -> String {
+    let mut id = rung.name().to_string();
+    for r in regressors {
+        id.push('+');
+        id.push_str(r);
+    }
+    id.push_str(lag);
+    if yaw {
+        id.push_str("+yaw");
+    }
+    id
+}
+
 fn describe(
     s: &Solved,
     run: &ConfigRun,
@@ -681,19 +686,14 @@ fn describe(
         .iter()
         .map(|&j| names[j].clone())
         .collect();
-    let mut id = s.spec.rung.name().to_string();
-    for r in &regs {
-        id.push('+');
-        id.push_str(r);
-    }
-    if s.spec.lag {
-        id.push_str("+lag");
+    let lag = if s.spec.lag {
+        "+lag".to_string()
     } else if run.ev.lag_s.iter().any(|&v| v != 0.0) {
-        id.push_str(&format!("+lag{:.3}s", run.ev.lag_s[0]));
-    }
-    if s.spec.yaw {
-        id.push_str("+yaw");
-    }
+        format!("+lag{:.3}s", run.ev.lag_s[0])
+    } else {
+        String::new()
+    };
+    let id = candidate_id(s.spec.rung, &regs, &lag, s.spec.yaw);
     let time_lags_s: Vec<f64> = match &s.params {
         Some(p) => run
             .ev

@@ -62,7 +62,7 @@ impl InputView<'_> {
     /// The lag is estimated by interpolating the attitude between neighbouring samples, which
     /// assumes the samples follow the vehicle's motion. A median step of many degrees says they
     /// do not: the attitude is aliased (a simulated random attitude at every sample turns by a
-    /// median of about 126°, an ordinary flight log by a fraction of a degree).
+    /// median of about 130°, the real logs of `../shared/data` by 0.03–7.2°).
     pub fn median_attitude_step_rad(&self) -> Option<f64> {
         let t = &self.log.time_s;
         let q = &self.log.q_ned_from_body;
