@@ -137,8 +137,8 @@ async function readIntoWasm(id, log) {
  * Fits delimited text while it is read: each chunk is pushed into a `LogStream` as it lands,
  * which parses every complete line of it, so the file is never whole in wasm memory and is parsed
  * while the rest is read. Returns null, having stopped reading at the chunk that told, when the
- * file is not delimited text or the early parse refused it (the caller then fits the file read whole,
- * which also reports any refusal in full).
+ * file is not delimited text or the early parse refused it (the caller then fits the file read
+ * whole, which also reports any refusal in full).
  */
 async function fitAsItArrives(id, log, request, describe, report) {
   const stream = new wasm.LogStream(log.blob.size, log.name, request);
@@ -166,7 +166,8 @@ async function fitAsItArrives(id, log, request, describe, report) {
 
 /**
  * The last log read, held while requests about it follow one another (opening a log sends a fit,
- * then, unless the fit described the file, an inspection, then perhaps a preview or an export): `{ key, file, users, timer }`, with
+ * then, unless the fit described the file, an inspection, then perhaps a preview or an export):
+ * `{ key, file, users, timer }`, with
  * `file` the promise of its `FileBytes`. It is freed `HOLD_MS` after its last request ended, or
  * when another log is read while it is not in use. Holding it costs no memory that the worker
  * would otherwise give back: wasm memory does not shrink, and the next request reuses the space.

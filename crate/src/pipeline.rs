@@ -771,8 +771,8 @@ pub fn with_reference(
 /// whole file by [`log::delimited::stream::Stream::push`]. The same outcome as on the bytes.
 ///
 /// With `describe`, the outcome comes with [`inspect`]'s description of the file (options
-/// `req.read`), made from the rows this fit read and the stream's count of the file's bytes and
-/// lines, rather than by reading the rows again.
+/// `req.read`), made from the rows this fit read, the stream's count of the file's bytes and the
+/// row parser's count of its lines, rather than by reading the rows again.
 pub fn fit_stream(
     stream: log::delimited::stream::Stream,
     file_name: &str,

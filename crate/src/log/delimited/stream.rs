@@ -247,7 +247,7 @@ impl Stream {
     }
 
     /// [`Stream::finish`], with the layout and the line count ([`Finished`]).
-    pub fn finish_with_layout(self, bytes: &[u8]) -> Result<Finished> {
+    fn finish_with_layout(self, bytes: &[u8]) -> Result<Finished> {
         let Reading {
             layout,
             plan,
