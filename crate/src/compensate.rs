@@ -53,12 +53,16 @@ pub struct Metrics {
 }
 
 /// Streams error samples into [`Metrics`].
+///
+/// The seven quantities of a sample (body x, y, z, the magnitude, north, east, down) sit in lanes
+/// of eight-wide arrays, the eighth always zero, so that adding a sample is a few SIMD operations
+/// without a branch per quantity; each lane's sums are added in sample order, as one at a time.
 #[derive(Debug, Clone, Default)]
 pub struct MetricsAccumulator {
     n: usize,
-    sum: [f64; 7],
-    sum2: [f64; 7],
-    max: [f64; 7],
+    sum: [f64; 8],
+    sum2: [f64; 8],
+    max: [f64; 8],
     heading_n: usize,
     heading: [f64; 3],
 }
@@ -66,16 +70,25 @@ pub struct MetricsAccumulator {
 impl MetricsAccumulator {
     /// Adds one body-frame vector error `e_body`, the same error in NED and the magnitude error
     /// `de`; non-finite samples are ignored.
+    #[inline]
     pub fn add(&mut self, e_body: &Vector3<f64>, e_ned: &Vector3<f64>, de: f64) {
-        let values = [e_body.x, e_body.y, e_body.z, de, e_ned.x, e_ned.y, e_ned.z];
-        if !values.iter().all(|v| v.is_finite()) {
+        let values = [
+            e_body.x, e_body.y, e_body.z, de, e_ned.x, e_ned.y, e_ned.z, 0.0,
+        ];
+        // `v - v` is zero for a finite `v` and NaN otherwise, so the sum is zero only when every
+        // value is finite.
+        if values.iter().map(|v| v - v).sum::<f64>() != 0.0 {
             return;
         }
         self.n += 1;
-        for (i, v) in values.iter().enumerate() {
+        for i in 0..8 {
+            let v = values[i];
             self.sum[i] += v;
             self.sum2[i] += v * v;
-            raise(&mut self.max[i], v.abs());
+            let a = v.abs();
+            // A comparison rather than `f64::max`, which is a call in WebAssembly (its NaN rule
+            // differs from the instruction's); the values are finite here.
+            self.max[i] = if a > self.max[i] { a } else { self.max[i] };
         }
     }
 
@@ -102,7 +115,7 @@ impl MetricsAccumulator {
     pub fn merge(&mut self, other: &MetricsAccumulator) {
         self.n += other.n;
         self.heading_n += other.heading_n;
-        for i in 0..7 {
+        for i in 0..8 {
             self.sum[i] += other.sum[i];
             self.sum2[i] += other.sum2[i];
             self.max[i] = self.max[i].max(other.max[i]);
@@ -310,7 +323,21 @@ mod tests {
         let ned = Vector3::new(0.0, 0.0, 5.0);
         acc.add(&Vector3::new(3.0, -4.0, 0.0), &ned, 1.0);
         acc.add(&Vector3::new(-3.0, 4.0, 0.0), &-ned, -1.0);
+        // A sample with any quantity not finite is left out, whichever lane it is in.
         acc.add(&Vector3::new(f64::NAN, 0.0, 0.0), &ned, 0.0);
+        acc.add(
+            &Vector3::zeros(),
+            &Vector3::new(0.0, f64::NEG_INFINITY, 0.0),
+            0.0,
+        );
+        acc.add(&Vector3::zeros(), &ned, f64::INFINITY);
+        acc.add(&Vector3::new(0.0, 0.0, f64::MAX), &ned, 0.0);
+        let m = acc.finish();
+        assert_eq!(m.samples, 3, "the largest finite value counts");
+        assert_eq!(m.z.max, f64::MAX);
+        let mut acc = MetricsAccumulator::default();
+        acc.add(&Vector3::new(3.0, -4.0, 0.0), &ned, 1.0);
+        acc.add(&Vector3::new(-3.0, 4.0, 0.0), &-ned, -1.0);
         let m = acc.finish();
         assert_eq!(m.samples, 2);
         assert_eq!((m.x.rms, m.x.mean, m.x.max), (3.0, 0.0, 3.0));
