@@ -119,7 +119,8 @@ export class ComputeClient {
     const id = this.nextId;
     this.nextId += 1;
     return new Promise((resolve, reject) => {
-      this.pending.set(id, { resolve, reject, op, initialising, quiet });
+      const logs = [args.log, ...(args.logs || [])].filter((log) => log && log.blob);
+      this.pending.set(id, { resolve, reject, op, initialising, quiet, logs });
       this.worker.postMessage({ id, op, ...args });
     });
   }
@@ -133,9 +134,29 @@ export class ComputeClient {
     return this.send(op, args, { quiet });
   }
 
+  /**
+   * Reads the bytes `offset..end` of a log of `request` for the worker and transfers them to it
+   * (see `readSlice` in worker.js), or sends the error the read ended with.
+   */
+  read(request, { read, key, offset, end }) {
+    const worker = this.worker;
+    const log = request.logs.find((l) => l.key === key);
+    const answer = log
+      ? log.blob.slice(offset, end).arrayBuffer()
+      : Promise.reject(Object.assign(new Error('the log is not part of the request'), { name: 'NotFoundError' }));
+    answer.then(
+      (buffer) => worker.postMessage({ type: 'chunk', read, buffer }, [buffer]),
+      (error) => worker.postMessage({ type: 'chunk', read, error: { name: error.name, message: error.message } }),
+    );
+  }
+
   receive(message) {
     const request = this.pending.get(message.id);
     if (!request) return;
+    if (message.type === 'read') {
+      this.read(request, message);
+      return;
+    }
     if (message.type === 'progress') {
       this.onProgress({ op: request.op, quiet: request.quiet, stage: message.stage, message: message.message, fraction: message.fraction });
       return;

@@ -9,9 +9,13 @@
 // a worker that a large log has left holding much memory).
 //
 // Logs travel as `{ key, blob, name }`. A Blob or File is passed by reference, so sending it with
-// every request is cheap. The worker keeps no copy of a file for long. A fit of delimited text
-// reads the Blob (backed by the file on disk, or by the browser's blob store) chunk by chunk and
-// parses each chunk as it lands, so the file is never whole in wasm memory (`fitAsItArrives`).
+// every request is cheap. The worker keeps no copy of a file for long. The page reads the Blob
+// for the worker: during a request the worker sends `{ id, type: 'read', read, key, offset, end }`
+// and the page answers `{ type: 'chunk', read, buffer }`, the bytes `offset..end` of that log in
+// an ArrayBuffer it transfers, or `{ type: 'chunk', read, error: { name, message } }` (see
+// `readSlice`). A fit of delimited text reads the Blob (backed by the file on disk, or by the
+// browser's blob store) chunk by chunk and parses each chunk as it lands, so the file is never
+// whole in wasm memory (`fitAsItArrives`).
 // Other requests read it straight into wasm memory, hold those bytes while requests about the
 // same log follow one another, and free them 1.5 s after the last (see `withFile`), so a request
 // minutes later reads the file again (about 0.1–0.3 s per 100 MB here) instead of the worker
@@ -58,15 +62,45 @@ const FIT_STAGES = {
  * chunk handed on in order: at most `READS_IN_FLIGHT × CHUNK_BYTES` lives in the JavaScript heap.
  * The first chunks are small (`FIRST_CHUNK_BYTES`, then doubling), so that the parse starts a few
  * milliseconds after the file is chosen instead of after a whole 32 MB read; later ones are
- * large, so that few reads are needed. Measured on the 588 MB log under load (scripts/perf.mjs):
- * 32 MB × 4 at 1.2–1.3 s, one read of the whole file 1.5–3.0 s, one 32 MB chunk after another
- * 1.7–2.9 s. On the 139 MB log a first chunk of 32 MB landed 185 ms after the file was chosen,
- * one of 2 MB after 28 ms; on this 2-core machine that gains little in the end, because the reads
- * and the parse share the two cores, but with more cores it is the parse's head start.
+ * large, so that few reads are needed. Measured on the 588 MB log under load (scripts/perf.mjs,
+ * when the worker still read the Blob itself): 32 MB × 4 at 1.2–1.3 s, one read of the whole file
+ * 1.5–3.0 s, one 32 MB chunk after another 1.7–2.9 s. On the 139 MB log a first chunk of 32 MB
+ * landed 185 ms after the file was chosen, one of 2 MB after 28 ms: the parse's head start.
  */
 const CHUNK_BYTES = 32 * 1024 * 1024;
 const FIRST_CHUNK_BYTES = 2 * 1024 * 1024;
 const READS_IN_FLIGHT = 4;
+
+/** Reads asked of the page and not answered yet, by number: `{ resolve, reject }`. */
+const pageReads = new Map();
+let lastRead = 0;
+
+/**
+ * The bytes `offset..end` of a log's Blob, read by the page (client.js) and transferred here. A
+ * Blob read delivers its bytes on the thread that asked for them: read here, they would wait
+ * whenever this thread is busy parsing the chunk before, so the reads and the parse would take
+ * turns on one core; read by the page's idle main thread, they land while the parse goes on.
+ * Measured with `npm run perf`, three alternating runs each: the 588 MB log from choosing it to
+ * the first plot in 2.86–2.93 s against 3.19–3.30 s read here; the 139 MB log in a median of
+ * 1.03 s against 1.09 s over twelve runs each, the machine's load varying.
+ */
+function readSlice(id, log, offset, end) {
+  lastRead += 1;
+  const read = lastRead;
+  return new Promise((resolve, reject) => {
+    pageReads.set(read, { resolve, reject });
+    post({ id, type: 'read', read, key: log.key, offset, end });
+  });
+}
+
+/** The page's answer to a `read`: the bytes, or the error the read ended with. */
+function answerRead({ read, buffer, error }) {
+  const pending = pageReads.get(read);
+  if (!pending) return;
+  pageReads.delete(read);
+  if (buffer) pending.resolve(buffer);
+  else pending.reject(Object.assign(new Error(error.message), { name: error.name }));
+}
 
 /**
  * Reads a log's Blob in order, chunk by chunk (see `CHUNK_BYTES`), handing each chunk as it lands
@@ -85,7 +119,7 @@ async function readChunks(id, log, onChunk, onStart = () => {}) {
     const offset = next;
     next = Math.min(size, next + chunkBytes);
     chunkBytes = Math.min(CHUNK_BYTES, chunkBytes * 2);
-    const buffer = log.blob.slice(offset, next).arrayBuffer();
+    const buffer = readSlice(id, log, offset, next);
     // Awaited below; a read left behind by an error must not be reported as unhandled.
     buffer.catch(() => {});
     reads.push({ offset, buffer });
@@ -101,7 +135,9 @@ async function readChunks(id, log, onChunk, onStart = () => {}) {
       if (onChunk(chunk, offset) === false) return false;
     }
   } catch (error) {
-    if (error && error.name === 'NotReadableError') {
+    // Chromium refuses to read a File changed on disk after it was chosen (NotReadableError) or
+    // removed since (NotFoundError).
+    if (error && (error.name === 'NotReadableError' || error.name === 'NotFoundError')) {
       throw Object.assign(new Error(`${log.name} could not be read any more (${error.message}): it was probably moved or changed after it was opened. Open it again.`), { kind: 'invalid_input' });
     }
     throw error;
@@ -352,6 +388,10 @@ const operations = {
 };
 
 self.onmessage = async (event) => {
+  if (event.data && event.data.type === 'chunk') {
+    answerRead(event.data);
+    return;
+  }
   const { id, op, ...args } = event.data || {};
   const operation = operations[op];
   if (!operation) {
