@@ -376,7 +376,12 @@ function openFiles(files) {
   if (list.length) openLog(list[0], list[0].name, { others: list.slice(1) });
 }
 
-$('#file-input').addEventListener('change', (event) => openFiles(event.target.files));
+$('#file-input').addEventListener('change', (event) => {
+  openFiles(event.target.files);
+  // Cleared, so that choosing the same file again (changed on disk since, say) opens it again:
+  // the browser sends no `change` for a choice equal to the input's value.
+  event.target.value = '';
+});
 
 const dropZone = $('#drop-zone');
 document.addEventListener('dragover', (event) => {

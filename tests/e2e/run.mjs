@@ -621,6 +621,29 @@ test('a broken file shows the crate’s error in the status area', async (browse
   await context.close();
 });
 
+test('a log changed on disk after it was opened says so, and fits again once opened again', async (browser) => {
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.goto(base);
+  await ready(page);
+  // A copy of the simulated log, opened and fitted; the page reads the File for the worker.
+  const file = path.join(work, 'changed.csv');
+  writeFileSync(file, readFileSync(simCsv));
+  await waitFit(page, await openFile(page, file));
+  // Once the worker has freed the bytes (1.5 s after the last request), a fit reads the File
+  // again; a File changed on disk since it was chosen cannot be read any more.
+  await page.waitForTimeout(2500);
+  writeFileSync(file, `${readFileSync(simCsv, 'utf8')}\n`);
+  await mark(page);
+  await page.click('[data-testid=fit-button]');
+  const text = await settled(page);
+  assert(await page.$eval('[data-testid=status]', (el) => el.dataset.state === 'error'), `not shown as an error: ${text}`);
+  assert(/changed\.csv could not be read any more/.test(text) && /Open it again/.test(text), `the status does not say what to do: ${text}`);
+  // Opened again, the same file fits.
+  await waitFit(page, await openFile(page, file));
+  assertParamsEqualReport(await params(page), cliReport);
+  await context.close();
+});
+
 test('real autopilot logs open and fit the simplest model their motion determines', async (browser) => {
   // Real files that nobody on the project wrote live beside the project, not in it.
   const shared = path.join(root, '..', 'shared', 'data');
