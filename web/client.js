@@ -143,7 +143,7 @@ export class ComputeClient {
     const log = request.logs.find((l) => l.key === key);
     const answer = log
       ? log.blob.slice(offset, end).arrayBuffer()
-      : Promise.reject(Object.assign(new Error('the log is not part of the request'), { name: 'NotFoundError' }));
+      : Promise.reject(new Error(`internal error: the worker asked for log ${key}, which its request did not send`));
     answer.then(
       (buffer) => worker.postMessage({ type: 'chunk', read, buffer }, [buffer]),
       (error) => worker.postMessage({ type: 'chunk', read, error: { name: error.name, message: error.message } }),
