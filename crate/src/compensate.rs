@@ -85,10 +85,7 @@ impl MetricsAccumulator {
             let v = values[i];
             self.sum[i] += v;
             self.sum2[i] += v * v;
-            let a = v.abs();
-            // A comparison rather than `f64::max`, which is a call in WebAssembly (its NaN rule
-            // differs from the instruction's); the values are finite here.
-            self.max[i] = if a > self.max[i] { a } else { self.max[i] };
+            raise(&mut self.max[i], v.abs());
         }
     }
 
@@ -292,11 +289,11 @@ pub fn affine_model(a_sm: &nalgebra::Matrix3<f64>, h_p_nt: &Vector3<f64>) -> Opt
 
 /// `*max = max.max(v)` for a `v` that is not NaN, as a comparison: in WebAssembly `f64::max` is
 /// a call (its NaN rule differs from the instruction's), and this runs several times per sample.
+/// A select rather than a conditional store, so that the lanes of [`MetricsAccumulator::add`]
+/// take their maxima together.
 #[inline(always)]
 fn raise(max: &mut f64, v: f64) {
-    if v > *max {
-        *max = v;
-    }
+    *max = if v > *max { v } else { *max };
 }
 
 #[cfg(test)]

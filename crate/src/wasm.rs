@@ -188,15 +188,14 @@ pub fn fit_file(
     fit_files(&[(&file.bytes, &file.name)], request, progress)
 }
 
-/// Delimited text parsed while its bytes arrive: the page's worker reads a file in chunks, several
-/// reads under way at once, and pushes each as it lands in order ([`LogStream::push`]); every
-/// complete line is parsed at once, where the chunk lies, and only the line the chunk cut is kept
-/// for the next, so the file never lives whole in wasm memory (for a 588 MB log, 588 MB of fresh
-/// memory not touched, which here costs a page fault per 64 KiB page). [`fit_stream`] then
-/// parses the rest and fits.
-/// A file that is not delimited text (a ULog or DataFlash log, detected from the first chunk as
-/// [`crate::log::detect_format`] does) is refused by the first push, and the worker reads it
-/// whole for [`fit_file`].
+/// Delimited text parsed while its bytes arrive: the page reads a file in chunks for its worker,
+/// several reads under way at once, and the worker pushes each as it lands, in order
+/// ([`LogStream::push`]); every complete line is parsed at once, where the chunk lies, and only
+/// the line the chunk cut is kept for the next, so the file never lives whole in wasm memory (for
+/// a 588 MB log, 588 MB of fresh memory not touched, which here costs a page fault per 64 KiB
+/// page). [`fit_stream`] then parses the rest and fits. A file that is not delimited text (a ULog
+/// or DataFlash log, detected from the first chunk as [`crate::log::detect_format`] does) is
+/// refused by the first push, and the worker has it read whole for [`fit_file`].
 #[wasm_bindgen]
 pub struct LogStream {
     request: FitRequest,
