@@ -1,5 +1,5 @@
-// Times the fit and the delimited-text reader as WebAssembly under node (the same
-// pipeline::bench_fit and log::delimited::bench::bench_read as natively) and prints the numbers. Usage: node scripts/bench-wasm.mjs DIR, where DIR holds a wasm-pack --target web
+// Times the fit and the delimited-text and DataFlash readers as WebAssembly under node (the same
+// pipeline::bench_fit, log::delimited::bench::bench_read and log::dataflash::bench::bench_read as natively) and prints the numbers. Usage: node scripts/bench-wasm.mjs DIR, where DIR holds a wasm-pack --target web
 // build named magcomp.
 import { readFileSync } from "node:fs";
 import { resolve } from "node:path";
@@ -21,4 +21,9 @@ for (const rows of [100_000, 1_000_000]) {
   const r = glue.bench_read_csv(rows, 3);
   const mb = (r.bytes / 1e6).toFixed(1);
   console.log(`read csv wasm: ${String(rows).padStart(8)} rows (${mb} MB)  best ${r.best_ms.toFixed(1).padStart(8)} ms  ${r.mb_per_s.toFixed(0).padStart(5)} MB/s  (target: 400 MB/s on one thread)`);
+}
+for (const seconds of [600, 3600]) {
+  const r = glue.bench_read_dataflash(seconds, 3);
+  const mb = (r.bytes / 1e6).toFixed(1);
+  console.log(`read dataflash wasm: ${String(seconds).padStart(5)} s of flight, ${r.rows} messages (${mb} MB)  best ${r.best_ms.toFixed(1).padStart(8)} ms  ${r.mb_per_s.toFixed(0).padStart(5)} MB/s`);
 }

@@ -586,6 +586,16 @@ pub fn bench_read_csv(rows: usize, repeats: usize) -> Result<JsValue, JsValue> {
     to_js(&output)
 }
 
+/// The DataFlash reader's throughput (`crate::log::dataflash::bench`): a generated ArduPilot log
+/// of `seconds` of flight with a real flight's message mix, read from memory into a log, best of
+/// `repeats`: `{ rows (the messages), bytes, repeats, best_ms, mb_per_s, samples }`.
+#[wasm_bindgen]
+pub fn bench_read_dataflash(seconds: f64, repeats: usize) -> Result<JsValue, JsValue> {
+    let output = crate::log::dataflash::bench::bench_read(seconds, repeats, &now_ms)
+        .map_err(|e| js_error(&e))?;
+    to_js(&output)
+}
+
 /// `performance.now()` where the host has it (browsers, workers, Node), else `Date.now()`.
 fn now_ms() -> f64 {
     let global = js_sys::global();

@@ -68,23 +68,18 @@ pub fn scale_without_fmtu(
     })
 }
 
-/// The boot time of a message in seconds from its own fields, when it has a clock.
-pub fn own_time_s(labels: &[String], values: &[f64]) -> Option<f64> {
-    let first = labels.first()?.as_str();
-    let v = *values.first()?;
-    let t = match first {
-        "TimeUS" => v * 1e-6,
-        "TimeMS" => v * 1e-3,
+/// The field that holds a message's boot time, and its factor to seconds, when the message has
+/// a clock: `TimeUS` (µs) or `TimeMS` (ms) first, or, in the old GPS layouts, boot milliseconds
+/// in `T` beside a `Week` (where `TimeMS` is the GPS time of week).
+pub fn time_field(labels: &[String]) -> Option<(usize, f64)> {
+    match labels.first()?.as_str() {
+        "TimeUS" => Some((0, 1e-6)),
+        "TimeMS" => Some((0, 1e-3)),
         _ => {
-            // The old GPS layouts: boot milliseconds in `T`, GPS time of week in `TimeMS`.
             let k = labels.iter().position(|l| l == "T")?;
-            if !labels.iter().any(|l| l == "Week") {
-                return None;
-            }
-            values.get(k)? * 1e-3
+            labels.iter().any(|l| l == "Week").then_some((k, 1e-3))
         }
-    };
-    t.is_finite().then_some(t)
+    }
 }
 
 /// The labels of the GPS time of week (milliseconds) and week number, in any layout.
@@ -109,14 +104,11 @@ mod tests {
 
     #[test]
     fn clocks_by_layout() {
-        assert_eq!(own_time_s(&s(&["TimeUS", "X"]), &[2.5e6, 0.0]), Some(2.5));
-        assert_eq!(own_time_s(&s(&["TimeMS", "X"]), &[2500.0, 0.0]), Some(2.5));
+        assert_eq!(time_field(&s(&["TimeUS", "X"])), Some((0, 1e-6)));
+        assert_eq!(time_field(&s(&["TimeMS", "X"])), Some((0, 1e-3)));
         let old_gps = s(&["Status", "TimeMS", "Week", "Lat", "T"]);
-        assert_eq!(
-            own_time_s(&old_gps, &[3.0, 1.0e8, 1820.0, 42.0, 36_000.0]),
-            Some(36.0)
-        );
-        assert_eq!(own_time_s(&s(&["NLon", "T"]), &[1.0, 5.0]), None);
+        assert_eq!(time_field(&old_gps), Some((4, 1e-3)));
+        assert_eq!(time_field(&s(&["NLon", "T"])), None);
         assert_eq!(gps_time_labels(&old_gps), Some(("TimeMS", "Week")));
         assert_eq!(
             gps_time_labels(&s(&["TimeUS", "GMS", "GWk"])),

@@ -29,6 +29,10 @@
 //! the vehicle's FRD, and reports the parameters in [`Log::onboard_calibration`] and the
 //! provenance. Instance `n` uses parameter suffix `""`, `2`, `3` for instances 0, 1, 2.
 //!
+//! Speed. Each message type's decoding and scaling is worked out once, from its `FMT`
+//! ([`plan`]); a message then costs the decoding of its fields, and a message the reader does not
+//! keep only that of its clock. The values are the crate's `decode_fields` to the bit.
+//!
 //! Bad input: see [`frame`]. Damaged regions are skipped and the reader resumes at the next
 //! valid header; a warning says how many bytes were skipped, in how many places, and where the
 //! first ones are; impossible `FMT` definitions are refused with a warning.
@@ -36,16 +40,18 @@
 //! Reference: ArduPilot `libraries/AP_Compass/AP_Compass_Backend.cpp` (`rotate_field`,
 //! `correct_field`) and `libraries/AP_Logger/LogStructure.h` (units and multipliers).
 
+pub mod bench;
 mod calibration;
 pub mod frame;
 pub mod gps;
 pub mod legacy;
+mod plan;
 pub mod streams;
 mod summary;
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
-use ardupilot_binlog::FieldValue;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use super::inspect::{Inspection, PositionSummary, Source, Stream};
@@ -53,6 +59,7 @@ use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 pub(crate) use calibration::ardupilot_calibration;
 use calibration::compass_index;
+use plan::{Plan, Scale};
 pub use summary::inspect_streams;
 
 const MILLIGAUSS_NT: f64 = 100.0;
@@ -148,10 +155,6 @@ fn wanted(name: &str) -> bool {
     ) || streams::is_regressor_message(name)
 }
 
-fn value_f64(v: &FieldValue) -> f64 {
-    v.as_f64().unwrap_or(f64::NAN)
-}
-
 /// Up to `n` entries of a list, with "and K more".
 fn first_few<T: std::fmt::Display>(items: &[T], n: usize) -> String {
     let mut s: Vec<String> = items.iter().take(n).map(|x| x.to_string()).collect();
@@ -185,72 +188,56 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
     let mut framer = frame::Framer::new(bytes);
     let mut undecodable: BTreeMap<String, usize> = BTreeMap::new();
     let mut last_t = f64::NAN;
+    // One plan per message type, made when its first message comes ([`plan`]); the series in
+    // the order they were first seen, found by name and instance through `index`.
+    let mut plans: Vec<Option<Plan>> = (0..256).map(|_| None).collect();
+    let mut store: Vec<Series> = Vec::new();
+    let mut index: BTreeMap<(String, u8), usize> = BTreeMap::new();
+    let mut raw: Vec<f64> = Vec::new();
     while let Some(m) = framer.next() {
-        let Some(def) = framer.definition(m.msg_type).cloned() else {
+        let Some(def) = framer.definition(m.msg_type) else {
             continue;
         };
-        let f = &def.format;
+        let slot = &mut plans[m.msg_type as usize];
+        if !slot
+            .as_ref()
+            .is_some_and(|p| Arc::ptr_eq(&p.format, &def.format))
+        {
+            if let Some(old) = slot.take() {
+                retire(old, &mut c.counts, &mut undecodable);
+            }
+            *slot = Some(Plan::new(
+                def.format.clone(),
+                def.decodable,
+                wanted(&def.format.name),
+            ));
+        }
+        let Some(plan) = slot.as_mut() else {
+            continue;
+        };
         c.messages += 1;
-        *c.counts.entry(f.name.clone()).or_insert(0) += 1;
-        if !def.decodable {
-            *undecodable.entry(f.name.clone()).or_insert(0) += 1;
+        plan.count += 1;
+        if !plan.decodable {
+            plan.undecodable += 1;
             continue;
         }
-        let Ok(values) = f.decode_fields(m.payload) else {
-            *undecodable.entry(f.name.clone()).or_insert(0) += 1;
-            continue;
-        };
-        let labels: &[String] = &f.labels;
-        let get = |l: &str| {
-            labels
-                .iter()
-                .position(|x| x == l)
-                .and_then(|k| values.get(k))
-        };
-        let get_f64 = |l: &str| get(l).and_then(|v| v.as_f64());
-        let get_str = |l: &str| get(l).and_then(|v| v.as_str()).map(str::to_string);
-        match f.name.as_str() {
-            "FMT" => continue,
-            // Units were read in the first pass.
-            "FMTU" | "MULT" => continue,
-            "PARM" => {
-                if let (Some(n), Some(v)) = (get_str("Name"), get_f64("Value")) {
-                    match c.params.get(&n) {
-                        Some(old) if *old != v => {
-                            if n.starts_with("COMPASS_")
-                                && c.series.contains_key(&("MAG".to_string(), 0))
-                            {
-                                c.param_changes.push(format!("{n} {old} → {v}"));
-                            }
-                        }
-                        Some(_) => {}
-                        None => {
-                            c.params.insert(n, v);
-                        }
-                    }
-                }
+        match plan.kind {
+            // FMT is the framer's; the units were read in the first pass.
+            plan::Kind::Framing => continue,
+            plan::Kind::Text => {
+                text_message(&plan.format, m.payload, &mut c, &index);
                 continue;
             }
-            "MSG" => {
-                if c.firmware.is_none() {
-                    if let Some(msg) = get_str("Message") {
-                        if msg.starts_with("Ardu") || msg.contains(" V") {
-                            c.firmware = Some(msg);
-                        }
-                    }
-                }
-                continue;
-            }
-            _ => {}
+            plan::Kind::Numbers => {}
         }
-        let raw: Vec<f64> = values.iter().map(value_f64).collect();
-        let own = legacy::own_time_s(labels, &raw);
+        let own = plan.own_time_s(m.payload);
         if let Some(t) = own {
             last_t = t;
         }
-        if !wanted(&f.name) {
+        if !plan.wanted {
             continue;
         }
+        let f = plan.format.clone();
         let t = match own {
             Some(t) => t,
             None => {
@@ -258,62 +245,61 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                 last_t
             }
         };
-        // Instanced messages carry `I` or `Instance` (MAG, GPS, BAT, ESC in newer logs) or `C`
-        // (the EKF core of XKQ and friends).
-        let instance = get_f64("I")
-            .or_else(|| get_f64("Instance"))
-            .or_else(|| get_f64("C"))
+        plan.values_into(m.payload, &mut raw);
+        let instance = plan
+            .instance
+            .map(|k| raw[k])
             .filter(|v| (0.0..16.0).contains(v))
             .unwrap_or(0.0) as u8;
-        let key = (f.name.clone(), instance);
-        let fmtu = c.fmtu.get(&m.msg_type).cloned();
-        let new_series = !c.series.contains_key(&key);
-        let s = c.series.entry(key).or_insert_with(|| Series {
-            labels: labels.to_vec(),
-            format: f.format.chars().collect(),
-            cols: vec![Vec::new(); labels.len()],
-            ..Series::default()
-        });
-        if new_series && fmtu.is_none() {
-            c.no_units.push(f.name.clone());
-            if !f.name.starts_with("MAG") {
-                for (k, l) in labels.iter().enumerate() {
-                    let ch = s.format.get(k).copied().unwrap_or(' ');
-                    if let Some((_, unit)) = legacy::scale_without_fmtu(&f.name, labels, l, ch) {
-                        c.legacy_units.push(format!("{}.{l} ({unit})", f.name));
+        let feed = match plan.feeds.iter().position(|(i, _, _)| *i == instance) {
+            Some(k) => k,
+            None => {
+                let fmtu = c.fmtu.get(&m.msg_type).cloned();
+                let si = *index.entry((f.name.clone(), instance)).or_insert_with(|| {
+                    let labels: &[String] = &f.labels;
+                    if fmtu.is_none() {
+                        c.no_units.push(f.name.clone());
+                        if !f.name.starts_with("MAG") {
+                            for (k, l) in labels.iter().enumerate() {
+                                let ch = f.format.chars().nth(k).unwrap_or(' ');
+                                if let Some((_, unit)) =
+                                    legacy::scale_without_fmtu(&f.name, labels, l, ch)
+                                {
+                                    c.legacy_units.push(format!("{}.{l} ({unit})", f.name));
+                                }
+                            }
+                        }
                     }
-                }
+                    store.push(Series {
+                        labels: labels.to_vec(),
+                        format: f.format.chars().collect(),
+                        cols: vec![Vec::new(); labels.len()],
+                        ..Series::default()
+                    });
+                    store.len() - 1
+                });
+                let scales = field_scales(&f.name, &store[si], fmtu.as_ref(), &c.mult);
+                plan.feeds.push((instance, si, scales));
+                plan.feeds.len() - 1
             }
-        }
+        };
+        let (_, si, scales) = &plan.feeds[feed];
+        let s = &mut store[*si];
         if s.cols.len() != raw.len() {
             continue;
         }
         s.t_s.push(t);
-        for (k, x) in raw.into_iter().enumerate() {
-            let mut x = x;
-            let ch = s.format.get(k).copied().unwrap_or(' ');
-            if let Some((_, mults)) = &fmtu {
-                if let Some(id) = mults.chars().nth(k) {
-                    // The standard ids are exact decimals; MULT messages carry them as
-                    // float32 (0.0099999998), so they are used only for other ids. '-' and '?'
-                    // (and a multiplier of 0) mean "no multiplier".
-                    let mu = default_multiplier(id)
-                        .or_else(|| c.mult.get(&id).copied())
-                        .filter(|mu| *mu != 0.0 && id != '-' && id != '?');
-                    if let Some(mu) = mu {
-                        // c/C/e/E arrive from the crate divided by 100 already.
-                        let centi = matches!(ch, 'c' | 'C' | 'e' | 'E');
-                        x = if centi { x * 100.0 * mu } else { x * mu };
-                    }
-                }
-            } else if !s.labels[k].is_empty() && !f.name.starts_with("MAG") {
-                if let Some((scale, _)) =
-                    legacy::scale_without_fmtu(&f.name, &s.labels, &s.labels[k], ch)
-                {
-                    x *= scale;
-                }
-            }
-            s.cols[k].push(x);
+        for ((col, &x), scale) in s.cols.iter_mut().zip(&raw).zip(scales) {
+            col.push(scale.apply(x));
+        }
+    }
+    for old in plans.into_iter().flatten() {
+        retire(old, &mut c.counts, &mut undecodable);
+    }
+    let mut store: Vec<Option<Series>> = store.into_iter().map(Some).collect();
+    for (key, si) in index {
+        if let Some(series) = store[si].take() {
+            c.series.insert(key, series);
         }
     }
     if c.messages == 0 {
@@ -373,6 +359,97 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
         )));
     }
     Ok(c)
+}
+
+/// Adds a retired plan's message counts to the counts by name.
+fn retire(
+    plan: Plan,
+    counts: &mut BTreeMap<String, usize>,
+    undecodable: &mut BTreeMap<String, usize>,
+) {
+    let name = &plan.format.name;
+    *counts.entry(name.clone()).or_insert(0) += plan.count;
+    if plan.undecodable > 0 {
+        *undecodable.entry(name.clone()).or_insert(0) += plan.undecodable;
+    }
+}
+
+/// A `PARM` or `MSG` message: the parameters (first values; compass parameters that change once
+/// the magnetometer is logging are noted) and the firmware's version line.
+fn text_message(
+    f: &ardupilot_binlog::MessageFormat,
+    payload: &[u8],
+    c: &mut Collected,
+    index: &BTreeMap<(String, u8), usize>,
+) {
+    // Decodable payloads always decode: their length is the sum of their fields' sizes.
+    let Ok(values) = f.decode_fields(payload) else {
+        return;
+    };
+    let get = |l: &str| {
+        f.labels
+            .iter()
+            .position(|x| x == l)
+            .and_then(|k| values.get(k))
+    };
+    let get_f64 = |l: &str| get(l).and_then(|v| v.as_f64());
+    let get_str = |l: &str| get(l).and_then(|v| v.as_str()).map(str::to_string);
+    if f.name == "PARM" {
+        if let (Some(n), Some(v)) = (get_str("Name"), get_f64("Value")) {
+            match c.params.get(&n) {
+                Some(old) if *old != v => {
+                    if n.starts_with("COMPASS_") && index.contains_key(&("MAG".to_string(), 0)) {
+                        c.param_changes.push(format!("{n} {old} → {v}"));
+                    }
+                }
+                Some(_) => {}
+                None => {
+                    c.params.insert(n, v);
+                }
+            }
+        }
+    } else if c.firmware.is_none() {
+        if let Some(msg) = get_str("Message") {
+            if msg.starts_with("Ardu") || msg.contains(" V") {
+                c.firmware = Some(msg);
+            }
+        }
+    }
+}
+
+/// How each field of a message type feeding `series` is scaled: by the type's FMTU multipliers
+/// (the standard ids are exact decimals; `MULT` messages carry them as float32, 0.0099999998, so
+/// they are used only for other ids; `-`, `?` and a multiplier of 0 mean none; `c`/`C`/`e`/`E`
+/// arrive from the decoder divided by 100 already), or, without FMTU, by the firmware's
+/// conventions (not for the magnetometer, whose unit the reader settles itself).
+fn field_scales(
+    name: &str,
+    series: &Series,
+    fmtu: Option<&(String, String)>,
+    mult: &BTreeMap<char, f64>,
+) -> Vec<Scale> {
+    (0..series.cols.len())
+        .map(|k| {
+            let ch = series.format.get(k).copied().unwrap_or(' ');
+            if let Some((_, mults)) = fmtu {
+                let mu = mults.chars().nth(k).and_then(|id| {
+                    default_multiplier(id)
+                        .or_else(|| mult.get(&id).copied())
+                        .filter(|mu| *mu != 0.0 && id != '-' && id != '?')
+                });
+                match mu {
+                    Some(mu) if matches!(ch, 'c' | 'C' | 'e' | 'E') => Scale::Centi(mu),
+                    Some(mu) => Scale::Mul(mu),
+                    None => Scale::None,
+                }
+            } else if !series.labels[k].is_empty() && !name.starts_with("MAG") {
+                legacy::scale_without_fmtu(name, &series.labels, &series.labels[k], ch)
+                    .map_or(Scale::None, |(scale, _)| Scale::Legacy(scale))
+            } else {
+                Scale::None
+            }
+        })
+        .collect()
 }
 
 /// Which units the reader used, for the provenance: the log's FMTU, or the firmware's

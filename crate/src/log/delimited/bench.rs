@@ -12,6 +12,7 @@ use crate::log::{read_log, ReadOptions};
 /// Timing of [`bench_read`].
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchRead {
+    /// The rows of the generated text (for the DataFlash benchmark, its messages).
     pub rows: usize,
     /// The size of the generated text.
     pub bytes: usize,
