@@ -18,6 +18,7 @@
 //
 // Options: --samples N (default 1000000), --runs N (default 3; the median is reported),
 // --large (add the 4e6-sample case), --only-large (just that case), --no-bench (skip 5),
+// --file PATH (any log the page opens, such as a .bin or .ulg, instead of the simulated CSV),
 // --web DIR (measure another copy of web/, e.g. `git archive` of an older commit with this
 // build's web/pkg copied in, to compare two versions under the same load).
 
@@ -257,8 +258,10 @@ async function wasmBench() {
 }
 
 const cases = [];
-if (!flag('--only-large')) cases.push({ file: simulated(samples), samples, runs, targetMs: samples === 1_000_000 ? TARGETS.fitMs : null });
+if (!flag('--only-large') && !args.includes('--file')) cases.push({ file: simulated(samples), samples, runs, targetMs: samples === 1_000_000 ? TARGETS.fitMs : null });
 if (flag('--large') || flag('--only-large')) cases.push({ file: simulated(LARGE_SAMPLES), samples: LARGE_SAMPLES, runs: 1, targetMs: TARGETS.largeMs });
+// Any log the page opens (a .bin, a .ulg, your own CSV), measured the same way, without a target.
+if (args.includes('--file')) cases.push({ file: path.resolve(args[args.indexOf('--file') + 1]), samples: null, runs, targetMs: null });
 
 const { server, url } = await serve({ root: web, port: 0 });
 const browser = await chromium.launch({
@@ -288,7 +291,8 @@ for (const c of cases) {
   const peak = Math.max(...c.results.map((r) => r.renderer.peak || 0));
   const spans = breakdown(c.results[0]);
   const core = spans.filter(([label]) => label.startsWith('wasm:')).reduce((s, [, span]) => s + span, 0);
-  console.log(`${c.samples} samples, ${mb(size)} CSV, ${c.runs > 1 ? `median of ${c.runs} runs` : 'one run'}:`);
+  const what = c.samples === null ? `${path.basename(c.file)}, ${mb(size)}` : `${c.samples} samples, ${mb(size)} CSV`;
+  console.log(`${what}, ${c.runs > 1 ? `median of ${c.runs} runs` : 'one run'}:`);
   if (Number.isFinite(shown)) console.log(`  choosing the file → summary and parameters:     ${shown.toFixed(0).padStart(5)} ms`);
   console.log(`  choosing the file → fitted result (first plot): ${first.toFixed(0).padStart(5)} ms  ${verdict(first, c.targetMs)}`);
   console.log(`  choosing the file → all plots drawn:            ${all.toFixed(0).padStart(5)} ms`);
