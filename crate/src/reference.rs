@@ -327,7 +327,8 @@ fn resolve_with(
         }
     };
 
-    let (_, unscaled_f, usable) = mean_over_finite(&field);
+    let unscaled = mean_over_finite(&field);
+    let (_, unscaled_f, usable) = unscaled;
     if usable == 0 {
         return Err(Error::new(
             ErrorKind::TooFewSamples,
@@ -370,7 +371,12 @@ fn resolve_with(
             ", with its magnitude replaced by the measured total field {f_nt:.1} nT"
         ));
     }
-    let (mean, mean_f, usable) = mean_over_finite(&field);
+    // Only a measured total field changes the field after its first mean.
+    let (mean, mean_f, usable) = if spec.total_field_nt.is_some() {
+        mean_over_finite(&field)
+    } else {
+        unscaled
+    };
     record.samples_without_reference = match field {
         ReferenceField::Constant(_) => 0,
         ReferenceField::PerSample(_) => n - usable,
