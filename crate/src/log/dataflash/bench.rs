@@ -7,8 +7,7 @@
 //! caller's clock.
 
 use crate::error::Result;
-use crate::log::delimited::bench::BenchRead;
-use crate::log::{read_log, ReadOptions};
+use crate::log::delimited::bench::{timed_read, BenchRead};
 
 /// The message types of the generated log, as `ap437` defines them: name, format, labels, FMTU
 /// unit and multiplier ids.
@@ -253,29 +252,14 @@ pub fn bench_bin(seconds: f64) -> Vec<u8> {
 /// number of messages of the generated log.
 pub fn bench_read(seconds: f64, repeats: usize, now_ms: &dyn Fn() -> f64) -> Result<BenchRead> {
     let bytes = bench_bin(seconds);
-    let mut best_ms = f64::INFINITY;
-    let mut samples = 0;
-    let mut messages = 0;
-    for _ in 0..repeats.max(1) {
-        let t0 = now_ms();
-        let parsed = read_log(&bytes, "bench.bin", &ReadOptions::default())?;
-        best_ms = best_ms.min(now_ms() - t0);
-        samples = parsed.value.len();
-        messages = super::frame::Framer::new(&bytes).count();
-    }
-    Ok(BenchRead {
-        rows: messages,
-        bytes: bytes.len(),
-        repeats: repeats.max(1),
-        best_ms,
-        mb_per_s: bytes.len() as f64 / 1e6 / (best_ms / 1e3),
-        samples,
-    })
+    let messages = super::frame::Framer::new(&bytes).count();
+    timed_read(&bytes, "bench.bin", messages, repeats, now_ms)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::log::{read_log, ReadOptions};
 
     #[test]
     fn the_bench_log_reads_whole() {

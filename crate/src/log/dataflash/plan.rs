@@ -173,20 +173,27 @@ mod tests {
     use super::*;
     use ardupilot_binlog::FieldValue;
 
-    /// The crate's decoding followed by `as_f64`, for comparison.
-    fn crate_value(format: &str, payload: &[u8]) -> Vec<f64> {
-        let f = MessageFormat {
+    /// A definition of `format` with `labels` (`f0`, `f1`, … when none are given).
+    fn definition(format: &str, labels: &[&str]) -> Arc<MessageFormat> {
+        let size: usize = format.chars().filter_map(frame::field_size).sum();
+        let labels: Vec<String> = if labels.is_empty() {
+            (0..format.len()).map(|k| format!("f{k}")).collect()
+        } else {
+            labels.iter().map(|l| l.to_string()).collect()
+        };
+        Arc::new(MessageFormat {
             msg_type: 1,
-            msg_len: (payload.len() + 3) as u8,
+            msg_len: (size + 3) as u8,
             name: "TEST".into(),
             format: format.into(),
-            labels: Arc::from(
-                (0..format.len())
-                    .map(|k| format!("f{k}"))
-                    .collect::<Vec<_>>(),
-            ),
-        };
-        f.decode_fields(payload)
+            labels: Arc::from(labels),
+        })
+    }
+
+    /// The crate's decoding followed by `as_f64`, for comparison.
+    fn crate_value(format: &str, payload: &[u8]) -> Vec<f64> {
+        definition(format, &[])
+            .decode_fields(payload)
             .unwrap()
             .iter()
             .map(|v: &FieldValue| v.as_f64().unwrap_or(f64::NAN))
@@ -197,22 +204,8 @@ mod tests {
     fn fields_decode_as_the_crate_does_bit_for_bit() {
         // Every format character, over payloads of many byte patterns (extremes included).
         let format = "bBMhHcCiIeEfLnqQdNZa";
-        let size: usize = format.chars().map(|c| frame::field_size(c).unwrap()).sum();
-        let plan = Plan::new(
-            Arc::new(MessageFormat {
-                msg_type: 1,
-                msg_len: (size + 3) as u8,
-                name: "TEST".into(),
-                format: format.into(),
-                labels: Arc::from(
-                    (0..format.len())
-                        .map(|k| format!("f{k}"))
-                        .collect::<Vec<_>>(),
-                ),
-            }),
-            true,
-            true,
-        );
+        let size: usize = format.chars().filter_map(frame::field_size).sum();
+        let plan = Plan::new(definition(format, &[]), true, true);
         let mut state = 0x9E37_79B9_7F4A_7C15u64;
         let mut out = Vec::new();
         for round in 0..2000 {
@@ -259,19 +252,8 @@ mod tests {
 
     #[test]
     fn the_plan_finds_the_clock_and_the_instance() {
-        let plan = |format: &str, labels: &[&str]| {
-            Plan::new(
-                Arc::new(MessageFormat {
-                    msg_type: 1,
-                    msg_len: 3,
-                    name: "X".into(),
-                    format: format.into(),
-                    labels: Arc::from(labels.iter().map(|l| l.to_string()).collect::<Vec<_>>()),
-                }),
-                true,
-                true,
-            )
-        };
+        let plan =
+            |format: &str, labels: &[&str]| Plan::new(definition(format, labels), true, true);
         let p = plan("QBf", &["TimeUS", "I", "V"]);
         assert_eq!(p.time, Some((0, 1e-6)));
         assert_eq!(p.instance, Some(1));

@@ -61,12 +61,23 @@ pub fn bench_csv(rows: usize) -> Vec<u8> {
 
 /// Read [`bench_csv`]`(rows)` from memory `repeats` times; the fastest run.
 pub fn bench_read(rows: usize, repeats: usize, now_ms: &dyn Fn() -> f64) -> Result<BenchRead> {
-    let bytes = bench_csv(rows);
+    timed_read(&bench_csv(rows), "bench.csv", rows, repeats, now_ms)
+}
+
+/// Read `bytes` (a log named `file_name`, of `rows` rows or messages) from memory `repeats`
+/// times with [`read_log`]; the fastest run.
+pub fn timed_read(
+    bytes: &[u8],
+    file_name: &str,
+    rows: usize,
+    repeats: usize,
+    now_ms: &dyn Fn() -> f64,
+) -> Result<BenchRead> {
     let mut best_ms = f64::INFINITY;
     let mut samples = 0;
     for _ in 0..repeats.max(1) {
         let t0 = now_ms();
-        let parsed = read_log(&bytes, "bench.csv", &ReadOptions::default())?;
+        let parsed = read_log(bytes, file_name, &ReadOptions::default())?;
         best_ms = best_ms.min(now_ms() - t0);
         samples = parsed.value.len();
     }
