@@ -225,7 +225,9 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
             // FMT is the framer's; the units were read in the first pass.
             plan::Kind::Framing => continue,
             plan::Kind::Text => {
-                text_message(&plan.format, m.payload, &mut c, &index);
+                if !text_message(&plan.format, m.payload, &mut c, &index) {
+                    plan.undecodable += 1;
+                }
                 continue;
             }
             plan::Kind::Numbers => {}
@@ -375,16 +377,17 @@ fn retire(
 }
 
 /// A `PARM` or `MSG` message: the parameters (first values; compass parameters that change once
-/// the magnetometer is logging are noted) and the firmware's version line.
+/// the magnetometer is logging are noted) and the firmware's version line. False when the
+/// payload could not be decoded (which a payload of a decodable type, whose length is the sum of
+/// its fields' sizes, always can).
 fn text_message(
     f: &ardupilot_binlog::MessageFormat,
     payload: &[u8],
     c: &mut Collected,
     index: &BTreeMap<(String, u8), usize>,
-) {
-    // Decodable payloads always decode: their length is the sum of their fields' sizes.
+) -> bool {
     let Ok(values) = f.decode_fields(payload) else {
-        return;
+        return false;
     };
     let get = |l: &str| {
         f.labels
@@ -415,6 +418,7 @@ fn text_message(
             }
         }
     }
+    true
 }
 
 /// How each field of a message type feeding `series` is scaled: by the type's FMTU multipliers

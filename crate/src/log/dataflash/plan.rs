@@ -66,7 +66,8 @@ pub(super) struct Plan {
     pub fields: Vec<(char, usize)>,
     /// The field holding the message's own time, and its factor to seconds.
     pub time: Option<(usize, f64)>,
-    /// The field holding the instance (`I`, else `Instance`, else `C`), when it is a number.
+    /// The field holding the instance, when it is a number: `I` or `Instance` (MAG, GPS, BAT, ESC
+    /// in newer logs), else `C` (the EKF core of `XKQ` and friends).
     pub instance: Option<usize>,
     /// The messages of this type so far, and those that could not be decoded; they are added to
     /// the counts by name when the plan is dropped.
