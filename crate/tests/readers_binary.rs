@@ -1,5 +1,5 @@
 //! Binary reader tests (issue 10): old DataFlash layouts (TimeMS clocks, GPS Week/TimeMS, units
-//! without FMTU), FMTU written late, damaged and truncated files that are read past the damage,
+//! without FMTU), FMTU written late, a type defined again mid-log, damaged and truncated files that are read past the damage,
 //! impossible definitions, regressor streams of both formats, and PX4 coverage (appended data,
 //! sensor_combined, vehicle_global_position, dropouts, several magnetometers matched to
 //! CAL_MAGn_ID). Fixtures come from the small writers in `readers_util`; the real 2014 log in
@@ -336,6 +336,73 @@ fn fmtu_written_after_the_first_samples_and_new_field_names() {
     }
     assert!(log.provenance.iter().any(|s| s.contains("FMTU/MULT")));
     assert!(!p.warnings.iter().any(|w| w.message.contains("no FMTU")));
+}
+
+#[test]
+fn a_type_defined_again_mid_log_keeps_its_series_and_counts() {
+    // The reader works out each message type's decoding once per FMT; a second FMT of the same
+    // type (the same layout here) starts a new plan, which must feed the same series and add to
+    // the same counts.
+    let mut w = DataFlashWriter::new();
+    let mag_format = "QBhhhhhhhhhBI";
+    let mag_labels = "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S";
+    let mag_ty = w.define(
+        "MAG",
+        mag_format,
+        mag_labels,
+        Some(("s#GGGGGGGGG-s", "F-CCCCCCCCC-F")),
+    );
+    w.define(
+        "ATT",
+        "QccccCCCC",
+        "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,ErrRP,ErrYaw",
+        Some(("sddddhhdh", "FBBBBBBBB")),
+    );
+    let n = 120;
+    for (k, (r, p, y)) in attitudes(n).into_iter().enumerate() {
+        if k == n / 2 {
+            w.raw_fmt(mag_ty, 3 + 32, "MAG", mag_format, mag_labels);
+        }
+        let t_us = 1_000_000 + 100_000 * k as u64;
+        let att = Bytes::new()
+            .u64(t_us)
+            .i16(0)
+            .i16((r * 100.0).round() as i16)
+            .i16(0)
+            .i16((p * 100.0).round() as i16)
+            .u16(0)
+            .u16(((y + 360.0) % 360.0 * 100.0).round() as u16)
+            .u16(0)
+            .u16(0);
+        w.write("ATT", &att);
+        let mag = Bytes::new()
+            .u64(t_us + 500)
+            .u8(0)
+            .i16(200)
+            .i16(-30)
+            .i16(400 + k as i16)
+            .i16(0)
+            .i16(0)
+            .i16(0)
+            .i16(0)
+            .i16(0)
+            .i16(0)
+            .u8(1)
+            .u32(0);
+        w.write("MAG", &mag);
+    }
+    let p = read_log(&w.buf, "refmt.bin", &opts()).unwrap();
+    let log = &p.value;
+    assert!(log.len() >= n - 2, "{}", log.len());
+    // Milligauss scaled by the FMTU multiplier on both sides of the second FMT.
+    let last = log.len() - 1;
+    let k_last = ((log.time_s[last] - 1.0005) / 0.1).round() as i16;
+    assert!((log.mag_body_nt[last].z - (400 + k_last) as f64 * 100.0).abs() < 1e-6);
+    let inspection = magcomp::log::inspect::inspect(&w.buf, "refmt.bin", &opts())
+        .unwrap()
+        .value;
+    let mag = inspection.streams.iter().find(|s| s.name == "MAG").unwrap();
+    assert_eq!(mag.count, n);
 }
 
 #[test]
