@@ -1,9 +1,9 @@
 //! Binary reader tests (issue 10): old DataFlash layouts (TimeMS clocks, GPS Week/TimeMS, units
 //! without FMTU), FMTU written late, a type defined again mid-log, damaged and truncated files
-//! that are read past the damage, impossible definitions, regressor streams of both formats, and PX4 coverage (appended data,
-//! sensor_combined, vehicle_global_position, dropouts, several magnetometers matched to
-//! CAL_MAGn_ID). Fixtures come from the small writers in `readers_util`; the real 2014 log in
-//! `../../shared/data` is checked against IGRF when present.
+//! that are read past the damage, impossible definitions, regressor streams of both formats, and
+//! PX4 coverage (appended data, sensor_combined, vehicle_global_position, dropouts, several
+//! magnetometers matched to CAL_MAGn_ID). Fixtures come from the small writers in
+//! `readers_util`; the real 2014 log in `../../shared/data` is checked against IGRF when present.
 
 mod readers_util;
 
