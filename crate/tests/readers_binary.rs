@@ -112,17 +112,7 @@ fn old_dataflash(n: usize) -> (Vec<u8>, Vec<Vector3<f64>>) {
         let t_ms = 30_000 + 100 * k as u32;
         let q = UnitQuaternion::from_euler_angles(r * D, p * D, y * D);
         let yaw_cd = ((y + 360.0) % 360.0 * 100.0).round() as u16;
-        let att = Bytes::new()
-            .u32(t_ms)
-            .i16(0)
-            .i16((r * 100.0).round() as i16)
-            .i16(0)
-            .i16((p * 100.0).round() as i16)
-            .u16(0)
-            .u16(yaw_cd)
-            .u16(0)
-            .u16(0);
-        w.write("ATT", &att);
+        w.write("ATT", &att_fields(Bytes::new().u32(t_ms), r, p, yaw_cd));
         // The attitude as logged (centidegrees), so the field is exact to the mG rounding.
         let q_logged = UnitQuaternion::from_euler_angles(
             ((r * 100.0).round() / 100.0) * D,
@@ -261,22 +251,61 @@ fn old_dataflash_layout_gives_position_utc_units_and_regressors() {
     assert_eq!(r.value.1.kind, "igrf_track");
 }
 
-#[test]
-fn fmtu_written_after_the_first_samples_and_new_field_names() {
-    // ArduPilot 4.x: MAG with `I` and MOX.., the FMTU of MAG after its first messages.
-    let mut w = DataFlashWriter::new();
-    w.define(
-        "MAG",
-        "QBhhhhhhhhhBI",
-        "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S",
-        None,
-    );
+/// ArduPilot 4.x's `MAG` layout (instanced by `I`, motor compensation in `MOX`..).
+const MAG_FORMAT: &str = "QBhhhhhhhhhBI";
+const MAG_LABELS: &str = "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S";
+
+/// Defines ArduPilot 4.x's `MAG` (with `mag_units` as its FMTU, when given) and `ATT` (with its
+/// FMTU); returns the type of `MAG`.
+fn define_mag_att(w: &mut DataFlashWriter, mag_units: Option<(&str, &str)>) -> u8 {
+    let mag = w.define("MAG", MAG_FORMAT, MAG_LABELS, mag_units);
     w.define(
         "ATT",
         "QccccCCCC",
         "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,ErrRP,ErrYaw",
         Some(("sddddhhdh", "FBBBBBBBB")),
     );
+    mag
+}
+
+/// An `ATT` payload after its time stamp (`ccccCCCC`): roll and pitch in degrees, yaw in
+/// centidegrees, the desired angles and errors zero.
+fn att_fields(stamp: Bytes, roll_deg: f64, pitch_deg: f64, yaw_cd: u16) -> Bytes {
+    stamp
+        .i16(0)
+        .i16((roll_deg * 100.0).round() as i16)
+        .i16(0)
+        .i16((pitch_deg * 100.0).round() as i16)
+        .u16(0)
+        .u16(yaw_cd)
+        .u16(0)
+        .u16(0)
+}
+
+/// An ArduPilot 4.x `MAG` payload of instance 0 (`QBhhhhhhhhhBI`): the logged field and the motor
+/// compensation in milligauss, no offsets, healthy.
+fn mag_message(t_us: u64, logged_mg: &Vector3<f64>, mot_mg: &Vector3<f64>) -> Bytes {
+    Bytes::new()
+        .u64(t_us)
+        .u8(0)
+        .i16(logged_mg.x as i16)
+        .i16(logged_mg.y as i16)
+        .i16(logged_mg.z as i16)
+        .i16(0)
+        .i16(0)
+        .i16(0)
+        .i16(mot_mg.x as i16)
+        .i16(mot_mg.y as i16)
+        .i16(mot_mg.z as i16)
+        .u8(1)
+        .u32(0)
+}
+
+#[test]
+fn fmtu_written_after_the_first_samples_and_new_field_names() {
+    // ArduPilot 4.x: MAG with `I` and MOX.., the FMTU of MAG after its first messages.
+    let mut w = DataFlashWriter::new();
+    define_mag_att(&mut w, None);
     let n = 100;
     let mut raw = Vec::new();
     for (k, (r, p, y)) in attitudes(n).into_iter().enumerate() {
@@ -285,17 +314,7 @@ fn fmtu_written_after_the_first_samples_and_new_field_names() {
             w.units_for("MAG", "s#GGGGGGGGG-s", "F-CCCCCCCCC-F");
         }
         let yaw_cd = ((y + 360.0) % 360.0 * 100.0).round() as u16;
-        let att = Bytes::new()
-            .u64(t_us)
-            .i16(0)
-            .i16((r * 100.0).round() as i16)
-            .i16(0)
-            .i16((p * 100.0).round() as i16)
-            .u16(0)
-            .u16(yaw_cd)
-            .u16(0)
-            .u16(0);
-        w.write("ATT", &att);
+        w.write("ATT", &att_fields(Bytes::new().u64(t_us), r, p, yaw_cd));
         let q = UnitQuaternion::from_euler_angles(
             ((r * 100.0).round() / 100.0) * D,
             ((p * 100.0).round() / 100.0) * D,
@@ -305,21 +324,7 @@ fn fmtu_written_after_the_first_samples_and_new_field_names() {
         let mot = Vector3::new(7.0, -4.0, 3.0);
         raw.push(body_mg * 100.0);
         let logged = body_mg + mot;
-        let mag = Bytes::new()
-            .u64(t_us + 500)
-            .u8(0)
-            .i16(logged.x as i16)
-            .i16(logged.y as i16)
-            .i16(logged.z as i16)
-            .i16(0)
-            .i16(0)
-            .i16(0)
-            .i16(mot.x as i16)
-            .i16(mot.y as i16)
-            .i16(mot.z as i16)
-            .u8(1)
-            .u32(0);
-        w.write("MAG", &mag);
+        w.write("MAG", &mag_message(t_us + 500, &logged, &mot));
     }
     let p = read_log(&w.buf, "late_fmtu.bin", &opts()).unwrap();
     let log = &p.value;
@@ -344,52 +349,17 @@ fn a_type_defined_again_mid_log_keeps_its_series_and_counts() {
     // type (the same layout here) starts a new plan, which must feed the same series and add to
     // the same counts.
     let mut w = DataFlashWriter::new();
-    let mag_format = "QBhhhhhhhhhBI";
-    let mag_labels = "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S";
-    let mag_ty = w.define(
-        "MAG",
-        mag_format,
-        mag_labels,
-        Some(("s#GGGGGGGGG-s", "F-CCCCCCCCC-F")),
-    );
-    w.define(
-        "ATT",
-        "QccccCCCC",
-        "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,ErrRP,ErrYaw",
-        Some(("sddddhhdh", "FBBBBBBBB")),
-    );
+    let mag_ty = define_mag_att(&mut w, Some(("s#GGGGGGGGG-s", "F-CCCCCCCCC-F")));
     let n = 120;
     for (k, (r, p, y)) in attitudes(n).into_iter().enumerate() {
         if k == n / 2 {
-            w.raw_fmt(mag_ty, 3 + 32, "MAG", mag_format, mag_labels);
+            w.raw_fmt(mag_ty, 3 + 32, "MAG", MAG_FORMAT, MAG_LABELS);
         }
         let t_us = 1_000_000 + 100_000 * k as u64;
-        let att = Bytes::new()
-            .u64(t_us)
-            .i16(0)
-            .i16((r * 100.0).round() as i16)
-            .i16(0)
-            .i16((p * 100.0).round() as i16)
-            .u16(0)
-            .u16(((y + 360.0) % 360.0 * 100.0).round() as u16)
-            .u16(0)
-            .u16(0);
-        w.write("ATT", &att);
-        let mag = Bytes::new()
-            .u64(t_us + 500)
-            .u8(0)
-            .i16(200)
-            .i16(-30)
-            .i16(400 + k as i16)
-            .i16(0)
-            .i16(0)
-            .i16(0)
-            .i16(0)
-            .i16(0)
-            .i16(0)
-            .u8(1)
-            .u32(0);
-        w.write("MAG", &mag);
+        let yaw_cd = ((y + 360.0) % 360.0 * 100.0).round() as u16;
+        w.write("ATT", &att_fields(Bytes::new().u64(t_us), r, p, yaw_cd));
+        let logged = Vector3::new(200.0, -30.0, 400.0 + k as f64);
+        w.write("MAG", &mag_message(t_us + 500, &logged, &Vector3::zeros()));
     }
     let p = read_log(&w.buf, "refmt.bin", &opts()).unwrap();
     let log = &p.value;

@@ -245,21 +245,17 @@ fn delimited_magnetometers(layout: &delimited::Layout, rows: usize) -> Vec<Sourc
         .collect()
 }
 
-/// The log a fit would get, with the units the reader chose for delimited text.
+/// The log a fit would get of delimited text, with the units the reader chose.
 fn read_for_inspection(
     bytes: &[u8],
     file_name: &str,
     options: &ReadOptions,
-    format: Format,
 ) -> Result<(Parsed<Log>, Option<units::ChosenUnits>)> {
-    if format != Format::Delimited {
-        return super::read_log(bytes, file_name, options).map(|p| (p, None));
-    }
     let Parsed {
         value: (log, chosen),
         warnings,
     } = delimited::read_detailed(bytes, file_name, options)?;
-    super::require_samples(&log, file_name, format)?;
+    super::require_samples(&log, file_name, Format::Delimited)?;
     Ok((
         Parsed {
             value: log,
@@ -269,10 +265,27 @@ fn read_for_inspection(
     ))
 }
 
-/// Inspect a file of any supported format.
+/// Inspect a file of any supported format. A binary log is read once for both its streams and
+/// its log.
 pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Inspection>> {
-    let (format, mut ins, mut warnings) = describe_streams(bytes, file_name, options)?;
-    let read = read_for_inspection(bytes, file_name, options, format);
+    let format = super::detect_format(bytes, file_name, options);
+    let mut warnings: Vec<Warning> = Vec::new();
+    let (mut ins, read) = match format {
+        Format::Delimited => {
+            let ins = describe_delimited_streams(bytes, file_name, options, &mut warnings)?;
+            (ins, read_for_inspection(bytes, file_name, options))
+        }
+        Format::Ulog => {
+            let (ins, read) =
+                super::ulog::inspect_streams(bytes, file_name, options, &mut warnings)?;
+            (ins, binary_read(read, file_name, format))
+        }
+        Format::Dataflash => {
+            let (ins, read) =
+                super::dataflash::inspect_streams(bytes, file_name, options, &mut warnings)?;
+            (ins, binary_read(read, file_name, format))
+        }
+    };
     let read = match &read {
         Ok((parsed, chosen)) => Ok((&parsed.value, parsed.warnings.as_slice(), chosen.as_ref())),
         Err(e) => Err(e),
@@ -308,35 +321,54 @@ pub fn inspect_read(
     finish(ins, warnings)
 }
 
-/// The format and what the file holds before its log is read: delimited text's layout and row
-/// count, a binary log's streams.
-fn describe_streams(
+/// What delimited text holds before its log is read: its layout and row count.
+fn describe_delimited_streams(
     bytes: &[u8],
     file_name: &str,
     options: &ReadOptions,
-) -> Result<(Format, Inspection, Vec<Warning>)> {
-    let format = super::detect_format(bytes, file_name, options);
-    let mut warnings: Vec<Warning> = Vec::new();
-    let ins = match format {
-        Format::Delimited => {
-            let Parsed {
-                value: layout,
-                warnings: w,
-            } = delimited::layout(bytes, options)?;
-            warnings.extend(w);
-            describe_delimited(
-                file_name,
-                bytes.len(),
-                layout,
-                delimited::count_lines(bytes),
-            )
-        }
-        Format::Ulog => super::ulog::inspect_streams(bytes, file_name, options, &mut warnings)?,
-        Format::Dataflash => {
-            super::dataflash::inspect_streams(bytes, file_name, options, &mut warnings)?
-        }
-    };
-    Ok((format, ins, warnings))
+    warnings: &mut Vec<Warning>,
+) -> Result<Inspection> {
+    let Parsed {
+        value: layout,
+        warnings: w,
+    } = delimited::layout(bytes, options)?;
+    warnings.extend(w);
+    Ok(describe_delimited(
+        file_name,
+        bytes.len(),
+        layout,
+        delimited::count_lines(bytes),
+    ))
+}
+
+/// What a binary reader collected from a file and the log it builds of that, or why it cannot:
+/// `collect` reads the file, its warnings going to `warnings` and with the log; `build` makes the
+/// log of what it read. One reading serves the inspection and the log.
+pub(crate) fn collect_and_build<C>(
+    warnings: &mut Vec<Warning>,
+    collect: impl FnOnce(&mut Vec<Warning>) -> Result<C>,
+    build: impl FnOnce(&C, &mut Vec<Warning>) -> Result<Log>,
+) -> Result<(C, Result<Parsed<Log>>)> {
+    let mut read_warnings = Vec::new();
+    let collected = collect(&mut read_warnings)?;
+    warnings.extend(read_warnings.iter().cloned());
+    let log = build(&collected, &mut read_warnings).map(|log| Parsed {
+        value: log,
+        warnings: read_warnings,
+    });
+    Ok((collected, log))
+}
+
+/// A binary log read for its inspection, refused as [`super::read_log`] refuses one without
+/// samples.
+fn binary_read(
+    read: Result<Parsed<Log>>,
+    file_name: &str,
+    format: Format,
+) -> Result<(Parsed<Log>, Option<units::ChosenUnits>)> {
+    let parsed = read?;
+    super::require_samples(&parsed.value, file_name, format)?;
+    Ok((parsed, None))
 }
 
 /// Delimited text of `size_bytes` bytes and `lines` physical lines, read with `layout`, before

@@ -5,13 +5,19 @@
 use super::*;
 
 /// The inspection of a DataFlash file: message counts, the candidates, compass parameters.
+/// And the file's log, or why none can be made of it, from the same reading (which costs the
+/// most): the reader's warnings go to `warnings` and with the log.
 pub fn inspect_streams(
     bytes: &[u8],
     file_name: &str,
     options: &ReadOptions,
     warnings: &mut Vec<Warning>,
-) -> Result<Inspection> {
-    let c = collect(bytes, warnings)?;
+) -> Result<(Inspection, Result<Parsed<Log>>)> {
+    let (c, read) = crate::log::inspect::collect_and_build(
+        warnings,
+        |w| collect(bytes, w),
+        |c, w| build_log(c, file_name, options, w),
+    )?;
     let mut ins = Inspection::empty(file_name, Format::Dataflash, bytes.len());
     let mut t_min = f64::INFINITY;
     let mut t_max = f64::NEG_INFINITY;
@@ -145,5 +151,5 @@ pub fn inspect_streams(
     if let Some(f) = &c.firmware {
         ins.notes.push(f.clone());
     }
-    Ok(ins)
+    Ok((ins, read))
 }

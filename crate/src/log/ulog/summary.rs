@@ -5,13 +5,19 @@
 use super::*;
 
 /// The inspection of a ULog file: every topic with counts and rates, the candidates.
+/// And the file's log, or why none can be made of it, from the same reading (which costs the
+/// most): the reader's warnings go to `warnings` and with the log.
 pub fn inspect_streams(
     bytes: &[u8],
     file_name: &str,
     options: &ReadOptions,
     warnings: &mut Vec<Warning>,
-) -> Result<Inspection> {
-    let c = collect(bytes, warnings)?;
+) -> Result<(Inspection, Result<Parsed<Log>>)> {
+    let (c, read) = crate::log::inspect::collect_and_build(
+        warnings,
+        |w| collect(bytes, w),
+        |c, w| build_log(c, file_name, options, w),
+    )?;
     let mut ins = Inspection::empty(file_name, Format::Ulog, bytes.len());
     let mut t_min = f64::INFINITY;
     let mut t_max = f64::NEG_INFINITY;
@@ -121,5 +127,5 @@ pub fn inspect_streams(
                 .unwrap_or_default()
         ));
     }
-    Ok(ins)
+    Ok((ins, read))
 }
