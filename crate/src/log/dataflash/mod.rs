@@ -239,11 +239,10 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
         if !plan.wanted {
             continue;
         }
-        let f = plan.format.clone();
         let t = match own {
             Some(t) => t,
             None => {
-                *c.borrowed_time.entry(f.name.clone()).or_insert(0) += 1;
+                *c.borrowed_time.entry(plan.format.name.clone()).or_insert(0) += 1;
                 last_t
             }
         };
@@ -256,6 +255,8 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
         let feed = match plan.feeds.iter().position(|(i, _, _)| *i == instance) {
             Some(k) => k,
             None => {
+                // The first message of this type and instance: find or start its series.
+                let f = plan.format.clone();
                 let fmtu = c.fmtu.get(&m.msg_type).cloned();
                 let si = *index.entry((f.name.clone(), instance)).or_insert_with(|| {
                     let labels: &[String] = &f.labels;
@@ -298,12 +299,10 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
     for old in plans.into_iter().flatten() {
         retire(old, &mut c.counts, &mut undecodable);
     }
-    let mut store: Vec<Option<Series>> = store.into_iter().map(Some).collect();
-    for (key, si) in index {
-        if let Some(series) = store[si].take() {
-            c.series.insert(key, series);
-        }
-    }
+    c.series = index
+        .into_iter()
+        .map(|(key, si)| (key, std::mem::take(&mut store[si])))
+        .collect();
     if c.messages == 0 {
         return Err(Error::new(
             ErrorKind::Format,
