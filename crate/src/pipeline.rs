@@ -465,7 +465,7 @@ pub fn fit_logs(
 /// The ellipsoid baseline of a log and its Procrustes rotation, both fitted on an even subsample
 /// of at most [`estimate::METRIC_SAMPLES`] samples: a quadric of nine parameters is fixed by that
 /// many samples to far better than the baseline's own error, and the scoring pass then scores it
-/// on every sample.
+/// on an even subsample of at most [`scoring::BASELINE_SAMPLES`].
 fn baseline_fit(l: &LoadedLog) -> Result<(ellipsoid::Ellipsoid, Option<Matrix3<f64>>)> {
     let log = &l.log;
     let n = log.len().min(log.q_ned_from_body.len());

@@ -6,7 +6,8 @@
 //! - the before/after metrics ([`crate::compensate`]): the raw `H_o` against `C_bn H_n`, and the
 //!   compensated `Ĥ_b` against `C_bn(t + τ) R_D(ψ) H_n`, on the samples the model compensates;
 //! - the ellipsoid baseline, alone and followed by its Procrustes rotation
-//!   ([`crate::ellipsoid`]), on every sample (first input only);
+//!   ([`crate::ellipsoid`]), on an even subsample of at most [`BASELINE_SAMPLES`] (first input
+//!   only);
 //! - the calibration rows raw / existing / model ([`crate::firmware::score`]) (first input only);
 //! - the min/max-decimated plot series and the error histogram ([`crate::series`]).
 //!
@@ -46,6 +47,15 @@ pub struct Scored {
     pub series: Series,
 }
 
+/// The most samples the ellipsoid baseline is scored on: a longer log's baseline is scored on
+/// every `⌈n / BASELINE_SAMPLES⌉`-th sample, spread evenly over the whole log. The baseline is a
+/// comparison row (what a magnitude-only calibration leaves), and its RMS over this many samples
+/// spread over the log is the RMS over all of them to the third significant digit (on the
+/// simulated 1e6-sample log of `scripts/side-by-side.sh`: 950.86 against 951.51 nT vector,
+/// 1.090° against 1.093° heading). Scored on every sample, its two corrections and two heading
+/// errors were a third of the pass's time.
+pub const BASELINE_SAMPLES: usize = 100_000;
+
 /// The half-width of the histogram's bins, nT: four times the larger of the per-axis error the
 /// vector RMS implies (`vector_rms / √3`) and the magnitude RMS.
 pub fn histogram_half_nt(vector_rms_nt: f64, magnitude_rms_nt: f64) -> f64 {
@@ -80,6 +90,7 @@ pub fn score(
         .map(|cal| OnboardApply::new(cal, log));
     // Runs of whole buckets (or of samples, when the series are not decimated), a few per thread.
     let decimated = n > 2 * buckets;
+    let baseline_stride = log.len().div_ceil(BASELINE_SAMPLES).max(1);
     let runs = (crate::parallel::threads() * 4).min(buckets);
     let ranges: Vec<(usize, usize)> = (0..runs)
         .map(|r| {
@@ -106,12 +117,18 @@ pub fn score(
     let parts = crate::parallel::map(&ranges, |&(start, end)| {
         let mut p = empty();
         let mut scratch = Vec::new();
+        // The next sample the baseline is scored on (the multiples of its stride).
+        let mut next_baseline = start.next_multiple_of(baseline_stride);
         // The model's attitudes (interpolated at t + τ for a lagged model) a batch at a time.
         batched(
             start,
             end,
             |k| bound.attitude(k),
             |k, attitude| {
+                let baseline = k == next_baseline;
+                if baseline {
+                    next_baseline += baseline_stride;
+                }
                 sample(
                     bound,
                     field,
@@ -119,6 +136,7 @@ pub fn score(
                     existing.as_ref(),
                     k,
                     attitude,
+                    baseline,
                     &mut p,
                     &mut scratch,
                 );
@@ -164,7 +182,7 @@ pub fn score(
     }
 }
 
-/// Everything about sample `k`. The raw and the compensated errors are computed once and feed
+/// Everything about sample `k` (the baseline only when `baseline` is set). The raw and the compensated errors are computed once and feed
 /// the metrics, the calibration rows, the series and the histogram. Each attitude becomes one
 /// rotation matrix: it takes the reference into the body frame (`Rᵀ r`), gives the down axis in
 /// the body frame (its third row) and turns every body-frame error into NED (`R e`), and a model
@@ -177,6 +195,7 @@ fn sample(
     existing: Option<&OnboardApply<'_>>,
     k: usize,
     attitude: Option<UnitQuaternion<f64>>,
+    baseline: bool,
     p: &mut Part<'_>,
     scratch: &mut Vec<f64>,
 ) {
@@ -251,7 +270,7 @@ fn sample(
     if e.iter().all(|v| v.is_finite()) && dc_f.is_finite() {
         p.histogram.add([e.x, e.y, e.z, dc_f]);
     }
-    if let Some((ellipsoid, rotation)) = extras.baseline {
+    if let Some((ellipsoid, rotation)) = extras.baseline.filter(|_| baseline) {
         // Scored with the log's own attitude against the raw reference, as `score_baseline`.
         let against_raw = |acc: &mut MetricsAccumulator, v: &Vector3<f64>| {
             let e = v - b_raw;
@@ -401,6 +420,63 @@ mod tests {
             fb.ellipsoid_rotated.as_ref().unwrap(),
             base.ellipsoid_rotated.as_ref().unwrap(),
         );
+    }
+
+    #[test]
+    fn a_long_log_scores_its_baseline_on_an_even_subsample() {
+        // Three times the subsample: every third sample, against every sample's scores. The
+        // tolerance: the simulated errors vary smoothly along the trajectory, so every third
+        // sample gives the same RMS to well under 1 %; a stride that skipped whole stretches of
+        // the log (or scored the first third only) would not.
+        let n = 3 * BASELINE_SAMPLES;
+        let s = crate::simulate::Scenario {
+            samples: n,
+            ..Default::default()
+        };
+        let sim = crate::simulate::simulate(&s);
+        let log = &sim.log;
+        let f = s.reference_ned_nt.norm();
+        let ellipsoid = crate::ellipsoid::fit_ellipsoid(&log.mag_body_nt[..20_000], f).unwrap();
+        let rotation = crate::ellipsoid::procrustes_rotation(
+            &ellipsoid,
+            &log.mag_body_nt,
+            &log.q_ned_from_body,
+            |_| s.reference_ned_nt,
+        );
+        let model = Model::affine(Rung::Full, Matrix3::identity(), Vector3::zeros()).unwrap();
+        let bound = model.bind(log).unwrap();
+        let field = ReferenceField::Constant(s.reference_ned_nt);
+        let extras = Extras {
+            baseline: Some((&ellipsoid, rotation)),
+            rows: false,
+            onboard: None,
+        };
+        let fused = score(&bound, &field, 300, 1e3, &extras).baseline.unwrap();
+        let every = crate::ellipsoid::score_baseline_with(
+            &ellipsoid,
+            rotation,
+            &log.mag_body_nt,
+            &log.q_ned_from_body,
+            |_| s.reference_ned_nt,
+        );
+        for (sub, all) in [
+            (&fused.ellipsoid, &every.ellipsoid),
+            (
+                fused.ellipsoid_rotated.as_ref().unwrap(),
+                every.ellipsoid_rotated.as_ref().unwrap(),
+            ),
+        ] {
+            assert_eq!(sub.samples, BASELINE_SAMPLES);
+            assert_eq!(all.samples, n);
+            for (x, y) in [
+                (sub.vector_rms, all.vector_rms),
+                (sub.magnitude.rms, all.magnitude.rms),
+                (sub.heading_deg.rms, all.heading_deg.rms),
+            ] {
+                assert!((x - y).abs() < 0.01 * y, "{x} against {y} on every sample");
+            }
+        }
+        assert_eq!(fused.rotation_angle_rad, every.rotation_angle_rad);
     }
 
     #[test]

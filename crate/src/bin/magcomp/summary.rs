@@ -203,13 +203,19 @@ pub fn summary(r: &Report) -> String {
         );
     }
     match &r.baseline.metrics {
-        Some(b) => row(
-            &mut s,
-            "ellipsoid baseline",
-            b.vector_rms,
-            b.magnitude.rms,
-            Some(b.heading_deg.rms),
-        ),
+        Some(b) => {
+            row(
+                &mut s,
+                "ellipsoid baseline",
+                b.vector_rms,
+                b.magnitude.rms,
+                Some(b.heading_deg.rms),
+            );
+            // A long log's baseline is scored on an even subsample (`scoring::BASELINE_SAMPLES`).
+            if b.samples < m.before.samples {
+                let _ = writeln!(s, "    (on an even subsample of {} samples)", b.samples);
+            }
+        }
         None => {
             let _ = writeln!(
                 s,
