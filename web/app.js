@@ -595,7 +595,8 @@ async function showResults(outcome) {
   // The result in pieces, each drawn before the next is made, so that no piece blocks the page
   // for long: the summary and the parameters first, then the candidate ladder with its details
   // and the diagnostics (together about 20 ms of script, so one task: a frame between each cost
-  // the plots two frames, about 35 ms), then each plot.
+  // the plots two frames, about 35 ms), then each plot, and last the excluded segments beyond the
+  // first few (a long list, laid out with the rest of the result, made that frame too long).
   timed('summary', () => {
     renderSummary($('#summary'), report);
     renderParams($('#params'), report);
@@ -604,7 +605,7 @@ async function showResults(outcome) {
   // For scripts/perf.mjs: the fitted parameters are on screen.
   document.body.dataset.resultShown = String(performance.now());
   timed('model', () => renderModel($('#model'), report));
-  timed('model details', () => renderModelDetails($('#model'), report));
+  const moreSegments = timed('model details', () => renderModelDetails($('#model'), report));
   timed('diagnostics', () => {
     renderDiagnostics($('#diagnostics'), report);
     renderCompare($('#compare'), report);
@@ -622,6 +623,10 @@ async function showResults(outcome) {
   });
   await afterPaint();
   timed('window plot', () => drawWindow());
+  if (moreSegments) {
+    await afterPaint();
+    timed('excluded segments', moreSegments);
+  }
   document.body.dataset.plotsDone = String(performance.now());
   document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);
 }

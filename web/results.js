@@ -197,15 +197,22 @@ export function renderModel(container, report) {
     h('p', { class: 'hint' }, `Validated scores come from ${validation.blocks} contiguous time blocks, each predicted by a fit to the others; a richer candidate must lower the validated vector error by more than ${fixed(100 * validation.margin, 0)} %. Candidates the data cannot determine are listed greyed, with the reason.`));
 }
 
+/** The excluded segments listed at once, about what the scroll box shows; the rest come later. */
+const FIRST_SEGMENT_ROWS = 12;
+
 /**
  * The rest of the model card, after `renderModel`: the robust weights with the excluded segments
  * and the inputs with their lags. A separate step, so that the page can draw it in a task of its
- * own (a long flight has dozens of excluded segments).
+ * own. Of the excluded segments (a long flight has a hundred or more) only the first rows are
+ * listed here; the function returned, if any, lists the rest, for the page to call in a task of
+ * its own once the plots are drawn (the whole list made and laid out with the rest of the result
+ * made that frame too long).
  */
 export function renderModelDetails(container, report) {
-  if (!chosenCandidate(report) || !report.validation) return;
-  renderRobust(container, report);
+  if (!chosenCandidate(report) || !report.validation) return null;
+  const rest = renderRobust(container, report);
   renderInputs(container, report);
+  return rest;
 }
 
 function renderRobust(container, report) {
@@ -221,6 +228,7 @@ function renderRobust(container, report) {
       `, after ${robust.iterations} iteration${robust.iterations === 1 ? '' : 's'}.`));
   }
   const many = (report.inputs || []).length > 1;
+  let rest = null;
   const box = h('div', { 'data-testid': 'excluded-segments', id: 'excluded-segments', dataset: { count: String(segments.length), total: String(report.excluded_segments_total || 0) } });
   if (segments.length === 0) {
     box.append(h('p', {}, robust && robust.enabled ? 'No contiguous run of rejected samples.' : 'None.'));
@@ -229,18 +237,32 @@ function renderRobust(container, report) {
     const single = segments.filter((s) => s.samples === 1).length;
     const longer = segments.length - single;
     const counts = single ? ` Of these, ${longer} span${longer === 1 ? 's' : ''} more than one sample and ${single} ${single === 1 ? 'is a single-sample spike' : 'are single-sample spikes'}.` : '';
+    const row = (s) => h('tr', { dataset: { input: String(s.input), start: String(s.start_s), end: String(s.end_s), samples: String(s.samples) } },
+      many ? h('td', { class: 'label' }, report.inputs[s.input] ? report.inputs[s.input].file_name : String(s.input)) : null,
+      h('td', { class: 'num-cell' }, fixed(s.start_s, 2)),
+      h('td', { class: 'num-cell' }, fixed(s.end_s, 2)),
+      h('td', { class: 'num-cell' }, String(s.samples)),
+      h('td', { class: 'num-cell' }, fixed(s.median_residual_nt, 1)),
+      h('td', { class: 'label reason-col' }, s.reason));
+    const body = h('tbody', {}, segments.slice(0, FIRST_SEGMENT_ROWS).map(row));
+    if (segments.length > FIRST_SEGMENT_ROWS) {
+      box.dataset.listed = 'partly';
+      rest = () => {
+        // A later fit may have replaced the list meanwhile.
+        if (!body.isConnected) return;
+        body.append(...segments.slice(FIRST_SEGMENT_ROWS).map(row));
+        box.dataset.listed = 'all';
+      };
+    } else {
+      box.dataset.listed = 'all';
+    }
     box.append(h('p', { class: 'hint' }, `Runs of rejected samples, on the log’s clock; they are shaded on the time plots.${counts}${more}`),
       h('div', { class: 'table-wrap scroll-box' }, h('table', {},
         h('thead', {}, h('tr', {}, many ? h('th', { scope: 'col' }, 'log') : null, h('th', { scope: 'col' }, 'from (s)'), h('th', { scope: 'col' }, 'to (s)'), h('th', { scope: 'col' }, 'samples'), h('th', { scope: 'col' }, 'median residual (nT)'), h('th', { scope: 'col', class: 'reason-col' }, 'reason'))),
-        h('tbody', {}, segments.map((s) => h('tr', { dataset: { input: String(s.input), start: String(s.start_s), end: String(s.end_s), samples: String(s.samples) } },
-          many ? h('td', { class: 'label' }, report.inputs[s.input] ? report.inputs[s.input].file_name : String(s.input)) : null,
-          h('td', { class: 'num-cell' }, fixed(s.start_s, 2)),
-          h('td', { class: 'num-cell' }, fixed(s.end_s, 2)),
-          h('td', { class: 'num-cell' }, String(s.samples)),
-          h('td', { class: 'num-cell' }, fixed(s.median_residual_nt, 1)),
-          h('td', { class: 'label reason-col' }, s.reason)))))));
+        body)));
   }
   container.append(box);
+  return rest;
 }
 
 function renderInputs(container, report) {

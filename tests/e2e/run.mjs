@@ -960,6 +960,9 @@ test('model: the demo shows the candidates, the chosen model and why, with the l
   // The crash (200 s for 5 s) is an excluded segment, listed and shaded.
   const segments = await page.$$eval('[data-testid=excluded-segments] tr[data-start]', (trs) => trs.map((tr) => ({ start: Number(tr.dataset.start), end: Number(tr.dataset.end), samples: Number(tr.dataset.samples) })));
   assert(segments.length === demoReport.excluded_segments.length, `${segments.length} segments listed, the CLI has ${demoReport.excluded_segments.length}`);
+  // The first rows are listed with the result and the rest once the plots are drawn (a task of
+  // their own); the demo has more than the first rows, so this is the later list.
+  assert(segments.length > 12 && await page.getAttribute('[data-testid=excluded-segments]', 'data-listed') === 'all', `the excluded segments are listed ${await page.getAttribute('[data-testid=excluded-segments]', 'data-listed')}`);
   const [crashStart, crashLength] = [200, 5];
   const crash = segments.find((s) => s.samples >= 40);
   // Half a second: the crash's first and last samples may sit inside the robust threshold.
