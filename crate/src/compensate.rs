@@ -77,6 +77,7 @@ impl MetricsAccumulator {
         ];
         // `v - v` is zero for a finite `v` and NaN otherwise, so the sum is zero only when every
         // value is finite.
+        #[allow(clippy::eq_op)]
         if values.iter().map(|v| v - v).sum::<f64>() != 0.0 {
             return;
         }

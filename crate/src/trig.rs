@@ -75,9 +75,10 @@ pub fn atan2(y: f64, x: f64) -> f64 {
         return y.atan2(x);
     }
     const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
-    const PIO4_HI: f64 = 7.853_981_633_974_482_789_99e-01;
+    // fdlibm's high parts of π/4 and π/2 are the nearest doubles, the standard constants.
+    const PIO4_HI: f64 = std::f64::consts::FRAC_PI_4;
     const PIO4_LO: f64 = 3.061_616_997_868_383_017_93e-17;
-    const PIO2_HI: f64 = 1.570_796_326_794_896_558_00e+00;
+    const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2;
     const PIO2_LO: f64 = 6.123_233_995_736_766_035_87e-17;
     const PI_HI: f64 = std::f64::consts::PI;
     const PI_LO: f64 = 1.224_646_799_147_353_177_2e-16;

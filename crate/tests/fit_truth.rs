@@ -367,7 +367,13 @@ fn single_axis_rotation_is_refused_with_and_without_noise() {
     // A pure pitch sweep is a single-axis rotation too (about body x of the paper's frame).
     let n = 360;
     let att: Vec<UnitQuaternion<f64>> = (0..n)
-        .map(|k| attitude::q_from_paper(0.3, (k as f64 / n as f64 * 6.28).sin(), 0.0))
+        .map(|k| {
+            attitude::q_from_paper(
+                0.3,
+                (k as f64 / n as f64 * std::f64::consts::TAU).sin(),
+                0.0,
+            )
+        })
         .collect();
     let s = Scenario::default();
     let mag: Vec<Vector3<f64>> = att
