@@ -333,8 +333,8 @@ function keptRows(report) {
 
 /** How a long log's baseline was scored: on an even subsample (see `scoring::BASELINE_SAMPLES`). */
 function baselineSubsample(report) {
-  const scored = report.baseline && report.baseline.metrics ? report.baseline.metrics.samples : null;
-  return scored !== null && scored < report.metrics.before.samples ? ` (the ellipsoid baseline over an even subsample of ${scored} of them)` : '';
+  const baseline = report.baseline || {};
+  return baseline.metrics && baseline.scored_every > 1 ? `; the ellipsoid baseline over every ${baseline.scored_every}th sample of the log (${baseline.metrics.samples} samples)` : '';
 }
 
 export function renderCompare(container, report) {

@@ -166,6 +166,9 @@ pub struct BaselineScores {
     pub ellipsoid_rotated: Option<Metrics>,
     /// The angle of the Procrustes rotation, radians: what the ellipsoid cannot see.
     pub rotation_angle_rad: Option<f64>,
+    /// The scores are over every `scored_every`-th sample (1: every sample; the scoring pass
+    /// scores a long log's baseline on an even subsample, see `scoring::BASELINE_SAMPLES`).
+    pub scored_every: usize,
 }
 
 /// Scores the ellipsoid correction and its rotated variant against the reference.
@@ -212,6 +215,7 @@ pub fn score_baseline_with(
         ellipsoid: plain,
         ellipsoid_rotated: rotated,
         rotation_angle_rad: rotation.map(|r| ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos()),
+        scored_every: 1,
     }
 }
 

@@ -127,6 +127,10 @@ pub struct BaselineJson {
     /// The ellipsoid followed by the best rotation against the reference (the two-step idea).
     pub rotated_metrics: Option<Metrics>,
     pub rotation_angle_deg: Option<f64>,
+    /// Both metrics are over every `scored_every`-th sample of the first input (1: every
+    /// sample; a long log's on an even subsample, see `scoring::BASELINE_SAMPLES`).
+    #[serde(default)]
+    pub scored_every: Option<usize>,
     pub error: Option<String>,
 }
 
@@ -143,6 +147,7 @@ impl BaselineJson {
                 metrics: Some(s.ellipsoid),
                 rotated_metrics: s.ellipsoid_rotated,
                 rotation_angle_deg: s.rotation_angle_rad.map(f64::to_degrees),
+                scored_every: Some(s.scored_every),
                 error: None,
             },
             Err(err) => BaselineJson {
@@ -154,6 +159,7 @@ impl BaselineJson {
                 metrics: None,
                 rotated_metrics: None,
                 rotation_angle_deg: None,
+                scored_every: None,
                 error: Some(err.message.clone()),
             },
         }

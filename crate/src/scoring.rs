@@ -159,6 +159,7 @@ pub fn score(
         ellipsoid: all.ellipsoid.finish(),
         ellipsoid_rotated: rotation.map(|_| all.rotated.finish()),
         rotation_angle_rad: rotation.map(|r| ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos()),
+        scored_every: baseline_stride,
     });
     let rows = extras.rows.then(|| {
         all.rows
@@ -182,8 +183,9 @@ pub fn score(
     }
 }
 
-/// Everything about sample `k` (the baseline only when `baseline` is set). The raw and the compensated errors are computed once and feed
-/// the metrics, the calibration rows, the series and the histogram. Each attitude becomes one
+/// Everything about sample `k` (the baseline only when `baseline` is set). The raw and the
+/// compensated errors are computed once and feed the metrics, the calibration rows, the series
+/// and the histogram. Each attitude becomes one
 /// rotation matrix: it takes the reference into the body frame (`Rᵀ r`), gives the down axis in
 /// the body frame (its third row) and turns every body-frame error into NED (`R e`), and a model
 /// without lag or reference rotation reuses the raw attitude's.
@@ -477,6 +479,7 @@ mod tests {
             }
         }
         assert_eq!(fused.rotation_angle_rad, every.rotation_angle_rad);
+        assert_eq!((fused.scored_every, every.scored_every), (3, 1));
     }
 
     #[test]

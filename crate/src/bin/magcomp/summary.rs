@@ -212,8 +212,8 @@ pub fn summary(r: &Report) -> String {
                 Some(b.heading_deg.rms),
             );
             // A long log's baseline is scored on an even subsample (`scoring::BASELINE_SAMPLES`).
-            if b.samples < m.before.samples {
-                let _ = writeln!(s, "    (on an even subsample of {} samples)", b.samples);
+            if let Some(n) = r.baseline.scored_every.filter(|&n| n > 1) {
+                let _ = writeln!(s, "    (on every {n}th sample, {} of them)", b.samples);
             }
         }
         None => {
