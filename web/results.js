@@ -334,14 +334,14 @@ function keptRows(report) {
 /** How a long log's baseline was scored: on an even subsample (see `scoring::BASELINE_SAMPLES`). */
 function baselineSubsample(report) {
   const baseline = report.baseline || {};
-  return baseline.metrics && baseline.scored_every > 1 ? `; the ellipsoid baseline over every ${baseline.scored_every}th sample of the log (${baseline.metrics.samples} samples)` : '';
+  return baseline.metrics && baseline.scored_every > 1 ? ` On this long log the baseline is scored over every ${baseline.scored_every}th sample (${baseline.metrics.samples} samples).` : '';
 }
 
 export function renderCompare(container, report) {
   clear(container);
   const baseline = report.baseline || {};
   container.append(
-    h('p', { class: 'hint' }, `RMS error against the reference over the ${report.metrics.after.samples} fitted samples${report.robust && report.robust.rejected_samples ? `, including the ${report.robust.rejected_samples} the robust fit excluded` : ''}${baselineSubsample(report)}, nT (heading in degrees: the direction of the horizontal field against the reference’s declination). “vector” is the RMS length of the error vector. The ellipsoid baseline is what a scalar (magnitude-only) calibration such as MATLAB’s magcal, Magneto or MotionCal gets: the magnitude comes out right, the vector keeps a rotation it cannot see.`),
+    h('p', { class: 'hint' }, `RMS error against the reference over the ${report.metrics.after.samples} fitted samples${report.robust && report.robust.rejected_samples ? `, including the ${report.robust.rejected_samples} the robust fit excluded` : ''}, nT (heading in degrees: the direction of the horizontal field against the reference’s declination). “vector” is the RMS length of the error vector. The ellipsoid baseline is what a scalar (magnitude-only) calibration such as MATLAB’s magcal, Magneto or MotionCal gets: the magnitude comes out right, the vector keeps a rotation it cannot see.${baselineSubsample(report)}`),
     h('div', { class: 'table-wrap' }, h('table', { 'data-testid': 'metrics-table' },
       h('thead', {}, h('tr', {}, h('th', { scope: 'col' }, ''), h('th', { scope: 'col' }, 'vector'), h('th', { scope: 'col' }, 'x'), h('th', { scope: 'col' }, 'y'), h('th', { scope: 'col' }, 'z'), h('th', { scope: 'col' }, '|B|'), h('th', { scope: 'col' }, 'heading °'))),
       h('tbody', {},
