@@ -334,7 +334,7 @@ function keptRows(report) {
 /** How a long log's baseline was scored: on an even subsample (see `scoring::BASELINE_SAMPLES`). */
 function baselineSubsample(report) {
   const baseline = report.baseline || {};
-  return baseline.metrics && baseline.scored_every > 1 ? ` On this long log the baseline is scored over every ${baseline.scored_every}th sample (${baseline.metrics.samples} samples).` : '';
+  return baseline.metrics && baseline.scored_every > 1 ? ` On this long log the baseline is scored on one sample in ${baseline.scored_every} (${baseline.metrics.samples} samples).` : '';
 }
 
 export function renderCompare(container, report) {

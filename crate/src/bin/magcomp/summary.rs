@@ -213,7 +213,7 @@ pub fn summary(r: &Report) -> String {
             );
             // A long log's baseline is scored on an even subsample (`scoring::BASELINE_SAMPLES`).
             if let Some(n) = r.baseline.scored_every.filter(|&n| n > 1) {
-                let _ = writeln!(s, "    (on every {n}th sample, {} of them)", b.samples);
+                let _ = writeln!(s, "    (on one sample in {n}, {} of them)", b.samples);
             }
         }
         None => {
