@@ -22,6 +22,7 @@ use wasm_bindgen::prelude::*;
 use wasm_bindgen::JsCast;
 
 use crate::error::{Error, ErrorKind};
+use crate::log::delimited::piece::Piece;
 use crate::log::ReadOptions;
 use crate::pipeline::{self, FitRequest, IgrfRequest, SimulateRequest};
 
@@ -240,6 +241,74 @@ impl LogStream {
             self.stream.push(chunk).map_err(|e| js_error(&e))?;
         }
         Ok(delimited)
+    }
+
+    /// Once the first rows have fixed the layout, how many bytes at the start of the file it was
+    /// guessed from: a [`PieceParser`] started on them parses pieces this stream appends.
+    pub fn start_bytes(&self) -> Option<usize> {
+        self.stream.start_bytes()
+    }
+
+    /// Parses `text`, whole lines that follow the lines pushed so far somewhere later in the
+    /// file, into a piece for [`LogStream::append_piece`] (so that this worker can parse a chunk
+    /// while the helper's piece before it is still under way).
+    pub fn parse_piece(&self, text: &[u8]) -> Result<LogPiece, JsValue> {
+        let piece = self.stream.parse_piece(text).map_err(|e| js_error(&e))?;
+        Ok(LogPiece { piece })
+    }
+
+    /// Appends a piece this stream parsed; the lines pushed so far must end with a line end.
+    pub fn append_piece(&mut self, piece: LogPiece) -> Result<(), JsValue> {
+        self.stream
+            .append_piece(piece.piece)
+            .map_err(|e| js_error(&e))
+    }
+
+    /// Appends a piece a [`PieceParser`] parsed, given as the bytes it returned.
+    pub fn append_encoded(&mut self, bytes: &[u8]) -> Result<(), JsValue> {
+        let piece = Piece::decode(bytes).map_err(|e| js_error(&e))?;
+        self.stream.append_piece(piece).map_err(|e| js_error(&e))
+    }
+}
+
+/// Rows of a file parsed apart from the rows before them ([`LogStream::parse_piece`]).
+#[wasm_bindgen]
+pub struct LogPiece {
+    piece: Piece,
+}
+
+/// The parser of the page's helper worker, a second wasm instance: started on the first bytes
+/// of a file (those [`LogStream::start_bytes`] names), it guesses the layout the fitting
+/// worker's stream guessed, and parses the chunks it is given into pieces that stream appends
+/// ([`LogStream::append_encoded`]), while that stream parses others.
+#[wasm_bindgen]
+pub struct PieceParser {
+    stream: crate::log::delimited::stream::Stream,
+}
+
+#[wasm_bindgen]
+impl PieceParser {
+    /// A parser for the file `file_name` read with `request` (the `fit` request), started on
+    /// its first bytes `start`.
+    #[wasm_bindgen(constructor)]
+    pub fn new(file_name: String, request: JsValue, start: &[u8]) -> Result<PieceParser, JsValue> {
+        let request: FitRequest = from_js(request, "fit")?;
+        let mut stream = crate::log::delimited::stream::Stream::new(&file_name, &request.read);
+        stream.push(start).map_err(|e| js_error(&e))?;
+        if stream.start_bytes() != Some(start.len()) {
+            return Err(js_error(&Error::invalid(format!(
+                "{file_name}: the {} bytes given do not fix the layout as the fitting stream's \
+                 first bytes did; give exactly the bytes LogStream.start_bytes names",
+                start.len()
+            ))));
+        }
+        Ok(PieceParser { stream })
+    }
+
+    /// The whole lines `text` parsed into a piece, as bytes for [`LogStream::append_encoded`].
+    pub fn parse(&self, text: &[u8]) -> Result<Vec<u8>, JsValue> {
+        let piece = self.stream.parse_piece(text).map_err(|e| js_error(&e))?;
+        Ok(piece.encode())
     }
 }
 

@@ -322,3 +322,134 @@ fn a_fit_of_pushed_text_describes_the_file_like_inspect() {
     assert!(inspected.value.position.is_some());
     assert!(inspected.value.units.is_some());
 }
+
+/// A file read by a stream that parses some of its chunks itself and appends the others as
+/// pieces parsed by a second stream started on the same first bytes, their bytes encoded and
+/// decoded between the two (as the page's worker and its helper do): the log and warnings of
+/// the whole text, line numbers included. Each chunk goes in three parts: pushed up to its first
+/// line end (completing the line the last one cut), its whole lines as a piece, and the cut line
+/// at its end pushed.
+fn pieced(
+    bytes: &[u8],
+    name: &str,
+    opts: &ReadOptions,
+    first: usize,
+    step: usize,
+) -> magcomp::Result<magcomp::Parsed<magcomp::log::Log>> {
+    use delimited::piece::Piece;
+    let mut stream = delimited::stream::Stream::with_total_bytes(name, opts, bytes.len());
+    stream.push(&bytes[..first])?;
+    let start = stream
+        .start_bytes()
+        .expect("the first chunk fixes the layout");
+    let mut helper = delimited::stream::Stream::new(name, opts);
+    helper.push(&bytes[..start])?;
+    assert_eq!(helper.start_bytes(), Some(start));
+    for (k, chunk) in bytes[first..].chunks(step).enumerate() {
+        let Some(head) = chunk.iter().position(|&b| b == b'\n') else {
+            stream.push(chunk)?;
+            continue;
+        };
+        let tail = chunk.iter().rposition(|&b| b == b'\n').unwrap() + 1;
+        stream.push(&chunk[..=head])?;
+        let lines = &chunk[head + 1..tail];
+        let piece = if k % 2 == 0 {
+            let encoded = helper.parse_piece(lines)?.encode();
+            Piece::decode(&encoded)?
+        } else {
+            stream.parse_piece(lines)?
+        };
+        assert_eq!(piece.text_bytes(), lines.len());
+        stream.append_piece(piece)?;
+        stream.push(&chunk[tail..])?;
+    }
+    assert_eq!(stream.pushed_bytes(), bytes.len());
+    stream.finish_pushed().map(|f| magcomp::Parsed {
+        value: f.read.value.0,
+        warnings: f.read.warnings,
+    })
+}
+
+#[test]
+fn text_parsed_in_pieces_elsewhere_reads_like_bytes() {
+    let opts = ReadOptions::default();
+    for header in [
+        "time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg",
+        // No angle unit in the names: the pieces hold raw angles until the unit is guessed.
+        "time,mag_x,mag_y,mag_z,roll,pitch,yaw",
+        // Quaternions, one of them not a rotation, and a reference field.
+        "time_s,mag_x_nt,mag_y_nt,mag_z_nt,qw,qx,qy,qz",
+    ] {
+        let mut text = awkward_csv(header, 4000);
+        if header.contains("qw") {
+            text = text
+                .replace(",1,2,3\n", ",1,0,0,0\n")
+                .replace(",3000,", ",7,");
+        }
+        let bytes = text.as_bytes();
+        let want = shown(&read_log(bytes, "p.csv", &opts));
+        assert!(want.contains("dropped"), "{header}: the drops are reported");
+        for (first, step) in [(20_000, 1), (20_000, 37), (30_000, 4096), (20_000, 50_000)] {
+            assert_eq!(
+                shown(&pieced(bytes, "p.csv", &opts, first, step)),
+                want,
+                "{header}: first {first}, steps of {step}"
+            );
+        }
+    }
+}
+
+/// Pieces the stream cannot place are refused with a reason: given before the layout is known,
+/// after a cut line, from a stream of another layout, or bytes that are not a whole piece.
+#[test]
+fn a_piece_out_of_place_or_damaged_is_refused() {
+    use delimited::piece::Piece;
+    let opts = ReadOptions::default();
+    let text = awkward_csv(
+        "time_s,mag_x_nt,mag_y_nt,mag_z_nt,roll_deg,pitch_deg,yaw_deg",
+        3000,
+    );
+    let bytes = text.as_bytes();
+    let cut = bytes[..20_000].iter().rposition(|&b| b == b'\n').unwrap() + 1;
+    let lines = &bytes[cut..cut + 300];
+    let lines = &lines[..=lines.iter().rposition(|&b| b == b'\n').unwrap()];
+    let mut stream = delimited::stream::Stream::new("p.csv", &opts);
+    assert!(stream.parse_piece(lines).is_err(), "no layout yet");
+    stream.push(&bytes[..cut - 5]).unwrap();
+    let piece = stream.parse_piece(lines).unwrap();
+    let message = stream.append_piece(piece).unwrap_err().message;
+    assert!(message.contains("cut line"), "{message}");
+    assert!(
+        stream.parse_piece(&lines[..lines.len() - 1]).is_err(),
+        "a cut line"
+    );
+    // A stream of other columns parses pieces with other slots.
+    let other = awkward_csv(
+        "time_s,mag_x_nt,mag_y_nt,mag_z_nt,alpha_deg,beta_deg,gamma_deg,height_m",
+        3000,
+    );
+    let mut foreign = delimited::stream::Stream::new("o.csv", &opts);
+    foreign.push(other.as_bytes()).unwrap();
+    stream.push(&bytes[cut - 5..cut]).unwrap();
+    let message = stream
+        .append_piece(foreign.parse_piece(lines).unwrap())
+        .unwrap_err()
+        .message;
+    assert!(message.contains("another layout"), "{message}");
+    // Every cut of an encoded piece, and every byte of it changed, is an error or a piece, never
+    // a panic; the whole encoding decodes to the same bytes.
+    let encoded = stream.parse_piece(lines).unwrap().encode();
+    assert_eq!(Piece::decode(&encoded).unwrap().encode(), encoded);
+    for end in 0..encoded.len() {
+        let message = Piece::decode(&encoded[..end])
+            .err()
+            .expect("cut short")
+            .message;
+        assert!(message.contains("could not be read"), "{message}");
+    }
+    for at in 0..encoded.len() {
+        let mut damaged = encoded.clone();
+        damaged[at] ^= 0x5a;
+        let _ = Piece::decode(&damaged);
+    }
+}

@@ -516,3 +516,47 @@ fn a_log_parsed_while_it_arrives_fits_like_the_whole_file() {
         .0
         .contains("not delimited"));
 }
+
+#[wasm_bindgen_test]
+fn a_log_parsed_in_pieces_by_a_helper_fits_like_the_whole_file() {
+    let (_, csv) = simulated(r#"{"samples": 3000, "seed": 5}"#);
+    let file = file_bytes(&csv, "sim.csv");
+    let whole = value(wasm::fit_file(&file, js("{}"), None).expect("fit succeeds"));
+    let mut stream = wasm::LogStream::new(csv.len(), "sim.csv".into(), js("{}")).unwrap();
+    assert!(stream.push(&csv[..60_000]).unwrap(), "delimited text");
+    let start = stream
+        .start_bytes()
+        .expect("the first chunk fixes the layout");
+    let helper = wasm::PieceParser::new("sim.csv".into(), js("{}"), &csv[..start]).unwrap();
+    // As the worker does: each chunk pushed up to its first line end, its whole lines parsed
+    // by the helper or by the stream itself into a piece, and its cut last line pushed.
+    for (k, chunk) in csv[60_000..].chunks(40_000).enumerate() {
+        let head = chunk.iter().position(|&b| b == b'\n').unwrap() + 1;
+        let tail = chunk.iter().rposition(|&b| b == b'\n').unwrap() + 1;
+        stream.push(&chunk[..head]).unwrap();
+        if k % 2 == 0 {
+            let encoded = helper.parse(&chunk[head..tail]).unwrap();
+            stream.append_encoded(&encoded).unwrap();
+        } else {
+            let piece = stream.parse_piece(&chunk[head..tail]).unwrap();
+            stream.append_piece(piece).unwrap();
+        }
+        stream.push(&chunk[tail..]).unwrap();
+    }
+    let pieced = value(wasm::fit_stream(stream, None, None).expect("fit succeeds"));
+    assert_eq!(pieced["report_json"], whole["report_json"]);
+    assert_eq!(pieced["series"], whole["series"]);
+    // A helper given other first bytes than the stream's, and damaged bytes, are refused.
+    let (message, _) = error_of(
+        wasm::PieceParser::new("sim.csv".into(), js("{}"), &csv[..start - 1])
+            .map(|_| JsValue::NULL),
+    );
+    assert!(message.contains("start_bytes"), "{message}");
+    let mut stream = wasm::LogStream::new(csv.len(), "sim.csv".into(), js("{}")).unwrap();
+    stream.push(&csv[..start]).unwrap();
+    let (message, kind) = error_of(stream.append_encoded(b"MCP1").map(|_| JsValue::NULL));
+    assert!(
+        message.contains("could not be read") && kind == "invalid_input",
+        "{message}"
+    );
+}

@@ -229,7 +229,7 @@ impl Gathered {
 
     /// Append the rows of the piece that follows in the file, and leave `piece` empty with its
     /// room kept.
-    fn append(&mut self, piece: &mut Gathered) {
+    pub(crate) fn append(&mut self, piece: &mut Gathered) {
         let offset = self.len();
         self.bad_quat
             .extend(piece.bad_quat.drain(..).map(|i| i + offset));

@@ -40,7 +40,8 @@
 //! one-pass row parser over the mapped columns; `plan` chooses the slots of the row parser;
 //! `gather` turns parsed pieces into samples; `assemble` chooses the units and builds the [`Log`]
 //! (with `clock`, the log clock and UTC from the time and day columns); [`stream`] reads from a
-//! stream in chunks, never holding the whole text; [`bench`] times the reader alike natively
+//! stream in chunks, never holding the whole text; [`piece`] carries rows parsed apart (by another
+//! parser instance) to their place in the stream; [`bench`] times the reader alike natively
 //! and in WebAssembly. This module guesses the layout (dialect and mapping,
 //! [`super::mapping`]) and ties them together.
 
@@ -56,6 +57,7 @@ pub mod dialect;
 mod eisel_lemire;
 mod gather;
 pub mod number;
+pub mod piece;
 mod plan;
 pub mod rows;
 pub mod stream;

@@ -10,10 +10,16 @@
 //! Each piece ends at a line end (the rest of its last line starts the next) and is parsed by
 //! the parallel row parser with the physical line number it starts on, so the log, the warnings
 //! and their line numbers are those of [`super::read`] on the same bytes.
+//!
+//! Whole lines further on can also be parsed apart ([`Stream::parse_piece`], here or by a stream
+//! started on the same first bytes, [`Stream::start_bytes`], in another WebAssembly instance)
+//! and put in their place once the lines before them are in ([`Stream::append_piece`]): the
+//! page's parse helper (`web/parse-helper.js`) parses every other chunk of a long file this way.
 
 use std::io::Read;
 
 use super::gather::Gathered;
+use super::piece::Piece;
 use super::plan::Plan;
 use super::rows::Split;
 use super::{assemble, converter, layout, sample_rows};
@@ -139,6 +145,18 @@ struct Reading {
     gathered: Gathered,
     warnings: Vec<crate::error::Warning>,
     split: Split,
+    /// The bytes at the start of the text the layout was guessed from.
+    start_bytes: usize,
+    /// A hash of those bytes ([`layout_key`]), which every piece parsed here carries.
+    layout_key: u64,
+}
+
+/// FNV-1a of the text a layout was guessed from: streams started on the same bytes guess the
+/// same layout, so a piece whose key is a stream's own fits that stream's columns.
+fn layout_key(text: &[u8]) -> u64 {
+    text.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 impl Stream {
@@ -185,6 +203,7 @@ impl Stream {
                 if !enough {
                     return Ok(0);
                 }
+                // Nothing is consumed before the layout is known: `bytes` starts the text.
                 self.reading = Some(self.start(&bytes[..cut])?);
                 Ok(cut)
             }
@@ -229,9 +248,79 @@ impl Stream {
         Ok(())
     }
 
-    /// The bytes pushed so far.
+    /// The bytes pushed so far (those of the pieces appended included).
     pub fn pushed_bytes(&self) -> usize {
         self.pushed_bytes
+    }
+
+    /// Once the layout is known, how many bytes at the start of the text it was guessed from: a
+    /// stream pushed exactly those bytes guesses the same layout, and so parses pieces
+    /// ([`Stream::parse_piece`]) this stream can append.
+    pub fn start_bytes(&self) -> Option<usize> {
+        self.reading.as_ref().map(|r| r.start_bytes)
+    }
+
+    /// Parses `text`, whole lines of the file from a line start, apart from the rows before
+    /// them, for this stream or one started on the same first bytes to append
+    /// ([`Stream::append_piece`]). The stream itself is unchanged.
+    pub fn parse_piece(&self, text: &[u8]) -> Result<Piece> {
+        let Some(r) = &self.reading else {
+            return Err(Error::invalid(format!(
+                "{}: a piece of text was given before the first rows fixed the layout; push the \
+                 start of the file first",
+                self.file_name
+            )));
+        };
+        if text.last().is_some_and(|&b| b != b'\n') {
+            return Err(Error::invalid(format!(
+                "{}: a piece of text must end with a line end; keep the cut line for the next \
+                 piece",
+                self.file_name
+            )));
+        }
+        let mut gathered = Gathered::empty(r.plan.kinds.len(), r.converter.to_rad.is_none());
+        let spec = r.plan.row_spec(&r.layout.dialect);
+        gathered.parse_and_append(text, 0, 0, &spec, &r.converter, r.split)?;
+        gathered.release_room();
+        // Counted from the piece's first line, which `append_piece` moves to its place.
+        gathered.columns.relative_lines = true;
+        Ok(Piece {
+            gathered,
+            text_bytes: text.len(),
+            layout_key: r.layout_key,
+        })
+    }
+
+    /// Appends the rows of `piece`, the lines that follow those pushed so far (which must end
+    /// with a line end), as if its text had been pushed.
+    pub fn append_piece(&mut self, mut piece: Piece) -> Result<()> {
+        let name = &self.file_name;
+        let Some(r) = &mut self.reading else {
+            return Err(Error::invalid(format!(
+                "{name}: a parsed piece was given before the first rows fixed the layout; push \
+                 the start of the file first"
+            )));
+        };
+        if !self.pending.is_empty() {
+            return Err(Error::invalid(format!(
+                "{name}: a parsed piece was given after a cut line; push the rest of that line \
+                 first"
+            )));
+        }
+        let g = &piece.gathered;
+        if piece.layout_key != r.layout_key
+            || g.columns.values.len() != r.gathered.columns.values.len()
+            || g.pending_angles != r.gathered.pending_angles
+            || !g.columns.relative_lines
+        {
+            return Err(Error::invalid(format!(
+                "{name}: a parsed piece has another layout than the stream; parse it with a \
+                 stream started on the same first bytes"
+            )));
+        }
+        r.gathered.append(&mut piece.gathered);
+        self.pushed_bytes += piece.text_bytes;
+        Ok(())
     }
 
     /// [`Stream::finish_with_layout`] of a stream given its text by [`Stream::push`].
@@ -305,6 +394,8 @@ impl Stream {
             gathered,
             warnings,
             split: Split::from_env(),
+            start_bytes: text.len(),
+            layout_key: layout_key(text),
         };
         let dialect = &reading.layout.dialect;
         let (offset, line) = (dialect.first_data_offset, dialect.first_data_line);
