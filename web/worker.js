@@ -22,9 +22,12 @@
 // holding a copy of every file it has seen.
 
 import init, * as wasm from './pkg/magcomp.js';
+import { HELPER_MIN_BYTES, ParseHelper, Pieces, TRANSFER, helperOperations } from './parse-helper.js';
 
 let ready = null;
 let instance = null;
+/** The compiled module, which a parse helper (parse-helper.js) instantiates without compiling. */
+let wasmModule = null;
 
 /** The size of the wasm instance's memory, bytes (it grows and never shrinks). */
 function wasmMemoryBytes() {
@@ -65,9 +68,11 @@ const FIT_STAGES = {
  * large, so that few reads are needed. Measured on the 588 MB log under load (scripts/perf.mjs,
  * when the worker still read the Blob itself): 32 MB × 4 at 1.2–1.3 s, one read of the whole file
  * 1.5–3.0 s, one 32 MB chunk after another 1.7–2.9 s. On the 139 MB log a first chunk of 32 MB
- * landed 185 ms after the file was chosen, one of 2 MB after 28 ms: the parse's head start.
+ * landed 185 ms after the file was chosen, one of 2 MB after 28 ms: the parse's head start. Since
+ * the parse helper (parse-helper.js) takes every other chunk, chunks are 8 MB rather than 32: the
+ * last piece the fitting worker waits for is then short (with 32 MB it waited up to 260 ms).
  */
-const CHUNK_BYTES = 32 * 1024 * 1024;
+const CHUNK_BYTES = 8 * 1024 * 1024;
 const FIRST_CHUNK_BYTES = 2 * 1024 * 1024;
 const READS_IN_FLIGHT = 4;
 
@@ -90,6 +95,17 @@ function readSlice(id, log, offset, end) {
   return new Promise((resolve, reject) => {
     pageReads.set(read, { resolve, reject });
     post({ id, type: 'read', read, key: log.key, offset, end });
+  });
+}
+
+/** Resolves in a task of its own, after the messages that are already waiting. */
+const taskChannel = new MessageChannel();
+const taskQueue = [];
+taskChannel.port1.onmessage = () => taskQueue.shift()();
+function nextTask() {
+  return new Promise((resolve) => {
+    taskQueue.push(resolve);
+    taskChannel.port2.postMessage(null);
   });
 }
 
@@ -133,6 +149,9 @@ async function readChunks(id, log, onChunk, onStart = () => {}) {
       const chunk = new Uint8Array(await buffer);
       if (next < size) launch();
       if (onChunk(chunk, offset) === false) return false;
+      // The reads are usually ahead, so awaiting the next one would not let the messages that
+      // arrived meanwhile (the parse helper's answers) in; a task boundary does.
+      await nextTask();
     }
   } catch (error) {
     // Chromium refuses to read a File changed on disk after it was chosen (NotReadableError) or
@@ -170,6 +189,28 @@ async function readIntoWasm(id, log) {
 }
 
 /**
+ * The parse helper ready for the next long file (parse-helper.js), started after the warm-up and
+ * again after each fit that used one: a helper's memory grows with the chunks it parsed, so each
+ * is stopped after its file, and starting one takes a few hundred milliseconds, which should not
+ * fall inside a fit.
+ */
+let spareHelper = null;
+/** After a fit, the next helper starts once the page has drawn the result. */
+const SPARE_HELPER_DELAY_MS = 1500;
+
+function takeHelper() {
+  const helper = spareHelper && !spareHelper.dead ? spareHelper : null;
+  spareHelper = null;
+  return helper || (wasmModule ? new ParseHelper(self.location.href, wasmModule) : null);
+}
+
+function spareHelperSoon() {
+  setTimeout(() => {
+    if (!spareHelper && wasmModule) spareHelper = new ParseHelper(self.location.href, wasmModule);
+  }, SPARE_HELPER_DELAY_MS);
+}
+
+/**
  * Fits delimited text while it is read: each chunk is pushed into a `LogStream` as it lands,
  * which parses every complete line of it, so the file is never whole in wasm memory and is parsed
  * while the rest is read. Returns null, having stopped reading at the chunk that told, when the
@@ -178,24 +219,29 @@ async function readIntoWasm(id, log) {
  */
 async function fitAsItArrives(id, log, request, describe, report) {
   const stream = new wasm.LogStream(log.blob.size, log.name, request);
+  // A long file is parsed with a helper worker, on the other core (parse-helper.js).
+  const helper = log.blob.size >= HELPER_MIN_BYTES ? takeHelper() : null;
+  const pieces = new Pieces(stream, helper, {
+    name: log.name,
+    request,
+    reread: (from, to) => readSlice(id, log, from, to),
+  });
   let usable = true;
   try {
-    await readChunks(id, log, (chunk) => {
-      try {
-        usable = stream.push(chunk);
-      } catch (error) {
-        usable = false;
-      }
-      return usable;
-    });
+    await readChunks(id, log, (chunk, offset) => pieces.add(chunk, offset));
+    usable = await pieces.finish();
   } catch (error) {
     stream.free();
     throw error;
+  } finally {
+    pieces.close();
+    if (helper) spareHelperSoon();
   }
   if (!usable) {
     stream.free();
     return null;
   }
+  mark(id, `parsed in ${pieces.chunks} chunks, ${pieces.byHelper} by the helper`);
   // `fit_stream` consumes the stream.
   return wasm.fit_stream(stream, report, Boolean(describe));
 }
@@ -276,9 +322,21 @@ function shareFirstSeries(outcome) {
 const operations = {
   async init(id, { wasm: wasmBytes }) {
     if (!ready) {
-      // Served pages let the glue fetch `magcomp_bg.wasm` next to itself; the single-file build
-      // hands over the bytes it decoded from the page.
-      ready = wasmBytes ? init({ module_or_path: wasmBytes }) : init();
+      // Served pages fetch `magcomp_bg.wasm` beside the glue; the single-file build hands over
+      // the bytes it decoded from the page, and a parse helper the module its worker compiled.
+      ready = (async () => {
+        if (wasmBytes instanceof WebAssembly.Module) wasmModule = wasmBytes;
+        else {
+          let bytes = wasmBytes;
+          if (!bytes) {
+            const response = await fetch(new URL('./pkg/magcomp_bg.wasm', import.meta.url));
+            if (!response.ok) throw new Error(`The compute engine (pkg/magcomp_bg.wasm) could not be loaded: HTTP ${response.status}.`);
+            bytes = await response.arrayBuffer();
+          }
+          wasmModule = await WebAssembly.compile(bytes);
+        }
+        return init({ module_or_path: wasmModule });
+      })();
     }
     instance = await ready;
     return { version: typeof wasm.version === 'function' ? wasm.version() : null };
@@ -292,6 +350,9 @@ const operations = {
     const simulation = wasm.simulate({ samples: 20000, seed: 1 });
     const bytes = new TextEncoder().encode(simulation.csv);
     wasm.fit(bytes, 'warm-up.csv', { plot_buckets: 64 });
+    // The parse helper for long files starts now, while the page waits for a file.
+    if (!spareHelper && wasmModule) spareHelper = new ParseHelper(self.location.href, wasmModule);
+    if (spareHelper) await spareHelper.warm.catch(() => {});
     return null;
   },
 
@@ -385,6 +446,9 @@ const operations = {
   async igrf(id, { request }) {
     return wasm.igrf(request || {});
   },
+
+  // What a fitting worker asks of this worker when it is its parse helper.
+  ...helperOperations,
 };
 
 self.onmessage = async (event) => {
@@ -406,7 +470,7 @@ self.onmessage = async (event) => {
     timelines.set(id, [['received', performance.timeOrigin + performance.now()]]);
     const value = await operation(id, args);
     mark(id, 'returned');
-    post({ id, type: 'result', value, timeline: timelines.get(id), memory_bytes: wasmMemoryBytes() });
+    post({ id, type: 'result', value, timeline: timelines.get(id), memory_bytes: wasmMemoryBytes() }, value && value[TRANSFER]);
   } catch (error) {
     // A Rust `Error` arrives as a plain JS Error carrying `kind`. A WebAssembly.RuntimeError is a
     // trap (panic, out of memory): the instance cannot be trusted after it.

@@ -12,7 +12,7 @@
 
 import { chromium } from 'playwright-core';
 import { execFileSync } from 'node:child_process';
-import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, symlinkSync, writeFileSync } from 'node:fs';
+import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, statSync, symlinkSync, writeFileSync } from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { fileURLToPath, pathToFileURL } from 'node:url';
@@ -466,6 +466,30 @@ test('a log opened with the file input gives the CLI parameters to 1e-9', async 
   assertParamsEqualReport(await params(page), cliReport);
   const fits = await page.evaluate(() => window.__timelines.filter((t) => t.op === 'fit').map((t) => t.stages));
   assert(fits.length === 2 && fits.every((stages) => stages.includes('file read')), `the fits' timelines: ${JSON.stringify(fits)}`);
+  await context.close();
+});
+
+test('a long log is parsed by two workers and gives the CLI parameters to 1e-9', async (browser) => {
+  // About 10 MB: above the size from which the compute worker shares the parse with its helper
+  // (web/parse-helper.js), in chunks of 8 MB (the first of 2 MB fixes the layout).
+  const longCsv = simulateFile('long.csv', ['--seed', '13', '--samples', '70000']);
+  assert(statSync(longCsv).size > 8 * 1024 * 1024, `long.csv is ${statSync(longCsv).size} bytes`);
+  run(['fit', longCsv, '--out', path.join(work, 'long.json')], { stdio: ['ignore', 'ignore', 'inherit'] });
+  const longReport = JSON.parse(readFileSync(path.join(work, 'long.json'), 'utf8'));
+  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
+  await page.addInitScript(() => {
+    window.__timelines = [];
+    addEventListener('magcomp:timeline', (event) => window.__timelines.push({ op: event.detail.op, stages: event.detail.timeline.map(([stage]) => stage) }));
+  });
+  await page.goto(base);
+  await ready(page);
+  const before = await openFile(page, longCsv);
+  await waitFit(page, before);
+  assertParamsEqualReport(await params(page), longReport);
+  const stages = await page.evaluate(() => window.__timelines.filter((t) => t.op === 'fit').flatMap((t) => t.stages));
+  const parsed = stages.find((stage) => stage.startsWith('parsed in'));
+  const [, chunks, byHelper] = (parsed || '').match(/parsed in (\d+) chunks, (\d+) by the helper/) || [];
+  assert(Number(byHelper) >= 1 && Number(byHelper) < Number(chunks), `the parse: ${parsed}`);
   await context.close();
 });
 
