@@ -140,6 +140,7 @@ export class Pieces {
     this.reread = reread;
     this.queue = [];
     this.usable = true;
+    this.closed = false;
     this.failure = null;
     this.helperBusy = 0;
     this.chunks = 0;
@@ -182,7 +183,9 @@ export class Pieces {
         .then((bytes) => {
           entry.encoded = bytes;
         }, () => {
-          // The chunk went to the helper: it is read again from the file and parsed here.
+          // The chunk went to the helper: it is read again from the file and parsed here (unless
+          // the fit has ended already, which closed the helper).
+          if (this.closed) return undefined;
           this.dropHelper();
           return this.reread(offset + from, offset + from + length).then((buffer) => {
             entry.piece = this.parse(new Uint8Array(buffer));
@@ -217,6 +220,7 @@ export class Pieces {
 
   /** Stops the helper and frees the pieces not appended. */
   close() {
+    this.closed = true;
     this.dropHelper();
     for (const entry of this.queue) if (entry.piece) entry.piece.free();
     this.queue = [];

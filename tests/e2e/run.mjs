@@ -436,15 +436,23 @@ test('dragging across the time plot fits only that window', async (browser) => {
   await context.close();
 });
 
-test('a log opened with the file input gives the CLI parameters to 1e-9', async (browser) => {
+/**
+ * A context with the served page, ready, recording the compute worker's timeline of each request (web/worker.js)
+ * in `window.__timelines`: to see when it read a file and how it parsed it.
+ */
+async function timedPage(browser) {
   const { page, context } = await newPage(browser, { origin: new URL(base).origin });
-  // The compute worker's timeline of each request (web/worker.js), to see when it read the file.
   await page.addInitScript(() => {
     window.__timelines = [];
     addEventListener('magcomp:timeline', (event) => window.__timelines.push({ op: event.detail.op, stages: event.detail.timeline.map(([stage]) => stage) }));
   });
   await page.goto(base);
   await ready(page);
+  return { page, context };
+}
+
+test('a log opened with the file input gives the CLI parameters to 1e-9', async (browser) => {
+  const { page, context } = await timedPage(browser);
   const before = await openFile(page, simCsv);
   await waitFit(page, before);
   assertParamsEqualReport(await params(page), cliReport);
@@ -476,13 +484,7 @@ test('a long log is parsed by two workers and gives the CLI parameters to 1e-9',
   assert(statSync(longCsv).size > 8 * 1024 * 1024, `long.csv is ${statSync(longCsv).size} bytes`);
   run(['fit', longCsv, '--out', path.join(work, 'long.json')], { stdio: ['ignore', 'ignore', 'inherit'] });
   const longReport = JSON.parse(readFileSync(path.join(work, 'long.json'), 'utf8'));
-  const { page, context } = await newPage(browser, { origin: new URL(base).origin });
-  await page.addInitScript(() => {
-    window.__timelines = [];
-    addEventListener('magcomp:timeline', (event) => window.__timelines.push({ op: event.detail.op, stages: event.detail.timeline.map(([stage]) => stage) }));
-  });
-  await page.goto(base);
-  await ready(page);
+  const { page, context } = await timedPage(browser);
   const before = await openFile(page, longCsv);
   await waitFit(page, before);
   assertParamsEqualReport(await params(page), longReport);
