@@ -30,10 +30,6 @@ pub struct Piece {
 }
 
 impl Piece {
-    pub fn rows(&self) -> usize {
-        self.gathered.len()
-    }
-
     pub fn text_bytes(&self) -> usize {
         self.text_bytes
     }

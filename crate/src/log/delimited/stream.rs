@@ -147,16 +147,19 @@ struct Reading {
     split: Split,
     /// The bytes at the start of the text the layout was guessed from.
     start_bytes: usize,
-    /// A hash of those bytes ([`layout_key`]), which every piece parsed here carries.
+    /// A hash of the layout ([`layout_key`]), which every piece parsed here carries.
     layout_key: u64,
 }
 
-/// FNV-1a of the text a layout was guessed from: streams started on the same bytes guess the
-/// same layout, so a piece whose key is a stream's own fits that stream's columns.
-fn layout_key(text: &[u8]) -> u64 {
-    text.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
+/// FNV-1a of the layout's debug text: a piece whose key is a stream's own was parsed with that
+/// stream's dialect, columns and mapping. Hashing the layout rather than the text it was guessed
+/// from keeps the cost off every start (the CLI's first chunk is 8 MiB: 12 ms of hashing).
+fn layout_key(layout: &super::Layout) -> u64 {
+    format!("{layout:?}")
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
 }
 
 impl Stream {
@@ -388,6 +391,7 @@ impl Stream {
             gathered.reserve(rows, &converter);
         }
         let mut reading = Reading {
+            layout_key: layout_key(&layout),
             layout,
             plan,
             converter,
@@ -395,7 +399,6 @@ impl Stream {
             warnings,
             split: Split::from_env(),
             start_bytes: text.len(),
-            layout_key: layout_key(text),
         };
         let dialect = &reading.layout.dialect;
         let (offset, line) = (dialect.first_data_offset, dialect.first_data_line);
