@@ -21,6 +21,12 @@
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
+/// The angle of a rotation matrix, radians: `acos((trace − 1) / 2)`, the argument clamped so
+/// that rounding cannot leave the domain.
+pub fn rotation_angle_rad(r: &Matrix3<f64>) -> f64 {
+    ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
+}
+
 /// The passive rotation about x used by eq. 1: `[[1, 0, 0], [0, c, s], [0, −s, c]]`.
 pub fn r_x(angle_rad: f64) -> Matrix3<f64> {
     let (s, c) = angle_rad.sin_cos();

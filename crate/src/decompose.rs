@@ -7,7 +7,7 @@
 //! `I + A_s = S` and `A_m = Q` uniquely. The misalignment angles are those of eq. 2 in the paper's
 //! convention: `A_m = R_x(γ0) R_y(β0) R_z(α0)`. Compensation never needs this split.
 
-use crate::attitude::paper_angles;
+use crate::attitude::{paper_angles, rotation_angle_rad};
 use nalgebra::Matrix3;
 
 /// The stated assumption, carried with every decomposition that is reported.
@@ -41,12 +41,11 @@ pub fn polar(a_sm: &Matrix3<f64>) -> Option<Decomposition> {
     let q = u * v_t;
     let proper = q.determinant() > 0.0;
     let (alpha0, beta0, gamma0) = paper_angles(&q);
-    let cos_angle = ((q.trace() - 1.0) / 2.0).clamp(-1.0, 1.0);
     Some(Decomposition {
         a_s: s - Matrix3::identity(),
         a_m: q,
         misalignment_rad: [alpha0, beta0, gamma0],
-        misalignment_angle_rad: cos_angle.acos(),
+        misalignment_angle_rad: rotation_angle_rad(&q),
         proper,
     })
 }

@@ -214,7 +214,7 @@ pub fn score_baseline_with(
     BaselineScores {
         ellipsoid: plain,
         ellipsoid_rotated: rotated,
-        rotation_angle_rad: rotation.map(|r| ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos()),
+        rotation_angle_rad: rotation.as_ref().map(crate::attitude::rotation_angle_rad),
         scored_every: 1,
     }
 }

@@ -158,7 +158,7 @@ pub fn score(
     let baseline = extras.baseline.map(|(_, rotation)| BaselineScores {
         ellipsoid: all.ellipsoid.finish(),
         ellipsoid_rotated: rotation.map(|_| all.rotated.finish()),
-        rotation_angle_rad: rotation.map(|r| ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos()),
+        rotation_angle_rad: rotation.as_ref().map(crate::attitude::rotation_angle_rad),
         scored_every: baseline_stride,
     });
     let rows = extras.rows.then(|| {

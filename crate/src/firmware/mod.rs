@@ -43,6 +43,8 @@ use crate::error::{Error, ErrorKind, Result};
 use crate::model::Model;
 use nalgebra::{Matrix3, Vector3};
 
+pub use crate::attitude::rotation_angle_rad;
+
 pub mod ardupilot;
 pub mod export;
 pub mod orientation;
@@ -231,11 +233,6 @@ pub fn polar(l: &Matrix3<f64>) -> Result<Polar> {
         p: v_t.transpose() * sig * v_t,
         s: w * sig * w.transpose(),
     })
-}
-
-/// The angle of a rotation matrix, radians.
-pub fn rotation_angle_rad(r: &Matrix3<f64>) -> f64 {
-    ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
 }
 
 /// The firmware form of a model by projection, with what was dropped.
