@@ -34,6 +34,11 @@ const HELPER_QUEUE = 2;
 /** A result's property listing what to transfer rather than copy (see worker.js's `post`). */
 export const TRANSFER = Symbol('transfer');
 
+/** The text of the simulated flight both workers warm up on (see `warmup` in worker.js). */
+export function warmUpCsv() {
+  return new TextEncoder().encode(wasm.simulate({ samples: 20000, seed: 1 }).csv);
+}
+
 /** The helper's side: the operations the fitting worker asks of it. */
 let parser = null;
 export const helperOperations = {
@@ -46,7 +51,7 @@ export const helperOperations = {
   // A freshly started helper runs its hot functions once, so that they are optimised before the
   // first file arrives (see `warmup` in worker.js).
   async parse_warmup() {
-    const csv = new TextEncoder().encode(wasm.simulate({ samples: 20000, seed: 1 }).csv);
+    const csv = warmUpCsv();
     const stream = new wasm.LogStream(csv.length, 'warm-up.csv', {});
     try {
       stream.push(csv.subarray(0, csv.length >> 2));

@@ -22,7 +22,7 @@
 // holding a copy of every file it has seen.
 
 import init, * as wasm from './pkg/magcomp.js';
-import { HELPER_MIN_BYTES, ParseHelper, Pieces, TRANSFER, helperOperations } from './parse-helper.js';
+import { HELPER_MIN_BYTES, ParseHelper, Pieces, TRANSFER, helperOperations, warmUpCsv } from './parse-helper.js';
 
 let ready = null;
 let instance = null;
@@ -347,9 +347,7 @@ const operations = {
   // after start-up gets the hot functions optimised before the user's log arrives (measured: a
   // 1e6-sample fit in 1.5 s instead of 2.4 s).
   async warmup() {
-    const simulation = wasm.simulate({ samples: 20000, seed: 1 });
-    const bytes = new TextEncoder().encode(simulation.csv);
-    wasm.fit(bytes, 'warm-up.csv', { plot_buckets: 64 });
+    wasm.fit(warmUpCsv(), 'warm-up.csv', { plot_buckets: 64 });
     // The parse helper for long files starts now, while the page waits for a file.
     if (!spareHelper && wasmModule) spareHelper = new ParseHelper(self.location.href, wasmModule);
     if (spareHelper) await spareHelper.warm.catch(() => {});
