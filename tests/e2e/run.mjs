@@ -495,6 +495,75 @@ test('a long log is parsed by two workers and gives the CLI parameters to 1e-9',
   await context.close();
 });
 
+// The page cannot be made to kill its nested parse helper, so this test runs the compute
+// worker's own `Pieces` (web/parse-helper.js) and wasm build (web/pkg) in Node, with a stand-in
+// helper that answers some slices and then fails every call, as a helper that died would. The
+// slices it failed must be read again from the file and parsed by the worker, and the fit must
+// equal the fit of the whole file.
+test('a parse helper that dies mid-file: its slices are read again, and the fit equals the whole file’s', async () => {
+  const glue = await import(pathToFileURL(path.join(web, 'pkg', 'magcomp.js')).href);
+  glue.initSync({ module: readFileSync(path.join(web, 'pkg', 'magcomp_bg.wasm')) });
+  // The same module URL as parse-helper.js imports, so the same initialised instance.
+  const { Pieces } = await import(pathToFileURL(path.join(web, 'parse-helper.js')).href);
+  const file = simulateFile('dying-helper.csv', ['--seed', '14', '--samples', '30000']);
+  const bytes = new Uint8Array(readFileSync(file));
+  const name = 'dying-helper.csv';
+  const request = { plot_buckets: 64 };
+  const whole = JSON.parse(glue.fit(bytes, name, request).report_json);
+
+  for (const answers of [0, 1, 2]) {
+    const helper = {
+      calls: 0,
+      closed: false,
+      parser: null,
+      async start(fileName, fileRequest, start) {
+        this.parser = new glue.PieceParser(fileName, fileRequest, start);
+      },
+      async parse(buffer, from, length) {
+        this.calls += 1;
+        const call = this.calls;
+        await new Promise((resolve) => setTimeout(resolve, 2));
+        if (this.closed || call > answers) throw new Error('the parse helper stopped (this test)');
+        return this.parser.parse(new Uint8Array(buffer, from, length));
+      },
+      close() {
+        this.closed = true;
+        if (this.parser) this.parser.free();
+        this.parser = null;
+      },
+    };
+    const rereads = [];
+    const stream = new glue.LogStream(bytes.length, name, request);
+    const pieces = new Pieces(stream, helper, {
+      name,
+      request,
+      reread: async (from, to) => {
+        rereads.push([from, to]);
+        return bytes.slice(from, to).buffer;
+      },
+    });
+    // A first slice that fixes the layout, then slices of 256 kB cut mid-line, each its own
+    // buffer (the helper is handed the whole buffer), a task boundary after each as in worker.js.
+    const cuts = [0, 1 << 20];
+    while (cuts.at(-1) < bytes.length) cuts.push(Math.min(bytes.length, cuts.at(-1) + (1 << 18) + 77));
+    for (let k = 0; k + 1 < cuts.length; k += 1) {
+      assert(pieces.add(bytes.slice(cuts[k], cuts[k + 1]), cuts[k]), `slice ${k} was refused`);
+      await new Promise((resolve) => setTimeout(resolve, 0));
+    }
+    assert(await pieces.finish(), 'the pieces could not be finished');
+    pieces.close();
+    const streamed = JSON.parse(glue.fit_stream(stream, null, false).report_json);
+    const label = `a helper that answers ${answers} slice(s)`;
+    assert(helper.closed, `${label}: the helper was not closed after it failed`);
+    assert(helper.calls > answers, `${label}: it was asked ${helper.calls} time(s)`);
+    assert(rereads.length >= 1 && rereads.length <= 2, `${label}: ${rereads.length} slices read again`);
+    assert(pieces.byHelper === helper.calls && pieces.byHelper < pieces.chunks - 1,
+      `${label}: ${pieces.byHelper} of ${pieces.chunks} slices given to the helper`);
+    assert(JSON.stringify(streamed) === JSON.stringify(whole),
+      `${label}: the report differs from the whole file's (params ${JSON.stringify(streamed.p)} against ${JSON.stringify(whole.p)})`);
+  }
+});
+
 test('a log dropped on the page (synthetic drop event) fits the same', async (browser) => {
   const { page, context } = await newPage(browser, { origin: new URL(base).origin });
   await page.goto(base);
