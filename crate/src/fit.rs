@@ -41,7 +41,7 @@
 //! Q. Zhang, H. Pang, C. Wan, Measurement 91 (2016); the corrections are those of the project's
 //! domain brief (eq. 7 ends in `+ H_p`, eq. 11 is `P = A_sm⁻¹ H_p`, eq. 13 row 1 uses `d13`).
 
-use crate::error::{Error, ErrorKind, Result};
+use crate::error::{Error, ErrorKind, Result, Warning};
 use nalgebra::{
     Matrix3, Matrix3x4, Matrix4, SMatrix, SymmetricEigen, UnitQuaternion, Vector3, Vector4,
 };
@@ -132,7 +132,7 @@ pub struct Fit {
     pub samples_used: usize,
     /// Samples with a non-finite magnetometer, attitude or reference value.
     pub samples_skipped: usize,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 impl Fit {
@@ -221,9 +221,16 @@ pub fn fit(
     let skipped = n_total - sums.n;
     let mut warnings = Vec::new();
     if skipped > 0 {
-        warnings.push(format!(
-            "{skipped} of {n_total} samples were skipped because a magnetometer, attitude or reference value is not finite, is zero (reference) or exceeds 1e9 nT"
-        ));
+        warnings.push(
+            Warning::info(
+                "samples_skipped",
+                format!(
+                    "{skipped} of {n_total} samples were skipped because a magnetometer, attitude or reference value is not finite, is zero (reference) or exceeds 1e9 nT"
+                ),
+            )
+            .with("skipped", skipped)
+            .with("samples", n_total),
+        );
     }
     if sums.n < 4 {
         return Err(Error::new(
@@ -244,7 +251,7 @@ pub fn fit(
         ));
     }
     if excitation.lambda_min < excitation.warn_below {
-        warnings.push(excitation_message(&excitation, false));
+        warnings.push(excitation_warning(&excitation));
     }
 
     // Solve the scaled 4×4 system, then refine once with the residuals of a second pass. The
@@ -286,9 +293,7 @@ pub fn fit(
     })?;
     let h_p_nt = a_sm * p_nt;
     if a_sm.determinant() < 0.0 {
-        warnings.push(
-            "det(A_sm) is negative: the magnetometer axes form a left-handed set relative to the attitude's body frame; check the sign and order of the magnetometer axes (or the mounting rotation)".into(),
-        );
+        warnings.push(left_handed_warning());
     }
 
     let n = sums.n;
@@ -325,15 +330,21 @@ pub fn fit(
         }
         Some(se)
     } else {
-        warnings.push("exactly 4 samples: no degrees of freedom are left, so standard errors are not available".into());
+        warnings.push(Warning::caution("no_degrees_of_freedom", "exactly 4 samples: no degrees of freedom are left, so standard errors are not available"));
         None
     };
 
     let condition_number = condition_number(&sums.s_zz, &sums.centre);
     if condition_number > 1e6 {
-        warnings.push(format!(
-            "the scaled condition number is {condition_number:.2e}: the solution is sensitive to noise; more varied attitudes will help"
-        ));
+        warnings.push(
+            Warning::caution(
+                "ill_conditioned",
+                format!(
+                    "the scaled condition number is {condition_number:.2e}: the solution is sensitive to noise; more varied attitudes will help"
+                ),
+            )
+            .with("condition_number", condition_number),
+        );
     }
 
     Ok(Fit {
@@ -538,6 +549,26 @@ pub(crate) fn excitation_from_moments(
     }
 }
 
+/// The warning for excitation below [`Excitation::warn_below`] that still passes.
+pub(crate) fn excitation_warning(e: &Excitation) -> Warning {
+    Warning::caution("weak_excitation", excitation_message(e, false))
+        .with("lambda_min", e.lambda_min)
+        .with("warn_below", e.warn_below)
+        .with(
+            "weakest_direction_body",
+            [
+                e.weakest_direction_body.x,
+                e.weakest_direction_body.y,
+                e.weakest_direction_body.z,
+            ],
+        )
+}
+
+/// The warning for a fitted `A_sm` with a negative determinant.
+pub(crate) fn left_handed_warning() -> Warning {
+    Warning::fault("left_handed_axes", "det(A_sm) is negative: the magnetometer axes form a left-handed set relative to the attitude's body frame; check the sign and order of the magnetometer axes (or the mounting rotation)")
+}
+
 pub(crate) fn excitation_message(e: &Excitation, refused: bool) -> String {
     let d = e.weakest_direction_body;
     let axis = ["x", "y", "z"][d.iamax()];
@@ -695,7 +726,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!((ok.samples_used, ok.samples_skipped), (19, 1));
-        assert!(ok.warnings[0].contains("1 of 20 samples were skipped"));
+        assert!(ok.warnings[0].message.contains("1 of 20 samples were skipped"));
         let err = fit(
             &mag[..4],
             &att[..4],

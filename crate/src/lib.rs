@@ -75,4 +75,4 @@ pub mod trig;
 #[cfg(target_arch = "wasm32")]
 pub mod wasm;
 
-pub use error::{Error, ErrorKind, Parsed, Result, Warning};
+pub use error::{Error, ErrorKind, Parsed, Result, Warning, WarningKind};

@@ -16,8 +16,8 @@ use crate::log::{self, Log, ReadOptions};
 use crate::model::{Model, ModelJson, Rung};
 use crate::reference::{self, ReferenceField, ReferenceSpec};
 use crate::report::{
-    self, mat3, vec3, BaselineJson, CandidateJson, DecompositionJson, HeadingJson, InputJson,
-    InputRecord, MetricsJson, OptionsJson, Report, RobustJson, ScoresJson, SegmentJson,
+    self, mat3, vec3, BaselineJson, CandidateJson, DecompositionJson, DiagnosticJson, HeadingJson,
+    InputJson, InputRecord, MetricsJson, OptionsJson, Report, RobustJson, ScoresJson, SegmentJson,
     ValidationJson,
 };
 use crate::scoring;
@@ -392,14 +392,14 @@ pub fn fit_logs(
     let options = settings.estimate_options()?;
     // A magnetometer whose axes do not match the attitude is worth saying even when the fit is
     // refused for another reason, so the check runs first and rides along with any refusal.
-    let inclination: Vec<String> = logs
+    let inclination: Vec<Warning> = logs
         .iter()
         .filter_map(|l| {
-            inclination_check(&l.log, &l.field).map(|n| {
+            inclination_check(&l.log, &l.field).map(|w| {
                 if logs.len() > 1 {
-                    format!("{}: {n}", l.file_name)
+                    w.at(l.file_name.clone())
                 } else {
-                    n
+                    w
                 }
             })
         })
@@ -492,7 +492,7 @@ fn assemble_report(
     est: &Estimate,
     settings: &FitSettings,
     options: &estimate::Options,
-    inclination: Vec<String>,
+    inclination: Vec<Warning>,
     baseline_fit: &Result<(ellipsoid::Ellipsoid, Option<Matrix3<f64>>)>,
     scored: &mut [scoring::Scored],
 ) -> Result<Report> {
@@ -501,10 +501,10 @@ fn assemble_report(
     let decomposition = decompose::polar(&est.model.a_sm);
     if let Some(d) = &decomposition {
         if d.misalignment_angle_rad.to_degrees() > 10.0 {
-            warnings.push(format!(
-                "the fitted misalignment between magnetometer and attitude axes is {:.1}°: the magnetometer's mounting rotation (or axis order) probably does not match the attitude's body frame; the compensation absorbs it, but check the orientation setting before trusting the raw sensor",
-                d.misalignment_angle_rad.to_degrees()
-            ));
+            let deg = d.misalignment_angle_rad.to_degrees();
+            warnings.push(Warning::fault("misalignment_large", format!(
+                "the fitted misalignment between magnetometer and attitude axes is {deg:.1}°: the magnetometer's mounting rotation (or axis order) probably does not match the attitude's body frame; the compensation absorbs it, but check the orientation setting before trusting the raw sensor"
+            )).with("misalignment_deg", deg));
         }
     }
     warnings.extend(inclination);
@@ -556,7 +556,8 @@ fn assemble_report(
         excitation: Report::excitation(&est.excitation),
         samples_used: est.samples_used,
         samples_skipped: est.samples_skipped,
-        warnings,
+        warnings: warnings.iter().map(|w| w.to_string()).collect(),
+        diagnostics: warnings.iter().map(DiagnosticJson::from).collect(),
         decomposition: decomposition.as_ref().map(DecompositionJson::from),
         metrics: MetricsJson {
             before: scores.before,
@@ -677,7 +678,7 @@ fn merge_metrics(parts: &[crate::compensate::Metrics]) -> crate::compensate::Met
 /// difference means the magnetometer axes and the attitude do not belong together.
 /// The means are over an even subsample of at most [`estimate::METRIC_SAMPLES`] samples, which
 /// fixes a mean direction far better than the 20° this check looks for.
-fn inclination_check(log: &Log, field: &ReferenceField) -> Option<String> {
+fn inclination_check(log: &Log, field: &ReferenceField) -> Option<Warning> {
     let (mut sum_raw, mut sum_ref, mut n) = (Vector3::zeros(), Vector3::zeros(), 0usize);
     let len = log.len().min(log.q_ned_from_body.len());
     for k in (0..len).step_by(len.div_ceil(estimate::METRIC_SAMPLES).max(1)) {
@@ -695,9 +696,11 @@ fn inclination_check(log: &Log, field: &ReferenceField) -> Option<String> {
     let incl = |v: Vector3<f64>| v.z.atan2(v.x.hypot(v.y)).to_degrees();
     let (i_raw, i_ref) = (incl(sum_raw), incl(sum_ref));
     ((i_raw - i_ref).abs() > 20.0).then(|| {
-        format!(
+        Warning::fault("inclination_mismatch", format!(
             "the raw magnetometer rotated with the attitude has a mean inclination of {i_raw:.1}° where the reference has {i_ref:.1}°: the magnetometer's axes or mounting rotation do not match the attitude (or the unit/frame mapping is wrong); the fit absorbs a fixed rotation into A_sm, but check the sensor orientation"
-        )
+        ))
+        .with("inclination_raw_deg", i_raw)
+        .with("inclination_reference_deg", i_ref)
     })
 }
 
@@ -868,6 +871,9 @@ pub fn fit_loaded(
     let mut all: Vec<String> = warnings.iter().map(|w| w.to_string()).collect();
     all.append(&mut report.warnings);
     report.warnings = all;
+    let mut all: Vec<DiagnosticJson> = warnings.iter().map(DiagnosticJson::from).collect();
+    all.append(&mut report.diagnostics);
+    report.diagnostics = all;
     progress("done", 1.0);
     Ok(FitOutcome {
         report,
@@ -922,10 +928,10 @@ pub fn apply_bytes(
             Some(before_after(&bound, |k| field.at(k)))
         }
         Err(e) => {
-            warnings.push(Warning::new(format!(
-                "no before/after scores: {}",
-                e.message
-            )));
+            warnings.push(Warning::info(
+                "apply_no_scores",
+                format!("no before/after scores: {}", e.message),
+            ));
             None
         }
     };

@@ -266,14 +266,19 @@ fn resolve_with(
                 .filter(|&k| !columns[k].iter().all(|c| c.is_finite()))
                 .collect();
             if !bad.is_empty() {
-                warnings.push(Warning::at(
-                    sample_list(&bad),
-                    format!(
+                warnings.push(
+                    Warning::caution(
+                        "reference_not_finite",
+                        format!(
                         "{} of {n} samples have a non-finite reference column value and are left \
                          out of the fit",
                         bad.len()
                     ),
-                ));
+                    )
+                    .at(sample_list(&bad))
+                    .with("samples_bad", bad.len())
+                    .with("samples", n),
+                );
             }
             description = "the per-sample reference columns of the log".into();
             ReferenceField::PerSample(columns.into_owned())
@@ -345,12 +350,19 @@ fn resolve_with(
             )));
         }
         if (f_nt / unscaled_f - 1.0).abs() > 0.1 {
-            warnings.push(Warning::new(format!(
+            warnings.push(
+                Warning::caution(
+                    "reference_magnitude_mismatch",
+                    format!(
                 "the measured total field {f_nt:.1} nT differs by {:.0} % from the reference's \
                  own magnitude {unscaled_f:.1} nT; check that it is in nT (1 µT = 1000 nT, \
                  1 G = 100000 nT) and measured at the same place",
                 (f_nt / unscaled_f - 1.0) * 100.0
-            )));
+            ),
+                )
+                .with("measured_f_nt", f_nt)
+                .with("reference_f_nt", unscaled_f),
+            );
         }
         let scale = |v: &Vector3<f64>| -> Vector3<f64> {
             let norm = v.norm();
@@ -469,57 +481,80 @@ fn igrf_track(
         })
         .collect();
     if !bad_position.is_empty() {
-        warnings.push(Warning::at(
-            sample_list(&bad_position),
-            format!(
+        warnings.push(
+            Warning::caution(
+                "position_invalid",
+                format!(
                 "{} of {n} samples have no valid position (not finite, latitude beyond ±90°, or \
                  deep below the surface) and are left out of the fit",
                 bad_position.len()
             ),
-        ));
+            )
+            .at(sample_list(&bad_position))
+            .with("samples_bad", bad_position.len())
+            .with("samples", n),
+        );
     }
     if !bad_time.is_empty() {
-        warnings.push(Warning::at(
-            sample_list(&bad_time),
-            format!(
-                "{} of {n} samples have no valid UTC time and are left out of the fit",
-                bad_time.len()
-            ),
-        ));
+        warnings.push(
+            Warning::caution(
+                "utc_invalid",
+                format!(
+                    "{} of {n} samples have no valid UTC time and are left out of the fit",
+                    bad_time.len()
+                ),
+            )
+            .at(sample_list(&bad_time))
+            .with("samples_bad", bad_time.len())
+            .with("samples", n),
+        );
     }
     if !clock_unset.is_empty() {
-        warnings.push(Warning::at(
-            sample_list(&clock_unset),
-            format!(
-                "{} of {n} samples have a UTC time before 1980-01-07 (the first is {}) while \
+        warnings.push(
+            Warning::caution(
+                "utc_clock_unset",
+                format!(
+                    "{} of {n} samples have a UTC time before 1980-01-07 (the first is {}) while \
                  later samples have a real date: the receiver's clock was not set yet, so these \
                  samples are left out of the fit",
-                clock_unset.len(),
-                igrf::format_utc(times[clock_unset[0]])
-            ),
-        ));
+                    clock_unset.len(),
+                    igrf::format_utc(times[clock_unset[0]])
+                ),
+            )
+            .at(sample_list(&clock_unset))
+            .with("samples_bad", clock_unset.len())
+            .with("samples", n),
+        );
     } else if !some_clock_set && n > 0 {
-        warnings.push(Warning::new(format!(
+        warnings.push(Warning::fault(
+            "utc_before_gps",
+            format!(
             "every UTC time in the log is before 1980-01-07 (the first is {}): if the receiver \
              had no fix, the IGRF field of that date is wrong by hundreds of nT; give the survey \
              date with --site LAT,LON,HEIGHT_M --time T instead",
             igrf::format_utc(times[0])
-        )));
+        ),
+        ));
     }
     if !out_of_range.is_empty() {
         let k = out_of_range[0];
-        warnings.push(Warning::at(
-            sample_list(&out_of_range),
-            format!(
-                "{} of {n} samples have a UTC time outside {} (the first is {}, decimal year \
+        warnings.push(
+            Warning::caution(
+                "utc_out_of_range",
+                format!(
+                    "{} of {n} samples have a UTC time outside {} (the first is {}, decimal year \
                  {:.3}; a receiver without a fix often logs 1970 or 1980) and are left out of \
                  the fit",
-                out_of_range.len(),
-                igrf::VALIDITY,
-                igrf::format_utc(times[k]),
-                years[k]
-            ),
-        ));
+                    out_of_range.len(),
+                    igrf::VALIDITY,
+                    igrf::format_utc(times[k]),
+                    years[k]
+                ),
+            )
+            .at(sample_list(&out_of_range))
+            .with("samples_bad", out_of_range.len())
+            .with("samples", n),
+        );
     }
     let mut values = vec![Vector3::repeat(f64::NAN); n];
     let mut k = 0;

@@ -10,7 +10,7 @@
 use crate::compensate::Metrics;
 use crate::decompose::{Decomposition, ASSUMPTION};
 use crate::ellipsoid::{BaselineScores, Ellipsoid};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, Warning};
 use crate::estimate::{Candidate, Estimate, Scores, Segment, Verdict};
 use crate::fit::Excitation;
 use crate::model::{Model, ModelJson, Rung};
@@ -361,6 +361,29 @@ pub struct InputRecord {
     pub regressors: Vec<String>,
 }
 
+/// One warning of the report: `code` (stable, snake_case) is what a reader branches on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticJson {
+    pub code: String,
+    /// `"info"`, `"caution"` or `"fault"`.
+    pub kind: String,
+    pub message: String,
+    pub location: Option<String>,
+    pub values: std::collections::BTreeMap<String, serde_json::Value>,
+}
+
+impl From<&Warning> for DiagnosticJson {
+    fn from(w: &Warning) -> Self {
+        DiagnosticJson {
+            code: w.code.to_string(),
+            kind: w.kind.as_str().to_string(),
+            message: w.message.clone(),
+            location: w.location.clone(),
+            values: w.values.clone(),
+        }
+    }
+}
+
 /// The whole report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {
@@ -383,7 +406,11 @@ pub struct Report {
     pub excitation: ExcitationJson,
     pub samples_used: usize,
     pub samples_skipped: usize,
+    /// Every warning as text, `location: message` (kept for readers of `diagnostics`' age).
     pub warnings: Vec<String>,
+    /// The same warnings with their stable code, kind and cited values, in the same order.
+    #[serde(default)]
+    pub diagnostics: Vec<DiagnosticJson>,
     pub decomposition: Option<DecompositionJson>,
     pub baseline: BaselineJson,
     pub metrics: MetricsJson,

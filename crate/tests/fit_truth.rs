@@ -424,7 +424,7 @@ fn weak_tilt_warns_and_excitation_follows_the_rule_of_thumb() {
         );
         // The rule of thumb is an approximation for small tilt; a factor of 2 either way.
         assert!(f.excitation.lambda_min / rule > 0.5 && f.excitation.lambda_min / rule < 2.0);
-        let warned = f.warnings.iter().any(|w| w.contains("weak excitation"));
+        let warned = f.warnings.iter().any(|w| w.code == "weak_excitation");
         assert_eq!(warned, expect_warning, "±{tilt_deg}°: {:?}", f.warnings);
     }
 }

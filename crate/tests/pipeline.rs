@@ -170,3 +170,49 @@ fn apply_keeps_the_readers_header_and_separator() {
     assert!(!first.contains(','), "{first}");
     assert_eq!(out.csv.lines().count(), 301);
 }
+
+#[test]
+fn the_report_codes_every_warning_beside_its_text() {
+    // A 30° misalignment (a fault: the orientation is probably wrong) and one damaged row (a
+    // caution from the reader, located at its line).
+    let sim = pipeline::simulate(&SimulateRequest {
+        samples: Some(1500),
+        seed: Some(5),
+        misalignment_deg: Some([30.0, 0.0, 0.0]),
+        ..SimulateRequest::default()
+    })
+    .unwrap();
+    let mut lines: Vec<String> = sim.csv.lines().map(str::to_string).collect();
+    let (first, rest) = lines[10].split_once(',').unwrap();
+    lines[10] = format!("{first},abc{}", &rest[rest.find(',').unwrap()..]);
+    let csv = lines.join("\n");
+    let out = pipeline::fit_bytes(csv.as_bytes(), &sim.file_name, &FitRequest::default()).unwrap();
+    let r = &out.report;
+    assert_eq!(r.diagnostics.len(), r.warnings.len(), "{:?}", r.warnings);
+    for (d, text) in r.diagnostics.iter().zip(&r.warnings) {
+        let located = match &d.location {
+            Some(l) => format!("{l}: {}", d.message),
+            None => d.message.clone(),
+        };
+        assert_eq!(&located, text);
+        assert!(["info", "caution", "fault"].contains(&d.kind.as_str()), "{d:?}");
+        assert!(
+            !d.code.is_empty() && d.code.chars().all(|c| c.is_ascii_lowercase() || c == '_'),
+            "{d:?}"
+        );
+    }
+    let find = |code: &str| r.diagnostics.iter().find(|d| d.code == code);
+    let dropped = find("rows_dropped").unwrap_or_else(|| panic!("{:?}", r.diagnostics));
+    assert_eq!(dropped.kind, "caution");
+    assert_eq!(dropped.values["dropped"], 1);
+    assert!(dropped.location.as_deref().unwrap().starts_with("line 11,"), "{dropped:?}");
+    let tilted = find("misalignment_large").unwrap_or_else(|| panic!("{:?}", r.diagnostics));
+    assert_eq!(tilted.kind, "fault");
+    // The fitted misalignment is the simulated one to well within a degree (5 nT noise).
+    let deg = tilted.values["misalignment_deg"].as_f64().unwrap();
+    assert!((deg - 30.0).abs() < 1.0, "{deg}");
+    // The JSON round trip keeps them.
+    let back: magcomp::report::Report =
+        serde_json::from_str(&serde_json::to_string(r).unwrap()).unwrap();
+    assert_eq!(back.diagnostics, r.diagnostics);
+}

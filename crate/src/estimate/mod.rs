@@ -45,7 +45,7 @@ pub use candidates::ParamErrors;
 pub use metrics::{angle_of, heading_error_rad, Scores, METRIC_SAMPLES};
 pub use robust::{Segment, BIWEIGHT_C, REJECT_AT};
 
-use crate::error::{Error, ErrorKind, Result};
+use crate::error::{Error, ErrorKind, Result, Warning, WarningKind};
 use crate::fit::{self, excitation_from_moments, Excitation, FitOptions, Reference};
 use crate::log::Log;
 use crate::model::{regressor_unit, Model, RegressorTerm, Rung};
@@ -207,8 +207,12 @@ pub struct Estimate {
     pub margin: f64,
     pub samples_used: usize,
     pub samples_skipped: usize,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
+
+/// Above this fraction of the samples left out, the `samples_skipped` warning is a caution
+/// rather than information: a few missing values are normal at a log's edges, a tenth is not.
+pub const SKIPPED_CAUTION_FRACTION: f64 = 0.1;
 
 /// The most excluded segments listed.
 pub const MAX_SEGMENTS: usize = 200;
@@ -380,20 +384,31 @@ pub fn estimate_with_progress(
     let mut warnings = Vec::new();
     let skipped = total_samples - run.usable;
     if skipped > 0 {
-        warnings.push(format!(
+        let message = format!(
             "{skipped} of {total_samples} samples were skipped because a magnetometer, attitude, reference or regressor value is missing, not finite or implausible, or the lagged attitude falls outside the log"
-        ));
-    }
-    if not_validated_choice {
+        );
+        let kind = if skipped as f64 > SKIPPED_CAUTION_FRACTION * total_samples as f64 {
+            WarningKind::Caution
+        } else {
+            WarningKind::Info
+        };
         warnings.push(
-            "too few samples or blocks for cross-validation: the simplest determined candidate was chosen without a validated error".into(),
+            Warning::new(kind, "samples_skipped", message)
+                .with("skipped", skipped)
+                .with("samples", total_samples),
         );
     }
+    if not_validated_choice {
+        warnings.push(Warning::caution(
+            "not_validated",
+            "too few samples or blocks for cross-validation: the simplest determined candidate was chosen without a validated error",
+        ));
+    }
     if model.a_sm.determinant() < 0.0 {
-        warnings.push("det(A_sm) is negative: the magnetometer axes form a left-handed set relative to the attitude's body frame; check the sign and order of the magnetometer axes (or the mounting rotation)".into());
+        warnings.push(fit::left_handed_warning());
     }
     if excitation.lambda_min < excitation.warn_below && model.rung == Rung::Full {
-        warnings.push(fit::excitation_message(&excitation, false));
+        warnings.push(fit::excitation_warning(&excitation));
     }
     let mut segments = run.segments.clone();
     let segments_total = segments.len();

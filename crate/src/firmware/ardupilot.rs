@@ -49,13 +49,17 @@ fn modern(target: &Target) -> bool {
 
 fn check(warnings: &mut Vec<Warning>, name: &str, value: f64, lo: f64, hi: f64, what: &str) {
     if !(lo..=hi).contains(&value) {
-        warnings.push(Warning::at(
-            name.to_string(),
-            format!(
-                "{name} = {} lies outside {lo}…{hi}, {what}; it is written unchanged",
-                super::format_f32(value)
-            ),
-        ));
+        warnings.push(
+            Warning::caution(
+                "param_out_of_range",
+                format!(
+                    "{name} = {} lies outside {lo}…{hi}, {what}; it is written unchanged",
+                    super::format_f32(value)
+                ),
+            )
+            .at(name.to_string())
+            .with("name", &name),
+        );
     }
 }
 
@@ -191,19 +195,13 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
             RegressorKind::Current => 2,
         };
         if k > 0 {
-            warnings.push(Warning::at(
-                "COMPASS_MOTCT",
-                "COMPASS_MOTCT is one setting for all compasses: the other compasses' COMPASS_MOT values now act with this type too; check them",
-            ));
+            warnings.push(Warning::caution("motct_shared", "COMPASS_MOTCT is one setting for all compasses: the other compasses' COMPASS_MOT values now act with this type too; check them").at("COMPASS_MOTCT"));
         }
         if target.parameters.contains_key("COMPASS_PMOT_EN")
             && k == 0
             && target.parameters.get("COMPASS_PMOT_EN") == Some(&1.0)
         {
-            warnings.push(Warning::at(
-                "COMPASS_PMOT_EN",
-                "per-motor compensation is enabled and replaces COMPASS_MOT for compass 1; set COMPASS_PMOT_EN = 0 to use the exported MOT",
-            ));
+            warnings.push(Warning::caution("pmot_enabled", "per-motor compensation is enabled and replaces COMPASS_MOT for compass 1; set COMPASS_PMOT_EN = 0 to use the exported MOT").at("COMPASS_PMOT_EN"));
         }
         params.push(Param::int("COMPASS_MOTCT", motct));
     }
@@ -216,12 +214,9 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
         .unwrap_or(1800.0);
     let ofs_len = ofs.norm();
     if ofs_len > offs_max {
-        warnings.push(Warning::at(
-            format!("COMPASS_OFS{sfx}"),
-            format!(
+        warnings.push(Warning::fault("offsets_exceed_max", format!(
                 "the offset length {ofs_len:.0} mGauss exceeds COMPASS_OFFS_MAX ({offs_max:.0}): arming will fail with this calibration (a magnet or steel near the compass?); it is written unchanged"
-            ),
-        ));
+            )).at(format!("COMPASS_OFS{sfx}")).with("offset_mgauss", ofs_len).with("offs_max", offs_max));
     }
     for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
         let n = format!("COMPASS_OFS{sfx}_{axis}");

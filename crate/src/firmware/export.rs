@@ -207,13 +207,13 @@ fn target(
     });
     let Some(cal) = cal.filter(|c| c.firmware == firmware) else {
         if let Some(c) = onboard {
-            warnings.push(Warning::new(format!(
+            warnings.push(Warning::caution("firmware_mismatch", format!(
                 "the log was recorded by {} but {} parameters are asked for: its frames are taken as the same, the compass as internal with no rotation",
                 c.firmware,
                 firmware_name(firmware)
             )));
         } else {
-            warnings.push(Warning::new(format!(
+            warnings.push(Warning::caution("compass_unknown", format!(
                 "the report and log say nothing of the {} compass (no onboard calibration was read): the compass is taken as {} with no rotation and the default parameter names",
                 firmware_name(firmware),
                 match firmware { Firmware::ArduPilot => "compass 1, internal,", Firmware::Px4 => "slot CAL_MAG0, internal," }
@@ -232,7 +232,7 @@ fn target(
     let log_index = source_index(&cal);
     let index = user_index.unwrap_or(log_index);
     if index != log_index {
-        warnings.push(Warning::new(format!(
+        warnings.push(Warning::caution("compass_mismatch", format!(
             "the log's magnetometer is {} but {} was asked for: the log's orientation and internal/external setting are used for it",
             describe(firmware, log_index),
             describe(firmware, index)
@@ -249,7 +249,7 @@ fn target(
             let external = match p.get(&name) {
                 Some(v) => *v != 0.0,
                 None => {
-                    warnings.push(Warning::new(format!(
+                    warnings.push(Warning::info("compass_external_unknown", format!(
                         "the log has no {name}: the compass is taken as internal (its orientation is not changed)"
                     )));
                     false
@@ -261,10 +261,10 @@ fn target(
                 0
             };
             let m = orientation::matrix(Firmware::ArduPilot, orient).unwrap_or_else(|| {
-                warnings.push(Warning::new(format!(
+                warnings.push(Warning::caution("custom_rotation_unknown", format!(
                     "COMPASS_ORIENT{} = {orient} is a custom rotation whose angles the log does not hold: it is taken as no rotation",
                     ardupilot_suffix(log_index)
-                )));
+                )).with("orient", orient));
                 Matrix3::identity()
             });
             (external, orient, m)
@@ -442,7 +442,7 @@ fn export_model(
 ) -> Result<Parsed<ExportOutput>> {
     let rotate = target.external && custom_rotation_available(target);
     if target.external && !rotate {
-        warnings.push(Warning::new(format!(
+        warnings.push(Warning::caution("no_custom_rotation", format!(
             "{} {} has no custom rotation, so the compass keeps its orientation and the misalignment is left over",
             firmware_name(target.firmware),
             target.version.map(|(a, b)| format!("{a}.{b}")).unwrap_or_default()
@@ -522,10 +522,8 @@ fn export_model(
                     // The refit's output is no longer a pure rotation of the model's.
                     residual_rotation_deg = residual_rotation(model, &form).to_degrees();
                 }
-                Some(_) => warnings.push(Warning::new(
-                    "the firmware form fitted on the log is further from the reference than the projected model, so the projection is exported",
-                )),
-                None => warnings.push(Warning::new(format!(
+                Some(_) => warnings.push(Warning::info("projection_exported", "the firmware form fitted on the log is further from the reference than the projected model, so the projection is exported")),
+                None => warnings.push(Warning::caution("firmware_form_unfitted", format!(
                     "the firmware form could not be fitted on the log ({}); the projected model is exported",
                     refusals.join("; ")
                 ))),
@@ -540,7 +538,13 @@ fn export_model(
     if super::rotation_angle_rad(&u).to_degrees() > 5.0 {
         check = orientation::check(target.firmware, target.orientation, &u);
         if let Some(c) = &check {
-            warnings.push(Warning::new(format!("orientation check: {}", c.verdict)));
+            let message = format!("orientation check: {}", c.verdict);
+            let w = if c.best != c.current && c.best_residual_deg < c.current_residual_deg - 1e-9 {
+                Warning::fault("orientation_better", message).with("best", c.best)
+            } else {
+                Warning::info("orientation_current_best", message)
+            };
+            warnings.push(w.with("current", c.current));
         }
     }
     let written = match target.firmware {

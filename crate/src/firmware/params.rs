@@ -75,33 +75,36 @@ pub fn read(bytes: &[u8]) -> Result<Parsed<ParamFile>> {
         } else if fields.len() == 2 {
             (fields[0], fields[1])
         } else {
-            warnings.push(Warning::at(
-                at,
-                format!(
+            warnings.push(Warning::caution("param_line_unreadable", format!(
                     "'{}' is neither NAME,value nor a QGroundControl row (vehicle, component, NAME, value, type); the line is skipped",
                     truncate(line)
-                ),
-            ));
+                )).at(at));
             continue;
         };
         if !valid_name(name) {
-            warnings.push(Warning::at(
-                at,
-                format!(
-                    "'{}' is not a parameter name; the line is skipped",
-                    truncate(name)
-                ),
-            ));
+            warnings.push(
+                Warning::caution(
+                    "param_name_invalid",
+                    format!(
+                        "'{}' is not a parameter name; the line is skipped",
+                        truncate(name)
+                    ),
+                )
+                .at(at),
+            );
             continue;
         }
         let Some(v) = value.parse::<f64>().ok().filter(|v| v.is_finite()) else {
-            warnings.push(Warning::at(
-                at,
-                format!(
-                    "the value '{}' of {name} is not a finite number; the line is skipped",
-                    truncate(value)
-                ),
-            ));
+            warnings.push(
+                Warning::caution(
+                    "param_value_invalid",
+                    format!(
+                        "the value '{}' of {name} is not a finite number; the line is skipped",
+                        truncate(value)
+                    ),
+                )
+                .at(at),
+            );
             continue;
         };
         if qgc {
@@ -111,12 +114,16 @@ pub fn read(bytes: &[u8]) -> Result<Parsed<ParamFile>> {
         }
         if let Some(old) = values.insert(name.to_string(), v) {
             if old != v {
-                warnings.push(Warning::at(
-                    at,
-                    format!(
-                        "{name} appears again ({old} before, {v} here); the last value is used"
-                    ),
-                ));
+                warnings.push(
+                    Warning::info(
+                        "param_repeated",
+                        format!(
+                            "{name} appears again ({old} before, {v} here); the last value is used"
+                        ),
+                    )
+                    .at(at)
+                    .with("name", &name),
+                );
             }
         }
     }

@@ -88,13 +88,17 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
     for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
         let name = format!("{pre}{axis}SCALE");
         if !(0.1..=3.0).contains(&s[(i, i)]) {
-            warnings.push(Warning::at(
-                name.clone(),
-                format!(
+            warnings.push(
+                Warning::caution(
+                    "param_out_of_range",
+                    format!(
                     "{name} = {} lies outside 0.1…3.0, which PX4 accepts; it is written unchanged",
                     super::format_f32(s[(i, i)])
                 ),
-            ));
+                )
+                .at(name.clone())
+                .with("name", &name),
+            );
         }
         params.push(Param::real(name, s[(i, i)]));
     }

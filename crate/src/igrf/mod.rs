@@ -188,12 +188,16 @@ pub fn check_date(decimal_year: f64) -> Result<Vec<Warning>> {
         ));
     }
     if decimal_year > LAST_PUBLISHED_YEAR {
-        return Ok(vec![Warning::new(format!(
+        return Ok(vec![Warning::caution(
+            "igrf_extrapolated",
+            format!(
             "the date {} (decimal year {decimal_year:.3}) is after 2030.0, the end of IGRF-14's \
              published range; the field is extrapolated along the 2025–2030 secular variation \
              and its error grows by roughly 20 nT per year beyond 2030",
             format_utc(unix_s_from_decimal_year(decimal_year))
-        ))]);
+        ),
+        )
+        .with("decimal_year", decimal_year)]);
     }
     Ok(Vec::new())
 }

@@ -125,10 +125,8 @@ pub fn b_ned_track_with(
             .map_err(|e| Error::new(e.kind, format!("sample {k}: {}", e.message)))?;
         if warnings.is_empty() {
             if let Some(first) = w.into_iter().next() {
-                warnings.push(Warning::at(
-                    format!("sample {k}"),
-                    format!("{MODEL_NAME}: {}", first.message),
-                ));
+                let message = format!("{MODEL_NAME}: {}", first.message);
+                warnings.push(Warning { message, ..first }.at(format!("sample {k}")));
             }
         }
     }

@@ -250,24 +250,34 @@ pub fn order_in_time(log: &mut Log, warnings: &mut Vec<Warning>, _what: &str) {
         ),
     };
     if let Some(i) = first_back {
-        warnings.push(Warning::at(
-            where_(i),
-            format!(
+        warnings.push(
+            Warning::caution(
+                "time_backwards",
+                format!(
                 "time goes backwards {backwards} time(s) (first here: {:.6} s after {:.6} s); the \
                  samples were sorted by time",
                 log.time_s[i],
                 log.time_s[i - 1]
             ),
-        ));
+            )
+            .at(where_(i))
+            .with("backwards", backwards),
+        );
         let mut order: Vec<usize> = (0..log.time_s.len()).collect();
         order.sort_by(|&a, &b| log.time_s[a].total_cmp(&log.time_s[b]));
         permute(log, &order);
     }
     if duplicates > 0 {
-        warnings.push(Warning::new(format!(
+        warnings.push(
+            Warning::info(
+                "duplicate_times",
+                format!(
             "{duplicates} samples repeat the time stamp of the sample before; they are kept (the \
              fit does not need distinct times)"
-        )));
+        ),
+            )
+            .with("duplicates", duplicates),
+        );
     }
 }
 
@@ -307,10 +317,17 @@ pub fn apply_window(
         log.len()
     ));
     if log.len() < before / 100 {
-        warnings.push(Warning::new(format!(
-            "the time window keeps only {} of {before} samples",
-            log.len()
-        )));
+        warnings.push(
+            Warning::info(
+                "window_keeps_few",
+                format!(
+                    "the time window keeps only {} of {before} samples",
+                    log.len()
+                ),
+            )
+            .with("kept", log.len())
+            .with("samples", before),
+        );
     }
     Ok(())
 }

@@ -870,16 +870,19 @@ pub fn guess(
             .map(|(_, c)| *c)
             .collect();
             if found.len() > 1 {
-                warnings.push(Warning::new(format!(
-                    "the file has more than one attitude group ({}); using {:?}; choose with \
+                warnings.push(Warning::caution(
+                    "several_attitude_groups",
+                    format!(
+                        "the file has more than one attitude group ({}); using {:?}; choose with \
                      --convention",
-                    found
-                        .iter()
-                        .map(|c| format!("{c:?}").to_lowercase())
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    found[0]
-                )));
+                        found
+                            .iter()
+                            .map(|c| format!("{c:?}").to_lowercase())
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        found[0]
+                    ),
+                ));
             }
             found.first().copied()
         }
@@ -1102,10 +1105,16 @@ fn assign_quaternion_indices(
     };
     let certain = quat_order.is_some() || base == 0;
     if !certain {
-        warnings.push(Warning::new(format!(
+        warnings.push(
+            Warning::info(
+                "quaternion_order_assumed",
+                format!(
             "quaternion columns numbered from {base}: the first is read as the scalar part (w, \
              x, y, z order); if the scalar comes last pass --quat-order xyzw"
-        )));
+        ),
+            )
+            .with("base", base),
+        );
     }
     for (k, col) in group.into_iter().enumerate() {
         used_cols[col] = true;
@@ -1263,7 +1272,8 @@ fn guess_from_values(
                     "four columns of unit norm read as a w, x, y, z quaternion".into(),
                 );
             }
-            warnings.push(Warning::new(
+            warnings.push(Warning::info(
+                "headerless_quaternion",
                 "no header: four unit-norm columns are read as a quaternion w, x, y, z rotating \
                  body into NED; override with --map and --quat-order",
             ));
@@ -1281,7 +1291,8 @@ fn guess_from_values(
                 "the three columns after the magnetometer read as roll, pitch, yaw".into(),
             );
         }
-        warnings.push(Warning::new(
+        warnings.push(Warning::caution(
+            "headerless_euler",
             "no header: the three columns after the magnetometer are read as roll, pitch, yaw \
              (aerospace, NED); if they are the paper's alpha, beta, gamma use --convention paper, \
              or map columns with --map ROLE=#N",

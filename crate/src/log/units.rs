@@ -165,10 +165,14 @@ pub fn guess_mag_unit(
             confidence: 0.0,
             reason: format!("the median |B| is {median_magnitude}, so no unit fits; assuming nT"),
         };
-        let w = Warning::new(format!(
-            "the magnetometer unit cannot be guessed ({}); give it with --mag-unit",
-            guess.reason
-        ));
+        let w = Warning::caution(
+            "mag_unit_unknown",
+            format!(
+                "the magnetometer unit cannot be guessed ({}); give it with --mag-unit",
+                guess.reason
+            ),
+        )
+        .with("reason", &guess.reason);
         return (guess, Some(w));
     }
     // The distance, in decades, from the band for each unit.
@@ -206,13 +210,20 @@ pub fn guess_mag_unit(
         (0.5 - d_best).clamp(0.05, 0.5)
     };
     let warning = if confidence < 0.7 {
-        Some(Warning::new(format!(
-            "the magnetometer unit is ambiguous: {reason}; next best is {} ; assuming {}. \
+        Some(
+            Warning::caution(
+                "mag_unit_ambiguous",
+                format!(
+                    "the magnetometer unit is ambiguous: {reason}; next best is {} ; assuming {}. \
              Give the unit with --mag-unit (nt, ut, mg, g, t) or the site intensity with \
              --reference-intensity-nt",
-            scored[1].0.symbol(),
-            best.symbol()
-        )))
+                    scored[1].0.symbol(),
+                    best.symbol()
+                ),
+            )
+            .with("assumed", best.symbol())
+            .with("next_best", scored[1].0.symbol()),
+        )
     } else {
         None
     };

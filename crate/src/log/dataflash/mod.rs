@@ -315,14 +315,18 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
             .iter()
             .map(|b| format!("byte {}: {}", b.offset, b.why))
             .collect();
-        warnings.push(Warning::at(
-            format!("byte {}", framer.bad_definitions[0].offset),
-            format!(
-                "{} FMT definition(s) are impossible (a damaged file?): {}",
-                list.len(),
-                first_few(&list, 5)
-            ),
-        ));
+        warnings.push(
+            Warning::caution(
+                "impossible_formats",
+                format!(
+                    "{} FMT definition(s) are impossible (a damaged file?): {}",
+                    list.len(),
+                    first_few(&list, 5)
+                ),
+            )
+            .at(format!("byte {}", framer.bad_definitions[0].offset))
+            .with("count", list.len()),
+        );
     }
     if !framer.skipped.is_empty() {
         let total: usize = framer.skipped.iter().map(|s| s.bytes).sum();
@@ -331,33 +335,50 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
             .iter()
             .map(|s| format!("{} bytes at byte {} ({})", s.bytes, s.offset, s.why))
             .collect();
-        warnings.push(Warning::at(
-            format!("byte {}", framer.skipped[0].offset),
-            format!(
-                "{total} bytes ({:.2} % of the file) in {} damaged region(s) were skipped and \
+        warnings.push(
+            Warning::caution(
+                "damaged_regions_skipped",
+                format!(
+                    "{total} bytes ({:.2} % of the file) in {} damaged region(s) were skipped and \
                  reading resumed at the next valid message header: {}",
-                100.0 * total as f64 / bytes.len() as f64,
-                list.len(),
-                first_few(&list, 5)
-            ),
-        ));
+                    100.0 * total as f64 / bytes.len() as f64,
+                    list.len(),
+                    first_few(&list, 5)
+                ),
+            )
+            .at(format!("byte {}", framer.skipped[0].offset))
+            .with("bytes", total)
+            .with("regions", list.len()),
+        );
     }
     if !undecodable.is_empty() {
         let n: usize = undecodable.values().sum();
-        warnings.push(Warning::new(format!(
-            "{n} DataFlash messages could not be decoded and were skipped ({})",
-            undecodable
-                .iter()
-                .map(|(k, v)| format!("{k}: {v}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        )));
+        warnings.push(
+            Warning::caution(
+                "undecodable_messages",
+                format!(
+                    "{n} DataFlash messages could not be decoded and were skipped ({})",
+                    undecodable
+                        .iter()
+                        .map(|(k, v)| format!("{k}: {v}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
+            .with("messages", n),
+        );
     }
     if !c.param_changes.is_empty() {
-        warnings.push(Warning::new(format!(
-            "compass parameters changed during the log ({}); the first values are used",
-            c.param_changes.join(", ")
-        )));
+        warnings.push(
+            Warning::caution(
+                "calibration_params_changed",
+                format!(
+                    "compass parameters changed during the log ({}); the first values are used",
+                    c.param_changes.join(", ")
+                ),
+            )
+            .with("changes", &c.param_changes),
+        );
     }
     Ok(c)
 }
@@ -682,10 +703,7 @@ fn build_log(
         c.messages
     )];
     if c.no_units.iter().any(|n| n.starts_with("MAG")) {
-        warnings.push(Warning::at(
-            format!("message {name}"),
-            "the log has no FMTU units for the magnetometer; MagX/Y/Z are read as milligauss (ArduPilot's unit)",
-        ));
+        warnings.push(Warning::info("mag_unit_assumed", "the log has no FMTU units for the magnetometer; MagX/Y/Z are read as milligauss (ArduPilot's unit)").at(format!("message {name}")).with("unit", "mG"));
     }
     provenance.push(units_sentence(c));
     if !c.borrowed_time.is_empty() {
@@ -717,10 +735,13 @@ fn build_log(
     let k = compass_index(&name, inst);
     let (mut cal, m, scale, ofs_param) = ardupilot_calibration(&c.params, k);
     let m_inv = m.try_inverse().unwrap_or_else(|| {
-        warnings.push(Warning::new(format!(
-            "the compass matrix {} is singular; it is not undone",
-            cal.source
-        )));
+        warnings.push(Warning::caution(
+            "calibration_matrix_singular",
+            format!(
+                "the compass matrix {} is singular; it is not undone",
+                cal.source
+            ),
+        ));
         Matrix3::identity()
     });
     let undo = !options.keep_onboard_calibration;
@@ -775,10 +796,14 @@ fn build_log(
     let (keep, dropped) = align::keep_time_ordered(&mut t);
     let mag: Vec<Vector3<f64>> = align::pick(&mag, &keep);
     if dropped > 0 {
-        warnings.push(Warning::at(
-            format!("message {name}"),
-            format!("{dropped} samples out of time order (damaged time stamps) are dropped"),
-        ));
+        warnings.push(
+            Warning::caution(
+                "samples_out_of_order",
+                format!("{dropped} samples out of time order (damaged time stamps) are dropped"),
+            )
+            .at(format!("message {name}"))
+            .with("dropped", dropped),
+        );
     }
     let mut onboard = None;
     if undo {
@@ -828,10 +853,10 @@ fn build_log(
     let mut keep: Vec<bool> = q_at.iter().map(|q| q.is_some()).collect();
     let cut = keep.iter().filter(|k| !**k).count();
     if cut > 0 {
-        warnings.push(Warning::new(format!(
+        warnings.push(Warning::info("no_attitude_dropped", format!(
             "{cut} of {} magnetometer samples have no attitude within {max_gap:.3} s on both sides and are dropped",
             t.len()
-        )));
+        )).with("dropped", cut).with("samples", t.len()).with("max_gap_s", max_gap));
     }
 
     // Position and UTC.
@@ -865,7 +890,7 @@ fn build_log(
             })
             .collect();
         if held > 0 {
-            warnings.push(Warning::new(format!("{held} magnetometer samples lie outside the GPS fixes; the nearest fix gives their position")));
+            warnings.push(Warning::info("position_held", format!("{held} magnetometer samples lie outside the GPS fixes; the nearest fix gives their position")).with("samples", held));
         }
         position = Some(pos);
         provenance.push(format!(
@@ -933,9 +958,10 @@ fn build_log(
         .iter()
         .find(|w| w.contains("battery_current_a"))
     {
-        warnings.push(Warning::new(format!(
-            "{why} (no current sensor?); the fit cannot use battery current"
-        )));
+        warnings.push(Warning::info(
+            "no_battery_current",
+            format!("{why} (no current sensor?); the fit cannot use battery current"),
+        ));
     }
     let mut log = Log {
         time_s: t,

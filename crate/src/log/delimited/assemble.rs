@@ -82,9 +82,10 @@ pub(crate) fn assemble(
     let missing_examples = Example::texts(&parsed.missing_examples);
     let dropped = parsed.bad_rows + parsed.short_rows + parsed.nan_rows;
     if dropped > 0 {
-        warnings.push(Warning::at(
-            bad_examples.first().cloned().unwrap_or_default(),
-            format!(
+        warnings.push(
+            Warning::caution(
+                "rows_dropped",
+                format!(
                 "{dropped} of {} rows were dropped ({} with a non-numeric, empty or missing (*) \
                  cell, {} too short, {} with NaN/inf) in the columns used; first cases: {}",
                 parsed.rows_seen,
@@ -93,7 +94,11 @@ pub(crate) fn assemble(
                 parsed.nan_rows,
                 bad_examples.join("; ")
             ),
-        ));
+            )
+            .at(bad_examples.first().cloned().unwrap_or_default())
+            .with("dropped", dropped)
+            .with("rows", parsed.rows_seen),
+        );
     }
     let count = parsed.lines.len();
     if count == 0 {
@@ -107,9 +112,10 @@ pub(crate) fn assemble(
         ));
     }
     if parsed.missing_rows > 0 {
-        warnings.push(Warning::at(
-            missing_examples.first().cloned().unwrap_or_default(),
-            format!(
+        warnings.push(
+            Warning::info(
+                "missing_values",
+                format!(
                 "{} of {} rows have a missing value (*) in the magnetometer, attitude, reference \
                  or regressor columns; they are kept with NaN there and the fit skips them; \
                  first cases: {}",
@@ -117,10 +123,15 @@ pub(crate) fn assemble(
                 parsed.rows_seen,
                 missing_examples.join("; ")
             ),
-        ));
+            )
+            .at(missing_examples.first().cloned().unwrap_or_default())
+            .with("rows_missing", parsed.missing_rows)
+            .with("rows", parsed.rows_seen),
+        );
     }
     if parsed.unzoned_iso {
-        warnings.push(Warning::new(
+        warnings.push(Warning::info(
+            "naive_datetime_utc",
             "date-times without a time zone were read as UTC",
         ));
     }
@@ -178,9 +189,10 @@ pub(crate) fn assemble(
             match named {
                 Some(u) => {
                     if g.unit != u && g.confidence >= 0.7 {
-                        warnings.push(Warning::at(
-                            "magnetometer columns",
-                            format!(
+                        warnings.push(
+                            Warning::caution(
+                                "mag_unit_names_disagree",
+                                format!(
                                 "the names say {}, but the values look like {} ({}); using {} as \
                                  named; give --mag-unit to choose",
                                 u.symbol(),
@@ -188,7 +200,11 @@ pub(crate) fn assemble(
                                 g.reason,
                                 u.symbol()
                             ),
-                        ));
+                            )
+                            .at("magnetometer columns")
+                            .with("named", u.symbol())
+                            .with("looks_like", g.unit.symbol()),
+                        );
                     }
                     let x = &layout.columns[m.column(Role::MagX).unwrap_or(0)].name;
                     chosen.mag_unit = Some(UnitChoice::certain(
@@ -228,7 +244,9 @@ pub(crate) fn assemble(
             let max_abs = att_max_abs;
             let (u, conf, reason) = units::guess_angle_unit(max_abs);
             if conf < 0.9 {
-                warnings.push(Warning::at("attitude columns", reason.clone()));
+                warnings.push(
+                    Warning::caution("angle_unit_guessed", reason.clone()).at("attitude columns"),
+                );
             }
             chosen.angle_unit = Some(UnitChoice {
                 unit: u.names().0.into(),
@@ -294,13 +312,10 @@ pub(crate) fn assemble(
         keep[i] = false;
     }
     if bad_quat > 0 {
-        warnings.push(Warning::at(
-            format!("line {}", first_bad_quat.unwrap_or(0) + 1),
-            format!(
+        warnings.push(Warning::caution("quaternion_not_unit", format!(
                 "{bad_quat} rows have a quaternion whose norm is not near 1 and were dropped; check \
                  the quaternion columns and --quat-order"
-            ),
-        ));
+            )).at(format!("line {}", first_bad_quat.unwrap_or(0) + 1)).with("rows", bad_quat));
     }
     provenance.push(match convention {
         Convention::Paper => format!(
@@ -394,7 +409,8 @@ pub(crate) fn assemble(
         chosen.position_unit = Some(choice);
         let ku = unit.to_rad();
         if h.is_none() {
-            warnings.push(Warning::new(
+            warnings.push(Warning::info(
+                "height_assumed_zero",
                 "latitude and longitude but no height column; height 0 m is assumed (1 km of \
                  height changes the field by about 25 nT)",
             ));
@@ -417,10 +433,7 @@ pub(crate) fn assemble(
             });
         }
         if bad > 0 {
-            warnings.push(Warning::at(
-                "columns lat/lon",
-                format!("{bad} rows have a latitude beyond ±90° or longitude beyond ±360° and were dropped"),
-            ));
+            warnings.push(Warning::caution("position_out_of_range", format!("{bad} rows have a latitude beyond ±90° or longitude beyond ±360° and were dropped")).at("columns lat/lon").with("rows", bad));
         }
         Some(out)
     } else {

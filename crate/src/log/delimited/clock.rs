@@ -86,15 +86,21 @@ pub(crate) fn log_clock(
         };
     let time_s: Vec<f64> = match slot(Role::Time) {
         None => {
-            warnings.push(Warning::new(format!(
+            warnings.push(Warning::caution(
+                "no_time_column",
+                format!(
                 "no time column was found (columns are: {names}); samples are numbered 0, 1, 2, … \
                  as seconds; map one with --map time=NAME"
-            )));
+            ),
+            ));
             if let Some((days, from)) = &day_start {
-                warnings.push(Warning::new(format!(
+                warnings.push(Warning::caution(
+                    "date_without_time",
+                    format!(
                     "the rows have a date ({from}) but no time of day; UTC is taken as midnight \
                      of each row's date"
-                )));
+                ),
+                ));
                 utc = Some(days.clone());
             }
             (0..count).map(|i| i as f64).collect()
@@ -185,14 +191,19 @@ pub(crate) fn log_clock(
                     } else {
                         TimeUnit::S
                     });
-                warnings.push(Warning::at(
-                    format!("column {col_name}"),
-                    format!(
-                        "the time unit is not in the name; read as {guessed:?} (median value \
+                warnings.push(
+                    Warning::caution(
+                        "time_unit_guessed",
+                        format!(
+                            "the time unit is not in the name; read as {guessed:?} (median value \
                          {med}); give --time-unit (s, ms, us, ns, unix) if that is wrong"
+                        )
+                        .to_lowercase(),
                     )
-                    .to_lowercase(),
-                ));
+                    .at(format!("column {col_name}"))
+                    .with("unit", format!("{guessed:?}").to_lowercase())
+                    .with("median", med),
+                );
                 let c = UnitChoice {
                     unit: guessed.names().0.into(),
                     symbol: guessed.names().1.into(),
@@ -223,13 +234,17 @@ pub(crate) fn log_clock(
                     })
                     .collect();
                 if bad > 0 {
-                    warnings.push(Warning::at(
-                        format!("columns {from}"),
-                        format!(
-                            "{bad} rows have no valid date (a year outside 1900–2199 or a day \
+                    warnings.push(
+                        Warning::caution(
+                            "invalid_dates_dropped",
+                            format!(
+                                "{bad} rows have no valid date (a year outside 1900–2199 or a day \
                              that does not exist) and were dropped"
-                        ),
-                    ));
+                            ),
+                        )
+                        .at(format!("columns {from}"))
+                        .with("rows", bad),
+                    );
                 }
                 let day0 = days.iter().copied().find(|d| d.is_finite()).unwrap_or(0.0);
                 provenance.push(format!(

@@ -178,13 +178,21 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
                 Delimiter::Whitespace
             } else {
                 if best.1 < 0.9 {
-                    warnings.push(Warning::new(format!(
+                    warnings.push(
+                        Warning::caution(
+                            "delimiter_uncertain",
+                            format!(
                         "the delimiter guess ({}) splits only {:.0} % of the first lines into {} \
                          fields; give --delimiter if this is wrong",
                         best.0.describe(),
                         best.1.min(1.0) * 100.0,
                         best.2
-                    )));
+                    ),
+                        )
+                        .with("delimiter", best.0.describe())
+                        .with("fraction", best.1.min(1.0))
+                        .with("fields", best.2),
+                    );
                 }
                 best.0
             }
@@ -271,10 +279,7 @@ pub fn sniff(bytes: &[u8], options: &ReadOptions) -> Result<Parsed<Dialect>> {
         let count = seen.entry(n.clone()).or_insert(0);
         *count += 1;
         if *count > 1 {
-            warnings.push(Warning::at(
-                format!("column {n}"),
-                "the header names this column more than once; later copies are called NAME.2, …",
-            ));
+            warnings.push(Warning::info("duplicate_column_name", "the header names this column more than once; later copies are called NAME.2, …").at(format!("column {n}")));
             *n = format!("{n}.{count}");
         }
     }

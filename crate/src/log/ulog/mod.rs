@@ -452,20 +452,30 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                 format!("the ULog file could not be parsed: {e} (byte {at})"),
             ));
         }
-        warnings.push(Warning::at(
-            format!("byte {at}"),
-            format!(
-                "the ULog parser refused {refused} message(s), the first here ({e}); they are \
+        warnings.push(
+            Warning::caution(
+                "messages_refused",
+                format!(
+                    "the ULog parser refused {refused} message(s), the first here ({e}); they are \
                  skipped and the rest is used"
-            ),
-        ));
+                ),
+            )
+            .at(format!("byte {at}"))
+            .with("messages", refused),
+        );
     }
     if !bad_formats.is_empty() {
-        warnings.push(Warning::new(format!(
-            "{} format definition(s) cannot be read and their topics are skipped: {}",
-            bad_formats.len(),
-            bad_formats.join("; ")
-        )));
+        warnings.push(
+            Warning::caution(
+                "formats_unreadable",
+                format!(
+                    "{} format definition(s) cannot be read and their topics are skipped: {}",
+                    bad_formats.len(),
+                    bad_formats.join("; ")
+                ),
+            )
+            .with("count", bad_formats.len()),
+        );
     }
     if !skipped.is_empty() {
         let total: usize = skipped.iter().map(|s| s.bytes).sum();
@@ -477,9 +487,10 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
         if skipped.len() > 5 {
             list.push(format!("and {} more", skipped.len() - 5));
         }
-        warnings.push(Warning::at(
-            format!("byte {}", skipped[0].offset),
-            format!(
+        warnings.push(
+            Warning::caution(
+                "damaged_regions_skipped",
+                format!(
                 "{total} bytes ({:.2} % of the file) in {} damaged or truncated region(s) were \
                  skipped; reading resumed at the next sound message (a sync message where there \
                  is one): {}",
@@ -487,14 +498,24 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
                 skipped.len(),
                 list.join("; ")
             ),
-        ));
+            )
+            .at(format!("byte {}", skipped[0].offset))
+            .with("bytes", total)
+            .with("regions", skipped.len()),
+        );
     }
     if !c.param_changes.is_empty() {
-        warnings.push(Warning::new(format!(
+        warnings.push(
+            Warning::caution(
+                "calibration_params_changed",
+                format!(
             "magnetometer calibration parameters changed during the log ({}); the values at the \
              start are used to undo the calibration",
             c.param_changes.join(", ")
-        )));
+        ),
+            )
+            .with("changes", &c.param_changes),
+        );
     }
     if !c.dropouts.is_empty() {
         let total: u64 = c.dropouts.iter().map(|d| d.1 as u64).sum();
@@ -513,12 +534,19 @@ fn collect(bytes: &[u8], warnings: &mut Vec<Warning>) -> Result<Collected> {
         if c.dropouts.len() > 8 {
             list.push(format!("and {} more", c.dropouts.len() - 8));
         }
-        warnings.push(Warning::new(format!(
+        warnings.push(
+            Warning::caution(
+                "logger_dropouts",
+                format!(
             "the logger reported {} dropout(s), {total} ms of lost data in all: {}; streams have \
              gaps there, and samples inside a gap longer than the allowed one are dropped",
             c.dropouts.len(),
             list.join(", ")
-        )));
+        ),
+            )
+            .with("dropouts", c.dropouts.len())
+            .with("lost_ms", total),
+        );
     }
     Ok(c)
 }
@@ -706,9 +734,15 @@ fn build_log(
     let (keep, dropped) = align::keep_time_ordered(&mut att_t);
     let att_q = align::pick(&att_q, &keep);
     if dropped > 0 {
-        warnings.push(Warning::new(format!(
+        warnings.push(
+            Warning::caution(
+                "samples_out_of_order",
+                format!(
             "{dropped} vehicle_attitude samples out of time order (damaged time stamps) are dropped"
-        )));
+        ),
+            )
+            .with("dropped", dropped),
+        );
     }
     provenance.push(format!(
         "attitude: vehicle_attitude:{att_inst}.q (Hamilton w, x, y, z, FRD → NED), {} samples at {:.1} Hz",
@@ -728,19 +762,31 @@ fn build_log(
         g.norm() <= MAX_PLAUSIBLE_GAUSS
     });
     if idx.len() < before {
-        warnings.push(Warning::new(format!(
-            "{} {topic_name} samples read more than {MAX_PLAUSIBLE_GAUSS} G, which no \
+        warnings.push(
+            Warning::caution(
+                "mag_implausible_dropped",
+                format!(
+                    "{} {topic_name} samples read more than {MAX_PLAUSIBLE_GAUSS} G, which no \
              magnetometer measures (damaged messages?), and are dropped",
-            before - idx.len()
-        )));
+                    before - idx.len()
+                ),
+            )
+            .with("dropped", before - idx.len()),
+        );
     }
     let idx_t: Vec<f64> = idx.iter().map(|&i| mag.t_s[i]).collect();
     let in_order = align::increasing_subsequence(&idx_t);
     if in_order.len() < idx.len() {
-        warnings.push(Warning::new(format!(
-            "{} {topic_name} samples out of time order (damaged time stamps) are dropped",
-            idx.len() - in_order.len()
-        )));
+        warnings.push(
+            Warning::caution(
+                "samples_out_of_order",
+                format!(
+                    "{} {topic_name} samples out of time order (damaged time stamps) are dropped",
+                    idx.len() - in_order.len()
+                ),
+            )
+            .with("dropped", idx.len() - in_order.len()),
+        );
     }
     let idx: Vec<usize> = in_order.into_iter().map(|k| idx[k]).collect();
     let device_id = if mag.present.get(3).copied().unwrap_or(false) {
@@ -816,10 +862,13 @@ fn build_log(
                 ));
             } else {
                 let s_inv = s.try_inverse().unwrap_or_else(|| {
-                    warnings.push(Warning::new(format!(
-                        "{}XSCALE.. matrix is singular; only the offsets are undone",
-                        cal.source
-                    )));
+                    warnings.push(Warning::caution(
+                        "calibration_matrix_singular",
+                        format!(
+                            "{}XSCALE.. matrix is singular; only the offsets are undone",
+                            cal.source
+                        ),
+                    ));
                     Matrix3::identity()
                 });
                 for v in mag_body.iter_mut() {
@@ -843,9 +892,9 @@ fn build_log(
         }
         None => {
             if calibrated && !options.keep_onboard_calibration {
-                warnings.push(Warning::new(format!(
+                warnings.push(Warning::caution("calibration_not_undone", format!(
                     "no CAL_MAG{cal_k}_* parameters in the log, so the onboard calibration of {topic_name} cannot be undone; the fit sees calibrated data"
-                )));
+                )).with("topic", &topic_name));
             }
             provenance.push(format!(
                 "magnetometer: {topic_name}:{} as logged (gauss → nT)",
@@ -868,11 +917,19 @@ fn build_log(
     let mut keep: Vec<bool> = q_at.iter().map(|q| q.is_some()).collect();
     let cut = keep.iter().filter(|k| !**k).count();
     if cut > 0 {
-        warnings.push(Warning::new(format!(
+        warnings.push(
+            Warning::info(
+                "no_attitude_dropped",
+                format!(
             "{cut} of {} magnetometer samples have no attitude within {max_gap:.3} s on both sides \
              (outside the attitude's time span or in a gap) and are dropped",
             mag_t.len()
-        )));
+        ),
+            )
+            .with("dropped", cut)
+            .with("samples", mag_t.len())
+            .with("max_gap_s", max_gap),
+        );
     }
 
     // Position and UTC from GPS (or the global position estimate).
@@ -934,9 +991,9 @@ fn build_log(
                 }
             }
             if missing > 0 {
-                warnings.push(Warning::new(format!(
+                warnings.push(Warning::info("position_held", format!(
                     "{missing} magnetometer samples lie outside the GPS fixes (or in gaps); the nearest fix is used for their position"
-                )));
+                )).with("samples", missing));
             }
             position = Some(pos);
             provenance.push(format!(
