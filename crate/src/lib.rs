@@ -37,6 +37,8 @@
 //! - [`decompose`]: the polar split of `A_sm` into soft iron and misalignment.
 //! - [`ellipsoid`]: the scalar (ellipsoid) baseline.
 //! - [`simulate`]: deterministic synthetic logs with known truth.
+//! - [`simulate_survey`]: a simulated survey flight (calibration box, lines) with known truth.
+//! - [`survey`]: airborne-survey scalar compensation (Tolles–Lawson, calibration boxes, FOM).
 //! - [`geodetic`]: the WGS84 position type shared by the readers and IGRF.
 //! - [`log`]: the input representation and the file readers.
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
@@ -69,6 +71,8 @@ pub mod rng;
 pub mod scoring;
 pub mod series;
 pub mod simulate;
+pub mod simulate_survey;
+pub mod survey;
 pub mod trig;
 
 /// The JavaScript boundary: the only module that knows wasm-bindgen.

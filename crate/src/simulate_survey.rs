@@ -1,0 +1,466 @@
+//! A simulated airborne survey with known truth: a calibration box at altitude, then survey lines
+//! low over a crustal anomaly.
+//!
+//! ## The flight
+//! At 10 Hz and 60 m/s: a box of four legs (headings 0°, 90°, 180°, 270°) at 3000 m, each leg
+//! 15 s level, then roll ±10°, pitch ±5° and yaw ±5°, each three periods of 5 s with 5 s of level
+//! flight between them, then 10 s level; 90° turns of 30 s at 20° bank between legs; then a turn
+//! onto the survey lines at 400 m (heading 0°, a 180° turn, heading 180°, 150 s each). Light
+//! turbulence (a few tenths of a degree at 0.2–0.6 Hz) rides on every axis everywhere. Line
+//! numbers: the box `1001.01`, the lines `1002.01`, `1003.01`, turns and transit NaN.
+//!
+//! ## The fields
+//! ```text
+//! B_e(t)   = F̂ (|F| + anomaly(x, y, h) + diurnal(t))                     earth, NED, nT
+//! b(t)     = C_bn(t) B_e(t)                                               true body field
+//! fluxgate = A_sm b + H_p + ε_f,              ε_f ~ N(0, σ_f² I)
+//! scalar_i = |B_e| + Σ_j c_ij a_j(b) + ε_i,   ε_i ~ N(0, σ_i²)            a_j: the TL columns
+//! INS      = C_bn(t) turned by a fixed boresight error, plus white noise σ_att
+//! ```
+//! with `F` the IGRF-like main field at Ottawa in 2020 (`[17 600, −3 900, 51 300]` nT NED), the
+//! anomaly a sum of three Gaussian sources whose amplitude falls with `(w/(w + h))²` and whose
+//! width grows as `w + h`, and the diurnal `15 sin(2πt/1800) + 3 sin(2πt/300)` nT. The TL
+//! interference uses the 18 MagNav.jl columns of the **true** body field with the `z z` induced and
+//! eddy coefficients zero (the 16 identifiable ones: `Σu² = 1` and `u·Ḃ ≈ 0` under rotation make
+//! the other two redundant).
+
+use crate::attitude;
+use crate::rng::Rng;
+use crate::survey::tl::{self, TermSet};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use std::f64::consts::{PI, TAU};
+
+/// One simulated scalar magnetometer's truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScalarTruth {
+    /// The column name, MagNav.jl style (`mag_1_uc`).
+    pub name: String,
+    /// The 18 TL coefficients (MagNav.jl's order and units).
+    pub coefficients: Vec<f64>,
+    pub noise_nt: f64,
+}
+
+/// Everything that determines a simulated survey.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurveyScenario {
+    pub seed: u64,
+    pub rate_hz: f64,
+    pub speed_m_s: f64,
+    pub main_field_ned_nt: Vector3<f64>,
+    pub fluxgate_a_sm: Matrix3<f64>,
+    pub fluxgate_h_p_nt: Vector3<f64>,
+    pub fluxgate_noise_nt: f64,
+    /// INS attitude: fixed boresight error (scaled axis, rad) and white noise per axis (rad).
+    pub ins_boresight_rad: Vector3<f64>,
+    pub ins_noise_rad: f64,
+    pub scalars: Vec<ScalarTruth>,
+    /// Turbulence amplitude per axis, rad.
+    pub turbulence_rad: f64,
+    pub box_height_m: f64,
+    pub line_height_m: f64,
+}
+
+impl Default for SurveyScenario {
+    fn default() -> Self {
+        // The stinger: small terms; cabin 4: large permanent and induced terms; cabin 5: strong
+        // eddy currents. Order: u x y z, induced xx xy xz yy yz zz, eddy xx xy xz yx yy yz zx zy zz.
+        let stinger = vec![
+            12.0, -8.0, 5.0, 6.0, -3.0, 4.0, -5.0, 2.0, 0.0, 40.0, -25.0, 15.0, 30.0, -20.0, 10.0,
+            -15.0, 25.0, 0.0,
+        ];
+        let cabin4 = vec![
+            350.0, -420.0, 280.0, -260.0, 140.0, -310.0, 190.0, -120.0, 0.0, 600.0, -450.0, 300.0,
+            -380.0, 520.0, -260.0, 410.0, -330.0, 0.0,
+        ];
+        let cabin5 = vec![
+            60.0, 90.0, -45.0, 40.0, -30.0, 25.0, -35.0, 20.0, 0.0, 2500.0, -1800.0, 1200.0,
+            -1500.0, 2100.0, -900.0, 1600.0, -1300.0, 0.0,
+        ];
+        let deg = PI / 180.0;
+        SurveyScenario {
+            seed: 26,
+            rate_hz: 10.0,
+            speed_m_s: 60.0,
+            main_field_ned_nt: Vector3::new(17_600.0, -3_900.0, 51_300.0),
+            fluxgate_a_sm: Matrix3::new(
+                1.02, 0.01, -0.008, 0.004, 0.985, 0.012, -0.006, 0.009, 1.01,
+            ),
+            fluxgate_h_p_nt: Vector3::new(450.0, -320.0, 610.0),
+            fluxgate_noise_nt: 0.5,
+            ins_boresight_rad: Vector3::new(0.1 * deg, -0.15 * deg, 0.2 * deg),
+            ins_noise_rad: 0.01 * deg,
+            scalars: vec![
+                ScalarTruth {
+                    name: "mag_1_uc".into(),
+                    coefficients: stinger,
+                    noise_nt: 0.02,
+                },
+                ScalarTruth {
+                    name: "mag_4_uc".into(),
+                    coefficients: cabin4,
+                    noise_nt: 0.05,
+                },
+                ScalarTruth {
+                    name: "mag_5_uc".into(),
+                    coefficients: cabin5,
+                    noise_nt: 0.03,
+                },
+            ],
+            turbulence_rad: 0.3 * deg,
+            box_height_m: 3000.0,
+            line_height_m: 400.0,
+        }
+    }
+}
+
+/// A simulated scalar magnetometer: its readings and truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScalarSeries {
+    pub truth: ScalarTruth,
+    pub values_nt: Vec<f64>,
+    /// The true interference `Σ c_j a_j(b)`, nT.
+    pub interference_nt: Vec<f64>,
+}
+
+/// A simulated survey flight.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurveySimulation {
+    pub scenario: SurveyScenario,
+    pub time_s: Vec<f64>,
+    /// Line numbers (`NaN` in turns and transit).
+    pub line: Vec<f64>,
+    /// Local north and east from the start, m, and height above the ground, m.
+    pub north_m: Vec<f64>,
+    pub east_m: Vec<f64>,
+    pub height_m: Vec<f64>,
+    /// The true attitude and the INS's (boresight and noise).
+    pub q_true: Vec<UnitQuaternion<f64>>,
+    pub q_ins: Vec<UnitQuaternion<f64>>,
+    /// The true body-frame field and the fluxgate's reading, nT.
+    pub b_body_true_nt: Vec<Vector3<f64>>,
+    pub fluxgate_nt: Vec<Vector3<f64>>,
+    /// The earth's total field at the aircraft `|B_e|`, with its anomaly and diurnal parts, nT.
+    pub earth_total_nt: Vec<f64>,
+    pub anomaly_nt: Vec<f64>,
+    pub diurnal_nt: Vec<f64>,
+    pub scalars: Vec<ScalarSeries>,
+    /// The calibration box's samples.
+    pub box_range: std::ops::Range<usize>,
+}
+
+/// Roll, pitch, yaw (rad) and line of the nominal flight at time `t`, plus the segment table's
+/// total duration when `t` is beyond it.
+struct Plan {
+    segments: Vec<Segment>,
+}
+
+#[derive(Clone, Copy)]
+struct Segment {
+    duration_s: f64,
+    kind: Kind,
+    line: f64,
+    height_m: f64,
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    Level {
+        heading_rad: f64,
+    },
+    Manoeuvre {
+        heading_rad: f64,
+        axis: usize,
+        amplitude_rad: f64,
+    },
+    Turn {
+        from_rad: f64,
+        by_rad: f64,
+    },
+}
+
+impl Plan {
+    fn new(box_h: f64, line_h: f64) -> Plan {
+        let deg = PI / 180.0;
+        let mut s = Vec::new();
+        let box_line = 1001.01;
+        for leg in 0..4 {
+            let h = leg as f64 * 90.0 * deg;
+            let level = |d: f64| Segment {
+                duration_s: d,
+                kind: Kind::Level { heading_rad: h },
+                line: box_line,
+                height_m: box_h,
+            };
+            let man = |axis: usize, a: f64| Segment {
+                duration_s: 15.0,
+                kind: Kind::Manoeuvre {
+                    heading_rad: h,
+                    axis,
+                    amplitude_rad: a * deg,
+                },
+                line: box_line,
+                height_m: box_h,
+            };
+            s.extend([
+                level(15.0),
+                man(0, 10.0),
+                level(5.0),
+                man(1, 5.0),
+                level(5.0),
+                man(2, 5.0),
+                level(10.0),
+            ]);
+            if leg < 3 {
+                s.push(Segment {
+                    duration_s: 30.0,
+                    kind: Kind::Turn {
+                        from_rad: h,
+                        by_rad: 90.0 * deg,
+                    },
+                    line: box_line,
+                    height_m: box_h,
+                });
+            }
+        }
+        let transit = |d: f64, kind: Kind, height_m: f64| Segment {
+            duration_s: d,
+            kind,
+            line: f64::NAN,
+            height_m,
+        };
+        s.push(transit(
+            30.0,
+            Kind::Turn {
+                from_rad: 270.0 * deg,
+                by_rad: 90.0 * deg,
+            },
+            box_h,
+        ));
+        s.push(transit(60.0, Kind::Level { heading_rad: 0.0 }, line_h));
+        s.push(Segment {
+            duration_s: 150.0,
+            kind: Kind::Level { heading_rad: 0.0 },
+            line: 1002.01,
+            height_m: line_h,
+        });
+        s.push(transit(
+            60.0,
+            Kind::Turn {
+                from_rad: 0.0,
+                by_rad: 180.0 * deg,
+            },
+            line_h,
+        ));
+        s.push(Segment {
+            duration_s: 150.0,
+            kind: Kind::Level { heading_rad: PI },
+            line: 1003.01,
+            height_m: line_h,
+        });
+        Plan { segments: s }
+    }
+
+    fn duration_s(&self) -> f64 {
+        self.segments.iter().map(|s| s.duration_s).sum()
+    }
+
+    /// `(roll, pitch, yaw, line, height, in_box)` at `t`.
+    fn at(&self, t: f64) -> (f64, f64, f64, f64, f64, bool) {
+        let mut start = 0.0;
+        let last = self.segments.len() - 1;
+        for (i, seg) in self.segments.iter().enumerate() {
+            if t < start + seg.duration_s || i == last {
+                let tau = (t - start).clamp(0.0, seg.duration_s);
+                let in_box = seg.line == 1001.01;
+                let (r, p, y) = match seg.kind {
+                    Kind::Level { heading_rad } => (0.0, 0.0, heading_rad),
+                    Kind::Manoeuvre {
+                        heading_rad,
+                        axis,
+                        amplitude_rad,
+                    } => {
+                        let v = amplitude_rad * (TAU * tau / 5.0).sin();
+                        let mut rpy = [0.0, 0.0, heading_rad];
+                        rpy[axis] += v;
+                        (rpy[0], rpy[1], rpy[2])
+                    }
+                    Kind::Turn { from_rad, by_rad } => {
+                        // A smooth turn: heading follows a raised-cosine ramp, bank its rate.
+                        let u = tau / seg.duration_s;
+                        let yaw = from_rad + by_rad * (u - (TAU * u).sin() / TAU);
+                        let bank = 20f64.to_radians() * (1.0 - (TAU * u).cos()) / 2.0;
+                        (bank * by_rad.signum(), 0.0, yaw)
+                    }
+                };
+                return (r, p, y, seg.line, seg.height_m, in_box);
+            }
+            start += seg.duration_s;
+        }
+        (0.0, 0.0, 0.0, f64::NAN, 0.0, false)
+    }
+}
+
+/// The crustal anomaly at local position `(north, east)` m and height `h` m above the sources.
+pub fn anomaly_nt(north_m: f64, east_m: f64, height_m: f64) -> f64 {
+    const SOURCES: [(f64, f64, f64, f64); 3] = [
+        // north, east, amplitude nT, width m
+        (4_000.0, 19_000.0, 300.0, 300.0),
+        (9_500.0, 18_500.0, -180.0, 450.0),
+        (6_000.0, 20_500.0, 120.0, 250.0),
+    ];
+    SOURCES
+        .iter()
+        .map(|&(n, e, a, w)| {
+            let s = w + height_m;
+            let r2 = (north_m - n).powi(2) + (east_m - e).powi(2);
+            a * (w / s).powi(2) * (-r2 / (2.0 * s * s)).exp()
+        })
+        .sum()
+}
+
+/// The diurnal variation at `t`, nT.
+pub fn diurnal_nt(t_s: f64) -> f64 {
+    15.0 * (TAU * t_s / 1800.0).sin() + 3.0 * (TAU * t_s / 300.0).sin()
+}
+
+/// Generates the survey of a scenario; the same scenario always gives the same flight.
+pub fn simulate_survey(sc: &SurveyScenario) -> SurveySimulation {
+    let plan = Plan::new(sc.box_height_m, sc.line_height_m);
+    let n = (plan.duration_s() * sc.rate_hz).round() as usize;
+    let mut rng = Rng::new(sc.seed);
+    // Turbulence: three sinusoids per axis with random phases.
+    let phases: Vec<[f64; 3]> = (0..3)
+        .map(|_| {
+            [
+                rng.uniform() * TAU,
+                rng.uniform() * TAU,
+                rng.uniform() * TAU,
+            ]
+        })
+        .collect();
+    let freqs = [0.21, 0.37, 0.58];
+    let boresight = UnitQuaternion::from_scaled_axis(sc.ins_boresight_rad);
+    let f_hat = sc.main_field_ned_nt.normalize();
+    let f_norm = sc.main_field_ned_nt.norm();
+    let mut out = SurveySimulation {
+        scenario: sc.clone(),
+        time_s: Vec::with_capacity(n),
+        line: Vec::with_capacity(n),
+        north_m: Vec::with_capacity(n),
+        east_m: Vec::with_capacity(n),
+        height_m: Vec::with_capacity(n),
+        q_true: Vec::with_capacity(n),
+        q_ins: Vec::with_capacity(n),
+        b_body_true_nt: Vec::with_capacity(n),
+        fluxgate_nt: Vec::with_capacity(n),
+        earth_total_nt: Vec::with_capacity(n),
+        anomaly_nt: Vec::with_capacity(n),
+        diurnal_nt: Vec::with_capacity(n),
+        scalars: Vec::new(),
+        box_range: 0..0,
+    };
+    let (mut north, mut east) = (0.0, 16_000.0);
+    let (mut box_start, mut box_end) = (None, 0);
+    for k in 0..n {
+        let t = k as f64 / sc.rate_hz;
+        let (r0, p0, y0, line, h, in_box) = plan.at(t);
+        let turb = |axis: usize| {
+            let scale = if axis == 2 { 0.5 } else { 1.0 };
+            sc.turbulence_rad * scale / 3.0
+                * (0..3)
+                    .map(|i| (TAU * freqs[i] * t + phases[axis][i]).sin())
+                    .sum::<f64>()
+        };
+        let (roll, pitch, yaw) = (r0 + turb(0), p0 + turb(1), y0 + turb(2));
+        let q = attitude::q_from_aerospace(roll, pitch, yaw);
+        north += sc.speed_m_s / sc.rate_hz * y0.cos();
+        east += sc.speed_m_s / sc.rate_hz * y0.sin();
+        let anomaly = anomaly_nt(north, east, h);
+        let diurnal = diurnal_nt(t);
+        let b_ned = f_hat * (f_norm + anomaly + diurnal);
+        let b_body = q.inverse_transform_vector(&b_ned);
+        let noise = Vector3::new(rng.normal(), rng.normal(), rng.normal());
+        let flux = sc.fluxgate_a_sm * b_body + sc.fluxgate_h_p_nt + noise * sc.fluxgate_noise_nt;
+        let delta = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sc.ins_noise_rad;
+        let q_ins = q * boresight * UnitQuaternion::from_scaled_axis(delta);
+        if in_box {
+            box_start.get_or_insert(k);
+            box_end = k + 1;
+        }
+        out.time_s.push(t);
+        out.line.push(line);
+        out.north_m.push(north);
+        out.east_m.push(east);
+        out.height_m.push(h);
+        out.q_true.push(q);
+        out.q_ins.push(q_ins);
+        out.b_body_true_nt.push(b_body);
+        out.fluxgate_nt.push(flux);
+        out.earth_total_nt.push(b_ned.norm());
+        out.anomaly_nt.push(anomaly);
+        out.diurnal_nt.push(diurnal);
+    }
+    out.box_range = box_start.unwrap_or(0)..box_end;
+    let columns =
+        tl::columns(&out.b_body_true_nt, None, &TermSet::default(), &[]).unwrap_or_default();
+    for truth in &sc.scalars {
+        let interference = tl::interference(&columns, &truth.coefficients);
+        let values = (0..n)
+            .map(|k| out.earth_total_nt[k] + interference[k] + truth.noise_nt * rng.normal())
+            .collect();
+        out.scalars.push(ScalarSeries {
+            truth: truth.clone(),
+            values_nt: values,
+            interference_nt: interference,
+        });
+    }
+    out
+}
+
+impl SurveySimulation {
+    /// The INS's roll, pitch and yaw (rad) per sample.
+    pub fn ins_rpy_rad(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut r = Vec::with_capacity(self.time_s.len());
+        let mut p = Vec::with_capacity(self.time_s.len());
+        let mut y = Vec::with_capacity(self.time_s.len());
+        for q in &self.q_ins {
+            let (a, b, c) = attitude::aerospace_from_q(q);
+            r.push(a);
+            p.push(b);
+            y.push(c);
+        }
+        (r, p, y)
+    }
+
+    /// The main field turned into the body frame by the INS attitude, nT (the attitude source of
+    /// the direction cosines).
+    pub fn reference_body_nt(&self) -> Vec<Vector3<f64>> {
+        self.q_ins
+            .iter()
+            .map(|q| q.inverse_transform_vector(&self.scenario.main_field_ned_nt))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_flight_has_a_box_and_two_lines_and_repeats_itself() {
+        let a = simulate_survey(&SurveyScenario::default());
+        let b = simulate_survey(&SurveyScenario::default());
+        assert!(a.fluxgate_nt == b.fluxgate_nt && a.scalars == b.scalars && a.q_ins == b.q_ins);
+        assert_eq!(a.box_range.start, 0);
+        assert!((a.box_range.len() as f64 / 10.0 - 410.0).abs() < 0.2);
+        let lines: Vec<f64> = [1002.01, 1003.01].to_vec();
+        for l in lines {
+            assert_eq!(a.line.iter().filter(|v| **v == l).count(), 1500);
+        }
+        // The anomaly is small on the box and large on the lines.
+        let max_abs =
+            |r: std::ops::Range<usize>| a.anomaly_nt[r].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(max_abs(a.box_range.clone()) < 5.0);
+        assert!(max_abs(a.box_range.end..a.time_s.len()) > 20.0);
+    }
+}

@@ -1,0 +1,275 @@
+//! Airborne-survey scalar compensation: Tolles–Lawson fitted on a calibration box, applied to the
+//! whole flight, judged by figure of merit, improvement ratio and noise.
+//!
+//! ## Procedure (MagNav.jl's `create_TL_coef`, with λ chosen by validation as the default)
+//! 1. Build the TL columns `A` ([`tl::columns`]) from a body-frame field vector: the raw fluxgate
+//!    (as MagNav.jl), our vector-compensated fluxgate `L(H_o − H_p)`, or the reference field
+//!    turned into the body frame by the INS attitude ([`CosineSource`]).
+//! 2. Band-pass every column and the scalar measurement `y` (Butterworth, forward and backward,
+//!    [`filter`]), and drop `trim` samples at each end.
+//! 3. Ridge-regress the filtered `y` on the filtered `A` ([`ridge`]).
+//! 4. Apply the coefficients **unfiltered** to any samples: `compensated = y − A c`.
+//!
+//! The model type is [`TollesLawson`]: one per scalar magnetometer, holding the terms, the
+//! coefficients and the settings that produced them, so that apply and the metrics consume
+//! exactly what the fit produced. It is kept beside the vector [`crate::model::Model`] rather
+//! than inside it: the vector model maps a fluxgate's three components to the earth's field,
+//! TL maps one scalar reading to the earth's total field from a vector's direction, and a flight
+//! carries one vector model per fluxgate and one TL model per scalar sensor. A report-level set
+//! holding both kinds is the integration point (see the report's `tolles_lawson` entries).
+//!
+//! ## Conventions
+//! nT, s, body frame of the fluxgate or attitude; sample rate in Hz; band edges in Hz.
+
+pub mod boxes;
+pub mod filter;
+pub mod metrics;
+pub mod ridge;
+pub mod tl;
+
+use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
+use filter::{butterworth, Band, Sos};
+use nalgebra::Vector3;
+use ridge::Lambda;
+use tl::TermSet;
+
+/// Where the direction cosines of the TL columns come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CosineSource {
+    /// The fluxgate's raw three components (MagNav.jl).
+    Fluxgate,
+    /// The fluxgate compensated by the vector model, `L (H_o − H_p)`.
+    CompensatedFluxgate,
+    /// The reference field (IGRF) turned into the body frame by the INS attitude.
+    Attitude,
+}
+
+impl CosineSource {
+    pub fn name(self) -> &'static str {
+        match self {
+            CosineSource::Fluxgate => "fluxgate",
+            CosineSource::CompensatedFluxgate => "compensated_fluxgate",
+            CosineSource::Attitude => "attitude",
+        }
+    }
+}
+
+/// How a TL fit is made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TlSettings {
+    pub terms: TermSet,
+    pub lambda: Lambda,
+    /// Band edges, Hz; an edge outside `(0, rate/2)` turns the band-pass into a low- or
+    /// high-pass, both outside turns filtering (and trimming) off, as in MagNav.jl.
+    pub low_hz: f64,
+    pub high_hz: f64,
+    pub poles: usize,
+    /// Samples dropped at each end after filtering.
+    pub trim: usize,
+    pub rate_hz: f64,
+}
+
+impl Default for TlSettings {
+    /// MagNav.jl's filter and terms (4 poles, 0.1–0.9 Hz at 10 Hz, trim 20, 18 terms) with λ
+    /// chosen by validation.
+    fn default() -> Self {
+        TlSettings {
+            terms: TermSet::default(),
+            lambda: Lambda::Auto,
+            low_hz: 0.1,
+            high_hz: 0.9,
+            poles: 4,
+            trim: 20,
+            rate_hz: 10.0,
+        }
+    }
+}
+
+impl TlSettings {
+    /// MagNav.jl's default settings exactly: λ = 0.025 on the raw columns.
+    pub fn magnav() -> TlSettings {
+        TlSettings {
+            lambda: Lambda::Fixed(0.025),
+            ..TlSettings::default()
+        }
+    }
+
+    /// The filter these settings ask for (`None`: no filtering).
+    pub fn filter(&self) -> Result<Option<Sos>> {
+        Band::from_edges(self.low_hz, self.high_hz, self.rate_hz)
+            .map(|band| butterworth(self.poles, band, self.rate_hz))
+            .transpose()
+    }
+}
+
+/// The Tolles–Lawson model of one scalar magnetometer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TollesLawson {
+    pub terms: TermSet,
+    /// One per [`TermSet::names`] entry, nT per unit of its column.
+    pub coefficients: Vec<f64>,
+    /// The λ used (on standardised columns when `lambda_standardised`).
+    pub lambda: f64,
+    pub lambda_standardised: bool,
+    pub settings: TlSettings,
+    /// Samples the regression used (after trimming).
+    pub fit_samples: usize,
+}
+
+impl TollesLawson {
+    /// The interference `A c` for every sample.
+    pub fn interference(
+        &self,
+        b_body_nt: &[Vector3<f64>],
+        currents: &[&[f64]],
+    ) -> Result<Vec<f64>> {
+        let cols = tl::columns(b_body_nt, None, &self.terms, currents)?;
+        Ok(tl::interference(&cols, &self.coefficients))
+    }
+
+    /// `y − A c`: the compensated scalar readings.
+    pub fn compensate(
+        &self,
+        b_body_nt: &[Vector3<f64>],
+        scalar_nt: &[f64],
+        currents: &[&[f64]],
+    ) -> Result<Vec<f64>> {
+        if scalar_nt.len() != b_body_nt.len() {
+            return Err(Error::invalid(format!(
+                "{} scalar readings but {} vector samples; they must be aligned",
+                scalar_nt.len(),
+                b_body_nt.len()
+            )));
+        }
+        let a = self.interference(b_body_nt, currents)?;
+        Ok(scalar_nt.iter().zip(a).map(|(y, i)| y - i).collect())
+    }
+}
+
+/// Filters each series and drops `trim` samples at each end (no filter: the series as they are).
+pub fn band_pass_trimmed(sos: Option<&Sos>, x: &[f64], trim: usize) -> Result<Vec<f64>> {
+    match sos {
+        None => Ok(x.to_vec()),
+        Some(sos) => {
+            let y = sos.filtfilt(x)?;
+            if y.len() <= 2 * trim {
+                return Err(Error::new(
+                    ErrorKind::TooFewSamples,
+                    format!(
+                        "{} samples leave nothing after trimming {trim} at each end",
+                        y.len()
+                    ),
+                ));
+            }
+            Ok(y[trim..y.len() - trim].to_vec())
+        }
+    }
+}
+
+/// Fits the TL model of a scalar magnetometer on aligned samples (a calibration box).
+///
+/// `b_body_nt` gives the direction cosines (see [`CosineSource`]), `scalar_nt` the scalar
+/// readings, `currents` the columns named in `settings.terms.currents`.
+pub fn fit(
+    b_body_nt: &[Vector3<f64>],
+    scalar_nt: &[f64],
+    currents: &[&[f64]],
+    settings: &TlSettings,
+) -> Result<Parsed<TollesLawson>> {
+    if scalar_nt.len() != b_body_nt.len() {
+        return Err(Error::invalid(format!(
+            "{} scalar readings but {} vector samples; they must be aligned",
+            scalar_nt.len(),
+            b_body_nt.len()
+        )));
+    }
+    if let Some(k) = scalar_nt.iter().position(|v| !v.is_finite()) {
+        return Err(Error::invalid(format!(
+            "scalar reading {k} is not a number; drop such samples before the Tolles–Lawson fit"
+        )));
+    }
+    let cols = tl::columns(b_body_nt, None, &settings.terms, currents)?;
+    let sos = settings.filter()?;
+    let trim = if sos.is_some() { settings.trim } else { 0 };
+    let y = band_pass_trimmed(sos.as_ref(), scalar_nt, trim)?;
+    let filtered: Vec<Vec<f64>> = cols
+        .iter()
+        .map(|c| band_pass_trimmed(sos.as_ref(), c, trim))
+        .collect::<Result<_>>()?;
+    let fit = ridge::ridge(&filtered, &y, settings.lambda)?;
+    let mut warnings = Vec::new();
+    if sos.is_none() {
+        warnings.push(Warning::new(
+            "the band edges lie outside (0, rate/2), so the Tolles–Lawson columns were not \
+             filtered: the earth's field and anomalies enter the fit",
+        ));
+    }
+    if fit.standardised && fit.validation.first().is_some_and(|v| v.0 == fit.lambda) {
+        warnings.push(Warning::new(format!(
+            "the cross-validation chose the smallest λ of its grid ({:e})",
+            fit.lambda
+        )));
+    }
+    Ok(Parsed {
+        value: TollesLawson {
+            terms: settings.terms.clone(),
+            coefficients: fit.coefficients,
+            lambda: fit.lambda,
+            lambda_standardised: fit.standardised,
+            settings: settings.clone(),
+            fit_samples: y.len(),
+        },
+        warnings,
+    })
+}
+
+/// Before/after figures of one scalar magnetometer over the same samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TlMetrics {
+    /// Sum of the peak-to-peak band-passed signal over the manoeuvres, nT (`None`: none found).
+    pub fom_before_nt: Option<f64>,
+    pub fom_after_nt: Option<f64>,
+    pub manoeuvres: usize,
+    /// Standard deviations of the band-passed signal, nT, and their ratio.
+    pub std_bp_before_nt: f64,
+    pub std_bp_after_nt: f64,
+    pub improvement_ratio: f64,
+    /// Fourth-difference noise of the unfiltered signal, nT.
+    pub noise_before_nt: f64,
+    pub noise_after_nt: f64,
+}
+
+/// Scores raw and compensated readings: band-passed with the model's filter (edges trimmed,
+/// manoeuvre ranges shifted accordingly), the FOM over `manoeuvres` (sample ranges of the series
+/// given).
+pub fn evaluate(
+    model: &TollesLawson,
+    before_nt: &[f64],
+    after_nt: &[f64],
+    manoeuvres: &[std::ops::Range<usize>],
+) -> Result<TlMetrics> {
+    let sos = model.settings.filter()?;
+    let trim = if sos.is_some() {
+        model.settings.trim
+    } else {
+        0
+    };
+    let b = band_pass_trimmed(sos.as_ref(), before_nt, trim)?;
+    let a = band_pass_trimmed(sos.as_ref(), after_nt, trim)?;
+    let shifted: Vec<std::ops::Range<usize>> = manoeuvres
+        .iter()
+        .map(|r| r.start.saturating_sub(trim)..r.end.saturating_sub(trim))
+        .filter(|r| r.end > r.start)
+        .collect();
+    let fom = |x: &[f64]| (!shifted.is_empty()).then(|| metrics::figure_of_merit(x, &shifted));
+    Ok(TlMetrics {
+        fom_before_nt: fom(&b),
+        fom_after_nt: fom(&a),
+        manoeuvres: shifted.len(),
+        std_bp_before_nt: metrics::std_dev(&b),
+        std_bp_after_nt: metrics::std_dev(&a),
+        improvement_ratio: metrics::improvement_ratio(&b, &a),
+        noise_before_nt: metrics::fourth_difference_noise(before_nt),
+        noise_after_nt: metrics::fourth_difference_noise(after_nt),
+    })
+}
