@@ -8,7 +8,6 @@ use magcomp::fit::{fit, FitOptions, Reference};
 use magcomp::simulate_survey::{simulate_survey, SurveyScenario, SurveySimulation};
 use magcomp::survey::boxes;
 use magcomp::survey::metrics;
-use magcomp::survey::ridge::Lambda;
 use magcomp::survey::tl::TermSet;
 use magcomp::survey::{self, CosineSource, TlSettings};
 use nalgebra::Vector3;
@@ -33,8 +32,6 @@ fn cosines(sim: &SurveySimulation, source: CosineSource) -> Vec<Vector3<f64>> {
 }
 
 struct Outcome {
-    /// RMS of (fitted − true) interference over the survey lines, nT.
-    lines_rms_nt: f64,
     /// Per line std of (compensated − earth total) after removing the line mean, nT.
     per_line: Vec<metrics::LineStd>,
     metrics: survey::TlMetrics,
@@ -58,16 +55,6 @@ fn run(
     let lines: Vec<usize> = (0..sim.time_s.len())
         .filter(|&k| sim.line[k] > 1001.5)
         .collect();
-    let truth_i = &scalar.interference_nt;
-    let fitted_i: Vec<f64> = (0..comp.len())
-        .map(|k| scalar.values_nt[k] - comp[k])
-        .collect();
-    let lines_rms_nt = (lines
-        .iter()
-        .map(|&k| (fitted_i[k] - truth_i[k]).powi(2))
-        .sum::<f64>()
-        / lines.len() as f64)
-        .sqrt();
     let per_line = metrics::per_line_std(
         &lines.iter().map(|&k| comp[k]).collect::<Vec<_>>(),
         &lines
@@ -86,7 +73,6 @@ fn run(
     )
     .unwrap();
     Outcome {
-        lines_rms_nt,
         per_line,
         metrics: m,
         coefficients: model.coefficients,
