@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Runs every test of the project: native unit and integration tests, the never-panic properties
 # again with overflow checks, a short fuzzing smoke of every fuzz target, the wasm bindings under
-# node, and the browser end-to-end tests. Sets up what it needs first (idempotent). Under CI
-# (CI=true), a test that would skip for want of ../shared/data fails instead.
+# node, the page's modules under node, and the browser end-to-end tests. Sets up what it needs
+# first (idempotent). Under CI (CI=true), a test that would skip for want of ../shared/data fails
+# instead.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -26,6 +27,11 @@ bash scripts/fuzz.sh "$FUZZ_SMOKE_SECONDS"
 echo "== wasm bindings (wasm-pack test --node)"
 (cd crate && wasm-pack test --node --release -- --test wasm)
 
-echo "== browser end-to-end tests"
+echo "== the page's build"
 bash scripts/build-web.sh
+
+echo "== the page's modules under node (node --test tests/node/)"
+node --test tests/node/
+
+echo "== browser end-to-end tests"
 node tests/e2e/run.mjs

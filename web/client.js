@@ -62,6 +62,8 @@ export class ComputeClient {
   start() {
     this.generation += 1;
     const generation = this.generation;
+    // A fresh worker holds no log's bytes.
+    delete document.body.dataset.heldLog;
     const worker = new Worker(this.assets.workerUrl, { type: 'module', name: 'magcomp-compute' });
     this.worker = worker;
     worker.onmessage = (event) => this.receive(event.data);
@@ -151,6 +153,12 @@ export class ComputeClient {
   }
 
   receive(message) {
+    if (message.type === 'held') {
+      // For the end-to-end tests: they wait for the worker to let go of a log's bytes.
+      if (message.key) document.body.dataset.heldLog = message.key;
+      else delete document.body.dataset.heldLog;
+      return;
+    }
     const request = this.pending.get(message.id);
     if (!request) return;
     if (message.type === 'read') {

@@ -257,6 +257,12 @@ async function fitAsItArrives(id, log, request, describe, report) {
 let held = null;
 const HOLD_MS = 1500;
 
+/** Holds `entry` (or nothing) and tells the page, which shows it as `body[data-held-log]`. */
+function hold(entry) {
+  held = entry;
+  post({ type: 'held', key: entry ? entry.key : null });
+}
+
 function freeEntry(entry) {
   entry.file.then((file) => file.free(), () => {});
 }
@@ -266,7 +272,7 @@ function dropHeld() {
   if (held && held.users === 0) {
     clearTimeout(held.timer);
     freeEntry(held);
-    held = null;
+    hold(null);
   }
 }
 
@@ -277,7 +283,7 @@ async function withFile(id, log, use) {
   if (!entry) {
     dropHeld();
     entry = { key: log.key, file: readIntoWasm(id, log), users: 0, timer: null };
-    if (!held) held = entry;
+    if (!held) hold(entry);
   }
   clearTimeout(entry.timer);
   entry.users += 1;
@@ -285,7 +291,7 @@ async function withFile(id, log, use) {
     return use(await entry.file);
   } catch (error) {
     // A file that could not be read is not held (readIntoWasm has freed it).
-    if (held === entry) entry.file.catch(() => { if (held === entry) held = null; });
+    if (held === entry) entry.file.catch(() => { if (held === entry) hold(null); });
     throw error;
   } finally {
     entry.users -= 1;
@@ -295,7 +301,7 @@ async function withFile(id, log, use) {
       } else {
         entry.timer = setTimeout(() => {
           if (held === entry && entry.users === 0) {
-            held = null;
+            hold(null);
             freeEntry(entry);
           }
         }, HOLD_MS);
