@@ -199,16 +199,28 @@ pub fn fit(
     let fit = ridge::ridge(&filtered, &y, settings.lambda)?;
     let mut warnings = Vec::new();
     if sos.is_none() {
-        warnings.push(Warning::new(
-            "the band edges lie outside (0, rate/2), so the Tolles–Lawson columns were not \
-             filtered: the earth's field and anomalies enter the fit",
-        ));
+        warnings.push(
+            Warning::caution(
+                "tl_unfiltered",
+                "the band edges lie outside (0, rate/2), so the Tolles–Lawson columns were not \
+                 filtered: the earth's field and anomalies enter the fit",
+            )
+            .with("low_hz", settings.low_hz)
+            .with("high_hz", settings.high_hz),
+        );
     }
     if fit.standardised && fit.validation.first().is_some_and(|v| v.0 == fit.lambda) {
-        warnings.push(Warning::new(format!(
-            "the cross-validation chose the smallest λ of its grid ({:e})",
-            fit.lambda
-        )));
+        warnings.push(
+            Warning::info(
+                "tl_lambda_at_grid_floor",
+                format!(
+                    "the cross-validation chose the smallest λ of its grid ({:e}): the box \
+                     determines every term without shrinking",
+                    fit.lambda
+                ),
+            )
+            .with("lambda", fit.lambda),
+        );
     }
     Ok(Parsed {
         value: TollesLawson {
