@@ -448,7 +448,7 @@ pub fn fit_logs(
         ));
         progress(0.8 + 0.2 * (i + 1) as f64 / logs.len() as f64);
     }
-    let report = assemble_report(
+    let mut report = assemble_report(
         logs,
         &est,
         settings,
@@ -457,6 +457,8 @@ pub fn fit_logs(
         &baseline,
         &mut scored,
     )?;
+    // The verdict on the file a pilot would load, judged through the firmware emulation.
+    report.verdict = crate::firmware::export::report_verdict(&report, &logs[0].log, &logs[0].field);
     let series = scored.into_iter().map(|s| s.series).collect();
     progress(1.0);
     Ok((report, series))
@@ -636,6 +638,7 @@ fn assemble_report(
             reference_yaw: settings.reference_yaw.clone().unwrap_or_else(|| "off".into()),
             robust: options.robust,
         },
+        verdict: serde_json::Value::Null,
     })
 }
 

@@ -438,6 +438,10 @@ pub struct Report {
     #[serde(default)]
     pub calibration_scores: serde_json::Value,
     pub options: OptionsJson,
+    /// The verdict on the file a pilot would load for the fitted magnetometer
+    /// (`crate::firmware::verdict`): `{grade, reasons, flown, loadable, firmware, samples}`.
+    #[serde(default)]
+    pub verdict: serde_json::Value,
 }
 
 fn finite(v: f64) -> Option<f64> {

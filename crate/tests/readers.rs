@@ -887,7 +887,9 @@ fn real_ulog_cubeorange() {
         ins.notes
     );
     // The primary magnetometer is CAL_MAG1 (external, CAL_MAG_PRIME), and undoing it lands the
-    // raw samples on the sensor's 150 nT (1.5 mG) grid.
+    // raw samples on the sensor's 150 nT (1.5 mG) grid. PX4 1.11 applies no board level
+    // adjustment to an external magnetometer (SENS_BOARD_X/Y_OFF are 0.76° and −2.94° here;
+    // with the adjustment in the undo the grid is lost), so the body frame is the sensor's.
     let log = read_log(&bytes, "x.ulg", &opts()).unwrap().value;
     assert_eq!(
         log.onboard_calibration.as_ref().unwrap().source,
@@ -901,6 +903,8 @@ fn real_ulog_cubeorange() {
         .expect("the battery current regressor");
     assert_eq!(current.values.len(), log.len());
     assert!(current.values.iter().all(|v| v.is_finite()));
+    let p = &log.onboard_calibration.as_ref().unwrap().parameters;
+    assert!(p["SENS_BOARD_Y_OFF"].abs() > 1.0, "the log has a level adjustment");
     for v in &log.mag_body_nt {
         for c in v.iter() {
             assert!((c / 150.0 - (c / 150.0).round()).abs() < 1e-3, "{c}");

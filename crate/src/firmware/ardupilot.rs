@@ -2,15 +2,17 @@
 //!
 //! `AP_Compass_Backend::correct_field` (after `rotate_field` has turned the chip vector into the
 //! body frame with `COMPASS_ORIENTn` for an external compass) computes
-//! `H_c = D · s · (m + OFS) + MOT · k` (ArduPilot ≥ 4.0; earlier firmware added `MOT · k` before
-//! the matrix, `H_c = D (m + OFS + MOT · k)`, and had no scale). With the form
+//! `H_c = D · s · (m + OFS) + MOT · k` (ArduPilot ≥ 3.6; 3.3–3.5 add `MOT · k` before the matrix,
+//! `H_c = D (m + OFS + MOT · k)`; before 3.3 there is no matrix; `COMPASS_SCALE` from 4.0; see
+//! [`super::emulate`]). Only the parameters the vehicle's firmware has are written (the log's
+//! parameter list says, else the version). With the form
 //! `Ĥ = M (Q m − h) + w r` (see [`super`]):
 //!
 //! ```text
 //! COMPASS_ORIENTn ← the enum (or custom rotation) of Q · R_orient
 //! D · s = M          s = tr(M)/3 when the firmware has COMPASS_SCALE and 1/1.5 ≤ s ≤ 1.5
 //! OFS = −h / 100     (mGauss)
-//! MOT = w / 100      (≥ 4.0; mGauss per A or per full throttle), M⁻¹ w / 100 before
+//! MOT = w / 100      (≥ 3.6; mGauss per A or per full throttle), M⁻¹ w / 100 before
 //! COMPASS_MOTCT = 2 (current) or 1 (throttle) when a regressor is exported
 //! ```
 //!
@@ -27,24 +29,25 @@
 
 use super::orientation::{self, ARDUPILOT_CUSTOM_1, ARDUPILOT_CUSTOM_2, ARDUPILOT_CUSTOM_OLD};
 use super::params::ardupilot_suffix;
-use super::{is_identity, FirmwareForm, Param, RegressorKind, Target, Written};
+use super::{emulate, is_identity, FirmwareForm, Param, RegressorKind, Target, Written};
 use crate::error::{Error, Result, Warning};
 use crate::log::Firmware;
 use nalgebra::Vector3;
 
 const MILLIGAUSS_NT: f64 = 100.0;
 
-/// Whether the firmware applies `COMPASS_SCALE` and adds MOT after the matrix (ArduPilot ≥ 4.0,
-/// or a log whose parameters include `COMPASS_SCALE`).
-fn modern(target: &Target) -> bool {
-    let has_scale = target
-        .parameters
-        .keys()
-        .any(|k| k.starts_with("COMPASS_SCALE"));
-    match target.version {
-        Some((major, _)) => major >= 4 || has_scale,
-        None => true,
+/// The vehicle the file is for, to ask which parameters its firmware has.
+fn vehicle(target: &Target) -> emulate::Vehicle<'_> {
+    emulate::Vehicle {
+        firmware: Firmware::ArduPilot,
+        version: target.version,
+        parameters: &target.parameters,
     }
+}
+
+/// Whether the firmware adds `MOT` after the matrix (from 3.6; an unknown version is current).
+pub fn mot_after_matrix(version: Option<(u32, u32)>) -> bool {
+    version.map(|v| v >= (3, 6)).unwrap_or(true)
 }
 
 fn check(warnings: &mut Vec<Warning>, name: &str, value: f64, lo: f64, hi: f64, what: &str) {
@@ -76,7 +79,10 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
     let mut params = Vec::new();
     let mut warnings = Vec::new();
     let mut notes = Vec::new();
-    let modern = modern(target);
+    let vehicle = vehicle(target);
+    let has_scale = vehicle.has(&format!("COMPASS_SCALE{sfx}"));
+    let has_matrix = vehicle.has(&format!("COMPASS_DIA{sfx}_X"));
+    let has_mot = vehicle.has(&format!("COMPASS_MOT{sfx}_X"));
 
     // Orientation.
     if !is_identity(&form.rotation) {
@@ -145,20 +151,32 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
     // Matrix and scale.
     let m = form.matrix;
     let s_mean = m.trace() / 3.0;
-    let use_scale = modern && (1.0 / 1.5..=1.5).contains(&s_mean);
+    let use_scale = has_scale
+        && (1.0 / emulate::ARDUPILOT_SCALE_MAX..=emulate::ARDUPILOT_SCALE_MAX).contains(&s_mean);
     let scale = if use_scale { s_mean } else { 1.0 };
     let d = m / scale;
     let ofs = -form.offset_nt / MILLIGAUSS_NT;
     for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
         params.push(Param::real(format!("COMPASS_OFS{sfx}_{axis}"), ofs[i]));
     }
-    for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
-        params.push(Param::real(format!("COMPASS_DIA{sfx}_{axis}"), d[(i, i)]));
+    if has_matrix {
+        for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
+            params.push(Param::real(format!("COMPASS_DIA{sfx}_{axis}"), d[(i, i)]));
+        }
+        for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
+            params.push(Param::real(format!("COMPASS_ODI{sfx}_{axis}"), d[(i, j)]));
+        }
+    } else {
+        if (m - nalgebra::Matrix3::identity()).abs().max() > 1e-12 {
+            return Err(Error::invalid(format!(
+                "this ArduPilot has no COMPASS_DIA{sfx}/ODI{sfx} (no matrix), so only offsets and MOT can be written; fit the offsets form"
+            )));
+        }
+        notes.push(format!(
+            "this firmware has no COMPASS_DIA{sfx}/ODI{sfx} (its parameter list has none): offsets and MOT only"
+        ));
     }
-    for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
-        params.push(Param::real(format!("COMPASS_ODI{sfx}_{axis}"), d[(i, j)]));
-    }
-    if modern {
+    if has_scale {
         params.push(Param::real(
             format!("COMPASS_SCALE{sfx}"),
             if use_scale { scale } else { 0.0 },
@@ -168,14 +186,14 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
                 "COMPASS_SCALE{sfx} = 0 (no scale): the mean scale {s_mean:.4} is outside 1/1.5…1.5, so all of it is in DIA/ODI"
             ));
         }
-    } else {
+    } else if has_matrix {
         notes.push("this firmware has no COMPASS_SCALE: all of the matrix is in DIA/ODI".into());
     }
 
     // Interference.
     let mot = match &form.regressor {
         Some(reg) => {
-            let w = if modern {
+            let w = if mot_after_matrix(target.version) {
                 reg.coefficients_nt
             } else {
                 m.try_inverse()
@@ -186,8 +204,14 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
         }
         None => Vector3::zeros(),
     };
-    for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
-        params.push(Param::real(format!("COMPASS_MOT{sfx}_{axis}"), mot[i]));
+    if has_mot {
+        for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
+            params.push(Param::real(format!("COMPASS_MOT{sfx}_{axis}"), mot[i]));
+        }
+    } else if form.regressor.is_some() {
+        return Err(Error::invalid(format!(
+            "this ArduPilot has no COMPASS_MOT{sfx}, so no interference term can be written; export without the regressor"
+        )));
     }
     if let Some(reg) = &form.regressor {
         let motct = match reg.kind {

@@ -18,7 +18,7 @@ use super::orientation::{self, OrientationCheck};
 use super::params::{ardupilot_suffix, source_index};
 use super::refit::{self, Candidate};
 use super::score::{self, Loss, ScoreRow};
-use super::{ardupilot, px4, FirmwareForm, Param, RegressorKind, Target};
+use super::{ardupilot, emulate, px4, verdict, FirmwareForm, Param, RegressorKind, Target};
 use crate::error::{Error, Parsed, Result, Warning};
 use crate::log::{Firmware, Log, OnboardCalibration};
 use crate::model::{Model, ModelJson, Rung};
@@ -60,6 +60,19 @@ pub struct ExportOutput {
     pub rows: Vec<ScoreRow>,
     pub orientation_check: Option<OrientationCheck>,
     pub params: Vec<Param>,
+    /// The firmware version the file is written for, `major.minor` (`None`: unknown, taken as
+    /// current).
+    pub firmware_version: Option<String>,
+    /// How the version and the parameters it has were decided, in words.
+    pub version_decided_by: String,
+    /// The calibration the vehicle flew with, as the firmware applies it (with the log).
+    pub flown: Option<ScoreRow>,
+    /// The written file as the firmware loads and applies it, on the same samples (with the log).
+    pub loadable: Option<ScoreRow>,
+    /// Whether no loadable form beats the flown calibration (keep it).
+    pub keep_flown: bool,
+    /// The grade of the file and its measured reasons.
+    pub verdict: verdict::Verdict,
 }
 
 #[derive(Deserialize, Default)]
@@ -232,8 +245,8 @@ fn target(
     let log_index = source_index(&cal);
     let index = user_index.unwrap_or(log_index);
     if index != log_index {
-        warnings.push(Warning::caution("compass_mismatch", format!(
-            "the log's magnetometer is {} but {} was asked for: the log's orientation and internal/external setting are used for it",
+        return Err(Error::invalid(format!(
+            "the report was fitted on {} but {} was asked for: a file for another compass needs a fit of that compass's data (magcomp fit LOG --mag-instance …), since its orientation, offsets and interference differ",
             describe(firmware, log_index),
             describe(firmware, index)
         )));
@@ -374,6 +387,67 @@ pub fn export(
     )
 }
 
+/// The verdict a fit reports for its first input (`report_json` its report, `before`/`after`
+/// the raw and compensated scores on the fitted samples). A binary log with an onboard
+/// calibration is judged by the export for its firmware, made and loaded through the emulation
+/// on the log; any other log (delimited text, a simulation) has no firmware, so the raw field
+/// stands for the flown calibration and the model's compensated field for the loadable one.
+pub fn fit_verdict(
+    report_json: &str,
+    before: &crate::compensate::Metrics,
+    after: &crate::compensate::Metrics,
+    data: ExportData<'_>,
+) -> verdict::Verdict {
+    let Some(cal) = data.log.onboard_calibration.as_ref() else {
+        let row = |kind: &str, m: &crate::compensate::Metrics| ScoreRow {
+            kind: kind.into(),
+            label: String::new(),
+            vector_rms_nt: m.vector_rms,
+            magnitude_rms_nt: m.magnitude.rms,
+            heading_rms_deg: m.heading_deg.rms,
+            samples: m.samples,
+        };
+        let (flown, loadable) = (row("raw", before), row("model", after));
+        return verdict::judge(&verdict::Inputs {
+            firmware: None,
+            firmware_kind: None,
+            flown: Some(&flown),
+            loadable: Some(&loadable),
+            model_heading_rms_deg: Some(after.heading_deg.rms),
+            params: &[],
+            vehicle_parameters: &BTreeMap::new(),
+            samples: "the fitted samples; the log holds no firmware calibration, so flown is the raw field and loadable the model's compensated field".into(),
+        });
+    };
+    match export(report_json, cal.firmware, None, Some(data)) {
+        Ok(out) => out.value.verdict,
+        Err(e) => verdict::refused(
+            Some(verdict::FirmwareId {
+                name: firmware_name(cal.firmware).into(),
+                version: version_from(&data.log.provenance).map(|(a, b)| format!("{a}.{b}")),
+                decided_by: "the log's version line".into(),
+            }),
+            format!("no {} file can be written: {}", firmware_name(cal.firmware), e.message),
+        ),
+    }
+}
+
+/// [`fit_verdict`] for a fit's report and its first input, as the report's JSON value.
+pub fn report_verdict(
+    report: &crate::report::Report,
+    log: &Log,
+    field: &ReferenceField,
+) -> serde_json::Value {
+    let json = serde_json::to_string(report).unwrap_or_default();
+    let v = fit_verdict(
+        &json,
+        &report.metrics.before,
+        &report.metrics.after,
+        ExportData { log, field },
+    );
+    serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
+}
+
 /// The firmware named as people type it: `ardupilot` (also `ap`, `arducopter`, `arduplane`,
 /// `ardurover`) or `px4`.
 pub fn firmware_from_name(name: &str) -> Result<Firmware> {
@@ -401,10 +475,16 @@ pub fn export_bytes(
     let Some((bytes, file_name)) = log_file else {
         return export(report_json, firmware, compass, None);
     };
+    // The log is read with the magnetometer the report was fitted on, so that the file is
+    // fitted and scored on that compass's data (never compass 1 by default).
+    let mut read = read.clone();
+    if read.mag_instance.is_none() {
+        read.mag_instance = fitted_magnetometer(report_json);
+    }
     let Parsed {
         value: log,
         mut warnings,
-    } = crate::log::read_log(bytes, file_name, read)?;
+    } = crate::log::read_log(bytes, file_name, &read)?;
     let mut spec = reference.clone();
     if spec == crate::reference::ReferenceSpec::default() {
         if let Some(requested) = serde_json::from_str::<serde_json::Value>(report_json)
@@ -432,6 +512,24 @@ pub fn export_bytes(
     Ok(out)
 }
 
+/// The magnetometer a report was fitted on, as the readers' `mag_instance` takes it: the first
+/// word after `magnetometer: ` in the first input's provenance (`MAG:1`, `MAG2`,
+/// `vehicle_magnetometer:0`, `sensor_mag:1`).
+pub fn fitted_magnetometer(report_json: &str) -> Option<String> {
+    let v: serde_json::Value = serde_json::from_str(report_json).ok()?;
+    let provenance = v
+        .get("inputs")
+        .and_then(|i| i.get(0))
+        .or_else(|| v.get("input"))?
+        .get("provenance")?
+        .as_array()?;
+    provenance.iter().filter_map(|l| l.as_str()).find_map(|l| {
+        let rest = l.split_once("magnetometer: ")?.1;
+        let word = rest.split_whitespace().next()?;
+        (!word.is_empty()).then(|| word.to_string())
+    })
+}
+
 fn export_model(
     model: &Model,
     target: &Target,
@@ -448,9 +546,10 @@ fn export_model(
             target.version.map(|(a, b)| format!("{a}.{b}")).unwrap_or_default()
         )));
     }
-    let projection = super::project(model, rotate, None)?;
+    let cap = capacity(target);
+    let projection = restrict(super::project(model, rotate, None)?, &cap);
     let exact = projection.dropped.is_empty();
-    let capped = model.rung.min(Rung::Symmetric);
+    let capped = model.rung.min(Rung::Symmetric).min(cap.rung);
     let use_sample = |k: usize| -> bool {
         match data {
             Some(d) => {
@@ -467,10 +566,13 @@ fn export_model(
     let mut rung = capped;
     let mut residual_rotation_deg = projection.residual_rotation_rad.to_degrees();
     let (mut loss, mut projection_loss, mut rows, mut check) = (None, None, Vec::new(), None);
+    let mut loadable_row = None;
     if let Some(d) = data {
+        let projected = loadable(d, &use_sample, target, &projection.form)?;
+        let mut best_row = projected;
         if !exact {
             let mut kinds: Vec<Option<RegressorKind>> = vec![None];
-            for t in &model.regressors {
+            for t in model.regressors.iter().filter(|_| cap.regressor) {
                 if let Some(k) = RegressorKind::from_name(&t.name) {
                     if d.log.regressors.iter().any(|r| r.name == t.name)
                         && !kinds.contains(&Some(k))
@@ -479,9 +581,7 @@ fn export_model(
                     }
                 }
             }
-            let projected_row =
-                score::score_form(d.log, d.field, &use_sample, &projection.form, String::new());
-            let mut best: Option<(f64, FirmwareForm)> = None;
+            let mut best: Option<(ScoreRow, FirmwareForm)> = None;
             let mut refusals = Vec::new();
             for kind in kinds {
                 let values = kind.and_then(|k| {
@@ -500,29 +600,32 @@ fn export_model(
                     refusals.push(format!("robust: {}", e.message));
                     refit::fit(d.log, d.field, &use_sample, &cand)
                 });
-                match fitted {
-                    Ok(f) => {
-                        let row = score::score_form(d.log, d.field, &use_sample, &f, String::new());
+                match fitted.and_then(|f| Ok((loadable(d, &use_sample, target, &f)?, f))) {
+                    Ok((row, f)) => {
                         if best
                             .as_ref()
-                            .map(|(v, _)| row.vector_rms_nt < *v)
+                            .map(|(b, _)| row.vector_rms_nt < b.vector_rms_nt)
                             .unwrap_or(true)
                         {
-                            best = Some((row.vector_rms_nt, f));
+                            best = Some((row, f));
                         }
                     }
                     Err(e) => refusals.push(e.message),
                 }
             }
             match best {
-                Some((v, f)) if v <= projected_row.vector_rms_nt => {
+                Some((row, f)) if row.vector_rms_nt <= best_row.vector_rms_nt => {
                     projection_loss = Some(score::loss(d.log, &use_sample, model, &projection.form)?);
                     form = f;
+                    best_row = row;
                     method = "refit".into();
                     // The refit's output is no longer a pure rotation of the model's.
                     residual_rotation_deg = residual_rotation(model, &form).to_degrees();
                 }
-                Some(_) => warnings.push(Warning::info("projection_exported", "the firmware form fitted on the log is further from the reference than the projected model, so the projection is exported")),
+                Some(_) => warnings.push(Warning::info(
+                    "projection_exported",
+                    "the firmware form fitted on the log is, as the firmware loads it, further from the reference than the projected model, so the projection is exported",
+                )),
                 None => warnings.push(Warning::caution("firmware_form_unfitted", format!(
                     "the firmware form could not be fitted on the log ({}); the projected model is exported",
                     refusals.join("; ")
@@ -532,7 +635,9 @@ fn export_model(
         }
         loss = Some(score::loss(d.log, &use_sample, model, &form)?);
         let onboard = d.log.onboard_calibration.as_ref();
-        rows = score::score_rows(d.log, d.field, &use_sample, model, Some(&form), onboard)?;
+        rows = score::score_rows(d.log, d.field, &use_sample, model, None, onboard)?;
+        rows.push(best_row.clone());
+        loadable_row = Some(best_row);
     }
     let u = super::polar(&model.l)?.u;
     if super::rotation_angle_rad(&u).to_degrees() > 5.0 {
@@ -547,10 +652,39 @@ fn export_model(
             warnings.push(w.with("current", c.current));
         }
     }
-    let written = match target.firmware {
-        Firmware::ArduPilot => ardupilot::write(&form, target)?,
-        Firmware::Px4 => px4::write(&form, target)?,
+    let written = write(&form, target)?;
+    let flown_row = rows.iter().find(|r| r.kind == "existing").cloned();
+    let keep_flown = match (&flown_row, &loadable_row) {
+        (Some(f), Some(l)) => !beats(l, f),
+        _ => false,
     };
+    let verdict = verdict::judge(&verdict::Inputs {
+        firmware: Some(verdict::FirmwareId {
+            name: firmware_name(target.firmware).into(),
+            version: target.version.map(|(a, b)| format!("{a}.{b}")),
+            decided_by: version_decided_by(target, data.is_some()),
+        }),
+        firmware_kind: Some(target.firmware),
+        flown: flown_row.as_ref(),
+        loadable: loadable_row.as_ref(),
+        model_heading_rms_deg: rows
+            .iter()
+            .find(|r| r.kind == "model")
+            .map(|r| r.heading_rms_deg),
+        params: &written.params,
+        vehicle_parameters: &target.parameters,
+        samples: if data.is_some() {
+            "the log's samples outside the excluded segments, raw field as the reader undid it".into()
+        } else {
+            "none (no log)".into()
+        },
+    });
+    if keep_flown {
+        warnings.push(Warning::caution(
+            "keep_flown_calibration",
+            "no calibration this firmware can hold beats the one the vehicle flew with on this log: keep the flown calibration (the file is written for comparison only)",
+        ));
+    }
     warnings.extend(written.warnings.iter().cloned());
     let compass = describe(target.firmware, target.index);
     let mut header = vec![
@@ -608,8 +742,33 @@ fn export_model(
             }
         ),
     ];
+    header.push(format!(
+        "for {} {} ({})",
+        firmware_name(target.firmware),
+        target
+            .version
+            .map(|(a, b)| format!("{a}.{b}"))
+            .unwrap_or_else(|| "of unknown version".into()),
+        version_decided_by(target, data.is_some())
+    ));
     for d in &projection.dropped {
         header.push(format!("not representable: {d}"));
+    }
+    header.push(format!(
+        "verdict: {}{}",
+        match verdict.grade {
+            verdict::Grade::Load => "load",
+            verdict::Grade::Review => "review",
+            verdict::Grade::DoNotLoad => "do_not_load (DO NOT LOAD: written only because it was forced)",
+        },
+        verdict
+            .reasons
+            .iter()
+            .map(|r| format!("; {}", r.message))
+            .collect::<String>()
+    ));
+    if keep_flown {
+        header.push("RECOMMENDATION: keep the calibration the vehicle flew with; as this firmware loads it, this file is not better on the log".into());
     }
     match &loss {
         Some(l) => header.push(format!("loss against the full model on the log: {}", fmt_loss(l))),
@@ -665,9 +824,158 @@ fn export_model(
             rows,
             orientation_check: check,
             params: written.params,
+            firmware_version: target.version.map(|(a, b)| format!("{a}.{b}")),
+            version_decided_by: version_decided_by(target, data.is_some()),
+            flown: flown_row,
+            loadable: loadable_row,
+            keep_flown,
+            verdict,
         },
         warnings,
     })
+}
+
+/// The vehicle a file is for, to load it through the emulation.
+fn vehicle(target: &Target) -> emulate::Vehicle<'_> {
+    emulate::Vehicle {
+        firmware: target.firmware,
+        version: target.version,
+        parameters: &target.parameters,
+    }
+}
+
+/// What the vehicle's firmware can hold for the compass: the richest matrix rung and whether it
+/// has an interference term, from the parameters it has.
+struct Capacity {
+    rung: Rung,
+    regressor: bool,
+}
+
+fn capacity(target: &Target) -> Capacity {
+    let v = vehicle(target);
+    match target.firmware {
+        Firmware::ArduPilot => {
+            let sfx = ardupilot_suffix(target.index);
+            Capacity {
+                rung: if v.has(&format!("COMPASS_DIA{sfx}_X")) {
+                    Rung::Symmetric
+                } else {
+                    Rung::Offsets
+                },
+                regressor: v.has(&format!("COMPASS_MOT{sfx}_X")) && v.has("COMPASS_MOTCT"),
+            }
+        }
+        Firmware::Px4 => {
+            let pre = format!("CAL_MAG{}_", target.index);
+            Capacity {
+                rung: if v.has(&format!("{pre}XODIAG")) {
+                    Rung::Symmetric
+                } else {
+                    Rung::Scale
+                },
+                regressor: v.has(&format!("{pre}XCOMP")) && v.has("CAL_MAG_COMP_TYP"),
+            }
+        }
+    }
+}
+
+/// The projection cut down to what the firmware can hold: the matrix to the identity
+/// (`offsets`) or its diagonal (`scale`), the interference term kept on the output side
+/// (`w = −M K`, so rescaled with the matrix) or dropped.
+fn restrict(mut p: super::Projection, cap: &Capacity) -> super::Projection {
+    let m_old = p.form.matrix;
+    let m_new = match cap.rung {
+        Rung::Offsets => Matrix3::identity(),
+        Rung::Scale => Matrix3::from_diagonal(&m_old.diagonal()),
+        _ => m_old,
+    };
+    if (m_new - m_old).abs().max() > 1e-12 {
+        p.dropped.push(match cap.rung {
+            Rung::Offsets => "the matrix (this firmware has no DIA/ODI: offsets and MOT only)".to_string(),
+            _ => "the off-diagonal part of the matrix (this firmware has diagonal scales only)".to_string(),
+        });
+        if let (Some(reg), Some(inv)) = (p.form.regressor.as_mut(), m_old.try_inverse()) {
+            reg.coefficients_nt = m_new * inv * reg.coefficients_nt;
+        }
+        p.form.matrix = m_new;
+    }
+    if !cap.regressor {
+        if let Some(r) = p.form.regressor.take() {
+            p.dropped.push(format!(
+                "the regressor '{}' (this firmware has no parameter for an interference term)",
+                r.kind.name()
+            ));
+        }
+    }
+    p
+}
+
+/// The parameters of a form for the target's firmware.
+fn write(form: &FirmwareForm, target: &Target) -> Result<super::Written> {
+    match target.firmware {
+        Firmware::ArduPilot => ardupilot::write(form, target),
+        Firmware::Px4 => px4::write(form, target),
+    }
+}
+
+/// A form as the firmware would load it: written, read back as the printed values, loaded onto
+/// the vehicle's parameters and applied by the emulation, scored against the reference.
+fn loadable(
+    d: ExportData<'_>,
+    use_sample: &dyn Fn(usize) -> bool,
+    target: &Target,
+    form: &FirmwareForm,
+) -> Result<ScoreRow> {
+    let written = write(form, target)?;
+    let file: BTreeMap<String, f64> = written
+        .params
+        .iter()
+        .map(|p| (p.name.clone(), p.text().parse::<f64>().unwrap_or(p.value)))
+        .collect();
+    let loaded = emulate::load(&vehicle(target), &file, target.index);
+    let label = format!(
+        "the file as {} {} loads it (emulated){}",
+        firmware_name(target.firmware),
+        target
+            .version
+            .map(|(a, b)| format!("{a}.{b}"))
+            .unwrap_or_else(|| "(version unknown)".into()),
+        loaded
+            .notes
+            .iter()
+            .map(|n| format!("; {n}"))
+            .collect::<String>()
+    );
+    Ok(score::score_loaded(d.log, d.field, use_sample, &loaded, label))
+}
+
+/// Whether a loadable file beats the flown calibration: a lower vector RMS and a heading RMS no
+/// more than [`HEADING_TOLERANCE_DEG`] worse.
+fn beats(loadable: &ScoreRow, flown: &ScoreRow) -> bool {
+    loadable.vector_rms_nt < flown.vector_rms_nt
+        && !(loadable.heading_rms_deg > flown.heading_rms_deg + HEADING_TOLERANCE_DEG)
+}
+
+/// How much worse in heading RMS a file may be and still beat the flown calibration, degrees: a
+/// tenth of a degree is below what a compass heading is read to.
+const HEADING_TOLERANCE_DEG: f64 = 0.1;
+
+/// How the target's version was decided, in words.
+fn version_decided_by(target: &Target, with_log: bool) -> String {
+    let source = if with_log {
+        "the log's version line"
+    } else {
+        "the report's provenance (from the log's version line)"
+    };
+    let params = if target.parameters.is_empty() {
+        "which parameters exist by the version"
+    } else {
+        "which parameters exist by the log's parameter list"
+    };
+    match target.version {
+        Some(_) => format!("version from {source}; {params}"),
+        None => format!("no version in the log or report: taken as current; {params}"),
+    }
 }
 
 /// Whether the firmware can take an arbitrary rotation of an external compass: ArduPilot ≥ 4.0

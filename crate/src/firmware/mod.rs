@@ -46,12 +46,14 @@ use nalgebra::{Matrix3, Vector3};
 pub use crate::attitude::rotation_angle_rad;
 
 pub mod ardupilot;
+pub mod emulate;
 pub mod export;
 pub mod orientation;
 pub mod params;
 pub mod px4;
 pub mod refit;
 pub mod score;
+pub mod verdict;
 
 pub use export::{export, export_bytes, firmware_from_name, ExportData, ExportOutput};
 

@@ -22,6 +22,7 @@
 use std::collections::BTreeMap;
 
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
+use super::emulate;
 use crate::log::{dataflash, ulog, Firmware, Log, OnboardCalibration};
 use nalgebra::{Matrix3, Vector3};
 
@@ -192,7 +193,7 @@ pub fn px4_calibration(
     params: &BTreeMap<String, f64>,
     k: usize,
 ) -> Result<(Matrix3<f64>, Matrix3<f64>, Vector3<f64>)> {
-    let (_, s, r, off) = ulog::px4_calibration(params, k, None).ok_or_else(|| {
+    let (_, s, r, off) = ulog::px4_calibration(params, k, None, true).ok_or_else(|| {
         Error::invalid(format!(
             "the parameters have no CAL_MAG{k}_XOFF/YOFF/ZOFF, so they hold no calibration of slot {k}"
         ))
@@ -230,100 +231,63 @@ pub fn source_index(cal: &OnboardCalibration) -> usize {
     }
 }
 
-/// The calibration a log was recorded with, applied again to the log's raw samples.
+/// The calibration a log was recorded with, applied again to the log's raw samples as the
+/// firmware applies it ([`super::emulate`], loaded with no file: the vehicle's own parameters).
 pub struct OnboardApply<'a> {
-    kind: ApplyKind,
-    motor: Option<(Vector3<f64>, &'a [f64])>,
+    bound: Option<emulate::Bound<'a>>,
     note: String,
-}
-
-enum ApplyKind {
-    ArduPilot {
-        m: Matrix3<f64>,
-        scale: f64,
-        ofs_nt: Vector3<f64>,
-    },
-    Px4 {
-        s: Matrix3<f64>,
-        r: Matrix3<f64>,
-        off_nt: Vector3<f64>,
-    },
-    Identity,
 }
 
 impl<'a> OnboardApply<'a> {
     pub fn new(cal: &OnboardCalibration, log: &'a Log) -> OnboardApply<'a> {
         let k = source_index(cal);
-        let p = &cal.parameters;
-        match cal.firmware {
-            Firmware::ArduPilot => {
-                let (m, scale, ofs_nt) = ardupilot_calibration(p, k);
-                let sfx = ardupilot_suffix(k);
-                let motct = p.get("COMPASS_MOTCT").copied().unwrap_or(0.0);
-                let mot = Vector3::new(
-                    p.get(&format!("COMPASS_MOT{sfx}_X"))
-                        .copied()
-                        .unwrap_or(0.0),
-                    p.get(&format!("COMPASS_MOT{sfx}_Y"))
-                        .copied()
-                        .unwrap_or(0.0),
-                    p.get(&format!("COMPASS_MOT{sfx}_Z"))
-                        .copied()
-                        .unwrap_or(0.0),
-                ) * MILLIGAUSS_NT;
-                let name = match motct as i64 {
-                    1 => Some("throttle"),
-                    2 => Some("battery_current_a"),
-                    _ => None,
-                };
-                let column = name.and_then(|n| {
-                    log.regressors
-                        .iter()
-                        .find(|r| r.name == n && r.values.len() == log.len())
-                });
-                let (motor, note) = match (name, column) {
-                    (Some(n), Some(c)) if mot != Vector3::zeros() => (
-                        Some((mot, c.values.as_slice())),
-                        format!(" (motor compensation COMPASS_MOT × {n})"),
-                    ),
-                    _ if cal.motor_compensation_removed => (
-                        None,
-                        " (without its motor compensation: the MOT parameters or the regressor are not in the log)".to_string(),
-                    ),
-                    _ => (None, String::new()),
-                };
-                OnboardApply {
-                    kind: ApplyKind::ArduPilot { m, scale, ofs_nt },
-                    motor,
-                    note,
-                }
-            }
-            Firmware::Px4 => match px4_calibration(p, k) {
-                Ok((s, r, off_nt)) => OnboardApply {
-                    kind: ApplyKind::Px4 { s, r, off_nt },
-                    motor: None,
-                    note: String::new(),
+        if cal.firmware == Firmware::Px4 && px4_calibration(&cal.parameters, k).is_err() {
+            return OnboardApply {
+                bound: None,
+                note: " (its parameters are incomplete; shown as raw)".into(),
+            };
+        }
+        let vehicle = emulate::Vehicle {
+            firmware: cal.firmware,
+            version: super::export::version_from(&log.provenance),
+            parameters: &cal.parameters,
+        };
+        let bound = emulate::Bound::new(emulate::load(&vehicle, &BTreeMap::new(), k), log);
+        let mut note = match bound.loaded.regressor {
+            Some(kind) if bound.regressor_missing() => format!(
+                " (without its {} compensation: the log has no {} column)",
+                match cal.firmware {
+                    Firmware::ArduPilot => "motor",
+                    Firmware::Px4 => "power",
                 },
-                Err(_) => OnboardApply {
-                    kind: ApplyKind::Identity,
-                    motor: None,
-                    note: " (its parameters are incomplete; shown as raw)".into(),
+                kind.name()
+            ),
+            Some(kind) => format!(
+                " (with its {} compensation × {})",
+                match cal.firmware {
+                    Firmware::ArduPilot => "motor",
+                    Firmware::Px4 => "power",
                 },
-            },
+                kind.name()
+            ),
+            None => String::new(),
+        };
+        for n in &bound.loaded.notes {
+            note.push_str(&format!("; {n}"));
+        }
+        OnboardApply {
+            bound: Some(bound),
+            note,
         }
     }
 
     /// The calibrated field of raw sample `k`.
+    #[inline]
     pub fn apply(&self, k: usize, raw_nt: &Vector3<f64>) -> Vector3<f64> {
-        let mut v = match &self.kind {
-            ApplyKind::ArduPilot { m, scale, ofs_nt } => m * ((raw_nt + ofs_nt) * *scale),
-            ApplyKind::Px4 { s, r, off_nt } => r * (s * (r.transpose() * raw_nt - off_nt)),
-            ApplyKind::Identity => *raw_nt,
-        };
-        if let Some((mot, values)) = &self.motor {
-            v += mot * values[k];
+        match &self.bound {
+            Some(b) => b.apply(k, raw_nt),
+            None => *raw_nt,
         }
-        v
     }
 
     /// What the application includes or leaves out, for the row's label.

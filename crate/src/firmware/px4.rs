@@ -21,7 +21,7 @@
 //! scale diagonal must lie in 0.1–3.0.
 
 use super::orientation::{self, PX4_CUSTOM};
-use super::{is_identity, FirmwareForm, Param, RegressorKind, Target, Written};
+use super::{emulate, is_identity, FirmwareForm, Param, RegressorKind, Target, Written};
 use crate::error::{Error, Result, Warning};
 use crate::log::Firmware;
 use nalgebra::Vector3;
@@ -51,7 +51,14 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
                 "an internal magnetometer follows SENS_BOARD_ROT, so its axes cannot be rotated; export without the rotation",
             ));
         }
-        let total = q * r_fw;
+        // `R = level · rot` (the level adjustment applies to external magnetometers from 1.12),
+        // so the rotation parameter is `rot = levelᵀ Q R_fw`.
+        let level = if target.version.map(|v| v >= (1, 12)).unwrap_or(true) {
+            emulate::level_adjustment(&|n| target.parameters.get(n).copied())
+        } else {
+            nalgebra::Matrix3::identity()
+        };
+        let total = level.transpose() * q * r_fw;
         let standard = orientation::values(Firmware::Px4).into_iter().find(|v| {
             orientation::matrix(Firmware::Px4, *v)
                 .map(|r| super::rotation_angle_rad(&(r.transpose() * total)) < 1e-6)
@@ -102,8 +109,30 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
         }
         params.push(Param::real(name, s[(i, i)]));
     }
-    for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
-        params.push(Param::real(format!("{pre}{axis}ODIAG"), s[(i, j)]));
+    let vehicle = emulate::Vehicle {
+        firmware: Firmware::Px4,
+        version: target.version,
+        parameters: &target.parameters,
+    };
+    if vehicle.has(&format!("{pre}XODIAG")) {
+        for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
+            params.push(Param::real(format!("{pre}{axis}ODIAG"), s[(i, j)]));
+        }
+    } else {
+        if [s[(0, 1)], s[(0, 2)], s[(1, 2)]].iter().any(|v| v.abs() > 1e-12) {
+            return Err(Error::invalid(format!(
+                "this PX4 has no {pre}XODIAG (diagonal scales only), so the matrix cannot be written; fit the scale form"
+            )));
+        }
+        notes.push(format!(
+            "this firmware has no {pre}XODIAG/YODIAG/ZODIAG: offsets and diagonal scales only"
+        ));
+    }
+    let has_comp = vehicle.has(&format!("{pre}XCOMP")) && vehicle.has("CAL_MAG_COMP_TYP");
+    if form.regressor.is_some() && !has_comp {
+        return Err(Error::invalid(format!(
+            "this PX4 has no {pre}XCOMP or CAL_MAG_COMP_TYP, so no power compensation can be written; export without the regressor"
+        )));
     }
     let comp = match &form.regressor {
         Some(reg) => {
@@ -119,8 +148,10 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
         }
         None => Vector3::zeros(),
     };
-    for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
-        params.push(Param::real(format!("{pre}{axis}COMP"), comp[i]));
+    if has_comp {
+        for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
+            params.push(Param::real(format!("{pre}{axis}COMP"), comp[i]));
+        }
     }
     if let Some(reg) = &form.regressor {
         let typ = match reg.kind {

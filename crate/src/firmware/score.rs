@@ -2,23 +2,22 @@
 //! form loses against the full model.
 //!
 //! Each calibration turns a raw body-frame sample into a corrected one; it is compared with the
-//! reference in the body frame, `C_bn H_n`:
-//!
-//! - **vector RMS**: `sqrt(mean |Ĥ − C_bn H_n|²)`, nT;
-//! - **magnitude RMS**: `sqrt(mean (|Ĥ| − |H_n|)²)`, nT;
-//! - **heading RMS**: the direction of the horizontal part of `C_bnᵀ Ĥ` (NED) against the
-//!   reference's (its declination), wrapped to ±180°, degrees. Samples whose reference has less
-//!   than 1000 nT horizontal field (near the magnetic poles) are left out of the heading.
+//! reference in the body frame, `C_bn H_n`, by the crate's one accumulator
+//! ([`crate::compensate::MetricsAccumulator`]): vector RMS `sqrt(mean |Ĥ − C_bn H_n|²)`,
+//! magnitude RMS `sqrt(mean (|Ĥ| − |H_n|)²)` and heading RMS (its heading rule: the angle about
+//! the down axis between the horizontal parts, samples with a near-vertical reference left out).
 //!
 //! The rows ([`score_rows`]): the raw data, the calibration the log was recorded with (the one
-//! the reader undid, applied again to the raw data by [`super::params`]), the fitted model (with
-//! its lag, regressors and reference rotation) and the firmware form (at the magnetometer's time
-//! stamp, against the unrotated reference, as the firmware would run). The loss ([`loss`]) is the
+//! the reader undid, applied again to the raw data as the firmware applies it,
+//! [`super::params::OnboardApply`] through [`super::emulate`]), the fitted model (with its lag,
+//! regressors and reference rotation) and the exported file as the firmware loads and applies it
+//! ([`score_loaded`], at the magnetometer's time stamp against the unrotated reference). The loss ([`loss`]) is the
 //! firmware form against the full model on the same samples: the same three numbers of the
 //! difference of the two corrected fields in NED, each turned with the attitude it is used with
 //! (the firmware's at the time stamp, the model's at `t + τ`), so a time lag counts.
 
-use super::{params, FirmwareForm};
+use super::{emulate, params, FirmwareForm};
+use crate::compensate::MetricsAccumulator;
 use crate::error::Result;
 use crate::log::{Firmware, Log, OnboardCalibration};
 use crate::model::Model;
@@ -47,108 +46,23 @@ pub struct Loss {
     pub samples: usize,
 }
 
-/// Streams errors into the three numbers.
-#[derive(Default)]
-struct Acc {
-    n: usize,
-    sum_v2: f64,
-    sum_f2: f64,
-    n_h: usize,
-    sum_h2: f64,
+fn row(acc: &MetricsAccumulator, kind: &str, label: String) -> ScoreRow {
+    let m = acc.finish();
+    ScoreRow {
+        kind: kind.into(),
+        label,
+        vector_rms_nt: m.vector_rms,
+        magnitude_rms_nt: m.magnitude.rms,
+        heading_rms_deg: m.heading_deg.rms,
+        samples: m.samples,
+    }
 }
 
-const MIN_HORIZONTAL_NT: f64 = 1000.0;
-
-/// The heading of `v_ned` minus that of `r_ned` (NED, radians, wrapped into (−π, π]): the angle
-/// from the horizontal part of `r` to that of `v`, positive toward east.
+/// A sample whose error is already known (the scoring pass computes it once for several
+/// scores) into the accumulator.
 #[inline]
-fn heading_difference_rad(v_ned: &Vector3<f64>, r_ned: &Vector3<f64>) -> f64 {
-    crate::estimate::angle_of(
-        r_ned.x * v_ned.y - r_ned.y * v_ned.x,
-        r_ned.x * v_ned.x + r_ned.y * v_ned.y,
-    )
-}
-
-impl Acc {
-    /// One sample: the corrected vector and its attitude, and the comparison vector in NED with
-    /// the attitude used to bring it into the body frame.
-    fn add(
-        &mut self,
-        v_body: &Vector3<f64>,
-        q_v: &UnitQuaternion<f64>,
-        r_ned: &Vector3<f64>,
-        q_r: &UnitQuaternion<f64>,
-    ) {
-        let r_body = q_r.inverse_transform_vector(r_ned);
-        let e = v_body - r_body;
-        let df = v_body.norm() - r_ned.norm();
-        if !(e.iter().all(|x| x.is_finite()) && df.is_finite()) {
-            return;
-        }
-        self.n += 1;
-        self.sum_v2 += e.norm_squared();
-        self.sum_f2 += df * df;
-        if r_ned.xy().norm() >= MIN_HORIZONTAL_NT {
-            let v_ned = q_v * v_body;
-            let dh = heading_difference_rad(&v_ned, r_ned);
-            if dh.is_finite() {
-                self.n_h += 1;
-                self.sum_h2 += dh * dh;
-            }
-        }
-    }
-
-    /// One sample whose error is already known (the scoring pass computes it once for several
-    /// scores): as [`Acc::add`] with `q_v = q_r`.
-    #[inline]
-    fn add_known(&mut self, s: &KnownSample<'_>) {
-        let v2 = s.e_body.norm_squared();
-        if !(v2.is_finite() && s.df.is_finite()) {
-            return;
-        }
-        self.n += 1;
-        self.sum_v2 += v2;
-        self.sum_f2 += s.df * s.df;
-        if s.r_ned.xy().norm() >= MIN_HORIZONTAL_NT {
-            // The heading error about the down axis is this heading difference in NED; it is
-            // only missing when the reference is near vertical, which the test above excludes
-            // for any plausible field, but is computed then all the same.
-            let dh = s
-                .heading_rad
-                .unwrap_or_else(|| heading_difference_rad(&(s.q * s.v_body), s.r_ned));
-            if dh.is_finite() {
-                self.n_h += 1;
-                self.sum_h2 += dh * dh;
-            }
-        }
-    }
-
-    fn finish(&self) -> (f64, f64, f64, usize) {
-        let n = self.n.max(1) as f64;
-        let h = if self.n_h > 0 {
-            (self.sum_h2 / self.n_h as f64).sqrt().to_degrees()
-        } else {
-            f64::NAN
-        };
-        (
-            (self.sum_v2 / n).sqrt(),
-            (self.sum_f2 / n).sqrt(),
-            h,
-            self.n,
-        )
-    }
-
-    fn row(&self, kind: &str, label: String) -> ScoreRow {
-        let (v, f, h, n) = self.finish();
-        ScoreRow {
-            kind: kind.into(),
-            label,
-            vector_rms_nt: v,
-            magnitude_rms_nt: f,
-            heading_rms_deg: h,
-            samples: n,
-        }
-    }
+fn add_known(acc: &mut MetricsAccumulator, s: &KnownSample<'_>) {
+    acc.add_scored(&s.e_body, &(s.q * s.e_body), s.df, s.heading_rad);
 }
 
 /// The regressor value of sample `k` a firmware form uses (0 without a regressor).
@@ -169,13 +83,42 @@ pub fn score_form(
     label: String,
 ) -> ScoreRow {
     let values = form_regressor_values(log, form);
-    let mut acc = Acc::default();
+    score_with(log, field, use_sample, "firmware", label, |k, raw| {
+        form.apply(raw, values.map(|v| v[k]).unwrap_or(0.0))
+    })
+}
+
+/// Scores a loaded parameter file (the firmware's own correction, [`super::emulate`]) against
+/// the reference on the usable samples.
+pub fn score_loaded(
+    log: &Log,
+    field: &ReferenceField,
+    use_sample: &dyn Fn(usize) -> bool,
+    loaded: &emulate::Loaded,
+    label: String,
+) -> ScoreRow {
+    let bound = emulate::Bound::new(loaded.clone(), log);
+    score_with(log, field, use_sample, "firmware", label, |k, raw| {
+        bound.apply(k, raw)
+    })
+}
+
+/// Scores a per-sample correction `correct(k, raw)` against the reference with the log's
+/// attitude.
+fn score_with(
+    log: &Log,
+    field: &ReferenceField,
+    use_sample: &dyn Fn(usize) -> bool,
+    kind: &str,
+    label: String,
+    correct: impl Fn(usize, &Vector3<f64>) -> Vector3<f64>,
+) -> ScoreRow {
+    let mut acc = MetricsAccumulator::default();
     for k in (0..log.len()).filter(|&k| use_sample(k) && field.is_finite_at(k)) {
-        let r = values.map(|v| v[k]).unwrap_or(0.0);
-        let q = &log.q_ned_from_body[k];
-        acc.add(&form.apply(&log.mag_body_nt[k], r), q, &field.at(k), q);
+        let v = correct(k, &log.mag_body_nt[k]);
+        acc.add_sample(&v, &log.q_ned_from_body[k], &field.at(k));
     }
-    acc.row("firmware", label)
+    row(&acc, kind, label)
 }
 
 /// The rows raw / existing / model / firmware form.
@@ -230,9 +173,9 @@ pub(crate) struct KnownSample<'a> {
 /// of samples.
 #[derive(Default)]
 pub(crate) struct RowsAcc {
-    raw: Acc,
-    existing: Acc,
-    model: Acc,
+    raw: MetricsAccumulator,
+    existing: MetricsAccumulator,
+    model: MetricsAccumulator,
 }
 
 impl RowsAcc {
@@ -250,12 +193,12 @@ impl RowsAcc {
     ) {
         let q = &log.q_ned_from_body[k];
         let h = &log.mag_body_nt[k];
-        self.raw.add(h, q, r_ned, q);
+        self.raw.add_sample(h, q, r_ned);
         if let Some(e) = existing {
-            self.existing.add(&e.apply(k, h), q, r_ned, q);
+            self.existing.add_sample(&e.apply(k, h), q, r_ned);
         }
         if let Some((v, q_lag, r_used)) = model {
-            self.model.add(v, q_lag, r_used, q_lag);
+            self.model.add_sample(v, q_lag, r_used);
         }
     }
 
@@ -270,29 +213,21 @@ impl RowsAcc {
         existing: Option<&params::OnboardApply<'_>>,
         model: Option<&KnownSample<'_>>,
     ) {
-        self.raw.add_known(raw);
+        add_known(&mut self.raw, raw);
         if let Some(e) = existing {
             let q = &log.q_ned_from_body[k];
             self.existing
-                .add(&e.apply(k, &log.mag_body_nt[k]), q, raw.r_ned, q);
+                .add_sample(&e.apply(k, &log.mag_body_nt[k]), q, raw.r_ned);
         }
         if let Some(m) = model {
-            self.model.add_known(m);
+            add_known(&mut self.model, m);
         }
     }
 
     pub(crate) fn merge(&mut self, other: &RowsAcc) {
-        for (a, b) in [
-            (&mut self.raw, &other.raw),
-            (&mut self.existing, &other.existing),
-            (&mut self.model, &other.model),
-        ] {
-            a.n += b.n;
-            a.sum_v2 += b.sum_v2;
-            a.sum_f2 += b.sum_f2;
-            a.n_h += b.n_h;
-            a.sum_h2 += b.sum_h2;
-        }
+        self.raw.merge(&other.raw);
+        self.existing.merge(&other.existing);
+        self.model.merge(&other.model);
     }
 
     pub(crate) fn finish(
@@ -301,7 +236,8 @@ impl RowsAcc {
         onboard: Option<&OnboardCalibration>,
         existing: Option<&params::OnboardApply<'_>>,
     ) -> Vec<ScoreRow> {
-        let mut rows = vec![self.raw.row(
+        let mut rows = vec![row(
+            &self.raw,
             "raw",
             "raw magnetometer (onboard calibration undone)".into(),
         )];
@@ -310,7 +246,8 @@ impl RowsAcc {
                 Firmware::ArduPilot => "ArduPilot",
                 Firmware::Px4 => "PX4",
             };
-            rows.push(self.existing.row(
+            rows.push(row(
+                &self.existing,
                 "existing",
                 format!(
                     "existing {who} calibration {} as recorded{}",
@@ -319,7 +256,8 @@ impl RowsAcc {
                 ),
             ));
         }
-        rows.push(self.model.row(
+        rows.push(row(
+            &self.model,
             "model",
             format!(
                 "fitted model ({}{})",
@@ -358,56 +296,23 @@ pub fn loss(
     let bound = model.bind(log)?;
     let values = form_regressor_values(log, form);
     let mut scratch = Vec::new();
-    let (mut n, mut sv, mut sf, mut nh, mut sh) = (0usize, 0.0, 0.0, 0usize, 0.0);
+    let mut acc = MetricsAccumulator::default();
     for k in (0..log.len()).filter(|&k| use_sample(k)) {
         let Some(q_model) = bound.attitude(k) else {
             continue;
         };
         let full = bound.body(k, &mut scratch);
         let fw = form.apply(&log.mag_body_nt[k], values.map(|v| v[k]).unwrap_or(0.0));
-        // In NED, each with the attitude it is used with: the firmware at the time stamp, the
-        // model at t + τ, so a time lag the firmware cannot hold shows as a loss.
-        let (a, b) = (log.q_ned_from_body[k] * fw, q_model * full);
-        let e = a - b;
-        let df = fw.norm() - full.norm();
-        if !(e.iter().all(|x| x.is_finite()) && df.is_finite()) {
-            continue;
-        }
-        n += 1;
-        sv += e.norm_squared();
-        sf += df * df;
-        if b.xy().norm() >= MIN_HORIZONTAL_NT {
-            let dh = heading_difference_rad(&a, &b);
-            nh += 1;
-            sh += dh * dh;
-        }
+        // The firmware's output against the model's in NED, each with the attitude it is used
+        // with: the firmware at the time stamp, the model at t + τ, so a time lag the firmware
+        // cannot hold shows as a loss.
+        acc.add_sample(&fw, &log.q_ned_from_body[k], &(q_model * full));
     }
-    let m = n.max(1) as f64;
+    let m = acc.finish();
     Ok(Loss {
-        vector_rms_nt: (sv / m).sqrt(),
-        magnitude_rms_nt: (sf / m).sqrt(),
-        heading_rms_deg: if nh > 0 {
-            (sh / nh as f64).sqrt().to_degrees()
-        } else {
-            f64::NAN
-        },
-        samples: n,
+        vector_rms_nt: m.vector_rms,
+        magnitude_rms_nt: m.magnitude.rms,
+        heading_rms_deg: m.heading_deg.rms,
+        samples: m.samples,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn headings_wrap_across_south() {
-        let at = |deg: f64| {
-            let a = deg.to_radians();
-            Vector3::new(a.cos(), a.sin(), 0.3) * 20_000.0
-        };
-        // 177.6° and −177.6° are 4.8° apart across south, not 355.2°.
-        let d = heading_difference_rad(&at(-177.6), &at(177.6));
-        assert!((d.to_degrees() - 4.8).abs() < 1e-9, "{}", d.to_degrees());
-        assert!((heading_difference_rad(&at(14.0), &at(0.0)).to_degrees() - 14.0).abs() < 1e-9);
-    }
 }

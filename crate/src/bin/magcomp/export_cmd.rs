@@ -27,7 +27,12 @@ pub struct ExportArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// The log the report was fitted on: the firmware form is then fitted and scored on it.
+    /// Default: the log the report names, when it is found beside the report or in the current
+    /// directory.
     pub log: Option<PathBuf>,
+    /// Write the file even when its verdict is do_not_load (its header then says so).
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub read: super::read_cmd::ReadArgs,
     #[command(flatten)]
@@ -39,8 +44,17 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     let firmware = firmware::firmware_from_name(&a.firmware)?;
     let report = String::from_utf8(super::read_file(&a.model)?)
         .map_err(|_| Error::invalid(format!("{} is not a text (JSON) file", a.model.display())))?;
-    let log_bytes = a.log.as_ref().map(super::read_file).transpose()?;
-    let log_name = a.log.as_deref().map(super::file_name).unwrap_or_default();
+    let log_path = a.log.clone().or_else(|| named_log(&a.model, &report));
+    if a.log.is_none() {
+        if let Some(p) = &log_path {
+            eprintln!(
+                "magcomp export: using the log the report names, {}",
+                p.display()
+            );
+        }
+    }
+    let log_bytes = log_path.as_ref().map(super::read_file).transpose()?;
+    let log_name = log_path.as_deref().map(super::file_name).unwrap_or_default();
     let out = firmware::export_bytes(
         &report,
         firmware,
@@ -53,16 +67,59 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     for w in &out.warnings {
         eprintln!("magcomp: warning: {w}");
     }
+    if out.value.verdict.grade == firmware::verdict::Grade::DoNotLoad && !a.force {
+        return Err(Error::invalid(
+            "the verdict on this file is do_not_load (reasons above); nothing was written. Pass --force to write it anyway (its header then says it must not be loaded)",
+        ));
+    }
     match &a.out {
         Some(path) => super::write_file(path, &out.value.text),
         None => super::write_stdout(&out.value.text),
     }
 }
 
-/// The summary printed on stderr.
+/// The first input file the report names, found beside the report or in the current directory.
+fn named_log(model: &std::path::Path, report: &str) -> Option<PathBuf> {
+    let v: serde_json::Value = serde_json::from_str(report).ok()?;
+    let name = v
+        .get("inputs")
+        .and_then(|i| i.get(0))
+        .or_else(|| v.get("input"))?
+        .get("file_name")?
+        .as_str()?;
+    let name = std::path::Path::new(name).file_name()?;
+    let beside = model.parent().map(|d| d.join(name));
+    beside
+        .into_iter()
+        .chain(std::iter::once(PathBuf::from(name)))
+        .find(|p| p.is_file())
+}
+
+/// The summary printed on stderr: the verdict, flown → loadable, then the rest.
 fn summary(o: &firmware::ExportOutput) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
+    let v = &o.verdict;
+    let _ = writeln!(
+        s,
+        "verdict: {}",
+        serde_json::to_value(v.grade)
+            .ok()
+            .and_then(|g| g.as_str().map(str::to_string))
+            .unwrap_or_default()
+    );
+    for r in &v.reasons {
+        let _ = writeln!(s, "  {}: {}", r.code, r.message);
+    }
+    if let (Some(f), Some(l)) = (&v.flown, &v.loadable) {
+        let _ = writeln!(
+            s,
+            "  flown → loadable (as {} {} loads it): vector {:.0} → {:.0} nT, heading {:.2}° → {:.2}° RMS ({} samples)",
+            v.firmware.as_ref().map(|f| f.name.as_str()).unwrap_or(""),
+            o.firmware_version.as_deref().unwrap_or("(version unknown)"),
+            f.vector_rms_nt, l.vector_rms_nt, f.heading_rms_deg, l.heading_rms_deg, l.samples
+        );
+    }
     let _ = writeln!(
         s,
         "magcomp export: {} ({}), {} form{}, method {}",

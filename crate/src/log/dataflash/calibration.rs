@@ -9,7 +9,19 @@ use std::collections::BTreeMap;
 use nalgebra::{Matrix3, Vector3};
 
 use super::MILLIGAUSS_NT;
+
+/// ArduPilot applies `COMPASS_SCALE` only inside `[1/1.5, 1.5]` (`COMPASS_MAX_SCALE_FACTOR`).
+pub(crate) const SCALE_MAX: f64 = 1.5;
 use crate::log::{Firmware, OnboardCalibration};
+
+/// The firmware version `(major, minor)` of a version line such as `ArduCopter V3.4.6 (…)`.
+pub(crate) fn version_of(line: &str) -> Option<(u32, u32)> {
+    let at = line.find(" V").map(|i| i + 2).or_else(|| line.starts_with('V').then_some(1))?;
+    let mut parts = line[at..].split(|c: char| !c.is_ascii_digit());
+    let major = parts.next()?.parse().ok()?;
+    let minor = parts.next()?.parse().ok()?;
+    Some((major, minor))
+}
 
 /// The compass instance index (0, 1, 2) of a MAG message.
 pub(super) fn compass_index(name: &str, inst: u8) -> usize {
@@ -56,22 +68,20 @@ pub(crate) fn ardupilot_calibration(
         get(format!("COMPASS_ODI{sfx}_Y"), 0.0),
         get(format!("COMPASS_ODI{sfx}_Z"), 0.0),
     );
+    // The firmware applies the scale only inside 1/1.5…1.5 (`correct_field`); 0 means none.
     let mut scale = get(format!("COMPASS_SCALE{sfx}"), 1.0);
-    if !(scale > 0.0) {
+    if !(1.0 / SCALE_MAX..=SCALE_MAX).contains(&scale) {
         scale = 1.0;
     }
     let orient = params.get(&format!("COMPASS_ORIENT{sfx}")).copied();
     if let Some(o) = orient {
         used.insert(format!("COMPASS_ORIENT{sfx}"), o);
     }
-    for n in [
-        "COMPASS_EXTERNAL".to_string(),
-        format!("COMPASS_EXTERN{}", k + 1),
-        "AHRS_ORIENTATION".to_string(),
-        format!("COMPASS_MOTCT"),
-    ] {
-        if let Some(v) = params.get(&n) {
-            used.insert(n, *v);
+    // Every compass parameter the log lists, so that what is loaded later can be judged by
+    // which parameters this firmware has and what the other compasses hold.
+    for (n, v) in params {
+        if n.starts_with("COMPASS_") || n.starts_with("CUST_ROT") || n == "AHRS_ORIENTATION" {
+            used.insert(n.clone(), *v);
         }
     }
     let m = Matrix3::new(

@@ -57,7 +57,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use super::inspect::{Inspection, PositionSummary, Source, Stream};
 use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
-pub(crate) use calibration::ardupilot_calibration;
+pub(crate) use calibration::{ardupilot_calibration, SCALE_MAX};
 use calibration::compass_index;
 use plan::{Plan, Scale};
 pub use summary::inspect_streams;
@@ -751,6 +751,13 @@ fn build_log(
         (k + 1).to_string()
     };
     let has_ofs_params = c.params.contains_key(&format!("COMPASS_OFS{sfx}_X"));
+    // ArduPilot 3.3 to 3.5 add the motor compensation before the matrix (`apply_corrections`:
+    // logged = M (raw + ofs + mot)); from 3.6 after it (logged = M s (raw + ofs) + mot).
+    let mot_before_matrix = c
+        .firmware
+        .as_deref()
+        .and_then(calibration::version_of)
+        .is_some_and(|v| ((3, 3)..(3, 6)).contains(&v));
     let mut t = Vec::new();
     let mut mag = Vec::new();
     let mut mot_removed = false;
@@ -784,7 +791,11 @@ fn build_log(
                 }
                 _ => ofs_param * MILLIGAUSS_NT,
             };
-            m_inv * (v - mot) / scale - ofs
+            if mot_before_matrix {
+                m_inv * v - mot - ofs
+            } else {
+                m_inv * (v - mot) / scale - ofs
+            }
         } else {
             v
         };
@@ -817,8 +828,9 @@ fn build_log(
             }
         }
         provenance.push(format!(
-            "magnetometer: {name}{} (logged after the onboard calibration) with the calibration undone: raw = M⁻¹ (logged − motor) / scale − offsets, offsets {:.0}, {:.0}, {:.0} nT ({}), M diagonal {:.4}, {:.4}, {:.4}, off-diagonal {:.4}, {:.4}, {:.4} ({}DIA/ODI), scale {:.4}, motor compensation {}; orientation {} stays applied (body = FRD)",
+            "magnetometer: {name}{} (logged after the onboard calibration) with the calibration undone: raw = {}, offsets {:.0}, {:.0}, {:.0} nT ({}), M diagonal {:.4}, {:.4}, {:.4}, off-diagonal {:.4}, {:.4}, {:.4} ({}DIA/ODI), scale {:.4}, motor compensation {}; orientation {} stays applied (body = FRD)",
             if inst > 0 { format!(":{inst}") } else { String::new() },
+            if mot_before_matrix { "M⁻¹ logged − motor − offsets (ArduPilot 3.3–3.5: motor before the matrix)" } else { "M⁻¹ (logged − motor) / scale − offsets" },
             cal.offsets_nt[0], cal.offsets_nt[1], cal.offsets_nt[2],
             if logged_ofs_used { "logged OfsX/Y/Z per sample, as they differ from the parameters" } else { "COMPASS_OFS parameters, matching the logged OfsX/Y/Z" },
             m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(0, 2)], m[(1, 2)],

@@ -92,11 +92,28 @@ pub(super) fn cal_index(
     fallback
 }
 
-/// The onboard calibration for CAL_MAGn, when its parameters exist.
+/// PX4's board level adjustment `R_z(Z_OFF) R_y(Y_OFF) R_x(X_OFF)` from `SENS_BOARD_X/Y/Z_OFF`
+/// (degrees; `GetSensorLevelAdjustment`), identity when they are absent.
+pub(crate) fn level_adjustment(params: &BTreeMap<String, f64>) -> Matrix3<f64> {
+    let a = |n: &str| params.get(n).copied().unwrap_or(0.0).to_radians();
+    *UnitQuaternion::from_euler_angles(
+        a("SENS_BOARD_X_OFF"),
+        a("SENS_BOARD_Y_OFF"),
+        a("SENS_BOARD_Z_OFF"),
+    )
+    .to_rotation_matrix()
+    .matrix()
+}
+
+/// The onboard calibration for CAL_MAGn, when its parameters exist. The rotation `R` includes
+/// the board level adjustment `Euler(SENS_BOARD_X/Y/Z_OFF)` (`R = level · rot`, PX4
+/// `Magnetometer::set_rotation`, "always apply board level adjustments") for an internal
+/// magnetometer, and for an external one when `level_external` (PX4 1.11 and later).
 pub(crate) fn px4_calibration(
     params: &BTreeMap<String, f64>,
     k: usize,
     external: Option<bool>,
+    level_external: bool,
 ) -> Option<(OnboardCalibration, Matrix3<f64>, Matrix3<f64>, Vector3<f64>)> {
     let p = |s: &str| params.get(&format!("CAL_MAG{k}_{s}")).copied();
     let off = Vector3::new(p("XOFF")?, p("YOFF")?, p("ZOFF")?);
@@ -131,6 +148,11 @@ pub(crate) fn px4_calibration(
     let r = custom
         .or_else(|| rotation_matrix(rot_enum))
         .unwrap_or_else(Matrix3::identity);
+    let r = if is_internal || level_external {
+        level_adjustment(params) * r
+    } else {
+        r
+    };
     let mut used = BTreeMap::new();
     for key in [
         "ID", "ROT", "XOFF", "YOFF", "ZOFF", "XSCALE", "YSCALE", "ZSCALE", "XODIAG", "YODIAG",
@@ -140,8 +162,12 @@ pub(crate) fn px4_calibration(
             used.insert(format!("CAL_MAG{k}_{key}"), v);
         }
     }
-    if let Some(b) = board {
-        used.insert("SENS_BOARD_ROT".into(), b);
+    // Every magnetometer and board parameter the log lists, so that what is loaded later can
+    // be judged by which parameters this firmware has.
+    for (n, v) in params {
+        if n.starts_with("CAL_MAG") || n.starts_with("SENS_BOARD_") || n == "MAV_SYS_ID" {
+            used.insert(n.clone(), *v);
+        }
     }
     let cal = OnboardCalibration {
         firmware: Firmware::Px4,

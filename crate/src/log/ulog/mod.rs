@@ -72,11 +72,20 @@ const TOPICS: &[(&str, &[&str])] = &[
             "magnetometer_ga[1]",
             "magnetometer_ga[2]",
             "device_id",
+            "timestamp_sample",
         ],
     ),
     (
         "sensor_mag",
-        &["x", "y", "z", "device_id", "is_external", "error_count"],
+        &[
+            "x",
+            "y",
+            "z",
+            "device_id",
+            "is_external",
+            "error_count",
+            "timestamp_sample",
+        ],
     ),
     (
         "sensor_combined",
@@ -839,7 +848,14 @@ fn build_log(
         .map(|&i| Vector3::new(mag.cols[0][i], mag.cols[1][i], mag.cols[2][i]) * GAUSS_TO_NT)
         .collect();
     let mut onboard = None;
-    match px4_calibration(&c.params, cal_k, external) {
+    // The level adjustment applies to external magnetometers from PX4 1.12 on
+    // (`Magnetometer::Correct`); the 1.11 sample log's external raw field lies on its sensor's
+    // grid only without it.
+    let level_external = c
+        .ver_sw_release
+        .map(|v| (v >> 24) > 1 || ((v >> 24) == 1 && ((v >> 16) & 0xff) >= 12))
+        .unwrap_or(true);
+    match px4_calibration(&c.params, cal_k, external, level_external) {
         Some((cal, s, r, off)) => {
             let off_nt = off * GAUSS_TO_NT;
             if topic_name == "sensor_mag" && !calibrated {
@@ -902,7 +918,7 @@ fn build_log(
             ));
         }
     }
-    let mag_t: Vec<f64> = idx.iter().map(|&i| mag.t_s[i]).collect();
+    let mag_t = sample_times(mag, topic_name, &idx, &mut provenance);
     provenance.push(format!(
         "magnetometer samples: {} at {:.1} Hz",
         mag_t.len(),
@@ -1086,6 +1102,45 @@ fn build_log(
     align::retain(&mut log, &keep);
     align::apply_window(&mut log, options.window_s, warnings)?;
     Ok(log)
+}
+
+/// The magnetometer's sample times, s: `timestamp_sample` (the mean time of the samples a
+/// published value averages, PX4 ≥ 1.11) where the topic has it and it is in time order, else
+/// `timestamp` (the publication, 18–30 ms later on average in PX4 1.14 logs: a lag that is not
+/// the sensor's). Which one, and the mean difference, goes into the provenance.
+fn sample_times(
+    mag: &Series,
+    topic_name: &str,
+    idx: &[usize],
+    provenance: &mut Vec<String>,
+) -> Vec<f64> {
+    let published: Vec<f64> = idx.iter().map(|&i| mag.t_s[i]).collect();
+    let column = match topic_name {
+        "vehicle_magnetometer" => 4,
+        "sensor_mag" => 6,
+        _ => return published,
+    };
+    if !mag.present.get(column).copied().unwrap_or(false) {
+        return published;
+    }
+    let sampled: Vec<f64> = idx.iter().map(|&i| mag.cols[column][i] * 1e-6).collect();
+    let usable = sampled.iter().all(|t| t.is_finite() && *t > 0.0)
+        && sampled.windows(2).all(|w| w[1] >= w[0]);
+    if !usable || sampled.is_empty() {
+        provenance.push(format!(
+            "magnetometer times: {topic_name}.timestamp (its timestamp_sample is missing or out of order)"
+        ));
+        return published;
+    }
+    let lags: Vec<f64> = published.iter().zip(&sampled).map(|(p, s)| p - s).collect();
+    let mean = lags.iter().sum::<f64>() / lags.len() as f64;
+    let max = lags.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    provenance.push(format!(
+        "magnetometer times: {topic_name}.timestamp_sample (the mean sample time); the published timestamp is {:.1} ms later on average, {:.1} ms at most",
+        mean * 1e3,
+        max * 1e3
+    ));
+    sampled
 }
 
 fn nearest_idx(t: &[f64], idx: &[usize], x: f64) -> usize {

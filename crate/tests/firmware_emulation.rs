@@ -1,0 +1,302 @@
+//! The firmware emulation against formulas written here from `FIRMWARE.md` (plain arithmetic on
+//! arrays, none of the crate's formulas), on synthetic cases per firmware era and on the real
+//! flights in `../shared/data/`.
+//!
+//! Oracle chain: the firmware's own output is in the logs (read with the onboard calibration
+//! kept); the reader undoes it into a raw field; the emulation, loading the vehicle's own
+//! parameters, must give the logged output back. Synthetic cases pin each era's order, range
+//! check and unit.
+
+mod common;
+
+use std::collections::BTreeMap;
+
+use magcomp::firmware::emulate::{load, Vehicle};
+use magcomp::log::{read_log, Firmware, ReadOptions};
+use nalgebra::Vector3;
+
+type V = [f64; 3];
+
+fn params(pairs: &[(&str, f64)]) -> BTreeMap<String, f64> {
+    pairs.iter().map(|(n, v)| (n.to_string(), *v)).collect()
+}
+
+/// `m · v` with `m` given by rows.
+fn mul(m: [[f64; 3]; 3], v: V) -> V {
+    [0, 1, 2].map(|i| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2])
+}
+
+fn add(a: V, b: V) -> V {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+fn scaled(a: V, s: f64) -> V {
+    a.map(|x| x * s)
+}
+
+fn assert_close(got: Vector3<f64>, want: V, tol: f64, what: &str) {
+    let d = ((got.x - want[0]).powi(2) + (got.y - want[1]).powi(2) + (got.z - want[2]).powi(2)).sqrt();
+    assert!(d <= tol, "{what}: got {got:?}, want {want:?} (|d| = {d})");
+}
+
+const X: V = [21_000.0, -3_500.0, 41_000.0];
+
+/// A full ArduPilot compass-1 set in mGauss, per A for MOT.
+fn ardupilot_set(scale: f64, dia: V) -> BTreeMap<String, f64> {
+    params(&[
+        ("COMPASS_OFS_X", 120.0),
+        ("COMPASS_OFS_Y", -45.0),
+        ("COMPASS_OFS_Z", 300.0),
+        ("COMPASS_DIA_X", dia[0]),
+        ("COMPASS_DIA_Y", dia[1]),
+        ("COMPASS_DIA_Z", dia[2]),
+        ("COMPASS_ODI_X", 0.02),
+        ("COMPASS_ODI_Y", -0.01),
+        ("COMPASS_ODI_Z", 0.03),
+        ("COMPASS_SCALE", scale),
+        ("COMPASS_MOT_X", 2.0),
+        ("COMPASS_MOT_Y", -1.0),
+        ("COMPASS_MOT_Z", 4.0),
+        ("COMPASS_MOTCT", 2.0),
+        ("COMPASS_EXTERNAL", 0.0),
+    ])
+}
+
+/// ArduPilot from 3.6: `H = D · s · (x + OFS) + MOT · I` (FIRMWARE.md), nT = 100 × mGauss.
+fn ardupilot_after(dia: V, s: f64, amps: f64) -> V {
+    let d = [
+        [dia[0], 0.02, -0.01],
+        [0.02, dia[1], 0.03],
+        [-0.01, 0.03, dia[2]],
+    ];
+    let ofs = [12_000.0, -4_500.0, 30_000.0];
+    let mot = [200.0, -100.0, 400.0];
+    add(mul(d, scaled(add(X, ofs), s)), scaled(mot, amps))
+}
+
+#[test]
+fn ardupilot_from_3_6_applies_mot_after_the_matrix_and_checks_the_scale_range() {
+    let amps = 17.5;
+    let dia = [1.02, 0.97, 1.05];
+    for (scale, applied) in [(1.2, 1.2), (1.6, 1.0), (0.5, 1.0), (0.0, 1.0)] {
+        let vehicle = ardupilot_set(scale, dia);
+        let v = Vehicle {
+            firmware: Firmware::ArduPilot,
+            version: Some((4, 5)),
+            parameters: &vehicle,
+        };
+        let l = load(&v, &BTreeMap::new(), 0);
+        assert_close(
+            l.apply(&Vector3::from(X), amps),
+            ardupilot_after(dia, applied, amps),
+            1e-6,
+            &format!("COMPASS_SCALE {scale}"),
+        );
+    }
+}
+
+#[test]
+fn ardupilot_resets_an_all_zero_diagonal_except_in_4_3() {
+    let vehicle = ardupilot_set(0.0, [0.0, 0.0, 0.0]);
+    for (version, dia) in [((4, 5), [1.0, 1.0, 1.0]), ((4, 3), [0.0, 0.0, 0.0])] {
+        let v = Vehicle {
+            firmware: Firmware::ArduPilot,
+            version: Some(version),
+            parameters: &vehicle,
+        };
+        let l = load(&v, &BTreeMap::new(), 0);
+        assert_close(
+            l.apply(&Vector3::from(X), 3.0),
+            ardupilot_after(dia, 1.0, 3.0),
+            1e-6,
+            &format!("{version:?}"),
+        );
+    }
+}
+
+#[test]
+fn ardupilot_3_3_to_3_5_adds_mot_before_the_matrix() {
+    let mut vehicle = ardupilot_set(0.0, [1.02, 0.97, 1.05]);
+    vehicle.remove("COMPASS_SCALE");
+    let v = Vehicle {
+        firmware: Firmware::ArduPilot,
+        version: Some((3, 4)),
+        parameters: &vehicle,
+    };
+    let amps = 9.0;
+    let d = [[1.02, 0.02, -0.01], [0.02, 0.97, 0.03], [-0.01, 0.03, 1.05]];
+    let want = mul(
+        d,
+        add(add(X, [12_000.0, -4_500.0, 30_000.0]), scaled([200.0, -100.0, 400.0], amps)),
+    );
+    assert_close(load(&v, &BTreeMap::new(), 0).apply(&Vector3::from(X), amps), want, 1e-6, "3.4");
+}
+
+#[test]
+fn ardupilot_without_dia_in_its_list_drops_the_matrix_of_a_file() {
+    // The 2014 firmware: offsets and MOT only, throttle as the regressor.
+    let vehicle = params(&[
+        ("COMPASS_OFS_X", 10.0),
+        ("COMPASS_OFS_Y", 20.0),
+        ("COMPASS_OFS_Z", -30.0),
+        ("COMPASS_MOT_X", 0.0),
+        ("COMPASS_MOT_Y", 0.0),
+        ("COMPASS_MOT_Z", 0.0),
+        ("COMPASS_MOTCT", 1.0),
+    ]);
+    let v = Vehicle {
+        firmware: Firmware::ArduPilot,
+        version: Some((3, 3)),
+        parameters: &vehicle,
+    };
+    let file = params(&[
+        ("COMPASS_OFS_X", 100.0),
+        ("COMPASS_DIA_X", 1.6),
+        ("COMPASS_ODI_X", 0.1),
+        ("COMPASS_MOT_Z", 50.0),
+    ]);
+    let l = load(&v, &file, 0);
+    assert_eq!(l.dropped, vec!["COMPASS_DIA_X", "COMPASS_ODI_X"]);
+    let throttle = 0.6;
+    let want = add(add(X, [10_000.0, 2_000.0, -3_000.0]), [0.0, 0.0, 5_000.0 * throttle]);
+    assert_close(l.apply(&Vector3::from(X), throttle), want, 1e-6, "2014");
+}
+
+/// PX4 slot 0 set with a level adjustment, an external rotation and current compensation.
+fn px4_set(version_has_new: bool) -> BTreeMap<String, f64> {
+    let mut p = params(&[
+        ("CAL_MAG0_ID", 123.0),
+        ("CAL_MAG0_ROT", 2.0),
+        ("CAL_MAG0_XOFF", 0.05),
+        ("CAL_MAG0_YOFF", -0.02),
+        ("CAL_MAG0_ZOFF", 0.1),
+        ("CAL_MAG0_XSCALE", 1.03),
+        ("CAL_MAG0_YSCALE", 0.98),
+        ("CAL_MAG0_ZSCALE", 1.01),
+        ("SENS_BOARD_X_OFF", 0.0),
+        ("SENS_BOARD_Y_OFF", 0.0),
+        ("SENS_BOARD_Z_OFF", 90.0),
+    ]);
+    if version_has_new {
+        for (n, v) in [
+            ("CAL_MAG0_XODIAG", 0.01),
+            ("CAL_MAG0_YODIAG", -0.02),
+            ("CAL_MAG0_ZODIAG", 0.015),
+            ("CAL_MAG0_XCOMP", 0.3),
+            ("CAL_MAG0_YCOMP", -0.1),
+            ("CAL_MAG0_ZCOMP", 0.2),
+            ("CAL_MAG_COMP_TYP", 2.0),
+        ] {
+            p.insert(n.into(), v);
+        }
+    }
+    p
+}
+
+/// `R_z(90°)`: ROTATION_YAW_90 and the 90° level adjustment about z; rows.
+const YAW_90: [[f64; 3]; 3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+
+fn transpose(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|i| [m[0][i], m[1][i], m[2][i]])
+}
+
+#[test]
+fn px4_1_14_applies_level_adjustment_rotation_and_power_in_ka() {
+    let vehicle = px4_set(true);
+    let v = Vehicle {
+        firmware: Firmware::Px4,
+        version: Some((1, 14)),
+        parameters: &vehicle,
+    };
+    let amps = 20.0;
+    // The reader's raw body field is R m with R = level · rot = R_z(180°).
+    let r = mul3(YAW_90, YAW_90);
+    let m = mul(transpose(r), X);
+    let s = [[1.03, 0.01, -0.02], [0.01, 0.98, 0.015], [-0.02, 0.015, 1.01]];
+    // COMP in gauss per kA, the current in kA: 0.3 G/kA × 0.02 kA = 0.006 G = 600 nT.
+    let power = scaled([0.3e5, -0.1e5, 0.2e5], amps * 1e-3);
+    let inner = add(add(m, power), [-5_000.0, 2_000.0, -10_000.0]);
+    let want = mul(r, mul(s, inner));
+    assert_close(load(&v, &BTreeMap::new(), 0).apply(&Vector3::from(X), amps), want, 1e-6, "1.14");
+}
+
+fn mul3(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|i| [0, 1, 2].map(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+#[test]
+fn px4_1_9_drops_odiag_and_comp_and_has_no_level_adjustment_for_an_external_magnetometer() {
+    let vehicle = px4_set(false);
+    let v = Vehicle {
+        firmware: Firmware::Px4,
+        version: Some((1, 9)),
+        parameters: &vehicle,
+    };
+    let file = params(&[
+        ("CAL_MAG0_XOFF", 0.06),
+        ("CAL_MAG0_XODIAG", 0.2),
+        ("CAL_MAG0_XCOMP", 1.0),
+        ("CAL_MAG_COMP_TYP", 2.0),
+    ]);
+    let l = load(&v, &file, 0);
+    assert_eq!(
+        l.dropped,
+        vec!["CAL_MAG0_XCOMP", "CAL_MAG0_XODIAG", "CAL_MAG_COMP_TYP"]
+    );
+    let m = mul(transpose(YAW_90), X);
+    let inner = add(m, [-6_000.0, 2_000.0, -10_000.0]);
+    let s = [[1.03, 0.0, 0.0], [0.0, 0.98, 0.0], [0.0, 0.0, 1.01]];
+    let want = mul(YAW_90, mul(s, inner));
+    assert_close(l.apply(&Vector3::from(X), 50.0), want, 1e-6, "1.9");
+}
+
+/// The real flights: the emulation of the vehicle's own parameters on the reader's raw field
+/// gives back what the firmware logged (read with the calibration kept), through the version's
+/// order, scale range, level adjustment (`SENS_BOARD_X/Y_OFF` are 0.76°/−2.94° and
+/// −0.85°/−0.53° in the two newer PX4 logs) and rotation. Every one of these logs has
+/// `COMPASS_MOTCT = 0` / `CAL_MAG_COMP_TYP = 0`, so no motor term enters and the emulation must
+/// reproduce the logged field to rounding: the median difference below 1 nT (a wrong order, a
+/// missing level adjustment or a scale applied out of range moves it by hundreds of nT).
+#[test]
+fn the_flown_calibration_reproduces_what_each_real_flight_logged() {
+    for (file, instance, tolerance_nt) in [
+        ("flights/ap437_uob_auto_2023-07-06.bin", None, 1.0),
+        ("flights/ap437_uob_auto_2023-07-06.bin", Some("MAG:1"), 1.0),
+        ("flights/ap33dev_erle_2014-11-26.BIN", None, 1.0),
+        ("dataflash/sample_ac364.bin", None, 1.0),
+        ("flights/px4_1140_fmuv6c_2023-06-23.ulg", None, 1.0),
+        ("flights/px4_190_fmuv3_esc_status.ulg", None, 1.0),
+        ("ulog/sample_log_small.ulg", None, 1.0),
+    ] {
+        let Some(bytes) = common::shared_file(file) else {
+            continue;
+        };
+        let mut options = ReadOptions {
+            mag_instance: instance.map(str::to_string),
+            ..Default::default()
+        };
+        let raw = read_log(&bytes, file, &options).unwrap().value;
+        options.keep_onboard_calibration = true;
+        let logged = read_log(&bytes, file, &options).unwrap().value;
+        let Some(cal) = raw.onboard_calibration.as_ref() else {
+            panic!("{file}: no onboard calibration read");
+        };
+        assert_eq!(raw.time_s, logged.time_s, "{file}: the same samples");
+        let version = magcomp::firmware::export::version_from(&raw.provenance);
+        let vehicle = Vehicle {
+            firmware: cal.firmware,
+            version,
+            parameters: &cal.parameters,
+        };
+        let index = magcomp::firmware::params::source_index(cal);
+        let flown = magcomp::firmware::emulate::Bound::new(load(&vehicle, &BTreeMap::new(), index), &raw);
+        let mut d: Vec<f64> = (0..raw.len())
+            .map(|k| (flown.apply(k, &raw.mag_body_nt[k]) - logged.mag_body_nt[k]).norm())
+            .filter(|v| v.is_finite())
+            .collect();
+        d.sort_by(f64::total_cmp);
+        let median = d[d.len() / 2];
+        eprintln!("{file} {instance:?}: median |flown − logged| = {median:.2} nT over {} samples", d.len());
+        assert!(median < tolerance_nt, "{file} {instance:?}: median {median} nT");
+    }
+}
