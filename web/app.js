@@ -3,15 +3,17 @@
 // worker, see client.js); this module only moves data between the worker and the page.
 
 import { ComputeClient } from './client.js';
-import { h, $, clear, download, bytes, warningList, baseName, sig, seconds, timed, afterPaint } from './ui.js';
+import { h, $, clear, download, bytes, baseName, sig, seconds, timed, afterPaint } from './ui.js';
 import { MappingStep, headerKey, recallMapping, rememberMapping } from './mapping.js';
 import { ReferenceStep } from './reference.js';
 import { FitSettingsStep } from './fit-settings.js';
 import { showSelection } from './plots.js';
 import {
-  renderParams, renderCompare, renderSummary, renderDiagnostics, renderDecomposition, renderTruth,
+  renderParams, renderCompare, renderSummary, renderDiagnostics, renderReportDiagnostics, renderDecomposition, renderTruth,
   renderModel, renderModelDetails, chosenCandidate, drawWindowPlot, drawPlots,
 } from './results.js';
+import { renderAnswer, statusLevel, gradeFor, GRADES } from './verdict.js';
+import { diagnosticGroups, forPage } from './diagnostics.js';
 import {
   FIRMWARES, buildCompassChoice, compassArgument, compassProblem, logFirmware, renderLoss, renderCalibrationCompare,
 } from './firmware.js';
@@ -37,7 +39,7 @@ function setStatus(text, state = 'info') {
 const HINTS = {
   format: 'magcomp reads CSV/TSV text with a header, PX4 .ulg and ArduPilot .bin logs.',
   too_few_samples: 'Choose a longer window in step 4, or check in step 2 that the magnetometer and attitude columns are the right ones.',
-  insufficient_excitation: 'You can also fit only the part of the log with the most motion: drag across the plot in step 4.',
+  insufficient_excitation: 'You can also fit only the part of the log with the most motion: drag across the plot in step 4, or choose a simpler model form there.',
   singular: 'Check the magnetometer columns and unit in step 2.',
   out_of_range: 'Check the date and the site of the reference in step 3.',
   crash: 'The compute engine stopped and has been restarted; an open log stays open, so you can try again.',
@@ -49,7 +51,7 @@ function showError(error, doing) {
     setStatus(`${doing} was cancelled. Change something and fit again when you are ready.`, 'warning');
     return;
   }
-  const message = String((error && error.message) || error);
+  const message = forPage(String((error && error.message) || error));
   const hint = HINTS[kind];
   setStatus(`${doing} failed: ${message}${hint && !message.includes(hint) ? `\n${hint}` : ''}`, 'error');
 }
@@ -166,11 +168,44 @@ const reference = new ReferenceStep($('#reference-form'), {
     updateSanity();
   },
   igrf: (request) => client.call('igrf', { request }),
+  coordinates: (text) => client.call('coordinates', { text }),
 });
 
+/**
+ * After any change of the controls: whether the shown result still matches them is derived by
+ * comparing what a fit would now ask for with the request the result came from.
+ */
 function markStale() {
-  state.fitStale = true;
+  state.fitStale = Boolean(state.outcome) && staleParts().length > 0;
   updateButtons();
+  showStale();
+}
+
+/** What differs between the shown result's request and the controls now: words, or none. */
+function staleParts() {
+  if (!state.request) return [];
+  const now = fitRequest();
+  const was = state.request;
+  const same = (a, b) => JSON.stringify(a === undefined ? null : a) === JSON.stringify(b === undefined ? null : b);
+  const parts = [];
+  if (!same(now.read.window_s, was.read.window_s)) parts.push('the range of the log');
+  const readNow = { ...now.read, window_s: null };
+  const readWas = { ...was.read, window_s: null };
+  if (!same(readNow, readWas)) parts.push('the mapping of step 2');
+  if (!same(now.reference, was.reference)) parts.push('the reference of step 3');
+  if (!same(now.fit, was.fit)) parts.push('the model settings of step 4');
+  return parts;
+}
+
+/** The note over the results when they no longer match the chosen range or settings. */
+function showStale() {
+  const note = $('#results-stale');
+  const parts = state.outcome ? staleParts() : [];
+  note.hidden = parts.length === 0;
+  if (!parts.length) return;
+  const was = state.request.read.window_s;
+  const range = was ? `They were fitted on ${sig(was[0], 5)} s to ${sig(was[1], 5)} s of the log.` : 'They were fitted on the whole log.';
+  note.textContent = `These results no longer match what is chosen above: ${parts.join(', ')} changed since. ${parts.includes('the range of the log') ? `${range} ` : ''}Press “Fit again” in step 4 to update them.`;
 }
 
 let inspectTimer = null;
@@ -189,7 +224,7 @@ async function reinspect() {
     showInspection(result, { rebuild: false });
     state.overviewStale = true;
     if (result.inspection.format === 'delimited') rememberMapping(state.log.headerKey, mapping.readOptions());
-    setStatus(result.inspection.log ? 'Mapping updated. Press Fit to fit with it.' : `With this mapping the file cannot be fitted: ${result.inspection.log_error}`, result.inspection.log ? 'info' : 'error');
+    setStatus(result.inspection.log ? 'Mapping updated. Press Fit to fit with it.' : `With this mapping the file cannot be fitted: ${forPage(result.inspection.log_error)}`, result.inspection.log ? 'info' : 'error');
   } catch (error) {
     showError(error, 'Reading the file');
   }
@@ -210,10 +245,10 @@ function renderInspection({ inspection, warnings }, { rebuild }) {
   $('#step-fit').hidden = false;
   renderFileSummary(inspection);
   const box = clear($('#mapping-warnings'));
-  const notes = [...(warnings || []), ...(inspection.notes || []).map((note) => ({ message: note }))];
-  if (inspection.log_error) notes.unshift({ location: 'cannot fit yet', message: inspection.log_error });
-  const list = warningList(notes);
-  if (list) box.append(h('h3', {}, 'Warnings and notes from reading the file'), list);
+  const notes = [...(warnings || []), ...(inspection.notes || []).map((note) => ({ kind: 'info', message: note }))];
+  if (inspection.log_error) notes.unshift({ kind: 'fault', location: 'cannot fit yet', message: inspection.log_error });
+  const groups = diagnosticGroups(notes);
+  if (groups) box.append(h('h3', {}, 'What reading the file found'), groups);
   updateSanity();
   updateButtons();
 }
@@ -357,7 +392,7 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
     if (!result.inspection.log) {
       const found = result.inspection.layout ? result.inspection.layout.columns.length > 1 : (result.inspection.magnetometers || []).length > 0;
       const advice = found ? 'Correct the mapping in step 2.' : 'Check that this is the log you meant: magcomp reads CSV/TSV text with magnetometer and attitude columns, PX4 .ulg and ArduPilot .bin logs.';
-      setStatus(`${name} was opened, but it cannot be fitted as it is: ${result.inspection.log_error}\n${advice}`, 'error');
+      setStatus(`${name} was opened, but it cannot be fitted as it is: ${forPage(result.inspection.log_error)}\n${advice}`, 'error');
     } else if (reference.missing()) {
       setStatus(`${name} is open. The log has no reference field, position or UTC time: enter the site and date in step 3 (or another reference), then press Fit.`, 'warning');
       loadPreview();
@@ -516,22 +551,22 @@ async function runFit({ note = '', describe = false } = {}) {
   $('#calibration-compare').hidden = true;
   state.fitStale = false;
   state.shownInput = 0;
+  showStale();
   if (!request.read.window_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt, { draw: false });
   offerRegressors();
   await showResults(outcome);
   const report = outcome.report;
   const chosen = chosenCandidate(report);
-  const warned = report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''}: see “Can the result be trusted?”.` : '';
+  const warned = report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''}: see “Warnings and what to do”.` : '';
   const what = logs.length > 1 ? ` of ${logs.length} logs` : '';
   const model = chosen ? ` with the ${chosen.id} model` : '';
   // Validated scores where there are any: they are what the model choice rests on, and they
   // leave out the samples the robust fit excluded.
   const raw = report.validation && report.validation.raw;
   const validated = chosen && chosen.validation;
-  const scores = validated && raw
-    ? `vector error ${sig(raw.vector_rms_nt, 4)} → ${sig(validated.vector_rms_nt, 3)} nT RMS validated, heading error ${sig(raw.heading_rms_deg, 3)}° → ${sig(validated.heading_rms_deg, 3)}°`
-    : `vector error ${sig(report.metrics.before.vector_rms, 4)} → ${sig(report.metrics.after.vector_rms, 3)} nT RMS, heading error ${sig(report.heading.before_rms_deg, 3)}° → ${sig(report.heading.after_rms_deg, 3)}°`;
-  setStatus(`Fitted ${report.samples_used} samples${what}${model}: ${scores}.${warned}${note ? ` ${note}` : ''}`, report.warnings.length ? 'warning' : 'ok');
+  const grade = gradeFor(report);
+  const answer = grade ? ` ${GRADES[grade].title.replace(/ file$/, ' the file')}: see “The answer”.` : ' Read the answer below before loading anything.';
+  setStatus(`Fitted ${report.samples_used} samples${what}${model}.${answer}${warned}${note ? ` ${note}` : ''}`, statusLevel(report));
   if (state.overviewStale) loadPreview();
   // A log recorded with an onboard calibration gets it scored beside the new fit, and the loss
   // of its own firmware's parameters, without a click.
@@ -598,8 +633,11 @@ async function showResults(outcome) {
   // the plots two frames, about 35 ms), then each plot, and last the excluded segments beyond the
   // first few (a long list, laid out with the rest of the result, made that frame too long).
   timed('summary', () => {
+    renderAnswer($('#answer'), report);
+    renderReportDiagnostics($('#report-diagnostics'), report);
     renderSummary($('#summary'), report);
     renderParams($('#params'), report);
+    showStale();
   });
   await afterPaint();
   // For scripts/perf.mjs: the fitted parameters are on screen.
@@ -699,9 +737,15 @@ function modelForInput(report, i) {
  * compass), shows what it loses and the calibration comparison, and with `save` downloads it.
  * The automatic export after a fit (`save: false`) leaves the status line alone.
  */
-async function exportFirmware(firmware, { save }) {
+async function exportFirmware(firmware, { save, confirmed = false }) {
   const outcome = state.outcome;
   if (!outcome) return;
+  // A file graded "do not load" is written only after a second, explicit confirmation.
+  if (save && !confirmed && gradeFor(outcome.report) === 'do_not_load') {
+    askToConfirm(firmware);
+    return;
+  }
+  clear($('#confirm-export'));
   const choice = compassSelect.value;
   const problem = compassProblem(firmware, choice);
   if (problem) {
@@ -744,9 +788,27 @@ async function exportFirmware(firmware, { save }) {
     $('#calibration-compare').hidden = true;
     lossBox.hidden = false;
     lossBox.dataset.state = 'error';
-    clear(lossBox).append(h('p', {}, `The ${name} export failed: ${error.message}`));
+    clear(lossBox).append(h('p', {}, `The ${name} export failed: ${forPage(error.message)}`));
     if (save) showError(error, `The ${name} export`);
   }
+}
+
+/** The second, explicit confirmation before writing a file graded "do not load". */
+function askToConfirm(firmware) {
+  const box = clear($('#confirm-export'));
+  const name = FIRMWARES[firmware].name;
+  const write = h('button', { type: 'button', class: 'danger', 'data-testid': 'confirm-do-not-load' }, `Write the ${name} file anyway`);
+  const keep = h('button', { type: 'button', class: 'secondary' }, 'Do not write it');
+  write.addEventListener('click', () => exportFirmware(firmware, { save: true, confirmed: true }));
+  keep.addEventListener('click', () => {
+    clear(box);
+    setStatus('Nothing was written. Keep the calibration the vehicle flew with.', 'info');
+  });
+  box.append(h('div', { class: 'confirm-box', role: 'alertdialog', 'aria-label': 'Confirm writing a file graded do not load' },
+    h('p', {}, h('strong', {}, 'The answer for this compass is “do not load”. '), 'Loading this file would most likely make the compass worse than the calibration the vehicle flew with, or the autopilot would refuse it; the reasons are in “The answer” above. Write it only to inspect it.'),
+    h('div', { class: 'actions' }, write, keep)));
+  setStatus(`The ${name} file is graded “do not load”: confirm below the export buttons if you want it written anyway.`, 'error');
+  write.focus();
 }
 
 /** An export's own warnings: those of reading the log again, which the fit showed, left out. */
@@ -763,6 +825,9 @@ function showExport(firmware, choice, output) {
   lossBox.hidden = false;
   delete lossBox.dataset.state;
   lossBox.dataset.compass = choice;
+  const grade = gradeFor(state.outcome && state.outcome.report);
+  if (grade) lossBox.dataset.grade = grade;
+  else delete lossBox.dataset.grade;
   renderLoss(lossBox, firmware, { ...output, warnings });
   renderCalibrationCompare($('#calibration-compare'), firmware, output);
   state.shownExport = firmware;
@@ -806,8 +871,8 @@ buttons.apply.addEventListener('click', async () => {
     box.append(h('p', { 'data-testid': 'apply-summary' }, m
       ? `Downloaded ${outcome.file_name}. Vector error ${sig(m.before.vector_rms, 4)} → ${sig(m.after.vector_rms, 3)} nT RMS, magnitude ${sig(m.before.magnitude.rms, 4)} → ${sig(m.after.magnitude.rms, 3)} nT RMS.`
       : `Downloaded ${outcome.file_name}.`));
-    const list = warningList(outcome.warnings);
-    if (list) box.append(h('div', { class: 'warnings' }, list));
+    const groups = diagnosticGroups(outcome.warnings);
+    if (groups) box.append(groups);
     setStatus(`Applied the model to ${logFile.name}.`, 'ok');
   } catch (error) {
     showError(error, 'Applying the model');

@@ -6,7 +6,8 @@
 // and one compass; the page keeps the results of the current fit so that a download after the
 // automatic export of the log's own firmware needs no second computation.
 
-import { h, clear, fixed, warningList } from './ui.js';
+import { h, clear, fixed } from './ui.js';
+import { diagnosticGroups, forPage } from './diagnostics.js';
 
 export const FIRMWARES = {
   ardupilot: { name: 'ArduPilot', file: '.param' },
@@ -59,7 +60,7 @@ function ntValue(value, digits = 1) {
 const METHODS = {
   exact: 'exact: the model fits the firmware’s form, so the parameters reproduce it to float32',
   refit: 'fitted on the log: the best form the firmware can hold (symmetric at most, one regressor, no lag)',
-  projection: 'projected from the model',
+  projection: 'projected from the model: the firmware’s form nearest to the model, computed from the model alone (not refitted on the log), so its loss is only estimated',
 };
 
 /** Describes one export: what was written, what it loses, and the warnings about limits. */
@@ -84,13 +85,13 @@ export function renderLoss(container, firmware, output) {
       ? `residual rotation ${degrees(output.residual_rotation_deg)}; vector ${ntValue(loss.vector_rms_nt, 2)}, magnitude ${ntValue(loss.magnitude_rms_nt, 2)}, heading ${degrees(loss.heading_rms_deg)} RMS over ${loss.samples} samples of the log.`
       : `residual rotation ${degrees(output.residual_rotation_deg)} (no log to measure the rest on).`));
   if (output.not_representable && output.not_representable.length) {
-    container.append(h('p', { class: 'hint' }, 'What the firmware cannot hold:'), h('ul', { class: 'dropped' }, output.not_representable.map((d) => h('li', {}, d))));
+    container.append(h('p', { class: 'hint' }, 'What the firmware cannot hold:'), h('ul', { class: 'dropped' }, output.not_representable.map((d) => h('li', {}, forPage(d)))));
   }
   if (output.orientation_check && output.orientation_check.verdict) {
-    container.append(h('p', { class: 'hint' }, `Orientation check: ${output.orientation_check.verdict}`));
+    container.append(h('p', { class: 'hint' }, `Orientation check: ${forPage(output.orientation_check.verdict)}`));
   }
-  const list = warningList(output.warnings);
-  if (list) container.append(h('div', { class: 'warnings', 'data-testid': 'export-warnings' }, list));
+  const groups = diagnosticGroups(output.warnings);
+  if (groups) container.append(h('div', { 'data-testid': 'export-warnings' }, groups));
 }
 
 const ROW_LABELS = {

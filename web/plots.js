@@ -40,6 +40,7 @@ export function destroyCharts(container) {
       if (observer && chart.root.parentElement) observer.unobserve(chart.root.parentElement);
       chart.destroy();
       charts.delete(chart);
+      for (const group of zoomGroups.values()) group.delete(chart);
     }
   }
   if (container) clear(container);
@@ -71,17 +72,39 @@ function bandsHook(bands) {
   };
 }
 
+/** Charts whose time axes zoom together, by group name. */
+const zoomGroups = new Map();
+
+/** A uPlot hook that gives every other chart of `group` the x range this one was zoomed to. */
+function zoomTogether(group) {
+  return (chart, key) => {
+    if (key !== 'x' || chart.__zooming) return;
+    const { min, max } = chart.scales.x;
+    for (const other of zoomGroups.get(group) || []) {
+      if (other === chart || !charts.has(other)) continue;
+      const scale = other.scales.x;
+      if (scale.min === min && scale.max === max) continue;
+      other.__zooming = true;
+      other.setScale('x', { min, max });
+      other.__zooming = false;
+    }
+  };
+}
+
 /**
  * A line chart. `x` is one array, `lines` is `[{ label, values, color, dash, width }]`.
  * `onSelect(x0, x1)` turns on the drag-to-select brush; `onReset()` is called on double click.
+ * Without `onSelect`, dragging across the chart zooms its time axis and a double click shows
+ * all of it again; charts of one `zoomGroup` zoom together.
  * `bands` (`[[x0, x1], …]`) are shaded behind the lines; `yRange` (`[min, max]`) fixes the y axis.
  */
-export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection, liveLegend = true, bands = [], yRange = null }) {
+export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection, liveLegend = true, bands = [], yRange = null, zoomGroup = null }) {
+  const zoom = !onSelect;
   const options = {
     width: widthOf(box),
     height,
     legend: { live: liveLegend },
-    cursor: { drag: { x: Boolean(onSelect), y: false, setScale: false } },
+    cursor: { drag: zoom ? { x: true, y: false, setScale: true } : { x: true, y: false, setScale: false } },
     scales: yRange ? { x: { time: false }, y: { auto: false, range: yRange } } : { x: { time: false } },
     axes: [
       { label: xLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' } },
@@ -101,6 +124,7 @@ export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', hei
     hooks: {},
   };
   if (bands.length) options.hooks.drawClear = [bandsHook(bands)];
+  if (zoom && zoomGroup) options.hooks.setScale = [zoomTogether(zoomGroup)];
   if (onSelect) {
     options.hooks.setSelect = [(chart) => {
       const { left, width } = chart.select;
@@ -118,6 +142,13 @@ export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', hei
   const chart = new uPlot(options, [x, ...lines.map((line) => line.values)], box);
   charts.add(chart);
   observe(chart, box);
+  if (zoom) {
+    box.dataset.zoom = 'x';
+    if (zoomGroup) {
+      if (!zoomGroups.has(zoomGroup)) zoomGroups.set(zoomGroup, new Set());
+      zoomGroups.get(zoomGroup).add(chart);
+    }
+  }
   return chart;
 }
 

@@ -3,15 +3,19 @@
 // decomposition, the simulation's truth and the plots. Everything shown is a
 // field of the crate's report or series; this module only lays it out.
 
-import { h, clear, sig, fixed, timed, afterPaint } from './ui.js';
+import { h, clear, sig, fixed, rounded, ntRms, degRms, timed, afterPaint } from './ui.js';
+import { diagnosticGroups, reportDiagnostics } from './diagnostics.js';
 import { COLORS, lineChart, histogramChart, scatterChart, plotBox, destroyCharts } from './plots.js';
 
 const AXES = ['x', 'y', 'z'];
 
-/** A table cell holding a number, with the full-precision value in `data-value` for scripts. */
-function valueCell(value, se, { digits = 7, unit = '' } = {}) {
+/**
+ * A table cell holding a number rounded to what its standard error leaves meaningful (at most
+ * `decimals` decimals), with the full-precision value in `data-value` for scripts.
+ */
+function valueCell(value, se, { decimals = 5, unit = '' } = {}) {
   return h('td', { class: 'num-cell', dataset: { value: String(value) } },
-    h('span', { class: 'param-value' }, `${sig(value, digits)}${unit}`),
+    h('span', { class: 'param-value' }, `${rounded(value, se, decimals)}${unit}`),
     se === undefined || se === null ? null : h('span', { class: 'param-se', dataset: { se: String(se) } }, `± ${sig(se, 2)}${unit}`));
 }
 
@@ -51,7 +55,7 @@ export function renderParams(container, report) {
         if (role === 'fixed') {
           cell = h('td', { class: 'num-cell fixed', dataset: { value: String(value) } }, h('span', { class: 'param-value' }, sig(value, 7)), h('span', { class: 'param-se' }, 'fixed'));
         } else if (role === 'mirror') {
-          cell = h('td', { class: 'num-cell mirror', dataset: { value: String(value) } }, h('span', { class: 'param-value' }, sig(value, 7)), h('span', { class: 'param-se' }, `= row ${AXES[column]}`));
+          cell = h('td', { class: 'num-cell mirror', dataset: { value: String(value) } }, h('span', { class: 'param-value' }, rounded(value, se ? se.a_sm[column][row] : null, 5)), h('span', { class: 'param-se' }, `= row ${AXES[column]}`));
         } else {
           cell = valueCell(value, se ? se.a_sm[row][column] : null);
         }
@@ -59,7 +63,7 @@ export function renderParams(container, report) {
         return cell;
       }),
       (() => {
-        const cell = valueCell(report.h_p[row], se ? se.h_p[row] : null, { digits: 7 });
+        const cell = valueCell(report.h_p[row], se ? se.h_p[row] : null, { decimals: 1 });
         cell.dataset.param = `h_p[${row}]`;
         return cell;
       })()))));
@@ -79,7 +83,7 @@ function termsTable(report, model, se) {
     rows.push(h('tr', { dataset: { regressor: term.name } },
       h('th', { scope: 'row' }, `K ${term.name} (nT per ${term.unit === '1' ? 'unit' : term.unit})`),
       term.coefficients_nt.map((value, i) => {
-        const cell = valueCell(value, errors ? errors[i] : null, { digits: 5 });
+        const cell = valueCell(value, errors ? errors[i] : null, { decimals: 2 });
         cell.dataset.param = `k[${term.name}][${i}]`;
         return cell;
       })));
@@ -87,7 +91,7 @@ function termsTable(report, model, se) {
   const lagEstimated = chosen ? chosen.time_lag : false;
   const lagSe = se && se.time_lags_s && se.time_lags_s.length ? se.time_lags_s[0] : null;
   const lagCell = lagEstimated
-    ? valueCell(model.time_lag_s * 1000, lagSe === null ? null : lagSe * 1000, { digits: 4, unit: ' ms' })
+    ? valueCell(model.time_lag_s * 1000, lagSe === null ? null : lagSe * 1000, { decimals: 1, unit: ' ms' })
     : h('td', { class: 'num-cell fixed' }, h('span', { class: 'param-value' }, `${sig(model.time_lag_s * 1000, 4)} ms`), h('span', { class: 'param-se' }, model.time_lag_s === 0 ? 'off' : 'fixed'));
   lagCell.dataset.param = 'time_lag_s';
   lagCell.dataset.value = String(model.time_lag_s);
@@ -97,7 +101,7 @@ function termsTable(report, model, se) {
   const yawEstimated = chosen ? chosen.reference_yaw : false;
   const yaw = model.reference_yaw_deg || 0;
   const yawCell = yawEstimated
-    ? valueCell(yaw, se ? se.reference_yaw_deg : null, { digits: 4, unit: '°' })
+    ? valueCell(yaw, se ? se.reference_yaw_deg : null, { decimals: 2, unit: '°' })
     : h('td', { class: 'num-cell fixed' }, h('span', { class: 'param-value' }, `${sig(yaw, 4)}°`), h('span', { class: 'param-se' }, yaw === 0 ? 'off' : 'fixed'));
   yawCell.dataset.param = 'reference_yaw_deg';
   yawCell.dataset.value = String(yaw);
@@ -276,7 +280,7 @@ function renderInputs(container, report) {
     h('tbody', {}, inputs.map((input, i) => {
       const lagSe = se && se.time_lags_s ? se.time_lags_s[i] : null;
       const lag = chosen && chosen.time_lag
-        ? valueCell(input.time_lag_s * 1000, lagSe === null || lagSe === undefined ? null : lagSe * 1000, { digits: 4, unit: ' ms' })
+        ? valueCell(input.time_lag_s * 1000, lagSe === null || lagSe === undefined ? null : lagSe * 1000, { decimals: 1, unit: ' ms' })
         : h('td', { class: 'num-cell' }, `${sig(input.time_lag_s * 1000, 4)} ms`, h('span', { class: 'param-se' }, input.time_lag_s === 0 ? 'off' : 'fixed'));
       lag.dataset.param = `time_lag_s[${i}]`;
       lag.dataset.value = String(input.time_lag_s);
@@ -360,12 +364,16 @@ function degrees(value, digits = 3) {
   return value === null || value === undefined ? '–' : `${fixed(value, digits)}°`;
 }
 
+/**
+ * The new model's own figures, each quantity once: raw and the new model on the samples the fit
+ * kept (all fitted samples when none was excluded), in-sample and validated, with the samples
+ * they cover said once. The scores over every sample, with the excluded ones, are in the folded
+ * comparison below.
+ */
 export function renderSummary(container, report) {
   clear(container);
   const before = report.metrics.before;
   const after = report.metrics.after;
-  const weak = report.excitation.verdict !== 'good';
-  const level = weak || report.warnings.length ? 'warning' : 'ok';
   const chosen = chosenCandidate(report);
   const fit = chosen ? chosen.fit : null;
   const validated = chosen ? chosen.validation : null;
@@ -378,81 +386,69 @@ export function renderSummary(container, report) {
   const lagSe = report.std_errors && report.std_errors.time_lags_s ? report.std_errors.time_lags_s[0] : null;
   let lag = '–';
   if (model) {
-    if (chosen && chosen.time_lag) lag = `${sig(model.time_lag_s * 1000, 4)} ms${lagSe === null || lagSe === undefined ? '' : ` ± ${sig(lagSe * 1000, 2)} ms`} (estimated${inputs.length > 1 ? '; first log, the others under “Inputs”' : ''})`;
-    else lag = model.time_lag_s === 0 ? 'off (not estimated)' : `${sig(model.time_lag_s * 1000, 4)} ms (fixed)`;
+    if (chosen && chosen.time_lag) lag = `${fixed(model.time_lag_s * 1000, 1)} ms${lagSe === null || lagSe === undefined ? '' : ` ± ${sig(lagSe * 1000, 2)} ms`} (estimated${inputs.length > 1 ? '; first log, the others under “The model the data chose”' : ''})`;
+    else lag = model.time_lag_s === 0 ? 'off (not estimated)' : `${fixed(model.time_lag_s * 1000, 1)} ms (fixed)`;
   }
-  // With samples excluded, the scores over all samples are dominated by what was excluded; the
-  // headline then uses the scores on the samples the fit kept (the crate's candidate scores).
+  // With samples excluded, scores over all samples are dominated by what was excluded; the
+  // figures are then those on the samples the fit kept (the crate's candidate scores).
   const kept = rejected > 0 && raw && fit;
-  const headline = kept
-    ? `Vector error ${fixed(raw.vector_rms_nt, 1)} nT → ${fixed(fit.vector_rms_nt, 2)} nT RMS (${validated ? `${fixed(validated.vector_rms_nt, 2)} nT validated` : 'not validated'}); magnitude error ${fixed(raw.magnitude_rms_nt, 1)} nT → ${fixed(fit.magnitude_rms_nt, 2)} nT RMS, over ${report.samples_used} samples, after excluding ${rejected}.`
-    : `Vector error ${fixed(before.vector_rms, 1)} nT → ${fixed(after.vector_rms, 2)} nT RMS${validated ? ` (${fixed(validated.vector_rms_nt, 2)} nT validated)` : ''}; magnitude error ${fixed(before.magnitude.rms, 1)} nT → ${fixed(after.magnitude.rms, 2)} nT RMS, over ${report.samples_used} samples.`;
-  const headingText = [];
-  if (kept) {
-    headingText.push(`${degrees(raw.heading_rms_deg, 2)} → ${degrees(fit.heading_rms_deg)} RMS in-sample, ${validated ? `${degrees(validated.heading_rms_deg)} validated` : 'not validated'} (samples kept)`);
-    if (heading) headingText.push(`over all samples, with the excluded ones: ${degrees(heading.before_rms_deg, 2)} → ${degrees(heading.after_rms_deg, 2)}`);
-  } else if (heading) {
-    headingText.push(`${degrees(heading.before_rms_deg, 2)} → ${degrees(heading.after_rms_deg)} RMS in-sample, ${heading.after_validated_rms_deg === null ? 'not validated' : `${degrees(heading.after_validated_rms_deg)} validated`}`);
-  }
+  const rawScores = kept ? raw : { vector_rms_nt: before.vector_rms, magnitude_rms_nt: before.magnitude.rms, heading_rms_deg: heading ? heading.before_rms_deg : null };
+  const fitScores = kept ? fit : { vector_rms_nt: after.vector_rms, magnitude_rms_nt: after.magnitude.rms, heading_rms_deg: heading ? heading.after_rms_deg : null };
+  const covers = kept
+    ? `Figures over the ${fit.samples} samples the fit kept: of ${report.samples_used} fitted, ${rejected} were set aside as spikes, crashes or transients (shaded on the plots).`
+    : `Figures over the ${report.samples_used} samples fitted.`;
   const headingData = heading ? {
     testid: 'heading-metrics',
-    before: String(kept ? raw.heading_rms_deg : heading.before_rms_deg),
-    after: String(kept ? fit.heading_rms_deg : heading.after_rms_deg),
+    before: String(rawScores.heading_rms_deg),
+    after: String(fitScores.heading_rms_deg),
     validated: String(heading.after_validated_rms_deg === null ? '' : heading.after_validated_rms_deg),
     beforeAll: String(heading.before_rms_deg),
     afterAll: String(heading.after_rms_deg),
   } : { testid: 'heading-metrics' };
+  const cell = (value, format) => h('td', { class: 'num-cell', dataset: { value: value === null || value === undefined ? '' : String(value) } }, format(value));
+  const row = (label, pick, format) => h('tr', {}, h('th', { scope: 'row' }, label),
+    cell(pick(rawScores), format), cell(pick(fitScores), format), cell(validated ? pick(validated) : null, format));
   container.append(
-    h('p', { class: 'verdict', dataset: { level } }, headline,
-      report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''} below.` : ''),
+    h('p', { class: 'covers', dataset: { testid: 'summary-samples', samplesUsed: String(report.samples_used), samplesKept: String(kept ? fit.samples : report.samples_used) } }, covers, ' “Validated” predicts each stretch of the log from a fit to the rest, so it shows how the model does on data it has not seen.'),
+    h('div', { class: 'table-wrap' }, h('table', { class: 'summary-table', dataset: headingData },
+      h('caption', { class: 'visually-hidden' }, 'RMS errors of the raw field and of the new model, in-sample and validated'),
+      h('thead', {}, h('tr', {}, h('th', { scope: 'col' }, 'RMS error'), h('th', { scope: 'col' }, 'raw'), h('th', { scope: 'col' }, 'new model, in-sample'), h('th', { scope: 'col' }, 'new model, validated'))),
+      h('tbody', {},
+        heading ? row('heading', (s) => s.heading_rms_deg, degRms) : null,
+        row('vector', (s) => s.vector_rms_nt, ntRms),
+        row('|B|', (s) => s.magnitude_rms_nt, ntRms)))),
     h('dl', { class: 'kv' },
       h('dt', {}, inputs.length > 1 ? 'files' : 'file'), h('dd', {}, inputs.length > 1 ? inputs.map((i) => i.file_name).join(', ') : report.input.file_name),
-      h('dt', {}, 'model'), h('dd', { dataset: { testid: 'summary-model' } }, chosen ? `${chosen.id} (${chosen.unknowns} unknowns)` : (model ? model.kind : 'full')),
-      h('dt', {}, 'heading error'), h('dd', { dataset: headingData }, headingText.join('; ') || '–'),
+      h('dt', {}, 'model'), h('dd', { dataset: { testid: 'summary-model' } }, chosen ? `${candidateWords(chosen)} (${chosen.unknowns} unknowns)` : (model ? model.kind : 'full')),
       h('dt', {}, 'time lag τ'), h('dd', { dataset: { testid: 'summary-lag' } }, lag),
-      h('dt', {}, 'excluded'), h('dd', {}, report.robust && !report.robust.enabled ? 'nothing: robust weights off' : `${rejected} samples in ${segments} segment${segments === 1 ? '' : 's'} (see “The model the data chose”)`),
-      kept ? [h('dt', {}, 'over all samples'), h('dd', {}, `vector ${fixed(before.vector_rms, 1)} → ${fixed(after.vector_rms, 1)} nT RMS, including the excluded samples`)] : null,
-      h('dt', {}, 'samples used / skipped'), h('dd', {}, `${report.samples_used} / ${report.samples_skipped}`),
-      h('dt', {}, 'reference'), h('dd', {}, (report.reference && report.reference.description) || '–'),
-      h('dt', {}, 'residual RMS x, y, z, |B|'), h('dd', {}, `${fixed(report.residual_rms_nt.x, 2)}, ${fixed(report.residual_rms_nt.y, 2)}, ${fixed(report.residual_rms_nt.z, 2)}, ${fixed(report.residual_rms_nt.magnitude, 2)} nT${kept ? ' (all samples)' : ''}`)));
+      h('dt', {}, 'set aside'), h('dd', {}, report.robust && !report.robust.enabled ? 'nothing: robust weights off' : `${rejected} samples in ${segments} segment${segments === 1 ? '' : 's'} (listed under “The model the data chose”)`),
+      h('dt', {}, 'samples fitted / skipped'), h('dd', {}, `${report.samples_used} / ${report.samples_skipped}`),
+      h('dt', {}, 'reference'), h('dd', {}, (report.reference && report.reference.description) || '–')));
 }
 
-/** Advice for each kind of warning the crate gives, matched on words of its text. */
-const ADVICE = [
-  [/excitation|tilt|single axis|yaw only|yaw-only/i, 'Include a part of the log with more pitch and roll (turns, banked figure eights, a tilt table), or record a calibration run with rotation about more than one axis.'],
-  [/inclination|orientation|mounting|axis order/i, 'Check the magnetometer orientation and the attitude convention in step 2; a wrong one shows as a large misalignment.'],
-  [/skipp|non-finite|not finite/i, 'Samples with missing values were left out; check the file near the named rows if many were.'],
-  [/extrapolat|2030/i, 'IGRF-14 is defined to 2030; later dates are extrapolated. Prefer a measured total field when you have one.'],
-  [/reference|total field/i, 'Check the reference field in step 3.'],
-];
-
-function adviceFor(text) {
-  for (const [pattern, advice] of ADVICE) if (pattern.test(text)) return advice;
-  return null;
-}
-
+/** λ_min and the condition number, in plain words. The warnings have a card of their own. */
 export function renderDiagnostics(container, report) {
   clear(container);
   const ex = report.excitation;
-  container.append(h('dl', { class: 'kv' },
-    h('dt', {}, 'excitation λ_min'), h('dd', { dataset: { testid: 'excitation' } }, `${sig(ex.lambda_min, 3)} (${ex.verdict}; warn below ${sig(ex.warn_below, 2)}, refused below ${sig(ex.reject_below, 2)})`),
-    h('dt', {}, 'weakest direction (body)'), h('dd', {}, `[${ex.weakest_direction_body.map((v) => fixed(v, 3)).join(', ')}]`),
-    h('dt', {}, 'condition number (scaled)'), h('dd', { dataset: { testid: 'condition-number' } }, report.condition_number === null ? 'infinite' : sig(report.condition_number, 3)),
-  ));
-  container.append(h('p', { class: 'hint' }, 'λ_min is the smallest eigenvalue of the covariance of the reference direction seen in the body frame: near zero when the vehicle only turns about one axis, which leaves some parameters unobservable (about ½(tilt·H/F)² for a tilt amplitude in radians). The condition number grows as the tilt gets smaller.'));
-  if (report.warnings.length === 0) {
-    container.append(h('p', { class: 'verdict', dataset: { level: 'ok' } }, 'No warnings.'));
-    return;
-  }
-  container.append(h('h3', {}, 'Warnings and what to do'));
-  container.append(h('ul', { class: 'warnings-list', 'data-testid': 'report-warnings' }, report.warnings.map((text) => {
-    const advice = adviceFor(text);
-    return h('li', {}, h('span', {}, text), advice ? h('span', { class: 'advice' }, ` What to do: ${advice}`) : null);
-  })));
+  const verdicts = { good: 'enough', weak: 'weak', insufficient: 'too little' };
+  container.append(
+    h('p', {}, 'A magnetometer can only be calibrated along directions the vehicle turned through. Two numbers say how well this log’s motion does that.'),
+    h('dl', { class: 'kv' },
+      h('dt', {}, 'excitation λ_min'), h('dd', { dataset: { testid: 'excitation' } }, `${sig(ex.lambda_min, 2)}: ${verdicts[ex.verdict] || ex.verdict} (a warning below ${sig(ex.warn_below, 2)}, refused below ${sig(ex.reject_below, 2)})`),
+      h('dt', {}, 'least turned direction (body axes)'), h('dd', {}, `[${ex.weakest_direction_body.map((v) => fixed(v, 2)).join(', ')}]`),
+      h('dt', {}, 'condition number'), h('dd', { dataset: { testid: 'condition-number' } }, report.condition_number === null ? 'infinite' : sig(report.condition_number, 2))),
+    h('p', { class: 'hint' }, 'λ_min (“lambda min”) measures how much the earth field’s direction, seen from the sensor, varied in its least varied direction: near zero when the vehicle only turned about one axis, which leaves some parameters undetermined (about ½(tilt·H/F)² for a tilt of that many radians). The condition number says how much the noise in the data is magnified in the parameters (after scaling each parameter to a common size): below about 100 is comfortable, thousands mean some parameters are barely determined.'));
 }
 
-function matrixTable(matrix, { digits = 6, label }) {
-  return h('table', { 'aria-label': label }, h('tbody', {}, matrix.map((row) => h('tr', {}, row.map((value) => h('td', { class: 'num-cell', dataset: { value: String(value) } }, sig(value, digits)))))));
+/** The report's diagnostics in three kinds with advice, into the warnings card. */
+export function renderReportDiagnostics(container, report) {
+  clear(container);
+  const groups = diagnosticGroups(reportDiagnostics(report));
+  container.append(groups || h('p', { 'data-testid': 'no-warnings' }, 'No warnings.'));
+}
+
+function matrixTable(matrix, { digits = 5, label }) {
+  return h('table', { 'aria-label': label }, h('tbody', {}, matrix.map((row) => h('tr', {}, row.map((value) => h('td', { class: 'num-cell', dataset: { value: String(value) } }, fixed(value, digits)))))));
 }
 
 export function renderDecomposition(container, report) {
@@ -476,8 +472,8 @@ export function renderTruth(container, truth, report) {
   const rows = [];
   for (let row = 0; row < 3; row += 1) {
     rows.push(h('tr', {}, h('th', { scope: 'row' }, `row ${AXES[row]}`),
-      truth.a_sm[row].map((value, column) => h('td', { class: 'num-cell' }, sig(value, 7), h('span', { class: 'param-se' }, `fit ${sig(report.a_sm[row][column], 7)}`))),
-      h('td', { class: 'num-cell' }, sig(truth.h_p[row], 7), h('span', { class: 'param-se' }, `fit ${sig(report.h_p[row], 7)}`))));
+      truth.a_sm[row].map((value, column) => h('td', { class: 'num-cell' }, sig(value, 7), h('span', { class: 'param-se' }, `fit ${fixed(report.a_sm[row][column], 5)}`))),
+      h('td', { class: 'num-cell' }, sig(truth.h_p[row], 7), h('span', { class: 'param-se' }, `fit ${fixed(report.h_p[row], 1)}`))));
   }
   container.append(
     h('p', { class: 'hint' }, `Simulated with trajectory ${truth.trajectory}, ${truth.samples} samples at ${sig(truth.rate_hz, 3)} Hz, ${sig(truth.mag_noise_nt, 3)} nT magnetometer noise and ${sig(truth.attitude_noise_deg, 3)}° attitude noise (seed ${truth.seed}). True values, with the fit under each:`),
@@ -508,7 +504,8 @@ export function drawWindowPlot(container, overview, { onSelect, onReset, selecti
     x: overview.time_s,
     lines: AXES.map((axis, i) => ({ label: `raw ${axis}`, values: overview.raw[i], color: [COLORS.before, COLORS.after, COLORS.extra][i] })),
     yLabel: 'nT',
-    height: 180,
+    // Large enough to find take-off, landing and the manoeuvres in.
+    height: 300,
     liveLegend: false,
     bands,
     onSelect,
@@ -574,52 +571,73 @@ export async function drawPlots(container, series, { onFirst, bands = [] } = {})
     return made;
   };
   const tasks = [];
+  // Optional series of the calibration the vehicle flew with and of the loadable file as the
+  // firmware applies it, when the crate gives them (issue 25's flown and loadable).
+  const flown = series.flown_body_nt || null;
+  const loadable = series.loadable_body_nt || null;
   AXES.forEach((axis, i) => {
     tasks.push(() => {
-      const { box, plot } = timeBox(`Body ${axis}: raw and compensated against the reference`, note, `plot-${axis}`);
+      const { box, plot } = timeBox(`Body ${axis}: the field against the reference`, `${note} Drag across the plot to zoom in on a span of time (every time plot follows), double-click to see all of it again.`, `plot-${axis}`);
       container.append(box);
+      // The reference first and the compensated field last, so that the compensated line is
+      // drawn over the reference it should match, not hidden under it.
+      const lines = [
+        { label: 'reference', values: series.reference_body_nt[i], color: COLORS.reference, width: 1 },
+        { label: 'raw', values: series.raw_body_nt[i], color: COLORS.before },
+        flown ? { label: 'as flown', values: flown[i], color: COLORS.baseline } : null,
+        loadable ? { label: 'file to load', values: loadable[i], color: COLORS.extra } : null,
+        // Solid: a dashed line through 2000 min/max points costs a software-rasterised canvas
+        // about 100 ms to draw (measured in headless Chromium), a solid one about 20 ms.
+        { label: 'new model', values: series.compensated_body_nt[i], color: COLORS.after, width: 1.75 },
+      ].filter(Boolean);
+      box.dataset.series = lines.map((line) => line.label).join('|');
       lineChart(plot, {
         x: series.time_s,
-        lines: [
-          { label: 'raw', values: series.raw_body_nt[i], color: COLORS.before },
-          { label: 'compensated', values: series.compensated_body_nt[i], color: COLORS.after },
-          // Solid: a dashed line through 2000 min/max points costs a software-rasterised canvas
-          // about 100 ms to draw (measured in headless Chromium), a solid one about 20 ms.
-          { label: 'reference', values: series.reference_body_nt[i], color: COLORS.reference },
-        ],
+        lines,
         yLabel: 'nT',
         bands,
-        yRange: keptRange(series.time_s, [series.raw_body_nt[i], series.compensated_body_nt[i], series.reference_body_nt[i]], bands),
+        zoomGroup: 'results',
+        yRange: keptRange(series.time_s, lines.map((line) => line.values), bands),
       });
     });
   });
   tasks.push(() => {
     const { box, plot } = timeBox('Magnitude error before and after', '|B| measured minus |B| of the reference, nT.', 'plot-magnitude');
     container.append(box);
+    const lines = [
+      { label: 'raw', values: series.magnitude_error_before_nt, color: COLORS.before },
+      series.magnitude_error_flown_nt ? { label: 'as flown', values: series.magnitude_error_flown_nt, color: COLORS.baseline } : null,
+      series.magnitude_error_loadable_nt ? { label: 'file to load', values: series.magnitude_error_loadable_nt, color: COLORS.extra } : null,
+      { label: 'new model', values: series.magnitude_error_after_nt, color: COLORS.after, width: 1.5 },
+    ].filter(Boolean);
+    box.dataset.series = lines.map((line) => line.label).join('|');
     lineChart(plot, {
       x: series.time_s,
-      lines: [
-        { label: 'before', values: series.magnitude_error_before_nt, color: COLORS.before },
-        { label: 'after', values: series.magnitude_error_after_nt, color: COLORS.after },
-      ],
+      lines,
       yLabel: 'nT',
       bands,
-      yRange: keptRange(series.time_s, [series.magnitude_error_before_nt, series.magnitude_error_after_nt], bands),
+      zoomGroup: 'results',
+      yRange: keptRange(series.time_s, lines.map((line) => line.values), bands),
     });
   });
   if (series.heading_error_before_deg) {
     tasks.push(() => {
-      const { box, plot } = timeBox('Heading error before and after', 'Direction of the horizontal field against the reference’s declination, degrees (what a compass heading is off by).', 'plot-heading');
+      const { box, plot } = timeBox('Heading error', 'What a compass heading is off by, degrees: the direction of the horizontal field against the reference’s declination.', 'plot-heading');
       container.append(box);
+      const lines = [
+        { label: 'raw', values: series.heading_error_before_deg, color: COLORS.before },
+        series.heading_error_flown_deg ? { label: 'as flown', values: series.heading_error_flown_deg, color: COLORS.baseline } : null,
+        series.heading_error_loadable_deg ? { label: 'file to load', values: series.heading_error_loadable_deg, color: COLORS.extra } : null,
+        { label: 'new model', values: series.heading_error_after_deg, color: COLORS.after, width: 1.5 },
+      ].filter(Boolean);
+      box.dataset.series = lines.map((line) => line.label).join('|');
       lineChart(plot, {
         x: series.time_s,
-        lines: [
-          { label: 'before', values: series.heading_error_before_deg, color: COLORS.before },
-          { label: 'after', values: series.heading_error_after_deg, color: COLORS.after },
-        ],
+        lines,
         yLabel: '°',
         bands,
-        yRange: keptRange(series.time_s, [series.heading_error_before_deg, series.heading_error_after_deg], bands),
+        zoomGroup: 'results',
+        yRange: keptRange(series.time_s, lines.map((line) => line.values), bands),
       });
     });
   }

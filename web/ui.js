@@ -38,6 +38,8 @@ export function sig(value, digits = 4) {
   if (!Number.isFinite(value)) return Number.isNaN(value) ? 'not a number' : value > 0 ? '∞' : '−∞';
   if (value === 0) return '0';
   const magnitude = Math.abs(value);
+  // Below 1e-12 a value of this page (nT, degrees, matrix entries near 1) is rounding noise.
+  if (magnitude < 1e-12) return '0';
   if (magnitude >= 1e6 || magnitude < 1e-4) return scientific(value, digits);
   const text = value.toPrecision(digits);
   // Below a million, whole numbers are written out rather than as `1.1e+2`.
@@ -45,11 +47,39 @@ export function sig(value, digits = 4) {
   return minus(text.replace(/(\.\d*?)0+$/, '$1').replace(/\.$/, ''));
 }
 
-/** A number with a fixed number of decimals. */
+/** A number with a fixed number of decimals; a value that rounds to zero is `0`, never `−0.00`. */
 export function fixed(value, decimals = 1) {
   if (value === null || value === undefined) return '–';
   if (typeof value !== 'number' || !Number.isFinite(value)) return sig(value);
   return minus(value.toFixed(decimals));
+}
+
+/**
+ * A value rounded to what its standard error `se` leaves meaningful: the decimals of the error's
+ * second significant digit (`1.00234 ± 0.0012` → `1.0023`), at most `maxDecimals`. Without an
+ * error, `maxDecimals` decimals. Floating-point noise (`−1.1 × 10⁻¹⁶`) becomes `0`.
+ */
+export function rounded(value, se, maxDecimals = 4) {
+  if (typeof value !== 'number' || !Number.isFinite(value)) return sig(value);
+  let decimals = maxDecimals;
+  if (typeof se === 'number' && Number.isFinite(se) && se > 0) decimals = Math.min(maxDecimals, Math.max(0, 1 - Math.floor(Math.log10(se))));
+  return fixed(value, decimals);
+}
+
+/**
+ * An RMS error in nT or degrees with the decimals it means: a few of them where the figure is
+ * small, none where it is large (`0.84 nT`, `12.3 nT`, `7 838 nT`; `0.012°`, `1.40°`, `18.5°`).
+ */
+export function ntRms(value) {
+  if (value === null || value === undefined || !Number.isFinite(value)) return '–';
+  const a = Math.abs(value);
+  return `${fixed(value, a < 10 ? 2 : a < 1000 ? 1 : 0)} nT`;
+}
+
+export function degRms(value) {
+  if (value === null || value === undefined || !Number.isFinite(value)) return '–';
+  const a = Math.abs(value);
+  return `${fixed(value, a < 0.1 ? 3 : a < 10 ? 2 : 1)}°`;
 }
 
 /** A field value in nT, rounded to what the instrument can mean. */
@@ -66,7 +96,9 @@ function scientific(value, digits) {
   return `${minus(mantissa.replace(/(\.\d*?)0+$/, '$1').replace(/\.$/, ''))} × 10${power}`;
 }
 
+/** A typographic minus; `-0`, `-0.000` (a tiny negative rounded away) lose their sign. */
 function minus(text) {
+  if (/^-[0.]*$/.test(text)) return text.slice(1);
   return text.replace(/^-/, '−');
 }
 
@@ -92,20 +124,6 @@ export function download(blob, name) {
   link.remove();
   // The browser has taken its own reference by the time the click handler returns.
   setTimeout(() => URL.revokeObjectURL(url), 60_000);
-}
-
-/** `report.warnings` and reader warnings come as strings or `{ location, message }`. */
-export function warningText(warning) {
-  if (typeof warning === 'string') return { where: null, text: warning };
-  return { where: warning.location || null, text: warning.message || String(warning) };
-}
-
-export function warningList(warnings) {
-  if (!warnings || warnings.length === 0) return null;
-  return h('ul', {}, warnings.map((warning) => {
-    const { where, text } = warningText(warning);
-    return h('li', {}, where ? h('span', { class: 'where' }, `${where}: `) : null, text);
-  }));
 }
 
 export function baseName(name) {

@@ -1,0 +1,97 @@
+// Comparisons you can see and numbers that mean something (issue 27, items 3, 4 and 5): every
+// result time plot zooms by dragging (all of them together) and resets on a double click, the
+// compensated line is drawn over the reference, the figures are rounded to what they mean, and
+// the results say when they no longer match the chosen range.
+
+import { assert, fittedCount, openPage, waitFit, fitAgain, screenshot } from '../helpers.mjs';
+
+const TIME_PLOTS = ['plot-x', 'plot-y', 'plot-z', 'plot-magnitude', 'plot-heading'];
+
+/** The x range of each result time plot (uPlot keeps its chart on the plot element). */
+async function xRanges(page) {
+  return page.evaluate((ids) => ids.map((id) => {
+    const chart = document.querySelector(`[data-testid=${id}] .plot`).__uplot;
+    return [chart.scales.x.min, chart.scales.x.max];
+  }), TIME_PLOTS);
+}
+
+async function demo(page) {
+  const before = await fittedCount(page);
+  await page.click('[data-testid=demo-button]');
+  await waitFit(page, before);
+}
+
+export default [
+  {
+    name: 'dragging on a result plot zooms every time plot, a double click shows all again; the new model is drawn last',
+    run: async (ctx) => {
+      const { page, context } = await openPage(ctx, { viewport: { width: 1280, height: 900 } });
+      await demo(page);
+      for (const id of TIME_PLOTS) {
+        const series = (await page.getAttribute(`[data-testid=${id}]`, 'data-series')).split('|');
+        assert(series.includes('raw') && series[series.length - 1] === 'new model', `${id}: series ${series}: the new model must come last, over the others`);
+        if (id.startsWith('plot-') && id.length === 6) assert(series[0] === 'reference', `${id}: the reference is not drawn first (under the rest): ${series}`);
+      }
+      const full = await xRanges(page);
+      await page.locator('[data-testid=plot-x] .u-over').scrollIntoViewIfNeeded();
+      const over = await page.$('[data-testid=plot-x] .u-over');
+      const box = await over.boundingBox();
+      await page.mouse.move(box.x + box.width * 0.25, box.y + box.height / 2);
+      await page.mouse.down();
+      await page.mouse.move(box.x + box.width * 0.5, box.y + box.height / 2, { steps: 8 });
+      await page.mouse.up();
+      await page.waitForTimeout(50);
+      const zoomed = await xRanges(page);
+      const span = (r) => r[1] - r[0];
+      assert(span(zoomed[0]) < 0.4 * span(full[0]) && span(zoomed[0]) > 0.1 * span(full[0]), `plot-x spans ${span(zoomed[0])} s of ${span(full[0])} s after the drag`);
+      zoomed.forEach((r, i) => assert(Math.abs(r[0] - zoomed[0][0]) < 1e-6 && Math.abs(r[1] - zoomed[0][1]) < 1e-6, `${TIME_PLOTS[i]} did not follow the zoom: ${r} against ${zoomed[0]}`));
+      await screenshot(page, 'plots-zoomed');
+      await over.dblclick({ position: { x: box.width / 2, y: box.height / 2 } });
+      await page.waitForTimeout(50);
+      const reset = await xRanges(page);
+      reset.forEach((r, i) => assert(Math.abs(r[0] - full[i][0]) < 1e-6 && Math.abs(r[1] - full[i][1]) < 1e-6, `${TIME_PLOTS[i]} is not reset: ${r} against ${full[i]}`));
+      await context.close();
+    },
+  },
+  {
+    name: 'no figure is floating-point noise: no −0.000…, no 10⁻¹⁶, and each quantity once in the summary',
+    run: async (ctx) => {
+      const { page, context } = await openPage(ctx);
+      await demo(page);
+      await page.evaluate(() => { for (const d of document.querySelectorAll('details')) d.open = true; });
+      const text = await page.evaluate(() => document.querySelector('#results-body').innerText);
+      const noise = text.match(/[−-]0\.0+(?![0-9])|× 10⁻(1[0-9]|[5-9])\b|e-1[0-9]/g);
+      assert(!noise, `floating-point noise on the page: ${noise}`);
+      const summary = await page.textContent('[data-testid=summary]');
+      const vector = summary.match(/vector/g) || [];
+      assert(vector.length === 1, `the summary names the vector error ${vector.length} times`);
+      await context.close();
+    },
+  },
+  {
+    name: 'a range chosen after a fit makes the results say they no longer match it, until fitted again',
+    run: async (ctx) => {
+      const { page, context } = await openPage(ctx);
+      await demo(page);
+      assert(await page.isHidden('[data-testid=results-stale]'), 'the results say they are stale right after the fit');
+      await page.fill('#window-start', '20');
+      await page.fill('#window-end', '120');
+      await page.dispatchEvent('#window-end', 'change');
+      await page.waitForSelector('[data-testid=results-stale]:not([hidden])', { timeout: 5000 });
+      const note = await page.textContent('[data-testid=results-stale]');
+      assert(note.includes('range') && note.includes('whole log'), `the note does not say the range changed: ${note}`);
+      await fitAgain(page);
+      assert(await page.isHidden('[data-testid=results-stale]'), 'the note stays after fitting the chosen range');
+      // Back to the range the results came from: nothing is stale.
+      await page.fill('#window-start', '');
+      await page.fill('#window-end', '');
+      await page.dispatchEvent('#window-end', 'change');
+      await page.waitForSelector('[data-testid=results-stale]:not([hidden])', { timeout: 5000 });
+      await page.fill('#window-start', '20');
+      await page.fill('#window-end', '120');
+      await page.dispatchEvent('#window-end', 'change');
+      await page.waitForSelector('[data-testid=results-stale][hidden]', { state: 'attached', timeout: 5000 });
+      await context.close();
+    },
+  },
+];
