@@ -40,6 +40,7 @@
 //! - [`simulate_survey`]: a simulated survey flight (calibration box, lines) with known truth.
 //! - [`survey`]: airborne-survey scalar compensation (Tolles–Lawson, calibration boxes, FOM).
 //! - [`geodetic`]: the WGS84 position type shared by the readers and IGRF.
+//! - [`coordinates`]: a latitude and longitude typed or pasted in any common form.
 //! - [`log`]: the input representation and the file readers.
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
 //! - [`inspect_igrf`]: the inspection's comparison with the field the site should have.
@@ -52,6 +53,7 @@
 
 pub mod attitude;
 pub mod compensate;
+pub mod coordinates;
 pub mod decompose;
 pub mod ellipsoid;
 pub mod error;

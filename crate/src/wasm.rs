@@ -691,3 +691,12 @@ pub fn igrf(request: JsValue) -> Result<JsValue, JsValue> {
     let output = pipeline::igrf(&request).map_err(|e| js_error(&e))?;
     to_js(&output)
 }
+
+/// Reads a latitude and longitude (and perhaps a height) pasted in any common form: decimal,
+/// degrees-minutes-seconds, with N/S/E/W (`coordinates::parse_coordinates`). Returns
+/// `{ lat_deg, lon_deg, height_m }`, `height_m` null when the text gave none.
+#[wasm_bindgen]
+pub fn parse_coordinates(text: &str) -> Result<JsValue, JsValue> {
+    let coordinates = crate::coordinates::parse_coordinates(text).map_err(|e| js_error(&e))?;
+    to_js(&coordinates)
+}
