@@ -1154,7 +1154,7 @@ pub struct Preview {
     pub yaw_deg: Vec<f64>,
 }
 
-/// Reads a file ignoring any time window and decimates it for plotting (`buckets` min/max pairs).
+/// Reads a file ignoring any time window or ranges and decimates it for plotting (`buckets` min/max pairs).
 pub fn preview(
     bytes: &[u8],
     file_name: &str,
@@ -1163,6 +1163,7 @@ pub fn preview(
 ) -> Result<Parsed<Preview>> {
     let mut read = read.clone();
     read.window_s = None;
+    read.ranges_s.clear();
     let Parsed {
         value: log,
         warnings,

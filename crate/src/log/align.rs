@@ -332,6 +332,72 @@ pub fn apply_window(
     Ok(())
 }
 
+/// Keep the samples that lie in any `include` range (every sample when no range includes) and in
+/// no excluded range; ends are included. An empty or non-numeric range, or nothing left, is an
+/// error that says which range and what span the log has.
+pub fn apply_ranges(
+    log: &mut Log,
+    ranges: &[super::TimeRange],
+    warnings: &mut Vec<Warning>,
+) -> Result<()> {
+    if ranges.is_empty() {
+        return Ok(());
+    }
+    for (i, r) in ranges.iter().enumerate() {
+        if !(r.start_s <= r.end_s) {
+            return Err(Error::invalid(format!(
+                "range {} [{}, {}] s is empty or not a number: its start must not come after its end",
+                i + 1,
+                r.start_s,
+                r.end_s
+            )));
+        }
+    }
+    let before = log.len();
+    let span = (
+        log.time_s.first().copied().unwrap_or(f64::NAN),
+        log.time_s.last().copied().unwrap_or(f64::NAN),
+    );
+    let any_include = ranges.iter().any(|r| r.include);
+    let inside = |t: f64, r: &super::TimeRange| t >= r.start_s && t <= r.end_s;
+    let keep: Vec<bool> = log
+        .time_s
+        .iter()
+        .map(|&t| {
+            let included = !any_include || ranges.iter().any(|r| r.include && inside(t, r));
+            included && !ranges.iter().any(|r| !r.include && inside(t, r))
+        })
+        .collect();
+    retain(log, &keep);
+    if log.is_empty() {
+        return Err(Error::new(
+            ErrorKind::TooFewSamples,
+            format!(
+                "no sample lies in the chosen ranges; the log spans {:.3} to {:.3} s",
+                span.0, span.1
+            ),
+        ));
+    }
+    let included = ranges.iter().filter(|r| r.include).count();
+    log.provenance.push(format!(
+        "{included} range{} to fit and {} to leave out kept {} of {before} samples",
+        if included == 1 { "" } else { "s" },
+        ranges.len() - included,
+        log.len()
+    ));
+    if log.len() < before / 100 {
+        warnings.push(
+            Warning::info(
+                "ranges_keep_few",
+                format!("the chosen ranges keep only {} of {before} samples", log.len()),
+            )
+            .with("kept", log.len())
+            .with("samples", before),
+        );
+    }
+    Ok(())
+}
+
 /// The indices of a longest strictly increasing subsequence of `times` in file order, skipping
 /// non-finite times (patience sorting, O(n log n)).
 ///
@@ -553,6 +619,31 @@ pub fn add_current_regressor(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Ten samples at t = 0..9 s; two ranges to fit and one to leave out inside the first keep
+    /// 1, 2, 4 (3 is left out) and 8, 9: ends included, exclusion winning over inclusion.
+    #[test]
+    fn ranges_keep_the_included_spans_without_the_excluded_ones() {
+        use crate::log::TimeRange;
+        let mut log = Log {
+            time_s: (0..10).map(f64::from).collect(),
+            mag_body_nt: vec![Vector3::zeros(); 10],
+            q_ned_from_body: vec![UnitQuaternion::identity(); 10],
+            ..Log::default()
+        };
+        let range = |start_s, end_s, include| TimeRange { start_s, end_s, include };
+        let mut warnings = Vec::new();
+        apply_ranges(&mut log, &[range(1.0, 4.0, true), range(8.0, 20.0, true), range(2.5, 3.5, false)], &mut warnings).unwrap();
+        assert_eq!(log.time_s, vec![1.0, 2.0, 4.0, 8.0, 9.0]);
+        assert_eq!(log.mag_body_nt.len(), 5);
+        // Only excluded ranges: everything else is kept.
+        apply_ranges(&mut log, &[range(0.0, 2.0, false)], &mut warnings).unwrap();
+        assert_eq!(log.time_s, vec![4.0, 8.0, 9.0]);
+        let e = apply_ranges(&mut log, &[range(5.0, 4.0, true)], &mut warnings).unwrap_err();
+        assert!(e.message.contains("range 1 [5, 4]"), "{}", e.message);
+        let e = apply_ranges(&mut log, &[range(5.0, 6.0, true)], &mut warnings).unwrap_err();
+        assert!(e.message.contains("no sample lies in the chosen ranges"), "{}", e.message);
+    }
 
     #[test]
     fn gaps_are_cut() {

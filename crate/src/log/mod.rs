@@ -190,6 +190,20 @@ pub enum QuatOrder {
 
 pub use units::{AngleUnit, MagUnit, TimeUnit};
 
+/// A span `[start_s, end_s]` of the log's clock (seconds, ends included) to fit (`include`) or
+/// to leave out.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+pub struct TimeRange {
+    pub start_s: f64,
+    pub end_s: f64,
+    #[serde(default = "included")]
+    pub include: bool,
+}
+
+fn included() -> bool {
+    true
+}
+
 /// Every override a caller can give the readers. `Default` means "guess everything".
 #[derive(Debug, Clone, Default, serde::Deserialize, serde::Serialize)]
 #[serde(default)]
@@ -229,6 +243,10 @@ pub struct ReadOptions {
     pub attitude_source: Option<String>,
     /// Keep only samples with `t0 <= time_s <= t1` (seconds on the log's clock).
     pub window_s: Option<[f64; 2]>,
+    /// Spans of the log's clock to fit or to leave out, applied after `window_s`: a sample is
+    /// kept when it lies in any `include` range (every sample, when there is none) and in no
+    /// excluded one ([`align::apply_ranges`]).
+    pub ranges_s: Vec<TimeRange>,
     /// The longest gap in attitude (or position) that interpolation may bridge; samples inside a
     /// longer gap are dropped. Default: 0.5 s, or 10 times the attitude's median interval when
     /// that is longer.

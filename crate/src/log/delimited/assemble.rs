@@ -470,5 +470,6 @@ pub(crate) fn assemble(
     }
     crate::log::align::order_in_time(&mut log, warnings, "line");
     crate::log::align::apply_window(&mut log, options.window_s, warnings)?;
+    crate::log::align::apply_ranges(&mut log, &options.ranges_s, warnings)?;
     Ok((log, chosen))
 }

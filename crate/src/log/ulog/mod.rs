@@ -1101,6 +1101,7 @@ fn build_log(
     };
     align::retain(&mut log, &keep);
     align::apply_window(&mut log, options.window_s, warnings)?;
+    align::apply_ranges(&mut log, &options.ranges_s, warnings)?;
     Ok(log)
 }
 
