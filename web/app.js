@@ -7,7 +7,7 @@ import { h, $, clear, download, bytes, baseName, sig, seconds, timed, afterPaint
 import { MappingStep, headerKey, recallMapping, rememberMapping } from './mapping.js';
 import { ReferenceStep } from './reference.js';
 import { FitSettingsStep } from './fit-settings.js';
-import { showSelection } from './plots.js';
+import { showSelection, RANGE_FILLS } from './plots.js';
 import {
   renderParams, renderCompare, renderSummary, renderDiagnostics, renderReportDiagnostics, renderDecomposition, renderTruth,
   renderModel, renderModelDetails, chosenCandidate, drawWindowPlot, drawPlots,
@@ -112,6 +112,7 @@ const state = {
   inspection: null,
   truth: null,
   windowS: null,
+  ranges: [], // [{ start_s, end_s, include }]: the chosen ranges of step 4 (the crate's `ranges_s`)
   overview: null, // { time_s, raw }: the whole log for the window plot
   overviewStale: false,
   outcome: null,
@@ -188,9 +189,9 @@ function staleParts() {
   const was = state.request;
   const same = (a, b) => JSON.stringify(a === undefined ? null : a) === JSON.stringify(b === undefined ? null : b);
   const parts = [];
-  if (!same(now.read.window_s, was.read.window_s)) parts.push('the range of the log');
-  const readNow = { ...now.read, window_s: null };
-  const readWas = { ...was.read, window_s: null };
+  if (!same(now.read.window_s, was.read.window_s) || !same(now.read.ranges_s, was.read.ranges_s)) parts.push('the range of the log');
+  const readNow = { ...now.read, window_s: null, ranges_s: null };
+  const readWas = { ...was.read, window_s: null, ranges_s: null };
   if (!same(readNow, readWas)) parts.push('the mapping of step 2');
   if (!same(now.reference, was.reference)) parts.push('the reference of step 3');
   if (!same(now.fit, was.fit)) parts.push('the model settings of step 4');
@@ -204,7 +205,10 @@ function showStale() {
   note.hidden = parts.length === 0;
   if (!parts.length) return;
   const was = state.request.read.window_s;
-  const range = was ? `They were fitted on ${sig(was[0], 5)} s to ${sig(was[1], 5)} s of the log.` : 'They were fitted on the whole log.';
+  const wasRanges = state.request.read.ranges_s || [];
+  const range = was
+    ? `They were fitted on ${sig(was[0], 5)} s to ${sig(was[1], 5)} s of the log${wasRanges.length ? ` and ${wasRanges.length} range${wasRanges.length > 1 ? 's' : ''}` : ''}.`
+    : wasRanges.length ? `They were fitted with ${wasRanges.length} chosen range${wasRanges.length > 1 ? 's' : ''}.` : 'They were fitted on the whole log.';
   note.textContent = `These results no longer match what is chosen above: ${parts.join(', ')} changed since. ${parts.includes('the range of the log') ? `${range} ` : ''}Press “Fit again” in step 4 to update them.`;
 }
 
@@ -356,6 +360,8 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
   state.truth = truth;
   state.inspection = null;
   state.windowS = null;
+  state.ranges = [];
+  renderRanges();
   state.overview = null;
   state.outcome = null;
   state.simulatedNote = simulated ? 'A simulated flight with known truth: the results below show the true parameters beside the fitted ones.' : null;
@@ -476,6 +482,7 @@ function windowChanged(range) {
     return;
   }
   state.windowS = range;
+  renderRanges();
   $('#window-start').value = range ? String(Number(range[0].toPrecision(8))) : '';
   $('#window-end').value = range ? String(Number(range[1].toPrecision(8))) : '';
   markStale();
@@ -488,7 +495,7 @@ function drawWindow() {
   $('#window-many').hidden = state.logs.length < 2;
   windowChart = drawWindowPlot($('#window-plot'), state.overview, {
     selection: state.windowS,
-    bands: excludedBands(0),
+    bands: [...rangeBands(), ...excludedBands(0)],
     onSelect: (t0, t1) => windowChanged([t0, t1]),
     onReset: () => windowChanged(null),
   });
@@ -504,19 +511,64 @@ for (const id of ['#window-start', '#window-end']) {
       const span = state.inspection && state.inspection.time_span_s;
       const range = [start === '' ? (span ? span[0] : -Infinity) : Number(start), end === '' ? (span ? span[1] : Infinity) : Number(end)];
       state.windowS = range;
+      renderRanges();
       markStale();
     }
     if (windowChart) showSelection(windowChart, state.windowS);
   });
 }
 $('#window-all').addEventListener('click', () => {
+  state.ranges = [];
+  renderRanges();
   windowChanged(null);
-  if (windowChart) showSelection(windowChart, null);
+  drawWindow();
 });
+
+/** The chosen ranges as bands of the range plot: blue to fit, grey to leave out. */
+function rangeBands() {
+  return state.ranges.map((r) => [r.start_s, r.end_s, r.include ? RANGE_FILLS.include : RANGE_FILLS.exclude]);
+}
+
+/** The list of chosen ranges under the plot, each with a button that removes it. */
+function renderRanges() {
+  const list = clear($('#ranges'));
+  list.hidden = state.ranges.length === 0;
+  state.ranges.forEach((r, i) => {
+    const remove = h('button', { type: 'button', class: 'secondary', 'aria-label': `Remove range ${i + 1}` }, '✕');
+    remove.addEventListener('click', () => {
+      state.ranges.splice(i, 1);
+      renderRanges();
+      drawWindow();
+      markStale();
+    });
+    list.append(h('li', { dataset: { include: String(r.include), start: String(r.start_s), end: String(r.end_s) } },
+      `${r.include ? 'fit' : 'leave out'} ${sig(r.start_s, 6)} s to ${sig(r.end_s, 6)} s`, remove));
+  });
+  const one = state.logs.length < 2;
+  for (const id of ['#range-include', '#range-exclude']) $(id).disabled = !one || !state.windowS;
+}
+
+/** Adds the span dragged or typed as a range to fit or to leave out, and clears the brush. */
+function addRange(include) {
+  if (!state.windowS || state.logs.length > 1) return;
+  const [start_s, end_s] = state.windowS;
+  state.ranges.push({ start_s, end_s, include });
+  state.windowS = null;
+  $('#window-start').value = '';
+  $('#window-end').value = '';
+  renderRanges();
+  drawWindow();
+  markStale();
+  const kept = state.ranges.filter((r) => r.include).length;
+  setStatus(`${state.ranges.length} range${state.ranges.length > 1 ? 's' : ''} chosen (${kept} to fit, ${state.ranges.length - kept} to leave out). Add more, or press Fit.`, 'info');
+}
+$('#range-include').addEventListener('click', () => addRange(true));
+$('#range-exclude').addEventListener('click', () => addRange(false));
 
 function fitRequest() {
   const read = mapping.readOptions();
   if (state.windowS && state.logs.length < 2) read.window_s = state.windowS;
+  if (state.ranges.length && state.logs.length < 2) read.ranges_s = state.ranges.map((r) => ({ ...r }));
   return { read, reference: reference.spec(), fit: fitSettings.settings(), plot_buckets: 1000 };
 }
 
@@ -540,7 +592,7 @@ async function runFit({ note = '', describe = false } = {}) {
   const request = fitRequest();
   const outcome = logs.length > 1
     ? await work('fit_many', { logs, request }, `Fitting ${logs.length} logs together`)
-    : await work('fit', { log, request, describe: describe && !request.read.window_s }, `Fitting ${log.name}`);
+    : await work('fit', { log, request, describe: describe && !request.read.window_s && !request.read.ranges_s }, `Fitting ${log.name}`);
   if (state.log !== log) return null;
   const described = outcome.described || null;
   delete outcome.described;
@@ -552,7 +604,7 @@ async function runFit({ note = '', describe = false } = {}) {
   state.fitStale = false;
   state.shownInput = 0;
   showStale();
-  if (!request.read.window_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt, { draw: false });
+  if (!request.read.window_s && !request.read.ranges_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt, { draw: false });
   offerRegressors();
   await showResults(outcome);
   const report = outcome.report;
@@ -705,15 +757,16 @@ $('#input-select').addEventListener('change', async (event) => {
 buttons.report.addEventListener('click', () => {
   if (!state.outcome) return;
   download(new Blob([state.outcome.report_json], { type: 'application/json' }), `${baseName(state.log.name)}.report.json`);
-  setStatus('The report was downloaded. `magcomp apply --model` and “Apply a saved model” below read it back.', 'ok');
+  setStatus('The report was downloaded. “Apply a saved model” below (and the command-line magcomp) read it back.', 'ok');
 });
 
 buttons.csv.addEventListener('click', async () => {
   if (!state.outcome) return;
   try {
-    // The whole log is compensated, also when the model was fitted on a window of it.
+    // The whole log is compensated, also when the model was fitted on a window or ranges of it.
     const request = structuredClone(state.request);
     delete request.read.window_s;
+    delete request.read.ranges_s;
     // With several logs, the one the plots show is written, with its own lag.
     const i = state.shownInput < state.logs.length ? state.shownInput : 0;
     const log = state.logs[i] || state.log;

@@ -53,16 +53,19 @@ function widthOf(box) {
 /** The fill of the time spans drawn behind a chart's lines (excluded segments). */
 export const BAND_FILL = 'rgba(163, 16, 31, 0.16)';
 
+/** The fills of the chosen ranges of step 4: to fit, and to leave out. */
+export const RANGE_FILLS = { include: 'rgba(11, 98, 164, 0.16)', exclude: 'rgba(74, 83, 96, 0.38)' };
+
 /**
- * A uPlot hook that shades `bands` (`[[x0, x1], …]` on the x scale) over the plotting area,
+ * A uPlot hook that shades `bands` (`[[x0, x1, fill?], …]` on the x scale) over the plotting area,
  * under the series: it runs when the canvas has been cleared, before anything is drawn.
  */
 function bandsHook(bands) {
   return (chart) => {
     const { ctx, bbox } = chart;
     ctx.save();
-    ctx.fillStyle = BAND_FILL;
-    for (const [x0, x1] of bands) {
+    for (const [x0, x1, fill] of bands) {
+      ctx.fillStyle = fill || BAND_FILL;
       const left = Math.max(bbox.left, chart.valToPos(x0, 'x', true));
       const right = Math.min(bbox.left + bbox.width, chart.valToPos(x1, 'x', true));
       // A segment shorter than a pixel column is still drawn one column wide.

@@ -6,7 +6,8 @@
 // of them. The site and date are pre-filled from the log when it has them. The form only collects
 // values; the crate resolves them (and says what is wrong with them).
 
-import { h, clear, sig } from './ui.js';
+import { h, clear, sig, fixed } from './ui.js';
+import { forPage } from './diagnostics.js';
 
 const CHOICES = [
   { kind: 'auto', label: 'Automatic: the log’s reference columns, else IGRF-14 along the track' },
@@ -22,10 +23,11 @@ function numberInput(id, label, attributes = {}) {
 }
 
 export class ReferenceStep {
-  constructor(form, { onChange, igrf }) {
+  constructor(form, { onChange, igrf, coordinates }) {
     this.form = form;
     this.onChange = onChange;
     this.igrf = igrf;
+    this.coordinates = coordinates;
     this.available = { track: false, columns: false, auto: false };
     this.build();
   }
@@ -47,7 +49,35 @@ export class ReferenceStep {
     const height = numberInput('ref-height', 'height above the ellipsoid (m)');
     const time = h('input', { type: 'text', id: 'ref-time', placeholder: '2026-05-01 or 2026.33', autocomplete: 'off' });
     this.site = { lat: lat.input, lon: lon.input, height: height.input, time };
+    // Coordinates as they come from a map, a GPS receiver or a survey sheet, read by the crate.
+    const paste = h('input', { type: 'text', id: 'ref-paste', 'data-testid': 'ref-paste', autocomplete: 'off', spellcheck: 'false', placeholder: '28.2, 112.9   or   28°12′N 112°54′E' });
+    const pasteNote = h('p', { class: 'hint', id: 'ref-paste-note', 'data-testid': 'ref-paste-note', 'aria-live': 'polite' });
+    let pasteGeneration = 0;
+    paste.addEventListener('input', async () => {
+      const generation = ++pasteGeneration;
+      const text = paste.value.trim();
+      if (!text) {
+        pasteNote.textContent = '';
+        return;
+      }
+      try {
+        const c = await this.coordinates(text);
+        if (generation !== pasteGeneration) return;
+        lat.input.value = String(c.lat_deg);
+        lon.input.value = String(c.lon_deg);
+        if (c.height_m !== null && c.height_m !== undefined) height.input.value = String(c.height_m);
+        delete pasteNote.dataset.state;
+        pasteNote.textContent = `Read as latitude ${sig(c.lat_deg, 8)}°, longitude ${sig(c.lon_deg, 9)}°${c.height_m === null || c.height_m === undefined ? '' : `, height ${sig(c.height_m, 6)} m`}.`;
+        this.changed();
+      } catch (error) {
+        if (generation !== pasteGeneration) return;
+        pasteNote.dataset.state = 'error';
+        pasteNote.textContent = forPage(error.message);
+      }
+    });
     this.siteBox = h('fieldset', { id: 'ref-site-fields' }, h('legend', {}, 'Site and date'),
+      h('label', { for: 'ref-paste', class: 'paste-label' }, 'Paste the coordinates in any common form (decimal degrees, degrees-minutes-seconds, with N/S/E/W), or type them below', paste),
+      pasteNote,
       h('div', { class: 'field-grid' }, lat.label, lon.label, height.label, h('label', { for: 'ref-time' }, 'date (UTC, ISO 8601 or decimal year)', time)),
       h('p', { class: 'hint', id: 'ref-igrf-value', 'aria-live': 'polite' }));
 
@@ -193,16 +223,22 @@ export class ReferenceStep {
 
   async refreshIgrf() {
     const line = document.getElementById('ref-igrf-value');
-    if (this.kind !== 'igrf_site' || !this.complete()) {
+    const placed = this.site.lat.value !== '' && this.site.lon.value !== '';
+    if (this.kind !== 'igrf_site' || !placed) {
       line.textContent = '';
       return;
     }
     const spec = this.spec();
+    // Shown as soon as the place is known; without a date yet, for today, and said so.
+    const dated = spec.time !== '';
+    const time = dated ? spec.time : new Date().toISOString().slice(0, 10);
     try {
-      const value = await this.igrf({ lat_deg: spec.lat_deg, lon_deg: spec.lon_deg, height_m: spec.height_m, time: spec.time });
-      line.textContent = `IGRF-14 there: F = ${sig(value.f_nt, 6)} nT, inclination ${sig(value.inclination_deg, 4)}°, declination ${sig(value.declination_deg, 4)}° (decimal year ${sig(value.decimal_year, 6)}).${value.warnings.length ? ` ${value.warnings.join(' ')}` : ''}`;
+      const value = await this.igrf({ lat_deg: spec.lat_deg, lon_deg: spec.lon_deg, height_m: spec.height_m, time });
+      const warnings = (value.warnings || []).map((w) => forPage(typeof w === 'string' ? w : w.message));
+      line.dataset.testid = 'ref-igrf-value';
+      line.textContent = `IGRF-14 there${dated ? '' : ' today (enter the flight’s date for the fit)'}: total field F = ${fixed(value.f_nt, 0)} nT, inclination ${fixed(value.inclination_deg, 2)}°, declination ${fixed(value.declination_deg, 2)}° (decimal year ${fixed(value.decimal_year, 2)}).${warnings.length ? ` ${warnings.join(' ')}` : ''}`;
     } catch (error) {
-      line.textContent = error.message;
+      line.textContent = forPage(error.message);
     }
   }
 }

@@ -451,6 +451,10 @@ const operations = {
     return wasm.igrf(request || {});
   },
 
+  async coordinates(id, { text }) {
+    return wasm.parse_coordinates(String(text || ''));
+  },
+
   // What a fitting worker asks of this worker when it is its parse helper.
   ...helperOperations,
 };

@@ -69,6 +69,35 @@ export default [
     },
   },
   {
+    name: 'several ranges: two to fit and one to leave out are fitted as chosen, listed, and removable',
+    run: async (ctx) => {
+      const { page, context } = await openPage(ctx);
+      await demo(page);
+      const addRange = async (start, end, testid) => {
+        await page.fill('#window-start', String(start));
+        await page.fill('#window-end', String(end));
+        await page.dispatchEvent('#window-end', 'change');
+        await page.click(`[data-testid=${testid}]`);
+      };
+      await addRange(20, 120, 'range-include');
+      await addRange(200, 250, 'range-include');
+      await addRange(60, 70, 'range-exclude');
+      const listed = await page.$$eval('[data-testid=ranges] li', (lis) => lis.map((li) => [li.dataset.include, Number(li.dataset.start), Number(li.dataset.end)]));
+      assert(JSON.stringify(listed) === JSON.stringify([['true', 20, 120], ['true', 200, 250], ['false', 60, 70]]), `ranges listed ${JSON.stringify(listed)}`);
+      assert(await page.isVisible('[data-testid=results-stale]'), 'the results do not say the ranges changed');
+      await fitAgain(page);
+      // 10 Hz: 100 s + 50 s − 10 s is about 1400 samples (a few are skipped or at the ends).
+      const used = Number(await page.getAttribute('[data-testid=summary-samples]', 'data-samples-used'));
+      assert(used > 1350 && used <= 1403, `${used} samples fitted in the ranges, expected about 1400`);
+      await page.click('[data-testid=ranges] li:nth-child(3) button');
+      assert((await page.$$('[data-testid=ranges] li')).length === 2, 'the range was not removed');
+      await fitAgain(page);
+      const again = Number(await page.getAttribute('[data-testid=summary-samples]', 'data-samples-used'));
+      assert(again > used + 80, `${again} samples after removing the range to leave out (was ${used})`);
+      await context.close();
+    },
+  },
+  {
     name: 'a range chosen after a fit makes the results say they no longer match it, until fitted again',
     run: async (ctx) => {
       const { page, context } = await openPage(ctx);
