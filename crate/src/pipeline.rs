@@ -922,13 +922,13 @@ pub fn apply_bytes(
         mut warnings,
     } = log::read_log(bytes, file_name, &req.read)?;
     let bound = model.bind(&log)?;
-    let metrics = match reference::resolve(&log, &req.reference) {
+    let field = match reference::resolve(&log, &req.reference) {
         Ok(Parsed {
             value: (field, _),
             warnings: w,
         }) => {
             warnings.extend(w);
-            Some(before_after(&bound, |k| field.at(k)))
+            Some(field)
         }
         Err(e) => {
             warnings.push(Warning::info(
@@ -938,7 +938,10 @@ pub fn apply_bytes(
             None
         }
     };
-    let csv = compensated_csv(bytes, &bound, &req.read);
+    let metrics = field
+        .as_ref()
+        .map(|field| before_after(&bound, |k| field.at(k)));
+    let csv = compensated_csv(bytes, &bound, &req.read, field.as_ref());
     let stem = file_name
         .rsplit_once('.')
         .map(|(s, _)| s)
@@ -953,11 +956,14 @@ pub fn apply_bytes(
 
 /// Writes the compensated columns after the input's own columns. For delimited text the header
 /// and separator are the reader's own (the same dialect sniffing, comment rules and line
-/// numbering), so every output row is the input row it came from plus seven fields.
+/// numbering), so every output row is the input row it came from plus seven fields. A binary
+/// log has no columns of its own: it gets the log's time, UTC, position, reference field and
+/// regressors ([`log_columns`]) before the compensated ones.
 fn compensated_csv(
     bytes: &[u8],
     bound: &crate::model::BoundModel<'_>,
     read: &ReadOptions,
+    field: Option<&reference::ReferenceField>,
 ) -> String {
     let log = bound.log;
     let mut out = String::with_capacity(log.len() * 200);
@@ -1009,24 +1015,70 @@ fn compensated_csv(
         }
         return out;
     }
-    out.push_str("time_s,mag_x_nt,mag_y_nt,mag_z_nt,qw,qx,qy,qz");
+    let (names, values) = log_columns(log, field);
+    out.push_str(&names.join(","));
     for name in COMPENSATED_COLUMNS {
         out.push(',');
         out.push_str(name);
     }
     out.push('\n');
+    let mut row = Vec::with_capacity(names.len());
     for k in 0..log.len() {
-        let m = &log.mag_body_nt[k];
-        let q = &log.q_ned_from_body[k];
-        let _ = write!(
-            out,
-            "{},{},{},{},{},{},{},{}",
-            log.time_s[k], m.x, m.y, m.z, q.w, q.i, q.j, q.k
-        );
+        row.clear();
+        values(k, &mut row);
+        for (i, v) in row.iter().enumerate() {
+            if i > 0 {
+                out.push(',');
+            }
+            let _ = write!(out, "{v}");
+        }
         comp(&mut out, k, ',', false);
         out.push('\n');
     }
     out
+}
+
+/// The columns of a log that has none of its own (a binary log), for the compensated CSV: time,
+/// UTC (Unix seconds), position (degrees, metres), the raw field and attitude, the reference
+/// field (NED, nT) when one was resolved, and each regressor under its own name. Returns the
+/// names and a function that writes sample `k`'s values.
+fn log_columns<'a>(
+    log: &'a log::Log,
+    field: Option<&'a reference::ReferenceField>,
+) -> (Vec<String>, impl Fn(usize, &mut Vec<f64>) + 'a) {
+    let mut names: Vec<String> = vec!["time_s".into()];
+    if log.utc_unix_s.is_some() {
+        names.push("utc_unix_s".into());
+    }
+    if log.position.is_some() {
+        names.extend(["lat_deg", "lon_deg", "height_m"].map(String::from));
+    }
+    names.extend(
+        ["mag_x_nt", "mag_y_nt", "mag_z_nt", "qw", "qx", "qy", "qz"].map(String::from),
+    );
+    if field.is_some() {
+        names.extend(["ref_n_nt", "ref_e_nt", "ref_d_nt"].map(String::from));
+    }
+    names.extend(log.regressors.iter().map(|r| r.name.clone()));
+    let values = move |k: usize, row: &mut Vec<f64>| {
+        row.push(log.time_s[k]);
+        if let Some(utc) = &log.utc_unix_s {
+            row.push(utc[k]);
+        }
+        if let Some(position) = &log.position {
+            let p = &position[k];
+            row.extend([p.lat_rad.to_degrees(), p.lon_rad.to_degrees(), p.height_m]);
+        }
+        let m = &log.mag_body_nt[k];
+        let q = &log.q_ned_from_body[k];
+        row.extend([m.x, m.y, m.z, q.w, q.i, q.j, q.k]);
+        if let Some(field) = field {
+            let r = field.at(k);
+            row.extend([r.x, r.y, r.z]);
+        }
+        row.extend(log.regressors.iter().map(|r| r.values[k]));
+    };
+    (names, values)
 }
 
 /// A request for the IGRF-14 field at one place and time.

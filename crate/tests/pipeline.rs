@@ -216,3 +216,54 @@ fn the_report_codes_every_warning_beside_its_text() {
         serde_json::from_str(&serde_json::to_string(r).unwrap()).unwrap();
     assert_eq!(back.diagnostics, r.diagnostics);
 }
+
+mod common;
+
+/// A binary log has no columns of its own: its compensated CSV carries the log's time, UTC,
+/// position, reference field and regressors. The reference written is IGRF-14 at the row's own
+/// position and time, evaluated here through `pipeline::igrf` from the written columns; 2 nT
+/// covers the decimal year taken from Unix seconds with a mean year (under a day off, about
+/// 0.3 nT of secular change) and the six digits of a printed latitude.
+#[test]
+fn apply_to_a_binary_log_writes_its_time_position_reference_and_regressors() {
+    let name = "flights/px4_190_fmuv3_esc_status.ulg";
+    let Some(bytes) = common::shared_file(name) else {
+        return;
+    };
+    let fitted = pipeline::fit_bytes(&bytes, name, &FitRequest::default()).unwrap();
+    let model = serde_json::to_string(&fitted.report).unwrap();
+    let out = pipeline::apply_bytes(&bytes, name, &model, &FitRequest::default()).unwrap();
+    let mut lines = out.csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|c| *c == name)
+            .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+    };
+    let report = serde_json::to_value(&fitted.report).unwrap();
+    let regressors = report["inputs"][0]["regressors"].as_array().unwrap();
+    assert!(!regressors.is_empty(), "the log's regressors: {regressors:?}");
+    for r in regressors {
+        column(r.as_str().unwrap());
+    }
+    let [utc, lat, lon, height, n, e, d] = ["utc_unix_s", "lat_deg", "lon_deg", "height_m", "ref_n_nt", "ref_e_nt", "ref_d_nt"].map(column);
+    let rows: Vec<Vec<f64>> = lines
+        .map(|line| line.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+        .collect();
+    assert!(rows.len() > 100 && rows.iter().all(|r| r.len() == header.len()));
+    for row in rows.iter().step_by(rows.len() / 7) {
+        let year = 1970.0 + row[utc] / (365.2425 * 86_400.0);
+        let want = pipeline::igrf(&IgrfRequest {
+            lat_deg: row[lat],
+            lon_deg: row[lon],
+            height_m: row[height],
+            time: format!("{year}"),
+        })
+        .unwrap()
+        .ned_nt;
+        for (got, want) in [row[n], row[e], row[d]].iter().zip(want) {
+            assert!((got - want).abs() < 2.0, "reference {got} nT against IGRF {want} nT at {row:?}");
+        }
+    }
+}
