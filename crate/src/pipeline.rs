@@ -1204,6 +1204,18 @@ pub struct Preview {
     pub roll_deg: Vec<f64>,
     pub pitch_deg: Vec<f64>,
     pub yaw_deg: Vec<f64>,
+    /// Height above the ellipsoid, m, when the log has a position: to find take-off and landing.
+    pub height_m: Option<Vec<f64>>,
+    /// What the vehicle's power was doing: the throttle regressor, else the battery current,
+    /// when the log has one.
+    pub activity: Option<PreviewTrace>,
+}
+
+/// One named trace of the preview.
+#[derive(Debug, Clone, Serialize)]
+pub struct PreviewTrace {
+    pub name: String,
+    pub values: Vec<f64>,
 }
 
 /// Reads a file ignoring any time window or ranges and decimates it for plotting (`buckets` min/max pairs).
@@ -1220,6 +1232,9 @@ pub fn preview(
         value: log,
         warnings,
     } = log::read_log(bytes, file_name, &read)?;
+    let activity = ["throttle", "battery_current"]
+        .iter()
+        .find_map(|stem| log.regressors.iter().find(|r| r.name.starts_with(stem)));
     let (time_s, cols, decimated) =
         series::decimate(&log.time_s, log.len(), buckets.max(16), |k| {
             let m = log.mag_body_nt[k];
@@ -1232,6 +1247,8 @@ pub fn preview(
                 r.to_degrees(),
                 p.to_degrees(),
                 y.to_degrees(),
+                log.position.as_ref().map_or(0.0, |p| p[k].height_m),
+                activity.map_or(0.0, |a| a.values[k]),
             ]
         });
     let mut it = cols.into_iter();
@@ -1239,6 +1256,7 @@ pub fn preview(
     let mag_body_nt = [next(), next(), next()];
     let intensity_nt = next();
     let (roll_deg, pitch_deg, yaw_deg) = (next(), next(), next());
+    let (height, activity_values) = (next(), next());
     Ok(Parsed {
         value: Preview {
             samples: log.len(),
@@ -1249,6 +1267,11 @@ pub fn preview(
             roll_deg,
             pitch_deg,
             yaw_deg,
+            height_m: log.position.as_ref().map(|_| height),
+            activity: activity.map(|a| PreviewTrace {
+                name: a.name.clone(),
+                values: activity_values,
+            }),
         },
         warnings,
     })

@@ -267,3 +267,30 @@ fn apply_to_a_binary_log_writes_its_time_position_reference_and_regressors() {
         }
     }
 }
+
+/// The preview of a real flight carries the height and the throttle beside the field, to find
+/// take-off and landing in; it ignores the chosen ranges like the window. The flight climbs more
+/// than 2 m and its throttle moves (both are facts of the log, read here from the fit's inputs).
+#[test]
+fn the_preview_of_a_flight_has_its_height_and_throttle_and_ignores_the_ranges() {
+    let name = "flights/px4_190_fmuv3_esc_status.ulg";
+    let Some(bytes) = common::shared_file(name) else {
+        return;
+    };
+    let mut read = magcomp::log::ReadOptions::default();
+    read.ranges_s = vec![magcomp::log::TimeRange {
+        start_s: 0.0,
+        end_s: 0.0,
+        include: true,
+    }];
+    let preview = pipeline::preview(&bytes, name, &read, 500).unwrap().value;
+    let all = pipeline::preview(&bytes, name, &Default::default(), 500).unwrap().value;
+    assert_eq!(preview.samples, all.samples);
+    let height = preview.height_m.as_ref().expect("no height in the preview");
+    let span = |v: &[f64]| v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min);
+    assert_eq!(height.len(), preview.time_s.len());
+    assert!(span(height) > 2.0, "the flight's height spans {} m", span(height));
+    let activity = preview.activity.as_ref().expect("no throttle in the preview");
+    assert_eq!(activity.name, "throttle");
+    assert!(span(&activity.values) > 0.1, "the throttle spans {}", span(&activity.values));
+}
