@@ -36,6 +36,8 @@ export default [
           assert(off <= 4.5 * se + rounding, `${name}: fit ${shown[name]}, truth ${want}, ${(off / se).toFixed(1)} standard errors (${se}) apart`);
         }
       }
+      // The decomposition is folded below the answer; opened, it states its assumption.
+      await page.click('#decomposition-fold > summary');
       assert(await page.isVisible('[data-testid=assumption]'), 'the decomposition assumption is not shown');
       assert((await page.$$('[data-testid=plots] .uplot')).length >= 6, 'the result plots are missing');
       assert(await page.isVisible('[data-testid=window-plot] .uplot'), 'the window plot is missing');
@@ -64,7 +66,7 @@ export default [
       const end = Number(await page.inputValue('#window-end'));
       assert(start > 2 && start < 5 && end > 10 && end < 13, `window ${start} to ${end} s, expected about 3.75 to 11.25 s`);
       await fitAgain(page);
-      const used = Number((await page.textContent('[data-testid=summary]')).match(/over (\d+) samples/)[1]);
+      const used = Number(await page.getAttribute('[data-testid=summary-samples]', 'data-samples-used'));
       assert(used > 600 && used < 900, `${used} samples fitted in the window, expected about 750`);
       // The whole log again, typed rather than dragged.
       await page.click('#window-all');

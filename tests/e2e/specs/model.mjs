@@ -79,6 +79,8 @@ export default [
       // The truth table names the lag and the current too.
       assert((await page.textContent('[data-testid=truth-current]')).includes('true [25, −15, 40]'), 'the truth of the current is not shown');
 
+      // The candidate ladder is folded below the answer.
+      await page.evaluate(() => { document.querySelector('#model-fold').open = true; });
       await page.locator('#model').screenshot({ path: path.join(shots, 'model-ladder.png') });
       await page.locator('[data-testid=plot-x]').screenshot({ path: path.join(shots, 'excluded-shading.png') });
       await page.locator('[data-testid=regressor-plot-battery_current_a]').screenshot({ path: path.join(shots, 'regressor-plot.png') });

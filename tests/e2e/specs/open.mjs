@@ -145,7 +145,9 @@ export default [
         // The page says what `magcomp fit` says about the same file (its one stderr line, without
         // the `magcomp: error: ` prefix); the CLI runs beside the file, so both name it alike.
         const cli = cliError(['fit', path.basename(file)]);
-        assert(text.includes(cli), `the page's message differs from \`magcomp fit\`:\n  page: ${text}\n  CLI:  ${cli}`);
+        // The command-line options it names are worded as the page's controls (issue 27).
+        const worded = await page.evaluate(async (message) => (await import('./diagnostics.js')).forPage(message), cli);
+        assert(text.includes(worded), `the page's message differs from \`magcomp fit\`'s worded for the page:\n  page: ${text}\n  CLI:  ${cli}\n  worded: ${worded}`);
       }
       await screenshot(page, 'broken-file');
       await context.close();
@@ -187,7 +189,7 @@ export default [
         // Both logs barely move: the data determine only the simplest models, and the page shows the
         // one chosen, with a validated error below the raw one.
         const status = await settled(page);
-        assert(status.includes('model: vector error') && await page.$eval('[data-testid=status]', (el) => el.dataset.state !== 'error'), `${path.basename(file)}: ${status}`);
+        assert(/^Fitted \d+ samples with the \S+ model\./.test(status) && await page.$eval('[data-testid=status]', (el) => el.dataset.state !== 'error'), `${path.basename(file)}: ${status}`);
         const vector = (row) => page.getAttribute(`[data-testid=candidates-table] tr.${row}`, 'data-validated-vector-nt').then(Number);
         const [validated, raw] = [await vector('chosen'), await vector('raw')];
         assert(validated < raw, `${path.basename(file)}: validated ${validated} nT, raw ${raw} nT`);
