@@ -113,6 +113,7 @@ const state = {
   truth: null,
   windowS: null,
   ranges: [], // [{ start_s, end_s, include }]: the chosen ranges of step 4 (the crate's `ranges_s`)
+  previewed: new Set(), // the logs whose preview (with height and throttle) has been asked for
   overview: null, // { time_s, raw }: the whole log for the window plot
   overviewStale: false,
   outcome: null,
@@ -604,7 +605,14 @@ async function runFit({ note = '', describe = false } = {}) {
   state.fitStale = false;
   state.shownInput = 0;
   showStale();
-  if (!request.read.window_s && !request.read.ranges_s) setOverview(outcome.series.time_s, outcome.series.raw_body_nt, { draw: false });
+  if (!request.read.window_s && !request.read.ranges_s && !(state.overview && state.overview.log === log && state.overview.height_m)) {
+    setOverview(outcome.series.time_s, outcome.series.raw_body_nt, { draw: false });
+    // The preview adds the height and the throttle beside the field, once per log.
+    if (logs.length < 2 && !state.previewed.has(log.key)) {
+      state.previewed.add(log.key);
+      state.overviewStale = true;
+    }
+  }
   offerRegressors();
   await showResults(outcome);
   const report = outcome.report;
@@ -647,8 +655,8 @@ async function fit() {
   }
 }
 
-function setOverview(time, raw, { draw = true } = {}) {
-  state.overview = { time_s: time, raw };
+function setOverview(time, raw, { draw = true, height_m = null, activity = null } = {}) {
+  state.overview = { log: state.log, time_s: time, raw, height_m, activity };
   state.overviewStale = false;
   if (draw) drawWindow();
 }
@@ -664,7 +672,8 @@ async function loadPreview() {
   const log = state.log;
   try {
     const result = await work('preview', { log, read: mapping.readOptions(), buckets: 1000 }, `Drawing ${log.name}`, { quiet: true });
-    if (state.log === log) setOverview(result.preview.time_s, result.preview.mag_body_nt);
+    const p = result.preview;
+    if (state.log === log) setOverview(p.time_s, p.mag_body_nt, { height_m: p.height_m || null, activity: p.activity || null });
   } catch {
     // Without a preview the window can still be typed in; the status already says what failed.
   }

@@ -101,17 +101,20 @@ function zoomTogether(group) {
  * all of it again; charts of one `zoomGroup` zoom together.
  * `bands` (`[[x0, x1], …]`) are shaded behind the lines; `yRange` (`[min, max]`) fixes the y axis.
  */
-export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection, liveLegend = true, bands = [], yRange = null, zoomGroup = null }) {
+export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection, liveLegend = true, bands = [], yRange = null, zoomGroup = null, extraAxes = [] }) {
   const zoom = !onSelect;
+  const extraScales = Object.fromEntries(extraAxes.map((axis) => [axis.scale, { auto: true }]));
   const options = {
     width: widthOf(box),
     height,
     legend: { live: liveLegend },
     cursor: { drag: zoom ? { x: true, y: false, setScale: true } : { x: true, y: false, setScale: false } },
-    scales: yRange ? { x: { time: false }, y: { auto: false, range: yRange } } : { x: { time: false } },
+    scales: { ...extraScales, ...(yRange ? { x: { time: false }, y: { auto: false, range: yRange } } : { x: { time: false } }) },
     axes: [
       { label: xLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' } },
       { label: yLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' }, size: 64 },
+      // Lines on scales of their own (height, throttle), with an axis on the right when labelled.
+      ...extraAxes.map((axis) => ({ scale: axis.scale, label: axis.label, side: 1, show: axis.show !== false, stroke: '#4a5360', grid: { show: false }, size: 56 })),
     ],
     series: [
       { label: xLabel },
@@ -120,6 +123,7 @@ export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', hei
         stroke: line.color,
         width: line.width || 1.25,
         dash: line.dash,
+        scale: line.scale || 'y',
         points: { show: false },
         spanGaps: false,
       })),

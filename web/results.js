@@ -500,9 +500,22 @@ export function renderTruth(container, truth, report) {
  */
 export function drawWindowPlot(container, overview, { onSelect, onReset, selection, bands = [] }) {
   destroyCharts(container);
+  // The height and the throttle (or battery current), when the log has them, beside the field,
+  // each on a scale of its own: where the vehicle took off, flew and landed.
+  const lines = AXES.map((axis, i) => ({ label: `raw ${axis}`, values: overview.raw[i], color: [COLORS.before, COLORS.after, COLORS.extra][i] }));
+  const extraAxes = [];
+  if (overview.height_m) {
+    lines.push({ label: 'height (m)', values: overview.height_m, color: COLORS.reference, width: 1.75, scale: 'm' });
+    extraAxes.push({ scale: 'm', label: 'height (m)' });
+  }
+  if (overview.activity) {
+    lines.push({ label: overview.activity.name, values: overview.activity.values, color: COLORS.baseline, scale: 'activity' });
+    extraAxes.push({ scale: 'activity', label: overview.activity.name, show: !overview.height_m });
+  }
+  container.dataset.series = lines.map((line) => line.label).join('|');
   return lineChart(container, {
     x: overview.time_s,
-    lines: AXES.map((axis, i) => ({ label: `raw ${axis}`, values: overview.raw[i], color: [COLORS.before, COLORS.after, COLORS.extra][i] })),
+    lines,
     yLabel: 'nT',
     // Large enough to find take-off, landing and the manoeuvres in.
     height: 300,
@@ -511,6 +524,7 @@ export function drawWindowPlot(container, overview, { onSelect, onReset, selecti
     onSelect,
     onReset,
     selection,
+    extraAxes,
   });
 }
 

@@ -11,38 +11,81 @@ import { assert, files, openFile, openPage, root, waitFit, fittedCount } from '.
  * of this page that deals with it, or the thing to do. Written apart from web/diagnostics.js.
  */
 const FITS = {
-  rows_skipped: ['left out', 'step 2'],
-  samples_skipped: ['left out', 'step 2'],
-  non_finite: ['left out', 'step 2'],
-  fmt_damaged: ['definitions', 'copy it again'],
-  truncated: ['ends', 'copy the log again'],
-  time_not_monotonic: ['time column', 'step 2'],
-  mag_unit_suspect: ['magnetometer unit', 'step 2'],
-  mag_unit_guessed: ['unit', 'step 2'],
-  angle_unit_guessed: ['degrees or radians', 'step 2'],
-  time_unit_guessed: ['time unit', 'step 2'],
-  column_guessed: ['column', 'step 2'],
-  igrf_extrapolated: ['2030', 'step 3'],
-  reference_mismatch: ['site and date', 'step 3'],
-  no_position: ['site', 'step 3'],
-  orientation_suspect: ['orientation', 'before loading'],
-  inclination_mismatch: ['attitude convention', 'step 2'],
-  large_misalignment: ['orientation', 'step 2'],
-  reflection: ['inverted', 'step 2'],
-  weak_excitation: ['pitch and roll', 'step 4'],
-  insufficient_excitation: ['pitch and roll', 'simpler model'],
-  ill_conditioned: ['simpler model', 'step 4'],
-  many_rejected: ['shaded', 'range'],
-  lag_at_limit: ['lag', 'step 4'],
-  regressor_unused: ['regressor'],
-  firmware_unknown: ['firmware version'],
-  firmware_drops_parameter: ['does not have', 'left out'],
-  parameter_out_of_range: ['do not load'],
-  arming_limit: ['arm', 'do not load'],
-  online_bias_unknown: ['online bias', 'sensor_mag'],
-  not_better_than_flown: ['keep the current calibration'],
-  heading_error_large: ['heading error'],
-  loss_not_measured: ['not be measured', 'fit again'],
+  rows_dropped: ["left out", "step 2"],
+  missing_values: ["missing value"],
+  invalid_dates_dropped: ["date", "step 2"],
+  no_time_column: ["time column", "step 2"],
+  date_without_time: ["midnight", "step 3"],
+  time_unit_guessed: ["time unit", "step 2"],
+  time_backwards: ["clock", "time column"],
+  delimiter_uncertain: ["columns", "step 2"],
+  headerless_euler: ["no header", "roll, pitch, yaw"],
+  headerless_quaternion: ["no header", "quaternion"],
+  several_attitude_groups: ["attitude", "step 2"],
+  quaternion_order_assumed: ["scalar", "quaternion order"],
+  quaternion_not_unit: ["quaternion", "step 2"],
+  mag_unit_ambiguous: ["magnetometer unit", "step 2"],
+  mag_unit_unknown: ["magnetometer unit", "step 2"],
+  mag_unit_names_disagree: ["unit", "step 2"],
+  angle_unit_guessed: ["degrees or radians", "step 2"],
+  position_out_of_range: ["latitude", "position columns"],
+  impossible_formats: ["definitions", "copy it again"],
+  damaged_regions_skipped: ["damaged", "copy the log again"],
+  undecodable_messages: ["decoded", "copy the log again"],
+  messages_refused: ["damaged", "copy the log again"],
+  formats_unreadable: ["topics", "copy the log again"],
+  logger_dropouts: ["lost data", "gaps"],
+  samples_out_of_order: ["time stamps"],
+  mag_implausible_dropped: ["damaged"],
+  calibration_not_undone: ["already calibrated", "parameters"],
+  calibration_matrix_singular: ["cannot be undone"],
+  calibration_params_changed: ["changed", "range in step 4"],
+  no_battery_current: ["battery current"],
+  no_attitude_dropped: ["attitude"],
+  position_held: ["GPS"],
+  samples_skipped: ["left out", "step 2"],
+  window_keeps_few: ["few samples", "step 4"],
+  ranges_keep_few: ["few samples", "step 4"],
+  reference_not_finite: ["reference", "step 3"],
+  reference_magnitude_mismatch: ["total field", "nT"],
+  position_invalid: ["position", "step 3"],
+  utc_invalid: ["UTC", "date in step 3"],
+  utc_clock_unset: ["clock", "step 4"],
+  utc_before_gps: ["no fix", "site and date in step 3"],
+  utc_out_of_range: ["date", "step 3"],
+  igrf_extrapolated: ["2030", "step 3"],
+  weak_excitation: ["pitch and roll", "step 4"],
+  ill_conditioned: ["simpler model", "step 4"],
+  no_degrees_of_freedom: ["too few samples", "step 4"],
+  not_validated: ["cross-validate", "step 4"],
+  misalignment_large: ["orientation", "before loading"],
+  inclination_mismatch: ["inclination", "step 2"],
+  left_handed_axes: ["inverted", "step 2"],
+  firmware_form_unfitted: ["projected", "loss"],
+  projection_exported: ["projected"],
+  firmware_mismatch: ["another firmware"],
+  compass_unknown: ["orientation", "before loading"],
+  compass_mismatch: ["compass"],
+  compass_external_unknown: ["external"],
+  custom_rotation_unknown: ["custom rotation"],
+  no_custom_rotation: ["misalignment"],
+  orientation_better: ["orientation", "calibrate again"],
+  param_out_of_range: ["outside", "do not load"],
+  offsets_exceed_max: ["arm", "do not load"],
+  motct_shared: ["motor compensation"],
+  pmot_enabled: ["per-motor"],
+  tl_unfiltered: ["band", "sample rate"],
+  param_line_unreadable: ["skipped"],
+  param_name_invalid: ["name"],
+  param_value_invalid: ["not a number"],
+  loadable_worse_than_flown: ["keep the calibration"],
+  not_better_than_flown: ["keep the current calibration"],
+  no_loadable_file: ["keep the current calibration"],
+  beyond_arming_limit: ["arm", "do not load"],
+  implausible_parameter: ["implausible", "do not load"],
+  attitude_not_followed: ["orientation", "before loading"],
+  heading_error_high: ["heading error"],
+  loss_not_measured: ["not measured", "fit again"],
 };
 
 /** Every string literal of crate/src that names a command-line option (`--map`, `--site` …). */
@@ -75,7 +118,7 @@ function crateCodes() {
       const file = path.join(dir, name);
       if (statSync(file).isDirectory()) walk(file);
       else if (name.endsWith('.rs')) {
-        for (const m of readFileSync(file, 'utf8').matchAll(/\bcode:\s*"([a-z0-9_]+)"|\.code\(\s*"([a-z0-9_]+)"|\b(?:info|caution|fault)\(\s*"([a-z0-9_]+)"/g)) codes.add(m[1] || m[2] || m[3]);
+        for (const m of readFileSync(file, 'utf8').matchAll(/\b(?:info|caution|fault|reason)\(\s*"([a-z0-9_]+)"|WarningKind::\w+,\s*"([a-z0-9_]+)"/g)) codes.add(m[1] || m[2]);
       }
     }
   };
@@ -106,9 +149,15 @@ export default [
         if (/--[a-z]/.test(item.advice)) failures.push(`${code}: the advice names a command-line option: ${item.advice}`);
       }
       for (const code of shown.adviceCodes) if (!FITS[code]) failures.push(`${code}: advice without a check here`);
-      // Every code the crate defines either has advice or stands alone on purpose.
-      const STANDS_ALONE = new Set(['firmware_version', 'regressors_found', 'unit_read', 'better_than_flown']);
-      for (const code of crateCodes()) if (!shown.items[code].advice && !STANDS_ALONE.has(code)) failures.push(`${code}: a crate code without advice on the page`);
+      // Every code the crate defines either has advice or is information that needs none; every
+      // code with advice is one the crate gives (the verdict's reasons are issue 25's, which the
+      // crate's firmware::verdict is bringing).
+      const STANDS_ALONE = new Set(['apply_no_scores', 'duplicate_column_name', 'duplicate_times', 'height_assumed_zero', 'mag_unit_assumed', 'naive_datetime_utc', 'orientation_current_best', 'param_repeated', 'tl_lambda_at_grid_floor']);
+      const VERDICT_CODES = new Set(['loadable_worse_than_flown', 'not_better_than_flown', 'no_loadable_file', 'beyond_arming_limit', 'implausible_parameter', 'attitude_not_followed', 'heading_error_high', 'loss_not_measured']);
+      const codes = crateCodes();
+      assert(codes.length > 50, `only ${codes.length} codes found in crate/src: the search is broken`);
+      for (const code of codes) if (!shown.items[code].advice && !STANDS_ALONE.has(code)) failures.push(`${code}: a crate code without advice on the page`);
+      for (const code of shown.adviceCodes) if (!codes.includes(code) && !VERDICT_CODES.has(code)) failures.push(`${code}: advice for a code the crate does not give`);
       assert(failures.length === 0, failures.join('\n'));
       await context.close();
     },

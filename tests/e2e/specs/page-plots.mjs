@@ -3,7 +3,8 @@
 // compensated line is drawn over the reference, the figures are rounded to what they mean, and
 // the results say when they no longer match the chosen range.
 
-import { assert, fittedCount, openPage, waitFit, fitAgain, screenshot } from '../helpers.mjs';
+import path from 'node:path';
+import { assert, fittedCount, openFile, openPage, requireFiles, shared, shots, waitFit, fitAgain, screenshot } from '../helpers.mjs';
 
 const TIME_PLOTS = ['plot-x', 'plot-y', 'plot-z', 'plot-magnitude', 'plot-heading'];
 
@@ -65,6 +66,22 @@ export default [
       const summary = await page.textContent('[data-testid=summary]');
       const vector = summary.match(/vector/g) || [];
       assert(vector.length === 1, `the summary names the vector error ${vector.length} times`);
+      await context.close();
+    },
+  },
+  {
+    name: 'the range plot of a real flight shows its height and throttle beside the field, and is large enough to work on',
+    run: async (ctx) => {
+      const flight = path.join(shared, 'flights', 'px4_190_fmuv3_esc_status.ulg');
+      requireFiles([flight]);
+      const { page, context } = await openPage(ctx, { viewport: { width: 1280, height: 900 } });
+      await waitFit(page, await openFile(page, flight));
+      await page.waitForFunction(() => /height \(m\)/.test(document.querySelector('[data-testid=window-plot]').dataset.series || ''), null, { timeout: 60_000 });
+      const series = (await page.getAttribute('[data-testid=window-plot]', 'data-series')).split('|');
+      assert(series.includes('throttle') && series.includes('raw x'), `range plot series ${series}`);
+      const box = await page.$eval('[data-testid=window-plot] .u-over', (el) => el.getBoundingClientRect().toJSON());
+      assert(box.height >= 200 && box.width >= 900, `the range plot is ${Math.round(box.width)}×${Math.round(box.height)} px`);
+      await page.locator('#step-fit').screenshot({ path: path.join(shots, 'range-plot-flight.png') });
       await context.close();
     },
   },
