@@ -395,7 +395,11 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
     const result = described || await work('inspect', { log, read: mapping.readOptions() }, `Describing the columns of ${name}`, { quiet: !fitError });
     if (state.log !== log) return;
     showInspection(result, { rebuild: true });
-    if (!fitError) return;
+    if (!fitError) {
+      // The fit ran before the file was described; the preview (height, throttle) follows now.
+      if (state.overviewStale) loadPreview();
+      return;
+    }
     if (!result.inspection.log) {
       const found = result.inspection.layout ? result.inspection.layout.columns.length > 1 : (result.inspection.magnetometers || []).length > 0;
       const advice = found ? 'Correct the mapping in step 2.' : 'Check that this is the log you meant: magcomp reads CSV/TSV text with magnetometer and attitude columns, PX4 .ulg and ArduPilot .bin logs.';

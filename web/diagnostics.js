@@ -80,7 +80,7 @@ export const ADVICE = {
   projection_exported: 'The projected model fits better than the firmware form fitted on the log, so it was written; nothing to do.',
   firmware_mismatch: 'The file is for another firmware than the log’s: the compass is taken as internal with no rotation. Choose the firmware of this vehicle.',
   compass_unknown: 'Nothing is known of this compass’s orientation: check its orientation and internal/external setting on the vehicle before loading.',
-  compass_mismatch: 'The compass chosen is not the log’s magnetometer: the log’s orientation is used for it. Choose the compass the fit was made on.',
+  keep_flown_calibration: 'Keep the calibration the vehicle flew with: no file this firmware can hold is better on this log; the file is only for comparison.',
   compass_external_unknown: 'The log does not say whether the compass is external, so it is taken as internal: check this on the vehicle.',
   custom_rotation_unknown: 'The compass uses a custom rotation the log does not hold: check the compass orientation on the vehicle before loading.',
   no_custom_rotation: 'This firmware cannot hold the misalignment: it is left over, and measured under “Export”.',

@@ -65,7 +65,7 @@ const FITS = {
   projection_exported: ["projected"],
   firmware_mismatch: ["another firmware"],
   compass_unknown: ["orientation", "before loading"],
-  compass_mismatch: ["compass"],
+  keep_flown_calibration: ["keep the calibration", "comparison"],
   compass_external_unknown: ["external"],
   custom_rotation_unknown: ["custom rotation"],
   no_custom_rotation: ["misalignment"],
@@ -118,7 +118,7 @@ function crateCodes() {
       const file = path.join(dir, name);
       if (statSync(file).isDirectory()) walk(file);
       else if (name.endsWith('.rs')) {
-        for (const m of readFileSync(file, 'utf8').matchAll(/\b(?:info|caution|fault|reason)\(\s*"([a-z0-9_]+)"|WarningKind::\w+,\s*"([a-z0-9_]+)"/g)) codes.add(m[1] || m[2]);
+        for (const m of readFileSync(file, 'utf8').matchAll(/\b(?:info|caution|fault|reason)\(\s*"([a-z0-9_]+)"/g)) codes.add(m[1]);
       }
     }
   };
