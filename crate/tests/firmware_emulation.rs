@@ -35,7 +35,8 @@ fn scaled(a: V, s: f64) -> V {
 }
 
 fn assert_close(got: Vector3<f64>, want: V, tol: f64, what: &str) {
-    let d = ((got.x - want[0]).powi(2) + (got.y - want[1]).powi(2) + (got.z - want[2]).powi(2)).sqrt();
+    let d =
+        ((got.x - want[0]).powi(2) + (got.y - want[1]).powi(2) + (got.z - want[2]).powi(2)).sqrt();
     assert!(d <= tol, "{what}: got {got:?}, want {want:?} (|d| = {d})");
 }
 
@@ -127,9 +128,17 @@ fn ardupilot_3_3_to_3_5_adds_mot_before_the_matrix() {
     let d = [[1.02, 0.02, -0.01], [0.02, 0.97, 0.03], [-0.01, 0.03, 1.05]];
     let want = mul(
         d,
-        add(add(X, [12_000.0, -4_500.0, 30_000.0]), scaled([200.0, -100.0, 400.0], amps)),
+        add(
+            add(X, [12_000.0, -4_500.0, 30_000.0]),
+            scaled([200.0, -100.0, 400.0], amps),
+        ),
     );
-    assert_close(load(&v, &BTreeMap::new(), 0).apply(&Vector3::from(X), amps), want, 1e-6, "3.4");
+    assert_close(
+        load(&v, &BTreeMap::new(), 0).apply(&Vector3::from(X), amps),
+        want,
+        1e-6,
+        "3.4",
+    );
 }
 
 #[test]
@@ -158,7 +167,10 @@ fn ardupilot_without_dia_in_its_list_drops_the_matrix_of_a_file() {
     let l = load(&v, &file, 0);
     assert_eq!(l.dropped, vec!["COMPASS_DIA_X", "COMPASS_ODI_X"]);
     let throttle = 0.6;
-    let want = add(add(X, [10_000.0, 2_000.0, -3_000.0]), [0.0, 0.0, 5_000.0 * throttle]);
+    let want = add(
+        add(X, [10_000.0, 2_000.0, -3_000.0]),
+        [0.0, 0.0, 5_000.0 * throttle],
+    );
     assert_close(l.apply(&Vector3::from(X), throttle), want, 1e-6, "2014");
 }
 
@@ -212,12 +224,21 @@ fn px4_1_14_applies_level_adjustment_rotation_and_power_in_ka() {
     // The reader's raw body field is R m with R = level · rot = R_z(180°).
     let r = mul3(YAW_90, YAW_90);
     let m = mul(transpose(r), X);
-    let s = [[1.03, 0.01, -0.02], [0.01, 0.98, 0.015], [-0.02, 0.015, 1.01]];
+    let s = [
+        [1.03, 0.01, -0.02],
+        [0.01, 0.98, 0.015],
+        [-0.02, 0.015, 1.01],
+    ];
     // COMP in gauss per kA, the current in kA: 0.3 G/kA × 0.02 kA = 0.006 G = 600 nT.
     let power = scaled([0.3e5, -0.1e5, 0.2e5], amps * 1e-3);
     let inner = add(add(m, power), [-5_000.0, 2_000.0, -10_000.0]);
     let want = mul(r, mul(s, inner));
-    assert_close(load(&v, &BTreeMap::new(), 0).apply(&Vector3::from(X), amps), want, 1e-6, "1.14");
+    assert_close(
+        load(&v, &BTreeMap::new(), 0).apply(&Vector3::from(X), amps),
+        want,
+        1e-6,
+        "1.14",
+    );
 }
 
 fn mul3(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
@@ -289,14 +310,21 @@ fn the_flown_calibration_reproduces_what_each_real_flight_logged() {
             parameters: &cal.parameters,
         };
         let index = magcomp::firmware::params::source_index(cal);
-        let flown = magcomp::firmware::emulate::Bound::new(load(&vehicle, &BTreeMap::new(), index), &raw);
+        let flown =
+            magcomp::firmware::emulate::Bound::new(load(&vehicle, &BTreeMap::new(), index), &raw);
         let mut d: Vec<f64> = (0..raw.len())
             .map(|k| (flown.apply(k, &raw.mag_body_nt[k]) - logged.mag_body_nt[k]).norm())
             .filter(|v| v.is_finite())
             .collect();
         d.sort_by(f64::total_cmp);
         let median = d[d.len() / 2];
-        eprintln!("{file} {instance:?}: median |flown − logged| = {median:.2} nT over {} samples", d.len());
-        assert!(median < tolerance_nt, "{file} {instance:?}: median {median} nT");
+        eprintln!(
+            "{file} {instance:?}: median |flown − logged| = {median:.2} nT over {} samples",
+            d.len()
+        );
+        assert!(
+            median < tolerance_nt,
+            "{file} {instance:?}: median {median} nT"
+        );
     }
 }

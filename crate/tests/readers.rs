@@ -904,7 +904,10 @@ fn real_ulog_cubeorange() {
     assert_eq!(current.values.len(), log.len());
     assert!(current.values.iter().all(|v| v.is_finite()));
     let p = &log.onboard_calibration.as_ref().unwrap().parameters;
-    assert!(p["SENS_BOARD_Y_OFF"].abs() > 1.0, "the log has a level adjustment");
+    assert!(
+        p["SENS_BOARD_Y_OFF"].abs() > 1.0,
+        "the log has a level adjustment"
+    );
     for v in &log.mag_body_nt {
         for c in v.iter() {
             assert!((c / 150.0 - (c / 150.0).round()).abs() < 1e-3, "{c}");

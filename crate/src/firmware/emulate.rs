@@ -161,12 +161,7 @@ pub struct Loaded {
 
 /// The loaded value of `name`: the file's when the firmware has it, else the vehicle's, else
 /// `default`.
-fn value(
-    vehicle: &Vehicle<'_>,
-    file: &BTreeMap<String, f64>,
-    name: &str,
-    default: f64,
-) -> f64 {
+fn value(vehicle: &Vehicle<'_>, file: &BTreeMap<String, f64>, name: &str, default: f64) -> f64 {
     file.get(name)
         .filter(|_| vehicle.has(name))
         .or_else(|| vehicle.parameters.get(name))
@@ -185,11 +180,7 @@ fn xyz(f: impl Fn(&str) -> f64, pattern: &str) -> Vector3<f64> {
 /// Loads `file` onto `vehicle` for compass `index` (ArduPilot 0-based compass, PX4 calibration
 /// slot `n` of `CAL_MAGn_`). With an empty `file` this is the calibration the vehicle flew with.
 pub fn load(vehicle: &Vehicle<'_>, file: &BTreeMap<String, f64>, index: usize) -> Loaded {
-    let dropped: Vec<String> = file
-        .keys()
-        .filter(|n| !vehicle.has(n))
-        .cloned()
-        .collect();
+    let dropped: Vec<String> = file.keys().filter(|n| !vehicle.has(n)).cloned().collect();
     let mut loaded = match vehicle.firmware {
         Firmware::ArduPilot => load_ardupilot(vehicle, file, index),
         Firmware::Px4 => load_px4(vehicle, file, index),

@@ -427,7 +427,11 @@ pub fn fit_verdict(
                 version: version_from(&data.log.provenance).map(|(a, b)| format!("{a}.{b}")),
                 decided_by: "the log's version line".into(),
             }),
-            format!("no {} file can be written: {}", firmware_name(cal.firmware), e.message),
+            format!(
+                "no {} file can be written: {}",
+                firmware_name(cal.firmware),
+                e.message
+            ),
         ),
     }
 }
@@ -674,7 +678,8 @@ fn export_model(
         params: &written.params,
         vehicle_parameters: &target.parameters,
         samples: if data.is_some() {
-            "the log's samples outside the excluded segments, raw field as the reader undid it".into()
+            "the log's samples outside the excluded segments, raw field as the reader undid it"
+                .into()
         } else {
             "none (no log)".into()
         },
@@ -759,7 +764,8 @@ fn export_model(
         match verdict.grade {
             verdict::Grade::Load => "load",
             verdict::Grade::Review => "review",
-            verdict::Grade::DoNotLoad => "do_not_load (DO NOT LOAD: written only because it was forced)",
+            verdict::Grade::DoNotLoad =>
+                "do_not_load (DO NOT LOAD: written only because it was forced)",
         },
         verdict
             .reasons
@@ -891,8 +897,11 @@ fn restrict(mut p: super::Projection, cap: &Capacity) -> super::Projection {
     };
     if (m_new - m_old).abs().max() > 1e-12 {
         p.dropped.push(match cap.rung {
-            Rung::Offsets => "the matrix (this firmware has no DIA/ODI: offsets and MOT only)".to_string(),
-            _ => "the off-diagonal part of the matrix (this firmware has diagonal scales only)".to_string(),
+            Rung::Offsets => {
+                "the matrix (this firmware has no DIA/ODI: offsets and MOT only)".to_string()
+            }
+            _ => "the off-diagonal part of the matrix (this firmware has diagonal scales only)"
+                .to_string(),
         });
         if let (Some(reg), Some(inv)) = (p.form.regressor.as_mut(), m_old.try_inverse()) {
             reg.coefficients_nt = m_new * inv * reg.coefficients_nt;
@@ -946,7 +955,9 @@ fn loadable(
             .map(|n| format!("; {n}"))
             .collect::<String>()
     );
-    Ok(score::score_loaded(d.log, d.field, use_sample, &loaded, label))
+    Ok(score::score_loaded(
+        d.log, d.field, use_sample, &loaded, label,
+    ))
 }
 
 /// Whether a loadable file beats the flown calibration: a lower vector RMS and a heading RMS no

@@ -21,8 +21,8 @@
 
 use std::collections::BTreeMap;
 
-use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use super::emulate;
+use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use crate::log::{dataflash, ulog, Firmware, Log, OnboardCalibration};
 use nalgebra::{Matrix3, Vector3};
 

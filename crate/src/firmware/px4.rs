@@ -119,7 +119,10 @@ pub fn write(form: &FirmwareForm, target: &Target) -> Result<Written> {
             params.push(Param::real(format!("{pre}{axis}ODIAG"), s[(i, j)]));
         }
     } else {
-        if [s[(0, 1)], s[(0, 2)], s[(1, 2)]].iter().any(|v| v.abs() > 1e-12) {
+        if [s[(0, 1)], s[(0, 2)], s[(1, 2)]]
+            .iter()
+            .any(|v| v.abs() > 1e-12)
+        {
             return Err(Error::invalid(format!(
                 "this PX4 has no {pre}XODIAG (diagonal scales only), so the matrix cannot be written; fit the scale form"
             )));

@@ -114,12 +114,7 @@ pub struct Inputs<'a> {
     pub samples: String,
 }
 
-fn reason(
-    code: &'static str,
-    grade: Grade,
-    message: String,
-    values: &[(&str, f64)],
-) -> Reason {
+fn reason(code: &'static str, grade: Grade, message: String, values: &[(&str, f64)]) -> Reason {
     Reason {
         code,
         kind: match grade {
@@ -338,7 +333,12 @@ mod tests {
     #[test]
     fn each_grade_is_reached_by_its_measured_reason() {
         let empty = BTreeMap::new();
-        let (f, better, same, worse) = (row(1000.0, 1.0), row(500.0, 0.8), row(1000.0, 1.0), row(1200.0, 1.0));
+        let (f, better, same, worse) = (
+            row(1000.0, 1.0),
+            row(500.0, 0.8),
+            row(1000.0, 1.0),
+            row(1200.0, 1.0),
+        );
         let g = |fl, l, p: &[Param]| judge(&inputs(fl, l, p, &empty)).grade;
         assert_eq!(g(Some(&f), Some(&better), &[]), Grade::Load);
         assert_eq!(g(Some(&f), Some(&same), &[]), Grade::Review);
@@ -351,7 +351,10 @@ mod tests {
         assert_eq!(g(Some(&f), Some(&better), &big), Grade::DoNotLoad);
         let odd = [Param::real("COMPASS_DIA_X", 1.3)];
         let v = judge(&inputs(Some(&f), Some(&better), &odd, &empty));
-        assert_eq!((v.grade, v.reasons[0].code), (Grade::Review, "implausible_parameter"));
+        assert_eq!(
+            (v.grade, v.reasons[0].code),
+            (Grade::Review, "implausible_parameter")
+        );
         let mut i = inputs(Some(&f), Some(&better), &[], &empty);
         i.model_heading_rms_deg = Some(18.5);
         assert_eq!(judge(&i).reasons[0].code, "attitude_not_followed");

@@ -54,7 +54,10 @@ pub fn run(a: &ExportArgs) -> Result<()> {
         }
     }
     let log_bytes = log_path.as_ref().map(super::read_file).transpose()?;
-    let log_name = log_path.as_deref().map(super::file_name).unwrap_or_default();
+    let log_name = log_path
+        .as_deref()
+        .map(super::file_name)
+        .unwrap_or_default();
     let out = firmware::export_bytes(
         &report,
         firmware,

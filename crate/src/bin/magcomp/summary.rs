@@ -24,7 +24,12 @@ fn verdict(s: &mut String, v: &serde_json::Value) {
         })
         .unwrap_or_default();
     let _ = writeln!(s, "verdict{firmware}: {grade}");
-    for r in v.get("reasons").and_then(|r| r.as_array()).into_iter().flatten() {
+    for r in v
+        .get("reasons")
+        .and_then(|r| r.as_array())
+        .into_iter()
+        .flatten()
+    {
         let _ = writeln!(
             s,
             "  {}: {}",
@@ -32,7 +37,8 @@ fn verdict(s: &mut String, v: &serde_json::Value) {
             r.get("message").and_then(|c| c.as_str()).unwrap_or("")
         );
     }
-    let num = |o: &serde_json::Value, k: &str| o.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
+    let num =
+        |o: &serde_json::Value, k: &str| o.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
     if let (Some(f), Some(l)) = (
         v.get("flown").filter(|x| !x.is_null()),
         v.get("loadable").filter(|x| !x.is_null()),

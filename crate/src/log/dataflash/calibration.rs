@@ -16,7 +16,10 @@ use crate::log::{Firmware, OnboardCalibration};
 
 /// The firmware version `(major, minor)` of a version line such as `ArduCopter V3.4.6 (…)`.
 pub(crate) fn version_of(line: &str) -> Option<(u32, u32)> {
-    let at = line.find(" V").map(|i| i + 2).or_else(|| line.starts_with('V').then_some(1))?;
+    let at = line
+        .find(" V")
+        .map(|i| i + 2)
+        .or_else(|| line.starts_with('V').then_some(1))?;
     let mut parts = line[at..].split(|c: char| !c.is_ascii_digit());
     let major = parts.next()?.parse().ok()?;
     let minor = parts.next()?.parse().ok()?;

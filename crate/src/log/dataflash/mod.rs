@@ -57,8 +57,8 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use super::inspect::{Inspection, PositionSummary, Source, Stream};
 use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
-pub(crate) use calibration::{ardupilot_calibration, SCALE_MAX};
 use calibration::compass_index;
+pub(crate) use calibration::{ardupilot_calibration, SCALE_MAX};
 use plan::{Plan, Scale};
 pub use summary::inspect_streams;
 

@@ -1,0 +1,184 @@
+//! The version-aware export on the real flights: only the parameters the vehicle's firmware
+//! has are written, the file is for the compass the report was fitted on, and the "loadable"
+//! score is the written file applied as that firmware applies it, recomputed here with plain
+//! arithmetic from the file's text (not the crate's emulation).
+
+mod common;
+
+use std::collections::BTreeMap;
+
+use magcomp::firmware::{self, export::ExportOutput};
+use magcomp::log::{read_log, Firmware, Log, ReadOptions};
+use magcomp::reference::{resolve, ReferenceSpec};
+use nalgebra::Vector3;
+
+/// A report with a small soft-iron matrix, offsets, and the first input's provenance.
+fn report(provenance: &[String]) -> String {
+    serde_json::json!({
+        "a_sm": [[1.05, 0.02, 0.0], [0.02, 0.97, 0.01], [0.0, 0.01, 1.02]],
+        "h_p": [3000.0, -2000.0, 1500.0],
+        "inputs": [{"file_name": "x", "provenance": provenance}],
+    })
+    .to_string()
+}
+
+/// `NAME,value` and QGroundControl rows of an exported file.
+fn parse(text: &str) -> BTreeMap<String, f64> {
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| {
+            let f: Vec<&str> = l.split([',', '\t']).collect();
+            if f.len() == 5 {
+                (f[2].to_string(), f[3].parse().unwrap())
+            } else {
+                (f[0].to_string(), f[1].parse().unwrap())
+            }
+        })
+        .collect()
+}
+
+/// The vector RMS of `corrected(k)` against the reference in the body frame, over the samples
+/// with a finite reference.
+fn vector_rms(
+    log: &Log,
+    field: &magcomp::reference::ReferenceField,
+    corrected: impl Fn(usize) -> Vector3<f64>,
+) -> f64 {
+    let (mut n, mut sum) = (0usize, 0.0);
+    for k in 0..log.len() {
+        if !field.is_finite_at(k) {
+            continue;
+        }
+        let e = corrected(k) - log.q_ned_from_body[k].inverse_transform_vector(&field.at(k));
+        if e.iter().all(|v| v.is_finite()) {
+            n += 1;
+            sum += e.norm_squared();
+        }
+    }
+    (sum / n as f64).sqrt()
+}
+
+fn exported(
+    file: &str,
+    firmware: Firmware,
+    instance: Option<&str>,
+) -> Option<(Log, magcomp::reference::ReferenceField, ExportOutput)> {
+    let bytes = common::shared_file(file)?;
+    let options = ReadOptions {
+        mag_instance: instance.map(str::to_string),
+        ..Default::default()
+    };
+    let log = read_log(&bytes, file, &options).unwrap().value;
+    let field = resolve(&log, &ReferenceSpec::default()).unwrap().value.0;
+    let mut provenance = log.provenance.clone();
+    if let Some(i) = instance {
+        provenance.push(format!("magnetometer: {i} (as fitted)"));
+    }
+    let out = firmware::export_bytes(
+        &report(&provenance),
+        firmware,
+        None,
+        Some((&bytes, file)),
+        &ReadOptions::default(),
+        &ReferenceSpec::default(),
+    )
+    .unwrap()
+    .value;
+    Some((log, field, out))
+}
+
+/// The 2014 ArduPilot 3.3-dev flight: its parameter list has no `COMPASS_DIA`/`ODI`/`SCALE`, so
+/// the file holds offsets (and MOT) only, and as loaded it is `x + OFS` (MOTCT = 0 there).
+#[test]
+fn the_2014_flight_gets_offsets_only_scored_as_the_firmware_adds_them() {
+    let Some((log, field, out)) = exported(
+        "flights/ap33dev_erle_2014-11-26.BIN",
+        Firmware::ArduPilot,
+        None,
+    ) else {
+        return;
+    };
+    let p = parse(&out.text);
+    assert!(
+        p.keys()
+            .all(|k| !k.contains("DIA") && !k.contains("ODI") && !k.contains("SCALE")),
+        "{p:?}"
+    );
+    assert!(out
+        .text
+        .contains("for ArduPilot 3.3 (version from the log's version line"));
+    let ofs = Vector3::new(p["COMPASS_OFS_X"], p["COMPASS_OFS_Y"], p["COMPASS_OFS_Z"]) * 100.0;
+    let want = vector_rms(&log, &field, |k| log.mag_body_nt[k] + ofs);
+    let got = out.loadable.as_ref().unwrap().vector_rms_nt;
+    // The same samples and the same sums in another order: equal to rounding.
+    assert!((got - want).abs() < 1e-6 * want, "{got} against {want}");
+}
+
+/// The PX4 1.9 flight: no `ODIAG`, `COMP` or `CAL_MAG_COMP_TYP` in 1.9, so the file holds offsets
+/// and diagonal scales, applied to the external magnetometer (rotation 0, no level adjustment
+/// before 1.12) as `S (x − OFF)`.
+#[test]
+fn the_px4_1_9_flight_gets_offsets_and_diagonal_scales() {
+    let Some((log, field, out)) =
+        exported("flights/px4_190_fmuv3_esc_status.ulg", Firmware::Px4, None)
+    else {
+        return;
+    };
+    let p = parse(&out.text);
+    assert!(
+        p.keys()
+            .all(|k| !k.contains("ODIAG") && !k.contains("COMP")),
+        "{p:?}"
+    );
+    assert_eq!(p["CAL_MAG0_ROT"], 0.0);
+    let off = Vector3::new(p["CAL_MAG0_XOFF"], p["CAL_MAG0_YOFF"], p["CAL_MAG0_ZOFF"]) * 1e5;
+    let s = Vector3::new(
+        p["CAL_MAG0_XSCALE"],
+        p["CAL_MAG0_YSCALE"],
+        p["CAL_MAG0_ZSCALE"],
+    );
+    let want = vector_rms(&log, &field, |k| {
+        (log.mag_body_nt[k] - off).component_mul(&s)
+    });
+    let got = out.loadable.as_ref().unwrap().vector_rms_nt;
+    assert!((got - want).abs() < 1e-6 * want, "{got} against {want}");
+    // Loaded by 1.9 it must beat what the vehicle flew with, or the export says to keep that.
+    let flown = out.flown.as_ref().unwrap().vector_rms_nt;
+    assert_eq!(out.keep_flown, !(got < flown));
+}
+
+/// A report fitted on the 4.3.7 flight's second compass (`MAG:1`) is exported, with the log and
+/// no flag, as compass 2's parameters scored on compass 2's data; asking for compass 1 instead
+/// is refused.
+#[test]
+fn a_report_of_the_second_compass_writes_and_scores_compass_2() {
+    let file = "flights/ap437_uob_auto_2023-07-06.bin";
+    let Some((log, field, out)) = exported(file, Firmware::ArduPilot, Some("MAG:1")) else {
+        return;
+    };
+    let p = parse(&out.text);
+    assert!(
+        p.contains_key("COMPASS_OFS2_X") && !p.contains_key("COMPASS_OFS_X"),
+        "{p:?}"
+    );
+    assert!(out.compass.contains("compass 2"));
+    let raw = out.rows.iter().find(|r| r.kind == "raw").unwrap();
+    let want = vector_rms(&log, &field, |k| log.mag_body_nt[k]);
+    assert!(
+        (raw.vector_rms_nt - want).abs() < 1e-6 * want,
+        "scored on compass 2's data"
+    );
+    let bytes = common::shared_file(file).unwrap();
+    let mut provenance = log.provenance.clone();
+    provenance.push("magnetometer: MAG:1 (as fitted)".into());
+    let e = firmware::export_bytes(
+        &report(&provenance),
+        Firmware::ArduPilot,
+        Some(1),
+        Some((&bytes, file)),
+        &ReadOptions::default(),
+        &ReferenceSpec::default(),
+    )
+    .unwrap_err();
+    assert!(e.message.contains("fitted on compass 2"), "{}", e.message);
+}
