@@ -855,6 +855,12 @@ fn build_log(
         .ver_sw_release
         .map(|v| (v >> 24) > 1 || ((v >> 24) == 1 && ((v >> 16) & 0xff) >= 12))
         .unwrap_or(true);
+    // From PX4 1.13 `vehicle_magnetometer` also subtracts the online bias of
+    // `mag_bias_estimator` (`VehicleMagnetometer.cpp`), which no parameter holds.
+    let online_bias = c
+        .ver_sw_release
+        .map(|v| (v >> 24) > 1 || ((v >> 24) == 1 && ((v >> 16) & 0xff) >= 13))
+        .unwrap_or(false);
     match px4_calibration(&c.params, cal_k, external, level_external) {
         Some((cal, s, r, off)) => {
             let off_nt = off * GAUSS_TO_NT;
@@ -903,6 +909,15 @@ fn build_log(
                     s[(0, 0)], s[(1, 1)], s[(2, 2)], s[(0, 1)], s[(0, 2)], s[(1, 2)],
                     cal.orientation.unwrap_or(0)
                 ));
+                if topic_name == "vehicle_magnetometer" && online_bias {
+                    warnings.push(
+                        Warning::caution(
+                            "px4_online_bias_unknown",
+                            "PX4 1.13 and later publish vehicle_magnetometer = Correct(sensor_mag) − b, with b the online bias mag_bias_estimator learns while disarmed (often 8–10 µT on an internal magnetometer); undoing CAL_MAGn alone leaves −S⁻¹ b in the raw field, so the fitted offsets absorb b and a file's offsets are off by it. The bias is unknown here; read sensor_mag of the same device (--mag-instance sensor_mag:N) for the raw field without it",
+                        )
+                        .with("cal_slot", cal_k),
+                    );
+                }
                 onboard = Some(cal);
             }
         }
