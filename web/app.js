@@ -629,7 +629,7 @@ async function runFit({ note = '', describe = false } = {}) {
   const raw = report.validation && report.validation.raw;
   const validated = chosen && chosen.validation;
   const grade = gradeFor(report);
-  const answer = grade ? ` ${GRADES[grade].title.replace(/ file$/, ' the file')}: see “The answer”.` : ' Read the answer below before loading anything.';
+  const answer = grade ? ` ${GRADES[grade].status}: see “The answer”.` : ' Read the answer below before loading anything.';
   setStatus(`Fitted ${report.samples_used} samples${what}${model}.${answer}${warned}${note ? ` ${note}` : ''}`, statusLevel(report));
   if (state.overviewStale) loadPreview();
   // A log recorded with an onboard calibration gets it scored beside the new fit, and the loss

@@ -395,7 +395,7 @@ export function renderSummary(container, report) {
   const rawScores = kept ? raw : { vector_rms_nt: before.vector_rms, magnitude_rms_nt: before.magnitude.rms, heading_rms_deg: heading ? heading.before_rms_deg : null };
   const fitScores = kept ? fit : { vector_rms_nt: after.vector_rms, magnitude_rms_nt: after.magnitude.rms, heading_rms_deg: heading ? heading.after_rms_deg : null };
   const covers = kept
-    ? `Figures over the ${fit.samples} samples the fit kept: of ${report.samples_used} fitted, ${rejected} were set aside as spikes, crashes or transients (shaded on the plots).`
+    ? `Figures over the samples the fit kept: of the ${report.samples_used} fitted, ${rejected} were set aside as spikes, crashes or transients (shaded on the plots).`
     : `Figures over the ${report.samples_used} samples fitted.`;
   const headingData = heading ? {
     testid: 'heading-metrics',
@@ -409,7 +409,7 @@ export function renderSummary(container, report) {
   const row = (label, pick, format) => h('tr', {}, h('th', { scope: 'row' }, label),
     cell(pick(rawScores), format), cell(pick(fitScores), format), cell(validated ? pick(validated) : null, format));
   container.append(
-    h('p', { class: 'covers', dataset: { testid: 'summary-samples', samplesUsed: String(report.samples_used), samplesKept: String(kept ? fit.samples : report.samples_used) } }, covers, ' “Validated” predicts each stretch of the log from a fit to the rest, so it shows how the model does on data it has not seen.'),
+    h('p', { class: 'covers', dataset: { testid: 'summary-samples', samplesUsed: String(report.samples_used), samplesKept: String(report.samples_used - rejected) } }, covers, ' “Validated” predicts each stretch of the log from a fit to the rest, so it shows how the model does on data it has not seen.'),
     h('div', { class: 'table-wrap' }, h('table', { class: 'summary-table', dataset: headingData },
       h('caption', { class: 'visually-hidden' }, 'RMS errors of the raw field and of the new model, in-sample and validated'),
       h('thead', {}, h('tr', {}, h('th', { scope: 'col' }, 'RMS error'), h('th', { scope: 'col' }, 'raw'), h('th', { scope: 'col' }, 'new model, in-sample'), h('th', { scope: 'col' }, 'new model, validated'))),
@@ -509,7 +509,7 @@ export function drawWindowPlot(container, overview, { onSelect, onReset, selecti
     extraAxes.push({ scale: 'm', label: 'height (m)' });
   }
   if (overview.activity) {
-    lines.push({ label: overview.activity.name, values: overview.activity.values, color: COLORS.baseline, scale: 'activity' });
+    lines.push({ label: overview.activity.name, values: overview.activity.values, color: 'rgba(138, 92, 184, 0.55)', width: 1, scale: 'activity' });
     extraAxes.push({ scale: 'activity', label: overview.activity.name, show: !overview.height_m });
   }
   container.dataset.series = lines.map((line) => line.label).join('|');
@@ -615,45 +615,25 @@ export async function drawPlots(container, series, { onFirst, bands = [] } = {})
       });
     });
   });
-  tasks.push(() => {
-    const { box, plot } = timeBox('Magnitude error before and after', '|B| measured minus |B| of the reference, nT.', 'plot-magnitude');
+  // An error plot: raw, as flown and the file to load (when the series carry them), and the new
+  // model last, over the others; every time plot zooms with the others.
+  const errorPlot = (title, caption, testid, yLabel, [raw, flownErr, loadableErr, after]) => () => {
+    const { box, plot } = timeBox(title, caption, testid);
     container.append(box);
     const lines = [
-      { label: 'raw', values: series.magnitude_error_before_nt, color: COLORS.before },
-      series.magnitude_error_flown_nt ? { label: 'as flown', values: series.magnitude_error_flown_nt, color: COLORS.baseline } : null,
-      series.magnitude_error_loadable_nt ? { label: 'file to load', values: series.magnitude_error_loadable_nt, color: COLORS.extra } : null,
-      { label: 'new model', values: series.magnitude_error_after_nt, color: COLORS.after, width: 1.5 },
+      { label: 'raw', values: raw, color: COLORS.before },
+      flownErr ? { label: 'as flown', values: flownErr, color: COLORS.baseline } : null,
+      loadableErr ? { label: 'file to load', values: loadableErr, color: COLORS.extra } : null,
+      { label: 'new model', values: after, color: COLORS.after, width: 1.5 },
     ].filter(Boolean);
     box.dataset.series = lines.map((line) => line.label).join('|');
-    lineChart(plot, {
-      x: series.time_s,
-      lines,
-      yLabel: 'nT',
-      bands,
-      zoomGroup: 'results',
-      yRange: keptRange(series.time_s, lines.map((line) => line.values), bands),
-    });
-  });
+    lineChart(plot, { x: series.time_s, lines, yLabel, bands, zoomGroup: 'results', yRange: keptRange(series.time_s, lines.map((line) => line.values), bands) });
+  };
+  tasks.push(errorPlot('Magnitude error before and after', '|B| measured minus |B| of the reference, nT.', 'plot-magnitude', 'nT',
+    [series.magnitude_error_before_nt, series.magnitude_error_flown_nt, series.magnitude_error_loadable_nt, series.magnitude_error_after_nt]));
   if (series.heading_error_before_deg) {
-    tasks.push(() => {
-      const { box, plot } = timeBox('Heading error', 'What a compass heading is off by, degrees: the direction of the horizontal field against the reference’s declination.', 'plot-heading');
-      container.append(box);
-      const lines = [
-        { label: 'raw', values: series.heading_error_before_deg, color: COLORS.before },
-        series.heading_error_flown_deg ? { label: 'as flown', values: series.heading_error_flown_deg, color: COLORS.baseline } : null,
-        series.heading_error_loadable_deg ? { label: 'file to load', values: series.heading_error_loadable_deg, color: COLORS.extra } : null,
-        { label: 'new model', values: series.heading_error_after_deg, color: COLORS.after, width: 1.5 },
-      ].filter(Boolean);
-      box.dataset.series = lines.map((line) => line.label).join('|');
-      lineChart(plot, {
-        x: series.time_s,
-        lines,
-        yLabel: '°',
-        bands,
-        zoomGroup: 'results',
-        yRange: keptRange(series.time_s, lines.map((line) => line.values), bands),
-      });
-    });
+    tasks.push(errorPlot('Heading error', 'What a compass heading is off by, degrees: the direction of the horizontal field against the reference’s declination.', 'plot-heading', '°',
+      [series.heading_error_before_deg, series.heading_error_flown_deg, series.heading_error_loadable_deg, series.heading_error_after_deg]));
   }
   for (const regressor of series.regressors || []) {
     tasks.push(() => {

@@ -11,10 +11,17 @@ import { h, clear, fixed } from './ui.js';
 import { forPage } from './diagnostics.js';
 
 export const GRADES = {
-  load: { title: 'Load this file', level: 'ok' },
-  review: { title: 'Review before loading', level: 'warning' },
-  do_not_load: { title: 'Do not load this file', level: 'error' },
+  load: { title: 'Load this file', status: 'The file can be loaded', level: 'ok' },
+  review: { title: 'Review before loading', status: 'Review the file before loading it', level: 'warning' },
+  do_not_load: { title: 'Do not load this file', status: 'Do not load the file', level: 'error' },
 };
+
+/** A reason as a sentence: its first letter capital, a full stop at the end. */
+function sentence(text) {
+  const t = String(text).trim();
+  if (!t) return t;
+  return `${t[0].toUpperCase()}${t.slice(1)}${/[.!?]$/.test(t) ? '' : '.'}`;
+}
 
 /** The compasses of a report: `report.compasses`, else the one fitted magnetometer. */
 export function compassesOf(report) {
@@ -73,7 +80,7 @@ function verdictCard(compass, { many }) {
     h('span', { class: 'grade' }, GRADES[grade].title));
   const reasons = v.reasons || [];
   if (reasons.length) {
-    card.append(h('ul', { class: 'reasons', 'data-testid': 'verdict-reasons' }, reasons.map((r) => h('li', { dataset: { code: r.code || '', kind: r.kind || '' } }, forPage(r.message)))));
+    card.append(h('ul', { class: 'reasons', 'data-testid': 'verdict-reasons' }, reasons.map((r) => h('li', { dataset: { code: r.code || '', kind: r.kind || '' } }, sentence(forPage(r.message))))));
   }
   if (v.flown || v.loadable) {
     card.append(scoresTable(v.flown, v.loadable, flownLabel));

@@ -373,6 +373,23 @@ export async function download(page, testid, { prefix = 'page-' } = {}) {
   return { name: item.suggestedFilename(), file, text: readFileSync(file, 'utf8') };
 }
 
+/**
+ * Downloads a firmware file with the button `testid`. A file the page grades "do not load" is
+ * written only after a second, explicit confirmation (issue 27): that confirmation is given here,
+ * and `confirmed` says whether it was asked for.
+ */
+export async function downloadFirmware(page, testid) {
+  const downloaded = page.waitForEvent('download', { timeout: FIT_TIMEOUT });
+  await page.click(`[data-testid=${testid}]`);
+  const asked = page.waitForSelector('[data-testid=confirm-do-not-load]', { timeout: FIT_TIMEOUT }).then(() => 'confirm', () => null);
+  const first = await Promise.race([downloaded.then(() => 'download'), asked]);
+  if (first === 'confirm') await page.click('[data-testid=confirm-do-not-load]');
+  const item = await downloaded;
+  const file = path.join(work, `page-${item.suggestedFilename()}`);
+  await item.saveAs(file);
+  return { name: item.suggestedFilename(), file, text: readFileSync(file, 'utf8'), confirmed: first === 'confirm' };
+}
+
 // ---------------------------------------------------------------------------------------------
 // Comparisons.
 

@@ -3,7 +3,7 @@
 
 import path from 'node:path';
 import {
-  FIT_TIMEOUT, assert, download, openFile, requireFiles, run, shared, shots, timedPage, waitFit,
+  FIT_TIMEOUT, assert, download, downloadFirmware, openFile, requireFiles, run, shared, shots, timedPage, waitFit,
 } from '../helpers.mjs';
 
 /** An ArduPilot `.param` file's `NAME,value` lines (comments skipped), as name → value text. */
@@ -71,7 +71,10 @@ export default [
         const reportFile = (await download(page, 'report-download', { prefix: `page-${label}-` })).file;
         for (const firmware of ['ardupilot', 'px4']) {
           const parse = firmware === 'px4' ? parseQgcParams : parseArduPilotParams;
-          const got = await download(page, `export-${firmware}`);
+          const got = await downloadFirmware(page, `export-${firmware}`);
+          // The page asks for a second confirmation exactly when its answer is "do not load".
+          const grade = await page.getAttribute('[data-testid=verdict]', 'data-grade');
+          assert(got.confirmed === (grade === 'do_not_load'), `${label} ${firmware}: graded ${grade}, confirmation ${got.confirmed ? '' : 'not '}asked`);
           assert(got.name.endsWith(firmware === 'px4' ? '-px4.params' : '-ardupilot.param'), `${label}: downloaded ${got.name}`);
           const cli = run(['export', '--model', reportFile, '--firmware', firmware, log.file], { stdio: ['ignore', 'pipe', 'ignore'] }).toString();
           assertSameParams(got.text, cli, parse, `${label} ${firmware}`);
@@ -90,7 +93,7 @@ export default [
         }
         // The log's firmware for the log's magnetometer writes its slot; another compass another one.
         await page.selectOption('[data-testid=export-compass]', '2');
-        const other = await download(page, `export-${log.firmware}`);
+        const other = await downloadFirmware(page, `export-${log.firmware}`);
         const otherCli = run(['export', '--model', reportFile, '--firmware', log.firmware, '--compass', log.firmware === 'px4' ? '1' : '2', log.file], { stdio: ['ignore', 'pipe', 'ignore'] }).toString();
         assertSameParams(other.text, otherCli, log.parse, `${label} ${log.firmware}, second compass`);
         const secondParam = log.firmware === 'px4' ? 'CAL_MAG1_XOFF' : 'COMPASS_OFS2_X';

@@ -88,21 +88,16 @@ const FITS = {
   loss_not_measured: ["not measured", "fit again"],
 };
 
-/** Every string literal of crate/src that names a command-line option (`--map`, `--site` …). */
-function crateMessagesWithFlags() {
+/** The text of every `.rs` file under crate/src (without `bin/` when `cli` is false), by path. */
+function rustSources({ cli = true } = {}) {
   const found = [];
   const walk = (dir) => {
     for (const name of readdirSync(dir)) {
       const file = path.join(dir, name);
       if (statSync(file).isDirectory()) {
-        if (name !== 'bin') walk(file);
+        if (cli || name !== 'bin') walk(file);
       } else if (name.endsWith('.rs')) {
-        const text = readFileSync(file, 'utf8');
-        // String literals, joined over `\` line continuations.
-        for (const match of text.replace(/\\\n\s*/g, '').matchAll(/"((?:[^"\\]|\\.)*)"/g)) {
-          // Format placeholders (`{flag}`, `{}`) stand for a word at run time.
-          if (/(^|[\s(`])--[a-z]/.test(match[1])) found.push({ file: path.relative(root, file), text: match[1].replace(/\{[^}]*\}/g, 'mag_x') });
-        }
+        found.push({ file: path.relative(root, file), text: readFileSync(file, 'utf8') });
       }
     }
   };
@@ -110,19 +105,25 @@ function crateMessagesWithFlags() {
   return found;
 }
 
-/** The codes the crate defines: each `code: "…"` or `.code("…")` of crate/src. */
+/** Every string literal of crate/src outside the CLI that names a command-line option. */
+function crateMessagesWithFlags() {
+  const found = [];
+  for (const { file, text } of rustSources({ cli: false })) {
+    // String literals, joined over `\` line continuations.
+    for (const match of text.replace(/\\\n\s*/g, '').matchAll(/"((?:[^"\\]|\\.)*)"/g)) {
+      // Format placeholders (`{flag}`, `{}`) stand for a word at run time.
+      if (/(^|[\s(`])--[a-z]/.test(match[1])) found.push({ file, text: match[1].replace(/\{[^}]*\}/g, 'mag_x') });
+    }
+  }
+  return found;
+}
+
+/** The codes the crate gives: the first argument of each Warning or verdict reason constructor. */
 function crateCodes() {
   const codes = new Set();
-  const walk = (dir) => {
-    for (const name of readdirSync(dir)) {
-      const file = path.join(dir, name);
-      if (statSync(file).isDirectory()) walk(file);
-      else if (name.endsWith('.rs')) {
-        for (const m of readFileSync(file, 'utf8').matchAll(/\b(?:info|caution|fault|reason)\(\s*"([a-z0-9_]+)"/g)) codes.add(m[1]);
-      }
-    }
-  };
-  walk(path.join(root, 'crate', 'src'));
+  for (const { text } of rustSources()) {
+    for (const m of text.matchAll(/\b(?:info|caution|fault|reason)\(\s*"([a-z0-9_]+)"/g)) codes.add(m[1]);
+  }
   return [...codes];
 }
 
