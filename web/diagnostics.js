@@ -48,6 +48,7 @@ export const ADVICE = {
   logger_dropouts: 'The logger lost data during the flight, so the streams have gaps: prefer a log without dropouts (a faster SD card, fewer topics logged).',
   samples_out_of_order: 'Samples with damaged time stamps were left out: nothing to do unless many were.',
   mag_implausible_dropped: 'Samples no magnetometer could measure (damaged messages) were left out: nothing to do unless many were.',
+  px4_online_bias_unknown: 'The log holds only the corrected field, so the autopilot’s online bias is unknown and the offsets may be off by it: prefer a log that records sensor_mag.',
   calibration_not_undone: 'The log lacks the calibration parameters, so the fit sees the already calibrated field: the file is relative to that calibration. Prefer a log that records the parameters.',
   calibration_matrix_singular: 'The onboard calibration matrix cannot be undone: only its offsets were. Check the compass parameters on the vehicle.',
   calibration_params_changed: 'The compass calibration changed during the flight (in-flight learning or a new calibration): choose a range in step 4 where it did not change.',

@@ -74,6 +74,7 @@ const FITS = {
   offsets_exceed_max: ["arm", "do not load"],
   motct_shared: ["motor compensation"],
   pmot_enabled: ["per-motor"],
+  px4_online_bias_unknown: ["online bias", "sensor_mag"],
   tl_unfiltered: ["band", "sample rate"],
   param_line_unreadable: ["skipped"],
   param_name_invalid: ["name"],
