@@ -442,6 +442,146 @@ impl SurveySimulation {
     }
 }
 
+/// The site the local north/east coordinates start from (Ottawa), degrees.
+pub const ORIGIN_LAT_DEG: f64 = 45.3;
+pub const ORIGIN_LON_DEG: f64 = -75.7;
+
+/// How the simulated survey is written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SurveyFormat {
+    /// Geosoft XYZ with SGL's column names (`UNCOMPMAG1`, `FLUXB_X`, `MSL-Z`, …).
+    GeosoftXyz,
+    /// CSV with MagNav.jl's HDF5 field names (`mag_1_uc`, `flux_b_x`, `alt`, …).
+    Csv,
+}
+
+impl SurveySimulation {
+    /// The flight's columns as `(SGL XYZ name, MagNav.jl name, values)`. Angles in degrees,
+    /// heights in m, fields in nT, `COMPMAG1` the earth's total field at the aircraft (the truth a
+    /// compensated stinger approaches), `IGRFMAG1` the main field's magnitude.
+    pub fn table(&self) -> Vec<(String, String, Vec<f64>)> {
+        let n = self.time_s.len();
+        let (roll, pitch, yaw) = self.ins_rpy_rad();
+        let deg = |v: Vec<f64>| v.into_iter().map(f64::to_degrees).collect::<Vec<f64>>();
+        let m_per_deg_lat = 111_132.0;
+        let m_per_deg_lon = 111_320.0 * ORIGIN_LAT_DEG.to_radians().cos();
+        let mut t: Vec<(String, String, Vec<f64>)> = vec![
+            ("LINE".into(), "line".into(), self.line.clone()),
+            ("TIME".into(), "tt".into(), self.time_s.clone()),
+            (
+                "LAT".into(),
+                "lat".into(),
+                self.north_m
+                    .iter()
+                    .map(|n| ORIGIN_LAT_DEG + n / m_per_deg_lat)
+                    .collect(),
+            ),
+            (
+                "LONG".into(),
+                "lon".into(),
+                self.east_m
+                    .iter()
+                    .map(|e| ORIGIN_LON_DEG + e / m_per_deg_lon)
+                    .collect(),
+            ),
+            ("MSL-Z".into(), "alt".into(), self.height_m.clone()),
+            ("ROLL".into(), "ins_roll".into(), deg(roll)),
+            ("PITCH".into(), "ins_pitch".into(), deg(pitch)),
+            (
+                "AZIMUTH".into(),
+                "ins_yaw".into(),
+                deg(yaw).into_iter().map(|y| y.rem_euclid(360.0)).collect(),
+            ),
+        ];
+        for (i, axis) in ["X", "Y", "Z"].iter().enumerate() {
+            t.push((
+                format!("FLUXB_{axis}"),
+                format!("flux_b_{}", axis.to_lowercase()),
+                self.fluxgate_nt.iter().map(|b| b[i]).collect(),
+            ));
+        }
+        t.push((
+            "FLUXB_TOT".into(),
+            "flux_b_t".into(),
+            self.fluxgate_nt.iter().map(|b| b.norm()).collect(),
+        ));
+        for s in &self.scalars {
+            let digits: String = s.truth.name.chars().filter(char::is_ascii_digit).collect();
+            t.push((
+                format!("UNCOMPMAG{digits}"),
+                s.truth.name.clone(),
+                s.values_nt.clone(),
+            ));
+        }
+        t.push((
+            "COMPMAG1".into(),
+            "mag_1_c".into(),
+            self.earth_total_nt.clone(),
+        ));
+        t.push((
+            "IGRFMAG1".into(),
+            "mag_1_igrf".into(),
+            vec![self.scenario.main_field_ned_nt.norm(); n],
+        ));
+        t.push(("DIURNAL".into(), "diurnal".into(), self.diurnal_nt.clone()));
+        t
+    }
+
+    /// The flight as text in `format`.
+    pub fn to_text(&self, format: SurveyFormat) -> String {
+        let table = self.table();
+        let columns: Vec<crate::survey::xyz::Column<'_>> = table
+            .iter()
+            .map(|(xyz, h5, v)| crate::survey::xyz::Column {
+                name: if format == SurveyFormat::GeosoftXyz {
+                    xyz
+                } else {
+                    h5
+                },
+                values: v,
+            })
+            .collect();
+        match format {
+            SurveyFormat::GeosoftXyz => crate::survey::xyz::to_geosoft_xyz(
+                &[
+                    "magcomp simulated survey: calibration box (line 1001.01) at 3000 m, lines 1002.01 and 1003.01 at 400 m".into(),
+                    format!("seed {}, {} Hz", self.scenario.seed, self.scenario.rate_hz),
+                ],
+                &columns,
+            ),
+            SurveyFormat::Csv => crate::survey::xyz::to_csv(&columns),
+        }
+    }
+
+    /// The truth as JSON: TL term names and coefficients per sensor, the fluxgate's vector model,
+    /// the INS errors, the box's time span.
+    pub fn truth_json(&self) -> serde_json::Value {
+        let sc = &self.scenario;
+        let m = |a: &Matrix3<f64>| {
+            (0..3)
+                .map(|r| [a[(r, 0)], a[(r, 1)], a[(r, 2)]])
+                .collect::<Vec<_>>()
+        };
+        serde_json::json!({
+            "scenario": "survey",
+            "seed": sc.seed,
+            "rate_hz": sc.rate_hz,
+            "tl_terms": TermSet::default().names(),
+            "scalars": sc.scalars.iter().map(|s| serde_json::json!({
+                "name": s.name, "coefficients": s.coefficients, "noise_nt": s.noise_nt,
+            })).collect::<Vec<_>>(),
+            "fluxgate": { "name": "flux_b", "a_sm": m(&sc.fluxgate_a_sm), "h_p_nt": sc.fluxgate_h_p_nt.as_slice(), "noise_nt": sc.fluxgate_noise_nt },
+            "main_field_ned_nt": sc.main_field_ned_nt.as_slice(),
+            "ins_boresight_deg": sc.ins_boresight_rad.iter().map(|v| v.to_degrees()).collect::<Vec<_>>(),
+            "ins_noise_deg": sc.ins_noise_rad.to_degrees(),
+            "box_time_s": [self.time_s.get(self.box_range.start).copied().unwrap_or(0.0),
+                           self.time_s.get(self.box_range.end.saturating_sub(1)).copied().unwrap_or(0.0)],
+            "box_line": 1001.01,
+            "survey_lines": [1002.01, 1003.01],
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -462,5 +602,24 @@ mod tests {
             |r: std::ops::Range<usize>| a.anomaly_nt[r].iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(max_abs(a.box_range.clone()) < 5.0);
         assert!(max_abs(a.box_range.end..a.time_s.len()) > 20.0);
+    }
+
+    #[test]
+    fn the_text_has_every_column_on_every_row() {
+        let sim = simulate_survey(&SurveyScenario::default());
+        let xyz = sim.to_text(SurveyFormat::GeosoftXyz);
+        let header = xyz.lines().nth(2).unwrap();
+        assert!(
+            header.starts_with('/') && header.contains("MSL-Z") && header.contains("UNCOMPMAG4")
+        );
+        let width = header.split_whitespace().count() - 1;
+        assert!(xyz
+            .lines()
+            .skip(3)
+            .all(|l| l.split_whitespace().count() == width));
+        assert_eq!(xyz.lines().count(), 3 + sim.time_s.len());
+        let csv = sim.to_text(SurveyFormat::Csv);
+        assert!(csv.starts_with("line,tt,lat,lon,alt,ins_roll,ins_pitch,ins_yaw,flux_b_x"));
+        assert_eq!(sim.truth_json()["scalars"][1]["name"], "mag_4_uc");
     }
 }

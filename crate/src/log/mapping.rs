@@ -530,6 +530,15 @@ fn name_score(tokens: &[String], role: Role, index_base: usize) -> Option<f64> {
             }
             if any(&["height", "hae", "ellipsoid"]) {
                 Some(1.0)
+            } else if any(&["msl"]) {
+                // Survey exports' GPS height above mean sea level (SGL's `MSL-Z`); the geoid's
+                // tens of metres from the ellipsoid do not matter to the reference field.
+                Some(0.95)
+            } else if any(&["radar", "clearance"]) {
+                // Height above the ground is no position.
+                None
+            } else if any(&["baro"]) {
+                Some(0.4)
             } else if any(&["alt", "altitude", "elevation", "elev", "hgt"]) {
                 Some(if any(&["rel", "relative", "agl", "baro"]) {
                     0.5
@@ -544,6 +553,8 @@ fn name_score(tokens: &[String], role: Role, index_base: usize) -> Option<f64> {
             let words = [
                 "time",
                 "t",
+                // MagNav.jl's HDF5 and CSV field for the time of day, s.
+                "tt",
                 "timestamp",
                 "timeus",
                 "timems",

@@ -26,6 +26,7 @@ pub mod filter;
 pub mod metrics;
 pub mod ridge;
 pub mod tl;
+pub mod xyz;
 
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use filter::{butterworth, Band, Sos};

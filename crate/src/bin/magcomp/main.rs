@@ -46,9 +46,13 @@ enum Command {
 
 #[derive(clap::Args)]
 struct SimulateArgs {
-    /// random, paper, yaw_only, yaw_tilt or headings.
+    /// random, paper, yaw_only, yaw_tilt, headings, or survey (an airborne survey: calibration
+    /// box and lines with three scalar magnetometers, a fluxgate and an INS; see --survey-format).
     #[arg(long, default_value = "random")]
     trajectory: String,
+    /// For --trajectory survey: xyz (Geosoft XYZ, SGL's names) or csv (MagNav.jl's names).
+    #[arg(long, default_value = "xyz")]
+    survey_format: String,
     #[arg(long, default_value_t = 1000)]
     samples: usize,
     #[arg(long, default_value_t = 1)]
@@ -214,6 +218,9 @@ fn json<T: serde::Serialize>(value: &T) -> Result<String> {
 }
 
 fn simulate(a: &SimulateArgs) -> Result<()> {
+    if a.trajectory == "survey" {
+        return simulate_survey(a);
+    }
     let m3 = |v: &Numbers| [v.0[0], v.0[1], v.0[2]];
     let req = SimulateRequest {
         trajectory: Some(a.trajectory.clone()),
@@ -243,6 +250,28 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
         write_file(path, &json(&sim.truth)?)?;
     }
     write_stdout(&sim.csv)
+}
+
+/// `magcomp simulate --trajectory survey`: the simulated survey flight and its truth.
+fn simulate_survey(a: &SimulateArgs) -> Result<()> {
+    use magcomp::simulate_survey::{simulate_survey, SurveyFormat, SurveyScenario};
+    let format = match a.survey_format.as_str() {
+        "xyz" => SurveyFormat::GeosoftXyz,
+        "csv" => SurveyFormat::Csv,
+        other => {
+            return Err(Error::invalid(format!(
+                "unknown --survey-format '{other}'; choose xyz or csv"
+            )))
+        }
+    };
+    let sim = simulate_survey(&SurveyScenario {
+        seed: a.seed,
+        ..SurveyScenario::default()
+    });
+    if let Some(path) = &a.truth {
+        write_file(path, &json(&sim.truth_json())?)?;
+    }
+    write_stdout(&sim.to_text(format))
 }
 
 fn fit(a: &FitArgs) -> Result<()> {
