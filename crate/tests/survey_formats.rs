@@ -30,18 +30,17 @@ fn the_simulated_survey_reads_back_with_its_heights() {
 }
 
 #[test]
-fn the_sgl_sample_takes_msl_z_as_its_height() {
+fn the_sgl_sample_without_ins_height_takes_msl_z() {
     let Some(bytes) = common::shared_file("survey/sgl2020_flt1003_sample.xyz") else {
         return;
     };
-    let log = read_log(
-        &bytes,
-        "sgl2020_flt1003_sample.xyz",
-        &ReadOptions::default(),
-    )
-    .unwrap()
-    .value;
     let text = String::from_utf8_lossy(&bytes);
+    // With `INS_HGT` the sample's height is the INS's (readers_text.rs pins that); without it, a
+    // flight as the issue describes, the height must come from `MSL-Z`, not be taken as 0 m.
+    let text = text.replace("INS_HGT", "INS_XXX");
+    let log = read_log(text.as_bytes(), "sgl.xyz", &ReadOptions::default())
+        .unwrap()
+        .value;
     let header: Vec<&str> = text
         .lines()
         .find(|l| l.contains("MSL-Z"))
@@ -57,6 +56,7 @@ fn the_sgl_sample_takes_msl_z_as_its_height() {
         .split_whitespace()
         .collect();
     let msl: f64 = first_row[column].parse().unwrap();
+    assert!(msl > 100.0, "{msl}");
     assert_eq!(log.position.as_ref().unwrap()[0].height_m, msl);
     assert!(
         log.provenance

@@ -531,9 +531,11 @@ fn name_score(tokens: &[String], role: Role, index_base: usize) -> Option<f64> {
             if any(&["height", "hae", "ellipsoid"]) {
                 Some(1.0)
             } else if any(&["msl"]) {
-                // Survey exports' GPS height above mean sea level (SGL's `MSL-Z`); the geoid's
-                // tens of metres from the ellipsoid do not matter to the reference field.
-                Some(0.95)
+                // Survey exports' GPS height above mean sea level (SGL's `MSL-Z`): after a plain
+                // altitude or the INS's (`INS_HGT`, 0.9), before other qualified heights (SGL's
+                // `OGS_HGT`, 0.87, has gaps); the geoid's tens of metres from the ellipsoid do
+                // not matter to the reference field.
+                Some(0.89)
             } else if any(&["radar", "clearance"]) {
                 // Height above the ground is no position.
                 None
