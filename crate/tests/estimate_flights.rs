@@ -68,28 +68,30 @@ fn the_2014_log_excites_the_full_model() {
 }
 
 #[test]
-fn every_sample_log_gets_a_model_or_a_real_refusal() {
+fn every_sample_log_gets_the_offsets_model() {
+    // These logs barely move (on the ground, or barely leaving it: data/README.md): their
+    // motion determines the offsets and nothing more, so each gets the offsets model, and no
+    // refusal; a full model would be a fit to noise.
     for name in [
         "ulog/sample_log_small.ulg",
         "dataflash/sample_ac364.bin",
         "dataflash/test.BIN",
     ] {
         let Some(outcome) = fit(name) else { continue };
-        match outcome {
-            Ok(o) => {
-                let r = o.report;
-                // These logs barely move: a full model would be a fit to noise.
-                assert_ne!(r.model.kind, magcomp::model::Rung::Full, "{name}");
-            }
-            Err(e) => {
-                let m = e.message.to_lowercase();
-                assert!(
-                    m.contains("excitation") || m.contains("usable") || m.contains("reference"),
-                    "{name}: {}",
-                    e.message
-                );
-            }
-        }
+        let r = outcome
+            .unwrap_or_else(|e| panic!("{name}: refused ({:?}): {}", e.kind, e.message))
+            .report;
+        let chosen = r
+            .candidates
+            .iter()
+            .find(|c| c.verdict == "chosen")
+            .expect("one candidate is chosen");
+        assert_eq!(
+            r.model.kind,
+            magcomp::model::Rung::Offsets,
+            "{name}: chose {}",
+            chosen.id
+        );
     }
 }
 

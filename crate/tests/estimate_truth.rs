@@ -295,4 +295,39 @@ fn short_low_rate_tilted_log_gets_the_full_model() {
     let chosen = &est.candidates[est.chosen];
     assert!(chosen.validation.is_some());
     assert!(chosen.validation.unwrap().vector_rms_nt < 30.0);
+    // Each of the twelve parameters within 4.5 of its own standard error of the truth: a correct
+    // fit with correct errors leaves all twelve inside with probability 1 − 8e-5. A standard
+    // error of zero or not finite would let nothing (or anything) pass, so it fails too.
+    let m = &est.model;
+    let mut checked = Vec::new();
+    for i in 0..3 {
+        for j in 0..3 {
+            checked.push((
+                format!("A_sm[{i}][{j}]"),
+                m.a_sm[(i, j)],
+                s.a_sm()[(i, j)],
+                est.errors.a_sm[(i, j)],
+            ));
+        }
+        checked.push((
+            format!("H_p[{i}]"),
+            m.h_p_nt[i],
+            s.h_p_nt[i],
+            est.errors.h_p_nt[i],
+        ));
+    }
+    for (name, got, truth, se) in checked {
+        assert!(se > 0.0 && se.is_finite(), "{name}: standard error {se}");
+        assert!(
+            (got - truth).abs() <= 4.5 * se,
+            "{name}: fit {got}, truth {truth}, {:.1} standard errors ({se:e}) apart",
+            (got - truth).abs() / se
+        );
+    }
+    // And the compensation error the parameters cause over random attitudes, free of
+    // measurement noise: 5.1 nT for this seed (150 samples with 5 nT of noise leave that much in
+    // twelve parameters); 10 nT allows twice it, where a wrong sign, unit or term in any one
+    // parameter costs hundreds.
+    let error = parameter_error_nt(&m.a_sm, &m.h_p_nt, &s);
+    assert!(error < 10.0, "parameter error {error:.2} nT");
 }

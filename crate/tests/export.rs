@@ -10,6 +10,8 @@
 //! 0.016 nT on 5e4 nT), stays below 0.05 nT, so every case must agree to 0.05 nT (1e-6 of the
 //! field), where an error of any sign, order, unit or frame gives tens to thousands of nT.
 
+mod common;
+
 use std::collections::BTreeMap;
 
 use magcomp::firmware::{self, params, ExportData};
@@ -485,6 +487,28 @@ fn px4_external_magnetometer_takes_a_custom_rotation() {
 
 // ---------- not representable: the reported loss is the measured one ----------
 
+/// The body-frame field a firmware computes from sample `k` with the parameters `p`.
+fn firmware_body(
+    p: &BTreeMap<String, f64>,
+    c: &Case,
+    firmware: Firmware,
+    k: usize,
+) -> Vector3<f64> {
+    let (cur, thr) = regressor_values(&c.log, k);
+    let m = c.log.mag_body_nt[k];
+    match firmware {
+        Firmware::ArduPilot => {
+            let kval = if p.get("COMPASS_MOTCT") == Some(&1.0) {
+                thr
+            } else {
+                cur
+            };
+            ardupilot_apply(p, "", &m, kval)
+        }
+        Firmware::Px4 => px4_apply(p, 0, 0, &m, cur, thr),
+    }
+}
+
 fn measured_loss(text: &str, c: &Case, firmware: Firmware) -> (f64, f64, f64) {
     let p = parse(text);
     let bound = c.model.bind(&c.log).unwrap();
@@ -495,19 +519,8 @@ fn measured_loss(text: &str, c: &Case, firmware: Firmware) -> (f64, f64, f64) {
         let Some(q_model) = bound.attitude(k) else {
             continue;
         };
-        let (cur, thr) = regressor_values(&c.log, k);
+        let fw = firmware_body(&p, c, firmware, k);
         let m = c.log.mag_body_nt[k];
-        let fw = match firmware {
-            Firmware::ArduPilot => {
-                let kval = if p.get("COMPASS_MOTCT") == Some(&1.0) {
-                    thr
-                } else {
-                    cur
-                };
-                ardupilot_apply(&p, "", &m, kval)
-            }
-            Firmware::Px4 => px4_apply(&p, 0, 0, &m, cur, thr),
-        };
         let full = c.model.body(&m, &model_values(&c.model, &c.log, k));
         let q: &UnitQuaternion<f64> = &c.log.q_ned_from_body[k];
         let (a, b) = (q * fw, q_model * full);
@@ -527,6 +540,19 @@ fn measured_loss(text: &str, c: &Case, firmware: Firmware) -> (f64, f64, f64) {
         (sf / n as f64).sqrt(),
         (sh / nh as f64).sqrt().to_degrees(),
     )
+}
+
+/// The vector RMS of a parameter file's output, rotated to NED with the time stamp's attitude,
+/// against the reference field: how close the firmware brings the log to the reference.
+fn measured_against_reference(text: &str, c: &Case, firmware: Firmware) -> f64 {
+    let p = parse(text);
+    let sum: f64 = (0..c.log.len())
+        .map(|k| {
+            (c.log.q_ned_from_body[k] * firmware_body(&p, c, firmware, k) - c.field.at(k))
+                .norm_squared()
+        })
+        .sum();
+    (sum / c.log.len() as f64).sqrt()
 }
 
 /// A full model with a lag and two regressors on an internal compass: the firmware form is
@@ -585,9 +611,26 @@ fn non_representable_models_report_the_loss_the_file_really_has() {
             loss.heading_rms_deg
         );
         assert!(v > 1.0, "a 3.6° misalignment must cost something: {v}");
-        // The refit is at least as close to the reference as the projection.
+        // The refit is exported because it is at least as close to the reference as the
+        // projection (the file written without the log), both measured with the firmware formulas
+        // written here (1 472 against 2 658 nT on this case); and the projection's loss it
+        // reports is the one that file really has.
+        let projection = firmware::export(&json, firmware, None, None).unwrap().value;
+        let refit_nt = measured_against_reference(&out.text, &c, firmware);
+        let projection_nt = measured_against_reference(&projection.text, &c, firmware);
+        assert!(
+            refit_nt <= projection_nt,
+            "{firmware:?}: refit {refit_nt} nT, projection {projection_nt} nT from the reference"
+        );
         let proj = out.projection_loss.unwrap();
-        assert!(proj.vector_rms_nt > 0.0);
+        let (pv, pf, _) = measured_loss(&projection.text, &c, firmware);
+        assert!(
+            (proj.vector_rms_nt - pv).abs() < 0.01 + 1e-4 * pv
+                && (proj.magnitude_rms_nt - pf).abs() < 0.01 + 1e-4 * pf,
+            "{firmware:?}: projection loss {} / {} nT reported, {pv} / {pf} nT measured",
+            proj.vector_rms_nt,
+            proj.magnitude_rms_nt
+        );
         let firmware_row = out.rows.iter().find(|r| r.kind == "firmware").unwrap();
         let model_row = out.rows.iter().find(|r| r.kind == "model").unwrap();
         assert!(firmware_row.vector_rms_nt >= model_row.vector_rms_nt - 1e-6);
@@ -718,10 +761,7 @@ fn exported_files_read_back_undo_to_the_same_raw_field() {
 
 #[test]
 fn the_px4_flight_exports_with_its_existing_calibration_scored() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/flights/px4_190_fmuv3_esc_status.ulg");
-    let Ok(bytes) = std::fs::read(&path) else {
-        eprintln!("skipped: {} is not present", path.display());
+    let Some(bytes) = common::shared_file("flights/px4_190_fmuv3_esc_status.ulg") else {
         return;
     };
     let req = magcomp::pipeline::FitRequest::default();

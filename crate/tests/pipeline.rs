@@ -2,6 +2,7 @@
 
 use magcomp::pipeline::{self, FitRequest, IgrfRequest, SimulateRequest};
 use magcomp::reference::{ReferenceChoice, ReferenceSpec};
+use magcomp::ErrorKind;
 
 #[test]
 fn a_log_simulated_with_igrf_at_a_site_fits_with_the_same_site_and_time() {
@@ -129,7 +130,11 @@ fn bad_requests_are_errors_with_reasons() {
     .unwrap_err();
     assert!(e.message.contains("unknown trajectory 'circle'"));
     let e = pipeline::fit_bytes(b"", "empty.csv", &FitRequest::default()).unwrap_err();
-    assert!(!e.message.is_empty());
+    assert_eq!(e.kind, ErrorKind::Format, "{}", e.message);
+    assert_eq!(
+        e.message,
+        "the file has no data lines (it is empty, or every line is blank or a comment)"
+    );
     let e = pipeline::apply_bytes(b"a,b\n1,2\n", "x.csv", "not json", &FitRequest::default())
         .unwrap_err();
     assert!(e.message.contains("not a magcomp report"));
@@ -195,7 +200,10 @@ fn the_report_codes_every_warning_beside_its_text() {
             None => d.message.clone(),
         };
         assert_eq!(&located, text);
-        assert!(["info", "caution", "fault"].contains(&d.kind.as_str()), "{d:?}");
+        assert!(
+            ["info", "caution", "fault"].contains(&d.kind.as_str()),
+            "{d:?}"
+        );
         assert!(
             !d.code.is_empty() && d.code.chars().all(|c| c.is_ascii_lowercase() || c == '_'),
             "{d:?}"
@@ -205,7 +213,10 @@ fn the_report_codes_every_warning_beside_its_text() {
     let dropped = find("rows_dropped").unwrap_or_else(|| panic!("{:?}", r.diagnostics));
     assert_eq!(dropped.kind, "caution");
     assert_eq!(dropped.values["dropped"], 1);
-    assert!(dropped.location.as_deref().unwrap().starts_with("line 11,"), "{dropped:?}");
+    assert!(
+        dropped.location.as_deref().unwrap().starts_with("line 11,"),
+        "{dropped:?}"
+    );
     let tilted = find("misalignment_large").unwrap_or_else(|| panic!("{:?}", r.diagnostics));
     assert_eq!(tilted.kind, "fault");
     // The fitted misalignment is the simulated one to well within a degree (5 nT noise).

@@ -3,8 +3,10 @@
 //! that are read past the damage, impossible definitions, regressor streams of both formats, and
 //! PX4 coverage (appended data, sensor_combined, vehicle_global_position, dropouts, several
 //! magnetometers matched to CAL_MAGn_ID). Fixtures come from the small writers in
-//! `readers_util`; the real 2014 log in `../../shared/data` is checked against IGRF when present.
+//! `readers_util`; the real 2014 log in `../../shared/data` is checked against IGRF when present
+//! (its absence is a visible skip, and a failure under CI: `common::shared_file`).
 
+mod common;
 mod readers_util;
 
 use magcomp::log::{read_log, Log, ReadOptions};
@@ -896,20 +898,9 @@ fn ulog_huge_claims_are_refused_not_allocated() {
 // ---------------------------------------------------------------------------------------------
 // The real 2014 log.
 
-fn shared(path: &str) -> Option<Vec<u8>> {
-    let full = format!("{}/../../shared/data/{path}", env!("CARGO_MANIFEST_DIR"));
-    match std::fs::read(&full) {
-        Ok(b) => Some(b),
-        Err(_) => {
-            eprintln!("SKIPPED: {full} is not there");
-            None
-        }
-    }
-}
-
 #[test]
 fn real_2014_copter_log_resolves_igrf_along_its_track() {
-    let Some(bytes) = shared("flights/ap33dev_erle_2014-11-26.BIN") else {
+    let Some(bytes) = common::shared_file("flights/ap33dev_erle_2014-11-26.BIN") else {
         return;
     };
     let p = read_log(&bytes, "ap33dev_erle_2014-11-26.BIN", &opts()).unwrap();

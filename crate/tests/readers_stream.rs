@@ -3,6 +3,8 @@
 //! errors, on the real logs beside the repository (binary ones are read whole) and on generated
 //! delimited text cut into chunks of many sizes, down to chunks shorter than a line.
 
+mod common;
+
 use std::io::Cursor;
 
 use magcomp::log::{delimited, read_log, read_log_from, ReadOptions};
@@ -95,35 +97,67 @@ fn comments_longer_than_a_chunk_and_errors_read_alike() {
     );
 }
 
+/// Every log in `../shared/data` (data/README.md), binary ones and the survey text.
+const REAL_LOGS: [&str; 8] = [
+    "flights/ap33dev_erle_2014-11-26.BIN",
+    "flights/ap437_uob_auto_2023-07-06.bin",
+    "flights/px4_1140_fmuv6c_2023-06-23.ulg",
+    "flights/px4_190_fmuv3_esc_status.ulg",
+    "ulog/sample_log_small.ulg",
+    "dataflash/sample_ac364.bin",
+    "dataflash/test.BIN",
+    "survey/sgl2020_flt1003_sample.xyz",
+];
+
 #[test]
 fn real_logs_read_alike() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
-    let mut seen = 0;
-    for dir in ["flights", "ulog", "dataflash", "survey"] {
-        let Ok(entries) = std::fs::read_dir(root.join(dir)) else {
+    let mut compared = 0;
+    for relative in REAL_LOGS {
+        // A missing file is a visible skip, and fails under CI.
+        let Some(bytes) = common::shared_file(relative) else {
             continue;
         };
-        for entry in entries.flatten() {
-            let path = entry.path();
-            let name = path.file_name().unwrap().to_string_lossy().to_string();
-            if name.ends_with(".txt") || name.ends_with(".md") {
-                continue;
+        let name = relative.rsplit('/').next().unwrap();
+        let opts = ReadOptions::default();
+        let want = shown(&read_log(&bytes, name, &opts));
+        let file = std::fs::File::open(common::shared_data_dir().join(relative)).unwrap();
+        assert_eq!(shown(&read_log_from(file, name, &opts)), want, "{name}");
+        if name.ends_with(".xyz") {
+            for chunk in [64, 1000] {
+                let got = delimited::read_from(&bytes[..], Vec::new(), name, &opts, chunk);
+                assert_eq!(shown(&got), want, "{name}: chunks of {chunk}");
             }
-            let bytes = std::fs::read(&path).unwrap();
-            let opts = ReadOptions::default();
-            let want = shown(&read_log(&bytes, &name, &opts));
-            let file = std::fs::File::open(&path).unwrap();
-            assert_eq!(shown(&read_log_from(file, &name, &opts)), want, "{name}");
-            if name.ends_with(".xyz") {
-                for chunk in [64, 1000] {
-                    let got = delimited::read_from(&bytes[..], Vec::new(), &name, &opts, chunk);
-                    assert_eq!(shown(&got), want, "{name}: chunks of {chunk}");
-                }
+        }
+        compared += 1;
+    }
+    // Outside CI a missing folder skips (said above); where the folder is, every log in it is compared.
+    if common::shared_data_dir().is_dir() {
+        assert_eq!(compared, REAL_LOGS.len(), "real logs compared");
+    }
+}
+
+/// The list above is every log in the folder: a file added there is compared too, or listed here.
+#[test]
+fn real_logs_are_all_listed() {
+    let root = common::shared_data_dir();
+    if !root.is_dir() {
+        common::skip(&format!("{} is not there", root.display()));
+        return;
+    }
+    let mut found = Vec::new();
+    for dir in ["flights", "ulog", "dataflash", "survey"] {
+        for entry in std::fs::read_dir(root.join(dir)).unwrap().flatten() {
+            let name = entry.file_name().to_string_lossy().to_string();
+            // Licence files beside the logs.
+            if !(name.ends_with(".txt") || name.ends_with(".md")) {
+                found.push(format!("{dir}/{name}"));
             }
-            seen += 1;
         }
     }
-    eprintln!("{seen} real logs compared");
+    found.sort();
+    let mut listed: Vec<String> = REAL_LOGS.iter().map(|s| s.to_string()).collect();
+    listed.sort();
+    assert_eq!(found, listed);
 }
 
 /// The text given to a [`delimited::stream::Stream`] `step` bytes at a time: pushed (as the

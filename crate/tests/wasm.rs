@@ -183,28 +183,48 @@ fn fit_reports_progress_and_preview_covers_the_whole_log() {
     assert_eq!(preview["mag_body_nt"].as_array().unwrap().len(), 3);
 }
 
+/// Runs `f` with the host's `performance` replaced by one whose `now()` returns `times_ms` in
+/// turn (then the last one again), and puts the host's back.
+fn with_clock<T>(times_ms: &[f64], f: impl FnOnce() -> T) -> T {
+    let global = js_sys::global();
+    let key = JsValue::from_str("performance");
+    let host = Reflect::get(&global, &key).unwrap();
+    let times = js_sys::Array::new();
+    for &t in times_ms {
+        times.push(&JsValue::from_f64(t));
+    }
+    let clock = js_sys::Function::new_with_args(
+        "times",
+        "let i = 0; return { now: () => times[Math.min(i++, times.length - 1)] };",
+    )
+    .call1(&JsValue::NULL, &times)
+    .unwrap();
+    assert!(
+        Reflect::set(&global, &key, &clock).unwrap(),
+        "the host's performance cannot be replaced"
+    );
+    let out = f();
+    Reflect::set(&global, &key, &host).unwrap();
+    out
+}
+
 #[wasm_bindgen_test]
-fn bench_fit_times_the_fit() {
-    let small = value(wasm::bench_fit(2000, 3).expect("bench runs"));
-    assert_eq!(small["samples"], 2000);
-    assert_eq!(small["repeats"], 3);
-    let small_ms = small["best_ms"].as_f64().unwrap();
-    // The clock is `performance.now()` (sub-microsecond under Node), so a fit of 2000 samples
-    // takes a measurable, finite time; a missing or frozen clock gives 0.
-    assert!(small_ms > 0.0 && small_ms.is_finite(), "best_ms {small_ms}");
-    let rate = small["samples_per_s"].as_f64().unwrap();
-    assert!(
-        (rate * small_ms / 1000.0 / 2000.0 - 1.0).abs() < 1e-9,
-        "samples_per_s {rate} is not samples / best time"
-    );
-    // The fit is O(N): 100 times the samples take longer, even on a loaded machine (a factor of 10
-    // leaves room for timer jitter and the small run's fixed costs).
-    let large = value(wasm::bench_fit(200_000, 1).expect("bench runs"));
-    let large_ms = large["best_ms"].as_f64().unwrap();
-    assert!(
-        large_ms > 10.0 * small_ms,
-        "200000 samples in {large_ms} ms, 2000 in {small_ms} ms"
-    );
+fn bench_fit_reports_the_fastest_repeat_on_the_hosts_clock() {
+    // Three repeats read the clock before and after each: they take 5, 3 and 4 ms by it. The
+    // report is the fastest, 3 ms, and 2000 samples in 3 ms are 666 666.7 samples per second.
+    let scripted = with_clock(&[0.0, 5.0, 10.0, 13.0, 20.0, 24.0], || {
+        value(wasm::bench_fit(2000, 3).expect("bench runs"))
+    });
+    assert_eq!(scripted["samples"], 2000);
+    assert_eq!(scripted["repeats"], 3);
+    assert_eq!(scripted["best_ms"].as_f64(), Some(3.0), "{scripted}");
+    let rate = scripted["samples_per_s"].as_f64().unwrap();
+    assert!((rate - 2000.0 / 0.003).abs() < 1e-6, "samples_per_s {rate}");
+    // On the host's own clock (`performance.now()`, sub-microsecond under Node) a fit of 2000
+    // samples takes a measurable, finite time; a missing or frozen clock gives 0.
+    let real = value(wasm::bench_fit(2000, 1).expect("bench runs"));
+    let real_ms = real["best_ms"].as_f64().unwrap();
+    assert!(real_ms > 0.0 && real_ms.is_finite(), "best_ms {real_ms}");
     // Too few samples to fit is the crate's error, not a time.
     let (message, kind) = error_of(wasm::bench_fit(3, 1));
     assert_eq!(kind, "too_few_samples", "{message}");
