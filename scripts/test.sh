@@ -9,6 +9,9 @@ cd "$(dirname "$0")/.."
 
 bash scripts/setup.sh
 
+echo "== the README's code map against the tracked files"
+node scripts/check-code-map.mjs
+
 echo "== native tests (cargo test)"
 cargo test --workspace --release
 
