@@ -13,8 +13,8 @@
 //! step (orthogonal Procrustes against the attitude-rotated reference `C_bn H_n`) finds that
 //! rotation, which is what the vector method estimates directly.
 
-use crate::compensate::{score, Metrics};
 use crate::error::{Error, ErrorKind, Result};
+use crate::metrics::{score, Metrics};
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
 /// The fitted ellipsoid correction `W (H_o − o)`, optionally followed by a rotation `R`.

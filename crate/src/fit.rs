@@ -726,7 +726,9 @@ mod tests {
         )
         .unwrap();
         assert_eq!((ok.samples_used, ok.samples_skipped), (19, 1));
-        assert!(ok.warnings[0].message.contains("1 of 20 samples were skipped"));
+        assert!(ok.warnings[0]
+            .message
+            .contains("1 of 20 samples were skipped"));
         let err = fit(
             &mag[..4],
             &att[..4],

@@ -15,7 +15,7 @@
 
 use crate::geodetic::Geodetic;
 use crate::igrf;
-use crate::log::inspect::{ExpectedField, Inspection};
+use crate::log::inspection::{ExpectedField, Inspection};
 use crate::log::units;
 
 /// The inclination difference, degrees, beyond which the note is added: larger than the dipole

@@ -34,6 +34,7 @@
 //! - [`fit`]: the inverse-form least-squares estimator and its diagnostics.
 //! - [`estimate`]: the estimator for real logs: the ladder of models, robust weights, lag, selection.
 //! - [`compensate`]: applying a model and scoring before/after.
+//! - [`metrics`]: the error metrics (vector, earth axes, magnitude, heading) and their merge.
 //! - [`decompose`]: the polar split of `A_sm` into soft iron and misalignment.
 //! - [`ellipsoid`]: the scalar (ellipsoid) baseline.
 //! - [`simulate`]: deterministic synthetic logs with known truth.
@@ -64,6 +65,7 @@ pub mod geodetic;
 pub mod igrf;
 pub mod inspect_igrf;
 pub mod log;
+pub mod metrics;
 pub mod model;
 pub mod parallel;
 pub mod pipeline;

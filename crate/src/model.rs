@@ -448,6 +448,28 @@ pub fn rotation_exp(r: &Vector3<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::new_unchecked(nalgebra::Quaternion::from_parts(c, r * (0.5 * sinc)))
 }
 
+/// A 3×3 matrix as JSON writes it: row-major, `m[row][column]`.
+pub type Mat3 = [[f64; 3]; 3];
+
+/// A matrix in the JSON layout.
+pub fn mat3(m: &Matrix3<f64>) -> Mat3 {
+    [
+        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+    ]
+}
+
+/// A vector in the JSON layout.
+pub fn vec3(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+/// A matrix from the JSON layout.
+pub fn matrix_from(m: &Mat3) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| m[i][j])
+}
+
 /// The model as the report writes it and `apply` reads it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelJson {
@@ -467,8 +489,8 @@ impl ModelJson {
     pub fn from_model(m: &Model) -> ModelJson {
         ModelJson {
             kind: m.rung,
-            a_sm: crate::report::mat3(&m.a_sm),
-            h_p: crate::report::vec3(&m.h_p_nt),
+            a_sm: mat3(&m.a_sm),
+            h_p: vec3(&m.h_p_nt),
             regressors: m.regressors.clone(),
             time_lag_s: m.time_lag_s,
             reference_yaw_deg: m.reference_yaw_rad.to_degrees(),
@@ -476,11 +498,7 @@ impl ModelJson {
     }
 
     pub fn to_model(&self) -> Result<Model> {
-        let mut m = Model::affine(
-            self.kind,
-            crate::report::matrix_from(&self.a_sm),
-            Vector3::from(self.h_p),
-        )?;
+        let mut m = Model::affine(self.kind, matrix_from(&self.a_sm), Vector3::from(self.h_p))?;
         for r in &self.regressors {
             if !r.coefficients_nt.iter().all(|v| v.is_finite()) || r.name.is_empty() {
                 return Err(Error::invalid(format!(

@@ -13,11 +13,11 @@ use crate::error::{Error, Parsed, Result, Warning};
 use crate::estimate::{self, Estimate, LagChoice, ModelChoice, RegressorChoice, YawChoice};
 use crate::fit::{self, FitOptions};
 use crate::log::{self, Log, ReadOptions};
-use crate::model::{Model, ModelJson, Rung};
+use crate::model::{mat3, matrix_from, vec3, Model, ModelJson, Rung};
 use crate::reference::{self, ReferenceField, ReferenceSpec};
 use crate::report::{
-    self, mat3, vec3, BaselineJson, CandidateJson, DecompositionJson, DiagnosticJson, HeadingJson,
-    InputJson, InputRecord, MetricsJson, OptionsJson, Report, RobustJson, ScoresJson, SegmentJson,
+    self, BaselineJson, CandidateJson, DecompositionJson, DiagnosticJson, HeadingJson, InputJson,
+    InputRecord, MetricsJson, OptionsJson, Report, RobustJson, ScoresJson, SegmentJson,
     ValidationJson,
 };
 use crate::scoring;
@@ -138,7 +138,7 @@ pub fn scenario(req: &SimulateRequest) -> Result<Scenario> {
         s.attitude_noise_rad = check_positive("attitude_noise_deg", v)?.to_radians();
     }
     if let Some(m) = &req.a_s {
-        s.a_s = report::matrix_from(m);
+        s.a_s = matrix_from(m);
     }
     if let Some([a, b, g]) = req.misalignment_deg {
         s.misalignment_rad = [a.to_radians(), b.to_radians(), g.to_radians()];
@@ -515,8 +515,8 @@ fn assemble_report(
     let before: Vec<_> = scored.iter().map(|s| s.before_after.before).collect();
     let after: Vec<_> = scored.iter().map(|s| s.before_after.after).collect();
     let scores = BeforeAfter {
-        before: merge_metrics(&before),
-        after: merge_metrics(&after),
+        before: crate::metrics::merge(&before),
+        after: crate::metrics::merge(&after),
     };
     // The ellipsoid baseline is fitted to the first input's raw magnetometer.
     let baseline_result = match (baseline_fit, scored[0].baseline.take()) {
@@ -640,41 +640,6 @@ fn assemble_report(
         },
         verdict: serde_json::Value::Null,
     })
-}
-
-/// Metrics of several inputs together: RMS and means weighted by samples, maxima of maxima.
-fn merge_metrics(parts: &[crate::compensate::Metrics]) -> crate::compensate::Metrics {
-    use crate::compensate::{Metrics, Stats};
-    if parts.len() == 1 {
-        return parts[0];
-    }
-    let total: usize = parts.iter().map(|m| m.samples).sum();
-    let w = |m: &Metrics| m.samples as f64 / total.max(1) as f64;
-    let merge = |f: &dyn Fn(&Metrics) -> Stats| Stats {
-        rms: parts
-            .iter()
-            .map(|m| w(m) * f(m).rms.powi(2))
-            .sum::<f64>()
-            .sqrt(),
-        mean: parts.iter().map(|m| w(m) * f(m).mean).sum(),
-        max: parts.iter().map(|m| f(m).max).fold(0.0, f64::max),
-    };
-    Metrics {
-        x: merge(&|m| m.x),
-        y: merge(&|m| m.y),
-        z: merge(&|m| m.z),
-        north: merge(&|m| m.north),
-        east: merge(&|m| m.east),
-        down: merge(&|m| m.down),
-        magnitude: merge(&|m| m.magnitude),
-        heading_deg: merge(&|m| m.heading_deg),
-        vector_rms: parts
-            .iter()
-            .map(|m| w(m) * m.vector_rms.powi(2))
-            .sum::<f64>()
-            .sqrt(),
-        samples: total,
-    }
 }
 
 /// Compares the inclination of the raw field rotated into NED with the reference's: a large

@@ -7,38 +7,21 @@
 //! edge of the crate, so it uses the units people read). A value that is not finite (for example
 //! an infinite condition number) is written as `null`.
 
-use crate::compensate::Metrics;
 use crate::decompose::{Decomposition, ASSUMPTION};
 use crate::ellipsoid::{BaselineScores, Ellipsoid};
 use crate::error::{Error, Result, Warning};
-use crate::estimate::{Candidate, Estimate, Scores, Segment, Verdict};
+use crate::estimate::{Candidate, Estimate, Segment, Verdict};
 use crate::fit::Excitation;
+use crate::metrics::{Metrics, Scores};
+use crate::model::{mat3, matrix_from, vec3, Mat3};
 use crate::model::{Model, ModelJson, Rung};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// The schema identifier written into every report. `/2` added the model family (`model`,
 /// `candidates`, `excluded_segments`, `validation`, `heading`, `robust`, `inputs`); every field
 /// of `/1` is still there with its meaning, and `apply` reads both.
 pub const SCHEMA: &str = "magcomp-report/2";
-
-pub type Mat3 = [[f64; 3]; 3];
-
-pub fn mat3(m: &Matrix3<f64>) -> Mat3 {
-    [
-        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-    ]
-}
-
-pub fn vec3(v: &Vector3<f64>) -> [f64; 3] {
-    [v.x, v.y, v.z]
-}
-
-pub fn matrix_from(m: &Mat3) -> Matrix3<f64> {
-    Matrix3::from_fn(|i, j| m[i][j])
-}
 
 /// One-sigma standard errors, in the same layout as the parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -19,12 +19,12 @@
 //! The histogram's bins must be fixed before the pass: they span four times the model's error
 //! scale from the estimator's in-sample scores (see [`histogram_half_nt`]).
 
-use crate::compensate::{compensated_sample_at, BeforeAfter, MetricsAccumulator};
+use crate::compensate::{compensated_sample_at, BeforeAfter};
 use crate::ellipsoid::{BaselineScores, Ellipsoid};
-use crate::estimate::heading_error_rad;
 use crate::firmware::params::OnboardApply;
 use crate::firmware::score::{KnownSample, RowsAcc, ScoreRow};
 use crate::log::OnboardCalibration;
+use crate::metrics::{heading_error_rad, MetricsAccumulator};
 use crate::model::{batched, BoundModel};
 use crate::reference::ReferenceField;
 use crate::series::{self, Decimation, HistogramAcc, Series, SERIES};
@@ -308,7 +308,7 @@ fn body_frame(rot: &Matrix3<f64>, r: &Vector3<f64>) -> (Vector3<f64>, Vector3<f6
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::compensate::Metrics;
+    use crate::metrics::Metrics;
     use crate::model::{Model, Rung};
     use nalgebra::UnitQuaternion;
 

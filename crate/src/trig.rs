@@ -125,9 +125,43 @@ fn atan_tail(t: f64) -> f64 {
     s1 + s2
 }
 
+/// `s.atan2(c)`, with a series for the small angles that compensated data mostly have: for
+/// `|s| ≤ c / 64` the odd series of `atan(s / c)` to the `t¹¹` term is exact to rounding
+/// (the first term left out is below `t¹³ / 13 < 2.4e-25`); other angles use
+/// [`atan2`]. Both are several times cheaper than the C library's `atan2`, which
+/// dominated the scoring passes.
+#[inline]
+pub fn angle_of(s: f64, c: f64) -> f64 {
+    if c > 0.0 && s.abs() * 64.0 <= c {
+        let t = s / c;
+        let t2 = t * t;
+        t * (1.0
+            - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 / 11.0)))))
+    } else {
+        atan2(s, c)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_small_angle_series_is_atan2_to_rounding() {
+        let mut worst = 0.0f64;
+        for i in 0..=20_000 {
+            let t = (i as f64 / 20_000.0 - 0.5) * 2.0 / 64.0;
+            for c in [1e-3, 1.0, 4.8e4] {
+                let (a, b) = (angle_of(t * c, c), (t * c).atan2(c));
+                worst = worst.max((a - b).abs() / b.abs().max(f64::MIN_POSITIVE));
+            }
+        }
+        // A few units in the last place: the series and atan2 round differently.
+        assert!(worst < 1e-15, "relative difference {worst:e}");
+        assert_eq!(angle_of(1.0, 0.0), 1f64.atan2(0.0));
+        assert_eq!(angle_of(-1.0, -1.0), atan2(-1.0, -1.0));
+        assert!(angle_of(f64::NAN, 1.0).is_nan());
+    }
 
     /// The distance of `a` from `b` in units in the last place of `b`.
     fn ulps(a: f64, b: f64) -> f64 {

@@ -463,7 +463,7 @@ fn ellipsoid_baseline_gets_the_magnitude_but_not_the_vector() {
     // The brief: magnitude 4.85 nT, vector 547 nT per component, rotation 1.377°. Scored here
     // against the recorded (noisy) attitude, so the rotated baseline keeps the ~8 nT per-component
     // floor of 0.01° attitude noise instead of the brief's 4.83 nT against the true attitude.
-    let per_component = |m: &magcomp::compensate::Metrics| m.vector_rms / 3f64.sqrt();
+    let per_component = |m: &magcomp::metrics::Metrics| m.vector_rms / 3f64.sqrt();
     assert!(scores.ellipsoid.magnitude.rms < 6.0);
     assert!((450.0..650.0).contains(&per_component(&scores.ellipsoid)));
     assert!(per_component(&rotated) < 10.0);

@@ -41,8 +41,9 @@ mod metrics;
 mod robust;
 mod stats;
 
+pub use crate::metrics::Scores;
 pub use candidates::ParamErrors;
-pub use metrics::{angle_of, heading_error_rad, Scores, METRIC_SAMPLES};
+pub use metrics::METRIC_SAMPLES;
 pub use robust::{Segment, BIWEIGHT_C, REJECT_AT};
 
 use crate::error::{Error, ErrorKind, Result, Warning, WarningKind};

@@ -339,7 +339,7 @@ pub fn export(
     })?;
     let model = match (&report.model, report.a_sm, report.h_p) {
         (Some(m), _, _) => m.to_model()?,
-        (None, Some(a), Some(h)) => Model::affine(Rung::Full, crate::report::matrix_from(&a), Vector3::from(h))?,
+        (None, Some(a), Some(h)) => Model::affine(Rung::Full, crate::model::matrix_from(&a), Vector3::from(h))?,
         _ => {
             return Err(Error::invalid(
                 "the report has neither \"model\" nor \"a_sm\" and \"h_p\"; export needs the JSON written by `magcomp fit --out`",
@@ -394,12 +394,12 @@ pub fn export(
 /// stands for the flown calibration and the model's compensated field for the loadable one.
 pub fn fit_verdict(
     report_json: &str,
-    before: &crate::compensate::Metrics,
-    after: &crate::compensate::Metrics,
+    before: &crate::metrics::Metrics,
+    after: &crate::metrics::Metrics,
     data: ExportData<'_>,
 ) -> verdict::Verdict {
     let Some(cal) = data.log.onboard_calibration.as_ref() else {
-        let row = |kind: &str, m: &crate::compensate::Metrics| ScoreRow {
+        let row = |kind: &str, m: &crate::metrics::Metrics| ScoreRow {
             kind: kind.into(),
             label: String::new(),
             vector_rms_nt: m.vector_rms,

@@ -3,7 +3,7 @@
 //!
 //! Each calibration turns a raw body-frame sample into a corrected one; it is compared with the
 //! reference in the body frame, `C_bn H_n`, by the crate's one accumulator
-//! ([`crate::compensate::MetricsAccumulator`]): vector RMS `sqrt(mean |Ĥ − C_bn H_n|²)`,
+//! ([`crate::metrics::MetricsAccumulator`]): vector RMS `sqrt(mean |Ĥ − C_bn H_n|²)`,
 //! magnitude RMS `sqrt(mean (|Ĥ| − |H_n|)²)` and heading RMS (its heading rule: the angle about
 //! the down axis between the horizontal parts, samples with a near-vertical reference left out).
 //!
@@ -17,7 +17,7 @@
 //! (the firmware's at the time stamp, the model's at `t + τ`), so a time lag counts.
 
 use super::{emulate, params, FirmwareForm};
-use crate::compensate::MetricsAccumulator;
+use crate::metrics::MetricsAccumulator;
 use crate::error::Result;
 use crate::log::{Firmware, Log, OnboardCalibration};
 use crate::model::Model;

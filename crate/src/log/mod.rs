@@ -45,11 +45,12 @@ pub mod dataflash;
 pub mod delimited;
 pub mod frames;
 pub mod inspect;
+pub mod inspection;
 pub mod mapping;
 pub mod ulog;
 pub mod units;
 
-pub use inspect::Inspection;
+pub use inspection::Inspection;
 
 /// The geodetic position type, kept here under its old path for compatibility.
 pub use crate::geodetic::Geodetic;

@@ -54,7 +54,7 @@ use std::sync::Arc;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use super::inspect::{Inspection, PositionSummary, Source, Stream};
+use super::inspection::{Inspection, PositionSummary, Source, Stream};
 use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use calibration::compass_index;

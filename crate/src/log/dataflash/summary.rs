@@ -13,7 +13,7 @@ pub fn inspect_streams(
     options: &ReadOptions,
     warnings: &mut Vec<Warning>,
 ) -> Result<(Inspection, Result<Parsed<Log>>)> {
-    let (c, read) = crate::log::inspect::collect_and_build(
+    let (c, read) = crate::log::inspection::collect_and_build(
         warnings,
         |w| collect(bytes, w),
         |c, w| build_log(c, file_name, options, w),

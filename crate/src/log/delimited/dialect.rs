@@ -18,30 +18,10 @@ use std::collections::BTreeMap;
 use super::number::parse_cell;
 use super::tokenize::{
     count_fields, is_comment, is_line_marker, is_missing, lines, split_fields, strip_bom,
-    trim_ascii,
+    trim_ascii, Delimiter,
 };
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use crate::log::{units, ReadOptions};
-
-/// How fields are separated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Delimiter {
-    /// One byte: `,`, `\t`, `;`, `|`.
-    Byte(u8),
-    /// Runs of spaces and tabs.
-    Whitespace,
-}
-
-impl Delimiter {
-    pub fn describe(self) -> String {
-        match self {
-            Delimiter::Byte(b'\t') => "tab".to_string(),
-            Delimiter::Byte(b) => format!("'{}'", b as char),
-            Delimiter::Whitespace => "whitespace".to_string(),
-        }
-    }
-}
 
 /// The sniffed dialect of a delimited file.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]

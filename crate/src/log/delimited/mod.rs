@@ -63,10 +63,11 @@ pub mod rows;
 pub mod stream;
 pub mod tokenize;
 
-pub use dialect::{sniff, Delimiter, Dialect};
+pub use dialect::{sniff, Dialect};
 pub use gather::CHUNK_BYTES;
 pub use number::{parse_cell, parse_number};
 pub use stream::read_from;
+pub use tokenize::Delimiter;
 pub use tokenize::{count_lines, lines, split_fields};
 
 use gather::Converter;

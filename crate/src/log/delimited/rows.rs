@@ -11,8 +11,9 @@
 //! up to four chunks parsed in parallel (`MAGCOMP_READ_THREADS` overrides the count); WebAssembly
 //! parses in one thread.
 
-use super::dialect::{Delimiter, Dialect};
+use super::dialect::Dialect;
 use super::number::{parse_cell, parse_number};
+use super::tokenize::Delimiter;
 use super::tokenize::{field_text, is_line_marker, is_missing};
 use crate::error::Result;
 use crate::log::units;

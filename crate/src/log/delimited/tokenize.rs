@@ -7,7 +7,25 @@
 //! inspection; the row parser reads fields in place and uses `field_text` only for cells its
 //! fast number path cannot take.
 
-use super::dialect::Delimiter;
+/// How fields are separated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Delimiter {
+    /// One byte: `,`, `\t`, `;`, `|`.
+    Byte(u8),
+    /// Runs of spaces and tabs.
+    Whitespace,
+}
+
+impl Delimiter {
+    pub fn describe(self) -> String {
+        match self {
+            Delimiter::Byte(b'\t') => "tab".to_string(),
+            Delimiter::Byte(b) => format!("'{}'", b as char),
+            Delimiter::Whitespace => "whitespace".to_string(),
+        }
+    }
+}
 
 /// Iterate the physical lines of a file (split at `\n`, a trailing `\r` removed). Line `k` of
 /// this iterator is line index `k` in [`crate::log::Log::source_rows`] and

@@ -35,7 +35,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use px4_ulog::stream_parser::model::{DataMessage, FlattenedFieldType, ParameterMessage};
 use px4_ulog::stream_parser::LogParser;
 
-use super::inspect::{Inspection, PositionSummary, Source, Stream};
+use super::inspection::{Inspection, PositionSummary, Source, Stream};
 use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
