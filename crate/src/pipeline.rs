@@ -338,12 +338,7 @@ pub struct FitOutcome {
     pub warnings: Vec<Warning>,
 }
 
-pub fn fit_reference(field: &ReferenceField) -> fit::Reference<'_> {
-    match field {
-        ReferenceField::Constant(v) => fit::Reference::Constant(*v),
-        ReferenceField::PerSample(v) => fit::Reference::PerSample(v),
-    }
-}
+pub use crate::reference::fit_reference;
 
 /// A log that has been read, with its resolved reference.
 pub struct LoadedLog {

@@ -640,6 +640,14 @@ fn sample_list(indices: &[usize]) -> String {
     text
 }
 
+/// The field as the estimator takes it.
+pub fn fit_reference(field: &ReferenceField) -> crate::fit::Reference<'_> {
+    match field {
+        ReferenceField::Constant(v) => crate::fit::Reference::Constant(*v),
+        ReferenceField::PerSample(v) => crate::fit::Reference::PerSample(v),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -247,7 +247,7 @@ fn ardupilot_rotation(
 }
 
 fn load_ardupilot(vehicle: &Vehicle<'_>, file: &BTreeMap<String, f64>, k: usize) -> Loaded {
-    let sfx = super::params::ardupilot_suffix(k);
+    let sfx = super::ardupilot_suffix(k);
     let mut notes = Vec::new();
     let get = |n: &str| value(vehicle, file, n, 0.0);
     let get_vehicle = |n: &str| vehicle.parameters.get(n).copied().unwrap_or(0.0);

@@ -18,6 +18,7 @@ use super::orientation::{self, OrientationCheck};
 use super::params::{ardupilot_suffix, source_index};
 use super::refit::{self, Candidate};
 use super::score::{self, Loss, ScoreRow};
+pub use super::version_from;
 use super::{ardupilot, emulate, px4, verdict, FirmwareForm, Param, RegressorKind, Target};
 use crate::error::{Error, Parsed, Result, Warning};
 use crate::log::{Firmware, Log, OnboardCalibration};
@@ -136,40 +137,6 @@ fn parse_firmware(s: &str) -> Option<Firmware> {
         "px4" => Some(Firmware::Px4),
         _ => None,
     }
-}
-
-/// The firmware version `(major, minor)` in a provenance line such as
-/// `… (ArduCopter V4.3.7 (…))`, `PX4 v1.14.0` or `PX4 ULog, PX4 1.9.0`.
-pub fn version_from(provenance: &[String]) -> Option<(u32, u32)> {
-    let parse = |rest: &str| -> Option<(u32, u32)> {
-        let mut parts = rest.split(|c: char| !c.is_ascii_digit());
-        let a = parts.next()?;
-        let b = parts.next()?;
-        if a.is_empty() || b.is_empty() || !rest[a.len()..].starts_with('.') {
-            return None;
-        }
-        Some((a.parse().ok()?, b.parse().ok()?))
-    };
-    for line in provenance.iter().take(3) {
-        for (i, c) in line.char_indices() {
-            let boundary = line[..i]
-                .chars()
-                .next_back()
-                .map(|p| !p.is_ascii_alphanumeric())
-                .unwrap_or(true);
-            if (c == 'V' || c == 'v') && boundary {
-                if let Some(v) = parse(&line[i + 1..]) {
-                    return Some(v);
-                }
-            }
-            if line[i..].starts_with("PX4 ") {
-                if let Some(v) = parse(&line[i + 4..]) {
-                    return Some(v);
-                }
-            }
-        }
-    }
-    None
 }
 
 fn onboard_from_log(cal: &OnboardCalibration) -> OnboardIn {

@@ -57,6 +57,49 @@ pub mod verdict;
 
 pub use export::{export, export_bytes, firmware_from_name, ExportData, ExportOutput};
 
+/// The ArduPilot parameter suffix of compass index `k` (0-based): `""`, `"2"`, `"3"`.
+pub fn ardupilot_suffix(k: usize) -> String {
+    if k == 0 {
+        String::new()
+    } else {
+        (k + 1).to_string()
+    }
+}
+
+/// The firmware version `(major, minor)` in a provenance line such as
+/// `… (ArduCopter V4.3.7 (…))`, `PX4 v1.14.0` or `PX4 ULog, PX4 1.9.0`.
+pub fn version_from(provenance: &[String]) -> Option<(u32, u32)> {
+    let parse = |rest: &str| -> Option<(u32, u32)> {
+        let mut parts = rest.split(|c: char| !c.is_ascii_digit());
+        let a = parts.next()?;
+        let b = parts.next()?;
+        if a.is_empty() || b.is_empty() || !rest[a.len()..].starts_with('.') {
+            return None;
+        }
+        Some((a.parse().ok()?, b.parse().ok()?))
+    };
+    for line in provenance.iter().take(3) {
+        for (i, c) in line.char_indices() {
+            let boundary = line[..i]
+                .chars()
+                .next_back()
+                .map(|p| !p.is_ascii_alphanumeric())
+                .unwrap_or(true);
+            if (c == 'V' || c == 'v') && boundary {
+                if let Some(v) = parse(&line[i + 1..]) {
+                    return Some(v);
+                }
+            }
+            if line[i..].starts_with("PX4 ") {
+                if let Some(v) = parse(&line[i + 4..]) {
+                    return Some(v);
+                }
+            }
+        }
+    }
+    None
+}
+
 /// The regressors firmware can take, by the names the readers give them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]

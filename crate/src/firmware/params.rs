@@ -21,6 +21,7 @@
 
 use std::collections::BTreeMap;
 
+pub use super::ardupilot_suffix;
 use super::emulate;
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use crate::log::{dataflash, ulog, Firmware, Log, OnboardCalibration};
@@ -151,15 +152,6 @@ fn truncate(s: &str) -> String {
     s.chars().take(60).collect()
 }
 
-/// The ArduPilot parameter suffix of compass index `k` (0-based): `""`, `"2"`, `"3"`.
-pub fn ardupilot_suffix(k: usize) -> String {
-    if k == 0 {
-        String::new()
-    } else {
-        (k + 1).to_string()
-    }
-}
-
 /// ArduPilot compass `k` (0-based) as the DataFlash reader reads its parameters: the matrix
 /// `M`, the scale `s` and the offsets in nT.
 pub fn ardupilot_calibration(
@@ -249,7 +241,7 @@ impl<'a> OnboardApply<'a> {
         }
         let vehicle = emulate::Vehicle {
             firmware: cal.firmware,
-            version: super::export::version_from(&log.provenance),
+            version: super::version_from(&log.provenance),
             parameters: &cal.parameters,
         };
         let bound = emulate::Bound::new(emulate::load(&vehicle, &BTreeMap::new(), k), log);

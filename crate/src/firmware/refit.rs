@@ -250,7 +250,7 @@ pub fn fit_robust(
     };
     let input = estimate::Input {
         log,
-        reference: crate::pipeline::fit_reference(field),
+        reference: crate::reference::fit_reference(field),
         name: "log",
     };
     let e = estimate::estimate(&[input], &options)?;
