@@ -218,6 +218,17 @@ pub const SKIPPED_CAUTION_FRACTION: f64 = 0.1;
 /// The most excluded segments listed.
 pub const MAX_SEGMENTS: usize = 200;
 
+/// The [`MAX_SEGMENTS`] longest segments in input and time order. Times that are not numbers (a
+/// damaged clock) sort after every number rather than stopping the fit.
+fn longest_segments(mut segments: Vec<Segment>) -> Vec<Segment> {
+    if segments.len() > MAX_SEGMENTS {
+        segments.sort_by(|a, b| b.samples.cmp(&a.samples));
+        segments.truncate(MAX_SEGMENTS);
+        segments.sort_by(|a, b| a.input.cmp(&b.input).then(a.start_s.total_cmp(&b.start_s)));
+    }
+    segments
+}
+
 /// Fits the ladder of candidate models to one or more logs and chooses one.
 pub fn estimate(inputs: &[Input<'_>], options: &Options) -> Result<Estimate> {
     estimate_with_progress(inputs, options, &mut |_| {})
@@ -411,17 +422,8 @@ pub fn estimate_with_progress(
     if excitation.lambda_min < excitation.warn_below && model.rung == Rung::Full {
         warnings.push(fit::excitation_warning(&excitation));
     }
-    let mut segments = run.segments.clone();
-    let segments_total = segments.len();
-    if segments.len() > MAX_SEGMENTS {
-        segments.sort_by(|a, b| b.samples.cmp(&a.samples));
-        segments.truncate(MAX_SEGMENTS);
-        segments.sort_by(|a, b| {
-            (a.input, a.start_s)
-                .partial_cmp(&(b.input, b.start_s))
-                .unwrap()
-        });
-    }
+    let segments_total = run.segments.len();
+    let segments = longest_segments(run.segments.clone());
     let raw = raw.unwrap_or_default();
     Ok(Estimate {
         passes: (
@@ -829,4 +831,32 @@ fn no_usable(inputs: &[Input<'_>], total: usize) -> Error {
             names.join(", ")
         ),
     )
+}
+
+#[cfg(test)]
+mod segment_tests {
+    use super::*;
+
+    #[test]
+    fn segments_with_times_that_are_not_numbers_are_listed_not_a_panic() {
+        let segments: Vec<Segment> = (0..MAX_SEGMENTS + 5)
+            .map(|k| Segment {
+                input: k % 2,
+                start_s: if k % 3 == 0 { f64::NAN } else { k as f64 },
+                end_s: k as f64 + 0.5,
+                samples: 10 + k,
+                median_residual_nt: 1.0,
+                reason: String::new(),
+            })
+            .collect();
+        let kept = longest_segments(segments);
+        assert_eq!(kept.len(), MAX_SEGMENTS);
+        // The five shortest are left out; the rest are by input, then time, NaN last.
+        assert!(kept.iter().all(|s| s.samples >= 15));
+        for w in kept.windows(2) {
+            let (a, b) = (&w[0], &w[1]);
+            assert!(a.input < b.input || (a.input == b.input && !(a.start_s > b.start_s)));
+            assert!(!(a.input == b.input && a.start_s.is_nan() && !b.start_s.is_nan()));
+        }
+    }
 }
