@@ -253,11 +253,9 @@ fn target(
             let rot = p.get(&format!("CAL_MAG{log_index}_ROT")).copied();
             let external = rot.map(|r| r >= 0.0).unwrap_or(false);
             let orient = cal.orientation.unwrap_or(0);
-            let m = super::params::px4_calibration(p, log_index)
-                .map(|(_, r, _)| r)
-                .unwrap_or_else(|_| {
-                    orientation::matrix(Firmware::Px4, orient).unwrap_or_else(Matrix3::identity)
-                });
+            let m = super::params::px4_rotation(p, log_index, version).unwrap_or_else(|| {
+                orientation::matrix(Firmware::Px4, orient).unwrap_or_else(Matrix3::identity)
+            });
             (external, orient, m)
         }
     };

@@ -193,6 +193,17 @@ pub fn px4_calibration(
     Ok((s, r, off * GAUSS_NT))
 }
 
+/// PX4 slot `k`'s rotation `R` (sensor → body) as the firmware version uses it: the board level
+/// adjustment applies to an external magnetometer from 1.12 (an unknown version is current).
+pub fn px4_rotation(
+    params: &BTreeMap<String, f64>,
+    k: usize,
+    version: Option<(u32, u32)>,
+) -> Option<Matrix3<f64>> {
+    let level_external = version.map(|v| v >= (1, 12)).unwrap_or(true);
+    ulog::px4_calibration(params, k, None, level_external).map(|(_, _, r, _)| r)
+}
+
 /// Undoes PX4 slot `k`'s calibration of one calibrated body-frame sample, as the ULog reader
 /// does (the power compensation is not undone, as in the reader).
 pub fn undo_px4(
