@@ -109,6 +109,7 @@ export const ADVICE = {
 
 /** Command-line options named by the crate's messages, and this page's control for each. */
 const PAGE_WORDS = [
+  [/\(magcomp fit LOG --mag-instance …\)/g, '(choose that compass’s magnetometer stream in step 2 and fit again)'],
   [/give it with --mag-unit|give --mag-unit to choose|--mag-unit/g, 'choose the magnetometer unit in step 2'],
   [/(?:map (?:it|one) with |with )?--map (\w+)=(?:NAME|#N)/g, (_, role) => `choose the column for ${role} in step 2`],
   [/--map roll=NAME --map pitch=NAME --map yaw=NAME \(or alpha\/beta\/gamma, qw\/qx\/qy\/qz\)/g, 'choose the attitude columns in step 2'],

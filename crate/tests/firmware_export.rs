@@ -182,3 +182,46 @@ fn a_report_of_the_second_compass_writes_and_scores_compass_2() {
     .unwrap_err();
     assert!(e.message.contains("fitted on compass 2"), "{}", e.message);
 }
+
+/// A log without firmware (the page's demo: a simulated flight with spikes and a 5 s crash) is
+/// graded on the samples the robust fit kept, as a firmware log is: the crash it set aside must
+/// not decide the grade. Scored over every sample, the compensated crash alone left 13.7°
+/// heading RMS and graded the demo `do_not_load`.
+#[test]
+fn a_log_without_firmware_is_graded_on_the_samples_the_fit_kept() {
+    let sim = magcomp::pipeline::simulate(&magcomp::pipeline::SimulateRequest {
+        trajectory: Some("yaw_tilt".into()),
+        tilt_deg: Some(20.0),
+        rate_hz: Some(10.0),
+        samples: Some(3000),
+        seed: Some(3),
+        time_lag_s: Some(0.04),
+        current_k_nt_per_a: Some([25.0, -15.0, 40.0]),
+        spike_fraction: Some(0.01),
+        spike_nt: Some(3000.0),
+        crash_s: Some([200.0, 5.0]),
+        ..Default::default()
+    })
+    .unwrap();
+    let out = magcomp::pipeline::fit_bytes(
+        sim.csv.as_bytes(),
+        &sim.file_name,
+        &magcomp::pipeline::FitRequest::default(),
+    )
+    .unwrap();
+    let v = &out.report.verdict;
+    let kept = v["loadable"]["samples"].as_u64().unwrap() as usize;
+    // The samples the fit used are those outside the excluded segments (the robust fit's).
+    assert_eq!(
+        kept, out.report.samples_used,
+        "the verdict's samples are not the fitted ones (the excluded segments left out)"
+    );
+    assert!(
+        v["samples"].as_str().unwrap().contains("outside the excluded segments"),
+        "{v}"
+    );
+    // 5 nT noise per axis and 0.01° attitude noise leave about 12 nT vector and 0.01° heading.
+    let heading = v["loadable"]["heading_rms_deg"].as_f64().unwrap();
+    assert!(heading < 0.1, "heading RMS {heading}° on the kept samples");
+    assert_eq!(v["grade"], "load", "{v}");
+}

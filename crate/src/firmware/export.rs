@@ -206,7 +206,9 @@ fn target(
             orientation: 0,
             orientation_matrix: Matrix3::identity(),
             parameters: BTreeMap::new(),
-            version,
+            // The log's version line is another firmware's (or there is no log calibration at
+            // all), so it says nothing of the version the file is for.
+            version: onboard.map_or(version, |_| None),
         });
     };
     let log_index = source_index(&cal);
@@ -364,24 +366,31 @@ pub fn fit_verdict(
     data: ExportData<'_>,
 ) -> verdict::Verdict {
     let Some(cal) = data.log.onboard_calibration.as_ref() else {
-        let row = |kind: &str, m: &crate::metrics::Metrics| ScoreRow {
-            kind: kind.into(),
-            label: String::new(),
-            vector_rms_nt: m.vector_rms,
-            magnitude_rms_nt: m.magnitude.rms,
-            heading_rms_deg: m.heading_deg.rms,
-            samples: m.samples,
+        // The samples the robust fit kept, as for a firmware log: a crash or a take-off transient
+        // that the fit set aside must not decide the grade of the compensated data.
+        let (flown, loadable, samples) = match raw_and_model_kept(report_json, data) {
+            Some((raw, model)) => (raw, model, "the log's samples outside the excluded segments; the log holds no firmware calibration, so flown is the raw field and loadable the model's compensated field"),
+            None => {
+                let row = |kind: &str, m: &crate::metrics::Metrics| ScoreRow {
+                    kind: kind.into(),
+                    label: String::new(),
+                    vector_rms_nt: m.vector_rms,
+                    magnitude_rms_nt: m.magnitude.rms,
+                    heading_rms_deg: m.heading_deg.rms,
+                    samples: m.samples,
+                };
+                (row("raw", before), row("model", after), "the fitted samples; the log holds no firmware calibration, so flown is the raw field and loadable the model's compensated field")
+            }
         };
-        let (flown, loadable) = (row("raw", before), row("model", after));
         return verdict::judge(&verdict::Inputs {
             firmware: None,
             firmware_kind: None,
             flown: Some(&flown),
             loadable: Some(&loadable),
-            model_heading_rms_deg: Some(after.heading_deg.rms),
+            model_heading_rms_deg: Some(loadable.heading_rms_deg),
             params: &[],
             vehicle_parameters: &BTreeMap::new(),
-            samples: "the fitted samples; the log holds no firmware calibration, so flown is the raw field and loadable the model's compensated field".into(),
+            samples: samples.into(),
         });
     };
     match export(report_json, cal.firmware, None, Some(data)) {
@@ -399,6 +408,24 @@ pub fn fit_verdict(
             ),
         ),
     }
+}
+
+/// The raw field and the report's model scored on the first input outside the report's
+/// excluded segments (the samples the robust fit kept); `None` when the report cannot be read
+/// back or the log cannot be scored, in which case the caller falls back to the fit's metrics.
+fn raw_and_model_kept(report_json: &str, d: ExportData<'_>) -> Option<(ScoreRow, ScoreRow)> {
+    let report: ReportIn = serde_json::from_str(report_json).ok()?;
+    let model = report.model.as_ref()?.to_model().ok()?;
+    let excluded = report.excluded_segments.unwrap_or_default();
+    let use_sample = |k: usize| -> bool {
+        let t = d.log.time_s[k];
+        !excluded
+            .iter()
+            .any(|s| s.input == 0 && t >= s.start_s && t <= s.end_s)
+    };
+    let rows = score::score_rows(d.log, d.field, &use_sample, &model, None, None).ok()?;
+    let find = |kind: &str| rows.iter().find(|r| r.kind == kind).cloned();
+    Some((find("raw")?, find("model")?))
 }
 
 /// [`fit_verdict`] for a fit's report and its first input, as the report's JSON value.

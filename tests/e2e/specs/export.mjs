@@ -3,7 +3,7 @@
 
 import path from 'node:path';
 import {
-  FIT_TIMEOUT, assert, download, downloadFirmware, openFile, requireFiles, run, shared, shots, timedPage, waitFit,
+  FIT_TIMEOUT, assert, cliError, download, downloadFirmware, openFile, requireFiles, run, shared, shots, timedPage, waitFit,
 } from '../helpers.mjs';
 
 /** An ArduPilot `.param` file's `NAME,value` lines (comments skipped), as name → value text. */
@@ -91,14 +91,17 @@ export default [
           }
           numbers.push(`${label} ${firmware}: existing ${rows.existing.vector.toFixed(1)}/${rows.existing.magnitude.toFixed(1)} nT/${rows.existing.heading.toFixed(2)}°, new ${rows.model.vector.toFixed(1)}/${rows.model.magnitude.toFixed(1)}/${rows.model.heading.toFixed(2)}°, firmware ${rows.firmware.vector.toFixed(1)}/${rows.firmware.magnitude.toFixed(1)}/${rows.firmware.heading.toFixed(2)}°; loss ${Number(loss.vectorNt).toFixed(2)}/${Number(loss.magnitudeNt).toFixed(2)} nT/${Number(loss.headingDeg).toFixed(3)}°, rotation ${Number(loss.rotationDeg).toFixed(3)}°`);
         }
-        // The log's firmware for the log's magnetometer writes its slot; another compass another one.
+        // A file for another compass than the fitted one needs a fit of that compass's data: the
+        // page refuses it in words, as the CLI does, and writes nothing.
         await page.selectOption('[data-testid=export-compass]', '2');
-        const other = await downloadFirmware(page, `export-${log.firmware}`);
-        const otherCli = run(['export', '--model', reportFile, '--firmware', log.firmware, '--compass', log.firmware === 'px4' ? '1' : '2', log.file], { stdio: ['ignore', 'pipe', 'ignore'] }).toString();
-        assertSameParams(other.text, otherCli, log.parse, `${label} ${log.firmware}, second compass`);
-        const secondParam = log.firmware === 'px4' ? 'CAL_MAG1_XOFF' : 'COMPASS_OFS2_X';
-        assert(log.parse(other.text).has(secondParam), `${label}: the second compass's file has no ${secondParam}`);
-        assert(await page.$eval('[data-testid=export-loss]', (el) => el.dataset.compass) === '2', `${label}: the loss shown is not the second compass's`);
+        await page.click(`[data-testid=export-${log.firmware}]`);
+        await page.waitForSelector('[data-testid=export-loss][data-state=error]:not([hidden])', { timeout: FIT_TIMEOUT });
+        const refusal = await page.textContent('[data-testid=export-loss]');
+        const secondSlot = log.firmware === 'px4' ? 'CAL_MAG1_' : 'compass 2';
+        assert(refusal.includes('was fitted on') && refusal.includes(secondSlot) && refusal.includes('fit again'), `${label}: the second compass's export says ${refusal}`);
+        assert(!refusal.includes('--'), `${label}: the refusal quotes command-line options: ${refusal}`);
+        const cliRefusal = cliError(['export', '--model', reportFile, '--firmware', log.firmware, '--compass', log.firmware === 'px4' ? '1' : '2', log.file]);
+        assert(cliRefusal.includes(secondSlot), `${label}: the CLI's refusal names another compass: ${cliRefusal}`);
         // Back to the log's own compass: its export, made before, is shown again.
         await page.selectOption('[data-testid=export-compass]', 'auto');
         await page.waitForSelector(`[data-testid=export-loss][data-compass=auto][data-firmware=${log.firmware}]:not([hidden])`, { timeout: 5000 });
@@ -112,9 +115,9 @@ export default [
           elapsed: performance.now() - window.__exportStarted,
           exports: window.__timelines.filter((t) => t.op === 'export' && t.stages.includes('exporting')).length,
         }));
-        // The other firmware's export and the second compass's, at least, were made after the clear
-        // above, each fitting and scoring the firmware form on the log in the compute worker.
-        assert(exports >= 2, `${label}: ${exports} exports fitted on the log in the compute worker, not at least 2`);
+        // The other firmware's export, at least, was made after the clear above, fitting and
+        // scoring the firmware form on the log in the compute worker.
+        assert(exports >= 1, `${label}: ${exports} exports fitted on the log in the compute worker, not at least 1`);
         numbers.push(`${label}: exports took ${elapsed.toFixed(0)} ms, longest main-thread task ${longest.toFixed(0)} ms`);
         await page.locator('#export-title').scrollIntoViewIfNeeded();
         await page.locator('section:has(#export-title)').screenshot({ path: path.join(shots, `export-${log.firmware}.png`) });
