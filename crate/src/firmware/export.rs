@@ -410,6 +410,15 @@ pub fn fit_verdict(
     }
 }
 
+/// Whether sample `k` of the first input lies outside the report's excluded segments (the
+/// samples the robust fit kept): the samples every score of the export is measured on.
+fn outside_excluded(log: &Log, excluded: &[SegmentIn], k: usize) -> bool {
+    let t = log.time_s[k];
+    !excluded
+        .iter()
+        .any(|s| s.input == 0 && t >= s.start_s && t <= s.end_s)
+}
+
 /// The raw field and the report's model scored on the first input outside the report's
 /// excluded segments (the samples the robust fit kept); `None` when the report cannot be read
 /// back or the log cannot be scored, in which case the caller falls back to the fit's metrics.
@@ -417,12 +426,7 @@ fn raw_and_model_kept(report_json: &str, d: ExportData<'_>) -> Option<(ScoreRow,
     let report: ReportIn = serde_json::from_str(report_json).ok()?;
     let model = report.model.as_ref()?.to_model().ok()?;
     let excluded = report.excluded_segments.unwrap_or_default();
-    let use_sample = |k: usize| -> bool {
-        let t = d.log.time_s[k];
-        !excluded
-            .iter()
-            .any(|s| s.input == 0 && t >= s.start_s && t <= s.end_s)
-    };
+    let use_sample = |k: usize| outside_excluded(d.log, &excluded, k);
     let rows = score::score_rows(d.log, d.field, &use_sample, &model, None, None).ok()?;
     let find = |kind: &str| rows.iter().find(|r| r.kind == kind).cloned();
     Some((find("raw")?, find("model")?))
@@ -548,12 +552,7 @@ fn export_model(
     let capped = model.rung.min(Rung::Symmetric).min(cap.rung);
     let use_sample = |k: usize| -> bool {
         match data {
-            Some(d) => {
-                let t = d.log.time_s[k];
-                !excluded
-                    .iter()
-                    .any(|s| s.input == 0 && t >= s.start_s && t <= s.end_s)
-            }
+            Some(d) => outside_excluded(d.log, excluded, k),
             None => true,
         }
     };
