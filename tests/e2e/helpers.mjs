@@ -44,15 +44,15 @@ export function requireFiles(files) {
 
 let magcomp = null;
 
-/** The release CLI, built with `cargo build --release` when it is missing. */
+/**
+ * The release CLI, brought up to date with `cargo build --release` once per run (a no-op when it
+ * is), so that the CLI the page is compared with is built from the same sources as the page.
+ */
 export function cli() {
   if (magcomp) return magcomp;
   const targetDir = process.env.CARGO_TARGET_DIR ? path.resolve(process.env.CARGO_TARGET_DIR) : path.join(root, 'target');
   const binary = path.join(targetDir, 'release', 'magcomp');
-  if (!existsSync(binary)) {
-    console.log('[e2e] building the CLI (cargo build --release --bin magcomp)');
-    execFileSync('cargo', ['build', '--release', '--bin', 'magcomp'], { cwd: root, stdio: 'inherit' });
-  }
+  execFileSync('cargo', ['build', '--quiet', '--release', '--bin', 'magcomp'], { cwd: root, stdio: ['ignore', 'ignore', 'inherit'] });
   magcomp = binary;
   return binary;
 }
