@@ -855,6 +855,8 @@ async function exportFirmware(firmware, { save, confirmed = false }) {
     lossBox.hidden = false;
     lossBox.dataset.state = 'error';
     clear(lossBox).append(h('p', {}, `The ${name} export failed: ${forPage(error.message)}`));
+    // The firmware asked for stays the one shown: choosing another compass shows its export.
+    state.shownExport = firmware;
     if (save) showError(error, `The ${name} export`);
   }
 }
