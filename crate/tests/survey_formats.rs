@@ -36,8 +36,9 @@ fn the_sgl_sample_without_ins_height_takes_msl_z() {
     };
     let text = String::from_utf8_lossy(&bytes);
     // With `INS_HGT` the sample's height is the INS's (readers_text.rs pins that); without it, a
-    // flight as the issue describes, the height must come from `MSL-Z`, not be taken as 0 m.
-    let text = text.replace("INS_HGT", "INS_XXX");
+    // flight as the issue describes, the height must come from `MSL-Z`, not be taken as 0 m: the
+    // column is renamed to a name that is not a height.
+    let text = text.replace("INS_HGT", "INS_FLAGS");
     let log = read_log(text.as_bytes(), "sgl.xyz", &ReadOptions::default())
         .unwrap()
         .value;
