@@ -92,9 +92,11 @@ pub fn parse_coordinates(text: &str) -> Result<Coordinates> {
     }
     let height_m = match height {
         None => None,
-        Some(p) if p.numbers.len() == 1 && p.hemisphere.is_none() => {
-            Some(if p.negative { -p.numbers[0] } else { p.numbers[0] })
-        }
+        Some(p) if p.numbers.len() == 1 && p.hemisphere.is_none() => Some(if p.negative {
+            -p.numbers[0]
+        } else {
+            p.numbers[0]
+        }),
         Some(_) => {
             return Err(Error::invalid(format!(
                 "“{}”: the third part should be a height in metres (one number)",
@@ -396,7 +398,10 @@ mod tests {
             "lat 28.2 lon 112.9",
         ] {
             let c = read(text);
-            assert!((c.lat_deg - want.0).abs() < 1e-9 && (c.lon_deg - want.1).abs() < 1e-9, "{text}: {c:?}");
+            assert!(
+                (c.lat_deg - want.0).abs() < 1e-9 && (c.lon_deg - want.1).abs() < 1e-9,
+                "{text}: {c:?}"
+            );
             assert_eq!(c.height_m, None, "{text}");
         }
     }
@@ -404,13 +409,22 @@ mod tests {
     #[test]
     fn south_west_and_signs_are_negative_and_a_third_number_is_the_height() {
         let c = read("-33.87, 151.21, 58");
-        assert_eq!((c.lat_deg, c.lon_deg, c.height_m), (-33.87, 151.21, Some(58.0)));
+        assert_eq!(
+            (c.lat_deg, c.lon_deg, c.height_m),
+            (-33.87, 151.21, Some(58.0))
+        );
         let c = read("33°52'12\"S 151°12'36\"E");
-        assert!((c.lat_deg + (33.0 + 52.0 / 60.0 + 12.0 / 3600.0)).abs() < 1e-12, "{c:?}");
+        assert!(
+            (c.lat_deg + (33.0 + 52.0 / 60.0 + 12.0 / 3600.0)).abs() < 1e-12,
+            "{c:?}"
+        );
         let c = read("51.5 -0.12");
         assert_eq!((c.lat_deg, c.lon_deg), (51.5, -0.12));
         let c = read("40.7N 74.0W 10 m");
-        assert_eq!((c.lat_deg, c.lon_deg, c.height_m), (40.7, -74.0, Some(10.0)));
+        assert_eq!(
+            (c.lat_deg, c.lon_deg, c.height_m),
+            (40.7, -74.0, Some(10.0))
+        );
     }
 
     #[test]

@@ -1013,9 +1013,7 @@ fn log_columns<'a>(
     if log.position.is_some() {
         names.extend(["lat_deg", "lon_deg", "height_m"].map(String::from));
     }
-    names.extend(
-        ["mag_x_nt", "mag_y_nt", "mag_z_nt", "qw", "qx", "qy", "qz"].map(String::from),
-    );
+    names.extend(["mag_x_nt", "mag_y_nt", "mag_z_nt", "qw", "qx", "qy", "qz"].map(String::from));
     if field.is_some() {
         names.extend(["ref_n_nt", "ref_e_nt", "ref_d_nt"].map(String::from));
     }

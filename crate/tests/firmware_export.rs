@@ -217,7 +217,10 @@ fn a_log_without_firmware_is_graded_on_the_samples_the_fit_kept() {
         "the verdict's samples are not the fitted ones (the excluded segments left out)"
     );
     assert!(
-        v["samples"].as_str().unwrap().contains("outside the excluded segments"),
+        v["samples"]
+            .as_str()
+            .unwrap()
+            .contains("outside the excluded segments"),
         "{v}"
     );
     // 5 nT noise per axis and 0.01° attitude noise leave about 12 nT vector and 0.01° heading.

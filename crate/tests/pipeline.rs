@@ -254,13 +254,29 @@ fn apply_to_a_binary_log_writes_its_time_position_reference_and_regressors() {
     };
     let report = serde_json::to_value(&fitted.report).unwrap();
     let regressors = report["inputs"][0]["regressors"].as_array().unwrap();
-    assert!(!regressors.is_empty(), "the log's regressors: {regressors:?}");
+    assert!(
+        !regressors.is_empty(),
+        "the log's regressors: {regressors:?}"
+    );
     for r in regressors {
         column(r.as_str().unwrap());
     }
-    let [utc, lat, lon, height, n, e, d] = ["utc_unix_s", "lat_deg", "lon_deg", "height_m", "ref_n_nt", "ref_e_nt", "ref_d_nt"].map(column);
+    let [utc, lat, lon, height, n, e, d] = [
+        "utc_unix_s",
+        "lat_deg",
+        "lon_deg",
+        "height_m",
+        "ref_n_nt",
+        "ref_e_nt",
+        "ref_d_nt",
+    ]
+    .map(column);
     let rows: Vec<Vec<f64>> = lines
-        .map(|line| line.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+        .map(|line| {
+            line.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
     assert!(rows.len() > 100 && rows.iter().all(|r| r.len() == header.len()));
     for row in rows.iter().step_by(rows.len() / 7) {
@@ -274,7 +290,10 @@ fn apply_to_a_binary_log_writes_its_time_position_reference_and_regressors() {
         .unwrap()
         .ned_nt;
         for (got, want) in [row[n], row[e], row[d]].iter().zip(want) {
-            assert!((got - want).abs() < 2.0, "reference {got} nT against IGRF {want} nT at {row:?}");
+            assert!(
+                (got - want).abs() < 2.0,
+                "reference {got} nT against IGRF {want} nT at {row:?}"
+            );
         }
     }
 }
@@ -295,13 +314,28 @@ fn the_preview_of_a_flight_has_its_height_and_throttle_and_ignores_the_ranges() 
         include: true,
     }];
     let preview = pipeline::preview(&bytes, name, &read, 500).unwrap().value;
-    let all = pipeline::preview(&bytes, name, &Default::default(), 500).unwrap().value;
+    let all = pipeline::preview(&bytes, name, &Default::default(), 500)
+        .unwrap()
+        .value;
     assert_eq!(preview.samples, all.samples);
     let height = preview.height_m.as_ref().expect("no height in the preview");
-    let span = |v: &[f64]| v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min);
+    let span = |v: &[f64]| {
+        v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
+    };
     assert_eq!(height.len(), preview.time_s.len());
-    assert!(span(height) > 2.0, "the flight's height spans {} m", span(height));
-    let activity = preview.activity.as_ref().expect("no throttle in the preview");
+    assert!(
+        span(height) > 2.0,
+        "the flight's height spans {} m",
+        span(height)
+    );
+    let activity = preview
+        .activity
+        .as_ref()
+        .expect("no throttle in the preview");
     assert_eq!(activity.name, "throttle");
-    assert!(span(&activity.values) > 0.1, "the throttle spans {}", span(&activity.values));
+    assert!(
+        span(&activity.values) > 0.1,
+        "the throttle spans {}",
+        span(&activity.values)
+    );
 }

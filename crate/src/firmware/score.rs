@@ -17,9 +17,9 @@
 //! (the firmware's at the time stamp, the model's at `t + τ`), so a time lag counts.
 
 use super::{emulate, params, FirmwareForm};
-use crate::metrics::MetricsAccumulator;
 use crate::error::Result;
 use crate::log::{Firmware, Log, OnboardCalibration};
+use crate::metrics::MetricsAccumulator;
 use crate::model::Model;
 use crate::reference::ReferenceField;
 use nalgebra::{UnitQuaternion, Vector3};

@@ -389,7 +389,10 @@ pub fn apply_ranges(
         warnings.push(
             Warning::info(
                 "ranges_keep_few",
-                format!("the chosen ranges keep only {} of {before} samples", log.len()),
+                format!(
+                    "the chosen ranges keep only {} of {before} samples",
+                    log.len()
+                ),
             )
             .with("kept", log.len())
             .with("samples", before),
@@ -631,9 +634,22 @@ mod tests {
             q_ned_from_body: vec![UnitQuaternion::identity(); 10],
             ..Log::default()
         };
-        let range = |start_s, end_s, include| TimeRange { start_s, end_s, include };
+        let range = |start_s, end_s, include| TimeRange {
+            start_s,
+            end_s,
+            include,
+        };
         let mut warnings = Vec::new();
-        apply_ranges(&mut log, &[range(1.0, 4.0, true), range(8.0, 20.0, true), range(2.5, 3.5, false)], &mut warnings).unwrap();
+        apply_ranges(
+            &mut log,
+            &[
+                range(1.0, 4.0, true),
+                range(8.0, 20.0, true),
+                range(2.5, 3.5, false),
+            ],
+            &mut warnings,
+        )
+        .unwrap();
         assert_eq!(log.time_s, vec![1.0, 2.0, 4.0, 8.0, 9.0]);
         assert_eq!(log.mag_body_nt.len(), 5);
         // Only excluded ranges: everything else is kept.
@@ -642,7 +658,11 @@ mod tests {
         let e = apply_ranges(&mut log, &[range(5.0, 4.0, true)], &mut warnings).unwrap_err();
         assert!(e.message.contains("range 1 [5, 4]"), "{}", e.message);
         let e = apply_ranges(&mut log, &[range(5.0, 6.0, true)], &mut warnings).unwrap_err();
-        assert!(e.message.contains("no sample lies in the chosen ranges"), "{}", e.message);
+        assert!(
+            e.message.contains("no sample lies in the chosen ranges"),
+            "{}",
+            e.message
+        );
     }
 
     #[test]
