@@ -24,6 +24,7 @@ use std::collections::BTreeMap;
 pub use super::ardupilot_suffix;
 use super::emulate;
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
+use crate::log::assemble::undo::{ArduPilotUndo, Px4Undo};
 use crate::log::{dataflash, ulog, Firmware, Log, OnboardCalibration};
 use nalgebra::{Matrix3, Vector3};
 
@@ -177,7 +178,12 @@ pub fn undo_ardupilot(
             "the compass matrix DIA/ODI is singular",
         )
     })?;
-    Ok(m_inv * (logged_nt - motor_nt) / scale - ofs)
+    let undo = ArduPilotUndo {
+        m_inv,
+        scale,
+        mot_before_matrix: false,
+    };
+    Ok(undo.raw(logged_nt, motor_nt, &ofs))
 }
 
 /// PX4 slot `k` as the ULog reader reads its parameters: `S`, `R` and the offsets in nT.
@@ -218,7 +224,12 @@ pub fn undo_px4(
             format!("CAL_MAG{k}_ scale matrix is singular"),
         )
     })?;
-    Ok(r * (s_inv * (r.transpose() * calibrated_nt) + off))
+    Ok(Px4Undo {
+        r,
+        s_inv,
+        off_nt: off,
+    }
+    .raw(calibrated_nt))
 }
 
 /// The index a calibration's `source` names: `COMPASS_*2` → 1, `CAL_MAG2_` → 2.

@@ -23,6 +23,8 @@
 //!   Hamilton quaternions).
 //! - [`align`]: putting attitude, position and regressors on the magnetometer time stamps
 //!   (slerp, unwrapped angles, gap cutting, windows).
+//! - [`assemble`]: the stages both binary readers build a [`Log`] from (magnetometer choice,
+//!   calibration undo, attitude, position and UTC, regressors, the finished log).
 //! - [`ulog`]: PX4 ULog through the `px4-ulog` crate, with our own framing walk
 //!   (resynchronisation, appended data) and the regressor topics.
 //! - [`dataflash`]: ArduPilot DataFlash `.bin`: our own framing (resynchronisation), payloads
@@ -41,6 +43,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use crate::error::{Error, ErrorKind, Parsed, Result};
 
 pub mod align;
+pub mod assemble;
 pub mod dataflash;
 pub mod delimited;
 pub mod frames;

@@ -9,16 +9,15 @@
 //! move it.
 
 use super::{Collected, Series};
+use crate::log::assemble::Track;
 use crate::log::{align, units};
 
 /// The usable fixes of one GPS stream.
 #[derive(Debug, Clone, Default)]
 pub struct Fixes {
-    pub t_s: Vec<f64>,
-    pub lat_rad: Vec<f64>,
-    pub lon_rad: Vec<f64>,
-    /// Above mean sea level (ArduPilot logs no ellipsoid height in `GPS`).
-    pub height_m: Vec<f64>,
+    /// Time, latitude, longitude and height above mean sea level (ArduPilot logs no
+    /// ellipsoid height in `GPS`).
+    pub track: Track,
     /// UTC (Unix seconds) minus boot time, per fix that carries a GPS week and time of week.
     pub utc_minus_boot_s: Vec<f64>,
     /// Which fields gave the time of week and the week, e.g. `GPS.GMS/GWk`.
@@ -55,10 +54,10 @@ fn from_series(name: &str, g: &Series) -> Option<Fixes> {
         if !ok {
             continue;
         }
-        f.t_s.push(g.t_s[i]);
-        f.lat_rad.push(lat[i] * d);
-        f.lon_rad.push(lng[i] * d);
-        f.height_m.push(alt[i]);
+        f.track.t_s.push(g.t_s[i]);
+        f.track.lat_rad.push(lat[i] * d);
+        f.track.lon_rad.push(lng[i] * d);
+        f.track.height_m.push(alt[i]);
         if let Some((ms, wk, _)) = &tow_week {
             if wk[i] > 1000.0 && ms[i].is_finite() && (0.0..604_800_000.0).contains(&ms[i]) {
                 f.utc_minus_boot_s
@@ -67,14 +66,15 @@ fn from_series(name: &str, g: &Series) -> Option<Fixes> {
         }
     }
     // Fixes out of time order have damaged time stamps (the UTC offsets are a median).
-    let (keep, _) = align::keep_time_ordered(&mut f.t_s);
-    f.lat_rad = align::pick(&f.lat_rad, &keep);
-    f.lon_rad = align::pick(&f.lon_rad, &keep);
-    f.height_m = align::pick(&f.height_m, &keep);
+    let tr = &mut f.track;
+    let (keep, _) = align::keep_time_ordered(&mut tr.t_s);
+    tr.lat_rad = align::pick(&tr.lat_rad, &keep);
+    tr.lon_rad = align::pick(&tr.lon_rad, &keep);
+    tr.height_m = align::pick(&tr.height_m, &keep);
     if !f.utc_minus_boot_s.is_empty() {
         f.utc_fields = tow_week.map(|(_, _, s)| s);
     }
-    (!f.t_s.is_empty()).then_some(f)
+    (!f.track.t_s.is_empty()).then_some(f)
 }
 
 /// The fixes of the first GPS (`GPS` instance 0), else of `GPS2`.

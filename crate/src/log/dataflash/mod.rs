@@ -52,10 +52,11 @@ mod summary;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
+use super::assemble::{self, choice, choice::Candidate, undo::ArduPilotUndo, Attitude};
 use super::inspection::{Inspection, PositionSummary, Source, Stream};
-use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
+use super::{align, frames, units, Format, Geodetic, Log, OnboardCalibration, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use calibration::compass_index;
 pub(crate) use calibration::{ardupilot_calibration, SCALE_MAX};
@@ -513,8 +514,9 @@ fn units_sentence(c: &Collected) -> String {
     }
 }
 
-/// Magnetometer candidates: (message, instance, description, valid samples).
-fn mag_candidates(c: &Collected) -> Vec<(String, u8, String, usize)> {
+/// Magnetometer candidates, keyed by (message, instance), in that order; usable when some of
+/// the valid samples are healthy.
+fn mag_candidates(c: &Collected) -> Vec<Candidate<(String, u8)>> {
     let mut out = Vec::new();
     for ((name, inst), s) in &c.series {
         if !name.starts_with("MAG") {
@@ -534,21 +536,28 @@ fn mag_candidates(c: &Collected) -> Vec<(String, u8, String, usize)> {
             .count();
         let healthy = health
             .map(|h| h.iter().filter(|v| **v != 0.0).count())
-            .unwrap_or(valid);
-        out.push((
-            name.clone(),
-            *inst,
-            format!("{} of {} samples healthy", healthy.min(valid), x.len()),
+            .unwrap_or(valid)
+            .min(valid);
+        out.push(Candidate {
+            key: (name.clone(), *inst),
+            label: if *inst == 0 {
+                name.clone()
+            } else {
+                format!("{name}:{inst}")
+            },
+            description: format!("{healthy} of {} samples healthy", x.len()),
             valid,
-        ));
+            usable: valid > 0 && healthy > 0,
+        });
     }
-    out.sort_by_key(|(n, i, _, _)| (n.clone(), *i));
     out
 }
 
+/// The magnetometer `--mag-instance` names (`MAG:1`, `MAG2`, or a bare instance number: `MAG:n`
+/// in new logs, `MAG`/`MAG2`/`MAG3` in old ones), else the first healthy one.
 fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<(String, u8)> {
     let cands = mag_candidates(c);
-    if cands.is_empty() {
+    let Some(first) = choice::default(&cands) else {
         return Err(Error::invalid(format!(
             "the DataFlash log has no MAG messages with MagX/MagY/MagZ; it has: {}",
             c.counts
@@ -557,57 +566,24 @@ fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<(String, u8)> {
                 .collect::<Vec<_>>()
                 .join(", ")
         )));
-    }
-    let list = || {
-        cands
-            .iter()
-            .map(|(n, i, _, k)| format!("{n}:{i} ({k} samples)"))
-            .collect::<Vec<_>>()
-            .join(", ")
     };
-    match options.mag_instance.as_deref().map(str::trim) {
-        None => {
-            // The first healthy one.
-            let pick = cands
-                .iter()
-                .find(|(_, _, d, k)| *k > 0 && !d.starts_with("0 of"))
-                .unwrap_or(&cands[0]);
-            Ok((pick.0.clone(), pick.1))
-        }
-        Some(want) => {
-            let (name, inst) = match want.split_once(':') {
-                Some((n, i)) => (n.to_ascii_uppercase(), i.parse::<u8>().ok()),
-                None => match want.parse::<u8>() {
-                    // A bare number is an instance: MAG:n in new logs, MAG/MAG2/MAG3 in old ones.
-                    Ok(i) => {
-                        if cands.iter().any(|(n, k, _, _)| n == "MAG" && *k == i) {
-                            ("MAG".to_string(), Some(i))
-                        } else {
-                            (
-                                if i == 0 {
-                                    "MAG".to_string()
-                                } else {
-                                    format!("MAG{}", i + 1)
-                                },
-                                Some(0),
-                            )
-                        }
-                    }
-                    Err(_) => (want.to_ascii_uppercase(), None),
-                },
-            };
-            cands
-                .iter()
-                .find(|(n, i, _, _)| *n == name && inst.map(|k| k == *i).unwrap_or(true))
-                .map(|(n, i, _, _)| (n.clone(), *i))
-                .ok_or_else(|| {
-                    Error::invalid(format!(
-                        "--mag-instance {want}: no such magnetometer; the log has: {}",
-                        list()
-                    ))
-                })
-        }
-    }
+    let Some(want) = options.mag_instance.as_deref().map(str::trim) else {
+        return Ok(first);
+    };
+    let (name, inst) = match want.split_once(':') {
+        Some((n, i)) => (n.to_ascii_uppercase(), i.parse::<u8>().ok()),
+        None => match want.parse::<u8>() {
+            Ok(i) if cands.iter().any(|c| c.key == ("MAG".to_string(), i)) => {
+                ("MAG".to_string(), Some(i))
+            }
+            Ok(0) => ("MAG".to_string(), Some(0)),
+            Ok(i) => (format!("MAG{}", i + 1), Some(0)),
+            Err(_) => (want.to_ascii_uppercase(), None),
+        },
+    };
+    choice::find(&cands, want, |c| {
+        c.key.0 == name && inst.map(|k| k == c.key.1).unwrap_or(true)
+    })
 }
 
 /// Read a DataFlash file into a [`Log`].
@@ -622,10 +598,7 @@ pub fn read(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Pars
 }
 
 /// Attitude samples (time, q) from the chosen source.
-fn attitude(
-    c: &Collected,
-    options: &ReadOptions,
-) -> Result<(String, Vec<f64>, Vec<UnitQuaternion<f64>>)> {
+fn attitude(c: &Collected, options: &ReadOptions) -> Result<(String, Attitude)> {
     let available: Vec<String> = c
         .series
         .keys()
@@ -673,8 +646,7 @@ fn attitude(
             q.push(qi);
         }
     }
-    let (keep, dropped) = align::keep_time_ordered(&mut t);
-    let q = align::pick(&q, &keep);
+    let (att, dropped) = Attitude::in_time_order(t, q);
     let mut what = if quat.iter().all(|x| x.is_some()) {
         format!("{name}.Q1..Q4 (Hamilton w, x, y, z, body → NED)")
     } else {
@@ -683,47 +655,33 @@ fn attitude(
     if dropped > 0 {
         what += &format!(" ({dropped} samples out of time order, damaged time stamps, dropped)");
     }
-    Ok((what, t, q))
+    Ok((what, att))
 }
 
-fn build_log(
+/// The chosen magnetometer's samples in the body frame, nT, with the onboard calibration
+/// undone unless asked to keep it ([`assemble::undo`]; the parent module's docs say how), in
+/// time order; the calibration undone, for [`Log::onboard_calibration`].
+struct Magnetometer {
+    t_s: Vec<f64>,
+    body_nt: Vec<Vector3<f64>>,
+    onboard: Option<OnboardCalibration>,
+}
+
+fn magnetometer(
     c: &Collected,
-    file_name: &str,
+    (name, inst): (&str, u8),
     options: &ReadOptions,
+    provenance: &mut Vec<String>,
     warnings: &mut Vec<Warning>,
-) -> Result<Log> {
-    let (name, inst) = choose_mag(c, options)?;
-    let s = &c.series[&(name.clone(), inst)];
-    let mut provenance = vec![format!(
-        "{file_name}: ArduPilot DataFlash{}, {} messages",
-        c.firmware
-            .as_ref()
-            .map(|f| format!(" ({f})"))
-            .unwrap_or_default(),
-        c.messages
-    )];
-    if c.no_units.iter().any(|n| n.starts_with("MAG")) {
-        warnings.push(Warning::info("mag_unit_assumed", "the log has no FMTU units for the magnetometer; MagX/Y/Z are read as milligauss (ArduPilot's unit)").at(format!("message {name}")).with("unit", "mG"));
-    }
-    provenance.push(units_sentence(c));
-    if !c.borrowed_time.is_empty() {
-        provenance.push(format!(
-            "time: messages without a clock of their own took the time of the message before \
-             them: {}",
-            c.borrowed_time
-                .iter()
-                .map(|(k, v)| format!("{k} ({v})"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
-    }
+) -> Result<Magnetometer> {
+    let s = &c.series[&(name.to_string(), inst)];
     let (Some(mx), Some(my), Some(mz)) = (s.col("MagX"), s.col("MagY"), s.col("MagZ")) else {
         return Err(Error::invalid(format!(
             "message {name} has no MagX/MagY/MagZ fields"
         )));
     };
     // With FMTU, MagX is in gauss after the multiplier; without, in milligauss.
-    let fmtu_applied = !c.no_units.contains(&name);
+    let fmtu_applied = !c.no_units.iter().any(|n| n == name);
     let to_nt = if fmtu_applied { 1e5 } else { MILLIGAUSS_NT };
     let ofs_cols = [s.col("OfsX"), s.col("OfsY"), s.col("OfsZ")];
     // The motor compensation is `MOfsX..` before ArduPilot 4.0 and `MOX..` since.
@@ -732,7 +690,7 @@ fn build_log(
         s.col_any(&["MOfsY", "MOY"]),
         s.col_any(&["MOfsZ", "MOZ"]),
     ];
-    let k = compass_index(&name, inst);
+    let k = compass_index(name, inst);
     let (mut cal, m, scale, ofs_param) = ardupilot_calibration(&c.params, k);
     let m_inv = m.try_inverse().unwrap_or_else(|| {
         warnings.push(Warning::caution(
@@ -758,6 +716,11 @@ fn build_log(
         .as_deref()
         .and_then(calibration::version_of)
         .is_some_and(|v| ((3, 3)..(3, 6)).contains(&v));
+    let inverse = ArduPilotUndo {
+        m_inv,
+        scale,
+        mot_before_matrix,
+    };
     let mut t = Vec::new();
     let mut mag = Vec::new();
     let mut mot_removed = false;
@@ -791,11 +754,7 @@ fn build_log(
                 }
                 _ => ofs_param * MILLIGAUSS_NT,
             };
-            if mot_before_matrix {
-                m_inv * v - mot - ofs
-            } else {
-                m_inv * (v - mot) / scale - ofs
-            }
+            inverse.raw(&v, &mot, &ofs)
         } else {
             v
         };
@@ -803,7 +762,6 @@ fn build_log(
         mag.push(out);
     }
     // MAG messages are written in time order: a sample out of it has a damaged time stamp.
-    let mut t = t;
     let (keep, dropped) = align::keep_time_ordered(&mut t);
     let mag: Vec<Vector3<f64>> = align::pick(&mag, &keep);
     if dropped > 0 {
@@ -850,69 +808,31 @@ fn build_log(
         t.len(),
         align::rate_hz(&t).unwrap_or(f64::NAN)
     ));
+    Ok(Magnetometer {
+        t_s: t,
+        body_nt: mag,
+        onboard,
+    })
+}
 
-    // Attitude.
-    let (what, att_t, att_q) = attitude(c, options)?;
-    provenance.push(format!(
-        "attitude: {what}, {} samples at {:.1} Hz",
-        att_t.len(),
-        align::rate_hz(&att_t).unwrap_or(f64::NAN)
-    ));
-    let max_gap = options
-        .max_gap_s
-        .unwrap_or_else(|| align::default_max_gap_s(&att_t));
-    let q_at = align::interp_quat(&att_t, &att_q, &t, max_gap);
-    let mut keep: Vec<bool> = q_at.iter().map(|q| q.is_some()).collect();
-    let cut = keep.iter().filter(|k| !**k).count();
-    if cut > 0 {
-        warnings.push(Warning::info("no_attitude_dropped", format!(
-            "{cut} of {} magnetometer samples have no attitude within {max_gap:.3} s on both sides and are dropped",
-            t.len()
-        )).with("dropped", cut).with("samples", t.len()).with("max_gap_s", max_gap));
-    }
-
-    // Position and UTC.
-    let mut position = None;
-    let mut utc = None;
+/// Position and UTC on the magnetometer times: the GPS track (with UTC from its week and
+/// milliseconds of week), else the first valid `POS` or `ORGN` held for the whole log.
+fn position_and_utc(
+    c: &Collected,
+    t: &[f64],
+    options: &ReadOptions,
+    provenance: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
+) -> (Option<Vec<Geodetic>>, Option<Vec<f64>>) {
     if let Some(g) = gps::fixes(c) {
-        let gap = options
-            .max_gap_s
-            .unwrap_or(5.0)
-            .max(align::default_max_gap_s(&g.t_s));
-        let a = align::interp_scalar(&g.t_s, &g.lat_rad, &t, gap);
-        let b = align::interp_angle(&g.t_s, &g.lon_rad, &t, gap);
-        let cc = align::interp_scalar(&g.t_s, &g.height_m, &t, gap);
-        let mut held = 0;
-        let pos: Vec<Geodetic> = (0..t.len())
-            .map(|i| match (a[i], b[i], cc[i]) {
-                (Some(x), Some(y), Some(z)) => Geodetic {
-                    lat_rad: x,
-                    lon_rad: y,
-                    height_m: z,
-                },
-                _ => {
-                    held += 1;
-                    let k = align::nearest(&g.t_s, t[i]);
-                    Geodetic {
-                        lat_rad: g.lat_rad[k],
-                        lon_rad: g.lon_rad[k],
-                        height_m: g.height_m[k],
-                    }
-                }
-            })
-            .collect();
-        if held > 0 {
-            warnings.push(Warning::info("position_held", format!("{held} magnetometer samples lie outside the GPS fixes; the nearest fix gives their position")).with("samples", held));
-        }
-        position = Some(pos);
+        let position = assemble::position_along(&g.track, t, options, warnings);
         provenance.push(format!(
             "position: GPS, {} fixes with 3D lock (Lat/Lng degrees, Alt metres above mean sea level: 2–3 nT from the ellipsoid height){}",
-            g.t_s.len(),
+            g.track.t_s.len(),
             if g.boot_time_from_t { "; boot time from the old layout's T (ms)" } else { "" }
         ));
-        if let Some(off) = g.utc_offset_s() {
+        let utc = g.utc_offset_s().map(|off| {
             let start = t.first().copied().unwrap_or(0.0) + off;
-            utc = Some(t.iter().map(|x| x + off).collect::<Vec<f64>>());
             provenance.push(format!(
                 "UTC from GPS week and milliseconds of week ({}, {} fixes; {} leap seconds removed): start {}",
                 g.utc_fields.as_deref().unwrap_or("GPS"),
@@ -920,51 +840,71 @@ fn build_log(
                 units::leap_seconds_at_unix(start),
                 units::format_iso8601(start)
             ));
+            assemble::utc_along(t, off)
+        });
+        return (Some(position), utc);
+    }
+    for src in ["POS", "ORGN"] {
+        let Some(p) = c.series.get(&(src.to_string(), 0)) else {
+            continue;
+        };
+        let (Some(lat), Some(lng), Some(alt)) = (p.col("Lat"), p.col("Lng"), p.col("Alt")) else {
+            continue;
+        };
+        if let Some(i) =
+            (0..lat.len()).find(|&i| lat[i] != 0.0 && lat[i].abs() <= 90.0 && lng[i].abs() <= 360.0)
+        {
+            let g = Geodetic {
+                lat_rad: lat[i].to_radians(),
+                lon_rad: lng[i].to_radians(),
+                height_m: alt[i],
+            };
+            provenance.push(format!(
+                "position: {src} (first valid), held for the whole log"
+            ));
+            return (Some(vec![g; t.len()]), None);
         }
     }
-    if position.is_none() {
-        for src in ["POS", "ORGN"] {
-            if let Some(p) = c.series.get(&(src.to_string(), 0)) {
-                if let (Some(lat), Some(lng), Some(alt)) =
-                    (p.col("Lat"), p.col("Lng"), p.col("Alt"))
-                {
-                    if let Some(i) = (0..lat.len())
-                        .find(|&i| lat[i] != 0.0 && lat[i].abs() <= 90.0 && lng[i].abs() <= 360.0)
-                    {
-                        let g = Geodetic {
-                            lat_rad: lat[i].to_radians(),
-                            lon_rad: lng[i].to_radians(),
-                            height_m: alt[i],
-                        };
-                        position = Some(vec![g; t.len()]);
-                        provenance.push(format!(
-                            "position: {src} (first valid), held for the whole log"
-                        ));
-                        break;
-                    }
-                }
-            }
-        }
+    (None, None)
+}
+
+fn build_log(
+    c: &Collected,
+    file_name: &str,
+    options: &ReadOptions,
+    warnings: &mut Vec<Warning>,
+) -> Result<Log> {
+    let (name, inst) = choose_mag(c, options)?;
+    let mut provenance = vec![format!(
+        "{file_name}: ArduPilot DataFlash{}, {} messages",
+        c.firmware
+            .as_ref()
+            .map(|f| format!(" ({f})"))
+            .unwrap_or_default(),
+        c.messages
+    )];
+    if c.no_units.iter().any(|n| n.starts_with("MAG")) {
+        warnings.push(Warning::info("mag_unit_assumed", "the log has no FMTU units for the magnetometer; MagX/Y/Z are read as milligauss (ArduPilot's unit)").at(format!("message {name}")).with("unit", "mG"));
     }
-    // Regressors.
-    let mut regressors = Vec::new();
-    let found = streams::find(c);
-    for s in &found.streams {
-        align::add_regressor(
-            s,
-            &t,
-            options.max_gap_s,
-            &mut keep,
-            &mut regressors,
-            &mut provenance,
-        );
-    }
-    if !found.left_out.is_empty() {
+    provenance.push(units_sentence(c));
+    if !c.borrowed_time.is_empty() {
         provenance.push(format!(
-            "regressors left out: {}",
-            found.left_out.join("; ")
+            "time: messages without a clock of their own took the time of the message before \
+             them: {}",
+            c.borrowed_time
+                .iter()
+                .map(|(k, v)| format!("{k} ({v})"))
+                .collect::<Vec<_>>()
+                .join(", ")
         ));
     }
+    let mag = magnetometer(c, (&name, inst), options, &mut provenance, warnings)?;
+    let (what, att) = attitude(c, options)?;
+    provenance.push(att.sentence(&what));
+    let (q_at, mut keep) = assemble::attitude_at(&att, &mag.t_s, options, warnings);
+    let (position, utc) = position_and_utc(c, &mag.t_s, options, &mut provenance, warnings);
+    let found = streams::find(c);
+    let regressors = assemble::regressors(&found, &mag.t_s, options, &mut keep, &mut provenance);
     if let Some(why) = found
         .left_out
         .iter()
@@ -975,23 +915,19 @@ fn build_log(
             format!("{why} (no current sensor?); the fit cannot use battery current"),
         ));
     }
-    let mut log = Log {
-        time_s: t,
-        mag_body_nt: mag,
-        q_ned_from_body: q_at
-            .into_iter()
-            .map(|q| q.unwrap_or_else(UnitQuaternion::identity))
-            .collect(),
-        reference_ned_nt: None,
-        position,
-        utc_unix_s: utc,
-        regressors,
-        provenance,
-        source_rows: None,
-        onboard_calibration: onboard,
-    };
-    align::retain(&mut log, &keep);
-    align::apply_window(&mut log, options.window_s, warnings)?;
-    align::apply_ranges(&mut log, &options.ranges_s, warnings)?;
-    Ok(log)
+    assemble::finish(
+        assemble::Parts {
+            time_s: mag.t_s,
+            mag_body_nt: mag.body_nt,
+            q_at,
+            keep,
+            position,
+            utc_unix_s: utc,
+            regressors,
+            provenance,
+            onboard_calibration: mag.onboard,
+        },
+        options,
+        warnings,
+    )
 }

@@ -16,6 +16,7 @@
 
 use super::{Collected, Series};
 use crate::log::align::{self, Coverage, RegressorStream};
+pub use crate::log::assemble::Found;
 
 /// `("ESC", Some(3))` for `ESC3`, `("BAT", None)` for `BAT`.
 fn split_number(name: &str) -> (&str, Option<usize>) {
@@ -28,12 +29,6 @@ fn split_number(name: &str) -> (&str, Option<usize>) {
 /// Whether a message type feeds a regressor (so the reader keeps its samples).
 pub fn is_regressor_message(name: &str) -> bool {
     matches!(split_number(name).0, "BAT" | "CURR" | "ESC") || name == "CTUN" || name == "RCOU"
-}
-
-/// The outcome of looking at the regressor messages: the streams, and why others were left out.
-pub struct Found {
-    pub streams: Vec<RegressorStream>,
-    pub left_out: Vec<String>,
 }
 
 fn push(

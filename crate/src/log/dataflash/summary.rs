@@ -72,18 +72,14 @@ pub fn inspect_streams(
         ins.duration_s = Some(t_max - t_min);
     }
     let chosen = choose_mag(&c, options).ok();
-    for (n, i, desc, k) in mag_candidates(&c) {
-        let s = &c.series[&(n.clone(), i)];
+    for m in mag_candidates(&c) {
+        let s = &c.series[&m.key];
         ins.magnetometers.push(Source {
-            id: if i == 0 {
-                n.clone()
-            } else {
-                format!("{n}:{i}")
-            },
-            description: desc,
-            samples: k,
+            id: m.label,
+            description: m.description,
+            samples: m.valid,
             rate_hz: align::rate_hz(&s.t_s),
-            selected: chosen.as_ref() == Some(&(n.clone(), i)),
+            selected: chosen.as_ref() == Some(&m.key),
         });
     }
     let want = options
@@ -118,10 +114,10 @@ pub fn inspect_streams(
     }
     if let Some(g) = gps::fixes(&c) {
         ins.position = Some(PositionSummary {
-            lat_deg: g.lat_rad[0].to_degrees(),
-            lon_deg: g.lon_rad[0].to_degrees(),
-            height_m: g.height_m[0],
-            samples: g.t_s.len(),
+            lat_deg: g.track.lat_rad[0].to_degrees(),
+            lon_deg: g.track.lon_rad[0].to_degrees(),
+            height_m: g.track.height_m[0],
+            samples: g.track.t_s.len(),
         });
         if let Some(off) = g.utc_offset_s() {
             ins.utc_start = Some(units::format_iso8601(t_min + off));

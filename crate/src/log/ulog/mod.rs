@@ -31,12 +31,13 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use px4_ulog::stream_parser::model::{DataMessage, FlattenedFieldType, ParameterMessage};
 use px4_ulog::stream_parser::LogParser;
 
+use super::assemble::{self, choice, choice::Candidate, undo::Px4Undo, Attitude, Track};
 use super::inspection::{Inspection, PositionSummary, Source, Stream};
-use super::{align, frames, units, Format, Geodetic, Log, ReadOptions};
+use super::{align, frames, units, Format, Geodetic, Log, OnboardCalibration, ReadOptions};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
 mod calibration;
@@ -574,7 +575,9 @@ struct MagChoice {
     instance: u8,
 }
 
-fn mag_candidates(c: &Collected) -> Vec<(MagChoice, String, usize)> {
+/// Magnetometer candidates in the order vehicle_magnetometer, sensor_mag, sensor_combined,
+/// each by instance; only those with valid samples.
+fn mag_candidates(c: &Collected) -> Vec<Candidate<MagChoice>> {
     let mut out = Vec::new();
     for name in ["vehicle_magnetometer", "sensor_mag", "sensor_combined"] {
         let t = topic_index(name);
@@ -612,38 +615,35 @@ fn mag_candidates(c: &Collected) -> Vec<(MagChoice, String, usize)> {
                     };
                 }
             }
-            out.push((
-                MagChoice {
+            out.push(Candidate {
+                key: MagChoice {
                     topic: t,
                     instance: *inst,
                 },
-                desc,
+                label: format!("{name}:{inst}"),
+                description: desc,
                 valid,
-            ));
+                usable: true,
+            });
         }
     }
     out
 }
 
+/// The magnetometer `--mag-instance` names (`topic:N`, a topic, or a bare number for
+/// `sensor_mag:N`), else the first candidate.
 fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<MagChoice> {
     let cands = mag_candidates(c);
-    let list = || {
-        cands
-            .iter()
-            .map(|(m, _, n)| format!("{}:{} ({n} samples)", TOPICS[m.topic].0, m.instance))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    if cands.is_empty() {
+    let Some(first) = choice::default(&cands) else {
         let topics: Vec<String> = c.streams.keys().map(|(n, i)| format!("{n}:{i}")).collect();
         return Err(Error::invalid(format!(
             "the ULog has no magnetometer data (looked for vehicle_magnetometer, sensor_mag, \
              sensor_combined.magnetometer_ga); topics are: {}",
             topics.join(", ")
         )));
-    }
+    };
     let Some(want) = options.mag_instance.as_deref().map(str::trim) else {
-        return Ok(cands[0].0);
+        return Ok(first);
     };
     let (name, inst): (&str, Option<u8>) = match want.split_once(':') {
         Some((n, i)) => (n, i.parse().ok()),
@@ -653,16 +653,9 @@ fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<MagChoice> {
         },
     };
     let t = topic_index(name);
-    cands
-        .iter()
-        .find(|(m, _, _)| m.topic == t && inst.map(|i| i == m.instance).unwrap_or(true))
-        .map(|c| c.0)
-        .ok_or_else(|| {
-            Error::invalid(format!(
-                "--mag-instance {want}: no such magnetometer in this log; it has: {}",
-                list()
-            ))
-        })
+    choice::find(&cands, want, |m| {
+        m.key.topic == t && inst.map(|i| i == m.key.instance).unwrap_or(true)
+    })
 }
 
 /// Read a ULog file into a [`Log`].
@@ -687,8 +680,6 @@ fn build_log(
     warnings: &mut Vec<Warning>,
 ) -> Result<Log> {
     let choice = choose_mag(c, options)?;
-    let mag = &c.series[&(choice.topic, choice.instance)];
-    let topic_name = TOPICS[choice.topic].0;
     let mut provenance = vec![format!(
         "{file_name}: PX4 ULog{}{}",
         c.ver_sw_release
@@ -700,7 +691,37 @@ fn build_log(
             .unwrap_or_default()
     )];
     provenance.push(UNITS_SENTENCE.to_string());
-    // Attitude.
+    let (what, att) = attitude(c, options, warnings)?;
+    provenance.push(att.sentence(&what));
+    let mag = magnetometer(c, choice, options, &mut provenance, warnings);
+    let (q_at, mut keep) = assemble::attitude_at(&att, &mag.t_s, options, warnings);
+    let (position, utc) = position_and_utc(c, &mag.t_s, options, &mut provenance, warnings);
+    let found = streams::find(c);
+    let regressors = assemble::regressors(&found, &mag.t_s, options, &mut keep, &mut provenance);
+    assemble::finish(
+        assemble::Parts {
+            time_s: mag.t_s,
+            mag_body_nt: mag.body_nt,
+            q_at,
+            keep,
+            position,
+            utc_unix_s: utc,
+            regressors,
+            provenance,
+            onboard_calibration: mag.onboard,
+        },
+        options,
+        warnings,
+    )
+}
+
+/// The attitude samples of `vehicle_attitude` (or the instance asked for), in time order, and
+/// what they are for the provenance.
+fn attitude(
+    c: &Collected,
+    options: &ReadOptions,
+    warnings: &mut Vec<Warning>,
+) -> Result<(String, Attitude)> {
     let att_name = options
         .attitude_source
         .as_deref()
@@ -740,8 +761,7 @@ fn build_log(
         }
     }
     // Topics are written in time order: a sample out of it has a damaged time stamp.
-    let (keep, dropped) = align::keep_time_ordered(&mut att_t);
-    let att_q = align::pick(&att_q, &keep);
+    let (ordered, dropped) = Attitude::in_time_order(att_t, att_q);
     if dropped > 0 {
         warnings.push(
             Warning::caution(
@@ -753,13 +773,31 @@ fn build_log(
             .with("dropped", dropped),
         );
     }
-    provenance.push(format!(
-        "attitude: vehicle_attitude:{att_inst}.q (Hamilton w, x, y, z, FRD → NED), {} samples at {:.1} Hz",
-        att_t.len(),
-        align::rate_hz(&att_t).unwrap_or(f64::NAN)
-    ));
+    Ok((
+        format!("vehicle_attitude:{att_inst}.q (Hamilton w, x, y, z, FRD → NED)"),
+        ordered,
+    ))
+}
 
-    // Magnetometer samples in gauss, time-sorted and finite.
+/// The chosen magnetometer's samples in the body frame, nT, with the onboard calibration
+/// undone unless asked to keep it ([`assemble::undo`]; the module docs say how), on their
+/// sample times; the calibration undone, for [`Log::onboard_calibration`].
+struct Magnetometer {
+    t_s: Vec<f64>,
+    body_nt: Vec<Vector3<f64>>,
+    onboard: Option<OnboardCalibration>,
+}
+
+fn magnetometer(
+    c: &Collected,
+    choice: MagChoice,
+    options: &ReadOptions,
+    provenance: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
+) -> Magnetometer {
+    let mag = &c.series[&(choice.topic, choice.instance)];
+    let topic_name = TOPICS[choice.topic].0;
+    // Samples in gauss, time-sorted and finite.
     let mut idx: Vec<usize> = (0..mag.t_s.len())
         .filter(|&i| mag.t_s[i].is_finite() && (0..3).all(|k| mag.cols[k][i].is_finite()))
         .collect();
@@ -893,13 +931,14 @@ fn build_log(
                     ));
                     Matrix3::identity()
                 });
+                let inverse = Px4Undo { r, s_inv, off_nt };
                 for v in mag_body.iter_mut() {
                     let c_body = if topic_name == "sensor_mag" {
                         r * *v
                     } else {
                         *v
                     };
-                    *v = r * (s_inv * (r.transpose() * c_body) + off_nt);
+                    *v = inverse.raw(&c_body);
                 }
                 provenance.push(format!(
                     "magnetometer: {topic_name}:{} (calibrated) with the onboard calibration {} undone: raw_body = R (S⁻¹ Rᵀ c + offsets), offsets {:.0}, {:.0}, {:.0} nT, scale diagonal {:.4}, {:.4}, {:.4}, off-diagonal {:.4}, {:.4}, {:.4}; rotation {} stays applied (body = FRD)",
@@ -933,37 +972,29 @@ fn build_log(
             ));
         }
     }
-    let mag_t = sample_times(mag, topic_name, &idx, &mut provenance);
+    let mag_t = sample_times(mag, topic_name, &idx, provenance);
     provenance.push(format!(
         "magnetometer samples: {} at {:.1} Hz",
         mag_t.len(),
         align::rate_hz(&mag_t).unwrap_or(f64::NAN)
     ));
 
-    // Align attitude onto the magnetometer.
-    let max_gap = options
-        .max_gap_s
-        .unwrap_or_else(|| align::default_max_gap_s(&att_t));
-    let q_at = align::interp_quat(&att_t, &att_q, &mag_t, max_gap);
-    let mut keep: Vec<bool> = q_at.iter().map(|q| q.is_some()).collect();
-    let cut = keep.iter().filter(|k| !**k).count();
-    if cut > 0 {
-        warnings.push(
-            Warning::info(
-                "no_attitude_dropped",
-                format!(
-            "{cut} of {} magnetometer samples have no attitude within {max_gap:.3} s on both sides \
-             (outside the attitude's time span or in a gap) and are dropped",
-            mag_t.len()
-        ),
-            )
-            .with("dropped", cut)
-            .with("samples", mag_t.len())
-            .with("max_gap_s", max_gap),
-        );
+    Magnetometer {
+        t_s: mag_t,
+        body_nt: mag_body,
+        onboard,
     }
+}
 
-    // Position and UTC from GPS (or the global position estimate).
+/// Position and UTC on the magnetometer times: `vehicle_gps_position` (3D fixes, UTC from
+/// `time_utc_usec`), else the nearest `vehicle_global_position` estimate.
+fn position_and_utc(
+    c: &Collected,
+    mag_t: &[f64],
+    options: &ReadOptions,
+    provenance: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
+) -> (Option<Vec<Geodetic>>, Option<Vec<f64>>) {
     let mut position = None;
     let mut utc = None;
     if let Some(g) = c.series.get(&(topic_index("vehicle_gps_position"), 0)) {
@@ -986,46 +1017,15 @@ fn build_log(
             ut.push(g.cols[4][i]);
         }
         let (keep, _) = align::keep_time_ordered(&mut t);
-        let (lat, lon, h, ut) = (
-            align::pick(&lat, &keep),
-            align::pick(&lon, &keep),
-            align::pick(&h, &keep),
-            align::pick(&ut, &keep),
-        );
+        let track = Track {
+            t_s: t,
+            lat_rad: align::pick(&lat, &keep),
+            lon_rad: align::pick(&lon, &keep),
+            height_m: align::pick(&h, &keep),
+        };
+        let (t, ut) = (&track.t_s, align::pick(&ut, &keep));
         if !t.is_empty() {
-            let gap = options
-                .max_gap_s
-                .unwrap_or(5.0)
-                .max(align::default_max_gap_s(&t));
-            let la = align::interp_scalar(&t, &lat, &mag_t, gap);
-            let lo = align::interp_angle(&t, &lon, &mag_t, gap);
-            let hh = align::interp_scalar(&t, &h, &mag_t, gap);
-            let mut pos = Vec::with_capacity(mag_t.len());
-            let mut missing = 0;
-            for i in 0..mag_t.len() {
-                match (la[i], lo[i], hh[i]) {
-                    (Some(a), Some(b), Some(c)) => pos.push(Geodetic {
-                        lat_rad: a,
-                        lon_rad: b,
-                        height_m: c,
-                    }),
-                    _ => {
-                        // Hold the nearest fix: position changes the field slowly.
-                        let k = align::nearest(&t, mag_t[i]);
-                        missing += 1;
-                        pos.push(Geodetic {
-                            lat_rad: lat[k],
-                            lon_rad: lon[k],
-                            height_m: h[k],
-                        });
-                    }
-                }
-            }
-            if missing > 0 {
-                warnings.push(Warning::info("position_held", format!(
-                    "{missing} magnetometer samples lie outside the GPS fixes (or in gaps); the nearest fix is used for their position"
-                )).with("samples", missing));
-            }
+            let pos = assemble::position_along(&track, mag_t, options, warnings);
             position = Some(pos);
             provenance.push(format!(
                 "position: vehicle_gps_position, {} fixes (3D), height {}",
@@ -1043,7 +1043,7 @@ fn build_log(
                 .collect();
             if !offsets.is_empty() {
                 let off = units::median(&offsets);
-                utc = Some(mag_t.iter().map(|x| x + off).collect::<Vec<f64>>());
+                utc = Some(assemble::utc_along(mag_t, off));
                 provenance.push(format!(
                     "UTC from vehicle_gps_position.time_utc_usec: start {}",
                     units::format_iso8601(mag_t.first().copied().unwrap_or(0.0) + off)
@@ -1080,44 +1080,7 @@ fn build_log(
             }
         }
     }
-    // Regressors.
-    let mut regressors = Vec::new();
-    let found = streams::find(c);
-    for st in &found.streams {
-        align::add_regressor(
-            st,
-            &mag_t,
-            options.max_gap_s,
-            &mut keep,
-            &mut regressors,
-            &mut provenance,
-        );
-    }
-    if !found.left_out.is_empty() {
-        provenance.push(format!(
-            "regressors left out: {}",
-            found.left_out.join("; ")
-        ));
-    }
-    let mut log = Log {
-        time_s: mag_t,
-        mag_body_nt: mag_body,
-        q_ned_from_body: q_at
-            .into_iter()
-            .map(|q| q.unwrap_or_else(UnitQuaternion::identity))
-            .collect(),
-        reference_ned_nt: None,
-        position,
-        utc_unix_s: utc,
-        regressors,
-        provenance,
-        source_rows: None,
-        onboard_calibration: onboard,
-    };
-    align::retain(&mut log, &keep);
-    align::apply_window(&mut log, options.window_s, warnings)?;
-    align::apply_ranges(&mut log, &options.ranges_s, warnings)?;
-    Ok(log)
+    (position, utc)
 }
 
 /// The magnetometer's sample times, s: `timestamp_sample` (the mean time of the samples a

@@ -18,12 +18,7 @@
 
 use super::{topic_index, Collected, Series, TOPICS};
 use crate::log::align::{self, Coverage, RegressorStream};
-
-/// The outcome: the streams, and why others were left out.
-pub struct Found {
-    pub streams: Vec<RegressorStream>,
-    pub left_out: Vec<String>,
-}
+pub use crate::log::assemble::Found;
 
 /// A field of a topic's series, when the topic's format had it.
 fn col<'a>(s: &'a Series, topic: &str, field: &str) -> Option<&'a Vec<f64>> {

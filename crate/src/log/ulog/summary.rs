@@ -45,14 +45,14 @@ pub fn inspect_streams(
         ins.duration_s = Some(t_max - t_min);
     }
     let chosen = choose_mag(&c, options).ok();
-    for (m, desc, n) in mag_candidates(&c) {
-        let s = &c.series[&(m.topic, m.instance)];
+    for m in mag_candidates(&c) {
+        let s = &c.series[&(m.key.topic, m.key.instance)];
         ins.magnetometers.push(Source {
-            id: format!("{}:{}", TOPICS[m.topic].0, m.instance),
-            description: desc,
-            samples: n,
+            id: m.label,
+            description: m.description,
+            samples: m.valid,
             rate_hz: align::rate_hz(&s.t_s),
-            selected: chosen == Some(m),
+            selected: chosen == Some(m.key),
         });
     }
     for ((k, inst), s) in &c.series {
