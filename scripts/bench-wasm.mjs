@@ -1,11 +1,14 @@
 // Times the fit and the delimited-text and DataFlash readers as WebAssembly under node (the same
-// pipeline::bench_fit, log::delimited::bench::bench_read and log::dataflash::bench::bench_read as natively) and prints the numbers. Usage: node scripts/bench-wasm.mjs DIR, where DIR holds a wasm-pack --target web
-// build named magcomp.
+// bench::bench_fit, bench::bench_estimate, log::delimited::bench::bench_read and
+// log::dataflash::bench::bench_read as natively) and prints the numbers. Usage: node
+// scripts/bench-wasm.mjs DIR, where DIR (default target/bench-wasm) holds a wasm-pack --target web
+// build named magcomp with the crate's `bench` feature (scripts/bench.sh builds it; the page's
+// web/pkg has no benchmarks).
 import { readFileSync } from "node:fs";
 import { resolve } from "node:path";
 import { pathToFileURL } from "node:url";
 
-const dir = resolve(process.argv[2] ?? "web/pkg");
+const dir = resolve(process.argv[2] ?? "target/bench-wasm");
 const glue = await import(pathToFileURL(resolve(dir, "magcomp.js")).href);
 glue.initSync({ module: readFileSync(resolve(dir, "magcomp_bg.wasm")) });
 for (const samples of [10_000, 100_000, 1_000_000]) {

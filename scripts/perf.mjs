@@ -250,8 +250,11 @@ function rendererMemory() {
 }
 
 async function wasmBench() {
-  const glue = await import(pathToFileURL(path.join(web, 'pkg', 'magcomp.js')).href);
-  glue.initSync({ module: readFileSync(path.join(web, 'pkg', 'magcomp_bg.wasm')) });
+  // The benchmarks are built only with the crate's `bench` feature, never into the page's web/pkg.
+  const out = path.join(root, 'target', 'bench-wasm');
+  execFileSync('wasm-pack', ['--quiet', 'build', '--target', 'web', '--release', '--no-typescript', '--no-pack', '--out-dir', out, '--out-name', 'magcomp', '--', '--features', 'bench'], { cwd: path.join(root, 'crate'), stdio: 'inherit' });
+  const glue = await import(pathToFileURL(path.join(out, 'magcomp.js')).href);
+  glue.initSync({ module: readFileSync(path.join(out, 'magcomp_bg.wasm')) });
   const rows = [];
   for (const n of [1e4, 1e5, 1e6]) rows.push(glue.bench_fit(n, n >= 1e6 ? 3 : 5));
   return rows;

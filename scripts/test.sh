@@ -12,8 +12,8 @@ bash scripts/setup.sh
 echo "== the README's code map against the tracked files"
 node scripts/check-code-map.mjs
 
-echo "== native tests (cargo test)"
-cargo test --workspace --release
+echo "== native tests (cargo test, with the benchmarks' own tests: feature bench)"
+cargo test --workspace --release --features magcomp/bench
 
 echo "== never-panic properties with overflow checks and debug assertions (profile release-checked)"
 checked_log=$(mktemp)
@@ -28,7 +28,7 @@ echo "== fuzzing smoke (scripts/fuzz.sh, ${FUZZ_SMOKE_SECONDS:=5} s per target)"
 bash scripts/fuzz.sh "$FUZZ_SMOKE_SECONDS"
 
 echo "== wasm bindings (wasm-pack test --node)"
-(cd crate && wasm-pack test --node --release -- --test wasm)
+(cd crate && wasm-pack test --node --release -- --features bench --test wasm)
 
 echo "== the page's build"
 bash scripts/build-web.sh

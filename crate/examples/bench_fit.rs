@@ -50,7 +50,7 @@ fn main() {
     // The estimator's target: at most 4× the plain fit of 1e6 samples (43 ms → 172 ms).
     for samples in [10_000usize, 100_000, 1_000_000] {
         let before = peak_rss_kib();
-        let r = magcomp::pipeline::bench_estimate(samples, 3, &clock).expect("the flight fits");
+        let r = magcomp::bench::bench_estimate(samples, 3, &clock).expect("the flight fits");
         let growth = match (before, peak_rss_kib()) {
             (Some(b), Some(a)) => format!("{} KiB", a.saturating_sub(b)),
             _ => "unknown".into(),

@@ -51,8 +51,11 @@
 //! - [`trig`]: fast `sin_cos` and `atan2` for the passes, the same natively and in wasm.
 //! - [`firmware`]: the model as ArduPilot / PX4 parameters, with what they cannot hold measured.
 //! - [`pipeline`]: the operations the CLI and the page share.
+//! - `bench` (feature `bench`): benchmarks that run alike natively and in wasm.
 
 pub mod attitude;
+#[cfg(feature = "bench")]
+pub mod bench;
 pub mod compensate;
 pub mod coordinates;
 pub mod decompose;

@@ -633,21 +633,25 @@ struct PreviewResult<'a> {
 /// Times the fit alone on `samples` simulated samples, best of `repeats`:
 /// `{ samples, repeats, best_ms, samples_per_s }`, timed with `performance.now()`.
 /// Times the estimator (auto, lag search, robust weights) on a simulated flight.
+#[cfg(feature = "bench")]
 #[wasm_bindgen]
 pub fn bench_estimate(samples: usize, repeats: usize) -> Result<JsValue, JsValue> {
-    let output = pipeline::bench_estimate(samples, repeats, &now_ms).map_err(|e| js_error(&e))?;
+    let output =
+        crate::bench::bench_estimate(samples, repeats, &now_ms).map_err(|e| js_error(&e))?;
     to_js(&output)
 }
 
+#[cfg(feature = "bench")]
 #[wasm_bindgen]
 pub fn bench_fit(samples: usize, repeats: usize) -> Result<JsValue, JsValue> {
-    let output = pipeline::bench_fit(samples, repeats, &now_ms).map_err(|e| js_error(&e))?;
+    let output = crate::bench::bench_fit(samples, repeats, &now_ms).map_err(|e| js_error(&e))?;
     to_js(&output)
 }
 
 /// Times the delimited-text reader on a generated CSV of `rows` rows (7 columns, about 76 bytes
 /// a row), parsed from memory into a log, best of `repeats`:
 /// `{ rows, bytes, repeats, best_ms, mb_per_s, samples }`.
+#[cfg(feature = "bench")]
 #[wasm_bindgen]
 pub fn bench_read_csv(rows: usize, repeats: usize) -> Result<JsValue, JsValue> {
     let output = crate::log::delimited::bench::bench_read(rows, repeats, &now_ms)
@@ -658,6 +662,7 @@ pub fn bench_read_csv(rows: usize, repeats: usize) -> Result<JsValue, JsValue> {
 /// The DataFlash reader's throughput (`crate::log::dataflash::bench`): a generated ArduPilot log
 /// of `seconds` of flight with a real flight's message mix, read from memory into a log, best of
 /// `repeats`: `{ rows (the messages), bytes, repeats, best_ms, mb_per_s, samples }`.
+#[cfg(feature = "bench")]
 #[wasm_bindgen]
 pub fn bench_read_dataflash(seconds: f64, repeats: usize) -> Result<JsValue, JsValue> {
     let output = crate::log::dataflash::bench::bench_read(seconds, repeats, &now_ms)
@@ -666,6 +671,7 @@ pub fn bench_read_dataflash(seconds: f64, repeats: usize) -> Result<JsValue, JsV
 }
 
 /// `performance.now()` where the host has it (browsers, workers, Node), else `Date.now()`.
+#[cfg(feature = "bench")]
 fn now_ms() -> f64 {
     let global = js_sys::global();
     js_sys::Reflect::get(&global, &JsValue::from_str("performance"))

@@ -185,6 +185,7 @@ fn fit_reports_progress_and_preview_covers_the_whole_log() {
 
 /// Runs `f` with the host's `performance` replaced by one whose `now()` returns `times_ms` in
 /// turn (then the last one again), and puts the host's back.
+#[cfg(feature = "bench")]
 fn with_clock<T>(times_ms: &[f64], f: impl FnOnce() -> T) -> T {
     let global = js_sys::global();
     let key = JsValue::from_str("performance");
@@ -208,6 +209,7 @@ fn with_clock<T>(times_ms: &[f64], f: impl FnOnce() -> T) -> T {
     out
 }
 
+#[cfg(feature = "bench")]
 #[wasm_bindgen_test]
 fn bench_fit_reports_the_fastest_repeat_on_the_hosts_clock() {
     // Three repeats read the clock before and after each: they take 5, 3 and 4 ms by it. The

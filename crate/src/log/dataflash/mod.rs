@@ -40,6 +40,7 @@
 //! Reference: ArduPilot `libraries/AP_Compass/AP_Compass_Backend.cpp` (`rotate_field`,
 //! `correct_field`) and `libraries/AP_Logger/LogStructure.h` (units and multipliers).
 
+#[cfg(feature = "bench")]
 pub mod bench;
 mod calibration;
 pub mod frame;

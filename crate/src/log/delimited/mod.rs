@@ -41,7 +41,7 @@
 //! `gather` turns parsed pieces into samples; `assemble` chooses the units and builds the [`Log`]
 //! (with `clock`, the log clock and UTC from the time and day columns); [`stream`] reads from a
 //! stream in chunks, never holding the whole text; [`piece`] carries rows parsed apart (by another
-//! parser instance) to their place in the stream; [`bench`] times the reader alike natively
+//! parser instance) to their place in the stream; `bench` (feature `bench`) times the reader alike natively
 //! and in WebAssembly. This module guesses the layout (dialect and mapping,
 //! [`super::mapping`]) and ties them together.
 
@@ -51,6 +51,7 @@ use super::{Log, ReadOptions};
 use crate::error::{Error, Parsed, Result, Warning};
 
 mod assemble;
+#[cfg(feature = "bench")]
 pub mod bench;
 mod clock;
 pub mod dialect;

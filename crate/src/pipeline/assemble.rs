@@ -1,0 +1,203 @@
+//! The report of a fit: the estimate, the scoring pass and the inputs assembled into
+//! [`Report`], with the checks on the result that become warnings (a large misalignment, a raw
+//! inclination that does not match the reference's).
+
+use super::{FitSettings, LoadedLog};
+use crate::compensate::BeforeAfter;
+use crate::decompose;
+use crate::ellipsoid;
+use crate::error::{Error, Result, Warning};
+use crate::estimate::{self, Estimate};
+use crate::log::Log;
+use crate::model::ModelJson;
+use crate::reference::ReferenceField;
+use crate::report::{
+    self, BaselineJson, CandidateJson, DecompositionJson, DiagnosticJson, HeadingJson, InputJson,
+    InputRecord, MetricsJson, OptionsJson, Report, RobustJson, ScoresJson, SegmentJson,
+    ValidationJson,
+};
+use crate::scoring;
+use nalgebra::{Matrix3, Vector3};
+
+pub(super) fn assemble_report(
+    logs: &[LoadedLog],
+    est: &Estimate,
+    settings: &FitSettings,
+    options: &estimate::Options,
+    inclination: Vec<Warning>,
+    baseline_fit: &Result<(ellipsoid::Ellipsoid, Option<Matrix3<f64>>)>,
+    scored: &mut [scoring::Scored],
+) -> Result<Report> {
+    let first = &logs[0];
+    let mut warnings = est.warnings.clone();
+    let decomposition = decompose::polar(&est.model.a_sm);
+    if let Some(d) = &decomposition {
+        if d.misalignment_angle_rad.to_degrees() > 10.0 {
+            let deg = d.misalignment_angle_rad.to_degrees();
+            warnings.push(Warning::fault("misalignment_large", format!(
+                "the fitted misalignment between magnetometer and attitude axes is {deg:.1}°: the magnetometer's mounting rotation (or axis order) probably does not match the attitude's body frame; the compensation absorbs it, but check the orientation setting before trusting the raw sensor"
+            )).with("misalignment_deg", deg));
+        }
+    }
+    warnings.extend(inclination);
+
+    // Scores on every input together: the raw data and the chosen model.
+    let before: Vec<_> = scored.iter().map(|s| s.before_after.before).collect();
+    let after: Vec<_> = scored.iter().map(|s| s.before_after.after).collect();
+    let scores = BeforeAfter {
+        before: crate::metrics::merge(&before),
+        after: crate::metrics::merge(&after),
+    };
+    // The ellipsoid baseline is fitted to the first input's raw magnetometer.
+    let baseline_result = match (baseline_fit, scored[0].baseline.take()) {
+        (Ok((e, _)), Some(s)) => Ok((e.clone(), s)),
+        (Err(e), _) => Err(e.clone()),
+        (Ok(_), None) => Err(Error::invalid("the ellipsoid baseline was not scored")),
+    };
+    let baseline = BaselineJson::from(&baseline_result);
+    let (a_sm, h_p, l, p, std_errors) = Report::parameters(est);
+    let chosen = &est.candidates[est.chosen];
+    let after_m = &scores.after;
+    let input_json = |l: &LoadedLog| InputJson {
+        file_name: l.file_name.clone(),
+        samples: l.log.len(),
+        time_span_s: l
+            .log
+            .time_s
+            .first()
+            .zip(l.log.time_s.last())
+            .map(|(a, b)| [*a, *b]),
+        provenance: l.log.provenance.clone(),
+    };
+    Ok(Report {
+        schema: report::SCHEMA.into(),
+        magcomp_version: env!("CARGO_PKG_VERSION").into(),
+        a_sm,
+        h_p,
+        l,
+        p,
+        model: ModelJson::from_model(&est.model),
+        std_errors,
+        residual_rms_nt: report::ResidualJson {
+            x: after_m.x.rms,
+            y: after_m.y.rms,
+            z: after_m.z.rms,
+            magnitude: after_m.magnitude.rms,
+        },
+        condition_number: Report::condition(est.condition_number),
+        excitation: Report::excitation(&est.excitation),
+        samples_used: est.samples_used,
+        samples_skipped: est.samples_skipped,
+        warnings: warnings.iter().map(|w| w.to_string()).collect(),
+        diagnostics: warnings.iter().map(DiagnosticJson::from).collect(),
+        decomposition: decomposition.as_ref().map(DecompositionJson::from),
+        metrics: MetricsJson {
+            before: scores.before,
+            after: scores.after,
+            baseline: baseline.metrics,
+        },
+        baseline,
+        candidates: est.candidates.iter().map(CandidateJson::from).collect(),
+        excluded_segments: est.segments.iter().map(SegmentJson::from).collect(),
+        excluded_segments_total: est.segments_total,
+        validation: ValidationJson {
+            method: format!(
+                "contiguous time blocks ({} over all inputs), each held out in turn",
+                est.blocks
+            ),
+            blocks: est.blocks,
+            margin: est.margin,
+            rule: format!(
+                "the simplest determined candidate whose validated vector RMS is within {:.0} % of the best",
+                100.0 * est.margin
+            ),
+            raw: ScoresJson::from(&est.raw),
+            chosen: chosen.validation.as_ref().map(ScoresJson::from),
+            metric_samples: estimate::METRIC_SAMPLES,
+        },
+        heading: HeadingJson {
+            before_rms_deg: scores.before.heading_deg.rms,
+            after_rms_deg: scores.after.heading_deg.rms,
+            after_validated_rms_deg: chosen.validation.and_then(|v| v.heading_rms_deg),
+        },
+        robust: RobustJson {
+            enabled: est.robust.enabled,
+            method: est.robust.method.clone(),
+            scale_nt: est.robust.scale_nt,
+            threshold_nt: est.robust.threshold_nt,
+            rejected_samples: est.robust.rejected,
+            iterations: est.robust.iterations,
+        },
+        passes: Some(report::PassesJson {
+            over_all_samples: est.passes.0 + logs.len(),
+            over_subsamples: est.passes.1,
+        }),
+        reference: first.record.clone(),
+        input: input_json(first),
+        inputs: logs
+            .iter()
+            .enumerate()
+            .map(|(i, l)| InputRecord {
+                file_name: l.file_name.clone(),
+                samples: l.log.len(),
+                time_span_s: input_json(l).time_span_s,
+                provenance: l.log.provenance.clone(),
+                time_lag_s: est.time_lags_s.get(i).copied().unwrap_or(0.0),
+                reference: l.record.clone(),
+                onboard_calibration: l
+                    .log
+                    .onboard_calibration
+                    .as_ref()
+                    .and_then(|c| serde_json::to_value(c).ok()),
+                regressors: l.log.regressors.iter().map(|r| r.name.clone()).collect(),
+            })
+            .collect(),
+        calibration_scores: scored[0]
+            .rows
+            .take()
+            .and_then(|rows| serde_json::to_value(rows).ok())
+            .unwrap_or(serde_json::Value::Null),
+        options: OptionsJson {
+            attitude_sigma_deg: options.fit.attitude_sigma_rad.to_degrees(),
+            model: settings.model.clone().unwrap_or_else(|| "auto".into()),
+            regressors: settings
+                .regressors
+                .clone()
+                .unwrap_or_else(|| vec!["auto".into()]),
+            time_lag: settings.time_lag.clone().unwrap_or_else(|| "auto".into()),
+            reference_yaw: settings.reference_yaw.clone().unwrap_or_else(|| "off".into()),
+            robust: options.robust,
+        },
+        verdict: serde_json::Value::Null,
+    })
+}
+
+/// Compares the inclination of the raw field rotated into NED with the reference's: a large
+/// difference means the magnetometer axes and the attitude do not belong together.
+/// The means are over an even subsample of at most [`estimate::METRIC_SAMPLES`] samples, which
+/// fixes a mean direction far better than the 20° this check looks for.
+pub(super) fn inclination_check(log: &Log, field: &ReferenceField) -> Option<Warning> {
+    let (mut sum_raw, mut sum_ref, mut n) = (Vector3::zeros(), Vector3::zeros(), 0usize);
+    let len = log.len().min(log.q_ned_from_body.len());
+    for k in (0..len).step_by(len.div_ceil(estimate::METRIC_SAMPLES).max(1)) {
+        let raw = log.q_ned_from_body[k] * log.mag_body_nt[k];
+        let r = field.at(k);
+        if raw.iter().chain(r.iter()).all(|v| v.is_finite()) && raw.norm() > 0.0 && r.norm() > 0.0 {
+            sum_raw += raw.normalize();
+            sum_ref += r.normalize();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    let incl = |v: Vector3<f64>| v.z.atan2(v.x.hypot(v.y)).to_degrees();
+    let (i_raw, i_ref) = (incl(sum_raw), incl(sum_ref));
+    ((i_raw - i_ref).abs() > 20.0).then(|| {
+        Warning::fault("inclination_mismatch", format!(
+            "the raw magnetometer rotated with the attitude has a mean inclination of {i_raw:.1}° where the reference has {i_ref:.1}°: the magnetometer's axes or mounting rotation do not match the attitude (or the unit/frame mapping is wrong); the fit absorbs a fixed rotation into A_sm, but check the sensor orientation"
+        ))
+        .with("inclination_raw_deg", i_raw)
+        .with("inclination_reference_deg", i_ref)
+    })
+}

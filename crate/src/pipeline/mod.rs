@@ -1,0 +1,35 @@
+//! The operations the CLI and the page share: simulate, fit a file, apply a model, IGRF.
+//!
+//! Each takes plain bytes and a serde request (every field optional, so `{}` is a valid request)
+//! and returns a serde result, so the command line and the WebAssembly boundary are thin
+//! translations of the same calls. Requests and results are edges of the crate: they carry
+//! degrees and the user's frames, converted here to the internal radians and NED.
+//!
+//! One file per job: `simulate` (simulation requests and truth), `settings` (the
+//! fit's settings and request), `load` (reading a log with its reference), `fit` (the fit's
+//! orchestration and entry points), `assemble` (the report), `apply` (a saved model applied to
+//! a file), `preview`, `igrf` and `inspect`. Their items are re-exported here, so callers name
+//! them `pipeline::X`.
+
+mod apply;
+mod assemble;
+mod fit;
+mod igrf;
+mod inspect;
+mod load;
+mod preview;
+mod settings;
+mod simulate;
+
+pub use crate::reference::fit_reference;
+pub use apply::{apply_bytes, ApplyOutcome, COMPENSATED_COLUMNS};
+pub use fit::{
+    fit_bytes, fit_bytes_with_progress, fit_files_with_progress, fit_loaded, fit_log, fit_logs,
+    fit_stream, FitOutcome, SCORING_PROGRESS,
+};
+pub use igrf::{igrf, IgrfRequest};
+pub use inspect::inspect;
+pub use load::{load_log, load_log_from, with_reference, LoadedLog};
+pub use preview::{preview, Preview, PreviewTrace};
+pub use settings::{FitRequest, FitSettings};
+pub use simulate::{scenario, simulate, truth, SimulateRequest, SimulationOutput, Truth};
