@@ -553,6 +553,20 @@ impl SurveySimulation {
         }
     }
 
+    /// The flight as an HDF5 file with MagNav.jl's layout: each column a flat dataset under its
+    /// MagNav.jl name (`tt`, `mag_4_uc`, `flux_b_x`, …), as [`crate::log::hdf5::write`] writes.
+    pub fn to_hdf5(&self) -> crate::error::Result<Vec<u8>> {
+        let table = self.table();
+        let columns: Vec<crate::survey::xyz::Column<'_>> = table
+            .iter()
+            .map(|(_, h5, v)| crate::survey::xyz::Column {
+                name: h5,
+                values: v,
+            })
+            .collect();
+        crate::log::hdf5::write(&columns)
+    }
+
     /// The truth as JSON: TL term names and coefficients per sensor, the fluxgate's vector model,
     /// the INS errors, the box's time span.
     pub fn truth_json(&self) -> serde_json::Value {

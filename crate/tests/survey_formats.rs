@@ -1,10 +1,13 @@
-//! Survey text in and out: the simulated survey written as Geosoft XYZ and CSV reads back through
+//! Survey files in and out: the simulated survey written as Geosoft XYZ and CSV reads back through
 //! the ordinary readers with its heights (`MSL-Z` / `alt`), and the real SGL sample's height
-//! column is the GPS height above sea level.
+//! column is the GPS height above sea level. MagNav.jl's HDF5 layout: a file written by the HDF5
+//! C library (h5py, `tests/data/make_magnav_h5py.py`) reads bit for bit, the simulated survey as
+//! HDF5 gives the same log as the same survey as CSV, and damaged HDF5 bytes never panic.
 
 mod common;
 
-use magcomp::log::{read_log, ReadOptions};
+use magcomp::log::hdf5::read_table;
+use magcomp::log::{read_log, Format, ReadOptions};
 use magcomp::simulate_survey::{simulate_survey, SurveyFormat, SurveyScenario};
 
 #[test]
@@ -66,4 +69,173 @@ fn the_sgl_sample_without_ins_height_takes_msl_z() {
         "{:?}",
         log.provenance
     );
+}
+
+fn h5py_fixture() -> Vec<u8> {
+    std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/magnav_h5py.h5"
+    ))
+    .unwrap()
+}
+
+#[test]
+fn an_h5py_file_reads_bit_for_bit_and_names_what_it_skips() {
+    // The values are exact in binary or one correctly rounded product, so they are recomputed
+    // here as the script computed them and compared bit for bit (tolerance: none).
+    let bytes = h5py_fixture();
+    let table = read_table(&bytes, "magnav.h5", &ReadOptions::default()).unwrap();
+    let col = |name: &str| {
+        let k = table.value.names.iter().position(|n| n == name).unwrap();
+        &table.value.columns[k]
+    };
+    for k in 0..300 {
+        let kf = k as f64;
+        assert_eq!(col("tt")[k], kf * 0.1);
+        assert_eq!(col("flux_b_y")[k], -3000.0 + 0.25 * (kf % 40.0));
+        assert_eq!(col("alt")[k], 3000.0 + 0.5 * kf, "float32");
+        assert_eq!(col("line")[k], 1001.0, "int32");
+        assert_eq!(col("mag_4_uc")[k], 52000.0 + 0.25 * kf, "big-endian");
+    }
+    let skipped = &table.warnings[0];
+    assert_eq!(skipped.code, "hdf5_dataset_skipped");
+    assert_eq!(
+        skipped.values["datasets"],
+        serde_json::json!(["grid", "note", "short"])
+    );
+    // Through the log dispatcher (by the signature, whatever the name), as the CSV would read.
+    let log = read_log(&bytes, "flight.dat", &ReadOptions::default())
+        .unwrap()
+        .value;
+    assert_eq!(log.len(), 300);
+    assert!(log.provenance[0].starts_with("HDF5 file: 12 one-dimensional datasets of 300"));
+    for k in [0, 151, 299] {
+        let kf = k as f64;
+        assert_eq!(log.time_s[k], kf * 0.1);
+        let b = log.mag_body_nt[k];
+        assert_eq!(
+            [b.x, b.y, b.z],
+            [
+                20000.0 + 0.5 * kf,
+                -3000.0 + 0.25 * (kf % 40.0),
+                45000.0 - 0.75 * kf
+            ]
+        );
+        assert_eq!(
+            log.position.as_ref().unwrap()[k].height_m,
+            3000.0 + 0.5 * kf
+        );
+    }
+}
+
+#[test]
+fn the_simulated_survey_as_hdf5_reads_as_its_csv() {
+    let sim = simulate_survey(&SurveyScenario::default());
+    let h5 = sim.to_hdf5().unwrap();
+    assert_eq!(
+        magcomp::log::detect_format(&h5, "s", &ReadOptions::default()),
+        Format::Hdf5
+    );
+    let csv = sim.to_text(SurveyFormat::Csv);
+    let mut from_h5 = read_log(&h5, "survey.h5", &ReadOptions::default())
+        .unwrap()
+        .value;
+    let from_csv = read_log(csv.as_bytes(), "survey.csv", &ReadOptions::default())
+        .unwrap()
+        .value;
+    assert!(from_h5.provenance.remove(0).starts_with("HDF5 file:"));
+    // Everything equal, to the bit: samples, attitude, position, regressors, source rows. (Named
+    // field by field, since a whole log is too long to print.)
+    let (a, b) = (&from_h5, &from_csv);
+    assert!(a.time_s == b.time_s && a.utc_unix_s == b.utc_unix_s, "time");
+    assert!(a.mag_body_nt == b.mag_body_nt, "magnetometer");
+    assert!(a.q_ned_from_body == b.q_ned_from_body, "attitude");
+    assert!(a.position == b.position, "position");
+    assert!(a.reference_ned_nt == b.reference_ned_nt, "reference");
+    assert!(a.regressors == b.regressors, "regressors");
+    assert!(a.source_rows == b.source_rows, "source rows");
+    assert_eq!(
+        a.provenance,
+        b.provenance[1..],
+        "the CSV's dialect sentence aside"
+    );
+}
+
+#[test]
+fn damaged_hdf5_bytes_never_panic() {
+    // Byte flips, deletions, insertions and truncations of the h5py fixture and of a file this
+    // crate wrote: every read and inspection returns (a log or an error), never panics. Fixed
+    // seed; 300 mutants per file.
+    let sim = simulate_survey(&SurveyScenario::default());
+    let ours = sim.to_hdf5().unwrap();
+    let mut state: u64 = 0x5eed_0026;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    for base in [h5py_fixture(), ours] {
+        // The metadata is where damage matters: most of it lies in the first kilobytes.
+        let hot = base.len().min(8192);
+        for trial in 0..300 {
+            let mut b = base.clone();
+            for _ in 0..1 + trial % 4 {
+                let at = (next() as usize)
+                    % if trial % 2 == 0 {
+                        hot.min(b.len())
+                    } else {
+                        b.len()
+                    };
+                match next() % 4 {
+                    0 => b[at] = next() as u8,
+                    1 => {
+                        b.remove(at);
+                    }
+                    2 => b.insert(at, next() as u8),
+                    _ => b.truncate(at.max(8)),
+                }
+            }
+            let _ = read_log(&b, "m.h5", &ReadOptions::default());
+            let _ = magcomp::log::inspect(&b, "m.h5", &ReadOptions::default());
+        }
+    }
+}
+
+#[test]
+fn the_cli_simulates_an_hdf5_survey_and_inspects_it() {
+    let dir = std::env::temp_dir().join(format!("magcomp-h5-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("survey.h5");
+    let bin = env!("CARGO_BIN_EXE_magcomp");
+    let out = std::process::Command::new(bin)
+        .args([
+            "simulate",
+            "--trajectory",
+            "survey",
+            "--survey-format",
+            "hdf5",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::write(&file, &out.stdout).unwrap();
+    let out = std::process::Command::new(bin)
+        .arg("inspect")
+        .arg(&file)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("HDF5"), "{text}");
+    assert!(text.contains("flux_b_x"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

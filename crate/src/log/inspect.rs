@@ -62,6 +62,7 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
                 super::dataflash::inspect_streams(bytes, file_name, options, &mut warnings)?;
             (ins, binary_read(read, file_name, format))
         }
+        Format::Hdf5 => return inspect_hdf5(bytes, file_name, options),
     };
     let read = match &read {
         Ok((parsed, chosen)) => Ok((&parsed.value, parsed.warnings.as_slice(), chosen.as_ref())),
@@ -75,6 +76,32 @@ pub fn inspect(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<P
         read,
     );
     Ok(finish(ins, warnings))
+}
+
+/// An HDF5 file described as the CSV table its datasets make ([`super::hdf5`]), under its own
+/// format and size.
+fn inspect_hdf5(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+) -> Result<Parsed<Inspection>> {
+    let Parsed {
+        value: (table, csv),
+        warnings: mut w,
+    } = super::hdf5::delimited_text(bytes, file_name, options)?;
+    let o = super::hdf5::csv_options(options);
+    let Parsed {
+        value: mut ins,
+        warnings,
+    } = inspect(csv.as_bytes(), file_name, &o)?;
+    ins.format = Format::Hdf5;
+    ins.size_bytes = bytes.len();
+    ins.notes.insert(0, super::hdf5::provenance(&table));
+    w.extend(warnings);
+    Ok(Parsed {
+        value: ins,
+        warnings: w,
+    })
 }
 
 /// [`inspect`] of delimited text that the caller has already read (as the page's fit reads a

@@ -8,8 +8,9 @@
 //!
 //! Entry points: [`read_log`] turns the bytes of a file into a [`Log`], [`inspect`] describes a
 //! file without committing to a fit. Both dispatch on content first and the file name second:
-//! ULog files start with the bytes `ULog`, DataFlash files with `0xA3 0x95`, anything else is
-//! read as delimited text. Every guess a reader makes (delimiter, header, column roles, units,
+//! ULog files start with the bytes `ULog`, DataFlash files with `0xA3 0x95`, HDF5 files with
+//! `\x89HDF\r\n\x1a\n` (at offset 0 or after a user block), anything else is read as
+//! delimited text. Every guess a reader makes (delimiter, header, column roles, units,
 //! attitude convention, magnetometer instance, attitude source) can be overridden through
 //! [`ReadOptions`].
 //!
@@ -30,6 +31,8 @@
 //! - [`dataflash`]: ArduPilot DataFlash `.bin`: our own framing (resynchronisation), payloads
 //!   decoded by the `ardupilot-binlog` crate, FMTU multipliers and the units of old logs applied
 //!   here, the onboard calibration undone, the regressor messages.
+//! - [`hdf5`]: MagNav.jl's HDF5 survey files (flat datasets per field), read as the CSV table
+//!   MagNav.jl exports, through the delimited reader.
 //! - [`inspect`](mod@inspect): the file summary behind `magcomp inspect`.
 //!
 //! References: PX4 ULog file format (docs.px4.io, "ULog File Format"); ArduPilot DataFlash log
@@ -47,6 +50,7 @@ pub mod assemble;
 pub mod dataflash;
 pub mod delimited;
 pub mod frames;
+pub mod hdf5;
 pub mod inspect;
 pub mod inspection;
 pub mod mapping;
@@ -157,6 +161,8 @@ pub enum Format {
     Ulog,
     /// ArduPilot DataFlash (`.bin`).
     Dataflash,
+    /// HDF5 (`.h5`, `.hdf5`) with MagNav.jl's flat datasets.
+    Hdf5,
 }
 
 impl Format {
@@ -165,6 +171,7 @@ impl Format {
             Format::Delimited => "delimited text",
             Format::Ulog => "PX4 ULog",
             Format::Dataflash => "ArduPilot DataFlash",
+            Format::Hdf5 => "HDF5",
         }
     }
 }
@@ -272,11 +279,16 @@ pub fn detect_format(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Fo
     if bytes.len() >= 2 && bytes[0] == 0xA3 && bytes[1] == 0x95 {
         return Format::Dataflash;
     }
+    if hdf5::is_hdf5(bytes) {
+        return Format::Hdf5;
+    }
     let lower = file_name.to_ascii_lowercase();
     if lower.ends_with(".ulg") {
         Format::Ulog
     } else if lower.ends_with(".bin") {
         Format::Dataflash
+    } else if [".h5", ".hdf5", ".he5"].iter().any(|e| lower.ends_with(e)) {
+        Format::Hdf5
     } else {
         Format::Delimited
     }
@@ -292,6 +304,7 @@ pub fn read_log(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<
         Format::Delimited => delimited::read(bytes, file_name, options)?,
         Format::Ulog => ulog::read(bytes, file_name, options)?,
         Format::Dataflash => dataflash::read(bytes, file_name, options)?,
+        Format::Hdf5 => hdf5::read(bytes, file_name, options)?,
     };
     require_samples(&parsed.value, file_name, format)?;
     Ok(parsed)
@@ -299,7 +312,7 @@ pub fn read_log(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<
 
 /// [`read_log`] from a stream (an open file, standard input): the same log and warnings, with
 /// less memory. Delimited text is read in chunks of [`delimited::CHUNK_BYTES`] and never held
-/// whole; ULog and DataFlash (detected from the first bytes, the options or the name, as
+/// whole; ULog, DataFlash and HDF5 (detected from the first bytes, the options or the name, as
 /// [`detect_format`] does) are read whole first.
 pub fn read_log_from(
     mut reader: impl std::io::Read,

@@ -6,6 +6,7 @@
 //! that reads back to the same `f64` (Rust's `Display`), so nothing is lost in a round trip.
 
 /// One column: its name and one value per row (NaN: missing).
+#[derive(Debug, Clone, Copy)]
 pub struct Column<'a> {
     pub name: &'a str,
     pub values: &'a [f64],

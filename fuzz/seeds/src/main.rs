@@ -452,6 +452,43 @@ fn report_seeds(corpus: &mut Corpus, csv: &str) {
     );
 }
 
+/// HDF5 seeds: the h5py-written fixture of the tests (the C library's layout: symbol-table
+/// groups, B-tree v1 chunk indexes, gzip and shuffle) and a short simulated survey as this crate
+/// writes it, both under the 16 KiB the corpus keeps.
+fn hdf5_seeds(corpus: &mut Corpus) {
+    let fixture = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../crate/tests/data/magnav_h5py.h5"
+    );
+    if let Ok(bytes) = std::fs::read(fixture) {
+        corpus.put("hdf5_read", &bytes);
+    }
+    let t: Vec<f64> = (0..200).map(|k| k as f64 * 0.1).collect();
+    let m: Vec<f64> = t.iter().map(|t| 52_000.0 + 30.0 * t.sin()).collect();
+    let flux: Vec<Vec<f64>> = (0..3)
+        .map(|i| t.iter().map(|t| 20_000.0 * (t + i as f64).cos()).collect())
+        .collect();
+    let names = [
+        "tt",
+        "mag_4_uc",
+        "flux_b_x",
+        "flux_b_y",
+        "flux_b_z",
+        "ins_roll",
+        "ins_pitch",
+        "ins_yaw",
+    ];
+    let values = [&t, &m, &flux[0], &flux[1], &flux[2], &t, &t, &m];
+    let columns: Vec<magcomp::survey::xyz::Column<'_>> = names
+        .iter()
+        .zip(values)
+        .map(|(name, values)| magcomp::survey::xyz::Column { name, values })
+        .collect();
+    if let Ok(bytes) = magcomp::log::hdf5::write(&columns) {
+        corpus.put("hdf5_read", &bytes);
+    }
+}
+
 fn main() {
     let mut args = std::env::args_os().skip(1);
     let Some(root) = args.next().map(PathBuf::from) else {
@@ -468,6 +505,7 @@ fn main() {
         corpus.put("dataflash", &dataflash_fixture(40, with_units));
     }
     report_seeds(&mut corpus, &csv);
+    hdf5_seeds(&mut corpus);
     match args.next().map(PathBuf::from) {
         Some(shared) if shared.is_dir() => real_seeds(&mut corpus, &shared),
         Some(shared) => eprintln!(

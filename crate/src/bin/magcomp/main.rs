@@ -50,7 +50,8 @@ struct SimulateArgs {
     /// box and lines with three scalar magnetometers, a fluxgate and an INS; see --survey-format).
     #[arg(long, default_value = "random")]
     trajectory: String,
-    /// For --trajectory survey: xyz (Geosoft XYZ, SGL's names) or csv (MagNav.jl's names).
+    /// For --trajectory survey: xyz (Geosoft XYZ, SGL's names), csv or hdf5 (MagNav.jl's names;
+    /// hdf5 writes binary, so redirect it to a file).
     #[arg(long, default_value = "xyz")]
     survey_format: String,
     #[arg(long, default_value_t = 1000)]
@@ -196,8 +197,12 @@ fn write_file(path: &PathBuf, text: &str) -> Result<()> {
 }
 
 fn write_stdout(text: &str) -> Result<()> {
+    write_stdout_bytes(text.as_bytes())
+}
+
+fn write_stdout_bytes(bytes: &[u8]) -> Result<()> {
     let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+    match out.write_all(bytes).and_then(|_| out.flush()) {
         // A reader that stops early (`magcomp apply … | head`) is not an error.
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         other => {
@@ -256,11 +261,12 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
 fn simulate_survey(a: &SimulateArgs) -> Result<()> {
     use magcomp::simulate_survey::{simulate_survey, SurveyFormat, SurveyScenario};
     let format = match a.survey_format.as_str() {
-        "xyz" => SurveyFormat::GeosoftXyz,
-        "csv" => SurveyFormat::Csv,
+        "xyz" => Some(SurveyFormat::GeosoftXyz),
+        "csv" => Some(SurveyFormat::Csv),
+        "hdf5" | "h5" => None,
         other => {
             return Err(Error::invalid(format!(
-                "unknown --survey-format '{other}'; choose xyz or csv"
+                "unknown --survey-format '{other}'; choose xyz, csv or hdf5"
             )))
         }
     };
@@ -271,7 +277,10 @@ fn simulate_survey(a: &SimulateArgs) -> Result<()> {
     if let Some(path) = &a.truth {
         write_file(path, &json(&sim.truth_json())?)?;
     }
-    write_stdout(&sim.to_text(format))
+    match format {
+        Some(format) => write_stdout(&sim.to_text(format)),
+        None => write_stdout_bytes(&sim.to_hdf5()?),
+    }
 }
 
 fn fit(a: &FitArgs) -> Result<()> {

@@ -14,7 +14,7 @@ use magcomp::log::{
 /// Flags that override the readers' guesses.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct ReadArgs {
-    /// File format: csv (any delimited text), ulg or bin. Guessed from the content and name.
+    /// File format: csv (any delimited text), ulg, bin or h5. Guessed from the content and name.
     #[arg(long, value_name = "csv|ulg|bin")]
     pub format: Option<String>,
     /// Delimited text: the field separator: ',', ';', '|', 'tab' or 'space' (runs of whitespace).
@@ -88,7 +88,8 @@ impl ReadArgs {
                 "csv" | "txt" | "tsv" | "text" | "delimited" => Format::Delimited,
                 "ulg" | "ulog" | "px4" => Format::Ulog,
                 "bin" | "dataflash" | "ardupilot" => Format::Dataflash,
-                _ => return Err(bad("format", f, "csv, ulg, bin")),
+                "h5" | "hdf5" => Format::Hdf5,
+                _ => return Err(bad("format", f, "csv, ulg, bin, h5")),
             });
         }
         if let Some(d) = &self.delimiter {
