@@ -11,6 +11,6 @@ cargo run --release -q -p magcomp --features bench --example bench_fit
 cargo run --release -q -p magcomp --example bench_igrf
 cargo run --release -q -p magcomp --features bench --example bench_read
 (cd crate && wasm-pack --quiet build --target web --release --no-typescript --no-pack \
-  --out-dir ../target/bench-wasm --out-name magcomp -- --features bench)
+  --out-dir ../target/bench-wasm --out-name magcomp -- --no-default-features --features bench)
 node scripts/bench-wasm.mjs target/bench-wasm
 bash scripts/side-by-side.sh

@@ -9,5 +9,5 @@ cd "$(dirname "$0")/.."
 echo "[build-web] wasm-pack build (release)"
 # wasm-opt is disabled in crate/Cargo.toml: Debian's binaryen is too old for this output.
 (cd crate && wasm-pack --quiet build --target web --release --no-typescript --no-pack \
-  --out-dir ../web/pkg --out-name magcomp)
+  --out-dir ../web/pkg --out-name magcomp -- --no-default-features)
 node scripts/build-web.mjs

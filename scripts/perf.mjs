@@ -252,7 +252,7 @@ function rendererMemory() {
 async function wasmBench() {
   // The benchmarks are built only with the crate's `bench` feature, never into the page's web/pkg.
   const out = path.join(root, 'target', 'bench-wasm');
-  execFileSync('wasm-pack', ['--quiet', 'build', '--target', 'web', '--release', '--no-typescript', '--no-pack', '--out-dir', out, '--out-name', 'magcomp', '--', '--features', 'bench'], { cwd: path.join(root, 'crate'), stdio: 'inherit' });
+  execFileSync('wasm-pack', ['--quiet', 'build', '--target', 'web', '--release', '--no-typescript', '--no-pack', '--out-dir', out, '--out-name', 'magcomp', '--', '--no-default-features', '--features', 'bench'], { cwd: path.join(root, 'crate'), stdio: 'inherit' });
   const glue = await import(pathToFileURL(path.join(out, 'magcomp.js')).href);
   glue.initSync({ module: readFileSync(path.join(out, 'magcomp_bg.wasm')) });
   const rows = [];

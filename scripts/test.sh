@@ -28,7 +28,7 @@ echo "== fuzzing smoke (scripts/fuzz.sh, ${FUZZ_SMOKE_SECONDS:=5} s per target)"
 bash scripts/fuzz.sh "$FUZZ_SMOKE_SECONDS"
 
 echo "== wasm bindings (wasm-pack test --node)"
-(cd crate && wasm-pack test --node --release -- --features bench --test wasm)
+(cd crate && wasm-pack test --node --release -- --no-default-features --features bench --test wasm)
 
 echo "== the page's build"
 bash scripts/build-web.sh

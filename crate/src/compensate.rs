@@ -1,6 +1,6 @@
 //! Applying a fitted model, and scoring data before and after compensation.
 //!
-//! A [`Model`] bound to a log turns a raw body-frame measurement into the compensated field
+//! A [`Model`](crate::model::Model) bound to a log turns a raw body-frame measurement into the compensated field
 //!
 //! ```text
 //! body frame:       Ĥ_b = L (H_o − H_p − Σ_j K_j r_j)
@@ -14,7 +14,7 @@
 //! rotation. Both use the same samples: those the model can compensate.
 
 use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::model::{BoundModel, Model};
+use crate::model::BoundModel;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Before and after compensation, on the same samples and reference.
@@ -77,26 +77,22 @@ pub fn before_after(
     }
 }
 
-/// The model a bare `(L, P)` pair stands for, for callers that hold the inverse form.
-pub fn affine_model(a_sm: &nalgebra::Matrix3<f64>, h_p_nt: &Vector3<f64>) -> Option<Model> {
-    Model::affine(crate::model::Rung::Full, *a_sm, *h_p_nt).ok()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    use crate::model::{Model, Rung};
     use nalgebra::Matrix3;
 
     #[test]
     fn model_inverts_the_forward_model() {
         let a_sm = Matrix3::new(1.05, 0.03, 0.0, -0.005, 0.97, 0.03, -0.017, 0.0, 1.08);
         let h_p = Vector3::new(2000.0, -1500.0, 3000.0);
-        let model = affine_model(&a_sm, &h_p).unwrap();
+        let model = Model::affine(Rung::Full, a_sm, h_p).unwrap();
         let q = UnitQuaternion::from_euler_angles(0.1, -0.3, 2.0);
         let h_ned = Vector3::new(35186.7, -2135.5, 33265.9);
         let h_o = a_sm * q.inverse_transform_vector(&h_ned) + h_p;
         assert!((q * model.body(&h_o, &[]) - h_ned).norm() < 1e-9);
-        assert!(affine_model(&Matrix3::zeros(), &h_p).is_none());
+        assert!(Model::affine(Rung::Full, Matrix3::zeros(), h_p).is_err());
     }
 }

@@ -135,13 +135,6 @@ pub struct Fit {
     pub warnings: Vec<Warning>,
 }
 
-impl Fit {
-    /// The compensated body-frame vector `L H_o − P` of one measurement.
-    pub fn compensate(&self, mag_body_nt: &Vector3<f64>) -> Vector3<f64> {
-        self.l * mag_body_nt - self.p_nt
-    }
-}
-
 /// The fit is refused when any standard error of `A_sm` exceeds this (a 5 % scale error).
 pub const MAX_STD_ERROR_A_SM: f64 = 0.05;
 /// The fit is refused when any standard error of `H_p` exceeds this fraction of the field.

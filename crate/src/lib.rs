@@ -53,6 +53,8 @@
 //! - [`pipeline`]: the operations the CLI and the page share.
 //! - `bench` (feature `bench`): benchmarks that run alike natively and in wasm.
 
+#![forbid(unsafe_code)]
+
 pub mod attitude;
 #[cfg(feature = "bench")]
 pub mod bench;

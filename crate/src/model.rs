@@ -179,11 +179,6 @@ impl Model {
         rotate_about_down(reference_ned_nt, self.reference_yaw_rad)
     }
 
-    /// Whether the model is the bare affine `A_sm, H_p` (no regressor, lag or rotation).
-    pub fn is_affine(&self) -> bool {
-        self.regressors.is_empty() && self.time_lag_s == 0.0 && self.reference_yaw_rad == 0.0
-    }
-
     /// Binds the model to a log: finds each regressor by name and prepares the lagged attitude.
     pub fn bind<'a>(&'a self, log: &'a Log) -> Result<BoundModel<'a>> {
         let mut columns = Vec::with_capacity(self.regressors.len());

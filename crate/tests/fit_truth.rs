@@ -41,6 +41,12 @@ fn relative_error(fit: &Fit, s: &Scenario) -> (f64, f64) {
     )
 }
 
+/// The compensated body-frame vector of the inverse form, `L̂ H_o − P̂`, written here from the
+/// paper's equation rather than taken from the crate.
+fn compensated(fit: &Fit, h_o: &Vector3<f64>) -> Vector3<f64> {
+    fit.l * h_o - fit.p_nt
+}
+
 /// RMS over components of `L̂ H_o − P̂ − C_bn H_n` on clean validation samples: the error the
 /// estimated parameters cause, free of measurement noise.
 fn parameter_error_nt(fit: &Fit, s: &Scenario, seed: u64) -> f64 {
@@ -52,7 +58,7 @@ fn parameter_error_nt(fit: &Fit, s: &Scenario, seed: u64) -> f64 {
         let q = true_attitude(Trajectory::Random, k, n, &mut rng);
         let b = q.inverse_transform_vector(&s.reference_ned_nt);
         let h_o = a_sm * b + s.h_p_nt;
-        sum2 += (fit.compensate(&h_o) - b).norm_squared();
+        sum2 += (compensated(fit, &h_o) - b).norm_squared();
     }
     (sum2 / (3 * n) as f64).sqrt()
 }
@@ -131,9 +137,9 @@ fn default_scenario_accuracy_over_20_seeds() {
         let f_nt = s.reference_ned_nt.norm();
         for k in 0..s.samples {
             let (h_o, q) = (sim.log.mag_body_nt[k], sim.log.q_ned_from_body[k]);
-            let out_enu = enu_from_ned(&(q * f.compensate(&h_o)));
+            let out_enu = enu_from_ned(&(q * compensated(&f, &h_o)));
             comp2 += (out_enu - h_enu).norm_squared();
-            mag2 += (f.compensate(&h_o).norm() - f_nt).powi(2);
+            mag2 += (compensated(&f, &h_o).norm() - f_nt).powi(2);
             raw2 += (h_o - q.inverse_transform_vector(&s.reference_ned_nt)).norm_squared();
         }
         let n = s.samples as f64;

@@ -8,7 +8,7 @@
 //! series are dropped too (no extrapolation). A sample that coincides with a series sample (to
 //! 1 µs) uses it directly.
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::UnitQuaternion;
 
 use super::Log;
 use crate::error::{Error, ErrorKind, Result, Warning};
@@ -120,27 +120,6 @@ pub fn interp_scalar(
     at: &[f64],
     max_gap_s: f64,
 ) -> Vec<Option<f64>> {
-    brackets(times, at, max_gap_s)
-        .into_iter()
-        .map(|b| {
-            let (i, f) = b?;
-            let a = *values.get(i)?;
-            if f == 0.0 {
-                return Some(a);
-            }
-            let b = *values.get(i + 1)?;
-            Some(a + (b - a) * f)
-        })
-        .collect()
-}
-
-/// Linear interpolation of a vector series onto target times.
-pub fn interp_vec3(
-    times: &[f64],
-    values: &[Vector3<f64>],
-    at: &[f64],
-    max_gap_s: f64,
-) -> Vec<Option<Vector3<f64>>> {
     brackets(times, at, max_gap_s)
         .into_iter()
         .map(|b| {
@@ -597,31 +576,10 @@ pub fn add_regressor(
     true
 }
 
-/// Interpolates a battery-current series onto the magnetometer times and adds it as the
-/// `battery_current_a` regressor ([`Coverage::CutGaps`]). Returns whether it was added.
-pub fn add_current_regressor(
-    source_t_s: &[f64],
-    current_a: &[f64],
-    mag_t_s: &[f64],
-    max_gap_s: Option<f64>,
-    source: &str,
-    keep: &mut [bool],
-    regressors: &mut Vec<super::Regressor>,
-    provenance: &mut Vec<String>,
-) -> bool {
-    let stream = RegressorStream {
-        name: "battery_current_a".into(),
-        source: source.into(),
-        t_s: source_t_s.to_vec(),
-        values: current_a.to_vec(),
-        coverage: Coverage::CutGaps,
-    };
-    add_regressor(&stream, mag_t_s, max_gap_s, keep, regressors, provenance)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
 
     /// Ten samples at t = 0..9 s; two ranges to fit and one to leave out inside the first keep
     /// 1, 2, 4 (3 is left out) and 8, 9: ends included, exclusion winning over inclusion.

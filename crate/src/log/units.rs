@@ -12,7 +12,7 @@
 //! for each quantity, whether given, named in the columns or guessed, with its evidence; it goes
 //! into the provenance, `magcomp inspect` and the page's mapping step.
 
-use crate::error::{Result, Warning};
+use crate::error::Warning;
 
 /// A magnetic field unit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
@@ -694,15 +694,6 @@ pub fn median(values: &[f64]) -> f64 {
     let mid = v.len() / 2;
     let (_, m, _) = v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
     *m
-}
-
-/// Check that a value is finite, or name where it is not.
-pub fn finite_or(value: f64, what: impl FnOnce() -> String) -> Result<f64> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(crate::error::Error::invalid(what()))
-    }
 }
 
 #[cfg(test)]

@@ -9,9 +9,8 @@ use super::{fit_reference, load_log, with_reference, FitRequest, FitSettings, Lo
 use crate::ellipsoid;
 use crate::error::{Error, Parsed, Result, Warning};
 use crate::estimate::{self, Estimate};
-use crate::log::{self, Log};
+use crate::log;
 use crate::model::Model;
-use crate::reference::ReferenceField;
 use crate::report::{DiagnosticJson, Report};
 use crate::scoring;
 use crate::series::Series;
@@ -28,31 +27,6 @@ pub struct FitOutcome {
     /// The plot series of every input (the first is `series` again).
     pub series_by_input: Vec<Series>,
     pub warnings: Vec<Warning>,
-}
-/// Fits one log that has been read, with its resolved reference, and assembles the report.
-pub fn fit_log(
-    log: &Log,
-    field: &ReferenceField,
-    reference_record: serde_json::Value,
-    mean_f_nt: f64,
-    settings: &FitSettings,
-    file_name: &str,
-    plot_buckets: usize,
-) -> Result<(Report, Series)> {
-    let loaded = LoadedLog {
-        file_name: file_name.to_string(),
-        log: log.clone(),
-        field: field.clone(),
-        record: reference_record,
-        mean_f_nt,
-    };
-    let (report, mut series) = fit_logs(
-        std::slice::from_ref(&loaded),
-        settings,
-        plot_buckets,
-        &mut |_| {},
-    )?;
-    Ok((report, series.swap_remove(0)))
 }
 
 /// Fits several logs of one vehicle with one shared model (each with its own reference and lag)

@@ -24,8 +24,8 @@ mod simulate;
 pub use crate::reference::fit_reference;
 pub use apply::{apply_bytes, ApplyOutcome, COMPENSATED_COLUMNS};
 pub use fit::{
-    fit_bytes, fit_bytes_with_progress, fit_files_with_progress, fit_loaded, fit_log, fit_logs,
-    fit_stream, FitOutcome, SCORING_PROGRESS,
+    fit_bytes, fit_bytes_with_progress, fit_files_with_progress, fit_loaded, fit_logs, fit_stream,
+    FitOutcome, SCORING_PROGRESS,
 };
 pub use igrf::{igrf, IgrfRequest};
 pub use inspect::inspect;

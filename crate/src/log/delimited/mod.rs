@@ -269,14 +269,3 @@ fn converter(layout: &Layout, plan: &Plan, options: &ReadOptions) -> Result<Conv
         Error::invalid("the magnetometer or attitude columns have no slot in the row parser")
     })
 }
-
-/// The role→column mapping text for messages: `time_s → time, mag_x_nt → mag_x, …`.
-pub fn describe_mapping(layout: &Layout) -> String {
-    layout
-        .mapping
-        .assignments
-        .iter()
-        .map(|a| format!("{} → {}", a.column_name, a.role.name()))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
