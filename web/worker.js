@@ -62,7 +62,8 @@ const FIT_STAGES = {
 
 /**
  * A file is read from its Blob in chunks, with `READS_IN_FLIGHT` reads under way at a time, each
- * chunk handed on in order: at most `READS_IN_FLIGHT × CHUNK_BYTES` lives in the JavaScript heap.
+ * chunk handed on in order: at most `READS_IN_FLIGHT × wasm.chunk_bytes()` lives in the JavaScript
+ * heap (the crate's `log::delimited::CHUNK_BYTES`, 8 MB: one source for the reads and the parse).
  * The first chunks are small (`FIRST_CHUNK_BYTES`, then doubling), so that the parse starts a few
  * milliseconds after the file is chosen instead of after a whole 32 MB read; later ones are
  * large, so that few reads are needed. Measured on the 588 MB log under load (scripts/perf.mjs,
@@ -72,7 +73,6 @@ const FIT_STAGES = {
  * the parse helper (parse-helper.js) takes every other chunk, chunks are 8 MB rather than 32: the
  * last piece the fitting worker waits for is then short (with 32 MB it waited up to 260 ms).
  */
-const CHUNK_BYTES = 8 * 1024 * 1024;
 const FIRST_CHUNK_BYTES = 2 * 1024 * 1024;
 const READS_IN_FLIGHT = 4;
 
@@ -119,7 +119,7 @@ function answerRead({ read, buffer, error }) {
 }
 
 /**
- * Reads a log's Blob in order, chunk by chunk (see `CHUNK_BYTES`), handing each chunk as it lands
+ * Reads a log's Blob in order, chunk by chunk (see `wasm.chunk_bytes()`), handing each chunk as it lands
  * to `onChunk(chunk, offset)`, a `Uint8Array` of the JavaScript heap; `onChunk` returns false to
  * stop reading. `onStart()` runs once the first reads are under way.
  */
@@ -130,11 +130,12 @@ async function readChunks(id, log, onChunk, onStart = () => {}) {
   mark(id, 'read file');
   const reads = [];
   let next = 0;
+  const largest = wasm.chunk_bytes();
   let chunkBytes = FIRST_CHUNK_BYTES;
   const launch = () => {
     const offset = next;
     next = Math.min(size, next + chunkBytes);
-    chunkBytes = Math.min(CHUNK_BYTES, chunkBytes * 2);
+    chunkBytes = Math.min(largest, chunkBytes * 2);
     const buffer = readSlice(id, log, offset, next);
     // Awaited below; a read left behind by an error must not be reported as unhandled.
     buffer.catch(() => {});

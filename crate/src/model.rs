@@ -32,6 +32,10 @@ use crate::log::Log;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// The largest time lag between magnetometer and attitude a model may carry, seconds (either
+/// sign): far beyond any real sensor's delay, so a larger one is a wrong unit or a broken file.
+pub const MAX_TIME_LAG_S: f64 = 60.0;
+
 /// The form of `A_sm`, from the fewest parameters to the most.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -502,9 +506,9 @@ impl ModelJson {
                 )));
             }
         }
-        if !(self.time_lag_s.is_finite() && self.time_lag_s.abs() <= 60.0) {
+        if !(self.time_lag_s.is_finite() && self.time_lag_s.abs() <= MAX_TIME_LAG_S) {
             return Err(Error::invalid(format!(
-                "the model's time_lag_s ({}) must be a finite number of seconds within ±60",
+                "the model's time_lag_s ({}) must be a finite number of seconds within ±{MAX_TIME_LAG_S}",
                 self.time_lag_s
             )));
         }

@@ -65,6 +65,13 @@ fn from_js<T: serde::de::DeserializeOwned + Default>(
 }
 
 /// The crate's version, for the page footer.
+/// The largest piece of a file the page's worker reads and hands on at once, bytes: the
+/// delimited parser's own chunk ([`crate::log::delimited::CHUNK_BYTES`]), one source for both.
+#[wasm_bindgen]
+pub fn chunk_bytes() -> usize {
+    crate::log::delimited::CHUNK_BYTES
+}
+
 #[wasm_bindgen]
 pub fn version() -> String {
     env!("CARGO_PKG_VERSION").to_string()

@@ -476,9 +476,10 @@ fn check_options(o: &Options) -> Result<()> {
         )));
     }
     if let LagChoice::Fixed(v) = o.lag {
-        if !(v.is_finite() && v.abs() <= 60.0) {
+        if !(v.is_finite() && v.abs() <= crate::model::MAX_TIME_LAG_S) {
             return Err(Error::invalid(format!(
-                "a fixed time lag must be a finite number of seconds within ±60, got {v}"
+                "a fixed time lag must be a finite number of seconds within ±{}, got {v}",
+                crate::model::MAX_TIME_LAG_S
             )));
         }
     }

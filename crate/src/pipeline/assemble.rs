@@ -19,6 +19,14 @@ use crate::report::{
 use crate::scoring;
 use nalgebra::{Matrix3, Vector3};
 
+/// A fitted misalignment between magnetometer and attitude axes beyond this, degrees, is a fault
+/// warning: a mounting rotation or axis order that does not match the attitude's body frame,
+/// rather than the few degrees a careful installation leaves.
+pub const MISALIGNMENT_WARNING_DEG: f64 = 10.0;
+
+/// The most samples (an even subsample) whose mean directions [`inclination_check`] compares.
+pub const INCLINATION_CHECK_SAMPLES: usize = 50_000;
+
 pub(super) fn assemble_report(
     logs: &[LoadedLog],
     est: &Estimate,
@@ -32,7 +40,7 @@ pub(super) fn assemble_report(
     let mut warnings = est.warnings.clone();
     let decomposition = decompose::polar(&est.model.a_sm);
     if let Some(d) = &decomposition {
-        if d.misalignment_angle_rad.to_degrees() > 10.0 {
+        if d.misalignment_angle_rad.to_degrees() > MISALIGNMENT_WARNING_DEG {
             let deg = d.misalignment_angle_rad.to_degrees();
             warnings.push(Warning::fault("misalignment_large", format!(
                 "the fitted misalignment between magnetometer and attitude axes is {deg:.1}°: the magnetometer's mounting rotation (or axis order) probably does not match the attitude's body frame; the compensation absorbs it, but check the orientation setting before trusting the raw sensor"
@@ -174,12 +182,12 @@ pub(super) fn assemble_report(
 
 /// Compares the inclination of the raw field rotated into NED with the reference's: a large
 /// difference means the magnetometer axes and the attitude do not belong together.
-/// The means are over an even subsample of at most [`estimate::METRIC_SAMPLES`] samples, which
+/// The means are over an even subsample of at most [`INCLINATION_CHECK_SAMPLES`] samples, which
 /// fixes a mean direction far better than the 20° this check looks for.
 pub(super) fn inclination_check(log: &Log, field: &ReferenceField) -> Option<Warning> {
     let (mut sum_raw, mut sum_ref, mut n) = (Vector3::zeros(), Vector3::zeros(), 0usize);
     let len = log.len().min(log.q_ned_from_body.len());
-    for k in (0..len).step_by(len.div_ceil(estimate::METRIC_SAMPLES).max(1)) {
+    for k in (0..len).step_by(len.div_ceil(INCLINATION_CHECK_SAMPLES).max(1)) {
         let raw = log.q_ned_from_body[k] * log.mag_body_nt[k];
         let r = field.at(k);
         if raw.iter().chain(r.iter()).all(|v| v.is_finite()) && raw.norm() > 0.0 && r.norm() > 0.0 {

@@ -2,7 +2,8 @@
 //! per input, and come back as the report and plot series (`fit_logs`); the entry points from
 //! bytes, files and streams (`fit_bytes*`, `fit_files_with_progress`, `fit_stream`) and the
 //! readers' warnings carried into the report (`fit_loaded`). Progress runs 0 → 1: reading and
-//! reference up to 0.6, the estimator to [`SCORING_PROGRESS`], the scoring pass to 1.
+//! reference up to [`FITTING_PROGRESS`], the estimator to [`SCORING_PROGRESS`], the scoring pass
+//! to 1.
 
 use super::assemble::{assemble_report, inclination_check};
 use super::{fit_reference, load_log, with_reference, FitRequest, FitSettings, LoadedLog};
@@ -60,14 +61,15 @@ pub fn fit_logs(
             name: &l.file_name,
         })
         .collect();
-    let est = estimate::estimate_with_progress(&inputs, &options, &mut |f| progress(0.8 * f))
-        .map_err(|mut e| {
-            for note in &inclination {
-                e.message = format!("{}. Also: {note}", e.message);
-            }
-            e
-        })?;
-    progress(0.8);
+    let est =
+        estimate::estimate_with_progress(&inputs, &options, &mut |f| progress(ESTIMATOR_SHARE * f))
+            .map_err(|mut e| {
+                for note in &inclination {
+                    e.message = format!("{}. Also: {note}", e.message);
+                }
+                e
+            })?;
+    progress(ESTIMATOR_SHARE);
     // The one scoring pass per input: metrics, baseline and calibration rows (first input), and
     // the plot series.
     let half_nt = {
@@ -94,7 +96,7 @@ pub fn fit_logs(
             half_nt,
             &extras,
         ));
-        progress(0.8 + 0.2 * (i + 1) as f64 / logs.len() as f64);
+        progress(ESTIMATOR_SHARE + (1.0 - ESTIMATOR_SHARE) * (i + 1) as f64 / logs.len() as f64);
     }
     let mut report = assemble_report(
         logs,
@@ -112,14 +114,18 @@ pub fn fit_logs(
     Ok((report, series))
 }
 
+/// The most samples the ellipsoid baseline and its Procrustes rotation are fitted on (an even
+/// subsample), see [`baseline_fit`].
+pub const BASELINE_FIT_SAMPLES: usize = 50_000;
+
 /// The ellipsoid baseline of a log and its Procrustes rotation, both fitted on an even subsample
-/// of at most [`estimate::METRIC_SAMPLES`] samples: a quadric of nine parameters is fixed by that
+/// of at most [`BASELINE_FIT_SAMPLES`] samples: a quadric of nine parameters is fixed by that
 /// many samples to far better than the baseline's own error, and the scoring pass then scores it
 /// on an even subsample of at most [`scoring::BASELINE_SAMPLES`].
 fn baseline_fit(l: &LoadedLog) -> Result<(ellipsoid::Ellipsoid, Option<Matrix3<f64>>)> {
     let log = &l.log;
     let n = log.len().min(log.q_ned_from_body.len());
-    let stride = n.div_ceil(estimate::METRIC_SAMPLES).max(1);
+    let stride = n.div_ceil(BASELINE_FIT_SAMPLES).max(1);
     let picks: Vec<usize> = (0..n).step_by(stride).collect();
     let mag: Vec<Vector3<f64>> = picks.iter().map(|&k| log.mag_body_nt[k]).collect();
     let q: Vec<_> = picks.iter().map(|&k| log.q_ned_from_body[k]).collect();
@@ -194,9 +200,17 @@ pub fn fit_stream(
     Ok((fit_loaded(vec![loaded], req, progress)?, described))
 }
 
+/// The progress fraction at which the `"fitting"` stage begins: reading and resolving the
+/// references take the part before it.
+pub const FITTING_PROGRESS: f64 = 0.6;
+
+/// The share of [`fit_logs`]' own progress (0 → 1) that the estimator takes; the scoring pass
+/// takes the rest.
+pub const ESTIMATOR_SHARE: f64 = 0.8;
+
 /// The progress fraction of the `"fitting"` stage at which the estimator is done and the scoring
 /// pass begins.
-pub const SCORING_PROGRESS: f64 = 0.6 + 0.4 * 0.8;
+pub const SCORING_PROGRESS: f64 = FITTING_PROGRESS + (1.0 - FITTING_PROGRESS) * ESTIMATOR_SHARE;
 
 /// Reads several logs of one vehicle, resolves each one's reference and fits one model to all.
 pub fn fit_files_with_progress(
@@ -242,12 +256,12 @@ pub fn fit_loaded(
         }
         logs.push(value);
     }
-    progress("fitting", 0.6);
+    progress("fitting", FITTING_PROGRESS);
     let (mut report, series_by_input) = fit_logs(
         &logs,
         &req.fit,
         req.plot_buckets.unwrap_or(1500),
-        &mut |f| progress("fitting", 0.6 + 0.4 * f),
+        &mut |f| progress("fitting", FITTING_PROGRESS + (1.0 - FITTING_PROGRESS) * f),
     )?;
     let mut all: Vec<String> = warnings.iter().map(|w| w.to_string()).collect();
     all.append(&mut report.warnings);
