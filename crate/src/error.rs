@@ -58,7 +58,9 @@ impl fmt::Display for Error {
 impl std::error::Error for Error {}
 
 /// How much a [`Warning`] matters, for callers that choose how to show it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum WarningKind {
     /// Worth knowing, nothing to do: the firmware version, a unit taken from the names, a few

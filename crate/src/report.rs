@@ -10,7 +10,8 @@
 use crate::decompose::{Decomposition, ASSUMPTION};
 use crate::ellipsoid::{BaselineScores, Ellipsoid};
 use crate::error::{Error, Result, Warning};
-use crate::estimate::{Candidate, Estimate, Segment, Verdict};
+use crate::estimate::{self, Candidate, Estimate, Segment};
+use crate::firmware::verdict::Verdict;
 use crate::fit::Excitation;
 use crate::metrics::{Metrics, Scores};
 use crate::model::{mat3, matrix_from, vec3, Mat3};
@@ -247,10 +248,10 @@ impl CandidateJson {
             fit: c.fit.as_ref().map(ScoresJson::from),
             validation: c.validation.as_ref().map(ScoresJson::from),
             verdict: match c.verdict {
-                Verdict::Chosen => "chosen",
-                Verdict::Determined => "determined",
-                Verdict::NotValidated => "not_validated",
-                Verdict::NotDetermined => "not_determined",
+                estimate::Verdict::Chosen => "chosen",
+                estimate::Verdict::Determined => "determined",
+                estimate::Verdict::NotValidated => "not_validated",
+                estimate::Verdict::NotDetermined => "not_determined",
             }
             .into(),
             reason: c.reason.clone(),
@@ -422,9 +423,10 @@ pub struct Report {
     pub calibration_scores: serde_json::Value,
     pub options: OptionsJson,
     /// The verdict on the file a pilot would load for the fitted magnetometer
-    /// (`crate::firmware::verdict`): `{grade, reasons, flown, loadable, firmware, samples}`.
+    /// (`crate::firmware::verdict`): `{grade, reasons, flown, loadable, firmware, samples}`;
+    /// `null` when it was not judged.
     #[serde(default)]
-    pub verdict: serde_json::Value,
+    pub verdict: Option<Verdict>,
 }
 
 fn finite(v: f64) -> Option<f64> {

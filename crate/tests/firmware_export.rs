@@ -209,22 +209,17 @@ fn a_log_without_firmware_is_graded_on_the_samples_the_fit_kept() {
         &magcomp::pipeline::FitRequest::default(),
     )
     .unwrap();
-    let v = &out.report.verdict;
-    let kept = v["loadable"]["samples"].as_u64().unwrap() as usize;
+    let v = out.report.verdict.as_ref().expect("a fit is judged");
+    let loadable = v.loadable.expect("the model's compensated field is scored");
+    let kept = loadable.samples;
     // The samples the fit used are those outside the excluded segments (the robust fit's).
     assert_eq!(
         kept, out.report.samples_used,
         "the verdict's samples are not the fitted ones (the excluded segments left out)"
     );
-    assert!(
-        v["samples"]
-            .as_str()
-            .unwrap()
-            .contains("outside the excluded segments"),
-        "{v}"
-    );
+    assert!(v.samples.contains("outside the excluded segments"), "{v:?}");
     // 5 nT noise per axis and 0.01° attitude noise leave about 12 nT vector and 0.01° heading.
-    let heading = v["loadable"]["heading_rms_deg"].as_f64().unwrap();
+    let heading = loadable.heading_rms_deg;
     assert!(heading < 0.1, "heading RMS {heading}° on the kept samples");
-    assert_eq!(v["grade"], "load", "{v}");
+    assert_eq!(v.grade, magcomp::firmware::verdict::Grade::Load, "{v:?}");
 }

@@ -22,9 +22,9 @@ pub use super::version_from;
 use super::{ardupilot, emulate, px4, verdict, FirmwareForm, Param, RegressorKind, Target};
 use crate::error::{Error, Parsed, Result, Warning};
 use crate::log::{Firmware, Log, OnboardCalibration};
-use crate::model::{Model, ModelJson, Rung};
+use crate::model::{Model, Rung};
 use crate::reference::ReferenceField;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 use serde::Deserialize;
 
 /// The log the model was fitted on (or another of the same vehicle), with its reference.
@@ -108,20 +108,104 @@ struct SegmentIn {
     end_s: f64,
 }
 
+/// What of a report the export reads besides its model (which it reads through
+/// [`crate::report::model_from_json`], i.e. `ModelJson::to_model`).
 #[derive(Deserialize)]
-struct ReportIn {
-    #[serde(default)]
-    model: Option<ModelJson>,
-    #[serde(default)]
-    a_sm: Option<[[f64; 3]; 3]>,
-    #[serde(default)]
-    h_p: Option<[f64; 3]>,
+struct ReportMeta {
     #[serde(default)]
     input: Option<InputIn>,
     #[serde(default)]
     inputs: Option<Vec<InputIn>>,
     #[serde(default)]
     excluded_segments: Option<Vec<SegmentIn>>,
+}
+
+/// A span of an input the robust fit excluded, on the log's clock, s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Excluded {
+    /// The input it belongs to; the export's log is input 0.
+    pub input: usize,
+    pub start_s: f64,
+    pub end_s: f64,
+}
+
+impl From<&crate::report::SegmentJson> for Excluded {
+    fn from(s: &crate::report::SegmentJson) -> Self {
+        Excluded {
+            input: s.input,
+            start_s: s.start_s,
+            end_s: s.end_s,
+        }
+    }
+}
+
+/// What of a fit an export needs: the model, and the first input's name, provenance, logged
+/// calibration (when the log itself is not given) and the spans the fit excluded.
+pub struct Fitted {
+    pub model: Model,
+    pub file_name: String,
+    pub provenance: Vec<String>,
+    onboard: Option<OnboardIn>,
+    pub excluded: Vec<Excluded>,
+}
+
+impl Fitted {
+    /// A fit's model and its first input, as the fit holds them (no JSON); the onboard
+    /// calibration is then the log's, given with the data.
+    pub fn new(
+        model: Model,
+        file_name: &str,
+        provenance: &[String],
+        excluded: Vec<Excluded>,
+    ) -> Fitted {
+        Fitted {
+            model,
+            file_name: file_name.to_string(),
+            provenance: provenance.to_vec(),
+            onboard: None,
+            excluded,
+        }
+    }
+
+    /// The fit a report describes (`magcomp fit --out`, or any JSON with `model` or
+    /// `a_sm`/`h_p`).
+    pub fn from_json(report_json: &str) -> Result<Fitted> {
+        let model = crate::report::model_from_json(report_json)?;
+        let meta: ReportMeta = serde_json::from_str(report_json).map_err(|e| {
+            Error::invalid(format!(
+                "the report's inputs cannot be read: {e}; export needs the JSON written by `magcomp fit --out`"
+            ))
+        })?;
+        // Schema /2 keeps the onboard calibration in `inputs[i]`; `input` is the first input.
+        let mut input = meta.input.unwrap_or_default();
+        if let Some(first) = meta.inputs.unwrap_or_default().into_iter().next() {
+            if input.onboard_calibration.is_none() {
+                input.onboard_calibration = first.onboard_calibration;
+            }
+            if input.file_name.is_empty() {
+                input.file_name = first.file_name;
+            }
+            if input.provenance.is_empty() {
+                input.provenance = first.provenance;
+            }
+        }
+        Ok(Fitted {
+            model,
+            file_name: input.file_name,
+            provenance: input.provenance,
+            onboard: input.onboard_calibration,
+            excluded: meta
+                .excluded_segments
+                .unwrap_or_default()
+                .iter()
+                .map(|s| Excluded {
+                    input: s.input,
+                    start_s: s.start_s,
+                    end_s: s.end_s,
+                })
+                .collect(),
+        })
+    }
 }
 
 fn firmware_name(f: Firmware) -> &'static str {
@@ -299,43 +383,24 @@ pub fn export(
     compass: Option<usize>,
     data: Option<ExportData<'_>>,
 ) -> Result<Parsed<ExportOutput>> {
-    let report: ReportIn = serde_json::from_str(report_json).map_err(|e| {
-        Error::invalid(format!(
-            "the model file is not a magcomp report: {e}; export needs the JSON written by `magcomp fit --out` (its \"model\", or \"a_sm\" and \"h_p\")"
-        ))
-    })?;
-    let model = match (&report.model, report.a_sm, report.h_p) {
-        (Some(m), _, _) => m.to_model()?,
-        (None, Some(a), Some(h)) => Model::affine(Rung::Full, crate::model::matrix_from(&a), Vector3::from(h))?,
-        _ => {
-            return Err(Error::invalid(
-                "the report has neither \"model\" nor \"a_sm\" and \"h_p\"; export needs the JSON written by `magcomp fit --out`",
-            ))
-        }
-    };
-    // Schema /2 keeps the onboard calibration in `inputs[i]`; `input` is the first input.
-    let mut inputs = report.inputs.unwrap_or_default().into_iter();
-    let first = inputs.next();
-    let mut input = report.input.unwrap_or_default();
-    if let Some(first) = first {
-        if input.onboard_calibration.is_none() {
-            input.onboard_calibration = first.onboard_calibration;
-        }
-        if input.file_name.is_empty() {
-            input.file_name = first.file_name;
-        }
-        if input.provenance.is_empty() {
-            input.provenance = first.provenance;
-        }
-    }
+    export_fitted(&Fitted::from_json(report_json)?, firmware, compass, data)
+}
+
+/// [`export`] of a fit already read.
+pub fn export_fitted(
+    fitted: &Fitted,
+    firmware: Firmware,
+    compass: Option<usize>,
+    data: Option<ExportData<'_>>,
+) -> Result<Parsed<ExportOutput>> {
     let log_onboard = data
         .and_then(|d| d.log.onboard_calibration.as_ref())
         .map(onboard_from_log);
-    let onboard = log_onboard.as_ref().or(input.onboard_calibration.as_ref());
+    let onboard = log_onboard.as_ref().or(fitted.onboard.as_ref());
     let provenance = data
         .map(|d| d.log.provenance.clone())
         .filter(|p| !p.is_empty())
-        .unwrap_or(input.provenance.clone());
+        .unwrap_or(fitted.provenance.clone());
     let mut warnings = Vec::new();
     let target = target(
         firmware,
@@ -345,22 +410,22 @@ pub fn export(
         &mut warnings,
     )?;
     export_model(
-        &model,
+        &fitted.model,
         &target,
-        &input.file_name,
+        &fitted.file_name,
         data,
-        report.excluded_segments.as_deref().unwrap_or(&[]),
+        &fitted.excluded,
         warnings,
     )
 }
 
-/// The verdict a fit reports for its first input (`report_json` its report, `before`/`after`
-/// the raw and compensated scores on the fitted samples). A binary log with an onboard
+/// The verdict a fit reports for its first input (`fitted` its model and first input,
+/// `before`/`after` the raw and compensated scores on the fitted samples). A binary log with an onboard
 /// calibration is judged by the export for its firmware, made and loaded through the emulation
 /// on the log; any other log (delimited text, a simulation) has no firmware, so the raw field
 /// stands for the flown calibration and the model's compensated field for the loadable one.
 pub fn fit_verdict(
-    report_json: &str,
+    fitted: &Fitted,
     before: &crate::metrics::Metrics,
     after: &crate::metrics::Metrics,
     data: ExportData<'_>,
@@ -368,7 +433,7 @@ pub fn fit_verdict(
     let Some(cal) = data.log.onboard_calibration.as_ref() else {
         // The samples the robust fit kept, as for a firmware log: a crash or a take-off transient
         // that the fit set aside must not decide the grade of the compensated data.
-        let (flown, loadable, samples) = match raw_and_model_kept(report_json, data) {
+        let (flown, loadable, samples) = match raw_and_model_kept(fitted, data) {
             Some((raw, model)) => (raw, model, "the log's samples outside the excluded segments; the log holds no firmware calibration, so flown is the raw field and loadable the model's compensated field"),
             None => {
                 let row = |kind: &str, m: &crate::metrics::Metrics| ScoreRow {
@@ -393,7 +458,7 @@ pub fn fit_verdict(
             samples: samples.into(),
         });
     };
-    match export(report_json, cal.firmware, None, Some(data)) {
+    match export_fitted(fitted, cal.firmware, None, Some(data)) {
         Ok(out) => out.value.verdict,
         Err(e) => verdict::refused(
             Some(verdict::FirmwareId {
@@ -412,40 +477,53 @@ pub fn fit_verdict(
 
 /// Whether sample `k` of the first input lies outside the report's excluded segments (the
 /// samples the robust fit kept): the samples every score of the export is measured on.
-fn outside_excluded(log: &Log, excluded: &[SegmentIn], k: usize) -> bool {
+fn outside_excluded(log: &Log, excluded: &[Excluded], k: usize) -> bool {
     let t = log.time_s[k];
     !excluded
         .iter()
         .any(|s| s.input == 0 && t >= s.start_s && t <= s.end_s)
 }
 
-/// The raw field and the report's model scored on the first input outside the report's
-/// excluded segments (the samples the robust fit kept); `None` when the report cannot be read
-/// back or the log cannot be scored, in which case the caller falls back to the fit's metrics.
-fn raw_and_model_kept(report_json: &str, d: ExportData<'_>) -> Option<(ScoreRow, ScoreRow)> {
-    let report: ReportIn = serde_json::from_str(report_json).ok()?;
-    let model = report.model.as_ref()?.to_model().ok()?;
-    let excluded = report.excluded_segments.unwrap_or_default();
-    let use_sample = |k: usize| outside_excluded(d.log, &excluded, k);
-    let rows = score::score_rows(d.log, d.field, &use_sample, &model, None, None).ok()?;
+/// The raw field and the fit's model scored on the first input outside the excluded segments
+/// (the samples the robust fit kept); `None` when the log cannot be scored, in which case the
+/// caller falls back to the fit's metrics.
+fn raw_and_model_kept(fitted: &Fitted, d: ExportData<'_>) -> Option<(ScoreRow, ScoreRow)> {
+    let use_sample = |k: usize| outside_excluded(d.log, &fitted.excluded, k);
+    let rows = score::score_rows(d.log, d.field, &use_sample, &fitted.model, None, None).ok()?;
     let find = |kind: &str| rows.iter().find(|r| r.kind == kind).cloned();
     Some((find("raw")?, find("model")?))
 }
 
-/// [`fit_verdict`] for a fit's report and its first input, as the report's JSON value.
+/// [`fit_verdict`] for a fit's report and its first input, from the report's typed fields.
 pub fn report_verdict(
     report: &crate::report::Report,
     log: &Log,
     field: &ReferenceField,
-) -> serde_json::Value {
-    let json = serde_json::to_string(report).unwrap_or_default();
-    let v = fit_verdict(
-        &json,
+) -> verdict::Verdict {
+    let fitted = match report.model.to_model() {
+        Ok(model) => Fitted::new(
+            model,
+            &report.input.file_name,
+            &report.input.provenance,
+            report
+                .excluded_segments
+                .iter()
+                .map(Excluded::from)
+                .collect(),
+        ),
+        Err(e) => {
+            return verdict::refused(
+                None,
+                format!("the fitted model cannot be read: {}", e.message),
+            )
+        }
+    };
+    fit_verdict(
+        &fitted,
         &report.metrics.before,
         &report.metrics.after,
         ExportData { log, field },
-    );
-    serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
+    )
 }
 
 /// The firmware named as people type it: `ardupilot` (also `ap`, `arducopter`, `arduplane`,
@@ -535,7 +613,7 @@ fn export_model(
     target: &Target,
     file_name: &str,
     data: Option<ExportData<'_>>,
-    excluded: &[SegmentIn],
+    excluded: &[Excluded],
     mut warnings: Vec<Warning>,
 ) -> Result<Parsed<ExportOutput>> {
     let rotate = target.external && custom_rotation_available(target);
@@ -1031,7 +1109,7 @@ mod tests {
     #[test]
     fn a_report_without_a_model_is_refused_with_the_reason() {
         let e = export("{\"x\": 1}", Firmware::ArduPilot, None, None).unwrap_err();
-        assert!(e.message.contains("neither"));
+        assert!(e.message.contains("not a magcomp report"), "{}", e.message);
         let e = export(
             "{\"a_sm\": [[1,0,0],[0,1,0],[0,0,1]], \"h_p\": [0,0,0]}",
             Firmware::ArduPilot,

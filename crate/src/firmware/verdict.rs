@@ -27,7 +27,9 @@ use crate::error::WarningKind;
 use crate::log::Firmware;
 
 /// The three grades, from best to worst.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Grade {
     Load,
@@ -35,22 +37,52 @@ pub enum Grade {
     DoNotLoad,
 }
 
-/// One measured reason for the grade.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+impl Grade {
+    /// The serialised name: `"load"`, `"review"` or `"do_not_load"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Grade::Load => "load",
+            Grade::Review => "review",
+            Grade::DoNotLoad => "do_not_load",
+        }
+    }
+}
+
+/// One measured reason for the grade. Its kind says the grade it gives: `info` none (`load`),
+/// `caution` `review`, `fault` `do_not_load`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Reason {
-    pub code: &'static str,
+    pub code: String,
     pub kind: WarningKind,
     pub message: String,
     pub values: BTreeMap<String, serde_json::Value>,
-    #[serde(skip)]
-    grade: Grade,
+}
+
+impl Reason {
+    /// The grade this reason gives.
+    pub fn grade(&self) -> Grade {
+        match self.kind {
+            WarningKind::Info => Grade::Load,
+            WarningKind::Caution => Grade::Review,
+            WarningKind::Fault => Grade::DoNotLoad,
+        }
+    }
+}
+
+/// A score that was not finite is written as `null` (see [`crate::report`]); it is read back
+/// as NaN.
+fn nan_when_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// Vector, magnitude and heading RMS on the verdict's samples.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Scores {
+    #[serde(deserialize_with = "nan_when_null")]
     pub vector_rms_nt: f64,
+    #[serde(deserialize_with = "nan_when_null")]
     pub magnitude_rms_nt: f64,
+    #[serde(deserialize_with = "nan_when_null")]
     pub heading_rms_deg: f64,
     pub samples: usize,
 }
@@ -67,7 +99,7 @@ impl From<&ScoreRow> for Scores {
 }
 
 /// The firmware the file is for.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FirmwareId {
     pub name: String,
     pub version: Option<String>,
@@ -75,7 +107,7 @@ pub struct FirmwareId {
 }
 
 /// The verdict (the report's `verdict`).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Verdict {
     pub grade: Grade,
     pub reasons: Vec<Reason>,
@@ -114,9 +146,9 @@ pub struct Inputs<'a> {
     pub samples: String,
 }
 
-fn reason(code: &'static str, grade: Grade, message: String, values: &[(&str, f64)]) -> Reason {
+fn reason(code: &str, grade: Grade, message: String, values: &[(&str, f64)]) -> Reason {
     Reason {
-        code,
+        code: code.to_string(),
         kind: match grade {
             Grade::Load => WarningKind::Info,
             Grade::Review => WarningKind::Caution,
@@ -127,7 +159,6 @@ fn reason(code: &'static str, grade: Grade, message: String, values: &[(&str, f6
             .iter()
             .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
             .collect(),
-        grade,
     }
 }
 
@@ -193,7 +224,11 @@ pub fn judge(i: &Inputs<'_>) -> Verdict {
         ));
     }
     parameter_reasons(i, &mut reasons);
-    let grade = reasons.iter().map(|r| r.grade).max().unwrap_or(Grade::Load);
+    let grade = reasons
+        .iter()
+        .map(Reason::grade)
+        .max()
+        .unwrap_or(Grade::Load);
     Verdict {
         grade,
         reasons,
@@ -352,7 +387,7 @@ mod tests {
         let odd = [Param::real("COMPASS_DIA_X", 1.3)];
         let v = judge(&inputs(Some(&f), Some(&better), &odd, &empty));
         assert_eq!(
-            (v.grade, v.reasons[0].code),
+            (v.grade, v.reasons[0].code.as_str()),
             (Grade::Review, "implausible_parameter")
         );
         let mut i = inputs(Some(&f), Some(&better), &[], &empty);

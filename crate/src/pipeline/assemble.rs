@@ -176,7 +176,7 @@ pub(super) fn assemble_report(
             reference_yaw: settings.reference_yaw.clone().unwrap_or_else(|| "off".into()),
             robust: options.robust,
         },
-        verdict: serde_json::Value::Null,
+        verdict: None,
     })
 }
 

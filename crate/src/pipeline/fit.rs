@@ -108,7 +108,11 @@ pub fn fit_logs(
         &mut scored,
     )?;
     // The verdict on the file a pilot would load, judged through the firmware emulation.
-    report.verdict = crate::firmware::export::report_verdict(&report, &logs[0].log, &logs[0].field);
+    report.verdict = Some(crate::firmware::export::report_verdict(
+        &report,
+        &logs[0].log,
+        &logs[0].field,
+    ));
     let series = scored.into_iter().map(|s| s.series).collect();
     progress(1.0);
     Ok((report, series))

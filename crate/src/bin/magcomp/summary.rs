@@ -2,59 +2,34 @@
 //! standard errors, the ladder of candidates, excluded segments, and the scores before and
 //! after (vector, magnitude, heading) in sample and cross-validated.
 
+use magcomp::firmware::verdict::Verdict;
 use magcomp::report::Report;
 use std::fmt::Write as _;
 
 /// The verdict first: the grade with its reasons, then flown → loadable on the same samples.
-fn verdict(s: &mut String, v: &serde_json::Value) {
-    let Some(grade) = v.get("grade").and_then(|g| g.as_str()) else {
-        return;
-    };
+pub fn verdict(s: &mut String, heading: &str, v: &Verdict) {
     let firmware = v
-        .get("firmware")
-        .filter(|f| !f.is_null())
+        .firmware
+        .as_ref()
         .map(|f| {
             format!(
                 " ({} {})",
-                f.get("name").and_then(|n| n.as_str()).unwrap_or(""),
-                f.get("version")
-                    .and_then(|n| n.as_str())
-                    .unwrap_or("of unknown version")
+                f.name,
+                f.version.as_deref().unwrap_or("of unknown version")
             )
         })
         .unwrap_or_default();
-    let _ = writeln!(s, "verdict{firmware}: {grade}");
-    for r in v
-        .get("reasons")
-        .and_then(|r| r.as_array())
-        .into_iter()
-        .flatten()
-    {
-        let _ = writeln!(
-            s,
-            "  {}: {}",
-            r.get("code").and_then(|c| c.as_str()).unwrap_or(""),
-            r.get("message").and_then(|c| c.as_str()).unwrap_or("")
-        );
+    let _ = writeln!(s, "{heading}{firmware}: {}", v.grade.as_str());
+    for r in &v.reasons {
+        let _ = writeln!(s, "  {}: {}", r.code, r.message);
     }
-    let num =
-        |o: &serde_json::Value, k: &str| o.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
-    if let (Some(f), Some(l)) = (
-        v.get("flown").filter(|x| !x.is_null()),
-        v.get("loadable").filter(|x| !x.is_null()),
-    ) {
+    if let (Some(f), Some(l)) = (&v.flown, &v.loadable) {
         let _ = writeln!(
             s,
             "  flown → loadable: vector {:.0} → {:.0} nT, heading {:.2}° → {:.2}° RMS ({} samples: {})",
-            num(f, "vector_rms_nt"),
-            num(l, "vector_rms_nt"),
-            num(f, "heading_rms_deg"),
-            num(l, "heading_rms_deg"),
-            num(l, "samples"),
-            v.get("samples").and_then(|x| x.as_str()).unwrap_or("")
+            f.vector_rms_nt, l.vector_rms_nt, f.heading_rms_deg, l.heading_rms_deg, l.samples, v.samples
         );
     }
-    s.push('\n');
 }
 
 /// The summary of a report.
@@ -68,7 +43,10 @@ pub fn summary(r: &Report) -> String {
         r.magcomp_version,
         names.join(", ")
     );
-    verdict(&mut s, &r.verdict);
+    if let Some(v) = &r.verdict {
+        verdict(&mut s, "verdict", v);
+        s.push('\n');
+    }
     let _ = writeln!(
         s,
         "samples: {} used, {} skipped, {} excluded as outliers",
