@@ -368,6 +368,69 @@ impl From<&Warning> for DiagnosticJson {
     }
 }
 
+/// One input as one compass's fit saw it: the magnetometer's provenance and the calibration the
+/// log was recorded with for it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompassInputJson {
+    pub file_name: String,
+    pub provenance: Vec<String>,
+    pub onboard_calibration: Option<serde_json::Value>,
+    /// This compass's lag for this input, s.
+    pub time_lag_s: f64,
+}
+
+/// One fitted magnetometer: its own model, scores and verdict (`report.compasses[k]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompassJson {
+    /// What `--mag-instance` takes to choose it again (`MAG:1`, `MAG2`, `vehicle_magnetometer:0`);
+    /// empty when the log has a single magnetometer and none was named.
+    pub mag_instance: String,
+    /// The compass in words, e.g. `compass 2 (MAG:1, COMPASS_*2)`.
+    pub label: String,
+    pub model: ModelJson,
+    pub verdict: Option<Verdict>,
+    pub metrics: MetricsJson,
+    /// As the report's `calibration_scores`, for this compass.
+    pub calibration_scores: serde_json::Value,
+    pub heading: HeadingJson,
+    /// The chosen model, cross-validated.
+    pub validation: Option<ScoresJson>,
+    pub samples_used: usize,
+    pub excluded_segments: Vec<SegmentJson>,
+    pub inputs: Vec<CompassInputJson>,
+    /// This compass's own fit warnings (the report's `diagnostics` are the first compass's).
+    pub diagnostics: Vec<DiagnosticJson>,
+}
+
+impl CompassJson {
+    /// The compass entry of a one-compass report.
+    pub fn of(report: &Report, mag_instance: &str, label: &str) -> CompassJson {
+        CompassJson {
+            mag_instance: mag_instance.to_string(),
+            label: label.to_string(),
+            model: report.model.clone(),
+            verdict: report.verdict.clone(),
+            metrics: report.metrics.clone(),
+            calibration_scores: report.calibration_scores.clone(),
+            heading: report.heading.clone(),
+            validation: report.validation.chosen,
+            samples_used: report.samples_used,
+            excluded_segments: report.excluded_segments.clone(),
+            inputs: report
+                .inputs
+                .iter()
+                .map(|i| CompassInputJson {
+                    file_name: i.file_name.clone(),
+                    provenance: i.provenance.clone(),
+                    onboard_calibration: i.onboard_calibration.clone(),
+                    time_lag_s: i.time_lag_s,
+                })
+                .collect(),
+            diagnostics: report.diagnostics.clone(),
+        }
+    }
+}
+
 /// The whole report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {
@@ -427,6 +490,10 @@ pub struct Report {
     /// `null` when it was not judged.
     #[serde(default)]
     pub verdict: Option<Verdict>,
+    /// Every fitted magnetometer, each with its own model and verdict; the first is the one the
+    /// top-level fields describe (one entry for a single-compass fit).
+    #[serde(default)]
+    pub compasses: Vec<CompassJson>,
 }
 
 fn finite(v: f64) -> Option<f64> {

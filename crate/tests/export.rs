@@ -794,6 +794,155 @@ fn the_px4_flight_exports_with_its_existing_calibration_scored() {
     assert!(row("firmware") >= row("model") && row("firmware") < row("existing"));
 }
 
+// ---------- every compass of a log in one file ----------
+
+/// The vector RMS of a compass's file applied by [`ardupilot_apply`] to that compass's raw body
+/// field, against the reference, on the samples outside the compass's excluded segments.
+/// The log's raw field is already in the body frame (the reader keeps the orientation applied),
+/// so the file's `COMPASS_ORIENTn`, which must be the log's own (or absent), is not applied
+/// again.
+fn ardupilot_file_rms(
+    p: &BTreeMap<String, f64>,
+    sfx: &str,
+    log: &Log,
+    field: &ReferenceField,
+    excluded: &[magcomp::report::SegmentJson],
+) -> (f64, usize) {
+    let orient = format!("COMPASS_ORIENT{sfx}");
+    let flown = log
+        .onboard_calibration
+        .as_ref()
+        .and_then(|c| c.parameters.get(&orient).copied());
+    // An internal compass has no orientation written; an external one keeps the log's.
+    assert!(
+        p.get(&orient).is_none() || p.get(&orient).copied() == flown,
+        "{orient} is the log's own"
+    );
+    let mut p = p.clone();
+    p.remove(&orient);
+    let current = log
+        .regressors
+        .iter()
+        .find(|r| r.name == "battery_current_a")
+        .expect("the flight logs its battery current");
+    let (mut sum, mut n) = (0.0, 0usize);
+    for k in 0..log.len() {
+        let t = log.time_s[k];
+        if excluded
+            .iter()
+            .any(|s| s.input == 0 && t >= s.start_s && t <= s.end_s)
+        {
+            continue;
+        }
+        let out = ardupilot_apply(&p, sfx, &log.mag_body_nt[k], current.values[k]);
+        let truth = log.q_ned_from_body[k].inverse() * field.at(k);
+        let e = (out - truth).norm_squared();
+        if e.is_finite() {
+            sum += e;
+            n += 1;
+        }
+    }
+    ((sum / n as f64).sqrt(), n)
+}
+
+#[test]
+fn the_ap437_flight_gives_one_file_with_both_compasses_and_one_motct() {
+    let name = "flights/ap437_uob_auto_2023-07-06.bin";
+    let Some(bytes) = common::shared_file(name) else {
+        return;
+    };
+    // A binary log fits every compass by default; `all` says so explicitly.
+    let mut req = magcomp::pipeline::FitRequest::default();
+    req.read.mag_instance = Some("all".into());
+    let fitted = magcomp::pipeline::fit_bytes(&bytes, "ap437.bin", &req).unwrap();
+    let r = &fitted.report;
+    let ids: Vec<&str> = r
+        .compasses
+        .iter()
+        .map(|c| c.mag_instance.as_str())
+        .collect();
+    assert_eq!(ids, ["MAG", "MAG:1"]);
+    // The top-level fields are the first compass's.
+    assert_eq!(r.model, r.compasses[0].model);
+    assert_eq!(r.verdict, r.compasses[0].verdict);
+    assert_ne!(r.compasses[0].model, r.compasses[1].model);
+    let json = serde_json::to_string(r).unwrap();
+    let export = |force: bool, compasses: Vec<usize>| {
+        firmware::compasses::export_bytes(
+            &json,
+            Firmware::ArduPilot,
+            &firmware::compasses::Choice {
+                compasses,
+                mag_instances: Vec::new(),
+                force,
+            },
+            Some((&bytes, "ap437.bin")),
+            &magcomp::log::ReadOptions::default(),
+            &magcomp::reference::ReferenceSpec::default(),
+        )
+        .unwrap()
+        .value
+    };
+    let forced = export(true, Vec::new());
+    let p = parse(&forced.text);
+    assert_eq!(forced.compasses.len(), 2);
+    assert!(forced.compasses.iter().all(|c| c.included));
+    assert!(p.contains_key("COMPASS_OFS_X") && p.contains_key("COMPASS_OFS2_X"));
+    // One COMPASS_MOTCT for both compasses, the current type both chose.
+    assert_eq!(
+        forced.text.matches("\nCOMPASS_MOTCT,").count(),
+        1,
+        "{}",
+        forced.text
+    );
+    assert_eq!(p.get("COMPASS_MOTCT"), Some(&2.0));
+    // Each compass's loadable score is its own data under its own parameters, as an
+    // independent ArduPilot formula applies the file: to 0.5 nT (float32 parameters, and the
+    // emulation's samples are the same ones).
+    for (k, sfx) in [(0, ""), (1, "2")] {
+        let c = &forced.compasses[k];
+        let mut read = magcomp::log::ReadOptions::default();
+        read.mag_instance = Some(c.mag_instance.clone());
+        let log = magcomp::log::read_log(&bytes, "ap437.bin", &read)
+            .unwrap()
+            .value;
+        let field = magcomp::reference::resolve(&log, &req.reference)
+            .unwrap()
+            .value
+            .0;
+        let (rms, n) = ardupilot_file_rms(&p, sfx, &log, &field, &r.compasses[k].excluded_segments);
+        let loadable = c.export.as_ref().unwrap().loadable.clone().unwrap();
+        assert_eq!(n, loadable.samples, "compass {}", k + 1);
+        assert!(
+            (rms - loadable.vector_rms_nt).abs() < 0.5,
+            "compass {}: the file gives {rms:.2} nT, the export claims {:.2} nT",
+            k + 1,
+            loadable.vector_rms_nt
+        );
+    }
+    // Unforced, the do_not_load compass 2 is left out and the header says so.
+    let plain = export(false, Vec::new());
+    let grades: Vec<_> = plain
+        .compasses
+        .iter()
+        .map(|c| c.export.as_ref().unwrap().verdict.grade)
+        .collect();
+    use magcomp::firmware::verdict::Grade;
+    assert_eq!(grades, [Grade::Review, Grade::DoNotLoad]);
+    let p = parse(&plain.text);
+    assert!(p.contains_key("COMPASS_OFS_X") && !p.contains_key("COMPASS_OFS2_X"));
+    assert!(plain.text.contains("1 of 2 compasses in this file"));
+    assert!(
+        plain.text.contains("left out: graded do_not_load"),
+        "{}",
+        plain.text
+    );
+    // `--compass 2 --force` writes compass 2 alone.
+    let second = export(true, vec![2]);
+    let p = parse(&second.text);
+    assert!(!p.contains_key("COMPASS_OFS_X") && p.contains_key("COMPASS_OFS2_X"));
+}
+
 // ---------- the command line ----------
 
 #[test]

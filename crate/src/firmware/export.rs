@@ -22,7 +22,7 @@ pub use super::version_from;
 use super::{ardupilot, emulate, px4, verdict, FirmwareForm, Param, RegressorKind, Target};
 use crate::error::{Error, Parsed, Result, Warning};
 use crate::log::{Firmware, Log, OnboardCalibration};
-use crate::model::{Model, Rung};
+use crate::model::{Model, ModelJson, Rung};
 use crate::reference::ReferenceField;
 use nalgebra::Matrix3;
 use serde::Deserialize;
@@ -74,6 +74,47 @@ pub struct ExportOutput {
     pub keep_flown: bool,
     /// The grade of the file and its measured reasons.
     pub verdict: verdict::Verdict,
+    /// The compass as `--compass` takes it: ArduPilot 1–3, PX4 slot 0–3.
+    pub compass_number: usize,
+    /// The file's header lines (without `# `).
+    pub header: Vec<String>,
+    /// PX4: the vehicle id of the file's first column (`MAV_SYS_ID`, 1 when unknown).
+    pub vehicle_id: i64,
+    /// A file with several compasses (`super::compasses`): each compass's own export, whether
+    /// it is in the file and why; empty for a single-compass export.
+    pub compasses: Vec<CompassFile>,
+}
+
+/// One compass of a file with several: its own export, whether its parameters are in the file,
+/// and why.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CompassFile {
+    /// What the readers' `mag_instance` takes to read it (`MAG:1`, `vehicle_magnetometer:0`).
+    pub mag_instance: String,
+    pub label: String,
+    pub included: bool,
+    /// Why it is in the file or left out, in words.
+    pub why: String,
+    /// Its own export (`null` when none could be made; then `why` says why).
+    pub export: Option<ExportOutput>,
+}
+
+/// Which interference regressor a file may use: any the model and the log allow, or only one
+/// kind (or none): with several compasses, the kind of the file's one `COMPASS_MOTCT` or
+/// `CAL_MAG_COMP_TYP`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RegressorPolicy {
+    Any,
+    Only(RegressorKind),
+}
+
+impl RegressorPolicy {
+    fn allows(self, kind: RegressorKind) -> bool {
+        match self {
+            RegressorPolicy::Any => true,
+            RegressorPolicy::Only(k) => k == kind,
+        }
+    }
 }
 
 #[derive(Deserialize, Default)]
@@ -120,6 +161,34 @@ struct ReportMeta {
     excluded_segments: Option<Vec<SegmentIn>>,
 }
 
+/// One entry of a report's `compasses`, as the export reads it.
+#[derive(Deserialize)]
+struct CompassIn {
+    #[serde(default)]
+    mag_instance: String,
+    #[serde(default)]
+    label: String,
+    model: ModelJson,
+    #[serde(default)]
+    excluded_segments: Vec<SegmentIn>,
+    #[serde(default)]
+    inputs: Vec<InputIn>,
+}
+
+#[derive(Deserialize)]
+struct CompassesIn {
+    #[serde(default)]
+    compasses: Vec<CompassIn>,
+}
+
+/// One compass of a report that fitted several (`report.compasses[k]`).
+pub struct FittedCompass {
+    /// What the readers' `mag_instance` takes to read its data again.
+    pub mag_instance: String,
+    pub label: String,
+    pub fitted: Fitted,
+}
+
 /// A span of an input the robust fit excluded, on the log's clock, s.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Excluded {
@@ -127,6 +196,16 @@ pub struct Excluded {
     pub input: usize,
     pub start_s: f64,
     pub end_s: f64,
+}
+
+impl From<&SegmentIn> for Excluded {
+    fn from(s: &SegmentIn) -> Self {
+        Excluded {
+            input: s.input,
+            start_s: s.start_s,
+            end_s: s.end_s,
+        }
+    }
 }
 
 impl From<&crate::report::SegmentJson> for Excluded {
@@ -167,6 +246,33 @@ impl Fitted {
         }
     }
 
+    /// Every compass of a report (`compasses`; empty for a report without them), each model
+    /// read through `ModelJson::to_model`.
+    pub fn compasses_from_json(report_json: &str) -> Result<Vec<FittedCompass>> {
+        let c: CompassesIn = serde_json::from_str(report_json).map_err(|e| {
+            Error::invalid(format!(
+                "the report's compasses cannot be read: {e}; export needs the JSON written by `magcomp fit --out`"
+            ))
+        })?;
+        c.compasses
+            .into_iter()
+            .map(|c| {
+                let first = c.inputs.into_iter().next().unwrap_or_default();
+                Ok(FittedCompass {
+                    mag_instance: c.mag_instance,
+                    label: c.label,
+                    fitted: Fitted {
+                        model: c.model.to_model()?,
+                        file_name: first.file_name,
+                        provenance: first.provenance,
+                        onboard: first.onboard_calibration,
+                        excluded: c.excluded_segments.iter().map(Excluded::from).collect(),
+                    },
+                })
+            })
+            .collect()
+    }
+
     /// The fit a report describes (`magcomp fit --out`, or any JSON with `model` or
     /// `a_sm`/`h_p`).
     pub fn from_json(report_json: &str) -> Result<Fitted> {
@@ -198,17 +304,13 @@ impl Fitted {
                 .excluded_segments
                 .unwrap_or_default()
                 .iter()
-                .map(|s| Excluded {
-                    input: s.input,
-                    start_s: s.start_s,
-                    end_s: s.end_s,
-                })
+                .map(Excluded::from)
                 .collect(),
         })
     }
 }
 
-fn firmware_name(f: Firmware) -> &'static str {
+pub(crate) fn firmware_name(f: Firmware) -> &'static str {
     match f {
         Firmware::ArduPilot => "ArduPilot",
         Firmware::Px4 => "PX4",
@@ -383,15 +485,22 @@ pub fn export(
     compass: Option<usize>,
     data: Option<ExportData<'_>>,
 ) -> Result<Parsed<ExportOutput>> {
-    export_fitted(&Fitted::from_json(report_json)?, firmware, compass, data)
+    export_fitted(
+        &Fitted::from_json(report_json)?,
+        firmware,
+        compass,
+        data,
+        RegressorPolicy::Any,
+    )
 }
 
-/// [`export`] of a fit already read.
+/// [`export`] of a fit already read, with the regressors the file may use.
 pub fn export_fitted(
     fitted: &Fitted,
     firmware: Firmware,
     compass: Option<usize>,
     data: Option<ExportData<'_>>,
+    policy: RegressorPolicy,
 ) -> Result<Parsed<ExportOutput>> {
     let log_onboard = data
         .and_then(|d| d.log.onboard_calibration.as_ref())
@@ -415,6 +524,7 @@ pub fn export_fitted(
         &fitted.file_name,
         data,
         &fitted.excluded,
+        policy,
         warnings,
     )
 }
@@ -458,7 +568,7 @@ pub fn fit_verdict(
             samples: samples.into(),
         });
     };
-    match export_fitted(fitted, cal.firmware, None, Some(data)) {
+    match export_fitted(fitted, cal.firmware, None, Some(data), RegressorPolicy::Any) {
         Ok(out) => out.value.verdict,
         Err(e) => verdict::refused(
             Some(verdict::FirmwareId {
@@ -550,15 +660,45 @@ pub fn export_bytes(
     read: &crate::log::ReadOptions,
     reference: &crate::reference::ReferenceSpec,
 ) -> Result<Parsed<ExportOutput>> {
-    let Some((bytes, file_name)) = log_file else {
+    let Some(log_file) = log_file else {
         return export(report_json, firmware, compass, None);
     };
     // The log is read with the magnetometer the report was fitted on, so that the file is
     // fitted and scored on that compass's data (never compass 1 by default).
+    let magnetometer = read
+        .mag_instance
+        .clone()
+        .or_else(|| fitted_magnetometer(report_json));
+    let Parsed {
+        value: (log, field),
+        mut warnings,
+    } = read_scored_log(report_json, magnetometer, log_file, read, reference)?;
+    let mut out = export(
+        report_json,
+        firmware,
+        compass,
+        Some(ExportData {
+            log: &log,
+            field: &field,
+        }),
+    )?;
+    warnings.append(&mut out.warnings);
+    out.warnings = warnings;
+    Ok(out)
+}
+
+/// The log an export is scored on: read with `magnetometer` chosen, and its reference
+/// `reference` unless that is `auto`, in which case it is the report's own
+/// (`reference.requested`), so the log is scored against the field it was fitted to.
+pub(crate) fn read_scored_log(
+    report_json: &str,
+    magnetometer: Option<String>,
+    (bytes, file_name): (&[u8], &str),
+    read: &crate::log::ReadOptions,
+    reference: &crate::reference::ReferenceSpec,
+) -> Result<Parsed<(Log, ReferenceField)>> {
     let mut read = read.clone();
-    if read.mag_instance.is_none() {
-        read.mag_instance = fitted_magnetometer(report_json);
-    }
+    read.mag_instance = magnetometer;
     let Parsed {
         value: log,
         mut warnings,
@@ -575,19 +715,10 @@ pub fn export_bytes(
     }
     let resolved = crate::reference::resolve(&log, &spec)?;
     warnings.extend(resolved.warnings);
-    let field = resolved.value.0;
-    let mut out = export(
-        report_json,
-        firmware,
-        compass,
-        Some(ExportData {
-            log: &log,
-            field: &field,
-        }),
-    )?;
-    warnings.append(&mut out.warnings);
-    out.warnings = warnings;
-    Ok(out)
+    Ok(Parsed {
+        value: (log, resolved.value.0),
+        warnings,
+    })
 }
 
 /// The magnetometer a report was fitted on, as the readers' `mag_instance` takes it: the first
@@ -614,6 +745,7 @@ fn export_model(
     file_name: &str,
     data: Option<ExportData<'_>>,
     excluded: &[Excluded],
+    policy: RegressorPolicy,
     mut warnings: Vec<Warning>,
 ) -> Result<Parsed<ExportOutput>> {
     let rotate = target.external && custom_rotation_available(target);
@@ -625,7 +757,20 @@ fn export_model(
         )));
     }
     let cap = capacity(target);
-    let projection = restrict(super::project(model, rotate, None)?, &cap);
+    let mut projection = restrict(super::project(model, rotate, None)?, &cap);
+    if let Some(r) = projection.form.regressor {
+        if !policy.allows(r.kind) {
+            projection.form.regressor = None;
+            projection.dropped.push(format!(
+                "the regressor '{}' (the file's one {} is another kind, shared by every compass)",
+                r.kind.name(),
+                match target.firmware {
+                    Firmware::ArduPilot => "COMPASS_MOTCT",
+                    Firmware::Px4 => "CAL_MAG_COMP_TYP",
+                }
+            ));
+        }
+    }
     let exact = projection.dropped.is_empty();
     let capped = model.rung.min(Rung::Symmetric).min(cap.rung);
     let use_sample = |k: usize| -> bool {
@@ -646,7 +791,7 @@ fn export_model(
         if !exact {
             let mut kinds: Vec<Option<RegressorKind>> = vec![None];
             for t in model.regressors.iter().filter(|_| cap.regressor) {
-                if let Some(k) = RegressorKind::from_name(&t.name) {
+                if let Some(k) = RegressorKind::from_name(&t.name).filter(|k| policy.allows(*k)) {
                     if d.log.regressors.iter().any(|r| r.name == t.name)
                         && !kinds.contains(&Some(k))
                     {
@@ -867,22 +1012,14 @@ fn export_model(
         .map(|(s, _)| s)
         .unwrap_or(file_name);
     let stem = if stem.is_empty() { "magcomp" } else { stem };
-    let (text, file_name) = match target.firmware {
-        Firmware::ArduPilot => {
-            header.push("load: Mission Planner → Config → Full Parameter List → Load from file → Write Params, then reboot".into());
-            (
-                ardupilot::render(&header, &written.params),
-                format!("{stem}-ardupilot.param"),
-            )
-        }
-        Firmware::Px4 => {
-            header.push("load: QGroundControl → Vehicle Setup → Parameters → Tools → Load from file, then reboot; the first column must be the vehicle's MAV_SYS_ID".into());
-            (
-                px4::render(&header, &written.params, px4::vehicle_id(target)),
-                format!("{stem}-px4.params"),
-            )
-        }
-    };
+    let vehicle_id = px4::vehicle_id(target);
+    let (text, file_name) = render(
+        target.firmware,
+        &mut header,
+        &written.params,
+        vehicle_id,
+        stem,
+    );
     Ok(Parsed {
         value: ExportOutput {
             file_name,
@@ -905,9 +1042,43 @@ fn export_model(
             loadable: loadable_row,
             keep_flown,
             verdict,
+            compass_number: match target.firmware {
+                Firmware::ArduPilot => target.index + 1,
+                Firmware::Px4 => target.index,
+            },
+            header,
+            vehicle_id,
+            compasses: Vec::new(),
         },
         warnings,
     })
+}
+
+/// The file's text and name: the header (to which the loading instruction is added) and the
+/// parameters in the firmware's format; `stem` is the log's name without its extension.
+pub(crate) fn render(
+    firmware: Firmware,
+    header: &mut Vec<String>,
+    params: &[Param],
+    vehicle_id: i64,
+    stem: &str,
+) -> (String, String) {
+    match firmware {
+        Firmware::ArduPilot => {
+            header.push("load: Mission Planner → Config → Full Parameter List → Load from file → Write Params, then reboot".into());
+            (
+                ardupilot::render(header, params),
+                format!("{stem}-ardupilot.param"),
+            )
+        }
+        Firmware::Px4 => {
+            header.push("load: QGroundControl → Vehicle Setup → Parameters → Tools → Load from file, then reboot; the first column must be the vehicle's MAV_SYS_ID".into());
+            (
+                px4::render(header, params, vehicle_id),
+                format!("{stem}-px4.params"),
+            )
+        }
+    }
 }
 
 /// The vehicle a file is for, to load it through the emulation.

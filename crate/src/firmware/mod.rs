@@ -46,6 +46,7 @@ use nalgebra::{Matrix3, Vector3};
 pub use crate::attitude::rotation_angle_rad;
 
 pub mod ardupilot;
+pub mod compasses;
 pub mod emulate;
 pub mod export;
 pub mod orientation;

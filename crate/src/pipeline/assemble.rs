@@ -177,6 +177,7 @@ pub(super) fn assemble_report(
             robust: options.robust,
         },
         verdict: None,
+        compasses: Vec::new(),
     })
 }
 

@@ -27,6 +27,9 @@ pub struct FitOutcome {
     pub series: Series,
     /// The plot series of every input (the first is `series` again).
     pub series_by_input: Vec<Series>,
+    /// With several compasses, each compass's series of the first input (the first is `series`
+    /// again); empty for one compass.
+    pub series_by_compass: Vec<Series>,
     pub warnings: Vec<Warning>,
 }
 
@@ -225,6 +228,13 @@ pub fn fit_files_with_progress(
     if files.is_empty() {
         return Err(Error::invalid("no file to fit"));
     }
+    // Binary logs (and `mag_instance` `all`) fit every compass (`super::compasses`).
+    if files.iter().any(|(b, n)| {
+        super::compasses::asks_all(&req.read)
+            || log::detect_format(b, n, &req.read) != log::Format::Delimited
+    }) {
+        return super::compasses::fit_files(files, req, progress);
+    }
     progress("reading", 0.0);
     let mut loaded = Vec::with_capacity(files.len());
     for (i, (bytes, name)) in files.iter().enumerate() {
@@ -273,11 +283,13 @@ pub fn fit_loaded(
     let mut all: Vec<DiagnosticJson> = warnings.iter().map(DiagnosticJson::from).collect();
     all.append(&mut report.diagnostics);
     report.diagnostics = all;
+    super::compasses::name_the_compass(&mut report, &req.read, &logs[0].log);
     progress("done", 1.0);
     Ok(FitOutcome {
         report,
         series: series_by_input[0].clone(),
         series_by_input,
+        series_by_compass: Vec::new(),
         warnings,
     })
 }

@@ -20,9 +20,11 @@ pub struct ExportArgs {
     #[arg(long)]
     pub firmware: String,
     /// The compass: ArduPilot 1–3 (COMPASS_, COMPASS_*2, COMPASS_*3), PX4 slot 0–3 (CAL_MAGn_).
-    /// Default: the one the log's magnetometer is.
-    #[arg(long)]
-    pub compass: Option<usize>,
+    /// Default: the one the log's magnetometer is; for a report of several compasses
+    /// (`fit --mag-instance all`) every compass, or those listed (`--compass 1,2`). The
+    /// magnetometers can be chosen by name too (`--mag-instance MAG:1`).
+    #[arg(long, value_delimiter = ',')]
+    pub compass: Vec<usize>,
     /// Write the file here instead of stdout.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -30,7 +32,8 @@ pub struct ExportArgs {
     /// Default: the log the report names, when it is found beside the report or in the current
     /// directory.
     pub log: Option<PathBuf>,
-    /// Write the file even when its verdict is do_not_load (its header then says so).
+    /// Write the file even when its verdict is do_not_load (its header then says so); with
+    /// several compasses, include the do_not_load ones instead of leaving them out.
     #[arg(long)]
     pub force: bool,
     #[command(flatten)]
@@ -58,12 +61,22 @@ pub fn run(a: &ExportArgs) -> Result<()> {
         .as_deref()
         .map(super::file_name)
         .unwrap_or_default();
-    let out = firmware::export_bytes(
+    let mut read = a.read.to_options()?;
+    let choice = firmware::compasses::Choice {
+        compasses: a.compass.clone(),
+        mag_instances: read
+            .mag_instance
+            .take()
+            .map(|m| m.split(',').map(|s| s.trim().to_string()).collect())
+            .unwrap_or_default(),
+        force: a.force,
+    };
+    let out = firmware::compasses::export_bytes(
         &report,
         firmware,
-        a.compass,
+        &choice,
         log_bytes.as_deref().map(|b| (b, log_name.as_str())),
-        &a.read.to_options()?,
+        &read,
         &a.reference.to_spec()?,
     )?;
     eprint!("{}", summary(&out.value));
@@ -98,30 +111,24 @@ fn named_log(model: &std::path::Path, report: &str) -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// The summary printed on stderr: the verdict, flown → loadable, then the rest.
+/// The summary printed on stderr: per compass the verdict and flown → loadable (and whether it
+/// is in the file), then the rest.
 fn summary(o: &firmware::ExportOutput) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    let v = &o.verdict;
-    let _ = writeln!(
-        s,
-        "verdict: {}",
-        serde_json::to_value(v.grade)
-            .ok()
-            .and_then(|g| g.as_str().map(str::to_string))
-            .unwrap_or_default()
-    );
-    for r in &v.reasons {
-        let _ = writeln!(s, "  {}: {}", r.code, r.message);
+    if o.compasses.is_empty() {
+        super::summary::verdict(&mut s, "verdict", &o.verdict);
     }
-    if let (Some(f), Some(l)) = (&v.flown, &v.loadable) {
-        let _ = writeln!(
-            s,
-            "  flown → loadable (as {} {} loads it): vector {:.0} → {:.0} nT, heading {:.2}° → {:.2}° RMS ({} samples)",
-            v.firmware.as_ref().map(|f| f.name.as_str()).unwrap_or(""),
-            o.firmware_version.as_deref().unwrap_or("(version unknown)"),
-            f.vector_rms_nt, l.vector_rms_nt, f.heading_rms_deg, l.heading_rms_deg, l.samples
-        );
+    for c in &o.compasses {
+        match &c.export {
+            Some(e) => {
+                super::summary::verdict(&mut s, &format!("{}, {}", c.label, e.compass), &e.verdict)
+            }
+            None => {
+                let _ = writeln!(s, "{}:", c.label);
+            }
+        }
+        let _ = writeln!(s, "  {}", c.why);
     }
     let _ = writeln!(
         s,

@@ -308,13 +308,17 @@ fn fit(a: &FitArgs) -> Result<()> {
                 format!("cannot read {}: {e}", path.display()),
             )
         })?;
-        loaded.push(pipeline::load_log_from(file, &file_name(path), &req)?);
+        loaded.push(pipeline::compasses::load_compasses_from(
+            file,
+            &file_name(path),
+            &req,
+        )?);
     }
     let read_s = clock.elapsed().as_secs_f64();
     // Stage boundaries from the pipeline's progress: the estimator reports up to 0.8 of the
     // fitting stage, the scoring pass the rest.
     let (mut fitting_s, mut scoring_s) = (None, None);
-    let outcome = pipeline::fit_loaded(loaded, &req, &mut |stage, f| {
+    let outcome = pipeline::compasses::fit_compasses(loaded, &req, &mut |stage, f| {
         let now = clock.elapsed().as_secs_f64();
         if stage == "fitting" {
             fitting_s.get_or_insert(now);

@@ -54,6 +54,8 @@ pub struct ReadArgs {
     pub quat_order: Option<String>,
     /// The magnetometer, e.g. vehicle_magnetometer, sensor_mag:1, MAG2, MAG:1, or 1; in delimited
     /// text with several triples the stem (FLUXB) or the 0-based number (`inspect` lists them).
+    /// `fit`: `all` fits every magnetometer, each with its own model and verdict (the default
+    /// for binary logs); `export`: the compasses of such a report to write (`MAG,MAG:1`).
     #[arg(long)]
     pub mag_instance: Option<String>,
     /// Binary logs: the attitude estimate, e.g. vehicle_attitude, ATT, AHR2, NKQ1, XKQ.

@@ -43,7 +43,19 @@ pub fn summary(r: &Report) -> String {
         r.magcomp_version,
         names.join(", ")
     );
-    if let Some(v) = &r.verdict {
+    if r.compasses.len() > 1 {
+        for c in &r.compasses {
+            if let Some(v) = &c.verdict {
+                verdict(&mut s, &format!("{}: verdict", c.label), v);
+            }
+        }
+        let _ = writeln!(
+            s,
+            "(the details below are {}'s; the other compasses' models follow at the end)",
+            r.compasses[0].label
+        );
+        s.push('\n');
+    } else if let Some(v) = &r.verdict {
         verdict(&mut s, "verdict", v);
         s.push('\n');
     }
@@ -314,5 +326,53 @@ pub fn summary(r: &Report) -> String {
     for w in &r.warnings {
         let _ = writeln!(s, "warning: {w}");
     }
+    for c in r.compasses.iter().skip(1) {
+        other_compass(&mut s, c);
+    }
     s
+}
+
+/// A further compass of the report: its model and its figures, before and after.
+fn other_compass(s: &mut String, c: &magcomp::report::CompassJson) {
+    let m = &c.model;
+    let _ = writeln!(
+        s,
+        "\n{}: model {}{}{}, {} samples used",
+        c.label,
+        m.kind.name(),
+        m.regressors
+            .iter()
+            .map(|r| format!("+{}", r.name))
+            .collect::<String>(),
+        if m.time_lag_s != 0.0 {
+            format!(", time lag {:.2} ms", 1e3 * m.time_lag_s)
+        } else {
+            String::new()
+        },
+        c.samples_used
+    );
+    let _ = writeln!(
+        s,
+        "  raw → compensated, all samples: vector {:.2} → {:.2} nT, magnitude {:.2} → {:.2} nT, heading {:.3}° → {:.3}° RMS",
+        c.metrics.before.vector_rms,
+        c.metrics.after.vector_rms,
+        c.metrics.before.magnitude.rms,
+        c.metrics.after.magnitude.rms,
+        c.heading.before_rms_deg,
+        c.heading.after_rms_deg
+    );
+    if let Some(v) = &c.validation {
+        let _ = writeln!(
+            s,
+            "  compensated, validated: vector {:.2} nT, magnitude {:.2} nT, heading {} RMS",
+            v.vector_rms_nt,
+            v.magnitude_rms_nt,
+            v.heading_rms_deg
+                .map(|h| format!("{h:.3}°"))
+                .unwrap_or_else(|| "–".into())
+        );
+    }
+    for d in &c.diagnostics {
+        let _ = writeln!(s, "  warning: {}", d.message);
+    }
 }
