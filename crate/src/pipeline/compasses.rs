@@ -1,12 +1,12 @@
 //! Every magnetometer of a log at once: each fitted with its own model and verdict, in one
 //! report (`report.compasses`, the first also in the top-level fields).
 //!
-//! Which magnetometers: with `mag_instance` `all`, or by default for a binary log (ArduPilot
-//! DataFlash, PX4 ULog), every magnetometer the log holds, one per physical compass: DataFlash
+//! Which magnetometers: with `mag_instance` `all`, or by default for an autopilot's binary log
+//! (ArduPilot DataFlash, PX4 ULog), every magnetometer the log holds, one per physical compass: DataFlash
 //! every `MAG` instance (`MAG`, `MAG:1`, or `MAG2`, `MAG3` in old logs); ULog every instance of
 //! the topic a fit uses by default (`vehicle_magnetometer:0`, `vehicle_magnetometer:1`), since
-//! `sensor_mag` is the same compass again; delimited text (only with `all`) every magnetometer
-//! triple of the header. A named `mag_instance` fits that one alone. The CLI and the page share
+//! `sensor_mag` is the same compass again; delimited text and HDF5 survey files (only with
+//! `all`) every magnetometer triple. A named `mag_instance` fits that one alone. The CLI and the page share
 //! this default (MAGFit, the closest peer, also fits every compass): the top-level fields stay
 //! the first compass's, so a reader of one compass sees what it saw before.
 //!
@@ -26,6 +26,22 @@ pub struct LoadedCompass {
     /// Empty when the file has one magnetometer and the request named none.
     pub mag_instance: String,
     pub loaded: Parsed<LoadedLog>,
+}
+
+/// Whether a file of `format` fits every compass unless a magnetometer is named: the
+/// autopilots' binary logs.
+pub fn every_compass_by_default(format: Format) -> bool {
+    matches!(format, Format::Ulog | Format::Dataflash)
+}
+
+/// Whether a fit of these files reads them through [`fit_files`]: `all` asked for, or a file
+/// that fits every compass by default.
+pub fn wanted(files: &[(&[u8], &str)], read: &ReadOptions) -> bool {
+    asks_all(read)
+        || (read.mag_instance.is_none()
+            && files
+                .iter()
+                .any(|(b, n)| every_compass_by_default(log::detect_format(b, n, read))))
 }
 
 /// Whether `read` asks for every magnetometer (`all`, any case).
@@ -53,7 +69,7 @@ fn magnetometers(bytes: &[u8], file_name: &str, read: &ReadOptions) -> Result<Ve
         .filter(|m| m.samples > 0)
         .filter(|m| match ins.format {
             Format::Ulog => selected.as_deref() == Some(topic(&m.id).as_str()),
-            Format::Dataflash | Format::Delimited => true,
+            Format::Dataflash | Format::Delimited | Format::Hdf5 => true,
         })
         .map(|m| m.id.clone())
         .collect())
@@ -117,6 +133,7 @@ pub fn load_compasses_from(
         .map_err(io)?;
     if log::detect_format(&bytes, file_name, &req.read) == Format::Delimited && !asks_all(&req.read)
     {
+        // Parsed as it arrives, never held whole.
         return Ok(vec![LoadedCompass {
             mag_instance: req.read.mag_instance.clone().unwrap_or_default(),
             loaded: load_log_from(std::io::Cursor::new(bytes).chain(reader), file_name, req)?,

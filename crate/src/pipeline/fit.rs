@@ -228,11 +228,8 @@ pub fn fit_files_with_progress(
     if files.is_empty() {
         return Err(Error::invalid("no file to fit"));
     }
-    // Binary logs (and `mag_instance` `all`) fit every compass (`super::compasses`).
-    if files.iter().any(|(b, n)| {
-        super::compasses::asks_all(&req.read)
-            || log::detect_format(b, n, &req.read) != log::Format::Delimited
-    }) {
+    // Autopilot logs (and `mag_instance` `all`) fit every compass (`super::compasses`).
+    if super::compasses::wanted(files, &req.read) {
         return super::compasses::fit_files(files, req, progress);
     }
     progress("reading", 0.0);
