@@ -2,7 +2,9 @@
 //! the ordinary readers with its heights (`MSL-Z` / `alt`), and the real SGL sample's height
 //! column is the GPS height above sea level. MagNav.jl's HDF5 layout: a file written by the HDF5
 //! C library (h5py, `tests/data/make_magnav_h5py.py`) reads bit for bit, the simulated survey as
-//! HDF5 gives the same log as the same survey as CSV, and damaged HDF5 bytes never panic.
+//! HDF5 gives the same log as the same survey as CSV, and damaged HDF5 bytes never panic. `apply`
+//! writes a Geosoft XYZ input back in its own layout (every input line kept byte for byte, the
+//! compensated columns appended) with the same values as its CSV.
 
 mod common;
 
@@ -238,4 +240,83 @@ fn the_cli_simulates_an_hdf5_survey_and_inspects_it() {
     assert!(text.contains("HDF5"), "{text}");
     assert!(text.contains("flux_b_x"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The simulated survey as SGL exports it: a second comment line and a `Line` record before each
+/// line's rows (the writer puts all rows in one block).
+fn sgl_like_xyz() -> String {
+    let sim = simulate_survey(&SurveyScenario::default());
+    let text = sim.to_text(SurveyFormat::GeosoftXyz);
+    let mut out = String::from("/ exported by magcomp's simulator, as Oasis montaj would\n");
+    let mut line = String::new();
+    for l in text.lines() {
+        if !l.starts_with('/') {
+            let label = l.split_whitespace().next().unwrap().to_string();
+            // Rows between lines (turns) have no line number (`*`): no record for them.
+            if label != line && label != "*" {
+                out.push_str(&format!("Line {label}\n"));
+                line = label;
+            }
+        }
+        out.push_str(l);
+        out.push('\n');
+    }
+    out
+}
+
+#[test]
+fn apply_writes_geosoft_xyz_back_in_its_own_layout() {
+    use magcomp::pipeline::{apply_bytes, FitRequest};
+    let input = sgl_like_xyz();
+    assert!(input.matches("\nLine ").count() >= 3, "the box, the survey lines, the turns");
+    // A hand-written model (2 % scale, an offset): the values are checked against the CSV's,
+    // not against truth.
+    let model = r#"{"a_sm": [[1.02,0,0],[0,0.98,0.01],[0,0,1]], "h_p": [100,-50,25]}"#;
+    let out = apply_bytes(input.as_bytes(), "survey.xyz", model, &FitRequest::default()).unwrap();
+    let xyz = out.xyz.expect("XYZ input gives XYZ output");
+    assert_eq!(out.xyz_file_name.as_deref(), Some("survey-compensated.xyz"));
+    // Every input line is there, in order, byte for byte, as the start of its output line; the
+    // header and the data rows gain the seven columns, the comments and `Line` records nothing.
+    let (ins, outs): (Vec<&str>, Vec<&str>) = (input.lines().collect(), xyz.lines().collect());
+    assert_eq!(ins.len(), outs.len());
+    for (i, o) in ins.iter().zip(&outs) {
+        assert!(o.starts_with(i), "{i:?} → {o:?}");
+        let added = o[i.len()..].split_whitespace().count();
+        let expected = if i.starts_with("/ ") && !i.contains("LINE") || i.starts_with("Line") {
+            0
+        } else {
+            7
+        };
+        assert_eq!(added, expected, "{o:?}");
+    }
+    // The added values are the CSV's, text for text (shortest round-trip: the same f64).
+    let csv_rows: Vec<Vec<&str>> = out
+        .csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(' ').filter(|f| !f.is_empty()).collect())
+        .collect();
+    let xyz_rows: Vec<Vec<&str>> = outs
+        .iter()
+        .filter(|l| !l.starts_with('/') && !l.starts_with("Line"))
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    assert_eq!(csv_rows.len(), xyz_rows.len());
+    for (c, x) in csv_rows.iter().zip(&xyz_rows) {
+        assert_eq!(c[c.len() - 7..], x[x.len() - 7..]);
+    }
+    // Read back, the file gives the input's log: the added columns change nothing read.
+    let opts = ReadOptions {
+        mag_instance: Some("FLUXB".into()),
+        ..ReadOptions::default()
+    };
+    let before = read_log(input.as_bytes(), "in.xyz", &opts).unwrap().value;
+    let after = read_log(xyz.as_bytes(), "out.xyz", &opts).unwrap().value;
+    assert!(before.time_s == after.time_s && before.mag_body_nt == after.mag_body_nt);
+    assert!(before.q_ned_from_body == after.q_ned_from_body && before.position == after.position);
+    assert!(before.source_rows == after.source_rows);
+    // A CSV input has no XYZ layout.
+    let csv_in = simulate_survey(&SurveyScenario::default()).to_text(SurveyFormat::Csv);
+    let out = apply_bytes(csv_in.as_bytes(), "s.csv", model, &FitRequest::default()).unwrap();
+    assert!(out.xyz.is_none() && out.xyz_file_name.is_none());
 }

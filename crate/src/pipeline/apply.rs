@@ -1,5 +1,6 @@
 //! Applying a saved model to a file: the compensated CSV (the input's own columns, or a binary
-//! log's canonical ones, followed by the compensated vectors) and the before/after scores.
+//! log's canonical ones, followed by the compensated vectors), for Geosoft XYZ input also the
+//! same in the input's own layout ([`input_layout_xyz`]), and the before/after scores.
 
 use super::FitRequest;
 use crate::compensate::{before_after, BeforeAfter};
@@ -18,6 +19,11 @@ pub struct ApplyOutcome {
     /// followed by the compensated body vector, the compensated NED vector and its magnitude.
     pub csv: String,
     pub file_name: String,
+    /// For Geosoft XYZ input: the input file itself, every line kept, with the compensated
+    /// columns appended ([`input_layout_xyz`]); `None` for any other input.
+    pub xyz: Option<String>,
+    /// The name to save [`ApplyOutcome::xyz`] under (`<stem>-compensated.xyz`).
+    pub xyz_file_name: Option<String>,
     /// Before/after scores when a reference could be resolved for the file.
     pub metrics: Option<BeforeAfter>,
     pub warnings: Vec<Warning>,
@@ -71,12 +77,68 @@ pub fn apply_bytes(
         .rsplit_once('.')
         .map(|(s, _)| s)
         .unwrap_or(file_name);
+    let xyz = log.source_rows.as_ref().and_then(|rows| {
+        let mut values: Vec<Vec<f64>> = vec![Vec::with_capacity(log.len()); 7];
+        let mut scratch = Vec::new();
+        for k in 0..log.len() {
+            for (column, v) in values.iter_mut().zip(compensated_row(&bound, k, &mut scratch)) {
+                column.push(v);
+            }
+        }
+        let columns: Vec<crate::survey::xyz::LineColumn<'_>> = COMPENSATED_COLUMNS
+            .iter()
+            .zip(&values)
+            .map(|(name, values)| crate::survey::xyz::LineColumn {
+                name,
+                lines: rows,
+                values,
+            })
+            .collect();
+        input_layout_xyz(bytes, &req.read, &columns)
+    });
     Ok(ApplyOutcome {
         csv,
         file_name: format!("{stem}-compensated.csv"),
+        xyz_file_name: xyz.as_ref().map(|_| format!("{stem}-compensated.xyz")),
+        xyz,
         metrics,
         warnings,
     })
+}
+
+/// For Geosoft XYZ input, the input with `columns` appended in its own layout (every line kept,
+/// see [`crate::survey::xyz::append_to_input`]); `None` when the input is not Geosoft XYZ.
+/// Each column's `lines` are the physical lines its values belong to (a log's `source_rows`).
+pub fn input_layout_xyz(
+    bytes: &[u8],
+    read: &ReadOptions,
+    columns: &[crate::survey::xyz::LineColumn<'_>],
+) -> Option<String> {
+    let (dialect, lines) = log::delimited::source_lines(bytes, read).ok()?;
+    crate::survey::xyz::is_geosoft_xyz(&dialect, &lines).then(|| {
+        crate::survey::xyz::append_to_input(
+            &lines,
+            dialect.header_line,
+            dialect.first_data_line,
+            columns,
+        )
+    })
+}
+
+/// Sample `k` compensated: the body vector, the NED vector and the magnitude, in the order of
+/// [`COMPENSATED_COLUMNS`]. A sample whose lagged attitude falls outside the log keeps its
+/// body-frame value and gets no NED value (NaN).
+fn compensated_row(
+    bound: &crate::model::BoundModel<'_>,
+    k: usize,
+    scratch: &mut Vec<f64>,
+) -> [f64; 7] {
+    let b = bound.body(k, scratch);
+    let n = bound
+        .attitude(k)
+        .map(|q| q * b)
+        .unwrap_or_else(|| Vector3::repeat(f64::NAN));
+    [b.x, b.y, b.z, n.x, n.y, n.z, b.norm()]
 }
 
 /// Writes the compensated columns after the input's own columns. For delimited text the header
@@ -94,14 +156,7 @@ fn compensated_csv(
     let mut out = String::with_capacity(log.len() * 200);
     let mut scratch = Vec::new();
     let mut comp = |out: &mut String, k: usize, sep: char, decimal_comma: bool| {
-        // A sample whose lagged attitude falls outside the log keeps its body-frame value and
-        // gets no NED value.
-        let b = bound.body(k, &mut scratch);
-        let n = bound
-            .attitude(k)
-            .map(|q| q * b)
-            .unwrap_or_else(|| Vector3::repeat(f64::NAN));
-        for v in [b.x, b.y, b.z, n.x, n.y, n.z, b.norm()] {
+        for v in compensated_row(bound, k, &mut scratch) {
             out.push(sep);
             if decimal_comma {
                 out.push_str(&v.to_string().replace('.', ","));

@@ -153,6 +153,11 @@ struct ApplyArgs {
     model: PathBuf,
     /// The log to compensate.
     file: PathBuf,
+    /// For a Geosoft XYZ log: also write the compensated data in the input's own layout (its
+    /// header lines, `Line` records, column order and number formats, the added columns at the
+    /// end of each row) to this file. The CSV still goes to standard output.
+    #[arg(long)]
+    xyz_out: Option<PathBuf>,
     #[command(flatten)]
     read: read_cmd::ReadArgs,
     #[command(flatten)]
@@ -367,6 +372,17 @@ fn apply(a: &ApplyArgs) -> Result<()> {
             "magcomp: vector RMS error {:.1} nT before, {:.2} nT after; magnitude RMS {:.1} nT before, {:.2} nT after",
             m.before.vector_rms, m.after.vector_rms, m.before.magnitude.rms, m.after.magnitude.rms
         );
+    }
+    if let Some(path) = &a.xyz_out {
+        let xyz = outcome.xyz.as_deref().ok_or_else(|| {
+            Error::invalid(format!(
+                "--xyz-out {}: {} is not Geosoft XYZ (a `/` line naming the columns, \
+                 whitespace-separated values); leave out --xyz-out and use the CSV",
+                path.display(),
+                a.file.display()
+            ))
+        })?;
+        write_file(path, xyz)?;
     }
     write_stdout(&outcome.csv)
 }
