@@ -2,7 +2,12 @@
 //! manoeuvring aircraft at 10 Hz, 18 terms, band-pass 0.1–0.9 Hz, trim 20, λ fixed (MagNav.jl's
 //! 0.025) and chosen by 10-block validation over 25 values.
 //!
-//! Run with `cargo run --release --example bench_tl`.
+//! In the same run, for comparison on the same machine and load: the vector side's 1e6-sample
+//! benchmarks of `magcomp::bench` (the plain twelve-parameter fit, and the estimator with lag
+//! search and robust weights at 1e5, as `bench_fit` prints them). The load average is printed
+//! before and after.
+//!
+//! Run with `cargo run --release --features bench --example bench_tl`.
 
 use magcomp::attitude::q_from_aerospace;
 use magcomp::survey::ridge::Lambda;
@@ -11,7 +16,28 @@ use magcomp::survey::{fit, TlSettings};
 use nalgebra::Vector3;
 use std::time::Instant;
 
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into())
+}
+
 fn main() {
+    println!("load average (1, 5, 15 min) before: {}", load_average());
+    let start = Instant::now();
+    let clock = move || start.elapsed().as_secs_f64() * 1000.0;
+    let plain = magcomp::bench::bench_fit(1_000_000, 3, &clock).expect("fits");
+    println!(
+        "vector fit (plain, 12 parameters), {:>9} samples: {:8.1} ms (best of 3)",
+        plain.samples, plain.best_ms
+    );
+    for samples in [100_000, 1_000_000] {
+        let est = magcomp::bench::bench_estimate(samples, 1, &clock).expect("estimates");
+        println!(
+            "vector estimator (auto, lag, robust), {:>9} samples: {:8.1} ms (1 run)",
+            est.samples, est.best_ms
+        );
+    }
     let field = Vector3::new(17_600.0, -3_900.0, 51_300.0);
     for samples in [10_000usize, 100_000, 1_000_000] {
         let b: Vec<Vector3<f64>> = (0..samples)
@@ -50,4 +76,5 @@ fn main() {
             );
         }
     }
+    println!("load average (1, 5, 15 min) after: {}", load_average());
 }
