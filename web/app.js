@@ -13,6 +13,7 @@ import {
   renderModel, renderModelDetails, chosenCandidate, drawWindowPlot, drawPlots,
 } from './results.js';
 import { renderAnswer, statusLevel, gradeFor, GRADES } from './verdict.js';
+import { renderSurvey } from './survey.js';
 import { diagnosticGroups, forPage } from './diagnostics.js';
 import {
   FIRMWARES, buildCompassChoice, compassArgument, compassProblem, logFirmware, renderLoss, renderCalibrationCompare,
@@ -701,6 +702,7 @@ async function showResults(outcome) {
     renderAnswer($('#answer'), report);
     renderReportDiagnostics($('#report-diagnostics'), report);
     renderSummary($('#summary'), report);
+    renderSurvey($('#summary'), report);
     renderParams($('#params'), report);
     showStale();
   });
