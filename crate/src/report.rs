@@ -343,6 +343,26 @@ pub struct InputRecord {
     pub onboard_calibration: Option<serde_json::Value>,
     /// The regressors the log carries.
     pub regressors: Vec<String>,
+    /// With several logs: this log fitted alone against the joint model on it
+    /// (`pipeline::joint`); `null` for a single log.
+    #[serde(default)]
+    pub solo: Option<SoloJson>,
+}
+
+/// One log of a joint fit fitted alone, both models scored on all of its samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SoloJson {
+    /// The log's own fit.
+    pub vector_rms_nt: f64,
+    pub heading_rms_deg: f64,
+    /// The joint model on this log.
+    pub joint_vector_rms_nt: f64,
+    pub joint_heading_rms_deg: f64,
+    /// How much worse the joint model may be and still agree (validation noise).
+    pub vector_noise_nt: f64,
+    pub heading_noise_deg: f64,
+    /// Whether the joint model is worse beyond the noise (`joint_fit_log_disagrees`).
+    pub disagrees: bool,
 }
 
 /// One warning of the report: `code` (stable, snake_case) is what a reader branches on.

@@ -17,7 +17,7 @@
 //! `Blob`, so that a file crosses once and never lives whole in the JavaScript heap (the page's
 //! worker uses these and frees the buffer after each call).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use wasm_bindgen::prelude::*;
 use wasm_bindgen::JsCast;
 
@@ -518,7 +518,8 @@ struct ExportResult<'a> {
 
 /// Writes the fitted model as firmware parameters: `firmware` is `ardupilot` or `px4`,
 /// `compass` the ArduPilot compass 1–3 or the PX4 slot 0–3 (`undefined` for the log's own
-/// magnetometer). With the log's bytes the firmware form is fitted and scored on it, read with
+/// magnetometer, or every compass of a report that fitted several; `request.compasses`,
+/// `request.mag_instances` and `request.force` choose among those, see `ExportRequest`). With the log's bytes the firmware form is fitted and scored on it, read with
 /// `request.read` and compared against `request.reference` (`auto`: the report's own reference).
 /// Returns `{ file_name, text, method, rung, loss, rows, …, warnings }` (see
 /// [`crate::firmware::ExportOutput`]).
@@ -554,6 +555,20 @@ pub fn export_firmware_file(
     )
 }
 
+/// What the page may add to an export's request: which compasses of a report with several go
+/// into the file (`compasses`: ArduPilot 1–3 / PX4 slot 0–3, or `mag_instances`: `MAG:1`; both
+/// absent: every compass) and `force` (write `do_not_load` compasses too, after the page's
+/// second confirmation).
+#[derive(Deserialize, Default)]
+#[serde(default)]
+struct ExportRequest {
+    #[serde(flatten)]
+    fit: FitRequest,
+    compasses: Vec<usize>,
+    mag_instances: Vec<String>,
+    force: bool,
+}
+
 fn export_with(
     report_json: &str,
     firmware: &str,
@@ -561,15 +576,20 @@ fn export_with(
     log_file: Option<(&[u8], &str)>,
     request: JsValue,
 ) -> Result<JsValue, JsValue> {
-    let request: FitRequest = from_js(request, "export")?;
+    let request: ExportRequest = from_js(request, "export")?;
     let firmware = crate::firmware::firmware_from_name(firmware).map_err(|e| js_error(&e))?;
-    let parsed = crate::firmware::export_bytes(
+    let choice = crate::firmware::compasses::Choice {
+        compasses: compass.into_iter().chain(request.compasses).collect(),
+        mag_instances: request.mag_instances,
+        force: request.force,
+    };
+    let parsed = crate::firmware::compasses::export_bytes(
         report_json,
         firmware,
-        compass,
+        &choice,
         log_file,
-        &request.read,
-        &request.reference,
+        &request.fit.read,
+        &request.fit.reference,
     )
     .map_err(|e| js_error(&e))?;
     to_js(&ExportResult {

@@ -127,12 +127,26 @@ pub fn export_bytes(
                         .filter(|w| w.code != "motct_shared")
                         .map(|w| locate(w, &c.label)),
                 );
-                let inside = included(&value);
+                // Two compasses for one slot (a file for another firmware than the log's, whose
+                // slots the log does not say): the first keeps it.
+                let taken = files.iter().any(|f: &CompassFile| {
+                    f.included
+                        && f.export.as_ref().map(|o| o.compass_number) == Some(value.compass_number)
+                });
+                let inside = included(&value) && !taken;
                 CompassFile {
                     mag_instance: c.mag_instance.clone(),
                     label: c.label.clone(),
                     included: inside,
-                    why: why(&value, inside, choice.force),
+                    why: if taken {
+                        format!(
+                            "left out: {} is already written for another compass of this report (the log does not say which {} slot this compass is)",
+                            value.compass,
+                            firmware_name(firmware)
+                        )
+                    } else {
+                        why(&value, inside, choice.force)
+                    },
                     export: Some(value),
                 }
             }

@@ -158,6 +158,7 @@ pub(super) fn assemble_report(
                     .as_ref()
                     .and_then(|c| serde_json::to_value(c).ok()),
                 regressors: l.log.regressors.iter().map(|r| r.name.clone()).collect(),
+                solo: None,
             })
             .collect(),
         calibration_scores: scored[0]

@@ -274,6 +274,10 @@ pub fn fit_loaded(
         req.plot_buckets.unwrap_or(1500),
         &mut |f| progress("fitting", FITTING_PROGRESS + (1.0 - FITTING_PROGRESS) * f),
     )?;
+    // Several logs: the joint fit checked against each log's own (`super::joint`).
+    if logs.len() > 1 {
+        warnings.extend(super::joint::check(&logs, &req.fit, &mut report)?);
+    }
     let mut all: Vec<String> = warnings.iter().map(|w| w.to_string()).collect();
     all.append(&mut report.warnings);
     report.warnings = all;

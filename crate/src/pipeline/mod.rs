@@ -7,7 +7,8 @@
 //!
 //! One file per job: `simulate` (simulation requests and truth), `settings` (the
 //! fit's settings and request), `load` (reading a log with its reference), `fit` (the fit's
-//! orchestration and entry points), `compasses` (every magnetometer of a log at once), `assemble` (the report), `apply` (a saved model applied to
+//! orchestration and entry points), `compasses` (every magnetometer of a log at once), `joint` (several logs checked against
+//! each one's own fit), `assemble` (the report), `apply` (a saved model applied to
 //! a file), `preview`, `igrf` and `inspect`. Their items are re-exported here, so callers name
 //! them `pipeline::X`.
 
@@ -17,6 +18,7 @@ pub mod compasses;
 mod fit;
 mod igrf;
 mod inspect;
+mod joint;
 mod load;
 mod preview;
 mod settings;

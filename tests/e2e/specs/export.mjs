@@ -98,7 +98,13 @@ export default [
         await page.waitForSelector('[data-testid=export-loss][data-state=error]:not([hidden])', { timeout: FIT_TIMEOUT });
         const refusal = await page.textContent('[data-testid=export-loss]');
         const secondSlot = log.firmware === 'px4' ? 'CAL_MAG1_' : 'compass 2';
-        assert(refusal.includes('was fitted on') && refusal.includes(secondSlot) && refusal.includes('fit again'), `${label}: the second compass's export says ${refusal}`);
+        // A log of one compass was fitted on it alone; ap437's two compasses were both fitted
+        // (every compass of an autopilot log), and its second is graded do_not_load, so its file
+        // is refused until it is forced.
+        const fittedBoth = log.firmware === 'ardupilot';
+        assert(fittedBoth
+          ? refusal.includes('do_not_load') && refusal.includes(secondSlot)
+          : refusal.includes('was fitted on') && refusal.includes(secondSlot) && refusal.includes('fit again'), `${label}: the second compass's export says ${refusal}`);
         assert(!refusal.includes('--'), `${label}: the refusal quotes command-line options: ${refusal}`);
         const cliRefusal = cliError(['export', '--model', reportFile, '--firmware', log.firmware, '--compass', log.firmware === 'px4' ? '1' : '2', log.file]);
         assert(cliRefusal.includes(secondSlot), `${label}: the CLI's refusal names another compass: ${cliRefusal}`);

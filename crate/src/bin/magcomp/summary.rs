@@ -59,6 +59,28 @@ pub fn summary(r: &Report) -> String {
         verdict(&mut s, "verdict", v);
         s.push('\n');
     }
+    if r.inputs.iter().any(|i| i.solo.is_some()) {
+        let _ = writeln!(s, "the joint fit against each log alone (all samples):");
+        for i in &r.inputs {
+            if let Some(solo) = &i.solo {
+                let _ = writeln!(
+                    s,
+                    "  {}: vector {:.0} nT joint, {:.0} alone; heading {:.2}° joint, {:.2}° alone{}",
+                    i.file_name,
+                    solo.joint_vector_rms_nt,
+                    solo.vector_rms_nt,
+                    solo.joint_heading_rms_deg,
+                    solo.heading_rms_deg,
+                    if solo.disagrees {
+                        ": DISAGREES beyond validation noise (joint_fit_log_disagrees below says why)"
+                    } else {
+                        ""
+                    }
+                );
+            }
+        }
+        s.push('\n');
+    }
     let _ = writeln!(
         s,
         "samples: {} used, {} skipped, {} excluded as outliers",
