@@ -451,6 +451,91 @@ impl CompassJson {
     }
 }
 
+/// One scalar magnetometer's Tolles–Lawson model and figures (`report.tolles_lawson[i]`), the
+/// scalar half of the report's model set (see [`crate::survey`]): `apply` rebuilds
+/// [`crate::survey::TollesLawson`] from `terms`, `coefficients` and the filter settings, and the
+/// cosines from `vector` (with `vector_model` when `cosine_source` is `compensated_fluxgate`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TollesLawsonJson {
+    /// The scalar magnetometer as named (`mag_4_uc`), and the column it matched.
+    pub scalar: String,
+    pub column: String,
+    /// The fluxgate stem the direction cosines come from (`flux_b`).
+    pub vector: String,
+    /// `fluxgate`, `compensated_fluxgate` or `attitude`, and why it was used.
+    pub cosine_source: String,
+    pub cosine_source_chosen_by: String,
+    /// The fluxgate's vector model, when the cosines are its compensated field.
+    pub vector_model: Option<ModelJson>,
+    /// Term names in column order (`u_x`, `induced_xy`, `eddy_zx`, …).
+    pub terms: Vec<String>,
+    /// nT per unit of each term's column (see `crate::survey::tl`).
+    pub coefficients: Vec<f64>,
+    pub lambda: f64,
+    /// `given` or `validation`; λ is on standardised columns when chosen by validation.
+    pub lambda_chosen_by: String,
+    pub lambda_standardised: bool,
+    /// Band-pass edges, Hz; `null`: no filter.
+    pub band_hz: Option<[f64; 2]>,
+    pub poles: usize,
+    pub rate_hz: f64,
+    /// Samples trimmed at each end of each filtered segment.
+    pub trim: usize,
+    pub calibration: TlCalibrationJson,
+    pub manoeuvres: Vec<ManoeuvreJson>,
+    pub before: TlFiguresJson,
+    pub after: TlFiguresJson,
+    pub improvement_ratio: Option<f64>,
+    /// What the per-line figures are measured against: a total-field column, or `none`.
+    pub per_line_truth: String,
+    pub per_line: Vec<TlLineJson>,
+    /// `use`, `review` or `do_not_use`, with the reasons in sentences.
+    pub grade: String,
+    pub grade_reasons: Vec<String>,
+}
+
+/// The samples a Tolles–Lawson model was fitted on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TlCalibrationJson {
+    pub lines: Option<Vec<f64>>,
+    pub windows_s: Option<Vec<[f64; 2]>>,
+    /// The contiguous runs fitted, `[t0, t1]` s.
+    pub segments_s: Vec<[f64; 2]>,
+    /// Samples in the regression (after trimming).
+    pub samples: usize,
+}
+
+/// One manoeuvre of a calibration box.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ManoeuvreJson {
+    /// `roll`, `pitch` or `yaw`.
+    pub axis: String,
+    pub heading_deg: f64,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub swing_deg: f64,
+}
+
+/// Figures of one scalar magnetometer over the calibration data, nT.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TlFiguresJson {
+    /// Sum of the peak-to-peak band-passed signal over the manoeuvres (`null`: none found).
+    pub fom_nt: Option<f64>,
+    /// Fourth-difference noise.
+    pub noise_nt: Option<f64>,
+    /// Standard deviation of the band-passed signal.
+    pub std_nt: Option<f64>,
+}
+
+/// One survey line's spread about its mean, nT.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TlLineJson {
+    pub line: f64,
+    pub samples: usize,
+    pub std_before_nt: Option<f64>,
+    pub std_after_nt: Option<f64>,
+}
+
 /// The whole report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {

@@ -57,6 +57,40 @@ pub struct Series {
     pub coverage: Coverage,
     /// For each regressor of the model: the residual along its coefficient against its value.
     pub regressors: Vec<RegressorSeries>,
+    /// For each Tolles–Lawson entry of the report: raw and compensated scalar readings.
+    pub tolles_lawson: Vec<TollesLawsonSeries>,
+}
+
+/// One scalar magnetometer's raw and Tolles–Lawson-compensated readings on its own time axis,
+/// min/max decimated like the other series ([`decimate`]), nT.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TollesLawsonSeries {
+    pub scalar: String,
+    pub t_s: Vec<f64>,
+    pub raw_nt: Vec<f64>,
+    pub comp_nt: Vec<f64>,
+}
+
+impl TollesLawsonSeries {
+    /// Decimates `raw_nt` and `comp_nt` (aligned with `time_s`) into at most `2 · buckets`
+    /// points each.
+    pub fn new(
+        scalar: &str,
+        time_s: &[f64],
+        raw_nt: &[f64],
+        comp_nt: &[f64],
+        buckets: usize,
+    ) -> TollesLawsonSeries {
+        let n = time_s.len().min(raw_nt.len()).min(comp_nt.len());
+        let (t_s, cols, _) = decimate::<2>(time_s, n, buckets, |k| [raw_nt[k], comp_nt[k]]);
+        let mut it = cols.into_iter();
+        TollesLawsonSeries {
+            scalar: scalar.to_string(),
+            t_s,
+            raw_nt: it.next().unwrap_or_default(),
+            comp_nt: it.next().unwrap_or_default(),
+        }
+    }
 }
 
 /// The residual against one regressor, on an even subsample: "before" leaves the regressor's own
@@ -127,6 +161,7 @@ pub fn assemble(
         histogram,
         coverage: coverage(n, &log.q_ned_from_body, &reference_ned_nt, buckets),
         regressors: regressor_series(bound, &reference_ned_nt, 2 * buckets),
+        tolles_lawson: Vec::new(),
     }
 }
 

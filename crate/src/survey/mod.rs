@@ -22,6 +22,7 @@
 //! nT, s, body frame of the fluxgate or attitude; sample rate in Hz; band edges in Hz.
 
 pub mod boxes;
+pub mod calibrate;
 pub mod filter;
 pub mod metrics;
 pub mod ridge;
@@ -32,6 +33,7 @@ use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use filter::{butterworth, Band, Sos};
 use nalgebra::Vector3;
 use ridge::Lambda;
+use std::ops::Range;
 use tl::TermSet;
 
 /// Where the direction cosines of the TL columns come from.
@@ -177,6 +179,25 @@ pub fn fit(
     currents: &[&[f64]],
     settings: &TlSettings,
 ) -> Result<Parsed<TollesLawson>> {
+    fit_segments(
+        b_body_nt,
+        scalar_nt,
+        currents,
+        &[0..scalar_nt.len()],
+        settings,
+    )
+}
+
+/// [`fit`] on several calibration segments of the same series (boxes, lines, time windows):
+/// each segment's columns are built, band-passed and trimmed on their own (a segment's ends are
+/// ends of the filter), then all segments enter one ridge regression.
+pub fn fit_segments(
+    b_body_nt: &[Vector3<f64>],
+    scalar_nt: &[f64],
+    currents: &[&[f64]],
+    segments: &[Range<usize>],
+    settings: &TlSettings,
+) -> Result<Parsed<TollesLawson>> {
     if scalar_nt.len() != b_body_nt.len() {
         return Err(Error::invalid(format!(
             "{} scalar readings but {} vector samples; they must be aligned",
@@ -184,19 +205,26 @@ pub fn fit(
             b_body_nt.len()
         )));
     }
-    if let Some(k) = scalar_nt.iter().position(|v| !v.is_finite()) {
-        return Err(Error::invalid(format!(
-            "scalar reading {k} is not a number; drop such samples before the Tolles–Lawson fit"
-        )));
-    }
-    let cols = tl::columns(b_body_nt, None, &settings.terms, currents)?;
     let sos = settings.filter()?;
     let trim = if sos.is_some() { settings.trim } else { 0 };
-    let y = band_pass_trimmed(sos.as_ref(), scalar_nt, trim)?;
-    let filtered: Vec<Vec<f64>> = cols
-        .iter()
-        .map(|c| band_pass_trimmed(sos.as_ref(), c, trim))
-        .collect::<Result<_>>()?;
+    let mut y = Vec::new();
+    let mut filtered: Vec<Vec<f64>> = vec![Vec::new(); settings.terms.len()];
+    for seg in segments {
+        let seg = seg.start.min(scalar_nt.len())..seg.end.min(scalar_nt.len());
+        if let Some(k) = scalar_nt[seg.clone()].iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!(
+                "scalar reading {} is not a number; drop such samples before the Tolles–Lawson \
+                 fit",
+                seg.start + k
+            )));
+        }
+        let cur: Vec<&[f64]> = currents.iter().map(|c| &c[seg.clone()]).collect();
+        let cols = tl::columns(&b_body_nt[seg.clone()], None, &settings.terms, &cur)?;
+        y.extend(band_pass_trimmed(sos.as_ref(), &scalar_nt[seg], trim)?);
+        for (f, c) in filtered.iter_mut().zip(&cols) {
+            f.extend(band_pass_trimmed(sos.as_ref(), c, trim)?);
+        }
+    }
     let fit = ridge::ridge(&filtered, &y, settings.lambda)?;
     let mut warnings = Vec::new();
     if sos.is_none() {
@@ -259,7 +287,26 @@ pub fn evaluate(
     model: &TollesLawson,
     before_nt: &[f64],
     after_nt: &[f64],
-    manoeuvres: &[std::ops::Range<usize>],
+    manoeuvres: &[Range<usize>],
+) -> Result<TlMetrics> {
+    evaluate_segments(
+        model,
+        before_nt,
+        after_nt,
+        &[0..before_nt.len()],
+        &[manoeuvres.to_vec()],
+    )
+}
+
+/// [`evaluate`] over several segments of the series: each segment is band-passed and trimmed
+/// on its own, `manoeuvres[i]` holds segment `i`'s manoeuvres as ranges from the segment's
+/// start; the FOM sums over all of them, the IR and noise pool the segments.
+pub fn evaluate_segments(
+    model: &TollesLawson,
+    before_nt: &[f64],
+    after_nt: &[f64],
+    segments: &[Range<usize>],
+    manoeuvres: &[Vec<Range<usize>>],
 ) -> Result<TlMetrics> {
     let sos = model.settings.filter()?;
     let trim = if sos.is_some() {
@@ -267,22 +314,37 @@ pub fn evaluate(
     } else {
         0
     };
-    let b = band_pass_trimmed(sos.as_ref(), before_nt, trim)?;
-    let a = band_pass_trimmed(sos.as_ref(), after_nt, trim)?;
-    let shifted: Vec<std::ops::Range<usize>> = manoeuvres
-        .iter()
-        .map(|r| r.start.saturating_sub(trim)..r.end.saturating_sub(trim))
-        .filter(|r| r.end > r.start)
-        .collect();
-    let fom = |x: &[f64]| (!shifted.is_empty()).then(|| metrics::figure_of_merit(x, &shifted));
+    let (mut b_all, mut a_all) = (Vec::new(), Vec::new());
+    let (mut d_before, mut d_after) = (Vec::new(), Vec::new());
+    let (mut fom_b, mut fom_a, mut count) = (0.0, 0.0, 0);
+    for (i, seg) in segments.iter().enumerate() {
+        let b = band_pass_trimmed(sos.as_ref(), &before_nt[seg.clone()], trim)?;
+        let a = band_pass_trimmed(sos.as_ref(), &after_nt[seg.clone()], trim)?;
+        let shifted: Vec<Range<usize>> = manoeuvres
+            .get(i)
+            .map_or(&[][..], |m| m.as_slice())
+            .iter()
+            .map(|r| r.start.saturating_sub(trim)..r.end.saturating_sub(trim).min(b.len()))
+            .filter(|r| r.end > r.start)
+            .collect();
+        if !shifted.is_empty() {
+            fom_b += metrics::figure_of_merit(&b, &shifted);
+            fom_a += metrics::figure_of_merit(&a, &shifted);
+            count += shifted.len();
+        }
+        d_before.extend(metrics::fourth_difference(&before_nt[seg.clone()]));
+        d_after.extend(metrics::fourth_difference(&after_nt[seg.clone()]));
+        b_all.extend(b);
+        a_all.extend(a);
+    }
     Ok(TlMetrics {
-        fom_before_nt: fom(&b),
-        fom_after_nt: fom(&a),
-        manoeuvres: shifted.len(),
-        std_bp_before_nt: metrics::std_dev(&b),
-        std_bp_after_nt: metrics::std_dev(&a),
-        improvement_ratio: metrics::improvement_ratio(&b, &a),
-        noise_before_nt: metrics::fourth_difference_noise(before_nt),
-        noise_after_nt: metrics::fourth_difference_noise(after_nt),
+        fom_before_nt: (count > 0).then_some(fom_b),
+        fom_after_nt: (count > 0).then_some(fom_a),
+        manoeuvres: count,
+        std_bp_before_nt: metrics::std_dev(&b_all),
+        std_bp_after_nt: metrics::std_dev(&a_all),
+        improvement_ratio: metrics::improvement_ratio(&b_all, &a_all),
+        noise_before_nt: metrics::std_dev(&d_before),
+        noise_after_nt: metrics::std_dev(&d_after),
     })
 }

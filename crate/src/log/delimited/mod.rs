@@ -62,6 +62,7 @@ pub mod piece;
 mod plan;
 pub mod rows;
 pub mod stream;
+pub mod survey;
 pub mod tokenize;
 
 pub use dialect::{sniff, Dialect};
