@@ -599,6 +599,10 @@ pub struct Report {
     /// top-level fields describe (one entry for a single-compass fit).
     #[serde(default)]
     pub compasses: Vec<CompassJson>,
+    /// One Tolles–Lawson model per scalar magnetometer of a survey fit (empty otherwise), the
+    /// scalar half of the report's model set (`crate::pipeline::survey`).
+    #[serde(default)]
+    pub tolles_lawson: Vec<TollesLawsonJson>,
 }
 
 fn finite(v: f64) -> Option<f64> {

@@ -10,6 +10,7 @@ mod export_cmd;
 mod igrf_cmd;
 mod read_cmd;
 mod summary;
+mod survey_summary;
 
 use clap::{Parser, Subcommand};
 use magcomp::error::{Error, ErrorKind, Result};
@@ -144,6 +145,8 @@ struct FitArgs {
     /// Write the report JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
+    #[command(flatten)]
+    survey: survey_summary::SurveyArgs,
 }
 
 #[derive(clap::Args)]
@@ -288,6 +291,32 @@ fn simulate_survey(a: &SimulateArgs) -> Result<()> {
     }
 }
 
+/// `magcomp fit --scalar …`: the vector fit of each fluxgate it can run and the Tolles–Lawson
+/// fit of each scalar, in one report.
+fn fit_survey(
+    a: &FitArgs,
+    req: &FitRequest,
+    survey: &magcomp::survey_pipeline::SurveyRequest,
+) -> Result<()> {
+    let [path] = &a.files[..] else {
+        return Err(Error::invalid(
+            "a survey fit (--scalar) takes one file; fit each flight on its own",
+        ));
+    };
+    let bytes = read_file(path)?;
+    let outcome = magcomp::survey_pipeline::fit_survey(&bytes, &file_name(path), req, survey)?;
+    if let Some(out) = &a.out {
+        write_file(out, &json(&outcome.report_json()?)?)?;
+    }
+    let mut text = String::new();
+    if let Some(v) = &outcome.vector {
+        text.push_str(&summary::summary(&v.report));
+    }
+    let skipped = outcome.tl_only.as_ref().map(|r| r.vector_fit.as_str());
+    text.push_str(&survey_summary::summary(outcome.tolles_lawson(), skipped));
+    write_stdout(&text)
+}
+
 fn fit(a: &FitArgs) -> Result<()> {
     let clock = std::time::Instant::now();
     let req = FitRequest {
@@ -303,6 +332,9 @@ fn fit(a: &FitArgs) -> Result<()> {
         },
         plot_buckets: Some(16),
     };
+    if let Some(survey) = a.survey.request()? {
+        return fit_survey(a, &req, &survey);
+    }
     // Each file is parsed as it is read (delimited text in chunks, never held whole), so the
     // peak memory is about that of the parsed logs.
     let mut loaded = Vec::with_capacity(a.files.len());
@@ -363,7 +395,12 @@ fn apply(a: &ApplyArgs) -> Result<()> {
         reference: a.reference.to_spec()?,
         ..FitRequest::default()
     };
-    let outcome = pipeline::apply_bytes(&bytes, &file_name(&a.file), &model, &req)?;
+    let outcome =
+        if magcomp::survey_pipeline::entries_from_json(&model).is_ok_and(|e| !e.is_empty()) {
+            magcomp::survey_pipeline::apply_survey(&bytes, &file_name(&a.file), &model, &req)?
+        } else {
+            pipeline::apply_bytes(&bytes, &file_name(&a.file), &model, &req)?
+        };
     for w in &outcome.warnings {
         eprintln!("magcomp: warning: {w}");
     }

@@ -1,0 +1,847 @@
+//! The airborne-survey job: one fit of a survey file gives the vector model of each fluxgate and
+//! the Tolles–Lawson model of each scalar magnetometer, in one report; apply adds the
+//! compensated scalar columns.
+//!
+//! ## The model set
+//! A survey report's models are exactly: the vector [`crate::model::Model`] of each fluxgate
+//! that could be fitted (the report's `model` for the first, each Tolles–Lawson entry's
+//! `vector_model` for the fluxgate its cosines come from) and one
+//! [`crate::survey::TollesLawson`] per scalar magnetometer (`report.tolles_lawson[i]`). `apply`,
+//! the report, the series and the page consume exactly these; nothing is refitted downstream.
+//!
+//! ## Procedure
+//! 1. Read the survey side-table ([`crate::log::delimited::survey`]): the scalars named, the
+//!    fluxgates by stem (default: the triple the reader picks), lines, diurnal, total field.
+//! 2. For each fluxgate, try the vector fit as `magcomp fit` runs it (with
+//!    `mag_instance` = the stem). A file without attitude, or whose vector fit is refused, is
+//!    still compensated by Tolles–Lawson, which needs neither attitude nor reference; the
+//!    vector fit is then skipped with an info diagnostic (`survey_vector_fit_skipped`).
+//! 3. The direction cosines come from the first fluxgate: compensated by its vector model when
+//!    it was fitted (the source that measured best on simulated truth, `tests/survey_truth.rs`),
+//!    else raw, unless the request names `fluxgate`, `compensated` or `attitude`.
+//! 4. Each scalar is calibrated on the lines or windows asked for
+//!    ([`crate::survey::calibrate`]), applied everywhere and scored; the box's manoeuvres are
+//!    found in the attitude when the file has one.
+//!
+//! ## Conventions
+//! The request is an edge (Hz, s, names as the user types them); everything inside is nT, s,
+//! rad. Grades: `do_not_use` when the improvement ratio is below 1 (the compensation adds
+//! interference), `review` below 2 or without manoeuvres to judge the FOM by, else `use`.
+
+use crate::attitude;
+use crate::error::{Error, Parsed, Result, Warning};
+use crate::log::delimited::survey::{self as table_reader, SurveyColumns, SurveyTable};
+use crate::log::{self, Log};
+use crate::model::{BoundModel, Model, ModelJson};
+use crate::pipeline::{self, FitOutcome, FitRequest};
+use crate::reference::ReferenceField;
+use crate::report::{
+    DiagnosticJson, ManoeuvreJson, TlCalibrationJson, TlFiguresJson, TlLineJson, TollesLawsonJson,
+};
+use crate::series::TollesLawsonSeries;
+use crate::survey::calibrate::{self, Selection, SensorCalibration, SensorData};
+use crate::survey::ridge::Lambda;
+use crate::survey::tl::TermSet;
+use crate::survey::{CosineSource, TlSettings, TollesLawson};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// What to compensate and how, in the units people type. Every field is optional except the
+/// scalars.
+#[derive(Debug, Clone, Default, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SurveyRequest {
+    /// Scalar magnetometers by name (`mag_4_uc`, `UNCOMPMAG4`).
+    pub scalars: Vec<String>,
+    /// Fluxgates by stem (`flux_b`, `FLUXB`); the first gives the cosines. Default: the
+    /// triple the reader picks.
+    pub vectors: Vec<String>,
+    /// A named term set (`18`, `16`, or groups; see [`TermSet::parse`]); default 18.
+    pub terms: Option<String>,
+    /// `auto` (default) or λ ≥ 0 on the raw columns.
+    pub lambda: Option<String>,
+    /// `LO,HI` Hz (default 0.1,0.9), or `off`.
+    pub band_hz: Option<String>,
+    /// Samples trimmed at each end of each filtered segment (default 20).
+    pub trim: Option<usize>,
+    /// Calibration line numbers (`1006.04`).
+    pub lines: Option<Vec<f64>>,
+    /// Calibration windows `[t0, t1]`, s on the file's clock.
+    pub windows_s: Option<Vec<[f64; 2]>>,
+    /// `fluxgate`, `compensated` or `attitude`; default compensated when the vector fit ran.
+    pub cosines: Option<String>,
+    /// The measured total-field column (default `COMPMAG1`/`mag_1_c` when present).
+    pub total_field: Option<String>,
+}
+
+/// A Tolles–Lawson-only report: what a survey fit gives when no vector fit could run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TlOnlyReport {
+    pub schema: String,
+    pub magcomp_version: String,
+    /// Why there is no vector model.
+    pub vector_fit: String,
+    pub input: TlInputJson,
+    pub warnings: Vec<String>,
+    pub diagnostics: Vec<DiagnosticJson>,
+    pub tolles_lawson: Vec<TollesLawsonJson>,
+}
+
+/// The file a Tolles–Lawson-only report describes.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TlInputJson {
+    pub file_name: String,
+    pub samples: usize,
+    pub time_span_s: Option<[f64; 2]>,
+}
+
+/// The schema of a Tolles–Lawson-only report.
+pub const TL_ONLY_SCHEMA: &str = "magcomp-report-tl/1";
+
+/// What a survey fit produced.
+#[derive(Debug, Clone, Serialize)]
+pub struct SurveyOutcome {
+    /// The vector fit of the first fluxgate with the Tolles–Lawson entries in its report and
+    /// series, when the vector fit ran.
+    pub vector: Option<FitOutcome>,
+    /// Otherwise the Tolles–Lawson-only report.
+    pub tl_only: Option<TlOnlyReport>,
+    /// `series.tolles_lawson` (also inside `vector`'s series when there is one).
+    pub tolles_lawson_series: Vec<TollesLawsonSeries>,
+    pub warnings: Vec<Warning>,
+}
+
+impl SurveyOutcome {
+    /// The report as JSON, whichever kind it is.
+    pub fn report_json(&self) -> Result<serde_json::Value> {
+        let v = match (&self.vector, &self.tl_only) {
+            (Some(o), _) => serde_json::to_value(&o.report),
+            (None, Some(r)) => serde_json::to_value(r),
+            (None, None) => return Err(Error::invalid("the survey fit produced no report")),
+        };
+        v.map_err(|e| Error::invalid(format!("the report cannot be written: {e}")))
+    }
+
+    /// The Tolles–Lawson entries.
+    pub fn tolles_lawson(&self) -> &[TollesLawsonJson] {
+        match (&self.vector, &self.tl_only) {
+            (Some(o), _) => &o.report.tolles_lawson,
+            (None, Some(r)) => &r.tolles_lawson,
+            _ => &[],
+        }
+    }
+}
+
+impl SurveyRequest {
+    /// The TL settings for data at `rate_hz`, checked against it.
+    pub fn settings(&self, rate_hz: f64) -> Result<TlSettings> {
+        let mut s = TlSettings {
+            rate_hz,
+            ..TlSettings::default()
+        };
+        if let Some(t) = &self.terms {
+            s.terms = TermSet::parse(t)?;
+        }
+        if !s.terms.currents.is_empty() {
+            return Err(Error::invalid(
+                "current terms (current:NAME) are not read from survey files yet; use the \
+                 permanent, induced, eddy and bias groups",
+            ));
+        }
+        if let Some(l) = &self.lambda {
+            s.lambda = Lambda::parse(l)?;
+        }
+        if let Some(t) = self.trim {
+            s.trim = t;
+        }
+        match self.band_hz.as_deref().map(str::trim) {
+            None => {}
+            Some("off") => {
+                s.low_hz = 0.0;
+                s.high_hz = f64::INFINITY;
+            }
+            Some(text) => {
+                let edges: Vec<f64> = text
+                    .split(',')
+                    .map(|v| v.trim().parse::<f64>())
+                    .collect::<std::result::Result<_, _>>()
+                    .map_err(|_| band_error(text))?;
+                let [lo, hi] = edges[..] else {
+                    return Err(band_error(text));
+                };
+                s.low_hz = lo;
+                s.high_hz = hi;
+            }
+        }
+        let nyquist = rate_hz / 2.0;
+        let filtering = s.low_hz > 0.0 || s.high_hz.is_finite();
+        if filtering && !(s.low_hz >= 0.0 && s.low_hz < s.high_hz) {
+            return Err(band_error(&format!("{},{}", s.low_hz, s.high_hz)));
+        }
+        if filtering && s.high_hz.is_finite() && s.high_hz >= nyquist {
+            return Err(Error::invalid(format!(
+                "the Tolles–Lawson band's upper edge {} Hz is at or above the Nyquist frequency \
+                 {nyquist} Hz of this file (samples every {:.4} s); choose --tl-band LO,HI with \
+                 HI below {nyquist} Hz, or --tl-band off",
+                s.high_hz,
+                1.0 / rate_hz
+            )));
+        }
+        Ok(s)
+    }
+
+    fn cosines(&self) -> Result<Option<CosineSource>> {
+        match self.cosines.as_deref().map(str::trim) {
+            None | Some("auto") | Some("") => Ok(None),
+            Some("fluxgate") => Ok(Some(CosineSource::Fluxgate)),
+            Some("compensated") | Some("compensated_fluxgate") => {
+                Ok(Some(CosineSource::CompensatedFluxgate))
+            }
+            Some("attitude") => Ok(Some(CosineSource::Attitude)),
+            Some(other) => Err(Error::invalid(format!(
+                "unknown cosine source '{other}'; choose fluxgate, compensated or attitude"
+            ))),
+        }
+    }
+
+    fn selection(&self) -> Selection {
+        Selection {
+            lines: self.lines.clone(),
+            windows_s: self.windows_s.clone(),
+        }
+    }
+}
+
+fn band_error(text: &str) -> Error {
+    Error::invalid(format!(
+        "the Tolles–Lawson band '{text}' is not LO,HI in Hz with 0 ≤ LO < HI (e.g. 0.1,0.9), \
+         or off"
+    ))
+}
+
+/// A fitted fluxgate: its log (the samples the vector fit read), reference and model.
+struct VectorFit {
+    stem: String,
+    log: Log,
+    field: ReferenceField,
+    outcome: FitOutcome,
+    model: Model,
+}
+
+/// For each table row, the log sample read from the same line.
+fn rows_to_samples(table: &SurveyTable, log: &Log) -> Vec<Option<usize>> {
+    let Some(rows) = &log.source_rows else {
+        return vec![None; table.len()];
+    };
+    let by_row: HashMap<usize, usize> = rows.iter().enumerate().map(|(k, r)| (*r, k)).collect();
+    table
+        .source_rows
+        .iter()
+        .map(|r| by_row.get(r).copied())
+        .collect()
+}
+
+/// The fluxgate stem as the reader names it (`FLUXB_X` → `FLUXB`).
+fn reader_stem(x_column: &str) -> String {
+    x_column
+        .strip_suffix("_X")
+        .or_else(|| x_column.strip_suffix("_x"))
+        .unwrap_or(x_column)
+        .to_string()
+}
+
+/// Runs the vector fit of one fluxgate; `Err` holds why it was skipped.
+fn vector_fit(
+    bytes: &[u8],
+    file_name: &str,
+    req: &FitRequest,
+    stem: &str,
+) -> std::result::Result<VectorFit, String> {
+    let mut r = req.clone();
+    r.read.mag_instance = Some(stem.to_string());
+    let loaded = pipeline::load_log(bytes, file_name, &r).map_err(|e| e.message)?;
+    let (log, field) = (loaded.value.log.clone(), loaded.value.field.clone());
+    let outcome = pipeline::fit_loaded(vec![loaded], &r, &mut |_, _| {}).map_err(|e| e.message)?;
+    let model = outcome.report.model.to_model().map_err(|e| e.message)?;
+    Ok(VectorFit {
+        stem: stem.to_string(),
+        log,
+        field,
+        outcome,
+        model,
+    })
+}
+
+/// The body-frame vectors the direction cosines come from, per table row (NaN where the source
+/// has no value).
+fn cosine_vectors(
+    source: CosineSource,
+    table: &SurveyTable,
+    raw: &[Vector3<f64>],
+    fitted: Option<(&Log, &Model, &ReferenceField)>,
+) -> Result<Vec<Vector3<f64>>> {
+    let nan = Vector3::repeat(f64::NAN);
+    match (source, fitted) {
+        (CosineSource::Fluxgate, _) => Ok(raw.to_vec()),
+        (CosineSource::CompensatedFluxgate, Some((log, model, _))) => {
+            let bound = model.bind(log)?;
+            let mut scratch = Vec::new();
+            Ok(rows_to_samples(table, log)
+                .into_iter()
+                .map(|k| k.map_or(nan, |k| bound_body(&bound, k, &mut scratch)))
+                .collect())
+        }
+        (CosineSource::Attitude, Some((log, _, field))) => Ok(rows_to_samples(table, log)
+            .into_iter()
+            .map(|k| {
+                k.map_or(nan, |k| {
+                    log.q_ned_from_body[k].inverse_transform_vector(&field.at(k))
+                })
+            })
+            .collect()),
+        (s, None) => Err(Error::invalid(format!(
+            "the {} direction cosines need the fluxgate's vector fit, which could not run on \
+             this file (see the diagnostics); use --tl-cosines fluxgate",
+            s.name()
+        ))),
+    }
+}
+
+fn bound_body(bound: &BoundModel<'_>, k: usize, scratch: &mut Vec<f64>) -> Vector3<f64> {
+    bound.body(k, scratch)
+}
+
+/// Roll, pitch, yaw per table row from a log's attitude (NaN where the log has no sample).
+fn attitude_rows(table: &SurveyTable, log: &Log) -> [Vec<f64>; 3] {
+    let mut out = [Vec::new(), Vec::new(), Vec::new()];
+    for k in rows_to_samples(table, log) {
+        let (r, p, y) = k.map_or((f64::NAN, f64::NAN, f64::NAN), |k| {
+            attitude::aerospace_from_q(&log.q_ned_from_body[k])
+        });
+        out[0].push(r);
+        out[1].push(p);
+        out[2].push(y);
+    }
+    out
+}
+
+/// Reads a survey file's table, runs the vector fit of each fluxgate it can, and the
+/// Tolles–Lawson fit of each scalar.
+pub fn fit_survey(
+    bytes: &[u8],
+    file_name: &str,
+    req: &FitRequest,
+    survey: &SurveyRequest,
+) -> Result<SurveyOutcome> {
+    if survey.scalars.is_empty() {
+        return Err(Error::invalid(
+            "a survey fit needs at least one scalar magnetometer; name it with --scalar NAME",
+        ));
+    }
+    let stems = match survey.vectors.is_empty() {
+        false => survey.vectors.clone(),
+        true => default_stem(bytes, file_name, req)?,
+    };
+    let Parsed {
+        value: table,
+        mut warnings,
+    } = table_reader::read_survey(
+        bytes,
+        file_name,
+        &req.read,
+        &SurveyColumns {
+            scalars: survey.scalars.clone(),
+            vectors: stems,
+            total_field: survey.total_field.clone(),
+        },
+    )?;
+    let rate_hz = 1.0 / table.median_interval_s();
+    if !rate_hz.is_finite() {
+        return Err(Error::invalid(format!(
+            "{file_name}: the time column '{}' does not increase, so the sample rate the \
+             band-pass needs is unknown",
+            table.time_column
+        )));
+    }
+    let settings = survey.settings(rate_hz)?;
+    let asked = survey.cosines()?;
+    let mut fits: Vec<VectorFit> = Vec::new();
+    for v in &table.vectors {
+        let stem = reader_stem(&v.columns[0]);
+        match vector_fit(bytes, file_name, req, &stem) {
+            Ok(f) => fits.push(f),
+            Err(why) => warnings.push(
+                Warning::info(
+                    "survey_vector_fit_skipped",
+                    format!(
+                        "no vector fit of fluxgate {stem}: {why}; the Tolles–Lawson fit needs \
+                         neither attitude nor reference and runs on its own"
+                    ),
+                )
+                .with("fluxgate", stem.as_str()),
+            ),
+        }
+    }
+    let first = &table.vectors[0];
+    let first_fit = fits
+        .iter()
+        .find(|f| f.stem == reader_stem(&first.columns[0]));
+    let (source, chosen_by) = match (asked, first_fit) {
+        (Some(s), _) => (s, "given"),
+        (None, Some(_)) => (CosineSource::CompensatedFluxgate, "vector fit available"),
+        (None, None) => (CosineSource::Fluxgate, "no vector fit"),
+    };
+    let context = first_fit.map(|f| (&f.log, &f.model, &f.field));
+    let b = cosine_vectors(source, &table, &first.values_nt, context)?;
+    let attitude = first_fit
+        .or(fits.first())
+        .map(|f| attitude_rows(&table, &f.log));
+    let truth = table.total_field_nt.as_ref();
+    let line = table.line.as_ref().map(|l| l.values.as_slice());
+    let mut entries = Vec::new();
+    let mut series = Vec::new();
+    for scalar in &table.scalars {
+        let truth_here = truth.filter(|t| t.column != scalar.column);
+        let data = SensorData {
+            time_s: &table.time_s,
+            b_body_nt: &b,
+            scalar_nt: &scalar.values,
+            line,
+            attitude_rad: attitude.as_ref().map(|[r, p, y]| [&r[..], &p[..], &y[..]]),
+            truth_nt: truth_here.map(|t| t.values.as_slice()),
+        };
+        let cal = calibrate::calibrate(&data, &survey.selection(), &settings)
+            .map_err(|e| Error::new(e.kind, format!("{}: {}", scalar.name, e.message)))?;
+        warnings.extend(cal.warnings.into_iter().map(|w| w.at(scalar.name.clone())));
+        let cal = cal.value;
+        series.push(TollesLawsonSeries::new(
+            &scalar.name,
+            &table.time_s,
+            &scalar.values,
+            &cal.compensated_nt,
+            req.plot_buckets.unwrap_or(1500),
+        ));
+        entries.push(entry(
+            &table,
+            scalar,
+            first,
+            (source, chosen_by),
+            first_fit
+                .filter(|_| source == CosineSource::CompensatedFluxgate)
+                .map(|f| ModelJson::from_model(&f.model)),
+            truth_here.map_or("none".to_string(), |t| t.column.clone()),
+            survey,
+            &cal,
+        ));
+    }
+    let diagnostics: Vec<DiagnosticJson> = warnings.iter().map(DiagnosticJson::from).collect();
+    let texts: Vec<String> = warnings.iter().map(|w| w.to_string()).collect();
+    let position = fits
+        .iter()
+        .position(|f| f.stem == reader_stem(&first.columns[0]))
+        .or((!fits.is_empty()).then_some(0));
+    if let Some(i) = position {
+        let mut outcome = fits.swap_remove(i).outcome;
+        outcome.report.tolles_lawson = entries;
+        outcome.report.warnings.extend(texts);
+        outcome.report.diagnostics.extend(diagnostics);
+        outcome.series.tolles_lawson = series.clone();
+        if let Some(s) = outcome.series_by_input.first_mut() {
+            s.tolles_lawson = series.clone();
+        }
+        outcome.warnings.extend(warnings.iter().cloned());
+        return Ok(SurveyOutcome {
+            vector: Some(outcome),
+            tl_only: None,
+            tolles_lawson_series: series,
+            warnings,
+        });
+    }
+    let vector_fit = warnings
+        .iter()
+        .find(|w| w.code == "survey_vector_fit_skipped")
+        .map_or("not run".to_string(), |w| w.message.clone());
+    Ok(SurveyOutcome {
+        vector: None,
+        tl_only: Some(TlOnlyReport {
+            schema: TL_ONLY_SCHEMA.into(),
+            magcomp_version: env!("CARGO_PKG_VERSION").into(),
+            vector_fit,
+            input: TlInputJson {
+                file_name: file_name.to_string(),
+                samples: table.len(),
+                time_span_s: table
+                    .time_s
+                    .first()
+                    .zip(table.time_s.last())
+                    .map(|(a, b)| [*a, *b]),
+            },
+            warnings: texts,
+            diagnostics,
+            tolles_lawson: entries,
+        }),
+        tolles_lawson_series: series,
+        warnings,
+    })
+}
+
+/// The fluxgate the reader picks when none is named.
+fn default_stem(bytes: &[u8], file_name: &str, req: &FitRequest) -> Result<Vec<String>> {
+    let layout = log::delimited::layout(bytes, &req.read)?.value;
+    let group = layout
+        .mapping
+        .magnetometers
+        .iter()
+        .find(|g| g.selected)
+        .or(layout.mapping.magnetometers.first())
+        .ok_or_else(|| {
+            Error::invalid(format!(
+                "{file_name}: no fluxgate (x/y/z triple) was found for the Tolles–Lawson \
+                 direction cosines; name one with --tl-vector STEM"
+            ))
+        })?;
+    Ok(vec![reader_stem(&group.columns[0])])
+}
+
+/// The grade of a sensor's compensation and its reasons.
+fn grade(cal: &SensorCalibration) -> (String, Vec<String>) {
+    let m = &cal.metrics;
+    let mut reasons = Vec::new();
+    let ir = m.improvement_ratio;
+    let grade = if !(ir >= 1.0) {
+        reasons.push(format!(
+            "The improvement ratio is {ir:.2}: the compensation adds more interference than it \
+             removes."
+        ));
+        "do_not_use"
+    } else if ir < 2.0 || m.fom_after_nt.is_none() {
+        if ir < 2.0 {
+            reasons.push(format!(
+                "The improvement ratio is only {ir:.2}; check the calibration data."
+            ));
+        }
+        if m.fom_after_nt.is_none() {
+            reasons.push(
+                "No box manoeuvres were found, so there is no figure of merit to judge by."
+                    .to_string(),
+            );
+        }
+        "review"
+    } else {
+        reasons.push(format!("The improvement ratio is {ir:.1}."));
+        "use"
+    };
+    (grade.to_string(), reasons)
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// One report entry.
+#[allow(clippy::too_many_arguments)]
+fn entry(
+    table: &SurveyTable,
+    scalar: &table_reader::NamedSeries,
+    vector: &table_reader::NamedVectors,
+    (source, chosen_by): (CosineSource, &str),
+    vector_model: Option<ModelJson>,
+    per_line_truth: String,
+    survey: &SurveyRequest,
+    cal: &SensorCalibration,
+) -> TollesLawsonJson {
+    let model: &TollesLawson = &cal.model;
+    let s = &model.settings;
+    let t = |k: usize| table.time_s[k.min(table.len() - 1)];
+    let m = &cal.metrics;
+    let (grade, grade_reasons) = grade(cal);
+    TollesLawsonJson {
+        scalar: scalar.name.clone(),
+        column: scalar.column.clone(),
+        vector: vector.stem.clone(),
+        cosine_source: source.name().to_string(),
+        cosine_source_chosen_by: chosen_by.to_string(),
+        vector_model,
+        terms: model.terms.names(),
+        coefficients: model.coefficients.clone(),
+        lambda: model.lambda,
+        lambda_chosen_by: if model.lambda_standardised {
+            "validation"
+        } else {
+            "given"
+        }
+        .into(),
+        lambda_standardised: model.lambda_standardised,
+        band_hz: s.filter().ok().flatten().map(|_| [s.low_hz, s.high_hz]),
+        poles: s.poles,
+        rate_hz: s.rate_hz,
+        trim: s.trim,
+        calibration: TlCalibrationJson {
+            lines: survey.lines.clone(),
+            windows_s: survey.windows_s.clone(),
+            segments_s: cal
+                .segments
+                .iter()
+                .map(|r| [t(r.start), t(r.end - 1)])
+                .collect(),
+            samples: model.fit_samples,
+        },
+        manoeuvres: cal
+            .manoeuvres
+            .iter()
+            .map(|mv| ManoeuvreJson {
+                axis: mv.axis.name().into(),
+                heading_deg: mv.heading_rad.to_degrees(),
+                start_s: t(mv.start),
+                end_s: t(mv.end.saturating_sub(1)),
+                swing_deg: mv.swing_rad.to_degrees(),
+            })
+            .collect(),
+        before: TlFiguresJson {
+            fom_nt: m.fom_before_nt,
+            noise_nt: finite(m.noise_before_nt),
+            std_nt: finite(m.std_bp_before_nt),
+        },
+        after: TlFiguresJson {
+            fom_nt: m.fom_after_nt,
+            noise_nt: finite(m.noise_after_nt),
+            std_nt: finite(m.std_bp_after_nt),
+        },
+        improvement_ratio: finite(m.improvement_ratio),
+        per_line_truth,
+        per_line: cal
+            .per_line
+            .iter()
+            .map(|l| TlLineJson {
+                line: l.line,
+                samples: l.samples,
+                std_before_nt: finite(l.std_before_nt),
+                std_after_nt: finite(l.std_after_nt),
+            })
+            .collect(),
+        grade,
+        grade_reasons,
+    }
+}
+
+/// The Tolles–Lawson model of a report entry, as the fit made it.
+pub fn model_of(entry: &TollesLawsonJson) -> Result<TollesLawson> {
+    let terms = TermSet::parse(&terms_spec(&entry.terms)?)?;
+    if terms.names() != entry.terms || entry.coefficients.len() != entry.terms.len() {
+        return Err(Error::invalid(format!(
+            "the Tolles–Lawson entry of {} has {} coefficients for the terms {:?}; it is not a \
+             report magcomp wrote",
+            entry.scalar,
+            entry.coefficients.len(),
+            entry.terms
+        )));
+    }
+    let (low_hz, high_hz) = entry.band_hz.map_or((0.0, f64::INFINITY), |b| (b[0], b[1]));
+    Ok(TollesLawson {
+        terms: terms.clone(),
+        coefficients: entry.coefficients.clone(),
+        lambda: entry.lambda,
+        lambda_standardised: entry.lambda_standardised,
+        settings: TlSettings {
+            terms,
+            lambda: Lambda::Fixed(entry.lambda),
+            low_hz,
+            high_hz,
+            poles: entry.poles,
+            trim: entry.trim,
+            rate_hz: entry.rate_hz,
+        },
+        fit_samples: entry.calibration.samples,
+    })
+}
+
+/// The group list that gives these term names back.
+fn terms_spec(names: &[String]) -> Result<String> {
+    let has = |n: &str| names.iter().any(|t| t == n);
+    let mut groups = Vec::new();
+    if has("u_x") {
+        groups.push("permanent");
+    }
+    if has("induced_zz") {
+        groups.push("induced");
+    } else if has("induced_xx") {
+        groups.push("induced5");
+    }
+    if has("eddy_zz") {
+        groups.push("eddy");
+    } else if has("eddy_xx") {
+        groups.push("eddy8");
+    }
+    if has("bias") {
+        groups.push("bias");
+    }
+    if groups.is_empty() {
+        return Err(Error::invalid(format!(
+            "the Tolles–Lawson terms {names:?} are not ones magcomp writes"
+        )));
+    }
+    Ok(groups.join(","))
+}
+
+/// The compensated columns of each Tolles–Lawson entry: `(<scalar>_comp_nt, table row values)`,
+/// computed by [`TollesLawson::compensate`] on the table the file gives.
+pub fn compensated_columns(
+    bytes: &[u8],
+    file_name: &str,
+    req: &FitRequest,
+    entries: &[TollesLawsonJson],
+) -> Result<Parsed<(SurveyTable, Vec<(String, Vec<f64>)>)>> {
+    let mut cols = SurveyColumns::default();
+    for e in entries {
+        cols.scalars.push(e.scalar.clone());
+        cols.vectors.push(e.vector.clone());
+    }
+    let Parsed {
+        value: table,
+        mut warnings,
+    } = table_reader::read_survey(bytes, file_name, &req.read, &cols)?;
+    let mut out = Vec::new();
+    for (i, e) in entries.iter().enumerate() {
+        let model = model_of(e)?;
+        let source = match e.cosine_source.as_str() {
+            "fluxgate" => CosineSource::Fluxgate,
+            "compensated_fluxgate" => CosineSource::CompensatedFluxgate,
+            _ => CosineSource::Attitude,
+        };
+        let raw = &table.vectors[i].values_nt;
+        let b = match source {
+            CosineSource::Fluxgate => raw.clone(),
+            _ => {
+                let mut r = req.clone();
+                r.read.mag_instance = Some(reader_stem(&table.vectors[i].columns[0]));
+                let loaded = pipeline::load_log(bytes, file_name, &r)?;
+                warnings.extend(loaded.warnings);
+                let vector_model = match (&e.vector_model, source) {
+                    (Some(m), _) => m.to_model()?,
+                    (None, CosineSource::CompensatedFluxgate) => {
+                        return Err(Error::invalid(format!(
+                            "the Tolles–Lawson entry of {} uses the compensated fluxgate but \
+                             holds no vector_model",
+                            e.scalar
+                        )))
+                    }
+                    // The attitude source needs no vector model; any affine one binds.
+                    (None, _) => Model::affine(
+                        crate::model::Rung::Offsets,
+                        nalgebra::Matrix3::identity(),
+                        Vector3::zeros(),
+                    )?,
+                };
+                let l = &loaded.value;
+                cosine_vectors(source, &table, raw, Some((&l.log, &vector_model, &l.field)))?
+            }
+        };
+        let comp = calibrate::compensate_all(&model, &b, &table.scalars[i].values);
+        out.push((format!("{}_comp_nt", e.scalar), comp));
+    }
+    Ok(Parsed {
+        value: (table, out),
+        warnings,
+    })
+}
+
+/// Reads the Tolles–Lawson entries of a report (either kind); empty when it has none.
+pub fn entries_from_json(json: &str) -> Result<Vec<TollesLawsonJson>> {
+    #[derive(Deserialize)]
+    struct Entries {
+        #[serde(default)]
+        tolles_lawson: Vec<TollesLawsonJson>,
+    }
+    serde_json::from_str::<Entries>(json)
+        .map(|e| e.tolles_lawson)
+        .map_err(|e| {
+            Error::invalid(format!(
+                "the report's tolles_lawson entries cannot be read: {e}; use a report written by \
+                 `magcomp fit --scalar … --out`"
+            ))
+        })
+}
+
+/// `magcomp apply` for a report with Tolles–Lawson entries: the vector apply's CSV (when the
+/// report has a vector model and the file its attitude) with `<scalar>_comp_nt` appended to each
+/// row, else every data row of the input with those columns appended.
+pub fn apply_survey(
+    bytes: &[u8],
+    file_name: &str,
+    report_json: &str,
+    req: &FitRequest,
+) -> Result<pipeline::ApplyOutcome> {
+    let entries = entries_from_json(report_json)?;
+    let Parsed {
+        value: (table, columns),
+        warnings,
+    } = compensated_columns(bytes, file_name, req, &entries)?;
+    let by_row: HashMap<usize, usize> = table
+        .source_rows
+        .iter()
+        .enumerate()
+        .map(|(k, r)| (*r, k))
+        .collect();
+    let has_vector = serde_json::from_str::<serde_json::Value>(report_json)
+        .map(|v| v.get("model").is_some_and(|m| !m.is_null()))
+        .unwrap_or(false);
+    let (dialect, lines) = log::delimited::source_lines(bytes, &req.read)?;
+    let sep = match dialect.delimiter {
+        log::delimited::Delimiter::Byte(b) => b as char,
+        log::delimited::Delimiter::Whitespace => ' ',
+    };
+    let names: String = columns.iter().map(|(n, _)| format!("{sep}{n}")).collect();
+    let value_text = |k: Option<usize>| -> String {
+        columns
+            .iter()
+            .map(|(_, v)| match k.map(|k| v[k]).filter(|v| v.is_finite()) {
+                Some(v) => format!("{sep}{v}"),
+                None => format!("{sep}NaN"),
+            })
+            .collect()
+    };
+    let mut out = String::new();
+    let mut outcome = if has_vector {
+        let mut o = pipeline::apply_bytes(bytes, file_name, report_json, req)?;
+        let log = log::read_log(bytes, file_name, &req.read)?.value;
+        let rows = log.source_rows.clone().unwrap_or_default();
+        for (i, line) in o.csv.lines().enumerate() {
+            out.push_str(line);
+            if i == 0 {
+                out.push_str(&names);
+            } else {
+                let row = rows.get(i - 1).and_then(|r| by_row.get(r)).copied();
+                out.push_str(&value_text(row));
+            }
+            out.push('\n');
+        }
+        o.csv = std::mem::take(&mut out);
+        o
+    } else {
+        if let Some(h) = dialect.header_line.and_then(|i| lines.get(i)) {
+            out.push_str(&String::from_utf8_lossy(h));
+        }
+        out.push_str(&names);
+        out.push('\n');
+        for (k, &row) in table.source_rows.iter().enumerate() {
+            if let Some(line) = lines.get(row) {
+                out.push_str(&String::from_utf8_lossy(line));
+            }
+            out.push_str(&value_text(Some(k)));
+            out.push('\n');
+        }
+        let stem = file_name
+            .rsplit_once('.')
+            .map(|(s, _)| s)
+            .unwrap_or(file_name);
+        pipeline::ApplyOutcome {
+            csv: out,
+            file_name: format!("{stem}-compensated.csv"),
+            metrics: None,
+            warnings: Vec::new(),
+        }
+    };
+    outcome.warnings.extend(warnings);
+    Ok(outcome)
+}
