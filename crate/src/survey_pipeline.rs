@@ -34,7 +34,7 @@ use crate::log::delimited::survey::{self as table_reader, SurveyColumns, SurveyT
 use crate::log::{self, Log};
 use crate::model::{BoundModel, Model, ModelJson};
 use crate::pipeline::{self, FitOutcome, FitRequest};
-use crate::reference::ReferenceField;
+use crate::reference::{self, ReferenceField};
 use crate::report::{
     DiagnosticJson, ManoeuvreJson, TlCalibrationJson, TlFiguresJson, TlLineJson, TollesLawsonJson,
 };
@@ -251,16 +251,64 @@ fn reader_stem(x_column: &str) -> String {
         .to_string()
 }
 
-/// Runs the vector fit of one fluxgate; `Err` holds why it was skipped.
+/// The reference of a survey's vector fit: the measured total field `total_nt` of each sample
+/// along the resolved reference's direction, `F_k · R_k / |R_k|` (NaN where either is missing).
+fn total_field_reference(
+    field: &ReferenceField,
+    log: &Log,
+    table: &SurveyTable,
+    total_nt: &[f64],
+) -> ReferenceField {
+    let row_of: HashMap<usize, usize> = table
+        .source_rows
+        .iter()
+        .enumerate()
+        .map(|(k, r)| (*r, k))
+        .collect();
+    let rows = log.source_rows.as_deref().unwrap_or(&[]);
+    ReferenceField::PerSample(
+        (0..log.len())
+            .map(|i| {
+                let f = rows
+                    .get(i)
+                    .and_then(|r| row_of.get(r))
+                    .map_or(f64::NAN, |k| total_nt[*k]);
+                field
+                    .at(i)
+                    .try_normalize(0.0)
+                    .map_or(Vector3::repeat(f64::NAN), |d| d * f)
+            })
+            .collect(),
+    )
+}
+
+/// Runs the vector fit of one fluxgate; `Err` holds why it was skipped. With a measured total
+/// field, the reference is that field along the resolved reference's direction.
 fn vector_fit(
     bytes: &[u8],
     file_name: &str,
     req: &FitRequest,
     stem: &str,
+    table: &SurveyTable,
 ) -> std::result::Result<VectorFit, String> {
     let mut r = req.clone();
     r.read.mag_instance = Some(stem.to_string());
-    let loaded = pipeline::load_log(bytes, file_name, &r).map_err(|e| e.message)?;
+    let mut loaded = pipeline::load_log(bytes, file_name, &r).map_err(|e| e.message)?;
+    if let Some(total) = &table.total_field_nt {
+        let l = &loaded.value;
+        loaded.value.field = total_field_reference(&l.field, &l.log, table, &total.values);
+        loaded.warnings.push(
+            Warning::info(
+                "survey_reference_total_field",
+                format!(
+                    "the vector fit's reference is the measured total field '{}' along the \
+                     reference's direction",
+                    total.column
+                ),
+            )
+            .with("column", total.column.as_str()),
+        );
+    }
     let (log, field) = (loaded.value.log.clone(), loaded.value.field.clone());
     let outcome = pipeline::fit_loaded(vec![loaded], &r, &mut |_, _| {}).map_err(|e| e.message)?;
     let model = outcome.report.model.to_model().map_err(|e| e.message)?;
@@ -356,7 +404,9 @@ pub fn fit_survey(
             total_field: survey.total_field.clone(),
         },
     )?;
-    let rate_hz = 1.0 / table.median_interval_s();
+    // The rate to a micro-hertz: the text's time stamps (0.1 s steps summed) leave a rounding
+    // error in the last digits that would show in every message quoting the Nyquist frequency.
+    let rate_hz = (1e6 / table.median_interval_s()).round() / 1e6;
     if !rate_hz.is_finite() {
         return Err(Error::invalid(format!(
             "{file_name}: the time column '{}' does not increase, so the sample rate the \
@@ -369,7 +419,7 @@ pub fn fit_survey(
     let mut fits: Vec<VectorFit> = Vec::new();
     for v in &table.vectors {
         let stem = reader_stem(&v.columns[0]);
-        match vector_fit(bytes, file_name, req, &stem) {
+        match vector_fit(bytes, file_name, req, &stem, &table) {
             Ok(f) => fits.push(f),
             Err(why) => warnings.push(
                 Warning::info(
@@ -713,28 +763,38 @@ pub fn compensated_columns(
         let b = match source {
             CosineSource::Fluxgate => raw.clone(),
             _ => {
-                let mut r = req.clone();
-                r.read.mag_instance = Some(reader_stem(&table.vectors[i].columns[0]));
-                let loaded = pipeline::load_log(bytes, file_name, &r)?;
-                warnings.extend(loaded.warnings);
-                let vector_model = match (&e.vector_model, source) {
-                    (Some(m), _) => m.to_model()?,
-                    (None, CosineSource::CompensatedFluxgate) => {
-                        return Err(Error::invalid(format!(
-                            "the Tolles–Lawson entry of {} uses the compensated fluxgate but \
-                             holds no vector_model",
-                            e.scalar
-                        )))
+                let mut read = req.read.clone();
+                read.mag_instance = Some(reader_stem(&table.vectors[i].columns[0]));
+                let Parsed {
+                    value: log,
+                    warnings: w,
+                } = log::read_log(bytes, file_name, &read)?;
+                warnings.extend(w);
+                let (vector_model, field) = match source {
+                    CosineSource::CompensatedFluxgate => {
+                        let m = e.vector_model.as_ref().ok_or_else(|| {
+                            Error::invalid(format!(
+                                "the Tolles–Lawson entry of {} uses the compensated fluxgate \
+                                 but holds no vector_model",
+                                e.scalar
+                            ))
+                        })?;
+                        (m.to_model()?, ReferenceField::Constant(Vector3::zeros()))
                     }
-                    // The attitude source needs no vector model; any affine one binds.
-                    (None, _) => Model::affine(
-                        crate::model::Rung::Offsets,
-                        nalgebra::Matrix3::identity(),
-                        Vector3::zeros(),
-                    )?,
+                    // The attitude source needs the reference the fit used (give the same
+                    // reference options) and no vector model; any affine one binds.
+                    _ => {
+                        let r = reference::resolve(&log, &req.reference)?;
+                        warnings.extend(r.warnings);
+                        let identity = Model::affine(
+                            crate::model::Rung::Offsets,
+                            nalgebra::Matrix3::identity(),
+                            Vector3::zeros(),
+                        )?;
+                        (identity, r.value.0)
+                    }
                 };
-                let l = &loaded.value;
-                cosine_vectors(source, &table, raw, Some((&l.log, &vector_model, &l.field)))?
+                cosine_vectors(source, &table, raw, Some((&log, &vector_model, &field)))?
             }
         };
         let comp = calibrate::compensate_all(&model, &b, &table.scalars[i].values);

@@ -33,9 +33,11 @@ pub struct Selection {
     pub windows_s: Option<Vec<[f64; 2]>>,
 }
 
-/// The shortest segment worth fitting: twice the trim plus 20 samples.
+/// The shortest segment worth fitting: twice the trim (when the settings filter) plus 20
+/// samples.
 pub fn min_segment_len(settings: &TlSettings) -> usize {
-    2 * settings.trim + 20
+    let filtered = matches!(settings.filter(), Ok(Some(_)));
+    2 * if filtered { settings.trim } else { 0 } + 20
 }
 
 /// Two line numbers are the same line when they agree to 1e-6 (the text's decimals).
@@ -107,7 +109,7 @@ pub fn segments(
         }
     }
     let mut out = Vec::new();
-    let (mut short, mut short_samples) = (0, 0);
+    let (mut short, mut short_samples, mut longest) = (0, 0, 0);
     let mut start = None;
     for k in 0..=n {
         let on = k < n && selected[k] && usable.get(k).copied().unwrap_or(false);
@@ -119,6 +121,7 @@ pub fn segments(
                 } else {
                     short += 1;
                     short_samples += k - s;
+                    longest = longest.max(k - s);
                 }
                 start = None;
             }
@@ -130,8 +133,8 @@ pub fn segments(
             ErrorKind::TooFewSamples,
             format!(
                 "the calibration data hold no run of at least {min_len} consecutive samples with \
-                 finite scalar and vector readings ({short} shorter runs); choose other lines or \
-                 windows, or lower --tl-trim"
+                 finite scalar and vector readings ({short} shorter runs, the longest \
+                 {longest} samples); choose other lines or windows, or lower --tl-trim"
             ),
         ));
     }
