@@ -82,7 +82,6 @@ pub mod series;
 pub mod simulate;
 pub mod simulate_survey;
 pub mod survey;
-pub mod survey_pipeline;
 pub mod trig;
 
 /// The JavaScript boundary: the only module that knows wasm-bindgen.

@@ -7,8 +7,8 @@
 
 mod common;
 
+use magcomp::pipeline::survey::{fit_survey, SurveyRequest};
 use magcomp::pipeline::FitRequest;
-use magcomp::survey_pipeline::{fit_survey, SurveyRequest};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

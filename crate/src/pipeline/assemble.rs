@@ -179,6 +179,7 @@ pub(super) fn assemble_report(
         },
         verdict: None,
         compasses: Vec::new(),
+        tolles_lawson: Vec::new(),
     })
 }
 

@@ -10,7 +10,8 @@
 //! orchestration and entry points), `compasses` (every magnetometer of a log at once), `joint` (several logs checked against
 //! each one's own fit), `assemble` (the report), `apply` (a saved model applied to
 //! a file), `preview`, `igrf` and `inspect`. Their items are re-exported here, so callers name
-//! them `pipeline::X`.
+//! them `pipeline::X`. `survey` (the airborne-survey job: vector and Tolles–Lawson fits of one
+//! file, apply's compensated scalar columns) is a public module of its own.
 
 mod apply;
 mod assemble;
@@ -23,6 +24,7 @@ mod load;
 mod preview;
 mod settings;
 mod simulate;
+pub mod survey;
 
 pub use crate::reference::fit_reference;
 pub use apply::{apply_bytes, ApplyOutcome, COMPENSATED_COLUMNS};

@@ -296,7 +296,7 @@ fn simulate_survey(a: &SimulateArgs) -> Result<()> {
 fn fit_survey(
     a: &FitArgs,
     req: &FitRequest,
-    survey: &magcomp::survey_pipeline::SurveyRequest,
+    survey: &magcomp::pipeline::survey::SurveyRequest,
 ) -> Result<()> {
     let [path] = &a.files[..] else {
         return Err(Error::invalid(
@@ -304,7 +304,7 @@ fn fit_survey(
         ));
     };
     let bytes = read_file(path)?;
-    let outcome = magcomp::survey_pipeline::fit_survey(&bytes, &file_name(path), req, survey)?;
+    let outcome = magcomp::pipeline::survey::fit_survey(&bytes, &file_name(path), req, survey)?;
     if let Some(out) = &a.out {
         write_file(out, &json(&outcome.report_json()?)?)?;
     }
@@ -396,8 +396,8 @@ fn apply(a: &ApplyArgs) -> Result<()> {
         ..FitRequest::default()
     };
     let outcome =
-        if magcomp::survey_pipeline::entries_from_json(&model).is_ok_and(|e| !e.is_empty()) {
-            magcomp::survey_pipeline::apply_survey(&bytes, &file_name(&a.file), &model, &req)?
+        if magcomp::pipeline::survey::entries_from_json(&model).is_ok_and(|e| !e.is_empty()) {
+            magcomp::pipeline::survey::apply_survey(&bytes, &file_name(&a.file), &model, &req)?
         } else {
             pipeline::apply_bytes(&bytes, &file_name(&a.file), &model, &req)?
         };

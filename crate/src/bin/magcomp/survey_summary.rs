@@ -7,8 +7,8 @@
 //! chooses only the calibration data; the model is applied to the whole flight.
 
 use magcomp::error::{Error, Result};
+use magcomp::pipeline::survey::SurveyRequest;
 use magcomp::report::TollesLawsonJson;
-use magcomp::survey_pipeline::SurveyRequest;
 use std::fmt::Write as _;
 
 /// The survey flags of `magcomp fit`.
