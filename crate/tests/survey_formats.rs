@@ -268,11 +268,20 @@ fn sgl_like_xyz() -> String {
 fn apply_writes_geosoft_xyz_back_in_its_own_layout() {
     use magcomp::pipeline::{apply_bytes, FitRequest};
     let input = sgl_like_xyz();
-    assert!(input.matches("\nLine ").count() >= 3, "the box, the survey lines, the turns");
+    assert!(
+        input.matches("\nLine ").count() >= 3,
+        "the box, the survey lines, the turns"
+    );
     // A hand-written model (2 % scale, an offset): the values are checked against the CSV's,
     // not against truth.
     let model = r#"{"a_sm": [[1.02,0,0],[0,0.98,0.01],[0,0,1]], "h_p": [100,-50,25]}"#;
-    let out = apply_bytes(input.as_bytes(), "survey.xyz", model, &FitRequest::default()).unwrap();
+    let out = apply_bytes(
+        input.as_bytes(),
+        "survey.xyz",
+        model,
+        &FitRequest::default(),
+    )
+    .unwrap();
     let xyz = out.xyz.expect("XYZ input gives XYZ output");
     assert_eq!(out.xyz_file_name.as_deref(), Some("survey-compensated.xyz"));
     // Every input line is there, in order, byte for byte, as the start of its output line; the

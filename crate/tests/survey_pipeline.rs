@@ -200,6 +200,24 @@ fn the_cli_fits_every_sensor_on_the_box_and_apply_compensates_the_lines() {
     ]));
     let header = out.lines().next().unwrap();
     assert!(header.contains("comp_f_nt"), "{header}");
+    // The same as Geosoft XYZ in the input's layout: every input line, the columns appended.
+    let xyz_out = dir.join("compensated.xyz");
+    ok(&magcomp(&[
+        "apply",
+        "--model",
+        report.to_str().unwrap(),
+        xyz.to_str().unwrap(),
+        "--xyz-out",
+        xyz_out.to_str().unwrap(),
+    ]));
+    let written = std::fs::read_to_string(&xyz_out).unwrap();
+    let input = std::fs::read_to_string(&xyz).unwrap();
+    assert_eq!(written.lines().count(), input.lines().count());
+    let names = written.lines().nth(2).unwrap();
+    assert!(
+        names.contains("comp_f_nt") && names.contains("mag_5_uc_comp_nt"),
+        "{names}"
+    );
     let truth_nt = column(&out, "COMPMAG1");
     let line = column(&out, "LINE");
     for (s, t) in SCALARS.iter().zip(truth["scalars"].as_array().unwrap()) {

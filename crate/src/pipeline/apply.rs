@@ -81,7 +81,10 @@ pub fn apply_bytes(
         let mut values: Vec<Vec<f64>> = vec![Vec::with_capacity(log.len()); 7];
         let mut scratch = Vec::new();
         for k in 0..log.len() {
-            for (column, v) in values.iter_mut().zip(compensated_row(&bound, k, &mut scratch)) {
+            for (column, v) in values
+                .iter_mut()
+                .zip(compensated_row(&bound, k, &mut scratch))
+            {
                 column.push(v);
             }
         }

@@ -27,7 +27,7 @@ mod simulate;
 pub mod survey;
 
 pub use crate::reference::fit_reference;
-pub use apply::{apply_bytes, ApplyOutcome, COMPENSATED_COLUMNS};
+pub use apply::{apply_bytes, input_layout_xyz, ApplyOutcome, COMPENSATED_COLUMNS};
 pub use fit::{
     fit_bytes, fit_bytes_with_progress, fit_files_with_progress, fit_loaded, fit_logs, fit_stream,
     FitOutcome, SCORING_PROGRESS,

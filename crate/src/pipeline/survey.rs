@@ -898,10 +898,32 @@ pub fn apply_survey(
         pipeline::ApplyOutcome {
             csv: out,
             file_name: format!("{stem}-compensated.csv"),
+            xyz: None,
+            xyz_file_name: None,
             metrics: None,
             warnings: Vec::new(),
         }
     };
+    // Geosoft XYZ input: the input's own layout (with the vector columns when there are some)
+    // and the compensated scalar columns appended; every line keeps its index, so the table's
+    // rows name the lines.
+    let tl_columns: Vec<crate::survey::xyz::LineColumn<'_>> = columns
+        .iter()
+        .map(|(name, values)| crate::survey::xyz::LineColumn {
+            name,
+            lines: &table.source_rows,
+            values,
+        })
+        .collect();
+    let base = outcome
+        .xyz
+        .take()
+        .map_or_else(|| bytes.to_vec(), String::into_bytes);
+    outcome.xyz = pipeline::input_layout_xyz(&base, &req.read, &tl_columns);
+    outcome.xyz_file_name = outcome.xyz.as_ref().map(|_| {
+        let stem = file_name.rsplit_once('.').map_or(file_name, |(s, _)| s);
+        format!("{stem}-compensated.xyz")
+    });
     outcome.warnings.extend(warnings);
     Ok(outcome)
 }
