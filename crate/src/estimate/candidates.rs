@@ -16,7 +16,8 @@
 
 use super::config::ConfigRun;
 use super::design::{solve, Design, Normal, Params, Spec, Unknown};
-use crate::fit::{excitation_message, Excitation, MAX_STD_ERROR_A_SM};
+use super::identifiability::{excitation_message, Excitation};
+use crate::fit::MAX_STD_ERROR_A_SM;
 use crate::model::Rung;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 

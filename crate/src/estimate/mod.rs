@@ -37,6 +37,7 @@
 mod candidates;
 mod config;
 mod design;
+pub mod identifiability;
 mod metrics;
 mod robust;
 mod stats;
@@ -47,12 +48,13 @@ pub use metrics::METRIC_SAMPLES;
 pub use robust::{Segment, BIWEIGHT_C, REJECT_AT};
 
 use crate::error::{Error, ErrorKind, Result, Warning, WarningKind};
-use crate::fit::{self, excitation_from_moments, Excitation, FitOptions, Reference};
+use crate::fit::{self, FitOptions, Reference};
 use crate::log::Log;
 use crate::model::{regressor_unit, Model, RegressorTerm, Rung};
 use candidates::{solve_candidate, Judge, Solved};
 use config::{ConfigRun, Nuisance};
 use design::Spec;
+use identifiability::{excitation_from_moments, Excitation};
 use nalgebra::{Matrix3, Vector3};
 use stats::{InputView, MAX_REGRESSORS};
 
@@ -391,7 +393,7 @@ pub fn estimate_with_progress(
                 }
             }
         }
-        fit::condition_number(&s_zz, &run.ev.centre_nt)
+        identifiability::condition_number(&s_zz, &run.ev.centre_nt)
     };
     let mut warnings = Vec::new();
     let skipped = total_samples - run.usable;
@@ -420,7 +422,7 @@ pub fn estimate_with_progress(
         warnings.push(fit::left_handed_warning());
     }
     if excitation.lambda_min < excitation.warn_below && model.rung == Rung::Full {
-        warnings.push(fit::excitation_warning(&excitation));
+        warnings.push(identifiability::excitation_warning(&excitation));
     }
     let segments_total = run.segments.len();
     let segments = longest_segments(run.segments.clone());
@@ -628,7 +630,7 @@ fn summaries(run: &ConfigRun, m: usize, fit_options: &FitOptions) -> (Excitation
         }
         yy += b.syy[0][0];
     }
-    let excitation = excitation_from_moments(n, &s_d, &s_dd, fit_options);
+    let excitation = excitation_from_moments(n, &s_d, &s_dd, fit_options.attitude_sigma_rad);
     let f_nt = (yy / n.max(1.0)).sqrt();
     let reg_std = (0..m)
         .map(|j| {
