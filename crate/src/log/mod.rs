@@ -310,6 +310,29 @@ pub fn read_log(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<
     Ok(parsed)
 }
 
+/// Every compass of an autopilot log (DataFlash, ULog), each read into its own [`Log`] from one
+/// decoding of the file, by the name `mag_instance` takes; `None` for other formats.
+pub fn read_each_magnetometer(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+) -> Option<Result<Vec<(String, Result<Parsed<Log>>)>>> {
+    let format = detect_format(bytes, file_name, options);
+    let each = match format {
+        Format::Ulog => ulog::read_each(bytes, file_name, options),
+        Format::Dataflash => dataflash::read_each(bytes, file_name, options),
+        _ => return None,
+    };
+    Some(each.map(|logs| {
+        logs.into_iter()
+            .map(|(id, log)| {
+                let log = log.and_then(|p| require_samples(&p.value, file_name, format).map(|_| p));
+                (id, log)
+            })
+            .collect()
+    }))
+}
+
 /// [`read_log`] from a stream (an open file, standard input): the same log and warnings, with
 /// less memory. Delimited text is read in chunks of [`delimited::CHUNK_BYTES`] and never held
 /// whole; ULog, DataFlash and HDF5 (detected from the first bytes, the options or the name, as

@@ -10,10 +10,13 @@
 //! this default (MAGFit, the closest peer, also fits every compass): the top-level fields stay
 //! the first compass's, so a reader of one compass sees what it saw before.
 //!
-//! Each file's bytes are read from disk (or the page) once and kept; each magnetometer's log is
-//! decoded from them. Several logs of one vehicle pair their compasses by `mag_instance`.
+//! An autopilot log is read and decoded once ([`log::read_each_magnetometer`]); each compass's
+//! log is built from that one reading. Delimited text and HDF5 with `all` are parsed once per
+//! triple. Several logs of one vehicle pair their compasses by `mag_instance`.
 
-use super::{fit_loaded, load_log, load_log_from, FitOutcome, FitRequest, LoadedLog};
+use super::{
+    fit_loaded, load_log, load_log_from, with_reference, FitOutcome, FitRequest, LoadedLog,
+};
 use crate::error::{Error, Parsed, Result, Warning};
 use crate::log::{self, Format, Log, ReadOptions};
 use crate::report::CompassJson;
@@ -83,8 +86,16 @@ pub fn load_compasses(
     req: &FitRequest,
 ) -> Result<Vec<LoadedCompass>> {
     let format = log::detect_format(bytes, file_name, &req.read);
-    let every =
-        asks_all(&req.read) || (req.read.mag_instance.is_none() && format != Format::Delimited);
+    let every = asks_all(&req.read)
+        || (req.read.mag_instance.is_none() && every_compass_by_default(format));
+    if every {
+        let mut one = req.read.clone();
+        one.mag_instance = None;
+        // An autopilot log is decoded once; each compass's log is built from that reading.
+        if let Some(each) = log::read_each_magnetometer(bytes, file_name, &one) {
+            return from_one_reading(each?, file_name, req);
+        }
+    }
     let ids = if every {
         magnetometers(bytes, file_name, &req.read)?
     } else {
@@ -110,6 +121,45 @@ pub fn load_compasses(
             })
         })
         .collect()
+}
+
+/// The compasses of one reading of a file with their references. A compass whose log cannot
+/// be built is left out with a `compass_not_read` caution (on the first compass), unless it is
+/// the first.
+fn from_one_reading(
+    each: Vec<(String, Result<Parsed<Log>>)>,
+    file_name: &str,
+    req: &FitRequest,
+) -> Result<Vec<LoadedCompass>> {
+    let mut out: Vec<LoadedCompass> = Vec::with_capacity(each.len());
+    let mut skipped = Vec::new();
+    for (id, log) in each {
+        match log.and_then(|l| with_reference(l, file_name, req)) {
+            Ok(loaded) => out.push(LoadedCompass {
+                mag_instance: id,
+                loaded,
+            }),
+            Err(e) if out.is_empty() => return Err(e),
+            Err(e) => skipped.push(
+                Warning::caution(
+                    "compass_not_read",
+                    format!(
+                        "{id} is left out of the fit of every compass: {}",
+                        e.message
+                    ),
+                )
+                .with("mag_instance", id.clone()),
+            ),
+        }
+    }
+    if let Some(first) = out.first_mut() {
+        first.loaded.warnings.extend(skipped);
+    }
+    if out.len() == 1 {
+        // One compass: named as a plain fit names it (by its provenance).
+        out[0].mag_instance = String::new();
+    }
+    Ok(out)
 }
 
 /// [`load_compasses`] from a stream (an open file): delimited text of one magnetometer is

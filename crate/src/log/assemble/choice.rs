@@ -39,6 +39,48 @@ pub fn default<K: Clone>(cands: &[Candidate<K>]) -> Option<K> {
         .map(|c| c.key.clone())
 }
 
+/// The compasses of a log for a fit of every one: the default and the usable candidates of the
+/// same kind (`same(default, candidate)`), by label.
+pub fn compasses<K: Clone + PartialEq>(
+    cands: &[Candidate<K>],
+    same: impl Fn(&K, &K) -> bool,
+) -> Vec<String> {
+    let Some(first) = default(cands) else {
+        return Vec::new();
+    };
+    cands
+        .iter()
+        .filter(|c| c.key == first || (c.usable && same(&first, &c.key)))
+        .map(|c| c.label.clone())
+        .collect()
+}
+
+/// Each compass of a log (`compasses`, by label), built from one reading of the file
+/// (`collected`, with the reading's `warnings`) by `build` with that compass chosen.
+pub fn build_each<C>(
+    collected: &C,
+    compasses: Vec<String>,
+    options: &crate::log::ReadOptions,
+    warnings: &[crate::error::Warning],
+    build: impl Fn(
+        &C,
+        &crate::log::ReadOptions,
+        &mut Vec<crate::error::Warning>,
+    ) -> Result<crate::log::Log>,
+) -> Vec<(String, Result<crate::error::Parsed<crate::log::Log>>)> {
+    compasses
+        .into_iter()
+        .map(|label| {
+            let mut o = options.clone();
+            o.mag_instance = Some(label.clone());
+            let mut w = warnings.to_vec();
+            let log = build(collected, &o, &mut w)
+                .map(|value| crate::error::Parsed { value, warnings: w });
+            (label, log)
+        })
+        .collect()
+}
+
 /// The first candidate `matches` accepts, else an error naming the request and listing the
 /// log's magnetometers.
 pub fn find<K: Clone>(

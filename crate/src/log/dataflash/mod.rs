@@ -587,6 +587,24 @@ fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<(String, u8)> {
     })
 }
 
+/// Every compass of the file (every MAG instance), each its own [`Log`], from one reading of the file.
+pub fn read_each(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+) -> Result<Vec<(String, Result<Parsed<Log>>)>> {
+    let mut warnings = Vec::new();
+    let c = collect(bytes, &mut warnings)?;
+    let compasses = choice::compasses(&mag_candidates(&c), |_, _| true);
+    Ok(choice::build_each(
+        &c,
+        compasses,
+        options,
+        &warnings,
+        |c, o, w| build_log(c, file_name, o, w),
+    ))
+}
+
 /// Read a DataFlash file into a [`Log`].
 pub fn read(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Log>> {
     let mut warnings = Vec::new();

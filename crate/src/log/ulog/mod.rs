@@ -658,6 +658,24 @@ fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<MagChoice> {
     })
 }
 
+/// Every compass of the file (every instance of the default topic (`vehicle_magnetometer:0`, `:1`; `sensor_mag` is the same compass again)), each its own [`Log`], from one reading of the file.
+pub fn read_each(
+    bytes: &[u8],
+    file_name: &str,
+    options: &ReadOptions,
+) -> Result<Vec<(String, Result<Parsed<Log>>)>> {
+    let mut warnings = Vec::new();
+    let c = collect(bytes, &mut warnings)?;
+    let compasses = choice::compasses(&mag_candidates(&c), |a, b| a.topic == b.topic);
+    Ok(choice::build_each(
+        &c,
+        compasses,
+        options,
+        &warnings,
+        |c, o, w| build_log(c, file_name, o, w),
+    ))
+}
+
 /// Read a ULog file into a [`Log`].
 pub fn read(bytes: &[u8], file_name: &str, options: &ReadOptions) -> Result<Parsed<Log>> {
     let mut warnings = Vec::new();
