@@ -294,6 +294,14 @@ function formatName(format) {
 }
 
 let sanityGeneration = 0;
+/** The sanity line's level (its colour) for each grade of the crate's sanity verdict. */
+const SANITY_LEVEL = { ok: 'ok', caution: 'warning', fault: 'error' };
+
+/**
+ * The sanity line: the crate's verdict on the measured field (`crate::sanity`), shown as it is.
+ * After a fit it is the report's `inputs[i].sanity` of the shown log (against the reference the
+ * fit used); before, the crate judges the inspection's medians against IGRF at the site.
+ */
 async function updateSanity() {
   const line = $('#sanity');
   const inspection = state.inspection;
@@ -304,39 +312,40 @@ async function updateSanity() {
   }
   const generation = ++sanityGeneration;
   const unit = mapping.readOptions().mag_unit || summary.mag_unit;
-  const read = `Median |B| ${unit ? `read as ${unitName(unit)}` : 'as read'}: ${sig(summary.median_intensity_nt, 5)} nT, inclination ${sig(summary.median_inclination_deg, 3)}°`;
-  const request = reference.igrfRequest(inspection);
-  let expected = null;
-  if (request) {
+  const read = `Median |B| ${unit ? `read as ${unitName(unit)}` : 'as read'}`;
+  const input = !state.fitStale && state.outcome && (state.outcome.report.inputs || [])[state.shownInput];
+  let sanity = input && input.sanity;
+  let against = 'the reference of the fit';
+  if (!sanity) {
+    const request = reference.igrfRequest(inspection);
+    let expected = null;
+    if (request) {
+      try {
+        const igrf = await client.call('igrf', { request });
+        expected = { intensity_nt: igrf.f_nt, inclination_deg: igrf.inclination_deg };
+      } catch {
+        expected = null;
+      }
+    }
+    against = 'IGRF-14';
+    const measured = { intensity_nt: summary.median_intensity_nt, inclination_deg: summary.median_inclination_deg };
     try {
-      expected = await client.call('igrf', { request });
+      sanity = await client.call('sanity', { request: { measured, expected } });
     } catch {
-      expected = null;
+      sanity = null;
     }
   }
   if (generation !== sanityGeneration) return;
-  if (!expected) {
-    const plausible = summary.median_intensity_nt > 20000 && summary.median_intensity_nt < 70000;
-    line.dataset.level = plausible ? 'ok' : 'error';
-    line.textContent = `${read}. ${plausible ? 'That is within the earth’s range (about 22 000 to 67 000 nT).' : 'That is outside the earth’s range (about 22 000 to 67 000 nT): the magnetometer unit is probably wrong.'}`;
+  if (!sanity) {
+    line.textContent = '';
     return;
   }
-  const ratio = summary.median_intensity_nt / expected.f_nt;
-  const dip = Math.abs(summary.median_inclination_deg - expected.inclination_deg);
-  let level = 'ok';
-  let verdict = 'matches.';
-  if (ratio > 3 || ratio < 1 / 3) {
-    level = 'error';
-    verdict = `is ${sig(ratio, 2)} times the expected field: the magnetometer unit is probably wrong (1 mG = 100 nT, 1 µT = 1000 nT, 1 G = 100 000 nT).`;
-  } else if (dip > 20) {
-    level = 'warning';
-    verdict = `has an inclination ${sig(dip, 2)}° away from the expected one: the attitude convention or the magnetometer axes probably do not match.`;
-  } else if (ratio > 1.25 || ratio < 0.8) {
-    level = 'warning';
-    verdict = 'differs by more than 20 %: strong interference, or a wrong unit or reference.';
-  }
-  line.dataset.level = level;
-  line.textContent = `${read}; IGRF-14 expects ${sig(expected.f_nt, 5)} nT, inclination ${sig(expected.inclination_deg, 3)}°. The measured field ${verdict}`;
+  line.dataset.level = SANITY_LEVEL[sanity.grade] || 'warning';
+  line.dataset.grade = sanity.grade;
+  const m = sanity.measured;
+  const e = sanity.expected;
+  const numbers = `${read}: ${sig(m.intensity_nt, 5)} nT, inclination ${sig(m.inclination_deg, 3)}°${e ? `; ${against} has ${sig(e.intensity_nt, 5)} nT, inclination ${sig(e.inclination_deg, 3)}°` : ''}.`;
+  line.textContent = `${numbers} ${sanity.message}`;
 }
 
 function unitName(unit) {
@@ -742,6 +751,7 @@ async function drawInputPlots(outcome, i, { onFirst } = {}) {
   const series = (outcome.series_by_input && outcome.series_by_input[i]) || outcome.series;
   const plots = $('#plots');
   plots.dataset.input = String(i);
+  updateSanity();
   await drawPlots(plots, series, { onFirst, bands: excludedBands(i) });
   updateButtons();
 }
@@ -785,7 +795,7 @@ buttons.csv.addEventListener('click', async () => {
     // With several logs, the one the plots show is written, with its own lag.
     const i = state.shownInput < state.logs.length ? state.shownInput : 0;
     const log = state.logs[i] || state.log;
-    const model = i === 0 ? state.outcome.report_json : modelForInput(state.outcome.report, i);
+    const model = i === 0 ? state.outcome.report_json : JSON.stringify({ model: state.outcome.report.inputs[i].model });
     const outcome = await work('apply', { log, model, request }, `Writing the compensated data of ${log.name}`);
     download(outcome.blob, outcome.file_name);
     setStatus(`The compensated data was downloaded as ${outcome.file_name}: every input column, then comp_x_nt … comp_f_nt.`, 'ok');
@@ -793,12 +803,6 @@ buttons.csv.addEventListener('click', async () => {
     showError(error, 'Writing the compensated data');
   }
 });
-
-/** The shared model with input `i`'s own time lag, as JSON for `apply`. */
-function modelForInput(report, i) {
-  const model = { ...report.model, time_lag_s: report.inputs[i].time_lag_s };
-  return JSON.stringify({ a_sm: report.a_sm, h_p: report.h_p, model });
-}
 
 /**
  * Exports the shown fit for `firmware` with the chosen compass (once per fit, firmware and

@@ -42,7 +42,8 @@ export function chosenCandidate(report) {
 export function renderParams(container, report) {
   clear(container);
   const se = report.std_errors;
-  const model = report.model || { kind: 'full', regressors: [], time_lag_s: 0, reference_yaw_deg: 0 };
+  // The crate's model, as the fit produced it (every report has one).
+  const model = report.model;
   const kind = model.kind;
   const matrix = h('table', { 'data-testid': 'params-table', id: 'params-table', dataset: { kind } },
     h('caption', { class: 'visually-hidden' }, 'A_sm and H_p with one standard error each'),

@@ -456,6 +456,10 @@ const operations = {
     return wasm.parse_coordinates(String(text || ''));
   },
 
+  async sanity(id, { request }) {
+    return wasm.sanity(request || {});
+  },
+
   // What a fitting worker asks of this worker when it is its parse helper.
   ...helperOperations,
 };

@@ -18,9 +18,9 @@ use crate::igrf;
 use crate::log::inspection::{ExpectedField, Inspection};
 use crate::log::units;
 
-/// The inclination difference, degrees, beyond which the note is added: larger than the dipole
-/// approximation's error and than any real local anomaly, far smaller than a wrong mounting.
-pub const INCLINATION_MISMATCH_DEG: f64 = 20.0;
+/// The inclination difference, degrees, beyond which the note is added: the sanity verdict's
+/// fault bound ([`crate::sanity::INCLINATION_FAULT_DEG`]), one constant for every such check.
+pub const INCLINATION_MISMATCH_DEG: f64 = crate::sanity::INCLINATION_FAULT_DEG;
 
 /// Fill [`Inspection::igrf`] from the log's first position and UTC and add a note when the
 /// measured inclination disagrees with the expected one.

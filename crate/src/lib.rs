@@ -45,6 +45,7 @@
 //! - [`log`]: the input representation and the file readers.
 //! - [`igrf`]: the IGRF-14 reference field; [`reference`]: the user's reference choice.
 //! - [`inspect_igrf`]: the inspection's comparison with the field the site should have.
+//! - [`sanity`]: the sanity verdict of an input (unit, inclination gap, field ratio).
 //! - [`scoring`]: the one pass over a fitted log that scores and draws it.
 //! - [`series`]: decimated plot series; [`report`]: the JSON report.
 //! - [`parallel`]: the passes' data parallelism (threads natively, one thread in wasm).
@@ -77,6 +78,7 @@ pub mod pipeline;
 pub mod reference;
 pub mod report;
 pub mod rng;
+pub mod sanity;
 pub mod scoring;
 pub mod series;
 pub mod simulate;

@@ -9,7 +9,11 @@
 //!   ([`crate::ellipsoid`]), on an even subsample of at most [`BASELINE_SAMPLES`] (first input
 //!   only);
 //! - the calibration rows raw / existing / model ([`crate::firmware::score`]) (first input only);
-//! - the min/max-decimated plot series and the error histogram ([`crate::series`]).
+//! - the min/max-decimated plot series and the error histogram ([`crate::series`]), with the
+//!   calibration the vehicle flew with as the firmware applies it (the raw field without one).
+//!
+//! The loadable file's series need the file, which the verdict writes after this pass:
+//! [`calibration_series`] decimates them over the same buckets in a pass of their own.
 //!
 //! The pass is cut into contiguous runs of whole plot buckets, scored in parallel natively
 //! ([`crate::parallel`]) and merged in order, so the decimated series are the same as from one
@@ -84,27 +88,10 @@ pub fn score(
     let log = bound.log;
     let n = series::plotted_len(log);
     let buckets = buckets.max(16);
-    let existing = extras
-        .onboard
-        .filter(|_| extras.rows)
-        .map(|cal| OnboardApply::new(cal, log));
-    // Runs of whole buckets (or of samples, when the series are not decimated), a few per thread.
-    let decimated = n > 2 * buckets;
+    // The calibration the vehicle flew with, for the flown series (every input) and the rows.
+    let existing = extras.onboard.map(|cal| OnboardApply::new(cal, log));
     let baseline_stride = log.len().div_ceil(BASELINE_SAMPLES).max(1);
-    let runs = (crate::parallel::threads() * 4).min(buckets);
-    let ranges: Vec<(usize, usize)> = (0..runs)
-        .map(|r| {
-            if decimated {
-                (
-                    Decimation::<SERIES>::bucket_start(n, buckets, r * buckets / runs),
-                    Decimation::<SERIES>::bucket_start(n, buckets, (r + 1) * buckets / runs),
-                )
-            } else {
-                (r * n / runs, (r + 1) * n / runs)
-            }
-        })
-        .filter(|(a, b)| a < b)
-        .collect();
+    let ranges = runs(n, buckets);
     let empty = || Part {
         before: MetricsAccumulator::default(),
         after: MetricsAccumulator::default(),
@@ -183,6 +170,74 @@ pub fn score(
     }
 }
 
+/// Runs of whole buckets (or of samples, when the series are not decimated), a few per thread,
+/// over the `n` plotted samples: each run decimates on its own and the runs append in order.
+fn runs(n: usize, buckets: usize) -> Vec<(usize, usize)> {
+    let decimated = n > 2 * buckets;
+    let runs = (crate::parallel::threads() * 4).min(buckets);
+    (0..runs)
+        .map(|r| {
+            if decimated {
+                (
+                    Decimation::<SERIES>::bucket_start(n, buckets, r * buckets / runs),
+                    Decimation::<SERIES>::bucket_start(n, buckets, (r + 1) * buckets / runs),
+                )
+            } else {
+                (r * n / runs, (r + 1) * n / runs)
+            }
+        })
+        .filter(|(a, b)| a < b)
+        .collect()
+}
+
+/// The series of a calibration `correct(k, raw)` on a log (the loadable file as the firmware
+/// emulation applies it), decimated over the same samples and buckets as [`score`]'s, so that
+/// [`Series::set_loadable`] puts them on the same time axis: body x, y, z, the magnitude error
+/// and the heading error, each against the log's attitude at the time stamp and the unrotated
+/// reference, as the firmware uses them.
+pub fn calibration_series(
+    log: &crate::log::Log,
+    field: &ReferenceField,
+    buckets: usize,
+    correct: &(dyn Fn(usize, &Vector3<f64>) -> Vector3<f64> + Sync),
+) -> (Vec<f64>, Vec<Vec<f64>>, bool) {
+    const K: usize = series::CALIBRATION_SERIES;
+    let n = series::plotted_len(log);
+    let buckets = buckets.max(16);
+    let parts = crate::parallel::map(&runs(n, buckets), |&(start, end)| {
+        let mut d = Decimation::<K>::new(&log.time_s, n, buckets);
+        for k in start..end {
+            let (c, q, r) = (
+                correct(k, &log.mag_body_nt[k]),
+                log.q_ned_from_body[k],
+                field.at(k),
+            );
+            let rot = q.to_rotation_matrix().into_inner();
+            let (b, down) = body_frame(&rot, &r);
+            let heading = heading_error_rad(&c, &b, &down).map(f64::to_degrees);
+            d.push(
+                k,
+                [
+                    c.x,
+                    c.y,
+                    c.z,
+                    c.norm() - r.norm(),
+                    heading.unwrap_or(f64::NAN),
+                ],
+            );
+        }
+        d
+    });
+    let mut parts = parts.into_iter();
+    let Some(mut all) = parts.next() else {
+        return Decimation::<K>::new(&log.time_s, n, buckets).finish();
+    };
+    for p in parts {
+        all.append(p);
+    }
+    all.finish()
+}
+
 /// Everything about sample `k` (the baseline only when `baseline` is set). The raw and the
 /// compensated errors are computed once and feed the metrics, the calibration rows, the series
 /// and the histogram. Each attitude becomes one
@@ -251,6 +306,14 @@ fn sample(
         None => (Vector3::repeat(f64::NAN), b_raw, None),
     };
     let (dc_f, e) = (c.norm() - f, c - b);
+    // The flown calibration, with the log's attitude against the unrotated reference.
+    let (flown, flown_df, flown_heading) = match existing {
+        Some(cal) => {
+            let v = cal.apply(k, &h);
+            (v, v.norm() - f, heading_error_rad(&v, &b_raw, &down_raw))
+        }
+        None => (h, raw.df, raw.heading_rad),
+    };
     p.decimation.push(
         k,
         [
@@ -267,6 +330,11 @@ fn sample(
             dc_f,
             deg(raw.heading_rad),
             deg(heading_after),
+            flown.x,
+            flown.y,
+            flown.z,
+            flown_df,
+            deg(flown_heading),
         ],
     );
     if e.iter().all(|v| v.is_finite()) && dc_f.is_finite() {
@@ -290,8 +358,13 @@ fn sample(
         }
     }
     if extras.rows && field.is_finite_at(k) {
-        p.rows
-            .add_known(log, k, &raw, existing, model.as_ref().map(|(m, _, _)| m));
+        p.rows.add_known(
+            log,
+            k,
+            &raw,
+            existing.filter(|_| extras.rows),
+            model.as_ref().map(|(m, _, _)| m),
+        );
     }
 }
 
@@ -480,6 +553,51 @@ mod tests {
         }
         assert_eq!(fused.rotation_angle_rad, every.rotation_angle_rad);
         assert_eq!((fused.scored_every, every.scored_every), (3, 1));
+    }
+
+    #[test]
+    fn flown_and_loadable_series_share_the_time_axis() {
+        // Without firmware, flown is the raw field and loadable the model's compensated field;
+        // a calibration pass over the same buckets lands on the same time axis, and the raw
+        // field passed through it is the raw series again, extremes and all.
+        let n = 10_000;
+        let log = spiky_log(n);
+        let model = Model::affine(
+            Rung::Full,
+            Matrix3::new(1.02, 0.01, 0.0, -0.01, 0.98, 0.02, 0.0, 0.0, 1.01),
+            Vector3::new(30.0, -20.0, 10.0),
+        )
+        .unwrap();
+        let bound = model.bind(&log).unwrap();
+        let field = ReferenceField::Constant(Vector3::new(20_000.0, 3_000.0, 40_000.0));
+        let extras = Extras {
+            baseline: None,
+            rows: false,
+            onboard: None,
+        };
+        let mut s = score(&bound, &field, 100, 1e3, &extras).series;
+        assert!(s.decimated);
+        assert_eq!(s.flown_body_nt, s.raw_body_nt);
+        assert_eq!(s.magnitude_error_flown_nt, s.magnitude_error_before_nt);
+        assert_eq!(s.loadable_body_nt.as_ref(), Some(&s.compensated_body_nt));
+        let d = calibration_series(&log, &field, 100, &|_, raw| *raw);
+        assert_eq!(d.0, s.time_s);
+        s.set_loadable(d);
+        assert_eq!(s.loadable_body_nt.as_ref(), Some(&s.raw_body_nt));
+        let same = |a: &[f64], b: &[f64]| {
+            a.len() == b.len()
+                && a.iter()
+                    .zip(b)
+                    .all(|(x, y)| (x - y).abs() < 1e-9 || (x.is_nan() && y.is_nan()))
+        };
+        assert!(same(
+            s.magnitude_error_loadable_nt.as_ref().unwrap(),
+            &s.magnitude_error_before_nt
+        ));
+        assert!(same(
+            s.heading_error_loadable_deg.as_ref().unwrap(),
+            &s.heading_error_before_deg
+        ));
     }
 
     #[test]

@@ -53,6 +53,22 @@ pub struct Series {
     /// Heading error of the raw and of the compensated field, degrees.
     pub heading_error_before_deg: Vec<f64>,
     pub heading_error_after_deg: Vec<f64>,
+    /// The calibration the vehicle flew with, applied to the raw field as the firmware applies
+    /// it ([`crate::firmware::params::OnboardApply`]), body x, y, z, nT; the raw field for a log
+    /// without an onboard calibration. With its magnitude error, nT, and heading error, degrees,
+    /// against the log's attitude and the unrotated reference (as the firmware uses them).
+    pub flown_body_nt: [Vec<f64>; 3],
+    pub magnitude_error_flown_nt: Vec<f64>,
+    pub heading_error_flown_deg: Vec<f64>,
+    /// The file a pilot would load, as the firmware emulation applies it, with its errors as for
+    /// `flown`: the model's compensated field for a log without firmware, and `None` when the
+    /// log has firmware but no file could be written (the export refused).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub loadable_body_nt: Option<[Vec<f64>; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub magnitude_error_loadable_nt: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub heading_error_loadable_deg: Option<Vec<f64>>,
     pub histogram: Histogram,
     pub coverage: Coverage,
     /// For each regressor of the model: the residual along its coefficient against its value.
@@ -107,8 +123,13 @@ pub struct RegressorSeries {
 
 /// The values per sample the time plots draw, in order: raw body x, y, z; compensated x, y, z;
 /// the reference in the body frame x, y, z; the magnitude error before and after, nT; the
-/// heading error before and after, degrees. The scoring pass ([`crate::scoring`]) computes them.
-pub const SERIES: usize = 13;
+/// heading error before and after, degrees; the flown calibration x, y, z, its magnitude error
+/// and its heading error. The scoring pass ([`crate::scoring`]) computes them.
+pub const SERIES: usize = 18;
+
+/// The values per sample of a calibration the time plots compare (the loadable file): body
+/// x, y, z, the magnitude error, nT, and the heading error, degrees.
+pub const CALIBRATION_SERIES: usize = 5;
 
 /// The samples the series cover: those with a magnetometer value, an attitude and a time.
 pub fn plotted_len(log: &crate::log::Log) -> usize {
@@ -133,20 +154,22 @@ pub fn assemble(
     let buckets = buckets.max(16);
     let (time, cols, decimated) = decimation;
     let mut it = cols.into_iter();
-    let mut take3 = || {
-        [
-            it.next().unwrap_or_default(),
-            it.next().unwrap_or_default(),
-            it.next().unwrap_or_default(),
-        ]
-    };
-    let raw_body_nt = take3();
-    let compensated_body_nt = take3();
-    let reference_body_nt = take3();
-    let magnitude_error_before_nt = it.next().unwrap_or_default();
-    let magnitude_error_after_nt = it.next().unwrap_or_default();
-    let heading_error_before_deg = it.next().unwrap_or_default();
-    let heading_error_after_deg = it.next().unwrap_or_default();
+    let mut next = || it.next().unwrap_or_default();
+    let raw_body_nt = [next(), next(), next()];
+    let compensated_body_nt = [next(), next(), next()];
+    let reference_body_nt = [next(), next(), next()];
+    let magnitude_error_before_nt = next();
+    let magnitude_error_after_nt = next();
+    let heading_error_before_deg = next();
+    let heading_error_after_deg = next();
+    let flown_body_nt = [next(), next(), next()];
+    let magnitude_error_flown_nt = next();
+    let heading_error_flown_deg = next();
+    // Without firmware, the file to load is the model's compensated field (see the verdict).
+    let firmware = log.onboard_calibration.is_some();
+    let loadable_body_nt = (!firmware).then(|| compensated_body_nt.clone());
+    let magnitude_error_loadable_nt = (!firmware).then(|| magnitude_error_after_nt.clone());
+    let heading_error_loadable_deg = (!firmware).then(|| heading_error_after_deg.clone());
     Series {
         samples: n,
         decimated,
@@ -158,10 +181,32 @@ pub fn assemble(
         magnitude_error_after_nt,
         heading_error_before_deg,
         heading_error_after_deg,
+        flown_body_nt,
+        magnitude_error_flown_nt,
+        heading_error_flown_deg,
+        loadable_body_nt,
+        magnitude_error_loadable_nt,
+        heading_error_loadable_deg,
         histogram,
         coverage: coverage(n, &log.q_ned_from_body, &reference_ned_nt, buckets),
         regressors: regressor_series(bound, &reference_ned_nt, 2 * buckets),
         tolles_lawson: Vec::new(),
+    }
+}
+
+impl Series {
+    /// Sets the loadable file's series from a decimation of [`CALIBRATION_SERIES`] columns over
+    /// the same samples and buckets as this one's (so on the same time axis).
+    pub fn set_loadable(&mut self, decimation: (Vec<f64>, Vec<Vec<f64>>, bool)) {
+        let (time, cols, _) = decimation;
+        if time.len() != self.time_s.len() {
+            return;
+        }
+        let mut it = cols.into_iter();
+        let mut next = || it.next().unwrap_or_default();
+        self.loadable_body_nt = Some([next(), next(), next()]);
+        self.magnitude_error_loadable_nt = Some(next());
+        self.heading_error_loadable_deg = Some(next());
     }
 }
 

@@ -733,3 +733,17 @@ pub fn parse_coordinates(text: &str) -> Result<JsValue, JsValue> {
     let coordinates = crate::coordinates::parse_coordinates(text).map_err(|e| js_error(&e))?;
     to_js(&coordinates)
 }
+
+/// The sanity verdict on a measured field (`crate::sanity::judge`), for the page's sanity line
+/// before a fit. `request` is `{ measured: { intensity_nt, inclination_deg }, expected: … | null }`.
+#[wasm_bindgen]
+pub fn sanity(request: JsValue) -> Result<JsValue, JsValue> {
+    #[derive(serde::Deserialize, Default)]
+    struct SanityRequest {
+        measured: crate::sanity::Measured,
+        #[serde(default)]
+        expected: Option<crate::sanity::Measured>,
+    }
+    let request: SanityRequest = from_js(request, "sanity")?;
+    to_js(&crate::sanity::judge(request.measured, request.expected))
+}
