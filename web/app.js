@@ -112,10 +112,12 @@ const state = {
   shownInput: 0, // the log whose series the plots show
   inspection: null,
   truth: null,
-  windowS: null,
-  ranges: [], // [{ start_s, end_s, include }]: the chosen ranges of step 4 (the crate's `ranges_s`)
+  // Per open log (by index): the span dragged or typed on the range plot (`windowS`, the crate's
+  // `window_s`) and the chosen ranges (`[{ start_s, end_s, include }]`, the crate's `ranges_s`).
+  choices: [],
+  rangeLog: 0, // the log the range plot of step 4 shows
   previewed: new Set(), // the logs whose preview (with height and throttle) has been asked for
-  overview: null, // { time_s, raw }: the whole log for the window plot
+  overviews: new Map(), // log key → { time_s, raw, height_m, activity }: the whole log for the range plot
   overviewStale: false,
   outcome: null,
   request: null,
@@ -191,7 +193,11 @@ function staleParts() {
   const was = state.request;
   const same = (a, b) => JSON.stringify(a === undefined ? null : a) === JSON.stringify(b === undefined ? null : b);
   const parts = [];
-  if (!same(now.read.window_s, was.read.window_s) || !same(now.read.ranges_s, was.read.ranges_s)) parts.push('the range of the log');
+  state.logs.forEach((log, i) => {
+    const a = chosenSpans(now, i);
+    const b = chosenSpans(was, i);
+    if (!same(a.window_s, b.window_s) || !same(a.ranges_s, b.ranges_s)) parts.push(state.logs.length > 1 ? `the ranges of ${log.name}` : 'the range of the log');
+  });
   const readNow = { ...now.read, window_s: null, ranges_s: null };
   const readWas = { ...was.read, window_s: null, ranges_s: null };
   if (!same(readNow, readWas)) parts.push('the mapping of step 2');
@@ -206,12 +212,15 @@ function showStale() {
   const parts = state.outcome ? staleParts() : [];
   note.hidden = parts.length === 0;
   if (!parts.length) return;
-  const was = state.request.read.window_s;
-  const wasRanges = state.request.read.ranges_s || [];
-  const range = was
-    ? `They were fitted on ${sig(was[0], 5)} s to ${sig(was[1], 5)} s of the log${wasRanges.length ? ` and ${wasRanges.length} range${wasRanges.length > 1 ? 's' : ''}` : ''}.`
-    : wasRanges.length ? `They were fitted with ${wasRanges.length} chosen range${wasRanges.length > 1 ? 's' : ''}.` : 'They were fitted on the whole log.';
-  note.textContent = `These results no longer match what is chosen above: ${parts.join(', ')} changed since. ${parts.includes('the range of the log') ? `${range} ` : ''}Press “Fit again” in step 4 to update them.`;
+  const fitted = state.logs.map((log, i) => {
+    const { window_s: was, ranges_s: wasRanges = [] } = chosenSpans(state.request, i);
+    const of = state.logs.length > 1 ? log.name : 'the log';
+    const ranges = wasRanges.length ? `${wasRanges.length} chosen range${wasRanges.length > 1 ? 's' : ''}` : '';
+    if (was) return `${sig(was[0], 5)} s to ${sig(was[1], 5)} s of ${of}${ranges ? ` with ${ranges}` : ''}`;
+    return ranges ? `${of} with ${ranges}` : `the whole of ${of}`;
+  });
+  const ranged = parts.some((part) => part.startsWith('the range'));
+  note.textContent = `These results no longer match what is chosen above: ${parts.join(', ')} changed since. ${ranged ? `They were fitted on ${fitted.join(', ')}. ` : ''}Press “Fit again” in step 4 to update them.`;
 }
 
 let inspectTimer = null;
@@ -370,10 +379,11 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
   if (others.length) name = `${name} and ${others.length} other log${others.length > 1 ? 's' : ''}`;
   state.truth = truth;
   state.inspection = null;
-  state.windowS = null;
-  state.ranges = [];
+  state.choices = state.logs.map(() => ({ windowS: null, ranges: [] }));
+  state.rangeLog = 0;
+  state.overviews = new Map();
+  renderRangeLogChoice();
   renderRanges();
-  state.overview = null;
   state.outcome = null;
   state.simulatedNote = simulated ? 'A simulated flight with known truth: the results below show the true parameters beside the fitted ones.' : null;
   buttons.logDownload.hidden = !simulated;
@@ -489,32 +499,89 @@ buttons.demo.addEventListener('click', runDemo);
 // ---------------------------------------------------------------------------------------------
 // Step 4: the window and the fit.
 
+/** What is chosen on the range plot for the log it shows. */
+function choice() {
+  if (!state.choices[state.rangeLog]) state.choices[state.rangeLog] = { windowS: null, ranges: [] };
+  return state.choices[state.rangeLog];
+}
+
+/** The log the range plot shows, and its overview (null until its preview or fit came). */
+function rangeLog() {
+  return state.logs[state.rangeLog] || state.log;
+}
+function overview() {
+  const log = rangeLog();
+  return (log && state.overviews.get(log.key)) || null;
+}
+
+/** Input `i`'s span and ranges in a fit request: `read` for one log, `inputs[i]` for several. */
+function chosenSpans(request, i) {
+  if (!request) return {};
+  if (request.inputs) return request.inputs[i] || {};
+  return i === 0 ? { window_s: request.read.window_s, ranges_s: request.read.ranges_s } : {};
+}
+
 function windowChanged(range) {
-  if (range && state.logs.length > 1) {
-    state.windowS = null;
-    if (windowChart) showSelection(windowChart, null);
-    setStatus('With several logs open, the whole of each log is fitted: a window on the first log’s clock would not mean the same part of the others.', 'info');
-    return;
-  }
-  state.windowS = range;
+  choice().windowS = range;
   renderRanges();
   $('#window-start').value = range ? String(Number(range[0].toPrecision(8))) : '';
   $('#window-end').value = range ? String(Number(range[1].toPrecision(8))) : '';
   markStale();
-  setStatus(range ? `Window ${sig(range[0], 6)} s to ${sig(range[1], 6)} s selected. Press Fit to fit only that part.` : 'The whole log is selected. Press Fit to fit all of it.', 'info');
+  const of = state.logs.length > 1 ? ` of ${rangeLog().name}` : '';
+  setStatus(range ? `${sig(range[0], 6)} s to ${sig(range[1], 6)} s${of} selected. Press Fit to fit only that part, add it as a range, or zoom in on it.` : `The whole${of || ' log'} is selected. Press Fit to fit all of it.`, 'info');
 }
 
 let windowChart = null;
+/** The x span the range plot is zoomed to (null: the whole log), per log key. */
+const windowZoom = new Map();
 function drawWindow() {
-  if (!state.overview) return;
-  $('#window-many').hidden = state.logs.length < 2;
-  windowChart = drawWindowPlot($('#window-plot'), state.overview, {
-    selection: state.windowS,
-    bands: [...rangeBands(), ...excludedBands(0)],
+  const shown = overview();
+  if (!shown) {
+    clear($('#window-plot'));
+    windowChart = null;
+    return;
+  }
+  // For tests: where the drawn overview came from (`fit` series, then the crate's `preview`).
+  $('#window-plot').dataset.overview = shown.source;
+  windowChart = drawWindowPlot($('#window-plot'), shown, {
+    selection: choice().windowS,
+    bands: [...rangeBands(), ...excludedBands(state.rangeLog)],
     onSelect: (t0, t1) => windowChanged([t0, t1]),
     onReset: () => windowChanged(null),
   });
+  const zoom = windowZoom.get(rangeLog().key);
+  if (zoom) zoomWindow(zoom);
+  updateZoomButtons();
 }
+
+/** Zooms the range plot's time axis to `[t0, t1]` (null: all of the log), keeping the brush. */
+function zoomWindow(span) {
+  if (!windowChart) return;
+  const shown = overview();
+  const all = [shown.time_s[0], shown.time_s[shown.time_s.length - 1]];
+  const [min, max] = span || all;
+  windowChart.setScale('x', { min, max });
+  $('#window-plot').dataset.zoom = span ? `${min},${max}` : '';
+  showSelection(windowChart, choice().windowS);
+}
+
+function updateZoomButtons() {
+  $('#window-zoom').disabled = !windowChart || !choice().windowS;
+  $('#window-unzoom').disabled = !windowChart || !windowZoom.get(rangeLog().key);
+}
+
+$('#window-zoom').addEventListener('click', () => {
+  const span = choice().windowS;
+  if (!span) return;
+  windowZoom.set(rangeLog().key, span);
+  zoomWindow(span);
+  updateZoomButtons();
+});
+$('#window-unzoom').addEventListener('click', () => {
+  windowZoom.delete(rangeLog().key);
+  zoomWindow(null);
+  updateZoomButtons();
+});
 
 for (const id of ['#window-start', '#window-end']) {
   $(id).addEventListener('change', () => {
@@ -523,35 +590,56 @@ for (const id of ['#window-start', '#window-end']) {
     if (start === '' && end === '') {
       windowChanged(null);
     } else {
-      const span = state.inspection && state.inspection.time_span_s;
+      const shown = overview();
+      const span = shown ? [shown.time_s[0], shown.time_s[shown.time_s.length - 1]] : (state.rangeLog === 0 && state.inspection && state.inspection.time_span_s);
       const range = [start === '' ? (span ? span[0] : -Infinity) : Number(start), end === '' ? (span ? span[1] : Infinity) : Number(end)];
-      state.windowS = range;
+      choice().windowS = range;
       renderRanges();
       markStale();
     }
-    if (windowChart) showSelection(windowChart, state.windowS);
+    if (windowChart) showSelection(windowChart, choice().windowS);
   });
 }
 $('#window-all').addEventListener('click', () => {
-  state.ranges = [];
+  choice().ranges = [];
+  windowZoom.delete(rangeLog().key);
   renderRanges();
   windowChanged(null);
   drawWindow();
 });
 
+/** The choice of the log the range plot shows, when several are open. */
+function renderRangeLogChoice() {
+  const select = clear($('#range-log'));
+  $('#range-log-row').hidden = state.logs.length < 2;
+  state.logs.forEach((log, i) => select.append(h('option', { value: String(i) }, `${i + 1}: ${log.name}`)));
+  select.value = String(state.rangeLog);
+}
+$('#range-log').addEventListener('change', (event) => {
+  state.rangeLog = Number(event.target.value);
+  const span = choice().windowS;
+  $('#window-start').value = span ? String(Number(span[0].toPrecision(8))) : '';
+  $('#window-end').value = span ? String(Number(span[1].toPrecision(8))) : '';
+  renderRanges();
+  drawWindow();
+  if (!overview()) loadPreview(rangeLog());
+});
+
 /** The chosen ranges as bands of the range plot: blue to fit, grey to leave out. */
 function rangeBands() {
-  return state.ranges.map((r) => [r.start_s, r.end_s, r.include ? RANGE_FILLS.include : RANGE_FILLS.exclude]);
+  return choice().ranges.map((r) => [r.start_s, r.end_s, r.include ? RANGE_FILLS.include : RANGE_FILLS.exclude]);
 }
 
 /** The list of chosen ranges under the plot, each with a button that removes it. */
 function renderRanges() {
   const list = clear($('#ranges'));
-  list.hidden = state.ranges.length === 0;
-  state.ranges.forEach((r, i) => {
+  const ranges = choice().ranges;
+  list.hidden = ranges.length === 0;
+  list.dataset.log = String(state.rangeLog);
+  ranges.forEach((r, i) => {
     const remove = h('button', { type: 'button', class: 'secondary', 'aria-label': `Remove range ${i + 1}` }, '✕');
     remove.addEventListener('click', () => {
-      state.ranges.splice(i, 1);
+      ranges.splice(i, 1);
       renderRanges();
       drawWindow();
       markStale();
@@ -559,32 +647,48 @@ function renderRanges() {
     list.append(h('li', { dataset: { include: String(r.include), start: String(r.start_s), end: String(r.end_s) } },
       `${r.include ? 'fit' : 'leave out'} ${sig(r.start_s, 6)} s to ${sig(r.end_s, 6)} s`, remove));
   });
-  const one = state.logs.length < 2;
-  for (const id of ['#range-include', '#range-exclude']) $(id).disabled = !one || !state.windowS;
+  for (const id of ['#range-include', '#range-exclude']) $(id).disabled = !choice().windowS;
+  if (windowChart) updateZoomButtons();
 }
 
 /** Adds the span dragged or typed as a range to fit or to leave out, and clears the brush. */
 function addRange(include) {
-  if (!state.windowS || state.logs.length > 1) return;
-  const [start_s, end_s] = state.windowS;
-  state.ranges.push({ start_s, end_s, include });
-  state.windowS = null;
+  const chosen = choice();
+  if (!chosen.windowS) return;
+  const [start_s, end_s] = chosen.windowS;
+  chosen.ranges.push({ start_s, end_s, include });
+  chosen.windowS = null;
   $('#window-start').value = '';
   $('#window-end').value = '';
   renderRanges();
   drawWindow();
   markStale();
-  const kept = state.ranges.filter((r) => r.include).length;
-  setStatus(`${state.ranges.length} range${state.ranges.length > 1 ? 's' : ''} chosen (${kept} to fit, ${state.ranges.length - kept} to leave out). Add more, or press Fit.`, 'info');
+  const kept = chosen.ranges.filter((r) => r.include).length;
+  const of = state.logs.length > 1 ? ` for ${rangeLog().name}` : '';
+  setStatus(`${chosen.ranges.length} range${chosen.ranges.length > 1 ? 's' : ''} chosen${of} (${kept} to fit, ${chosen.ranges.length - kept} to leave out). Add more, or press Fit.`, 'info');
 }
 $('#range-include').addEventListener('click', () => addRange(true));
 $('#range-exclude').addEventListener('click', () => addRange(false));
 
+/** Input `i`'s span and ranges as the crate's read options (`window_s`, `ranges_s`). */
+function spansOf(i) {
+  const c = state.choices[i] || { windowS: null, ranges: [] };
+  const spans = {};
+  if (c.windowS) spans.window_s = c.windowS;
+  if (c.ranges.length) spans.ranges_s = c.ranges.map((r) => ({ ...r }));
+  return spans;
+}
+
+/**
+ * The fit request: with one log its span and ranges are in `read`; with several, each log's are
+ * in `inputs[i]` (the crate reads log `i` with them).
+ */
 function fitRequest() {
   const read = mapping.readOptions();
-  if (state.windowS && state.logs.length < 2) read.window_s = state.windowS;
-  if (state.ranges.length && state.logs.length < 2) read.ranges_s = state.ranges.map((r) => ({ ...r }));
-  return { read, reference: reference.spec(), fit: fitSettings.settings(), plot_buckets: 1000 };
+  const request = { read, reference: reference.spec(), fit: fitSettings.settings(), plot_buckets: 1000 };
+  if (state.logs.length > 1) request.inputs = state.logs.map((_, i) => spansOf(i));
+  else Object.assign(read, spansOf(0));
+  return request;
 }
 
 /** The excluded segments of input `i` of the shown fit, as `[start_s, end_s]` pairs. */
@@ -608,6 +712,7 @@ async function runFit({ note = '', describe = false } = {}) {
   const outcome = logs.length > 1
     ? await work('fit_many', { logs, request }, `Fitting ${logs.length} logs together`)
     : await work('fit', { log, request, describe: describe && !request.read.window_s && !request.read.ranges_s }, `Fitting ${log.name}`);
+  const whole = (i) => { const c = chosenSpans(request, i); return !c.window_s && !c.ranges_s; };
   if (state.log !== log) return null;
   const described = outcome.described || null;
   delete outcome.described;
@@ -619,14 +724,17 @@ async function runFit({ note = '', describe = false } = {}) {
   state.fitStale = false;
   state.shownInput = 0;
   showStale();
-  if (!request.read.window_s && !request.read.ranges_s && !(state.overview && state.overview.log === log && state.overview.height_m)) {
-    setOverview(outcome.series.time_s, outcome.series.raw_body_nt, { draw: false });
+  logs.forEach((l, i) => {
+    const series = (outcome.series_by_input && outcome.series_by_input[i]) || (i === 0 ? outcome.series : null);
+    const had = state.overviews.get(l.key);
+    if (!series || !whole(i) || (had && had.height_m)) return;
+    setOverview(l, series.time_s, series.raw_body_nt, { draw: false });
     // The preview adds the height and the throttle beside the field, once per log.
-    if (logs.length < 2 && !state.previewed.has(log.key)) {
-      state.previewed.add(log.key);
+    if (i === state.rangeLog && !state.previewed.has(l.key)) {
+      state.previewed.add(l.key);
       state.overviewStale = true;
     }
-  }
+  });
   offerRegressors();
   await showResults(outcome);
   const report = outcome.report;
@@ -663,16 +771,16 @@ async function fit() {
   } catch (error) {
     showError(error, 'The fit');
     // The window plot still helps: it shows which part of the log to fit instead.
-    if (error.kind !== 'cancelled' && (!state.overview || state.overviewStale)) loadPreview();
+    if (error.kind !== 'cancelled' && (!overview() || state.overviewStale)) loadPreview();
   } finally {
     updateButtons();
   }
 }
 
-function setOverview(time, raw, { draw = true, height_m = null, activity = null } = {}) {
-  state.overview = { log: state.log, time_s: time, raw, height_m, activity };
-  state.overviewStale = false;
-  if (draw) drawWindow();
+function setOverview(log, time, raw, { draw = true, height_m = null, activity = null, source = 'fit' } = {}) {
+  state.overviews.set(log.key, { time_s: time, raw, height_m, activity, source });
+  if (log === rangeLog()) state.overviewStale = false;
+  if (draw && log === rangeLog()) drawWindow();
 }
 
 /** Lets the browser run other tasks (input, painting) before going on. */
@@ -681,13 +789,13 @@ function nextTask() {
 }
 
 /** Draws the window plot from the crate's preview of the whole log, leaving the status alone. */
-async function loadPreview() {
-  if (!state.log || !state.inspection || !state.inspection.log) return;
-  const log = state.log;
+async function loadPreview(log = rangeLog()) {
+  if (!log || !state.inspection || !state.inspection.log) return;
+  const opened = state.log;
   try {
     const result = await work('preview', { log, read: mapping.readOptions(), buckets: 1000 }, `Drawing ${log.name}`, { quiet: true });
     const p = result.preview;
-    if (state.log === log) setOverview(p.time_s, p.mag_body_nt, { height_m: p.height_m || null, activity: p.activity || null });
+    if (state.log === opened) setOverview(log, p.time_s, p.mag_body_nt, { height_m: p.height_m || null, activity: p.activity || null, source: 'preview' });
   } catch {
     // Without a preview the window can still be typed in; the status already says what failed.
   }
@@ -714,7 +822,11 @@ async function showResults(outcome) {
     renderSurvey($('#summary'), report);
     renderParams($('#params'), report);
     showStale();
+    updateSanity();
   });
+  // The answer first: after a fit the verdict card is what the pilot came for, so it is brought
+  // into view (the steps stay above it, in the order of the work).
+  $('#answer-card').scrollIntoView({ block: 'start' });
   await afterPaint();
   // For scripts/perf.mjs: the fitted parameters are on screen.
   document.body.dataset.resultShown = String(performance.now());

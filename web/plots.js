@@ -103,18 +103,29 @@ function zoomTogether(group) {
  */
 export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', height = 220, onSelect, onReset, selection, liveLegend = true, bands = [], yRange = null, zoomGroup = null, extraAxes = [] }) {
   const zoom = !onSelect;
+  const width = widthOf(box);
+  // On a narrow screen (a phone) the y axis takes thousands as "k" in a narrower gutter, and the
+  // extra scales (height, throttle) keep their lines but lose their axes, so that the plotting
+  // area is not squeezed between two gutters; the live legend gives their values instead.
+  const narrow = width < NARROW_PX;
+  box.dataset.narrow = String(narrow);
   const extraScales = Object.fromEntries(extraAxes.map((axis) => [axis.scale, { auto: true }]));
   const options = {
-    width: widthOf(box),
+    width,
     height,
-    legend: { live: liveLegend },
+    legend: { live: liveLegend || (narrow && extraAxes.length > 0) },
+    // Narrow: a small right margin instead of room for half the last time label.
+    ...(narrow ? { padding: [12, 8, 0, 0] } : {}),
     cursor: { drag: zoom ? { x: true, y: false, setScale: true } : { x: true, y: false, setScale: false } },
     scales: { ...extraScales, ...(yRange ? { x: { time: false }, y: { auto: false, range: yRange } } : { x: { time: false } }) },
     axes: [
       { label: xLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' } },
-      { label: yLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' }, size: 64 },
-      // Lines on scales of their own (height, throttle), with an axis on the right when labelled.
-      ...extraAxes.map((axis) => ({ scale: axis.scale, label: axis.label, side: 1, show: axis.show !== false, stroke: '#4a5360', grid: { show: false }, size: 56 })),
+      narrow
+        ? { label: yLabel, labelSize: 14, labelGap: 0, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8', size: 4 }, size: 38, gap: 3, values: (chart, splits) => splits.map(compactTick) }
+        : { label: yLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' }, size: 64 },
+      // Lines on scales of their own (height, throttle), with an axis on the right when labelled
+      // and there is room for it.
+      ...extraAxes.map((axis) => ({ scale: axis.scale, label: axis.label, side: 1, show: !narrow && axis.show !== false, stroke: '#4a5360', grid: { show: false }, size: 56 })),
     ],
     series: [
       { label: xLabel },
@@ -157,6 +168,17 @@ export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', hei
     }
   }
   return chart;
+}
+
+/** Below this chart width (px) the axes are made compact (see `lineChart`). */
+const NARROW_PX = 480;
+
+/** A tick value in few characters: thousands as "k" (40 000 → "40k", 2 500 → "2.5k"). */
+function compactTick(v) {
+  if (v === null || v === undefined) return '';
+  const a = Math.abs(v);
+  if (a >= 1000) return `${Number((v / 1000).toPrecision(3))}k`;
+  return String(Number(v.toPrecision(3)));
 }
 
 /** Draws the brush rectangle for `[x0, x1]` without firing the select hook. */
