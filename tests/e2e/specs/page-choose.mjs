@@ -5,7 +5,7 @@
 // per input, and the results say which log's ranges no longer match.
 
 import path from 'node:path';
-import { assert, fitAgain, fittedCount, files, openFile, openPage, requireFiles, screenshot, shared, waitFit } from '../helpers.mjs';
+import { assert, download, fitAgain, fittedCount, files, openFile, openPage, requireFiles, screenshot, shared, waitFit } from '../helpers.mjs';
 
 const flight = path.join(shared, 'flights', 'px4_190_fmuv3_esc_status.ulg');
 
@@ -101,6 +101,36 @@ export default [
       // One compact axis (38 px and a 14 px label) and an 8 px margin: about 60 px of gutter.
       assert(plot.over >= plot.box - 64, `the plotting area is ${Math.round(plot.over)} px of a ${Math.round(plot.box)} px box`);
       await page.locator('#step-fit').screenshot({ path: path.join(path.dirname(new URL(import.meta.url).pathname), '..', 'screenshots', 'range-plot-390.png') });
+      await context.close();
+    },
+  },
+  {
+    name: 'with two logs open each has its own ranges: the second log’s range is fitted on it alone, and the note names it',
+    run: async (ctx) => {
+      const { page, context } = await openPage(ctx, { viewport: { width: 1280, height: 900 } });
+      await waitFit(page, await openFile(page, [files.simCsv, files.otherCsv]));
+      // Step 4 shows once the first log is described, which follows the fit of several logs.
+      await page.waitForSelector('[data-testid=range-log]', { state: 'visible', timeout: 30_000 });
+      assert((await page.$$('[data-testid=range-log] option')).length === 2, 'the log choice does not offer both logs');
+      await page.selectOption('[data-testid=range-log]', '1');
+      await page.waitForSelector('[data-testid=window-plot] .u-over', { timeout: 60_000 });
+      // other.csv: 800 samples at 100 Hz, 0 to 7.99 s.
+      await typeSpan(page, 2, 6);
+      await page.click('[data-testid=range-include]');
+      const listed = await page.$eval('[data-testid=ranges]', (ul) => [ul.dataset.log, ul.querySelectorAll('li').length]);
+      assert(listed[0] === '1' && listed[1] === 1, `ranges listed for log ${listed[0]}: ${listed[1]}`);
+      await page.waitForSelector('[data-testid=results-stale]:not([hidden])', { timeout: 5000 });
+      const note = await page.textContent('[data-testid=results-stale]');
+      assert(note.includes('other.csv') && !note.includes('the ranges of sim.csv'), `the note does not name the log whose ranges changed: ${note}`);
+      // The first log keeps none.
+      await page.selectOption('[data-testid=range-log]', '0');
+      assert((await page.$$('[data-testid=ranges] li')).length === 0, 'the first log shows the second log’s range');
+      await fitAgain(page);
+      assert(await page.isHidden('[data-testid=results-stale]'), 'the note stays after fitting the chosen ranges');
+      const report = JSON.parse((await download(page, 'report-download')).text);
+      const [first, second] = report.inputs;
+      assert(first.samples === 1500, `the first log was read with ${first.samples} samples, not all 1500`);
+      assert(second.time_span_s[0] >= 2 - 1e-9 && second.time_span_s[1] <= 6 + 1e-9 && second.samples > 380 && second.samples <= 401, `the second log was read over ${second.time_span_s} with ${second.samples} samples, not its range 2…6 s`);
       await context.close();
     },
   },

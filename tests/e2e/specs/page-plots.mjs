@@ -141,4 +141,33 @@ export default [
       await context.close();
     },
   },
+  {
+    name: 'on a real flight (ap437 .bin) the per-axis and heading plots draw raw, as flown, the new model and the file to load',
+    run: async (ctx) => {
+      const flight = path.join(shared, 'flights', 'ap437_uob_auto_2023-07-06.bin');
+      requireFiles([flight]);
+      const { page, context } = await openPage(ctx, { viewport: { width: 1280, height: 900 } });
+      await waitFit(page, await openFile(page, flight));
+      for (const id of ['plot-x', 'plot-y', 'plot-z', 'plot-magnitude', 'plot-heading']) {
+        const series = (await page.getAttribute(`[data-testid=${id}]`, 'data-series')).split('|');
+        for (const want of ['raw', 'as flown', 'file to load', 'new model']) assert(series.includes(want), `${id}: no “${want}” line in ${series}`);
+        // Each line has points of its own, not a copy of another's.
+        const drawn = await page.evaluate((testid) => {
+          const chart = document.querySelector(`[data-testid=${testid}] .plot`).__uplot;
+          return chart.series.slice(1).map((s, i) => [s.label, chart.data[i + 1].filter(Number.isFinite).length]);
+        }, id);
+        for (const [label, points] of drawn) assert(points > 100, `${id}: “${label}” has ${points} points`);
+      }
+      const lines = await page.evaluate(() => {
+        const chart = document.querySelector('[data-testid=plot-heading] .plot').__uplot;
+        const get = (label) => chart.data[chart.series.findIndex((s) => s.label === label)];
+        const differ = (a, b) => a.some((v, k) => Number.isFinite(v) && Number.isFinite(b[k]) && Math.abs(v - b[k]) > 1e-6);
+        return { flownIsRaw: !differ(get('as flown'), get('raw')), loadableIsModel: !differ(get('file to load'), get('new model')) };
+      });
+      // ap437 flew with a calibration, and its file is not the full model: each line is its own.
+      assert(!lines.flownIsRaw && !lines.loadableIsModel, `flown equals raw or loadable equals the model: ${JSON.stringify(lines)}`);
+      await page.locator('[data-testid=plot-heading]').screenshot({ path: path.join(shots, 'heading-flown-loadable-ap437.png') });
+      await context.close();
+    },
+  },
 ];
