@@ -347,6 +347,14 @@ pub struct InputRecord {
     /// (`pipeline::joint`); `null` for a single log.
     #[serde(default)]
     pub solo: Option<SoloJson>,
+    /// The model as the fit applies it to this input: the shared model with this input's own
+    /// lag (what `magcomp apply` and the page's compensated CSV of this log use).
+    #[serde(default)]
+    pub model: Option<ModelJson>,
+    /// The sanity verdict on this input's measured field against its reference
+    /// ([`crate::sanity`]: unit, inclination gap, field ratio).
+    #[serde(default)]
+    pub sanity: Option<crate::sanity::Sanity>,
 }
 
 /// One log of a joint fit fitted alone, both models scored on all of its samples.

@@ -43,12 +43,13 @@ pub const INCLINATION_CAUTION_DEG: f64 = 10.0;
 /// The earth's field at the surface lies between about 22 000 and 67 000 nT; with a margin, the
 /// range a median intensity read in the right unit falls in when there is no reference.
 pub const EARTH_FIELD_NT: [f64; 2] = [20_000.0, 70_000.0];
-/// The samples the medians are taken over: an even subsample of at most this many, which fixes a
-/// median direction to far better than the degrees this check looks for.
-pub const SANITY_SAMPLES: usize = 20_000;
+/// The samples the medians are taken over: an even subsample of at most this many (the count the
+/// fit's former inclination check used), which fixes a median direction to far better than the
+/// degrees this check looks for.
+pub const SANITY_SAMPLES: usize = 50_000;
 
 /// `ok`, `caution` or `fault`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Grade {
     Ok,
@@ -64,7 +65,7 @@ pub struct Measured {
 }
 
 /// The sanity verdict of one input (the report's `inputs[i].sanity`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Sanity {
     pub grade: Grade,
     /// Whether the intensity is the earth's in the unit read.

@@ -77,6 +77,7 @@ fn report_survives_json_and_apply_reproduces_the_metrics() {
     // With 100 buckets they are decimated to two points per bucket.
     let req = FitRequest {
         plot_buckets: Some(100),
+        inputs: Vec::new(),
         ..FitRequest::default()
     };
     let small = pipeline::fit_bytes(sim.csv.as_bytes(), &sim.file_name, &req).unwrap();

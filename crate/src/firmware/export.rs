@@ -83,6 +83,10 @@ pub struct ExportOutput {
     /// A file with several compasses (`super::compasses`): each compass's own export, whether
     /// it is in the file and why; empty for a single-compass export.
     pub compasses: Vec<CompassFile>,
+    /// The written file as the firmware emulation loaded it to score it (`loadable`), for the
+    /// page's plot of that file (with the log; not part of the JSON).
+    #[serde(skip)]
+    pub loaded: Option<emulate::Loaded>,
 }
 
 /// One compass of a file with several: its own export, whether its parameters are in the file,
@@ -534,12 +538,14 @@ pub fn export_fitted(
 /// calibration is judged by the export for its firmware, made and loaded through the emulation
 /// on the log; any other log (delimited text, a simulation) has no firmware, so the raw field
 /// stands for the flown calibration and the model's compensated field for the loadable one.
+/// Also returns the file the verdict graded, as the emulation loaded it (`None` for a log
+/// without firmware, or when no file can be written), for the plot of that file.
 pub fn fit_verdict(
     fitted: &Fitted,
     before: &crate::metrics::Metrics,
     after: &crate::metrics::Metrics,
     data: ExportData<'_>,
-) -> verdict::Verdict {
+) -> (verdict::Verdict, Option<emulate::Loaded>) {
     let Some(cal) = data.log.onboard_calibration.as_ref() else {
         // The samples the robust fit kept, as for a firmware log: a crash or a take-off transient
         // that the fit set aside must not decide the grade of the compensated data.
@@ -557,7 +563,7 @@ pub fn fit_verdict(
                 (row("raw", before), row("model", after), "the fitted samples; the log holds no firmware calibration, so flown is the raw field and loadable the model's compensated field")
             }
         };
-        return verdict::judge(&verdict::Inputs {
+        let v = verdict::judge(&verdict::Inputs {
             firmware: None,
             firmware_kind: None,
             flown: Some(&flown),
@@ -567,20 +573,24 @@ pub fn fit_verdict(
             vehicle_parameters: &BTreeMap::new(),
             samples: samples.into(),
         });
+        return (v, None);
     };
     match export_fitted(fitted, cal.firmware, None, Some(data), RegressorPolicy::Any) {
-        Ok(out) => out.value.verdict,
-        Err(e) => verdict::refused(
-            Some(verdict::FirmwareId {
-                name: firmware_name(cal.firmware).into(),
-                version: version_from(&data.log.provenance).map(|(a, b)| format!("{a}.{b}")),
-                decided_by: "the log's version line".into(),
-            }),
-            format!(
-                "no {} file can be written: {}",
-                firmware_name(cal.firmware),
-                e.message
+        Ok(out) => (out.value.verdict, out.value.loaded),
+        Err(e) => (
+            verdict::refused(
+                Some(verdict::FirmwareId {
+                    name: firmware_name(cal.firmware).into(),
+                    version: version_from(&data.log.provenance).map(|(a, b)| format!("{a}.{b}")),
+                    decided_by: "the log's version line".into(),
+                }),
+                format!(
+                    "no {} file can be written: {}",
+                    firmware_name(cal.firmware),
+                    e.message
+                ),
             ),
+            None,
         ),
     }
 }
@@ -604,12 +614,13 @@ fn raw_and_model_kept(fitted: &Fitted, d: ExportData<'_>) -> Option<(ScoreRow, S
     Some((find("raw")?, find("model")?))
 }
 
-/// [`fit_verdict`] for a fit's report and its first input, from the report's typed fields.
+/// [`fit_verdict`] for a fit's report and its first input, from the report's typed fields, with
+/// the file it graded as the emulation loaded it.
 pub fn report_verdict(
     report: &crate::report::Report,
     log: &Log,
     field: &ReferenceField,
-) -> verdict::Verdict {
+) -> (verdict::Verdict, Option<emulate::Loaded>) {
     let fitted = match report.model.to_model() {
         Ok(model) => Fitted::new(
             model,
@@ -622,10 +633,11 @@ pub fn report_verdict(
                 .collect(),
         ),
         Err(e) => {
-            return verdict::refused(
+            let v = verdict::refused(
                 None,
                 format!("the fitted model cannot be read: {}", e.message),
-            )
+            );
+            return (v, None);
         }
     };
     fit_verdict(
@@ -1035,6 +1047,7 @@ fn export_model(
             projection_loss,
             rows,
             orientation_check: check,
+            loaded: data.map(|_| loaded_file(target, &written.params)),
             params: written.params,
             firmware_version: target.version.map(|(a, b)| format!("{a}.{b}")),
             version_decided_by: version_decided_by(target, data.is_some()),
@@ -1176,12 +1189,7 @@ fn loadable(
     form: &FirmwareForm,
 ) -> Result<ScoreRow> {
     let written = write(form, target)?;
-    let file: BTreeMap<String, f64> = written
-        .params
-        .iter()
-        .map(|p| (p.name.clone(), p.text().parse::<f64>().unwrap_or(p.value)))
-        .collect();
-    let loaded = emulate::load(&vehicle(target), &file, target.index);
+    let loaded = loaded_file(target, &written.params);
     let label = format!(
         "the file as {} {} loads it (emulated){}",
         firmware_name(target.firmware),
@@ -1198,6 +1206,16 @@ fn loadable(
     Ok(score::score_loaded(
         d.log, d.field, use_sample, &loaded, label,
     ))
+}
+
+/// A written file as the firmware loads it: each parameter read back from its text, loaded
+/// onto the vehicle of `target` through the emulation.
+fn loaded_file(target: &Target, params: &[Param]) -> emulate::Loaded {
+    let file: BTreeMap<String, f64> = params
+        .iter()
+        .map(|p| (p.name.clone(), p.text().parse::<f64>().unwrap_or(p.value)))
+        .collect();
+    emulate::load(&vehicle(target), &file, target.index)
 }
 
 /// Whether a loadable file beats the flown calibration: a lower vector RMS and a heading RMS no

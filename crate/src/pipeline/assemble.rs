@@ -1,31 +1,29 @@
 //! The report of a fit: the estimate, the scoring pass and the inputs assembled into
-//! [`Report`], with the checks on the result that become warnings (a large misalignment, a raw
-//! inclination that does not match the reference's).
+//! [`Report`], with the checks on the result that become warnings (a large misalignment; a raw
+//! inclination that does not match the reference's comes from each input's sanity verdict,
+//! [`super::inputs`]).
 
+use super::inputs::model_for_input;
 use super::{FitSettings, LoadedLog};
 use crate::compensate::BeforeAfter;
 use crate::decompose;
 use crate::ellipsoid;
 use crate::error::{Error, Result, Warning};
 use crate::estimate::{self, Estimate};
-use crate::log::Log;
 use crate::model::ModelJson;
-use crate::reference::ReferenceField;
 use crate::report::{
     self, BaselineJson, CandidateJson, DecompositionJson, DiagnosticJson, HeadingJson, InputJson,
     InputRecord, MetricsJson, OptionsJson, Report, RobustJson, ScoresJson, SegmentJson,
     ValidationJson,
 };
+use crate::sanity::Sanity;
 use crate::scoring;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 
 /// A fitted misalignment between magnetometer and attitude axes beyond this, degrees, is a fault
 /// warning: a mounting rotation or axis order that does not match the attitude's body frame,
 /// rather than the few degrees a careful installation leaves.
 pub const MISALIGNMENT_WARNING_DEG: f64 = 10.0;
-
-/// The most samples (an even subsample) whose mean directions [`inclination_check`] compares.
-pub const INCLINATION_CHECK_SAMPLES: usize = 50_000;
 
 pub(super) fn assemble_report(
     logs: &[LoadedLog],
@@ -33,6 +31,7 @@ pub(super) fn assemble_report(
     settings: &FitSettings,
     options: &estimate::Options,
     inclination: Vec<Warning>,
+    sanity: Vec<Sanity>,
     baseline_fit: &Result<(ellipsoid::Ellipsoid, Option<Matrix3<f64>>)>,
     scored: &mut [scoring::Scored],
 ) -> Result<Report> {
@@ -144,8 +143,9 @@ pub(super) fn assemble_report(
         input: input_json(first),
         inputs: logs
             .iter()
+            .zip(sanity)
             .enumerate()
-            .map(|(i, l)| InputRecord {
+            .map(|(i, (l, sanity))| InputRecord {
                 file_name: l.file_name.clone(),
                 samples: l.log.len(),
                 time_span_s: input_json(l).time_span_s,
@@ -159,6 +159,8 @@ pub(super) fn assemble_report(
                     .and_then(|c| serde_json::to_value(c).ok()),
                 regressors: l.log.regressors.iter().map(|r| r.name.clone()).collect(),
                 solo: None,
+                model: Some(ModelJson::from_model(&model_for_input(est, i))),
+                sanity: Some(sanity),
             })
             .collect(),
         calibration_scores: scored[0]
@@ -180,35 +182,5 @@ pub(super) fn assemble_report(
         verdict: None,
         compasses: Vec::new(),
         tolles_lawson: Vec::new(),
-    })
-}
-
-/// Compares the inclination of the raw field rotated into NED with the reference's: a large
-/// difference means the magnetometer axes and the attitude do not belong together.
-/// The means are over an even subsample of at most [`INCLINATION_CHECK_SAMPLES`] samples, which
-/// fixes a mean direction far better than the 20° this check looks for.
-pub(super) fn inclination_check(log: &Log, field: &ReferenceField) -> Option<Warning> {
-    let (mut sum_raw, mut sum_ref, mut n) = (Vector3::zeros(), Vector3::zeros(), 0usize);
-    let len = log.len().min(log.q_ned_from_body.len());
-    for k in (0..len).step_by(len.div_ceil(INCLINATION_CHECK_SAMPLES).max(1)) {
-        let raw = log.q_ned_from_body[k] * log.mag_body_nt[k];
-        let r = field.at(k);
-        if raw.iter().chain(r.iter()).all(|v| v.is_finite()) && raw.norm() > 0.0 && r.norm() > 0.0 {
-            sum_raw += raw.normalize();
-            sum_ref += r.normalize();
-            n += 1;
-        }
-    }
-    if n == 0 {
-        return None;
-    }
-    let incl = |v: Vector3<f64>| v.z.atan2(v.x.hypot(v.y)).to_degrees();
-    let (i_raw, i_ref) = (incl(sum_raw), incl(sum_ref));
-    ((i_raw - i_ref).abs() > 20.0).then(|| {
-        Warning::fault("inclination_mismatch", format!(
-            "the raw magnetometer rotated with the attitude has a mean inclination of {i_raw:.1}° where the reference has {i_ref:.1}°: the magnetometer's axes or mounting rotation do not match the attitude (or the unit/frame mapping is wrong); the fit absorbs a fixed rotation into A_sm, but check the sensor orientation"
-        ))
-        .with("inclination_raw_deg", i_raw)
-        .with("inclination_reference_deg", i_ref)
     })
 }

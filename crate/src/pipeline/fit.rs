@@ -5,13 +5,13 @@
 //! reference up to [`FITTING_PROGRESS`], the estimator to [`SCORING_PROGRESS`], the scoring pass
 //! to 1.
 
-use super::assemble::{assemble_report, inclination_check};
+use super::assemble::assemble_report;
+use super::inputs::{add_loadable_series, model_for_input, sanity_of};
 use super::{fit_reference, load_log, with_reference, FitRequest, FitSettings, LoadedLog};
 use crate::ellipsoid;
 use crate::error::{Error, Parsed, Result, Warning};
-use crate::estimate::{self, Estimate};
+use crate::estimate;
 use crate::log;
-use crate::model::Model;
 use crate::report::{DiagnosticJson, Report};
 use crate::scoring;
 use crate::series::Series;
@@ -43,19 +43,8 @@ pub fn fit_logs(
 ) -> Result<(Report, Vec<Series>)> {
     let options = settings.estimate_options()?;
     // A magnetometer whose axes do not match the attitude is worth saying even when the fit is
-    // refused for another reason, so the check runs first and rides along with any refusal.
-    let inclination: Vec<Warning> = logs
-        .iter()
-        .filter_map(|l| {
-            inclination_check(&l.log, &l.field).map(|w| {
-                if logs.len() > 1 {
-                    w.at(l.file_name.clone())
-                } else {
-                    w
-                }
-            })
-        })
-        .collect();
+    // refused for another reason, so the sanity check runs first and rides along with any refusal.
+    let (sanity, inclination) = sanity_of(logs);
     let inputs: Vec<estimate::Input<'_>> = logs
         .iter()
         .map(|l| estimate::Input {
@@ -107,16 +96,17 @@ pub fn fit_logs(
         settings,
         &options,
         inclination,
+        sanity,
         &baseline,
         &mut scored,
     )?;
-    // The verdict on the file a pilot would load, judged through the firmware emulation.
-    report.verdict = Some(crate::firmware::export::report_verdict(
-        &report,
-        &logs[0].log,
-        &logs[0].field,
-    ));
-    let series = scored.into_iter().map(|s| s.series).collect();
+    // The verdict on the file a pilot would load, judged through the firmware emulation, and
+    // that file's lines on the first input's plots.
+    let (verdict, loaded) =
+        crate::firmware::export::report_verdict(&report, &logs[0].log, &logs[0].field);
+    report.verdict = Some(verdict);
+    let mut series: Vec<Series> = scored.into_iter().map(|s| s.series).collect();
+    add_loadable_series(&mut series[0], &logs[0], loaded, plot_buckets);
     progress(1.0);
     Ok((report, series))
 }
@@ -141,14 +131,6 @@ fn baseline_fit(l: &LoadedLog) -> Result<(ellipsoid::Ellipsoid, Option<Matrix3<f
     Ok((e, rotation))
 }
 
-/// The chosen model with input `i`'s own lag.
-fn model_for_input(est: &Estimate, i: usize) -> Model {
-    let mut m = est.model.clone();
-    if let Some(&lag) = est.time_lags_s.get(i) {
-        m.time_lag_s = lag;
-    }
-    m
-}
 /// Reads a file, resolves its reference and fits it.
 pub fn fit_bytes(bytes: &[u8], file_name: &str, req: &FitRequest) -> Result<FitOutcome> {
     fit_bytes_with_progress(bytes, file_name, req, &mut |_, _| {})
@@ -235,7 +217,7 @@ pub fn fit_files_with_progress(
     progress("reading", 0.0);
     let mut loaded = Vec::with_capacity(files.len());
     for (i, (bytes, name)) in files.iter().enumerate() {
-        loaded.push(load_log(bytes, name, req)?);
+        loaded.push(load_log(bytes, name, &req.for_input(i))?);
         progress("reference", 0.5 * (i + 1) as f64 / files.len() as f64);
     }
     fit_loaded(loaded, req, progress)

@@ -7,9 +7,10 @@
 //!
 //! One file per job: `simulate` (simulation requests and truth), `settings` (the
 //! fit's settings and request), `load` (reading a log with its reference), `fit` (the fit's
-//! orchestration and entry points), `compasses` (every magnetometer of a log at once), `joint` (several logs checked against
-//! each one's own fit), `assemble` (the report), `apply` (a saved model applied to
-//! a file), `preview`, `igrf` and `inspect`. Their items are re-exported here, so callers name
+//! orchestration and entry points), `compasses` (every magnetometer of a log at once), `joint`
+//! (several logs checked against each one's own fit), `assemble` (the report), `inputs` (each
+//! input's model, sanity verdict and loadable series), `apply` (a saved model applied to a
+//! file), `preview`, `igrf` and `inspect`. Their items are re-exported here, so callers name
 //! them `pipeline::X`. `survey` (the airborne-survey job: vector and Tolles–Lawson fits of one
 //! file, apply's compensated scalar columns) is a public module of its own.
 
@@ -18,6 +19,7 @@ mod assemble;
 pub mod compasses;
 mod fit;
 mod igrf;
+mod inputs;
 mod inspect;
 mod joint;
 mod load;
@@ -36,5 +38,5 @@ pub use igrf::{igrf, IgrfRequest};
 pub use inspect::inspect;
 pub use load::{load_log, load_log_from, with_reference, LoadedLog};
 pub use preview::{preview, Preview, PreviewTrace};
-pub use settings::{FitRequest, FitSettings};
+pub use settings::{FitRequest, FitSettings, InputSpans};
 pub use simulate::{scenario, simulate, truth, SimulateRequest, SimulationOutput, Truth};

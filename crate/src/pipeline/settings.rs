@@ -98,4 +98,33 @@ pub struct FitRequest {
     pub fit: FitSettings,
     /// Buckets of the min/max decimation of the plot series (default 1500).
     pub plot_buckets: Option<usize>,
+    /// With several logs: each log's own span and ranges (on its own clock), by input; they
+    /// replace `read.window_s` and `read.ranges_s` for that log. Empty: `read`'s for every log.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub inputs: Vec<InputSpans>,
+}
+
+/// The span and ranges of one input of a fit of several logs (see [`FitRequest::inputs`]).
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(default)]
+pub struct InputSpans {
+    pub window_s: Option<[f64; 2]>,
+    pub ranges_s: Vec<crate::log::TimeRange>,
+}
+
+impl FitRequest {
+    /// The request input `i` is read with: this one, with that input's span and ranges when
+    /// [`FitRequest::inputs`] gives them.
+    pub fn for_input(&self, i: usize) -> std::borrow::Cow<'_, FitRequest> {
+        match self.inputs.get(i) {
+            Some(spans) => {
+                let mut req = self.clone();
+                req.read.window_s = spans.window_s;
+                req.read.ranges_s = spans.ranges_s.clone();
+                req.inputs.clear();
+                std::borrow::Cow::Owned(req)
+            }
+            None => std::borrow::Cow::Borrowed(self),
+        }
+    }
 }

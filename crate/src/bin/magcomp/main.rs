@@ -331,6 +331,7 @@ fn fit(a: &FitArgs) -> Result<()> {
             robust: Some(!a.no_robust),
         },
         plot_buckets: Some(16),
+        inputs: Vec::new(),
     };
     if let Some(survey) = a.survey.request()? {
         return fit_survey(a, &req, &survey);
