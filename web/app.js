@@ -217,7 +217,8 @@ function showStale() {
     const of = state.logs.length > 1 ? log.name : 'the log';
     const ranges = wasRanges.length ? `${wasRanges.length} chosen range${wasRanges.length > 1 ? 's' : ''}` : '';
     if (was) return `${sig(was[0], 5)} s to ${sig(was[1], 5)} s of ${of}${ranges ? ` with ${ranges}` : ''}`;
-    return ranges ? `${of} with ${ranges}` : `the whole of ${of}`;
+    if (ranges) return `${of} with ${ranges}`;
+    return state.logs.length > 1 ? `the whole of ${log.name}` : 'the whole log';
   });
   const ranged = parts.some((part) => part.startsWith('the range'));
   note.textContent = `These results no longer match what is chosen above: ${parts.join(', ')} changed since. ${ranged ? `They were fitted on ${fitted.join(', ')}. ` : ''}Press “Fit again” in step 4 to update them.`;
@@ -839,6 +840,7 @@ async function showResults(outcome) {
     $('#truth-card').hidden = !state.truth;
     if (state.truth) renderTruth($('#truth'), state.truth, report);
     renderInputChoice(report);
+    renderCompassChoice(outcome);
   });
   // Each chart is drawn in a task of its own, so that no single task blocks the page for long.
   await afterPaint();
@@ -857,16 +859,61 @@ async function showResults(outcome) {
   document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);
 }
 
-/** The plots of input `i` of a fit. */
-async function drawInputPlots(outcome, i, { onFirst } = {}) {
+/**
+ * The plots of input `i` of a fit; with several compasses fitted (`series_by_compass`, the first
+ * input's series of each), those of compass `compass` of the first input.
+ */
+async function drawInputPlots(outcome, i, { onFirst, compass = 0 } = {}) {
   state.shownInput = i;
-  const series = (outcome.series_by_input && outcome.series_by_input[i]) || outcome.series;
+  const byCompass = outcome.series_by_compass || [];
+  const series = (i === 0 && compass > 0 && byCompass[compass]) || (outcome.series_by_input && outcome.series_by_input[i]) || outcome.series;
   const plots = $('#plots');
   plots.dataset.input = String(i);
+  plots.dataset.compass = String(i === 0 ? compass : 0);
   updateSanity();
   await drawPlots(plots, series, { onFirst, bands: excludedBands(i) });
   updateButtons();
 }
+
+let redrawGeneration = 0;
+
+/**
+ * The selector of the compass the plots show, when several were fitted at once: one verdict card
+ * each stands at the top, and the plots show one compass at a time (a choice, not small multiples:
+ * each compass has seven full-width plots, too many to repeat side by side at 1280 or 390 px).
+ */
+function renderCompassChoice(outcome) {
+  const compasses = (outcome.report && outcome.report.compasses) || [];
+  const several = (outcome.series_by_compass || []).length > 1 && compasses.length > 1;
+  const select = clear($('#compass-select'));
+  $('#compass-choice').hidden = !several;
+  if (!several) return;
+  compasses.forEach((c, i) => {
+    const grade = c.verdict && GRADES[c.verdict.grade] ? `: ${GRADES[c.verdict.grade].title.toLowerCase()}` : '';
+    select.append(h('option', { value: String(i) }, `${c.label || `compass ${c.mag_instance}`}${grade}`));
+  });
+  select.value = '0';
+}
+
+/**
+ * Redraws the plots for the log and compass now chosen (the compass choice is the first log's),
+ * once the choices have stopped changing for a task.
+ */
+async function redrawChosenPlots() {
+  if (!state.outcome) return;
+  const generation = ++redrawGeneration;
+  await nextTask();
+  if (generation !== redrawGeneration) return;
+  const i = Number($('#input-select').value || 0);
+  const compass = i === 0 ? Number($('#compass-select').value || 0) : 0;
+  await drawInputPlots(state.outcome, i, { compass });
+  document.body.dataset.plotsDone = String(performance.now());
+}
+
+$('#compass-select').addEventListener('change', () => {
+  $('#input-select').value = '0';
+  redrawChosenPlots();
+});
 
 /** The selector of the log the plots show, when several were fitted together. */
 function renderInputChoice(report) {
@@ -877,16 +924,7 @@ function renderInputChoice(report) {
   select.value = '0';
 }
 
-let redrawGeneration = 0;
-$('#input-select').addEventListener('change', async (event) => {
-  if (!state.outcome) return;
-  const generation = ++redrawGeneration;
-  const i = Number(event.target.value);
-  await nextTask();
-  if (generation !== redrawGeneration) return;
-  await drawInputPlots(state.outcome, i);
-  document.body.dataset.plotsDone = String(performance.now());
-});
+$('#input-select').addEventListener('change', () => redrawChosenPlots());
 
 // ---------------------------------------------------------------------------------------------
 // Export.

@@ -195,11 +195,12 @@ export default [
         assert(validated < raw, `${path.basename(file)}: validated ${validated} nT, raw ${raw} nT`);
         assert(await page.$('#map-mag_instance'), 'no magnetometer choice for a binary log');
       }
-      // The PX4 log's magnetometer mounting is wrong; the sanity line says so.
+      // The PX4 log's magnetometer mounting is wrong (its raw field dips about 109° away from
+      // IGRF's): the sanity line says so with the crate's fault grade.
       await mark(page);
       await page.setInputFiles('[data-testid=file-input]', ulog);
       await settled(page);
-      await page.waitForFunction(() => document.querySelector('#sanity').dataset.level === 'warning' && document.querySelector('#sanity').textContent.includes('inclination'), null, { timeout: FIT_TIMEOUT });
+      await page.waitForFunction(() => document.querySelector('#sanity').dataset.grade === 'fault' && document.querySelector('#sanity').dataset.level === 'error' && document.querySelector('#sanity').textContent.includes('inclination'), null, { timeout: FIT_TIMEOUT });
       await page.locator('#step-mapping').screenshot({ path: path.join(shots, 'ulog-mapping.png') });
       await context.close();
     },
