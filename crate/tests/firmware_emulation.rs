@@ -285,7 +285,13 @@ fn the_flown_calibration_reproduces_what_each_real_flight_logged() {
         ("flights/ap437_uob_auto_2023-07-06.bin", Some("MAG:1"), 1.0),
         ("flights/ap33dev_erle_2014-11-26.BIN", None, 1.0),
         ("dataflash/sample_ac364.bin", None, 1.0),
-        ("flights/px4_1140_fmuv6c_2023-06-23.ulg", None, 1.0),
+        // vehicle_magnetometer, undone with the recovered online bias added back: the flown
+        // calibration (with that bias) must give the published field back.
+        (
+            "flights/px4_1140_fmuv6c_2023-06-23.ulg",
+            Some("vehicle_magnetometer:0"),
+            1.0,
+        ),
         ("flights/px4_190_fmuv3_esc_status.ulg", None, 1.0),
         ("ulog/sample_log_small.ulg", None, 1.0),
     ] {
@@ -310,8 +316,11 @@ fn the_flown_calibration_reproduces_what_each_real_flight_logged() {
             parameters: &cal.parameters,
         };
         let index = magcomp::firmware::params::source_index(cal);
-        let flown =
-            magcomp::firmware::emulate::Bound::new(load(&vehicle, &BTreeMap::new(), index), &raw);
+        let mut loaded = load(&vehicle, &BTreeMap::new(), index);
+        if let Some(b) = cal.online_bias_nt {
+            loaded = loaded.with_online_bias(Vector3::from(b));
+        }
+        let flown = magcomp::firmware::emulate::Bound::new(loaded, &raw);
         let mut d: Vec<f64> = (0..raw.len())
             .map(|k| (flown.apply(k, &raw.mag_body_nt[k]) - logged.mag_body_nt[k]).norm())
             .filter(|v| v.is_finite())
@@ -326,5 +335,119 @@ fn the_flown_calibration_reproduces_what_each_real_flight_logged() {
             median < tolerance_nt,
             "{file} {instance:?}: median {median} nT"
         );
+    }
+}
+
+/// The online bias PX4 1.14 logged in `magnetometer_bias_estimate` at t = 1964.027 s, while
+/// disarmed (valid and stable; the vehicle armed at 1964.11 s), as decoded from the file by a
+/// ULog decoder written apart from the crate (Python, `struct` on the `D` messages): the bias
+/// the firmware then held for the flight, body frame, nT, per device.
+const PX4_1140_LOGGED_BIAS_NT: [(&str, f64, [f64; 3]); 2] = [
+    ("sensor_mag:0", 396321.0, [-1587.2, 2577.9, 25328.6]),
+    ("sensor_mag:1", 396817.0, [702.7, -346.8, 729.4]),
+];
+
+/// Linear interpolation of `(t, v)` at `at` (`t` increasing), `None` outside or across a gap
+/// longer than `max_gap_s`.
+fn interpolate(t: &[f64], v: &[Vector3<f64>], at: f64, max_gap_s: f64) -> Option<Vector3<f64>> {
+    let k = t.iter().position(|x| *x >= at)?;
+    if k == 0 {
+        return (t[0] == at).then_some(v[0]);
+    }
+    let (t0, t1) = (t[k - 1], t[k]);
+    if t1 - t0 > max_gap_s {
+        return None;
+    }
+    let f = (at - t0) / (t1 - t0);
+    Some(v[k - 1] + (v[k] - v[k - 1]) * f)
+}
+
+/// PX4 1.14 publishes `vehicle_magnetometer = Correct(sensor_mag) − b` (FIRMWARE.md). The
+/// reader takes the raw field from `sensor_mag` of the device `vehicle_magnetometer` publishes
+/// first and recovers `b` from the two; it must match what the firmware logged as its estimate
+/// before arming (both devices: 25.4 µT on the internal one, 1.1 µT on the external one), and
+/// the flown calibration, which includes `b`, must give the published field back where the
+/// same calibration without `b` misses it by |b|.
+///
+/// Tolerances: `b` within 500 nT per component (the pairs interpolate a 2 Hz published field
+/// to each 1 Hz raw sample during turns; their spread is about 1.3 µT, so the median of 49
+/// has a standard error near 250 nT); the flown field within 2 µT of the published one in
+/// the median (the same interpolation, per sample), against 25 µT without `b`.
+#[test]
+fn px4_1_14_online_bias_is_recovered_from_sensor_mag_and_the_flown_calibration_includes_it() {
+    let file = "flights/px4_1140_fmuv6c_2023-06-23.ulg";
+    let Some(bytes) = common::shared_file(file) else {
+        return;
+    };
+    for (k, (instance, device, logged_b)) in PX4_1140_LOGGED_BIAS_NT.iter().enumerate() {
+        let options = ReadOptions {
+            mag_instance: (k > 0).then(|| instance.to_string()),
+            ..Default::default()
+        };
+        let raw = read_log(&bytes, file, &options).unwrap().value;
+        assert!(
+            raw.provenance
+                .iter()
+                .any(|p| p.starts_with(&format!("magnetometer: {instance} (raw)"))),
+            "{instance}: {:?}",
+            raw.provenance
+        );
+        let cal = raw
+            .onboard_calibration
+            .as_ref()
+            .expect("the flown calibration");
+        assert_eq!(cal.parameters[&format!("CAL_MAG{k}_ID")], *device);
+        let b = cal.online_bias_nt.expect("b recovered");
+        for c in 0..3 {
+            assert!(
+                (b[c] - logged_b[c]).abs() < 500.0,
+                "{instance}: b = {b:?}, the firmware logged {logged_b:?}"
+            );
+        }
+        // The published field of the same device, as logged.
+        let published = read_log(
+            &bytes,
+            file,
+            &ReadOptions {
+                mag_instance: Some(format!("vehicle_magnetometer:{k}")),
+                keep_onboard_calibration: true,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+        .value;
+        let vehicle = Vehicle {
+            firmware: Firmware::Px4,
+            version: Some((1, 14)),
+            parameters: &cal.parameters,
+        };
+        let without_b = load(&vehicle, &BTreeMap::new(), k);
+        let with_b = without_b.clone().with_online_bias(Vector3::from(b));
+        let (mut d_with, mut d_without) = (Vec::new(), Vec::new());
+        for (i, t) in raw.time_s.iter().enumerate() {
+            let Some(p) = interpolate(&published.time_s, &published.mag_body_nt, *t, 1.0) else {
+                continue;
+            };
+            d_with.push((with_b.apply(&raw.mag_body_nt[i], 0.0) - p).norm());
+            d_without.push((without_b.apply(&raw.mag_body_nt[i], 0.0) - p).norm());
+        }
+        let median = |d: &mut Vec<f64>| {
+            d.sort_by(f64::total_cmp);
+            d[d.len() / 2]
+        };
+        let (m_with, m_without) = (median(&mut d_with), median(&mut d_without));
+        let b_norm = Vector3::from(b).norm();
+        eprintln!(
+            "{instance}: |b| = {b_norm:.0} nT; median |flown − published| {m_with:.0} nT with b, {m_without:.0} nT without, over {} samples",
+            d_with.len()
+        );
+        assert!(d_with.len() >= 40, "{instance}: {} pairs", d_with.len());
+        assert!(m_with < 2000.0, "{instance}: {m_with} nT with b");
+        if b_norm > 10_000.0 {
+            assert!(
+                m_without > 0.8 * b_norm,
+                "{instance}: {m_without} nT without b"
+            );
+        }
     }
 }

@@ -44,9 +44,13 @@
 //! without it, its raw field lies on the sensor's 150 nT grid, with it it does not. `p` is the throttle
 //! (`CAL_MAG_COMP_TYP = 1`) or the battery current in kA (2); type 3 (battery 1) is not logged and
 //! applied as none. From 1.13 the published field is `c − b` with `b` the online bias of
-//! `mag_bias_estimator`: a raw field undone from `vehicle_magnetometer` keeps `−S⁻¹ b` inside it,
-//! so the flown calibration is reproduced exactly but a loadable file is judged with that
-//! bias left in (said by the reader and by [`Loaded::notes`]).
+//! `mag_bias_estimator`, learned while disarmed and held in flight. The flown calibration
+//! includes the `b` the reader recovered ([`Loaded::with_online_bias`]); a loaded file is
+//! applied with `b = 0`, because PX4 learns the bias again after a calibration is saved and a
+//! file whose offsets are the sensor's leaves it nothing to learn (said in [`Loaded::notes`]).
+//! Where the reader could not recover `b` (no `sensor_mag` of the device), the raw field
+//! undone from `vehicle_magnetometer` keeps `−S⁻¹ b` inside it: the flown calibration is
+//! reproduced exactly, a loaded file is judged with that bias left in.
 
 use std::collections::BTreeMap;
 
@@ -141,6 +145,8 @@ enum Correction {
         off_nt: Vector3<f64>,
         /// `COMP` in nT per unit of the log's regressor (per A, or per full throttle).
         comp_nt: Vector3<f64>,
+        /// `b`, the online bias subtracted after the correction (PX4 ≥ 1.13), body frame.
+        online_bias_nt: Vector3<f64>,
     },
 }
 
@@ -385,6 +391,9 @@ fn load_px4(vehicle: &Vehicle<'_>, file: &BTreeMap<String, f64>, n: usize) -> Lo
     } else {
         0
     };
+    if !file.is_empty() && vehicle.at_least((1, 13)) {
+        notes.push("PX4 1.13 and later learn the online bias again after a calibration is loaded (mag_bias_estimator, while disarmed): the file is applied without one".into());
+    }
     let (regressor, comp_nt) = match typ {
         // Throttle: COMP in gauss per full throttle.
         1 => (Some(RegressorKind::Throttle), comp_g * GAUSS_NT),
@@ -404,6 +413,7 @@ fn load_px4(vehicle: &Vehicle<'_>, file: &BTreeMap<String, f64>, n: usize) -> Lo
             s,
             off_nt,
             comp_nt,
+            online_bias_nt: Vector3::zeros(),
         },
         regressor,
         dropped: Vec::new(),
@@ -438,8 +448,19 @@ impl Loaded {
                 s,
                 off_nt,
                 comp_nt,
-            } => r * (s * (x + comp_nt * k - off_nt)),
+                online_bias_nt,
+            } => r * (s * (x + comp_nt * k - off_nt)) - online_bias_nt,
         }
+    }
+
+    /// The same calibration with PX4's online bias `b` (body frame, nT) subtracted after the
+    /// correction, as the vehicle flew from 1.13 on (`vehicle_magnetometer = Correct − b`);
+    /// ArduPilot has none, and is returned unchanged.
+    pub fn with_online_bias(mut self, b_nt: Vector3<f64>) -> Loaded {
+        if let Correction::Px4 { online_bias_nt, .. } = &mut self.correction {
+            *online_bias_nt = b_nt;
+        }
+        self
     }
 
     /// The log's column of the regressor the firmware multiplies, when it has one.
@@ -498,5 +519,43 @@ mod tests {
         assert_eq!(l.dropped, vec!["COMPASS_DIA_X".to_string()]);
         let x = Vector3::new(1000.0, 0.0, 0.0);
         assert_eq!(l.apply(&x, 0.0), Vector3::new(3000.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn the_online_bias_is_subtracted_after_the_px4_correction_only() {
+        let p = map(&[
+            ("CAL_MAG0_ID", 1.0),
+            ("CAL_MAG0_ROT", -1.0),
+            ("CAL_MAG0_XOFF", 0.1),
+            ("CAL_MAG0_YOFF", 0.0),
+            ("CAL_MAG0_ZOFF", 0.0),
+            ("CAL_MAG0_XSCALE", 2.0),
+            ("SENS_BOARD_X_OFF", 0.0),
+        ]);
+        let v = Vehicle {
+            firmware: Firmware::Px4,
+            version: Some((1, 14)),
+            parameters: &p,
+        };
+        let b = Vector3::new(100.0, -200.0, 300.0);
+        let x = Vector3::new(30000.0, 0.0, 0.0);
+        // Correct(x) = 2 · (30000 − 10000) on x, then − b.
+        let flown = load(&v, &BTreeMap::new(), 0).with_online_bias(b);
+        assert_eq!(
+            flown.apply(&x, 0.0),
+            Vector3::new(40000.0 - 100.0, 200.0, -300.0)
+        );
+        let file = map(&[("CAL_MAG0_XOFF", 0.2)]);
+        let loaded = load(&v, &file, 0);
+        assert_eq!(loaded.apply(&x, 0.0), Vector3::new(20000.0, 0.0, 0.0));
+        assert!(loaded.notes.iter().any(|n| n.contains("online bias")));
+        let ap = map(&[("COMPASS_OFS_X", 10.0), ("COMPASS_MOT_X", 0.0)]);
+        let a = Vehicle {
+            firmware: Firmware::ArduPilot,
+            version: Some((4, 3)),
+            parameters: &ap,
+        };
+        let l = load(&a, &BTreeMap::new(), 0);
+        assert_eq!(l.clone().with_online_bias(b), l);
     }
 }

@@ -372,6 +372,7 @@ fn target(
             motor_compensation_removed: o.motor_compensation_removed,
             orientation: o.orientation,
             parameters: o.parameters.clone(),
+            online_bias_nt: None,
         };
         Some(cal)
     });

@@ -266,7 +266,11 @@ impl<'a> OnboardApply<'a> {
             version: super::version_from(&log.provenance),
             parameters: &cal.parameters,
         };
-        let bound = emulate::Bound::new(emulate::load(&vehicle, &BTreeMap::new(), k), log);
+        let mut loaded = emulate::load(&vehicle, &BTreeMap::new(), k);
+        if let Some(b) = cal.online_bias_nt {
+            loaded = loaded.with_online_bias(Vector3::from(b));
+        }
+        let bound = emulate::Bound::new(loaded, log);
         let mut note = match bound.loaded.regressor {
             Some(kind) if bound.regressor_missing() => format!(
                 " (without its {} compensation: the log has no {} column)",
@@ -288,6 +292,12 @@ impl<'a> OnboardApply<'a> {
         };
         for n in &bound.loaded.notes {
             note.push_str(&format!("; {n}"));
+        }
+        if let Some(b) = cal.online_bias_nt {
+            note.push_str(&format!(
+                "; less the online bias {:.0}, {:.0}, {:.0} nT PX4 subtracted in flight",
+                b[0], b[1], b[2]
+            ));
         }
         OnboardApply {
             bound: Some(bound),

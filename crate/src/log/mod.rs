@@ -110,6 +110,11 @@ pub struct OnboardCalibration {
     pub orientation: Option<i64>,
     /// The raw parameter values used, by name.
     pub parameters: BTreeMap<String, f64>,
+    /// PX4 ≥ 1.13: the online bias `b` the firmware subtracted after the calibration
+    /// (`vehicle_magnetometer = Correct(sensor_mag) − b`), body frame, nT, when the reader
+    /// recovered it from `sensor_mag`; part of the calibration the vehicle flew with.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub online_bias_nt: Option<[f64; 3]>,
 }
 
 /// Magnetometer samples with attitude and optional position, time and reference, all aligned to

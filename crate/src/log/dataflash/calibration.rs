@@ -107,6 +107,7 @@ pub(crate) fn ardupilot_calibration(
         motor_compensation_removed: false,
         orientation: orient.map(|o| o as i64),
         parameters: used,
+        online_bias_nt: None,
     };
     (cal, m, scale, ofs)
 }

@@ -186,6 +186,7 @@ pub(crate) fn px4_calibration(
         motor_compensation_removed: false,
         orientation: Some(rot_enum),
         parameters: used,
+        online_bias_nt: None,
     };
     Some((cal, s, r, off))
 }

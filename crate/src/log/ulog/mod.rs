@@ -23,6 +23,14 @@
 //! by `R` into the body frame; for PX4 < 1.12 they are already offset-corrected and are undone
 //! the same way.
 //!
+//! Online bias. From PX4 1.13 `vehicle_magnetometer = Correct(sensor_mag) − b` ([`online_bias`]).
+//! By default such a log is read from `sensor_mag` of the device `vehicle_magnetometer:0`
+//! publishes (the raw field, without `b`), `b` is recovered from the two and kept with the
+//! calibration the vehicle flew ([`OnboardCalibration::online_bias_nt`]); a
+//! `vehicle_magnetometer` asked for is undone with `b` added back, `R (S⁻¹ Rᵀ (c + b) + o)`. Where
+//! no `sensor_mag` of the device is logged, `b` stays in the raw field and a coded caution says
+//! so.
+//!
 //! Bad input: the byte stream is first walked message by message; the walk stops at a truncated
 //! or malformed message (a warning says at which byte and how much was lost), and only the intact
 //! part is handed to the parser, which keeps the parser's own assumptions from ever panicking.
@@ -41,6 +49,7 @@ use super::{align, frames, units, Format, Geodetic, Log, OnboardCalibration, Rea
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 
 mod calibration;
+mod online_bias;
 pub mod streams;
 mod summary;
 pub mod walk;
@@ -643,7 +652,7 @@ fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<MagChoice> {
         )));
     };
     let Some(want) = options.mag_instance.as_deref().map(str::trim) else {
-        return Ok(first);
+        return Ok(raw_of_same_device(c, &cands, first).unwrap_or(first));
     };
     let (name, inst): (&str, Option<u8>) = match want.split_once(':') {
         Some((n, i)) => (n, i.parse().ok()),
@@ -658,7 +667,9 @@ fn choose_mag(c: &Collected, options: &ReadOptions) -> Result<MagChoice> {
     })
 }
 
-/// Every compass of the file (every instance of the default topic (`vehicle_magnetometer:0`, `:1`; `sensor_mag` is the same compass again)), each its own [`Log`], from one reading of the file.
+/// Every compass of the file, each its own [`Log`], from one reading of the file: every instance
+/// of the default topic (`vehicle_magnetometer:0`, `:1`; `sensor_mag` is the same compass again),
+/// read on PX4 ≥ 1.13 from the `sensor_mag` of the same device.
 pub fn read_each(
     bytes: &[u8],
     file_name: &str,
@@ -666,7 +677,20 @@ pub fn read_each(
 ) -> Result<Vec<(String, Result<Parsed<Log>>)>> {
     let mut warnings = Vec::new();
     let c = collect(bytes, &mut warnings)?;
-    let compasses = choice::compasses(&mag_candidates(&c), |a, b| a.topic == b.topic);
+    let cands = mag_candidates(&c);
+    // On PX4 ≥ 1.13 each compass is read from the `sensor_mag` of its device, as the single
+    // compass read is (`raw_of_same_device`), so that no compass carries the online bias.
+    let compasses = choice::compasses(&cands, |a, b| a.topic == b.topic)
+        .into_iter()
+        .map(|label| {
+            cands
+                .iter()
+                .find(|m| m.label == label)
+                .and_then(|m| raw_of_same_device(&c, &cands, m.key))
+                .and_then(|raw| cands.iter().find(|m| m.key == raw))
+                .map_or(label, |m| m.label.clone())
+        })
+        .collect();
     Ok(choice::build_each(
         &c,
         compasses,
@@ -674,6 +698,32 @@ pub fn read_each(
         &warnings,
         |c, o, w| build_log(c, file_name, o, w),
     ))
+}
+
+/// PX4 ≥ 1.13 only: the `sensor_mag` candidate of the same device as the default
+/// `vehicle_magnetometer` one, whose field has no online bias in it ([`online_bias`]).
+fn raw_of_same_device(
+    c: &Collected,
+    cands: &[Candidate<MagChoice>],
+    first: MagChoice,
+) -> Option<MagChoice> {
+    if first.topic != topic_index("vehicle_magnetometer")
+        || !px4_version(c).is_some_and(|v| v >= (1, 13))
+    {
+        return None;
+    }
+    let device = |m: &MagChoice| {
+        c.series[&(m.topic, m.instance)].cols[3]
+            .first()
+            .copied()
+            .filter(|d| d.is_finite() && *d != 0.0)
+    };
+    let id = device(&first)?;
+    let sensor_mag = topic_index("sensor_mag");
+    cands
+        .iter()
+        .map(|m| m.key)
+        .find(|m| m.topic == sensor_mag && device(m) == Some(id))
 }
 
 /// Read a ULog file into a [`Log`].
@@ -799,22 +849,20 @@ fn attitude(
 
 /// The chosen magnetometer's samples in the body frame, nT, with the onboard calibration
 /// undone unless asked to keep it ([`assemble::undo`]; the module docs say how), on their
-/// sample times; the calibration undone, for [`Log::onboard_calibration`].
+/// sample times; the calibration the vehicle flew with, for [`Log::onboard_calibration`].
 struct Magnetometer {
     t_s: Vec<f64>,
     body_nt: Vec<Vector3<f64>>,
     onboard: Option<OnboardCalibration>,
 }
 
-fn magnetometer(
-    c: &Collected,
-    choice: MagChoice,
-    options: &ReadOptions,
-    provenance: &mut Vec<String>,
-    warnings: &mut Vec<Warning>,
-) -> Magnetometer {
-    let mag = &c.series[&(choice.topic, choice.instance)];
-    let topic_name = TOPICS[choice.topic].0;
+/// The PX4 version `(major, minor)` the log names.
+fn px4_version(c: &Collected) -> Option<(u32, u32)> {
+    c.ver_sw_release.map(|v| (v >> 24, (v >> 16) & 0xff))
+}
+
+/// The indices of a magnetometer series' sound samples: finite, plausible, in time order.
+fn sound_samples(mag: &Series, topic_name: &str, warnings: &mut Vec<Warning>) -> Vec<usize> {
     // Samples in gauss, time-sorted and finite.
     let mut idx: Vec<usize> = (0..mag.t_s.len())
         .filter(|&i| mag.t_s[i].is_finite() && (0..3).all(|k| mag.cols[k][i].is_finite()))
@@ -853,7 +901,17 @@ fn magnetometer(
             .with("dropped", idx.len() - in_order.len()),
         );
     }
-    let idx: Vec<usize> = in_order.into_iter().map(|k| idx[k]).collect();
+    in_order.into_iter().map(|k| idx[k]).collect()
+}
+
+/// A magnetometer series' device id, whether it is external (`sensor_mag.is_external`, when
+/// logged), and the `CAL_MAGn` slot that calibrates it.
+fn device_and_slot(
+    c: &Collected,
+    mag: &Series,
+    topic_name: &str,
+    instance: u8,
+) -> (Option<f64>, Option<bool>, usize) {
     let device_id = if mag.present.get(3).copied().unwrap_or(false) {
         mag.cols[3].first().copied()
     } else {
@@ -889,118 +947,169 @@ fn magnetometer(
         &c.params,
         device_id,
         if topic_name == "sensor_mag" {
-            choice.instance as usize
+            instance as usize
         } else {
             0
         },
     );
-    let old_px4 = c
-        .ver_sw_release
-        .map(|v| (v >> 24) == 1 && ((v >> 16) & 0xff) < 12)
-        .unwrap_or(false);
-    let calibrated = topic_name != "sensor_mag" || old_px4;
+    (device_id, external, cal_k)
+}
+
+fn magnetometer(
+    c: &Collected,
+    choice: MagChoice,
+    options: &ReadOptions,
+    provenance: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
+) -> Magnetometer {
+    let mag = &c.series[&(choice.topic, choice.instance)];
+    let topic_name = TOPICS[choice.topic].0;
+    let idx = sound_samples(mag, topic_name, warnings);
+    let (device_id, external, cal_k) = device_and_slot(c, mag, topic_name, choice.instance);
+    let version = px4_version(c);
+    // Before PX4 1.12 the drivers published sensor_mag with the offsets and scales applied.
+    let calibrated = topic_name != "sensor_mag" || version.is_some_and(|v| v.0 == 1 && v.1 < 12);
+    // The level adjustment applies to external magnetometers from PX4 1.12 on
+    // (`Magnetometer::Correct`); the 1.11 sample log's external raw field lies on its sensor's
+    // grid only without it.
+    let level_external = version.map(|v| v >= (1, 12)).unwrap_or(true);
     let mut mag_body: Vec<Vector3<f64>> = idx
         .iter()
         .map(|&i| Vector3::new(mag.cols[0][i], mag.cols[1][i], mag.cols[2][i]) * GAUSS_TO_NT)
         .collect();
-    let mut onboard = None;
-    // The level adjustment applies to external magnetometers from PX4 1.12 on
-    // (`Magnetometer::Correct`); the 1.11 sample log's external raw field lies on its sensor's
-    // grid only without it.
-    let level_external = c
-        .ver_sw_release
-        .map(|v| (v >> 24) > 1 || ((v >> 24) == 1 && ((v >> 16) & 0xff) >= 12))
-        .unwrap_or(true);
-    // From PX4 1.13 `vehicle_magnetometer` also subtracts the online bias of
-    // `mag_bias_estimator` (`VehicleMagnetometer.cpp`), which no parameter holds.
-    let online_bias = c
-        .ver_sw_release
-        .map(|v| (v >> 24) > 1 || ((v >> 24) == 1 && ((v >> 16) & 0xff) >= 13))
-        .unwrap_or(false);
-    match px4_calibration(&c.params, cal_k, external, level_external) {
-        Some((cal, s, r, off)) => {
-            let off_nt = off * GAUSS_TO_NT;
-            if topic_name == "sensor_mag" && !calibrated {
-                for v in mag_body.iter_mut() {
-                    *v = r * *v;
-                }
-                provenance.push(format!(
-                    "magnetometer: sensor_mag:{} (raw), rotated into the body frame by rotation {} ({}); no calibration to undo",
-                    choice.instance, cal.orientation.unwrap_or(0), cal.source
-                ));
-            } else if options.keep_onboard_calibration {
-                if topic_name == "sensor_mag" {
-                    for v in mag_body.iter_mut() {
-                        *v = r * *v;
-                    }
-                }
-                provenance.push(format!(
-                    "magnetometer: {topic_name}:{} with the onboard calibration kept (as asked)",
-                    choice.instance
-                ));
-            } else {
-                let s_inv = s.try_inverse().unwrap_or_else(|| {
-                    warnings.push(Warning::caution(
-                        "calibration_matrix_singular",
-                        format!(
-                            "{}XSCALE.. matrix is singular; only the offsets are undone",
-                            cal.source
-                        ),
-                    ));
-                    Matrix3::identity()
-                });
-                let inverse = Px4Undo { r, s_inv, off_nt };
-                for v in mag_body.iter_mut() {
-                    let c_body = if topic_name == "sensor_mag" {
-                        r * *v
-                    } else {
-                        *v
-                    };
-                    *v = inverse.raw(&c_body);
-                }
-                provenance.push(format!(
-                    "magnetometer: {topic_name}:{} (calibrated) with the onboard calibration {} undone: raw_body = R (S⁻¹ Rᵀ c + offsets), offsets {:.0}, {:.0}, {:.0} nT, scale diagonal {:.4}, {:.4}, {:.4}, off-diagonal {:.4}, {:.4}, {:.4}; rotation {} stays applied (body = FRD)",
-                    choice.instance,
-                    cal.source,
-                    off_nt.x, off_nt.y, off_nt.z,
-                    s[(0, 0)], s[(1, 1)], s[(2, 2)], s[(0, 1)], s[(0, 2)], s[(1, 2)],
-                    cal.orientation.unwrap_or(0)
-                ));
-                if topic_name == "vehicle_magnetometer" && online_bias {
-                    warnings.push(
-                        Warning::caution(
-                            "px4_online_bias_unknown",
-                            "PX4 1.13 and later publish vehicle_magnetometer = Correct(sensor_mag) − b, with b the online bias mag_bias_estimator learns while disarmed (often 8–10 µT on an internal magnetometer); undoing CAL_MAGn alone leaves −S⁻¹ b in the raw field, so the fitted offsets absorb b and a file's offsets are off by it. The bias is unknown here; read sensor_mag of the same device (--mag-instance sensor_mag:N) for the raw field without it",
-                        )
-                        .with("cal_slot", cal_k),
-                    );
-                }
-                onboard = Some(cal);
-            }
+    let mag_t = |provenance: &mut Vec<String>| {
+        let t = sample_times(mag, topic_name, &idx, provenance);
+        provenance.push(format!(
+            "magnetometer samples: {} at {:.1} Hz",
+            t.len(),
+            align::rate_hz(&t).unwrap_or(f64::NAN)
+        ));
+        t
+    };
+    let Some((mut cal, s, r, off)) = px4_calibration(&c.params, cal_k, external, level_external)
+    else {
+        if calibrated && !options.keep_onboard_calibration {
+            warnings.push(Warning::caution("calibration_not_undone", format!(
+                "no CAL_MAG{cal_k}_* parameters in the log, so the onboard calibration of {topic_name} cannot be undone; the fit sees calibrated data"
+            )).with("topic", &topic_name));
         }
-        None => {
-            if calibrated && !options.keep_onboard_calibration {
-                warnings.push(Warning::caution("calibration_not_undone", format!(
-                    "no CAL_MAG{cal_k}_* parameters in the log, so the onboard calibration of {topic_name} cannot be undone; the fit sees calibrated data"
-                )).with("topic", &topic_name));
-            }
+        provenance.push(format!(
+            "magnetometer: {topic_name}:{} as logged (gauss → nT)",
+            choice.instance
+        ));
+        return Magnetometer {
+            t_s: mag_t(provenance),
+            body_nt: mag_body,
+            onboard: None,
+        };
+    };
+    let off_nt = off * GAUSS_TO_NT;
+    // From PX4 1.13 `vehicle_magnetometer` also subtracts the online bias of
+    // `mag_bias_estimator` ([`online_bias`]), which no parameter holds.
+    let bias_applies = version.is_some_and(|v| v >= (1, 13));
+    let bias = device_id
+        .filter(|_| bias_applies && !options.keep_onboard_calibration)
+        .and_then(|d| online_bias::recover(c, d, &|m| r * (s * (m - off_nt))));
+    if let Some(b) = &bias {
+        cal.online_bias_nt = Some([b.b_body_nt.x, b.b_body_nt.y, b.b_body_nt.z]);
+        warnings.push(
+            Warning::info(
+                "px4_online_bias_recovered",
+                format!(
+                    "PX4 subtracted an online bias b = ({:.0}, {:.0}, {:.0}) nT (|b| = {:.0} nT) from {}'s field in flight (vehicle_magnetometer = Correct(sensor_mag) − b), recovered from {} sensor_mag samples (spread {:.0} nT); the raw field is without it, the flown calibration includes it, and a loaded file is scored without it, as PX4 learns the bias again after a calibration",
+                    b.b_body_nt.x, b.b_body_nt.y, b.b_body_nt.z, b.b_body_nt.norm(), cal.source, b.pairs, b.spread_nt
+                ),
+            )
+            .with("b_body_nt", [b.b_body_nt.x, b.b_body_nt.y, b.b_body_nt.z])
+            .with("b_norm_nt", b.b_body_nt.norm())
+            .with("pairs", b.pairs)
+            .with("spread_nt", b.spread_nt)
+            .with("cal_slot", cal_k),
+        );
+    }
+    if topic_name == "sensor_mag" && !calibrated {
+        for v in mag_body.iter_mut() {
+            *v = r * *v;
+        }
+        if options.mag_instance.is_none() {
             provenance.push(format!(
-                "magnetometer: {topic_name}:{} as logged (gauss → nT)",
+                "magnetometer choice: sensor_mag:{}, the raw field of the device vehicle_magnetometer publishes first, as PX4 1.13 and later subtract an online bias from vehicle_magnetometer",
                 choice.instance
             ));
         }
+        provenance.push(format!(
+            "magnetometer: sensor_mag:{} (raw), rotated into the body frame by rotation {} ({}); no calibration to undo, {} in force as flown{}",
+            choice.instance,
+            cal.orientation.unwrap_or(0),
+            cal.source,
+            cal.source,
+            bias.map(|b| format!(" with the online bias {:.0}, {:.0}, {:.0} nT", b.b_body_nt.x, b.b_body_nt.y, b.b_body_nt.z)).unwrap_or_default()
+        ));
+        return Magnetometer {
+            t_s: mag_t(provenance),
+            body_nt: mag_body,
+            onboard: (!options.keep_onboard_calibration).then_some(cal),
+        };
     }
-    let mag_t = sample_times(mag, topic_name, &idx, provenance);
+    if options.keep_onboard_calibration {
+        if topic_name == "sensor_mag" {
+            for v in mag_body.iter_mut() {
+                *v = r * *v;
+            }
+        }
+        provenance.push(format!(
+            "magnetometer: {topic_name}:{} with the onboard calibration kept (as asked)",
+            choice.instance
+        ));
+        return Magnetometer {
+            t_s: mag_t(provenance),
+            body_nt: mag_body,
+            onboard: None,
+        };
+    }
+    let s_inv = s.try_inverse().unwrap_or_else(|| {
+        warnings.push(Warning::caution(
+            "calibration_matrix_singular",
+            format!(
+                "{}XSCALE.. matrix is singular; only the offsets are undone",
+                cal.source
+            ),
+        ));
+        Matrix3::identity()
+    });
+    let inverse = Px4Undo { r, s_inv, off_nt };
+    // What the firmware subtracted after its correction, added back before undoing it.
+    let b_nt = bias.map(|b| b.b_body_nt).unwrap_or_else(Vector3::zeros);
+    for v in mag_body.iter_mut() {
+        let c_body = if topic_name == "sensor_mag" {
+            r * *v
+        } else {
+            *v + b_nt
+        };
+        *v = inverse.raw(&c_body);
+    }
     provenance.push(format!(
-        "magnetometer samples: {} at {:.1} Hz",
-        mag_t.len(),
-        align::rate_hz(&mag_t).unwrap_or(f64::NAN)
+        "magnetometer: {topic_name}:{} (calibrated) with the onboard calibration {} undone: raw_body = R (S⁻¹ Rᵀ {} + offsets), offsets {:.0}, {:.0}, {:.0} nT, scale diagonal {:.4}, {:.4}, {:.4}, off-diagonal {:.4}, {:.4}, {:.4}; rotation {} stays applied (body = FRD)",
+        choice.instance,
+        cal.source,
+        if bias.is_some() { "(c + b)" } else { "c" },
+        off_nt.x, off_nt.y, off_nt.z,
+        s[(0, 0)], s[(1, 1)], s[(2, 2)], s[(0, 1)], s[(0, 2)], s[(1, 2)],
+        cal.orientation.unwrap_or(0)
     ));
-
+    if topic_name == "vehicle_magnetometer" && bias_applies && bias.is_none() {
+        warnings.push(
+            Warning::caution(
+                "px4_online_bias_unknown",
+                "PX4 1.13 and later publish vehicle_magnetometer = Correct(sensor_mag) − b, with b the online bias mag_bias_estimator learns while disarmed (often 8–10 µT on an internal magnetometer); undoing CAL_MAGn alone leaves −S⁻¹ b in the raw field, so the fitted offsets absorb b and a file's offsets are off by it. The log holds no sensor_mag of this device to recover b from: the offsets written are the sensor's plus S⁻¹ b, which PX4 learns away again while disarmed after loading, but the file's figures here include it",
+            )
+            .with("cal_slot", cal_k),
+        );
+    }
     Magnetometer {
-        t_s: mag_t,
+        t_s: mag_t(provenance),
         body_nt: mag_body,
-        onboard,
+        onboard: Some(cal),
     }
 }
 
