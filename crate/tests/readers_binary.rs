@@ -1011,3 +1011,94 @@ fn mutated_binary_logs_never_panic_and_keep_most_samples() {
         );
     }
 }
+
+/// ArduPilot learning offsets in flight (`COMPASS_LEARN`): `MAG.OfsX..` change mid-log while
+/// `COMPASS_OFS` keep their value. ArduPilot 4.x logs `MAG = raw + OfsX..` (diagonal 1, scale 1,
+/// no motor term: `correct_field`), so the raw field is `MAG − OfsX..` of each sample, and the
+/// flown calibration must give every logged sample back with the offsets of its own time, not
+/// the parameters'. The offsets jump by (40, 30, −20) mG at the middle: 5385 nT.
+#[test]
+fn offsets_learned_in_flight_are_undone_and_flown_per_sample() {
+    let mut w = DataFlashWriter::new();
+    for (name, v) in [
+        ("COMPASS_OFS_X", 100.0),
+        ("COMPASS_OFS_Y", -50.0),
+        ("COMPASS_OFS_Z", 30.0),
+        ("COMPASS_DIA_X", 1.0),
+        ("COMPASS_DIA_Y", 1.0),
+        ("COMPASS_DIA_Z", 1.0),
+        ("COMPASS_MOT_X", 0.0),
+        ("COMPASS_LEARN", 3.0),
+    ] {
+        w.param(name, v);
+    }
+    define_mag_att(&mut w, Some(("s#GGGGGGGGG-s", "F-CCCCCCCCC-F")));
+    let n = 100;
+    let (first, learned) = (
+        Vector3::new(100.0, -50.0, 30.0),
+        Vector3::new(140.0, -20.0, 10.0),
+    );
+    let mut raw_nt = Vec::new();
+    let mut logged_nt = Vec::new();
+    for (k, (r, p, y)) in attitudes(n).into_iter().enumerate() {
+        let t_us = 1_000_000 + 100_000 * k as u64;
+        let yaw_cd = ((y + 360.0) % 360.0 * 100.0).round() as u16;
+        w.write("ATT", &att_fields(Bytes::new().u64(t_us), r, p, yaw_cd));
+        let q = UnitQuaternion::from_euler_angles(r * D, p * D, yaw_cd as f64 / 100.0 * D);
+        let raw_mg = ((q.inverse() * h_ned()) / 100.0).map(|x| x.round());
+        let ofs = if k < n / 2 { first } else { learned };
+        let logged = raw_mg + ofs;
+        raw_nt.push(raw_mg * 100.0);
+        logged_nt.push(logged * 100.0);
+        let msg = Bytes::new()
+            .u64(t_us + 500)
+            .u8(0)
+            .i16(logged.x as i16)
+            .i16(logged.y as i16)
+            .i16(logged.z as i16)
+            .i16(ofs.x as i16)
+            .i16(ofs.y as i16)
+            .i16(ofs.z as i16)
+            .i16(0)
+            .i16(0)
+            .i16(0)
+            .u8(1)
+            .u32(0);
+        w.write("MAG", &msg);
+    }
+    let p = read_log(&w.buf, "learned.bin", &opts()).unwrap();
+    let log = &p.value;
+    assert!(log.len() >= n - 2, "{}", log.len());
+    let sample = |i: usize| ((log.time_s[i] - 1.0005) / 0.1).round() as usize;
+    for i in 0..log.len() {
+        assert!(
+            (log.mag_body_nt[i] - raw_nt[sample(i)]).norm() < 1e-6,
+            "sample {i}: {:?} vs {:?}",
+            log.mag_body_nt[i],
+            raw_nt[sample(i)]
+        );
+    }
+    let w_learned = p
+        .warnings
+        .iter()
+        .find(|w| w.code == "compass_offsets_learned")
+        .expect("a compass_offsets_learned diagnostic");
+    let max_change = w_learned.values["max_change_nt"].as_f64().unwrap();
+    assert!(
+        (max_change - (learned - first).norm() * 100.0).abs() < 1e-6,
+        "{max_change}"
+    );
+    assert_eq!(w_learned.values["changes"], 1);
+    let cal = log.onboard_calibration.as_ref().unwrap();
+    assert_eq!(cal.offsets_in_flight_nt.len(), 2);
+    let flown = magcomp::firmware::params::OnboardApply::new(cal, log);
+    for i in 0..log.len() {
+        let got = flown.apply(i, &log.mag_body_nt[i]);
+        assert!(
+            (got - logged_nt[sample(i)]).norm() < 1e-6,
+            "sample {i} (t = {}): flown {got:?}, logged {:?}",
+            log.time_s[i],
+            logged_nt[sample(i)]
+        );
+    }
+}

@@ -373,6 +373,7 @@ fn target(
             orientation: o.orientation,
             parameters: o.parameters.clone(),
             online_bias_nt: None,
+            offsets_in_flight_nt: Vec::new(),
         };
         Some(cal)
     });

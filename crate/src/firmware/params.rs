@@ -249,6 +249,9 @@ pub fn source_index(cal: &OnboardCalibration) -> usize {
 /// firmware applies it ([`super::emulate`], loaded with no file: the vehicle's own parameters).
 pub struct OnboardApply<'a> {
     bound: Option<emulate::Bound<'a>>,
+    /// ArduPilot offsets learned in flight: per sample, the offsets in force minus the
+    /// parameters' (added to the raw field before the correction, which adds the offsets first).
+    learned_nt: Option<Vec<Vector3<f64>>>,
     note: String,
 }
 
@@ -258,6 +261,7 @@ impl<'a> OnboardApply<'a> {
         if cal.firmware == Firmware::Px4 && px4_calibration(&cal.parameters, k).is_err() {
             return OnboardApply {
                 bound: None,
+                learned_nt: None,
                 note: " (its parameters are incomplete; shown as raw)".into(),
             };
         }
@@ -299,8 +303,15 @@ impl<'a> OnboardApply<'a> {
                 b[0], b[1], b[2]
             ));
         }
+        let learned_nt = learned_offsets(cal, k, log);
+        if learned_nt.is_some() {
+            note.push_str(
+                "; with the offsets logged with each sample, as they were learned in flight",
+            );
+        }
         OnboardApply {
             bound: Some(bound),
+            learned_nt,
             note,
         }
     }
@@ -308,9 +319,10 @@ impl<'a> OnboardApply<'a> {
     /// The calibrated field of raw sample `k`.
     #[inline]
     pub fn apply(&self, k: usize, raw_nt: &Vector3<f64>) -> Vector3<f64> {
-        match &self.bound {
-            Some(b) => b.apply(k, raw_nt),
-            None => *raw_nt,
+        match (&self.bound, &self.learned_nt) {
+            (Some(b), Some(d)) => b.apply(k, &(raw_nt + d[k])),
+            (Some(b), None) => b.apply(k, raw_nt),
+            (None, _) => *raw_nt,
         }
     }
 
@@ -318,6 +330,26 @@ impl<'a> OnboardApply<'a> {
     pub fn note(&self) -> &str {
         &self.note
     }
+}
+
+/// Per sample of `log`, the ArduPilot offsets in force (the last of
+/// [`OnboardCalibration::offsets_in_flight_nt`] at or before the sample's time) minus compass
+/// `k`'s `COMPASS_OFS` parameters; `None` when they never changed.
+fn learned_offsets(cal: &OnboardCalibration, k: usize, log: &Log) -> Option<Vec<Vector3<f64>>> {
+    let schedule = &cal.offsets_in_flight_nt;
+    if cal.firmware != Firmware::ArduPilot || schedule.is_empty() {
+        return None;
+    }
+    let (_, _, param_nt) = ardupilot_calibration(&cal.parameters, k);
+    Some(
+        log.time_s
+            .iter()
+            .map(|t| {
+                let at = schedule.partition_point(|(from, _)| from <= t).max(1) - 1;
+                Vector3::from(schedule[at].1) - param_nt
+            })
+            .collect(),
+    )
 }
 
 #[cfg(test)]

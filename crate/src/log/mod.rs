@@ -115,6 +115,11 @@ pub struct OnboardCalibration {
     /// recovered it from `sensor_mag`; part of the calibration the vehicle flew with.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub online_bias_nt: Option<[f64; 3]>,
+    /// ArduPilot: when the offsets in use changed during the log (learned in flight,
+    /// `COMPASS_LEARN`), each `(t_s, offsets_nt)` from which on they were in force, from the
+    /// offsets logged with each sample (`MAG.OfsX..`); empty when they stayed the parameters'.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub offsets_in_flight_nt: Vec<(f64, [f64; 3])>,
 }
 
 /// Magnetometer samples with attitude and optional position, time and reference, all aligned to

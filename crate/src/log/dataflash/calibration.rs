@@ -108,6 +108,7 @@ pub(crate) fn ardupilot_calibration(
         orientation: orient.map(|o| o as i64),
         parameters: used,
         online_bias_nt: None,
+        offsets_in_flight_nt: Vec::new(),
     };
     (cal, m, scale, ofs)
 }

@@ -744,6 +744,8 @@ fn magnetometer(
     let mut mag = Vec::new();
     let mut mot_removed = false;
     let mut logged_ofs_used = false;
+    // The offsets in force from each time on, where they change.
+    let mut schedule: Vec<(f64, Vector3<f64>)> = Vec::new();
     for i in 0..s.t_s.len() {
         let v = Vector3::new(mx[i], my[i], mz[i]) * to_nt;
         if !(v.iter().all(|x| x.is_finite()) && s.t_s[i].is_finite()) || v == Vector3::zeros() {
@@ -773,6 +775,9 @@ fn magnetometer(
                 }
                 _ => ofs_param * MILLIGAUSS_NT,
             };
+            if schedule.last().is_none_or(|(_, o)| *o != ofs) {
+                schedule.push((s.t_s[i], ofs));
+            }
             inverse.raw(&v, &mot, &ofs)
         } else {
             v
@@ -796,6 +801,14 @@ fn magnetometer(
     let mut onboard = None;
     if undo {
         cal.motor_compensation_removed = mot_removed;
+        if schedule.len() > 1 {
+            warnings
+                .push(offsets_learned(&schedule, &sfx, &c.params).at(format!("message {name}")));
+            cal.offsets_in_flight_nt = schedule
+                .iter()
+                .map(|(t, o)| (*t, [o.x, o.y, o.z]))
+                .collect();
+        }
         if let ([Some(a), Some(b), Some(cc)], true) = (ofs_cols, logged_ofs_used || !has_ofs_params)
         {
             // Report the logged offsets when they are what was applied.
@@ -832,6 +845,37 @@ fn magnetometer(
         body_nt: mag,
         onboard,
     })
+}
+
+/// The coded `compass_offsets_learned` info: the offsets in use changed during the log
+/// (`schedule`: from each time on), by how much at most from the first, and `COMPASS_LEARN`.
+fn offsets_learned(
+    schedule: &[(f64, Vector3<f64>)],
+    sfx: &str,
+    params: &BTreeMap<String, f64>,
+) -> Warning {
+    let first = schedule[0].1;
+    let last = schedule[schedule.len() - 1].1;
+    let max_change = schedule
+        .iter()
+        .map(|(_, o)| (o - first).norm())
+        .fold(0.0, f64::max);
+    let learn = params.get("COMPASS_LEARN").copied();
+    Warning::info(
+        "compass_offsets_learned",
+        format!(
+            "the compass offsets in use changed {} times during the log{} (learned in flight): from {:.0}, {:.0}, {:.0} nT at t = {:.1} s to {:.0}, {:.0}, {:.0} nT, by up to {max_change:.0} nT; the calibration is undone, and the flown calibration applied, with the offsets logged with each sample (MAG.OfsX..), not COMPASS_OFS{sfx}",
+            schedule.len() - 1,
+            learn.map(|l| format!(" (COMPASS_LEARN = {l})")).unwrap_or_default(),
+            first.x, first.y, first.z, schedule[0].0,
+            last.x, last.y, last.z,
+        ),
+    )
+    .with("changes", schedule.len() - 1)
+    .with("max_change_nt", max_change)
+    .with("first_offsets_nt", [first.x, first.y, first.z])
+    .with("last_offsets_nt", [last.x, last.y, last.z])
+    .with("compass_learn", learn)
 }
 
 /// Position and UTC on the magnetometer times: the GPS track (with UTC from its week and

@@ -187,6 +187,7 @@ pub(crate) fn px4_calibration(
         orientation: Some(rot_enum),
         parameters: used,
         online_bias_nt: None,
+        offsets_in_flight_nt: Vec::new(),
     };
     Some((cal, s, r, off))
 }
