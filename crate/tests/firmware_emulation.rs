@@ -451,3 +451,194 @@ fn px4_1_14_online_bias_is_recovered_from_sensor_mag_and_the_flown_calibration_i
         }
     }
 }
+
+/// ArduPilot's per-motor compensation, written here from `Compass_PerMotor.cpp`
+/// (`scaled_output`, `compensate`) and `AP_Compass_Backend.cpp` (`correct_field`: it replaces
+/// `MOT · k` for compass 1, added after the matrix from 3.6): per motor `i`,
+/// `u = (pwm − MOT_PWM_MIN) / (MOT_PWM_MAX − MOT_PWM_MIN)`, nothing when `u ≤ 0`, else
+/// `PMOTi · (u · V)^EXP`. No log in `../shared/data` has `COMPASS_PMOT_EN = 1`, so the log here
+/// is simulated: four motors on shuffled channels (SERVO1 is motor 3, …), one stopped, a
+/// battery current that `COMPASS_MOT`/`MOTCT = 2` would use and the firmware ignores.
+#[test]
+fn ardupilot_per_motor_compensation_as_compass_per_motor_computes_it() {
+    let mut p = params(&[
+        ("COMPASS_OFS_X", 10.0),
+        ("COMPASS_OFS_Y", -20.0),
+        ("COMPASS_OFS_Z", 5.0),
+        ("COMPASS_DIA_X", 1.02),
+        ("COMPASS_DIA_Y", 0.98),
+        ("COMPASS_DIA_Z", 1.0),
+        ("COMPASS_ODI_X", 0.01),
+        ("COMPASS_ODI_Y", 0.0),
+        ("COMPASS_ODI_Z", -0.02),
+        ("COMPASS_MOT_X", 50.0),
+        ("COMPASS_MOT_Y", 0.0),
+        ("COMPASS_MOT_Z", 0.0),
+        ("COMPASS_MOTCT", 2.0),
+        ("COMPASS_PMOT_EN", 1.0),
+        ("COMPASS_PMOT_EXP", 0.65),
+        ("MOT_PWM_MIN", 1100.0),
+        ("MOT_PWM_MAX", 1900.0),
+    ]);
+    // Motor i's compensation, mGauss per unit of scaled output.
+    let pmot: [V; 4] = [
+        [12.0, -3.0, 40.0],
+        [-8.0, 5.0, 22.0],
+        [3.0, 9.0, -15.0],
+        [0.5, -6.0, 30.0],
+    ];
+    for (i, c) in pmot.iter().enumerate() {
+        for (axis, v) in ["X", "Y", "Z"].iter().zip(c) {
+            p.insert(format!("COMPASS_PMOT{}_{axis}", i + 1), *v);
+        }
+    }
+    // SERVOn_FUNCTION 33 + i is motor i + 1.
+    let servo_of_motor = [2, 4, 1, 3];
+    for (i, ch) in servo_of_motor.iter().enumerate() {
+        p.insert(format!("SERVO{ch}_FUNCTION"), 33.0 + i as f64);
+    }
+    let n = 20;
+    let pwm = |ch: usize, k: usize| 1050.0 + 40.0 * k as f64 + 25.0 * ch as f64;
+    let volts = |k: usize| 16.8 - 0.05 * k as f64;
+    let raw: Vec<V> = (0..n)
+        .map(|k| [X[0] + 100.0 * k as f64, X[1], X[2] - 50.0 * k as f64])
+        .collect();
+    let mut log = magcomp::log::Log {
+        time_s: (0..n).map(|k| k as f64 * 0.1).collect(),
+        mag_body_nt: raw.iter().map(|v| Vector3::from(*v)).collect(),
+        ..Default::default()
+    };
+    for ch in 1..=4 {
+        log.regressors.push(magcomp::log::Regressor {
+            name: format!("rcou_c{ch}_us"),
+            values: (0..n).map(|k| pwm(ch, k)).collect(),
+        });
+    }
+    log.regressors.push(magcomp::log::Regressor {
+        name: "battery_current_a".into(),
+        values: vec![20.0; n],
+    });
+    let without_voltage = log.clone();
+    log.regressors.push(magcomp::log::Regressor {
+        name: "battery_voltage_v".into(),
+        values: (0..n).map(volts).collect(),
+    });
+    let vehicle = Vehicle {
+        firmware: Firmware::ArduPilot,
+        version: Some((4, 5)),
+        parameters: &p,
+    };
+    let d = [[1.02, 0.01, 0.0], [0.01, 0.98, -0.02], [0.0, -0.02, 1.0]];
+    let ofs = [1000.0, -2000.0, 500.0];
+    let loaded = load(&vehicle, &BTreeMap::new(), 0);
+    let bound = magcomp::firmware::emulate::Bound::new(loaded.clone(), &log);
+    assert!(!bound.regressor_missing());
+    let mut stopped = 0;
+    for k in 0..n {
+        let mut motor = [0.0; 3];
+        for (i, ch) in servo_of_motor.iter().enumerate() {
+            let u = (pwm(*ch, k) - 1100.0) / 800.0;
+            if u <= 0.0 {
+                stopped += 1;
+                continue;
+            }
+            motor = add(motor, scaled(pmot[i], 100.0 * (u * volts(k)).powf(0.65)));
+        }
+        let want = add(mul(d, add(raw[k], ofs)), motor);
+        assert_close(
+            bound.apply(k, &log.mag_body_nt[k]),
+            want,
+            1e-6,
+            &format!("sample {k}"),
+        );
+    }
+    assert!(stopped > 0, "a stopped motor is exercised");
+    // Without the voltage the firmware's input is missing: no motor term, and it says so.
+    let bare = magcomp::firmware::emulate::Bound::new(loaded, &without_voltage);
+    assert!(bare.regressor_missing());
+    assert_close(
+        bare.apply(3, &without_voltage.mag_body_nt[3]),
+        mul(d, add(raw[3], ofs)),
+        1e-6,
+        "no voltage",
+    );
+    // Compass 2 has no per-motor compensation: COMPASS_MOT2 × current applies.
+    let mut p2 = p.clone();
+    for (n2, v) in [
+        ("COMPASS_OFS2_X", 0.0),
+        ("COMPASS_OFS2_Y", 0.0),
+        ("COMPASS_OFS2_Z", 0.0),
+        ("COMPASS_DIA2_X", 1.0),
+        ("COMPASS_DIA2_Y", 1.0),
+        ("COMPASS_DIA2_Z", 1.0),
+        ("COMPASS_MOT2_X", 7.0),
+        ("COMPASS_MOT2_Y", 0.0),
+        ("COMPASS_MOT2_Z", 0.0),
+    ] {
+        p2.insert(n2.into(), v);
+    }
+    let v2 = Vehicle {
+        parameters: &p2,
+        ..vehicle
+    };
+    let second = magcomp::firmware::emulate::Bound::new(load(&v2, &BTreeMap::new(), 1), &log);
+    assert_close(
+        second.apply(0, &log.mag_body_nt[0]),
+        add(raw[0], [700.0 * 20.0, 0.0, 0.0]),
+        1e-6,
+        "compass 2",
+    );
+}
+
+/// PX4 up to 1.11 scales each axis in the sensor frame, before the rotation
+/// (`((raw · range_scale) − x_offset) · x_scale` in the driver, then `CAL_MAGn_ROT` in the
+/// sensors module; FIRMWARE.md): with a 45° mounting (`ROTATION_YAW_45`) the diagonal scales are
+/// not diagonal in the body frame. Written here: `c = R₄₅ · diag(s) · (R₄₅ᵀ x − off)`, with
+/// `R₄₅` the yaw rotation by +45° and no level adjustment of an external magnetometer before
+/// 1.12; a file's `ODIAG` is dropped.
+#[test]
+fn px4_1_10_diagonal_scales_apply_in_the_sensor_frame_before_a_45_degree_rotation() {
+    let p = params(&[
+        ("CAL_MAG0_ID", 7.0),
+        ("CAL_MAG0_ROT", 1.0),
+        ("CAL_MAG0_XOFF", 0.01),
+        ("CAL_MAG0_YOFF", -0.02),
+        ("CAL_MAG0_ZOFF", 0.03),
+        ("CAL_MAG0_XSCALE", 1.0),
+        ("CAL_MAG0_YSCALE", 1.0),
+        ("CAL_MAG0_ZSCALE", 1.0),
+        ("SENS_BOARD_ROT", 0.0),
+        ("SENS_BOARD_X_OFF", 2.0),
+    ]);
+    let vehicle = Vehicle {
+        firmware: Firmware::Px4,
+        version: Some((1, 10)),
+        parameters: &p,
+    };
+    let file = params(&[
+        ("CAL_MAG0_XOFF", 0.05),
+        ("CAL_MAG0_YOFF", 0.0),
+        ("CAL_MAG0_ZOFF", -0.01),
+        ("CAL_MAG0_XSCALE", 1.2),
+        ("CAL_MAG0_YSCALE", 0.9),
+        ("CAL_MAG0_ZSCALE", 1.05),
+        ("CAL_MAG0_XODIAG", 0.1),
+    ]);
+    let loaded = load(&vehicle, &file, 0);
+    assert_eq!(loaded.dropped, vec!["CAL_MAG0_XODIAG".to_string()]);
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    let r45 = [[h, -h, 0.0], [h, h, 0.0], [0.0, 0.0, 1.0]];
+    let m_s = mul(transpose(r45), X);
+    let off = [5000.0, 0.0, -1000.0];
+    let scaled_s = [
+        1.2 * (m_s[0] - off[0]),
+        0.9 * (m_s[1] - off[1]),
+        1.05 * (m_s[2] - off[2]),
+    ];
+    assert_close(
+        loaded.apply(&Vector3::from(X), 0.0),
+        mul(r45, scaled_s),
+        1e-6,
+        "1.10, 45°",
+    );
+}

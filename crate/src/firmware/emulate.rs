@@ -25,8 +25,9 @@
 //! with `D` the symmetric matrix of `DIA`/`ODI` (an all-zero diagonal is reset to 1, except in
 //! 4.3), `s = COMPASS_SCALE` only when `1/1.5 ≤ s ≤ 1.5` (else 1). A changed `COMPASS_ORIENTn` of
 //! an external compass turns the raw field by `R_new R_oldᵀ` first. Per-motor compensation
-//! (`COMPASS_PMOT_EN = 1`, compass 1) replaces `MOT`; the motors' outputs are not read, so it
-//! is applied as no motor compensation and said so.
+//! (`COMPASS_PMOT_EN = 1`, compass 1) replaces `MOT · k` by `Σ PMOTi · (u_i · V)^EXP` from the
+//! motors' outputs `rcou_c{N}_us` and the battery voltage `battery_voltage_v` ([`PerMotor`]); a
+//! log without those columns gets none, and the flown row's label says so.
 //!
 //! ## PX4 (`Magnetometer.hpp` `Correct`; `m = R_oldᵀ x` the sensor-frame raw field)
 //!
@@ -150,6 +151,80 @@ enum Correction {
     },
 }
 
+/// ArduPilot's per-motor compensation (`Compass_PerMotor::compensate`, compass 1 only, when
+/// `COMPASS_PMOT_EN = 1`): the motor offset, added where `COMPASS_MOT · k` would be, is
+///
+/// ```text
+/// mot = Σ_{i=1..4} PMOTi · (u_i · V)^EXP,     u_i = (pwm_i − pwm_min) / (pwm_max − pwm_min)
+/// ```
+///
+/// (`(scale_esc_to_unity(pwm) + 1) / 2`), a motor with `u_i ≤ 0` adding nothing, `V` the battery
+/// voltage, `pwm_i` the last output of the channel whose `SERVOn_FUNCTION` is motor `i` (33…36),
+/// `pwm_min/max` the ESC range (`MOT_PWM_MIN/MAX`, else `RC3_MIN/MAX`). Without all four motor
+/// channels the firmware has no motor map and adds nothing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerMotor {
+    /// `COMPASS_PMOTi_X/Y/Z` in nT (milligauss × 100) per unit of scaled output.
+    pub comp_nt: [Vector3<f64>; 4],
+    /// `COMPASS_PMOT_EXP`.
+    pub expo: f64,
+    /// The output channel (1-based) of motors 1–4.
+    pub channels: [usize; 4],
+    pub pwm_min_us: f64,
+    pub pwm_max_us: f64,
+}
+
+impl PerMotor {
+    /// The motor offset for the motors' outputs (µs) and the battery voltage (V).
+    pub fn offset_nt(&self, pwm_us: [f64; 4], voltage_v: f64) -> Vector3<f64> {
+        let span = self.pwm_max_us - self.pwm_min_us;
+        let mut sum = Vector3::zeros();
+        for (c, pwm) in self.comp_nt.iter().zip(pwm_us) {
+            let u = (pwm - self.pwm_min_us) / span;
+            // NaN (no output logged) and a stopped motor add nothing.
+            if u > 0.0 {
+                sum += c * (u * voltage_v).powf(self.expo);
+            }
+        }
+        sum
+    }
+
+    /// The log's regressor names of the four motor outputs and the voltage.
+    fn inputs(&self) -> [String; 5] {
+        let ch = |i: usize| format!("rcou_c{}_us", self.channels[i]);
+        [ch(0), ch(1), ch(2), ch(3), "battery_voltage_v".into()]
+    }
+}
+
+/// Compass 1's per-motor compensation from the loaded parameters, `None` when the motor map is
+/// incomplete (a note says so).
+fn per_motor(get: &dyn Fn(&str) -> f64, notes: &mut Vec<String>) -> Option<PerMotor> {
+    let channel =
+        |motor: usize| (1..=32).find(|n| get(&format!("SERVO{n}_FUNCTION")) == (32 + motor) as f64);
+    let Some(channels) = (1..=4).map(channel).collect::<Option<Vec<usize>>>() else {
+        notes.push("per-motor compensation (COMPASS_PMOT_EN = 1) has no motor map (SERVOn_FUNCTION 33–36 for all four motors), so, as the firmware, it adds nothing".into());
+        return None;
+    };
+    let range = |a: &str, b: &str| Some(get(a)).filter(|v| *v > 0.0).unwrap_or(get(b));
+    let (lo, hi) = (
+        range("MOT_PWM_MIN", "RC3_MIN"),
+        range("MOT_PWM_MAX", "RC3_MAX"),
+    );
+    let (lo, hi) = if hi > lo { (lo, hi) } else { (1000.0, 2000.0) };
+    let comp_nt = [1, 2, 3, 4].map(|i| xyz(get, &format!("COMPASS_PMOT{i}_#")) * MILLIGAUSS_NT);
+    let expo = get("COMPASS_PMOT_EXP");
+    notes.push(format!(
+        "per-motor compensation (COMPASS_PMOT_EN = 1) replaces COMPASS_MOT: Σ PMOTi · (u_i · V)^{expo} from the outputs of channels {channels:?} (ESC range {lo}–{hi} µs) and the battery voltage"
+    ));
+    Some(PerMotor {
+        comp_nt,
+        expo,
+        channels: [channels[0], channels[1], channels[2], channels[3]],
+        pwm_min_us: lo,
+        pwm_max_us: hi,
+    })
+}
+
 /// One compass's calibration as the firmware holds it after loading a file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Loaded {
@@ -159,6 +234,8 @@ pub struct Loaded {
     correction: Correction,
     /// The regressor the firmware multiplies (`None`: no power compensation).
     pub regressor: Option<RegressorKind>,
+    /// ArduPilot compass 1's per-motor compensation, which replaces `MOT · k`.
+    pub per_motor: Option<PerMotor>,
     /// Parameters of the file the firmware does not have (dropped on loading).
     pub dropped: Vec<String>,
     /// What the firmware does that the file's face value does not say, in sentences.
@@ -292,18 +369,16 @@ fn load_ardupilot(vehicle: &Vehicle<'_>, file: &BTreeMap<String, f64>, k: usize)
         1.0
     };
     let pmot = k == 0 && get("COMPASS_PMOT_EN") == 1.0;
+    let per_motor = pmot.then(|| per_motor(&get, &mut notes)).flatten();
     let regressor = match (pmot, get("COMPASS_MOTCT") as i64) {
-        (true, _) => {
-            notes.push("per-motor compensation (COMPASS_PMOT_EN = 1) replaces COMPASS_MOT; the motors' outputs are not read, so no motor compensation is applied".into());
-            None
-        }
+        (true, _) => None,
         (_, 1) => Some(RegressorKind::Throttle),
         (_, 2) => Some(RegressorKind::Current),
         _ => None,
     };
     let mot_nt = xyz(get, &format!("COMPASS_MOT{sfx}_#")) * MILLIGAUSS_NT;
     let mot_before_matrix = vehicle.version.map(|v| v < (3, 6)).unwrap_or(false);
-    if matrix.is_some() && mot_before_matrix && regressor.is_some() {
+    if matrix.is_some() && mot_before_matrix && (regressor.is_some() || per_motor.is_some()) {
         notes.push("ArduPilot before 3.6 adds COMPASS_MOT before the matrix".into());
     }
     Loaded {
@@ -317,6 +392,7 @@ fn load_ardupilot(vehicle: &Vehicle<'_>, file: &BTreeMap<String, f64>, k: usize)
             mot_before_matrix,
         },
         regressor,
+        per_motor,
         dropped: Vec::new(),
         notes,
     }
@@ -416,6 +492,7 @@ fn load_px4(vehicle: &Vehicle<'_>, file: &BTreeMap<String, f64>, n: usize) -> Lo
             online_bias_nt: Vector3::zeros(),
         },
         regressor,
+        per_motor: None,
         dropped: Vec::new(),
         notes,
     }
@@ -426,6 +503,23 @@ impl Loaded {
     /// the regressor's value `k` (ignored without power compensation).
     #[inline]
     pub fn apply(&self, x_body_nt: &Vector3<f64>, k: f64) -> Vector3<f64> {
+        let k = if self.regressor.is_some() { k } else { 0.0 };
+        let motor = match &self.correction {
+            Correction::ArduPilot { mot_nt, .. } => mot_nt * k,
+            Correction::Px4 { .. } => Vector3::zeros(),
+        };
+        self.apply_motor(x_body_nt, k, &motor)
+    }
+
+    /// [`Loaded::apply`] with ArduPilot's motor offset given (the per-motor compensation's,
+    /// [`PerMotor::offset_nt`]) instead of `MOT · k`; PX4 uses `k` as in `apply`.
+    #[inline]
+    pub fn apply_motor(
+        &self,
+        x_body_nt: &Vector3<f64>,
+        k: f64,
+        motor_nt: &Vector3<f64>,
+    ) -> Vector3<f64> {
         let x = self.raw_rotation * x_body_nt;
         let k = if self.regressor.is_some() { k } else { 0.0 };
         match &self.correction {
@@ -433,14 +527,14 @@ impl Loaded {
                 ofs_nt,
                 scale,
                 matrix,
-                mot_nt,
                 mot_before_matrix,
+                ..
             } => {
                 let v = (x + ofs_nt) * *scale;
                 match matrix {
-                    None => v + mot_nt * k,
-                    Some(d) if *mot_before_matrix => d * (v + mot_nt * k),
-                    Some(d) => d * v + mot_nt * k,
+                    None => v + motor_nt,
+                    Some(d) if *mot_before_matrix => d * (v + motor_nt),
+                    Some(d) => d * v + motor_nt,
                 }
             }
             Correction::Px4 {
@@ -477,24 +571,48 @@ impl Loaded {
 pub struct Bound<'a> {
     pub loaded: Loaded,
     values: Option<&'a [f64]>,
+    /// The per-motor compensation's columns: motors 1–4's outputs, the battery voltage.
+    motors: Option<[&'a [f64]; 5]>,
 }
 
 impl<'a> Bound<'a> {
     pub fn new(loaded: Loaded, log: &'a Log) -> Bound<'a> {
         let values = loaded.regressor_values(log);
-        Bound { loaded, values }
+        let column = |name: &str| {
+            log.regressors
+                .iter()
+                .find(|r| r.name == name && r.values.len() == log.len())
+                .map(|r| r.values.as_slice())
+        };
+        let motors = loaded.per_motor.as_ref().and_then(|p| {
+            let [a, b, c, d, v] = p.inputs().map(|n| column(&n));
+            Some([a?, b?, c?, d?, v?])
+        });
+        Bound {
+            loaded,
+            values,
+            motors,
+        }
     }
 
-    /// Whether the firmware's power compensation has its regressor in the log.
+    /// Whether the firmware's power compensation has its regressor in the log (per-motor
+    /// compensation: the four motor outputs and the battery voltage).
     pub fn regressor_missing(&self) -> bool {
-        self.loaded.regressor.is_some() && self.values.is_none()
+        (self.loaded.regressor.is_some() && self.values.is_none())
+            || (self.loaded.per_motor.is_some() && self.motors.is_none())
     }
 
     /// The corrected field of the log's raw sample `k`.
     #[inline]
     pub fn apply(&self, k: usize, raw_nt: &Vector3<f64>) -> Vector3<f64> {
-        self.loaded
-            .apply(raw_nt, self.values.map(|v| v[k]).unwrap_or(0.0))
+        let r = self.values.map(|v| v[k]).unwrap_or(0.0);
+        match (&self.loaded.per_motor, &self.motors) {
+            (Some(p), Some(m)) => {
+                let motor = p.offset_nt([m[0][k], m[1][k], m[2][k], m[3][k]], m[4][k]);
+                self.loaded.apply_motor(raw_nt, r, &motor)
+            }
+            _ => self.loaded.apply(raw_nt, r),
+        }
     }
 }
 

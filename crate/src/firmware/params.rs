@@ -276,6 +276,9 @@ impl<'a> OnboardApply<'a> {
         }
         let bound = emulate::Bound::new(loaded, log);
         let mut note = match bound.loaded.regressor {
+            None if bound.regressor_missing() => {
+                " (without its per-motor compensation: the log has no motor outputs or battery voltage for it)".to_string()
+            }
             Some(kind) if bound.regressor_missing() => format!(
                 " (without its {} compensation: the log has no {} column)",
                 match cal.firmware {

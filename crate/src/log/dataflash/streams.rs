@@ -6,6 +6,7 @@
 //! | `bat{N}_current_a` | A | battery N ≥ 2: `BAT` instance N−1, or the messages `BAT{N}` / `CURR{N}` of 3.5–3.6 logs |
 //! | `throttle` | 0–1 | Copter `CTUN.ThO` (float, 3.3+), or the older `CTUN.ThrOut` (0…1000), else `CURR.ThrOut`/`CURR.Throttle` (0…1000) |
 //! | `rcou_c{N}_us` | µs | `RCOU.C{N}` (older `Ch{N}`, `Chan{N}`): servo/ESC output pulse widths |
+//! | `battery_voltage_v` | V | the first battery's `Volt`, only when `COMPASS_PMOT_EN = 1` (per-motor compensation multiplies it) |
 //! | `esc{N}_current_a` | A | `ESC` instance N−1 (`ESC.Curr`, 4.0+), or the messages `ESC{N}` of 3.x |
 //!
 //! `battery_current_a` and `throttle` are the names the estimator looks for; they follow
@@ -85,6 +86,23 @@ pub(super) fn find(c: &Collected) -> Found {
         batteries.push((n, source, s));
     }
     batteries.sort_by_key(|(n, _, _)| *n);
+    // The first battery's voltage, which ArduPilot's per-motor compass compensation multiplies
+    // (`Compass_PerMotor::scaled_output`); offered only when that compensation is enabled.
+    if c.params.get("COMPASS_PMOT_EN") == Some(&1.0) {
+        if let Some((_, source, s)) = batteries.first() {
+            if let Some(v) = s.col_any(&["Volt", "Vcc"]) {
+                let source = source.replace(".Curr", ".Volt");
+                push(
+                    &mut found,
+                    "battery_voltage_v".into(),
+                    source,
+                    s,
+                    v,
+                    Coverage::NanInGaps,
+                );
+            }
+        }
+    }
     for (n, source, s) in &batteries {
         let name = if *n == 1 {
             "battery_current_a".to_string()

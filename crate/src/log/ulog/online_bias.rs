@@ -93,7 +93,14 @@ pub(super) fn recover(
     // sensor_mag [x, y, z, device_id, is_external, error_count, timestamp_sample].
     let (vm_t, vm) = samples(of_device(c, "vehicle_magnetometer", device_id)?, 4);
     let (sm_t, sm) = samples(of_device(c, "sensor_mag", device_id)?, 6);
-    let published = align::interp_vec3(&vm_t, &vm, &sm_t, MAX_PAIR_GAP_S);
+    let axis = |k: usize| {
+        let v: Vec<f64> = vm.iter().map(|x| x[k]).collect();
+        align::interp_scalar(&vm_t, &v, &sm_t, MAX_PAIR_GAP_S)
+    };
+    let (px, py, pz) = (axis(0), axis(1), axis(2));
+    let published: Vec<Option<Vector3<f64>>> = (0..sm_t.len())
+        .map(|i| Some(Vector3::new(px[i]?, py[i]?, pz[i]?)))
+        .collect();
     let d: Vec<Vector3<f64>> = sm
         .iter()
         .zip(&published)
