@@ -18,6 +18,11 @@
 //!
 //! Because ENU and NED differ by the fixed swap `E = y_NED, N = x_NED, U = −z_NED`, the paper's
 //! matrix relates to the internal one by `C_bn = A_g · T_enu_from_ned`.
+//!
+//! Between two attitude samples the attitude is the shortest-path slerp
+//! `q(u) = a · exp(u · log(a⁻¹ b))`, `0 ≤ u ≤ 1`; it bridges no gap longer than [`max_gap_s`]
+//! (ten median sample intervals, at least 0.5 s). The readers' alignment and the fit's lag
+//! interpolation both use these two, so a log is cut and interpolated one way everywhere.
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
@@ -139,6 +144,101 @@ impl Rev3 for (f64, f64, f64) {
     fn rev3(self) -> Self {
         (self.2, self.1, self.0)
     }
+}
+
+/// The longest gap between two samples of a series that interpolation bridges: ten median
+/// intervals and at least 0.5 s. The readers cut longer gaps in attitude with it, and the lag
+/// interpolation of a fit ([`crate::model::lagged_attitude`]) bridges no more than it.
+pub fn max_gap_s(times: &[f64]) -> f64 {
+    let dt = median_interval(times);
+    if dt.is_finite() {
+        (10.0 * dt).max(0.5)
+    } else {
+        0.5
+    }
+}
+
+/// The median interval of a sorted time series (NaN with fewer than two samples): the upper
+/// median of the positive intervals, taken over at most about 20 000 evenly spread ones so the
+/// cost does not grow with the log.
+pub fn median_interval(times: &[f64]) -> f64 {
+    if times.len() < 2 {
+        return f64::NAN;
+    }
+    let step = (times.len() / 20_000).max(1);
+    let mut d: Vec<f64> = times
+        .windows(2)
+        .step_by(step)
+        .map(|w| w[1] - w[0])
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .collect();
+    if d.is_empty() {
+        return f64::NAN;
+    }
+    let mid = d.len() / 2;
+    *d.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
+/// Shortest-path spherical interpolation that never fails (nearly equal or opposite inputs):
+/// `a · exp(u · log(a⁻¹ b))`.
+#[inline]
+pub fn slerp(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>, u: f64) -> UnitQuaternion<f64> {
+    let rel = a.inverse() * b;
+    a * rotation_exp(&(rotation_log(&rel) * u))
+}
+
+/// Half-angles up to this use the series below; consecutive attitude samples of a log are
+/// almost always this close (3.6° apart at most).
+const SERIES_HALF_ANGLE: f64 = 1.0 / 32.0;
+
+/// The rotation vector (axis times angle, radians) of a unit quaternion, on the shortest path
+/// (`q` and `−q` give the same vector). For half-angles up to 1/32 rad it sums the series of
+/// `atan(t) / t` to the `t¹⁰` term, exact to rounding (the next term is below `t¹² / 13 < 1e-19`);
+/// larger ones use [`crate::trig::atan2`]. Interpolating attitudes spent most of its time in
+/// `atan2`, `sin` and `cos` before.
+#[inline]
+pub fn rotation_log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let (w, v) = if q.w < 0.0 {
+        (-q.w, -q.imag())
+    } else {
+        (q.w, q.imag())
+    };
+    let s = v.norm();
+    if s == 0.0 {
+        return Vector3::zeros();
+    }
+    let factor = if s <= SERIES_HALF_ANGLE * w {
+        // angle = 2 atan(t), t = s / w, and the vector is v · angle / s.
+        let t2 = (s / w) * (s / w);
+        2.0 / w
+            * (1.0
+                - t2 * (1.0 / 3.0
+                    - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 / 11.0)))))
+    } else {
+        2.0 * crate::trig::atan2(s, w) / s
+    };
+    v * factor
+}
+
+/// The unit quaternion of a rotation vector (axis times angle, radians): `(cos φ, sin φ · r / |r|)`
+/// with `φ = |r| / 2`. For `φ` up to 1/32 rad the Taylor series of `cos φ` and `sin φ / φ` to the
+/// `φ¹⁰` term are exact to rounding; larger angles use [`crate::trig::sin_cos`].
+#[inline]
+pub fn rotation_exp(r: &Vector3<f64>) -> UnitQuaternion<f64> {
+    let p2 = r.norm_squared() / 4.0;
+    let (c, sinc) = if p2 <= SERIES_HALF_ANGLE * SERIES_HALF_ANGLE {
+        (
+            1.0 - p2 / 2.0
+                * (1.0 - p2 / 12.0 * (1.0 - p2 / 30.0 * (1.0 - p2 / 56.0 * (1.0 - p2 / 90.0)))),
+            1.0 - p2 / 6.0
+                * (1.0 - p2 / 20.0 * (1.0 - p2 / 42.0 * (1.0 - p2 / 72.0 * (1.0 - p2 / 110.0)))),
+        )
+    } else {
+        let p = p2.sqrt();
+        let (sn, cs) = crate::trig::sin_cos(p);
+        (cs, sn / p)
+    };
+    UnitQuaternion::new_unchecked(nalgebra::Quaternion::from_parts(c, r * (0.5 * sinc)))
 }
 
 #[cfg(test)]
@@ -284,5 +384,35 @@ mod tests {
         assert!(q_from_wxyz(f64::NAN, 0.0, 0.0, 1.0).is_none());
         let q = q_from_wxyz(2.0, 0.0, 0.0, 0.0).unwrap();
         assert!((q.w - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_rotation_series_agree_with_nalgebra() {
+        let mut rng = crate::rng::Rng::new(7);
+        let mut worst: f64 = 0.0;
+        for i in 0..4000 {
+            // Angles from 1e-9 rad to 3 rad, so both the series and the fallback are checked.
+            let angle = 10f64.powf(-9.0 + 9.5 * (i as f64 / 4000.0)).min(3.0);
+            let axis = Vector3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
+            let r = axis * angle;
+            let q = UnitQuaternion::from_scaled_axis(r);
+            worst = worst.max((rotation_exp(&r).coords - q.coords).norm());
+            let minus_q = UnitQuaternion::new_unchecked(-q.into_inner());
+            worst = worst.max((rotation_log(&q) - r).norm() / angle);
+            worst = worst.max((rotation_log(&minus_q) - r).norm() / angle);
+        }
+        assert!(worst < 1e-14, "{worst:e}");
+        let (a, b) = (
+            UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
+            UnitQuaternion::from_euler_angles(0.12, -0.19, 0.33),
+        );
+        // Against the same formula in nalgebra's functions (its `slerp` goes through `acos`
+        // and is itself off by 1e-13 for close attitudes).
+        for u in [0.0, 0.25, 0.5, 1.0] {
+            let expected =
+                a * UnitQuaternion::from_scaled_axis((a.inverse() * b).scaled_axis() * u);
+            let d = (slerp(&a, &b, u).coords - expected.coords).norm();
+            assert!(d < 1e-15, "u = {u}: {d:e}");
+        }
     }
 }

@@ -27,6 +27,7 @@
 //! Internal units and frames as in the crate docs (nT, s, rad, body frame of the attitude, NED).
 //! The JSON form ([`ModelJson`]) is an edge: degrees for `reference_yaw_deg`.
 
+pub use crate::attitude::{rotation_exp, rotation_log, slerp};
 use crate::error::{Error, ErrorKind, Result};
 use crate::log::Log;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -210,7 +211,7 @@ impl Model {
             model: self,
             log,
             columns,
-            gap_s: gap_limit_s(&log.time_s),
+            gap_s: crate::attitude::max_gap_s(&log.time_s),
         })
     }
 }
@@ -267,31 +268,9 @@ pub fn rotate_about_down(v_ned: &Vector3<f64>, psi_rad: f64) -> Vector3<f64> {
     )
 }
 
-/// The longest interval between two samples that the lag interpolation bridges: ten median
-/// intervals and at least 0.5 s, the readers' own gap rule. The median is taken over at most
-/// 1001 evenly spread intervals, so the cost does not grow with the log.
-pub fn gap_limit_s(time_s: &[f64]) -> f64 {
-    let n = time_s.len();
-    if n < 2 {
-        return 0.5;
-    }
-    let step = ((n - 1) / 1001).max(1);
-    let mut dts: Vec<f64> = (1..n)
-        .step_by(step)
-        .map(|k| time_s[k] - time_s[k - 1])
-        .filter(|d| d.is_finite() && *d > 0.0)
-        .collect();
-    if dts.is_empty() {
-        return 0.5;
-    }
-    let mid = dts.len() / 2;
-    let median = *dts.select_nth_unstable_by(mid, f64::total_cmp).1;
-    (10.0 * median).max(0.5)
-}
-
 /// The attitude at `time_s[k] + lag_s`, slerped between the neighbouring samples of the log's
 /// (magnetometer-aligned) attitude sequence. `None` when the time falls outside the log or the
-/// two neighbours are further apart than `gap_s` (a gap the reader cut, see [`gap_limit_s`]).
+/// two neighbours are further apart than `gap_s` (a gap the reader cut, see [`crate::attitude::max_gap_s`]).
 #[inline]
 pub fn lagged_attitude(
     time_s: &[f64],
@@ -383,68 +362,6 @@ fn fill<A>(out: &mut [A], k0: usize, attitude: &impl Fn(usize) -> A) {
     for (j, a) in out.iter_mut().enumerate() {
         *a = attitude(k0 + j);
     }
-}
-
-/// Shortest-path spherical interpolation that never fails (nearly equal or opposite inputs):
-/// `a · exp(u · log(a⁻¹ b))`.
-#[inline]
-pub fn slerp(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>, u: f64) -> UnitQuaternion<f64> {
-    let rel = a.inverse() * b;
-    a * rotation_exp(&(rotation_log(&rel) * u))
-}
-
-/// Half-angles up to this use the series below; consecutive attitude samples of a log are
-/// almost always this close (3.6° apart at most).
-const SERIES_HALF_ANGLE: f64 = 1.0 / 32.0;
-
-/// The rotation vector (axis times angle, radians) of a unit quaternion, on the shortest path
-/// (`q` and `−q` give the same vector). For half-angles up to 1/32 rad it sums the series of
-/// `atan(t) / t` to the `t¹⁰` term, exact to rounding (the next term is below `t¹² / 13 < 1e-19`);
-/// larger ones use [`crate::trig::atan2`]. Interpolating attitudes spent most of its time in
-/// `atan2`, `sin` and `cos` before.
-#[inline]
-pub fn rotation_log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    let (w, v) = if q.w < 0.0 {
-        (-q.w, -q.imag())
-    } else {
-        (q.w, q.imag())
-    };
-    let s = v.norm();
-    if s == 0.0 {
-        return Vector3::zeros();
-    }
-    let factor = if s <= SERIES_HALF_ANGLE * w {
-        // angle = 2 atan(t), t = s / w, and the vector is v · angle / s.
-        let t2 = (s / w) * (s / w);
-        2.0 / w
-            * (1.0
-                - t2 * (1.0 / 3.0
-                    - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 / 11.0)))))
-    } else {
-        2.0 * crate::trig::atan2(s, w) / s
-    };
-    v * factor
-}
-
-/// The unit quaternion of a rotation vector (axis times angle, radians): `(cos φ, sin φ · r / |r|)`
-/// with `φ = |r| / 2`. For `φ` up to 1/32 rad the Taylor series of `cos φ` and `sin φ / φ` to the
-/// `φ¹⁰` term are exact to rounding; larger angles use [`crate::trig::sin_cos`].
-#[inline]
-pub fn rotation_exp(r: &Vector3<f64>) -> UnitQuaternion<f64> {
-    let p2 = r.norm_squared() / 4.0;
-    let (c, sinc) = if p2 <= SERIES_HALF_ANGLE * SERIES_HALF_ANGLE {
-        (
-            1.0 - p2 / 2.0
-                * (1.0 - p2 / 12.0 * (1.0 - p2 / 30.0 * (1.0 - p2 / 56.0 * (1.0 - p2 / 90.0)))),
-            1.0 - p2 / 6.0
-                * (1.0 - p2 / 20.0 * (1.0 - p2 / 42.0 * (1.0 - p2 / 72.0 * (1.0 - p2 / 110.0)))),
-        )
-    } else {
-        let p = p2.sqrt();
-        let (sn, cs) = crate::trig::sin_cos(p);
-        (cs, sn / p)
-    };
-    UnitQuaternion::new_unchecked(nalgebra::Quaternion::from_parts(c, r * (0.5 * sinc)))
 }
 
 /// A 3×3 matrix as JSON writes it: row-major, `m[row][column]`.
@@ -593,36 +510,6 @@ mod tests {
         assert_eq!(back.rung, Rung::Scale);
         assert!((back.reference_yaw_rad - 0.01).abs() < 1e-15);
         assert_eq!(back.time_lag_s, 0.025);
-    }
-
-    #[test]
-    fn the_rotation_series_agree_with_nalgebra() {
-        let mut rng = crate::rng::Rng::new(7);
-        let mut worst: f64 = 0.0;
-        for i in 0..4000 {
-            // Angles from 1e-9 rad to 3 rad, so both the series and the fallback are checked.
-            let angle = 10f64.powf(-9.0 + 9.5 * (i as f64 / 4000.0)).min(3.0);
-            let axis = Vector3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
-            let r = axis * angle;
-            let q = UnitQuaternion::from_scaled_axis(r);
-            worst = worst.max((rotation_exp(&r).coords - q.coords).norm());
-            let minus_q = UnitQuaternion::new_unchecked(-q.into_inner());
-            worst = worst.max((rotation_log(&q) - r).norm() / angle);
-            worst = worst.max((rotation_log(&minus_q) - r).norm() / angle);
-        }
-        assert!(worst < 1e-14, "{worst:e}");
-        let (a, b) = (
-            UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
-            UnitQuaternion::from_euler_angles(0.12, -0.19, 0.33),
-        );
-        // Against the same formula in nalgebra's functions (its `slerp` goes through `acos`
-        // and is itself off by 1e-13 for close attitudes).
-        for u in [0.0, 0.25, 0.5, 1.0] {
-            let expected =
-                a * UnitQuaternion::from_scaled_axis((a.inverse() * b).scaled_axis() * u);
-            let d = (slerp(&a, &b, u).coords - expected.coords).norm();
-            assert!(d < 1e-15, "u = {u}: {d:e}");
-        }
     }
 
     #[test]

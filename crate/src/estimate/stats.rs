@@ -15,9 +15,10 @@
 //! block is a few hundred numbers, independent of the number of samples. The centres `c`, `c_r`
 //! (the first usable sample) only condition the sums; they cancel from the parameters.
 
+use crate::attitude::max_gap_s;
 use crate::fit::Reference;
 use crate::log::Log;
-use crate::model::{gap_limit_s, interval_at, rotate_about_down, rotation_exp, rotation_log};
+use crate::model::{interval_at, rotate_about_down, rotation_exp, rotation_log};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// The most regressors one configuration carries.
@@ -42,7 +43,7 @@ impl<'a> InputView<'a> {
             log,
             reference,
             regressors,
-            gap_s: gap_limit_s(&log.time_s),
+            gap_s: max_gap_s(&log.time_s),
         }
     }
 

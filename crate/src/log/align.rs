@@ -13,30 +13,7 @@ use nalgebra::UnitQuaternion;
 use super::Log;
 use crate::error::{Error, ErrorKind, Result, Warning};
 
-/// The default longest gap that may be bridged: 0.5 s, or ten median intervals when longer.
-pub fn default_max_gap_s(times: &[f64]) -> f64 {
-    let dt = median_interval(times);
-    if dt.is_finite() {
-        (10.0 * dt).max(0.5)
-    } else {
-        0.5
-    }
-}
-
-/// The median interval of a sorted time series (NaN with fewer than two samples).
-pub fn median_interval(times: &[f64]) -> f64 {
-    if times.len() < 2 {
-        return f64::NAN;
-    }
-    let step = (times.len() / 20_000).max(1);
-    let d: Vec<f64> = times
-        .windows(2)
-        .step_by(step)
-        .map(|w| w[1] - w[0])
-        .filter(|d| *d > 0.0)
-        .collect();
-    super::units::median(&d)
-}
+pub use crate::attitude::median_interval;
 
 /// The rate in Hz of a sorted series from its median interval.
 pub fn rate_hz(times: &[f64]) -> Option<f64> {
@@ -99,16 +76,7 @@ pub fn interp_quat(
             }
             let a = values.get(i)?;
             let b = values.get(i + 1)?;
-            // The shorter arc: q and −q are the same rotation.
-            let b = if a.coords.dot(&b.coords) < 0.0 {
-                UnitQuaternion::new_unchecked(-b.into_inner())
-            } else {
-                *b
-            };
-            Some(a.try_slerp(&b, f, 1e-9).unwrap_or_else(|| {
-                // Nearly opposite is impossible after the sign flip; nearly equal falls back to nlerp.
-                UnitQuaternion::new_normalize(a.into_inner().lerp(&b.into_inner(), f))
-            }))
+            Some(crate::attitude::slerp(a, b, f))
         })
         .collect()
 }
@@ -537,7 +505,7 @@ pub fn add_regressor(
         ));
         return false;
     }
-    let gap = default_max_gap_s(&t).max(max_gap_s.unwrap_or(0.0));
+    let gap = crate::attitude::max_gap_s(&t).max(max_gap_s.unwrap_or(0.0));
     let at = interp_scalar(&t, &v, mag_t_s, gap);
     let missing = at.iter().filter(|x| x.is_none()).count();
     if missing * 10 >= mag_t_s.len().max(1) {

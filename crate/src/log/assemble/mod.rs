@@ -6,7 +6,7 @@
 //!
 //! Equations (all on the magnetometer's time stamps `t_k`):
 //! - attitude: `q(t_k)` by slerp between the two attitude samples around `t_k`, when both lie
-//!   within the allowed gap (`--max-gap-s`, else [`align::default_max_gap_s`] of the attitude);
+//!   within the allowed gap (`--max-gap-s`, else [`crate::attitude::max_gap_s`] of the attitude);
 //!   a sample without one is dropped;
 //! - position: latitude and height linearly, longitude unwrapped, between the fixes around
 //!   `t_k` within `max(--max-gap-s or 5 s, 10 fix intervals)`; outside, the nearest fix is held;
@@ -66,7 +66,7 @@ pub fn attitude_at(
 ) -> (Vec<Option<UnitQuaternion<f64>>>, Vec<bool>) {
     let max_gap = options
         .max_gap_s
-        .unwrap_or_else(|| align::default_max_gap_s(&att.t_s));
+        .unwrap_or_else(|| crate::attitude::max_gap_s(&att.t_s));
     let q_at = align::interp_quat(&att.t_s, &att.q, mag_t_s, max_gap);
     let keep: Vec<bool> = q_at.iter().map(|q| q.is_some()).collect();
     let cut = keep.iter().filter(|k| !**k).count();
@@ -108,7 +108,7 @@ pub fn position_along(
     let gap = options
         .max_gap_s
         .unwrap_or(5.0)
-        .max(align::default_max_gap_s(&track.t_s));
+        .max(crate::attitude::max_gap_s(&track.t_s));
     let lat = align::interp_scalar(&track.t_s, &track.lat_rad, mag_t_s, gap);
     let lon = align::interp_angle(&track.t_s, &track.lon_rad, mag_t_s, gap);
     let h = align::interp_scalar(&track.t_s, &track.height_m, mag_t_s, gap);
