@@ -38,6 +38,21 @@ pub struct ParamErrors {
     pub reference_yaw_rad: f64,
 }
 
+impl ParamErrors {
+    /// No errors: what a candidate without a covariance reports.
+    pub fn zero() -> ParamErrors {
+        ParamErrors {
+            a_sm: Matrix3::zeros(),
+            h_p_nt: Vector3::zeros(),
+            l: Matrix3::zeros(),
+            p_nt: Vector3::zeros(),
+            regressors_nt: vec![],
+            time_lag_s: vec![],
+            reference_yaw_rad: 0.0,
+        }
+    }
+}
+
 /// A solved candidate.
 pub struct Solved {
     pub spec: Spec,

@@ -83,35 +83,7 @@ pub fn run(
     debug_assert!(m <= MAX_REGRESSORS);
     let lag_estimated = lag == Nuisance::Estimated;
     let yaw_estimated = yaw == Nuisance::Estimated;
-    let mut ev = Evaluator {
-        d: 4 + m,
-        dir_shift: Vector3::zeros(),
-        centre_nt: Vector3::zeros(),
-        centre_r: [0.0; MAX_REGRESSORS],
-        lag_s: vec![
-            match lag {
-                Nuisance::Fixed(v) => v,
-                Nuisance::Estimated => 0.0,
-            };
-            inputs.len()
-        ],
-        yaw_rad: match yaw {
-            Nuisance::Fixed(v) => v,
-            Nuisance::Estimated => 0.0,
-        },
-        want_lag_derivative: lag_estimated,
-        want_yaw_derivative: yaw_estimated,
-    };
-    // Centres: the first usable sample of all inputs.
-    let first = inputs
-        .iter()
-        .enumerate()
-        .find_map(|(i, input)| (0..input.len()).find_map(|k| ev.sample(input, i, k)))?;
-    ev.centre_nt = first.h_nt;
-    ev.dir_shift = first.dir;
-    // The sample's z already subtracted the zero centre; the regressor centres are its values.
-    ev.centre_r[..m].copy_from_slice(&first.z[4..4 + m]);
-
+    let mut ev = centred_evaluator(inputs, m, lag, yaw)?;
     let spec = Spec {
         rung: Rung::Full,
         regressors: (0..m).collect(),
@@ -123,65 +95,153 @@ pub fn run(
         &inputs.iter().map(|i| i.len()).collect::<Vec<_>>(),
         total_blocks,
     );
+    let scan_passes = scan_nuisances(inputs, &mut ev, &design, &spec, lag_range_s);
+    let settled = settle_weighting(
+        inputs,
+        &mut ev,
+        &design,
+        &spec,
+        lag_range_s,
+        robust_on,
+        progress,
+    )?;
+    let threshold = settled.scale_nt.map(|s| REJECT_AT * s);
+    let finals = final_pass(inputs, &ev, &ranges, &settled.params, &spec, threshold);
+    let (blocks, segments, rejected) = excluded_segments(inputs, finals, threshold.unwrap_or(0.0));
+    let usable = blocks.iter().map(|b| b.usable).sum();
+    Some(ConfigRun {
+        ev,
+        lag_estimated,
+        yaw_estimated,
+        blocks,
+        weighting: settled.params,
+        scale_nt: settled.scale_nt,
+        segments,
+        rejected,
+        iterations: settled.iterations,
+        usable,
+        subsample_passes: scan_passes + settled.passes,
+    })
+}
 
-    let mut subsample_passes = 0;
-    if lag_estimated {
+/// How many rows of `y` (the predicted field and its derivatives in the lag and rotation) the
+/// statistics of a configuration keep: `y0`, then one derivative when either nuisance is
+/// estimated and a second when the rotation is.
+fn y_rows(spec: &Spec) -> usize {
+    1 + usize::from(spec.lag || spec.yaw) + usize::from(spec.yaw)
+}
+
+/// The evaluator of a configuration, its lag and rotation at their fixed values (0 when
+/// estimated), centred on the first usable sample of all inputs; `None` without one.
+fn centred_evaluator(
+    inputs: &[InputView<'_>],
+    m: usize,
+    lag: Nuisance,
+    yaw: Nuisance,
+) -> Option<Evaluator> {
+    let fixed = |n: Nuisance| match n {
+        Nuisance::Fixed(v) => v,
+        Nuisance::Estimated => 0.0,
+    };
+    let mut ev = Evaluator {
+        d: 4 + m,
+        dir_shift: Vector3::zeros(),
+        centre_nt: Vector3::zeros(),
+        centre_r: [0.0; MAX_REGRESSORS],
+        lag_s: vec![fixed(lag); inputs.len()],
+        yaw_rad: fixed(yaw),
+        want_lag_derivative: lag == Nuisance::Estimated,
+        want_yaw_derivative: yaw == Nuisance::Estimated,
+    };
+    let first = inputs
+        .iter()
+        .enumerate()
+        .find_map(|(i, input)| (0..input.len()).find_map(|k| ev.sample(input, i, k)))?;
+    ev.centre_nt = first.h_nt;
+    ev.dir_shift = first.dir;
+    // The sample's z already subtracted the zero centre; the regressor centres are its values.
+    ev.centre_r[..m].copy_from_slice(&first.z[4..4 + m]);
+    Some(ev)
+}
+
+/// The starting values of the estimated nuisances by a coarse scan: each input's lag over
+/// `±lag_range_s` in 0.05 s steps, then the reference rotation over ±45° in 5° steps. Returns
+/// the subsample passes spent.
+fn scan_nuisances(
+    inputs: &[InputView<'_>],
+    ev: &mut Evaluator,
+    design: &Design,
+    spec: &Spec,
+    lag_range_s: f64,
+) -> usize {
+    let mut passes = 0;
+    if spec.lag {
         for i in 0..inputs.len() {
-            subsample_passes += scan_steps(lag_range_s, 0.05);
-            ev.lag_s[i] = scan(inputs, &[i], &ev, &design, lag_range_s, 0.05, |ev, v| {
+            passes += scan_steps(lag_range_s, 0.05);
+            ev.lag_s[i] = scan(inputs, &[i], ev, design, lag_range_s, 0.05, |ev, v| {
                 ev.lag_s[i] = v
             });
         }
     }
-    if yaw_estimated {
+    if spec.yaw {
         let range = 45f64.to_radians();
-        subsample_passes += scan_steps(range, 5f64.to_radians());
+        passes += scan_steps(range, 5f64.to_radians());
         let all: Vec<usize> = (0..inputs.len()).collect();
         let v = scan(
             inputs,
             &all,
-            &ev,
-            &design,
+            ev,
+            design,
             range,
             5f64.to_radians(),
             |ev, v| ev.yaw_rad = v,
         );
         ev.yaw_rad = v;
     }
+    passes
+}
 
-    let yq = 1 + usize::from(lag_estimated || yaw_estimated) + usize::from(yaw_estimated);
+/// The weighting model the iterations settle on, its robust scale, and what they cost.
+struct Settled {
+    params: Params,
+    scale_nt: Option<f64>,
+    iterations: usize,
+    passes: usize,
+}
+
+/// Iterates weighted fits on a subsample until the lag and rotation stop moving and the robust
+/// scale settles (one fit when nothing is estimated and weights are off), moving `ev`'s lag and
+/// rotation by each fit's corrections. `None` when a fit is singular.
+fn settle_weighting(
+    inputs: &[InputView<'_>],
+    ev: &mut Evaluator,
+    design: &Design,
+    spec: &Spec,
+    lag_range_s: f64,
+    robust_on: bool,
+    progress: &mut dyn FnMut(f64),
+) -> Option<Settled> {
+    let yq = y_rows(spec);
     let mut weighting: Option<Params> = None;
     let mut scale: Option<f64> = None;
     let mut iterations = 0;
-    let needs_iteration = lag_estimated || yaw_estimated || robust_on;
+    let mut passes = 0;
+    let needs_iteration = spec.lag || spec.yaw || robust_on;
     let total_samples: usize = inputs.iter().map(|i| i.len()).sum();
     let stride = total_samples.div_ceil(ITERATION_SAMPLES).max(1);
     for it in 0..MAX_ITERATIONS {
         iterations = it + 1;
-        subsample_passes += 1 + usize::from(robust_on);
-        let blocks = strided(inputs, &ev, stride, yq, |s| match (&weighting, scale) {
+        passes += 1 + usize::from(robust_on);
+        let blocks = strided(inputs, ev, stride, yq, |s| match (&weighting, scale) {
             (Some(w), Some(sc)) => robust::biweight(residual(w, s, &spec.regressors), sc),
             _ => 1.0,
         });
-        let normal = total(&design, &blocks);
+        let normal = total(design, &blocks);
         let sol = solve(&normal, WEIGHTING_RIDGE)?;
         let mut params = design.params(&sol.x, inputs.len());
-        let mut step = 0.0f64;
-        for i in 0..inputs.len() {
-            let d = params.d_lag_s[i].clamp(-0.1, 0.1);
-            let moved = (ev.lag_s[i] + d).clamp(-lag_range_s, lag_range_s);
-            step = step.max((moved - ev.lag_s[i]).abs() / 1e-5);
-            ev.lag_s[i] = moved;
-            params.d_lag_s[i] = 0.0;
-        }
-        if yaw_estimated {
-            let d = params.d_yaw_rad.clamp(-0.2, 0.2);
-            ev.yaw_rad += d;
-            step = step.max(d.abs() / 1e-6);
-            params.d_yaw_rad = 0.0;
-        }
+        let step = apply_corrections(ev, &mut params, spec.yaw, lag_range_s);
         let new_scale = if robust_on {
-            subsample_scale(inputs, &ev, &params, &spec.regressors)
+            subsample_scale(inputs, ev, &params, &spec.regressors)
         } else {
             None
         };
@@ -197,12 +257,46 @@ pub fn run(
             break;
         }
     }
-    let weighting = weighting?;
-    let threshold = scale.map(|s| REJECT_AT * s);
+    Some(Settled {
+        params: weighting?,
+        scale_nt: scale,
+        iterations,
+        passes,
+    })
+}
 
-    // The final pass over every sample, with rejection weights, block by block in parallel; the
-    // rejected samples of each block are replayed in order afterwards into the excluded segments.
-    let finals = crate::parallel::map(&ranges, |&(i, start, end)| {
+/// Moves `ev`'s lags (each step clamped to ±0.1 s, the lag to the search range) and rotation
+/// (steps clamped to ±0.2 rad) by a fit's corrections, which are then zero in `params`. Returns
+/// the largest step in units of its convergence tolerance (1e-5 s, 1e-6 rad).
+fn apply_corrections(ev: &mut Evaluator, params: &mut Params, yaw: bool, lag_range_s: f64) -> f64 {
+    let mut step = 0.0f64;
+    for (lag_s, d_lag_s) in ev.lag_s.iter_mut().zip(params.d_lag_s.iter_mut()) {
+        let moved = (*lag_s + d_lag_s.clamp(-0.1, 0.1)).clamp(-lag_range_s, lag_range_s);
+        step = step.max((moved - *lag_s).abs() / 1e-5);
+        *lag_s = moved;
+        *d_lag_s = 0.0;
+    }
+    if yaw {
+        let d = params.d_yaw_rad.clamp(-0.2, 0.2);
+        ev.yaw_rad += d;
+        step = step.max(d.abs() / 1e-6);
+        params.d_yaw_rad = 0.0;
+    }
+    step
+}
+
+/// The final pass over every sample, with rejection weights above `threshold`, block by block
+/// in parallel; each block's rejected samples are kept in order for [`excluded_segments`].
+fn final_pass(
+    inputs: &[InputView<'_>],
+    ev: &Evaluator,
+    ranges: &[(usize, usize, usize)],
+    weighting: &Params,
+    spec: &Spec,
+    threshold: Option<f64>,
+) -> Vec<(BlockStats, Rejections)> {
+    let yq = y_rows(spec);
+    crate::parallel::map(ranges, |&(i, start, end)| {
         let mut b = BlockStats::new(i, start, end, ev.d, ev.dir_shift);
         let mut rejections = Rejections::default();
         let input = &inputs[i];
@@ -213,7 +307,7 @@ pub fn run(
             };
             let w = match threshold {
                 Some(thr) => {
-                    let e = residual(&weighting, &s, &spec.regressors);
+                    let e = residual(weighting, &s, &spec.regressors);
                     if e <= thr {
                         rejections.accepted = true;
                         1.0
@@ -228,10 +322,18 @@ pub fn run(
         });
         b.finish();
         (b, rejections)
-    });
+    })
+}
+
+/// Replays the final pass's rejections in order into the excluded segments of each input:
+/// the blocks, the segments and the number of rejected samples.
+fn excluded_segments(
+    inputs: &[InputView<'_>],
+    finals: Vec<(BlockStats, Rejections)>,
+    thr: f64,
+) -> (Vec<BlockStats>, Vec<robust::Segment>, usize) {
     let mut trackers: Vec<SegmentTracker> = Vec::new();
     trackers.resize_with(inputs.len(), SegmentTracker::default);
-    let thr = threshold.unwrap_or(0.0);
     let mut blocks = Vec::with_capacity(finals.len());
     for (b, r) in finals {
         let i = b.input;
@@ -254,20 +356,7 @@ pub fn run(
         rejected += t.rejected;
         segments.append(&mut t.segments);
     }
-    let usable = blocks.iter().map(|b| b.usable).sum();
-    Some(ConfigRun {
-        ev,
-        lag_estimated,
-        yaw_estimated,
-        blocks,
-        weighting,
-        scale_nt: scale,
-        segments,
-        rejected,
-        iterations,
-        usable,
-        subsample_passes,
-    })
+    (blocks, segments, rejected)
 }
 
 /// The residual norm of a sample under a weighting model.

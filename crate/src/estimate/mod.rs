@@ -250,8 +250,83 @@ pub fn estimate_with_progress(
         check_lengths(input)?;
     }
     let names = regressor_set(inputs, &options.regressors)?;
-    let m = names.len();
-    let views: Vec<InputView<'_>> = inputs
+    let views = input_views(inputs, &names);
+    let total_samples: usize = inputs.iter().map(|i| i.log.len()).sum();
+
+    // A lag is estimated only where the samples follow the attitude's motion: otherwise its
+    // candidates are listed as not determined, with the reason, and their pass is not run.
+    let aliased = match options.lag {
+        LagChoice::Auto => aliased_attitude(inputs, &views),
+        LagChoice::Fixed(_) => None,
+    };
+    let plan = Plan::new(options, aliased.is_some(), names.len());
+    let fitted = fit_configurations(&views, &plan, &names, options, progress);
+    let Some(first_run) = fitted.runs.first() else {
+        return Err(no_usable(inputs, total_samples));
+    };
+    let usable = first_run.usable;
+    if usable < 4 {
+        return Err(Error::new(
+            ErrorKind::TooFewSamples,
+            format!(
+                "only {usable} usable samples (of {total_samples}); a fit needs at least 4, and in practice several hundred spread over many headings"
+            ),
+        ));
+    }
+
+    // Selection.
+    let chosen = select(&fitted.all, options.margin);
+    let Some(chosen) = chosen else {
+        return Err(refusal(&fitted.all));
+    };
+    let mut candidates =
+        listed_candidates(&fitted.all, &plan, aliased.as_deref(), &names, inputs.len());
+    let not_validated_choice = candidates[chosen].verdict == Verdict::NotValidated;
+    candidates[chosen].verdict = Verdict::Chosen;
+    let run = &fitted.runs[fitted.all[chosen].0];
+    let model = candidates[chosen]
+        .model
+        .clone()
+        .ok_or_else(|| Error::new(ErrorKind::Singular, "the chosen model could not be formed"))?;
+    let (excitation, _, _) = summaries(run, names.len(), &options.fit);
+    let skipped = total_samples - run.usable;
+    let warnings = estimate_warnings(
+        skipped,
+        total_samples,
+        not_validated_choice,
+        &model,
+        &excitation,
+    );
+    Ok(Estimate {
+        passes: (
+            fitted.runs.len(),
+            fitted.runs.iter().map(|r| r.subsample_passes + 1).sum(),
+        ),
+        time_lags_s: candidates[chosen].time_lags_s.clone(),
+        errors: candidates[chosen]
+            .errors
+            .clone()
+            .unwrap_or_else(ParamErrors::zero),
+        model,
+        chosen,
+        segments_total: run.segments.len(),
+        segments: longest_segments(run.segments.clone()),
+        candidates,
+        robust: robust_summary(options.robust, run),
+        condition_number: condition_number(run),
+        excitation,
+        raw: fitted.raw.unwrap_or_default(),
+        blocks: run.blocks.len(),
+        margin: options.margin,
+        samples_used: run.usable - run.rejected,
+        samples_skipped: skipped,
+        warnings,
+    })
+}
+
+/// One view per input with the columns of the regressor set (empty where an input lacks one).
+fn input_views<'a>(inputs: &[Input<'a>], names: &[String]) -> Vec<InputView<'a>> {
+    inputs
         .iter()
         .map(|input| {
             let cols = names
@@ -263,45 +338,85 @@ pub fn estimate_with_progress(
                 .collect();
             InputView::new(input.log, input.reference, cols)
         })
-        .collect();
-    let total_samples: usize = inputs.iter().map(|i| i.log.len()).sum();
+        .collect()
+}
 
-    // A lag is estimated only where the samples follow the attitude's motion: otherwise its
-    // candidates are listed as not determined, with the reason, and their pass is not run.
-    let aliased = match options.lag {
-        LagChoice::Auto => aliased_attitude(inputs, &views),
-        LagChoice::Fixed(_) => None,
-    };
-    let lag_modes: Vec<Nuisance> = match (options.lag, &aliased) {
-        (LagChoice::Auto, None) => vec![Nuisance::Fixed(0.0), Nuisance::Estimated],
-        (LagChoice::Auto, Some(_)) => vec![Nuisance::Fixed(0.0)],
-        (LagChoice::Fixed(v), _) => vec![Nuisance::Fixed(v)],
-    };
-    let yaw_modes: Vec<Nuisance> = match options.yaw {
-        YawChoice::Off => vec![Nuisance::Fixed(0.0)],
-        YawChoice::Auto => vec![Nuisance::Fixed(0.0), Nuisance::Estimated],
-        YawChoice::Fixed(v) => vec![Nuisance::Fixed(v)],
-    };
-    let configs: Vec<(Nuisance, Nuisance)> = lag_modes
-        .iter()
-        .flat_map(|&l| yaw_modes.iter().map(move |&y| (l, y)))
-        .collect();
+/// What the ladder tries: each configuration (lag and rotation treatment) and, within each, the
+/// rungs and regressor subsets of its candidates.
+struct Plan {
+    configs: Vec<(Nuisance, Nuisance)>,
+    rungs: Vec<Rung>,
+    subsets: Vec<Vec<usize>>,
+}
 
-    let rungs: Vec<Rung> = match options.model {
-        ModelChoice::Auto => Rung::ALL.to_vec(),
-        ModelChoice::Only(r) => vec![r],
-    };
-    let subsets = regressor_subsets(m, &options.regressors);
+impl Plan {
+    /// The plan of the options over `m` regressors; no lag pass when the attitude is `aliased`.
+    fn new(options: &Options, aliased: bool, m: usize) -> Plan {
+        let lag_modes: Vec<Nuisance> = match (options.lag, aliased) {
+            (LagChoice::Auto, false) => vec![Nuisance::Fixed(0.0), Nuisance::Estimated],
+            (LagChoice::Auto, true) => vec![Nuisance::Fixed(0.0)],
+            (LagChoice::Fixed(v), _) => vec![Nuisance::Fixed(v)],
+        };
+        let yaw_modes: Vec<Nuisance> = match options.yaw {
+            YawChoice::Off => vec![Nuisance::Fixed(0.0)],
+            YawChoice::Auto => vec![Nuisance::Fixed(0.0), Nuisance::Estimated],
+            YawChoice::Fixed(v) => vec![Nuisance::Fixed(v)],
+        };
+        let configs = lag_modes
+            .iter()
+            .flat_map(|&l| yaw_modes.iter().map(move |&y| (l, y)))
+            .collect();
+        let rungs = match options.model {
+            ModelChoice::Auto => Rung::ALL.to_vec(),
+            ModelChoice::Only(r) => vec![r],
+        };
+        Plan {
+            configs,
+            rungs,
+            subsets: regressor_subsets(m, &options.regressors),
+        }
+    }
 
-    let mut runs: Vec<ConfigRun> = Vec::new();
-    // The raw scores of the first configuration's scoring pass (lag 0 when the lag is compared).
-    let mut raw: Option<Scores> = None;
-    let mut all: Vec<(usize, Solved, Candidate)> = Vec::new();
-    let nconf = configs.len() as f64;
-    for (ci, &(lag, yaw)) in configs.iter().enumerate() {
+    /// The candidate specifications of one configuration, rung by rung.
+    fn specs(&self, lag: bool, yaw: bool) -> impl Iterator<Item = Spec> + '_ {
+        self.rungs.iter().flat_map(move |&rung| {
+            self.subsets.iter().map(move |subset| Spec {
+                rung,
+                regressors: subset.clone(),
+                lag,
+                yaw,
+            })
+        })
+    }
+}
+
+/// The configurations that ran, their solved and described candidates (each with the index of
+/// its run) and the raw scores of the first run's scoring pass (lag 0 when the lag is compared).
+struct Fitted {
+    runs: Vec<ConfigRun>,
+    all: Vec<(usize, Solved, Candidate)>,
+    raw: Option<Scores>,
+}
+
+/// Runs every configuration of the plan and solves and scores its candidates.
+fn fit_configurations(
+    views: &[InputView<'_>],
+    plan: &Plan,
+    names: &[String],
+    options: &Options,
+    progress: &mut dyn FnMut(f64),
+) -> Fitted {
+    let m = names.len();
+    let mut fitted = Fitted {
+        runs: Vec::new(),
+        all: Vec::new(),
+        raw: None,
+    };
+    let nconf = plan.configs.len() as f64;
+    for (ci, &(lag, yaw)) in plan.configs.iter().enumerate() {
         let mut report = |f: f64| progress((ci as f64 + 0.8 * f) / nconf);
         let Some(run) = config::run(
-            &views,
+            views,
             m,
             lag,
             yaw,
@@ -316,87 +431,69 @@ pub fn estimate_with_progress(
         let judge = Judge {
             excitation: &excitation,
             f_nt,
-            regressor_names: &names,
+            regressor_names: names,
             regressor_std: &reg_std,
             lag_range_s: options.lag_range_s,
         };
-        let mut solved = Vec::new();
-        for &rung in &rungs {
-            for subset in &subsets {
-                let spec = Spec {
-                    rung,
-                    regressors: subset.clone(),
-                    lag: run.lag_estimated,
-                    yaw: run.yaw_estimated,
-                };
-                solved.push(solve_candidate(&run, &spec, inputs.len(), &judge));
-            }
-        }
-        let scores = metrics::score(&views, &run, &solved);
-        raw.get_or_insert(scores.raw);
+        let solved: Vec<Solved> = plan
+            .specs(run.lag_estimated, run.yaw_estimated)
+            .map(|spec| solve_candidate(&run, &spec, views.len(), &judge))
+            .collect();
+        let scores = metrics::score(views, &run, &solved);
+        fitted.raw.get_or_insert(scores.raw);
         for (si, s) in solved.into_iter().enumerate() {
-            let cand = describe(&s, &run, &names, scores.fit[si], scores.validation[si]);
-            all.push((runs.len(), s, cand));
+            let cand = describe(&s, &run, names, scores.fit[si], scores.validation[si]);
+            fitted.all.push((fitted.runs.len(), s, cand));
         }
         progress((ci as f64 + 1.0) / nconf);
-        runs.push(run);
+        fitted.runs.push(run);
     }
-    let Some(first_run) = runs.first() else {
-        return Err(no_usable(inputs, total_samples));
-    };
-    let usable = first_run.usable;
-    if usable < 4 {
-        return Err(Error::new(
-            ErrorKind::TooFewSamples,
-            format!(
-                "only {usable} usable samples (of {total_samples}); a fit needs at least 4, and in practice several hundred spread over many headings"
-            ),
-        ));
-    }
+    fitted
+}
 
-    // Selection.
-    let chosen = select(&all, options.margin);
-    let Some(chosen) = chosen else {
-        return Err(refusal(&all));
-    };
+/// Every candidate for the report: the solved ones in order, then, when the attitude is aliased,
+/// the lag candidates that were not run, listed as not determined with the `aliased` reason.
+fn listed_candidates(
+    all: &[(usize, Solved, Candidate)],
+    plan: &Plan,
+    aliased: Option<&str>,
+    names: &[String],
+    inputs: usize,
+) -> Vec<Candidate> {
     let mut candidates: Vec<Candidate> = all.iter().map(|(_, _, c)| c.clone()).collect();
-    if let Some(reason) = &aliased {
-        for &(_, yaw) in &configs {
-            for &rung in &rungs {
-                for subset in &subsets {
-                    let spec = Spec {
-                        rung,
-                        regressors: subset.clone(),
-                        lag: true,
-                        yaw: yaw == Nuisance::Estimated,
-                    };
-                    candidates.push(not_interpolable(&spec, &names, inputs.len(), reason));
-                }
+    if let Some(reason) = aliased {
+        for &(_, yaw) in &plan.configs {
+            for spec in plan.specs(true, yaw == Nuisance::Estimated) {
+                candidates.push(not_interpolable(&spec, names, inputs, reason));
             }
         }
     }
-    let not_validated_choice = candidates[chosen].verdict == Verdict::NotValidated;
-    candidates[chosen].verdict = Verdict::Chosen;
-    let run = &runs[all[chosen].0];
-    let chosen_c = &candidates[chosen];
-    let model = chosen_c
-        .model
-        .clone()
-        .ok_or_else(|| Error::new(ErrorKind::Singular, "the chosen model could not be formed"))?;
-    let (excitation, _, _) = summaries(run, m, &options.fit);
-    let condition_number = {
-        let mut s_zz = nalgebra::Matrix4::zeros();
-        for b in &run.blocks {
-            for i in 0..4 {
-                for j in 0..4 {
-                    s_zz[(i, j)] += b.szz(i, j);
-                }
+    candidates
+}
+
+/// The scaled condition number of `[H_o | 1]` over the weighted samples of a run.
+fn condition_number(run: &ConfigRun) -> f64 {
+    let mut s_zz = nalgebra::Matrix4::zeros();
+    for b in &run.blocks {
+        for i in 0..4 {
+            for j in 0..4 {
+                s_zz[(i, j)] += b.szz(i, j);
             }
         }
-        identifiability::condition_number(&s_zz, &run.ev.centre_nt)
-    };
+    }
+    identifiability::condition_number(&s_zz, &run.ev.centre_nt)
+}
+
+/// The warnings of a fit: skipped samples, a choice without validation, a left-handed
+/// calibration, and weak excitation under the full rung.
+fn estimate_warnings(
+    skipped: usize,
+    total_samples: usize,
+    not_validated_choice: bool,
+    model: &Model,
+    excitation: &Excitation,
+) -> Vec<Warning> {
     let mut warnings = Vec::new();
-    let skipped = total_samples - run.usable;
     if skipped > 0 {
         let message = format!(
             "{skipped} of {total_samples} samples were skipped because a magnetometer, attitude, reference or regressor value is missing, not finite or implausible, or the lagged attitude falls outside the log"
@@ -422,52 +519,25 @@ pub fn estimate_with_progress(
         warnings.push(fit::left_handed_warning());
     }
     if excitation.lambda_min < excitation.warn_below && model.rung == Rung::Full {
-        warnings.push(identifiability::excitation_warning(&excitation));
+        warnings.push(identifiability::excitation_warning(excitation));
     }
-    let segments_total = run.segments.len();
-    let segments = longest_segments(run.segments.clone());
-    let raw = raw.unwrap_or_default();
-    Ok(Estimate {
-        passes: (
-            runs.len(),
-            runs.iter().map(|r| r.subsample_passes + 1).sum(),
-        ),
-        time_lags_s: chosen_c.time_lags_s.clone(),
-        errors: chosen_c.errors.clone().unwrap_or(ParamErrors {
-            a_sm: Matrix3::zeros(),
-            h_p_nt: Vector3::zeros(),
-            l: Matrix3::zeros(),
-            p_nt: Vector3::zeros(),
-            regressors_nt: vec![],
-            time_lag_s: vec![],
-            reference_yaw_rad: 0.0,
-        }),
-        model,
-        chosen,
-        candidates,
-        segments,
-        segments_total,
-        robust: RobustSummary {
-            enabled: options.robust,
-            method: if options.robust {
-                format!("Tukey biweight (c = {BIWEIGHT_C} σ̂) iterations, then rejection above {REJECT_AT} σ̂ (σ̂ = median |e| / 1.538)")
-            } else {
-                "off (plain least squares)".into()
-            },
-            scale_nt: run.scale_nt,
-            threshold_nt: run.scale_nt.map(|s| REJECT_AT * s),
-            rejected: run.rejected,
-            iterations: run.iterations,
+    warnings
+}
+
+/// How outliers were treated in a run.
+fn robust_summary(enabled: bool, run: &ConfigRun) -> RobustSummary {
+    RobustSummary {
+        enabled,
+        method: if enabled {
+            format!("Tukey biweight (c = {BIWEIGHT_C} σ̂) iterations, then rejection above {REJECT_AT} σ̂ (σ̂ = median |e| / 1.538)")
+        } else {
+            "off (plain least squares)".into()
         },
-        excitation,
-        condition_number,
-        raw,
-        blocks: run.blocks.len(),
-        margin: options.margin,
-        samples_used: run.usable - run.rejected,
-        samples_skipped: skipped,
-        warnings,
-    })
+        scale_nt: run.scale_nt,
+        threshold_nt: run.scale_nt.map(|s| REJECT_AT * s),
+        rejected: run.rejected,
+        iterations: run.iterations,
+    }
 }
 
 fn check_options(o: &Options) -> Result<()> {
