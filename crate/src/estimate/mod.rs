@@ -237,6 +237,7 @@ pub fn estimate(inputs: &[Input<'_>], options: &Options) -> Result<Estimate> {
 }
 
 /// [`estimate`], reporting the fraction of the work done.
+// Past one screen only by the Estimate literal, one field a line; the work is in the steps below.
 pub fn estimate_with_progress(
     inputs: &[Input<'_>],
     options: &Options,
@@ -261,18 +262,7 @@ pub fn estimate_with_progress(
     };
     let plan = Plan::new(options, aliased.is_some(), names.len());
     let fitted = fit_configurations(&views, &plan, &names, options, progress);
-    let Some(first_run) = fitted.runs.first() else {
-        return Err(no_usable(inputs, total_samples));
-    };
-    let usable = first_run.usable;
-    if usable < 4 {
-        return Err(Error::new(
-            ErrorKind::TooFewSamples,
-            format!(
-                "only {usable} usable samples (of {total_samples}); a fit needs at least 4, and in practice several hundred spread over many headings"
-            ),
-        ));
-    }
+    check_usable(&fitted, inputs, total_samples)?;
 
     // Selection.
     let chosen = select(&fitted.all, options.margin);
@@ -322,6 +312,23 @@ pub fn estimate_with_progress(
         samples_skipped: skipped,
         warnings,
     })
+}
+
+/// An error when no configuration ran or the first one kept fewer than 4 usable samples.
+fn check_usable(fitted: &Fitted, inputs: &[Input<'_>], total_samples: usize) -> Result<()> {
+    let Some(first_run) = fitted.runs.first() else {
+        return Err(no_usable(inputs, total_samples));
+    };
+    let usable = first_run.usable;
+    if usable < 4 {
+        return Err(Error::new(
+            ErrorKind::TooFewSamples,
+            format!(
+                "only {usable} usable samples (of {total_samples}); a fit needs at least 4, and in practice several hundred spread over many headings"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// One view per input with the columns of the regressor set (empty where an input lacks one).
