@@ -88,17 +88,25 @@ pub fn source_lines<'a>(
     Ok((dialect, lines(bytes).collect()))
 }
 
+/// The data lines of the file with their physical line numbers: from the dialect's first data
+/// line on, without blank lines, comments and Geosoft `Line`/`Tie` markers.
+pub(crate) fn data_lines<'a>(
+    bytes: &'a [u8],
+    dialect: &Dialect,
+) -> impl Iterator<Item = (usize, &'a [u8])> {
+    let first = dialect.first_data_line;
+    lines(bytes).enumerate().filter(move |&(index, line)| {
+        index >= first
+            && !trim_ascii(line).is_empty()
+            && !is_comment(line)
+            && !tokenize::is_line_marker(line)
+    })
+}
+
 /// The first data rows split into fields, for mapping guesses and inspection.
 pub fn sample_rows(bytes: &[u8], dialect: &Dialect, max_rows: usize) -> Vec<Vec<String>> {
     let mut out = Vec::new();
-    for (index, line) in lines(bytes).enumerate() {
-        if index < dialect.first_data_line
-            || trim_ascii(line).is_empty()
-            || is_comment(line)
-            || tokenize::is_line_marker(line)
-        {
-            continue;
-        }
+    for (_, line) in data_lines(bytes, dialect) {
         out.push(split_fields(line, dialect.delimiter));
         if out.len() >= max_rows {
             break;

@@ -24,8 +24,7 @@
 
 use super::super::mapping::Role;
 use super::super::ReadOptions;
-use super::tokenize::{self, is_comment, trim_ascii};
-use super::{layout, lines, parse_cell, split_fields, Layout};
+use super::{data_lines, layout, parse_cell, split_fields, Layout};
 use crate::error::{Error, ErrorKind, Parsed, Result, Warning};
 use nalgebra::Vector3;
 
@@ -312,14 +311,7 @@ struct Columns {
 fn fill_rows(bytes: &[u8], layout: &Layout, cols: &Columns, table: &mut SurveyTable) {
     let dialect = &layout.dialect;
     let mut first_doy: Option<f64> = None;
-    for (index, line) in lines(bytes).enumerate() {
-        if index < dialect.first_data_line
-            || trim_ascii(line).is_empty()
-            || is_comment(line)
-            || tokenize::is_line_marker(line)
-        {
-            continue;
-        }
+    for (index, line) in data_lines(bytes, dialect) {
         let fields = split_fields(line, dialect.delimiter);
         let num = |c: usize| {
             fields
