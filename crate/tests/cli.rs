@@ -1,21 +1,11 @@
 //! The `magcomp` binary end to end: simulate → fit → apply, IGRF, and refusals with one clear
 //! line on stderr and a non-zero exit.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn magcomp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_magcomp"))
-        .args(args)
-        .output()
-        .expect("the magcomp binary runs")
-}
+use common::{magcomp, temp_dir};
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("magcomp-cli-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::process::Output;
 
 fn stderr_line(out: &Output) -> String {
     let text = String::from_utf8_lossy(&out.stderr).into_owned();

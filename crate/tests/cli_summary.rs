@@ -9,14 +9,12 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use common::temp_dir;
+use std::path::Path;
 
+/// The standard output of a `magcomp` run that must succeed.
 fn magcomp(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_magcomp"))
-        .args(args)
-        .output()
-        .expect("the magcomp binary runs");
+    let out = common::magcomp(args);
     assert!(
         out.status.success(),
         "magcomp {args:?} failed: {}",
@@ -61,12 +59,6 @@ fn expect(name: &str, got: &str) {
         want_lines.get(first),
         got_lines.get(first),
     );
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("magcomp-summary-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 #[test]

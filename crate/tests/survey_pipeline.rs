@@ -7,23 +7,11 @@
 
 mod common;
 
+use common::{magcomp, temp_dir};
 use magcomp::pipeline::survey::{fit_survey, SurveyRequest};
 use magcomp::pipeline::FitRequest;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn magcomp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_magcomp"))
-        .args(args)
-        .output()
-        .expect("the magcomp binary runs")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("magcomp-survey-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::process::Output;
 
 fn ok(out: &Output) -> String {
     assert!(

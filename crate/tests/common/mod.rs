@@ -10,6 +10,7 @@
 
 use std::io::Write;
 use std::path::PathBuf;
+use std::process::{Command, Output};
 
 /// `../shared/data` beside the repository root (`crate/` is one level below the root).
 pub fn shared_data_dir() -> PathBuf {
@@ -41,4 +42,24 @@ pub fn shared_file(relative: &str) -> Option<Vec<u8>> {
             None
         }
     }
+}
+
+/// The `magcomp` binary run with `args`, its output captured.
+pub fn magcomp(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_magcomp"))
+        .args(args)
+        .output()
+        .expect("the magcomp binary runs")
+}
+
+/// A fresh directory for `name` under the system's temporary directory, named after the test
+/// binary and the process so that test binaries running at once never share one.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "magcomp-{}-{name}-{}",
+        env!("CARGO_CRATE_NAME"),
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }
