@@ -30,6 +30,11 @@ fn cell(columns: &[Column<'_>], j: usize, k: usize, missing: &str) -> String {
     }
 }
 
+/// The width of a right-aligned column: its widest entry or its name.
+fn width<'s>(name: &str, texts: impl Iterator<Item = &'s String>) -> usize {
+    texts.map(String::len).max().unwrap_or(0).max(name.len())
+}
+
 /// The columns as Geosoft XYZ, after the given comment lines (written with a leading `/ `).
 pub fn to_geosoft_xyz(comments: &[String], columns: &[Column<'_>]) -> String {
     let n = rows(columns);
@@ -39,13 +44,7 @@ pub fn to_geosoft_xyz(comments: &[String], columns: &[Column<'_>]) -> String {
     let widths: Vec<usize> = columns
         .iter()
         .zip(&cells)
-        .map(|(c, v)| {
-            v.iter()
-                .map(String::len)
-                .max()
-                .unwrap_or(0)
-                .max(c.name.len())
-        })
+        .map(|(c, v)| width(c.name, v.iter()))
         .collect();
     let mut out = String::new();
     for c in comments {
@@ -128,14 +127,7 @@ pub fn append_to_input(
     let widths: Vec<usize> = columns
         .iter()
         .zip(&texts)
-        .map(|(c, t)| {
-            t.iter()
-                .flatten()
-                .map(String::len)
-                .max()
-                .unwrap_or(1)
-                .max(c.name.len())
-        })
+        .map(|(c, t)| width(c.name, t.iter().flatten()).max(1))
         .collect();
     let is_data = |i: usize, line: &[u8]| {
         let t = line.trim_ascii();
