@@ -355,6 +355,10 @@ pub struct InputRecord {
     /// ([`crate::sanity`]: unit, inclination gap, field ratio).
     #[serde(default)]
     pub sanity: Option<crate::sanity::Sanity>,
+    /// Where the command line read this log (absolute), so that `magcomp export` finds it again
+    /// to measure the file; absent from the page's reports, which have no paths.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
 }
 
 /// One log of a joint fit fitted alone, both models scored on all of its samples.

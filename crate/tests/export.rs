@@ -999,3 +999,62 @@ fn the_cli_writes_the_file_to_stdout_and_the_summary_to_stderr() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("1 to 3"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `magcomp export` without a log measures the file on the log the report was fitted on, found
+/// where `magcomp fit` read it, even when the report is kept elsewhere and the command runs in
+/// a third directory; once that log is gone, it says the loss is not measured and grades the
+/// file `review` (issue 25 item 5).
+#[test]
+fn export_without_a_log_finds_the_one_the_report_was_fitted_on() {
+    let bin = env!("CARGO_BIN_EXE_magcomp");
+    let root = std::env::temp_dir().join(format!("magcomp-export-path-{}", std::process::id()));
+    let (logs, reports, elsewhere) = (root.join("logs"), root.join("reports"), root.join("cwd"));
+    for d in [&logs, &reports, &elsewhere] {
+        std::fs::create_dir_all(d).unwrap();
+    }
+    let csv = logs.join("sim.csv");
+    let report = reports.join("report.json");
+    let sim = std::process::Command::new(bin)
+        .args(["simulate", "--samples", "800", "--trajectory", "paper"])
+        .output()
+        .unwrap();
+    std::fs::write(&csv, &sim.stdout).unwrap();
+    // The log is given relative to its directory, as a user in that directory types it.
+    let fit = std::process::Command::new(bin)
+        .current_dir(&logs)
+        .args(["fit", "sim.csv", "--out"])
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(
+        fit.status.success(),
+        "{}",
+        String::from_utf8_lossy(&fit.stderr)
+    );
+    let export = || {
+        let out = std::process::Command::new(bin)
+            .current_dir(&elsewhere)
+            .args(["export", "--firmware", "ardupilot", "--model"])
+            .arg(&report)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let measured = export();
+    assert!(
+        !measured.contains("loss_not_measured") && measured.contains("the file as ArduPilot"),
+        "the log where fit read it was not used:\n{measured}"
+    );
+    std::fs::remove_file(&csv).unwrap();
+    let unmeasured = export();
+    assert!(
+        unmeasured.contains("loss_not_measured") && unmeasured.contains("review"),
+        "{unmeasured}"
+    );
+    std::fs::remove_dir_all(&root).ok();
+}

@@ -175,6 +175,7 @@ fn input_records(logs: &[LoadedLog], sanity: Vec<Sanity>, est: &Estimate) -> Vec
             solo: None,
             model: Some(ModelJson::from_model(&model_for_input(est, i))),
             sanity: Some(sanity),
+            path: None,
         })
         .collect()
 }

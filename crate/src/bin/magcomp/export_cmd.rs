@@ -29,8 +29,8 @@ pub struct ExportArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// The log the report was fitted on: the firmware form is then fitted and scored on it.
-    /// Default: the log the report names, when it is found beside the report or in the current
-    /// directory.
+    /// Default: the log the report names, when it is found where `magcomp fit` read it, beside
+    /// the report or in the current directory.
     pub log: Option<PathBuf>,
     /// Write the file even when its verdict is do_not_load (its header then says so); with
     /// several compasses, include the do_not_load ones instead of leaving them out.
@@ -94,19 +94,23 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     }
 }
 
-/// The first input file the report names, found beside the report or in the current directory.
+/// The first input file the report names: where `magcomp fit` read it, else a file of that
+/// name beside the report or in the current directory.
 fn named_log(model: &std::path::Path, report: &str) -> Option<PathBuf> {
     let v: serde_json::Value = serde_json::from_str(report).ok()?;
-    let name = v
+    let input = v
         .get("inputs")
         .and_then(|i| i.get(0))
-        .or_else(|| v.get("input"))?
-        .get("file_name")?
-        .as_str()?;
-    let name = std::path::Path::new(name).file_name()?;
+        .or_else(|| v.get("input"))?;
+    let read_at = input
+        .get("path")
+        .and_then(|p| p.as_str())
+        .map(PathBuf::from);
+    let name = std::path::Path::new(input.get("file_name")?.as_str()?).file_name()?;
     let beside = model.parent().map(|d| d.join(name));
-    beside
+    read_at
         .into_iter()
+        .chain(beside)
         .chain(std::iter::once(PathBuf::from(name)))
         .find(|p| p.is_file())
 }

@@ -356,7 +356,7 @@ fn fit(a: &FitArgs) -> Result<()> {
     // Stage boundaries from the pipeline's progress: the estimator reports up to 0.8 of the
     // fitting stage, the scoring pass the rest.
     let (mut fitting_s, mut scoring_s) = (None, None);
-    let outcome = pipeline::compasses::fit_compasses(loaded, &req, &mut |stage, f| {
+    let mut outcome = pipeline::compasses::fit_compasses(loaded, &req, &mut |stage, f| {
         let now = clock.elapsed().as_secs_f64();
         if stage == "fitting" {
             fitting_s.get_or_insert(now);
@@ -366,6 +366,13 @@ fn fit(a: &FitArgs) -> Result<()> {
         }
     })?;
     let fitted_s = clock.elapsed().as_secs_f64();
+    // The report remembers where each log was read, so that `magcomp export` can measure the
+    // file on it wherever the report is kept.
+    for (input, path) in outcome.report.inputs.iter_mut().zip(&a.files) {
+        input.path = std::fs::canonicalize(path)
+            .ok()
+            .map(|p| p.display().to_string());
+    }
     if let Some(path) = &a.out {
         write_file(path, &json(&outcome.report)?)?;
     }
