@@ -101,7 +101,10 @@ pub fn summary(r: &Report) -> String {
             let e = se
                 .map(|e| format!(" ± {:.1e}", e.a_sm[i][j]))
                 .unwrap_or_default();
-            let _ = write!(s, "{:>13.9}{e:<11}", r.a_sm[i][j]);
+            // A value that rounds to zero is printed as 0, not as a signed −0.000000000.
+            let v = r.a_sm[i][j];
+            let v = if v.abs() < 5e-10 { 0.0 } else { v };
+            let _ = write!(s, "{v:>13.9}{e:<11}");
         }
         s.push('\n');
     }
