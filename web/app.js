@@ -17,6 +17,7 @@ import { renderSurvey } from './survey.js';
 import { diagnosticGroups, forPage } from './diagnostics.js';
 import {
   FIRMWARES, buildCompassChoice, compassArgument, compassProblem, logFirmware, renderLoss, renderCalibrationCompare,
+  fileCompasses, renderCompassPicks, pickedCompasses, doNotLoadAmong, renderCompassFiles,
 } from './firmware.js';
 
 const query = new URLSearchParams(location.search);
@@ -122,7 +123,7 @@ const state = {
   outcome: null,
   request: null,
   fitStale: false,
-  exports: new Map(), // `${firmware}:${compass choice}` → the crate's export of the shown fit (a promise)
+  exports: new Map(), // `exportKey` (firmware, compass choice, force) → the crate's export of the shown fit (a promise)
   shownExport: null, // the firmware whose export is shown
 };
 let logCounter = 0;
@@ -140,6 +141,7 @@ const buttons = {
 };
 const compassSelect = $('#export-compass');
 buildCompassChoice(compassSelect);
+const compassPicks = $('#export-compass-picks');
 
 function updateButtons() {
   const busy = busyCount > 0;
@@ -149,7 +151,7 @@ function updateButtons() {
   buttons.report.disabled = busy || !state.outcome;
   buttons.csv.disabled = busy || !state.outcome;
   for (const firmware of Object.keys(FIRMWARES)) {
-    const problem = compassProblem(firmware, compassSelect.value);
+    const problem = choiceProblem(firmware);
     buttons[firmware].disabled = busy || !state.outcome || Boolean(problem);
     buttons[firmware].title = problem || '';
   }
@@ -722,6 +724,7 @@ async function runFit({ note = '', describe = false } = {}) {
   state.exports = new Map();
   $('#export-loss').hidden = true;
   $('#calibration-compare').hidden = true;
+  offerCompassPicks(outcome.report);
   state.fitStale = false;
   state.shownInput = 0;
   showStale();
@@ -955,52 +958,120 @@ buttons.csv.addEventListener('click', async () => {
 });
 
 /**
- * Exports the shown fit for `firmware` with the chosen compass (once per fit, firmware and
- * compass), shows what it loses and the calibration comparison, and with `save` downloads it.
- * The automatic export after a fit (`save: false`) leaves the status line alone.
+ * The compass choice of the export panel: for a report of several compasses one checkbox each
+ * (the compass select, which picks one slot for a single compass, is hidden), else the select.
  */
-async function exportFirmware(firmware, { save, confirmed = false }) {
+function offerCompassPicks(report) {
+  const compasses = fileCompasses(report);
+  $('#export-compasses').hidden = compasses.length === 0;
+  $('#export-compass-label').hidden = compasses.length > 0;
+  renderCompassPicks(compassPicks, compasses);
+  clear($('#confirm-export'));
+}
+
+/** Whether the shown fit is exported as several compasses, chosen with the checkboxes. */
+function severalCompasses() {
+  return fileCompasses(state.outcome && state.outcome.report).length > 0;
+}
+
+/** Why the export for `firmware` cannot be made with the present choice, or `null`. */
+function choiceProblem(firmware) {
+  if (!severalCompasses()) return compassProblem(firmware, compassSelect.value);
+  return pickedCompasses(compassPicks).length ? null : 'Tick at least one compass for the file.';
+}
+
+/**
+ * The export asked for: the compass argument and the request's `mag_instances` and `force`
+ * (`ExportRequest` of crate/src/wasm.rs), and the cache key of `state.exports`, which holds all
+ * three. With several compasses the ticked ones are named, or none when every compass is ticked
+ * (the crate's default: every compass, as `magcomp export` without `--mag-instance`); `force`
+ * writes the ticked `do_not_load` compasses too and is sent only after the second confirmation.
+ */
+function exportChoice(firmware, force) {
+  if (!severalCompasses()) {
+    const choice = compassSelect.value;
+    return { choice, compass: compassArgument(firmware, choice), picked: [], magInstances: [], force, key: `${firmware}:${choice}:${force ? 'force' : ''}` };
+  }
+  const picked = pickedCompasses(compassPicks);
+  const all = fileCompasses(state.outcome.report).length === picked.length;
+  const magInstances = all ? [] : picked;
+  return { choice: picked.join(','), compass: null, picked, magInstances, force, key: `${firmware}:[${picked.join(',')}]:${force ? 'force' : ''}` };
+}
+
+/** The export of the shown fit for `choice` (made once, kept in `state.exports`). */
+function exportFor(firmware, choice, save) {
+  // The promise is kept, so a click during the automatic export waits for it.
+  let pending = state.exports.get(choice.key);
+  if (!pending) {
+    const log = state.logs[0] || state.log;
+    const request = { ...state.request, mag_instances: choice.magInstances, force: choice.force };
+    pending = work('export', {
+      log,
+      report: state.outcome.report_json,
+      firmware,
+      compass: choice.compass,
+      request,
+    }, `Writing the ${FIRMWARES[firmware].name} parameters and measuring them on ${log.name}`, { quiet: !save });
+    state.exports.set(choice.key, pending);
+    pending.catch(() => { if (state.exports.get(choice.key) === pending) state.exports.delete(choice.key); });
+  }
+  return pending;
+}
+
+/**
+ * Exports the shown fit for `firmware` with the chosen compass or compasses (once per fit,
+ * firmware, choice and force), shows what it loses and the calibration comparison, and with
+ * `save` downloads it. The automatic export after a fit (`save: false`) leaves the status line
+ * alone. A `do_not_load` compass is written only after a second, explicit confirmation
+ * (`confirmed`, which sends `force`); `leaveOut` is the answer "leave it out" to that question.
+ */
+async function exportFirmware(firmware, { save, confirmed = false, leaveOut = false }) {
   const outcome = state.outcome;
   if (!outcome) return;
-  // A file graded "do not load" is written only after a second, explicit confirmation.
-  if (save && !confirmed && gradeFor(outcome.report) === 'do_not_load') {
-    askToConfirm(firmware);
-    return;
+  const several = severalCompasses();
+  const report = outcome.report;
+  if (save && !confirmed && !leaveOut) {
+    // Asked before any work when the report's verdict already says so.
+    const refused = several ? doNotLoadAmong(pickedCompasses(compassPicks), report) : (gradeFor(report) === 'do_not_load' ? [{}] : []);
+    if (refused.length) {
+      askToConfirm(firmware, several ? refused : null);
+      return;
+    }
   }
   clear($('#confirm-export'));
-  const choice = compassSelect.value;
-  const problem = compassProblem(firmware, choice);
+  const problem = choiceProblem(firmware);
   if (problem) {
     setStatus(problem, 'warning');
     return;
   }
-  const key = `${firmware}:${choice}`;
+  const choice = exportChoice(firmware, confirmed);
   const lossBox = $('#export-loss');
   const name = FIRMWARES[firmware].name;
   try {
-    // The promise is kept, so a click during the automatic export waits for it.
-    let pending = state.exports.get(key);
-    if (!pending) {
-      const log = state.logs[0] || state.log;
-      pending = work('export', {
-        log,
-        report: outcome.report_json,
-        firmware,
-        compass: compassArgument(firmware, choice),
-        request: state.request,
-      }, `Writing the ${name} parameters and measuring them on ${log.name}`, { quiet: !save });
-      state.exports.set(key, pending);
-      pending.catch(() => { if (state.exports.get(key) === pending) state.exports.delete(key); });
-    }
-    const output = await pending;
+    const output = await exportFor(firmware, choice, save);
     if (state.outcome !== outcome) return;
-    if (compassSelect.value === choice) showExport(firmware, choice, output);
-    if (save) {
-      download(output.blob, output.file_name);
-      const lost = output.loss ? ` Against the full model it loses ${sig(output.loss.vector_rms_nt, 3)} nT RMS (vector).` : '';
-      const warned = exportWarnings(output).length ? ' Read the warnings beside the buttons before loading it.' : '';
-      setStatus(`The ${name} parameters were downloaded as ${output.file_name} (${output.compass}).${lost}${warned}`, warned ? 'warning' : 'ok');
+    if (exportChoice(firmware, confirmed).key === choice.key) showExport(firmware, choice, output);
+    if (!save) return;
+    // The crate's own export may grade a ticked compass do_not_load where the report did not
+    // (another firmware's file): the same question, on the export's verdict.
+    const refused = several && !confirmed && !leaveOut ? doNotLoadAmong(choice.picked, report, output) : [];
+    if (refused.length) {
+      askToConfirm(firmware, refused);
+      return;
     }
+    download(output.blob, output.file_name);
+    const lost = output.loss ? ` Against the full model it loses ${sig(output.loss.vector_rms_nt, 3)} nT RMS (vector).` : '';
+    const warned = exportWarnings(output).length ? ' Read the warnings beside the buttons before loading it.' : '';
+    if (!several) {
+      setStatus(`The ${name} parameters were downloaded as ${output.file_name} (${output.compass}).${lost}${warned}`, warned ? 'warning' : 'ok');
+      return;
+    }
+    const entries = output.compasses || [];
+    const inside = entries.filter((e) => e.included).map((e) => e.label);
+    const left = entries.filter((e) => !e.included).map((e) => `${e.label} (${forPage(e.why)})`);
+    const forced = confirmed && entries.some((e) => e.included && e.export && e.export.verdict && e.export.verdict.grade === 'do_not_load');
+    setStatus(`The ${name} parameters were downloaded as ${output.file_name}: ${inside.join(' and ')} in the file.${left.length ? ` Left out: ${left.join('; ')}.` : ''}${forced ? ' It holds a compass graded do not load, forced in: do not load it.' : lost}${warned}`,
+      forced ? 'error' : warned || left.length ? 'warning' : 'ok');
   } catch (error) {
     if (state.outcome !== outcome) return;
     if (error.kind === 'cancelled') {
@@ -1017,21 +1088,38 @@ async function exportFirmware(firmware, { save, confirmed = false }) {
   }
 }
 
-/** The second, explicit confirmation before writing a file graded "do not load". */
-function askToConfirm(firmware) {
+/**
+ * The second, explicit confirmation before writing a file graded "do not load" (`refused` null),
+ * or a file with compasses graded so (`refused`: each `{ label, reasons }`, from the crate's
+ * verdict). Leaving them out writes the file without them, or nothing when none is left.
+ */
+function askToConfirm(firmware, refused) {
   const box = clear($('#confirm-export'));
   const name = FIRMWARES[firmware].name;
-  const write = h('button', { type: 'button', class: 'danger', 'data-testid': 'confirm-do-not-load' }, `Write the ${name} file anyway`);
-  const keep = h('button', { type: 'button', class: 'secondary' }, 'Do not write it');
+  const several = Boolean(refused);
+  const names = several ? refused.map((r) => r.label).join(' and ') : '';
+  const rest = several && pickedCompasses(compassPicks).length > refused.length;
+  const write = h('button', { type: 'button', class: 'danger', 'data-testid': 'confirm-do-not-load' }, several ? `Write ${names} in anyway` : `Write the ${name} file anyway`);
+  const keep = h('button', { type: 'button', class: 'secondary', 'data-testid': 'confirm-leave-out' }, rest ? `Leave ${names} out` : 'Do not write it');
   write.addEventListener('click', () => exportFirmware(firmware, { save: true, confirmed: true }));
   keep.addEventListener('click', () => {
     clear(box);
+    if (rest) {
+      exportFirmware(firmware, { save: true, leaveOut: true });
+      return;
+    }
     setStatus('Nothing was written. Keep the calibration the vehicle flew with.', 'info');
   });
+  const why = several
+    ? [h('p', {}, h('strong', {}, `${names} ${refused.length > 1 ? 'are' : 'is'} graded “do not load”. `),
+      'Loading it would most likely make that compass worse than the calibration the vehicle flew with, or the autopilot would refuse it. Write it into the file anyway, only to inspect it?'),
+    h('ul', { class: 'reasons' }, refused.flatMap((r) => r.reasons.map((reason) => h('li', {}, `${r.label}: ${forPage(reason.message)}`))))]
+    : [h('p', {}, h('strong', {}, 'The answer for this compass is “do not load”. '), 'Loading this file would most likely make the compass worse than the calibration the vehicle flew with, or the autopilot would refuse it; the reasons are in “The answer” above. Write it only to inspect it.')];
   box.append(h('div', { class: 'confirm-box', role: 'alertdialog', 'aria-label': 'Confirm writing a file graded do not load' },
-    h('p', {}, h('strong', {}, 'The answer for this compass is “do not load”. '), 'Loading this file would most likely make the compass worse than the calibration the vehicle flew with, or the autopilot would refuse it; the reasons are in “The answer” above. Write it only to inspect it.'),
-    h('div', { class: 'actions' }, write, keep)));
-  setStatus(`The ${name} file is graded “do not load”: confirm below the export buttons if you want it written anyway.`, 'error');
+    why, h('div', { class: 'actions' }, write, keep)));
+  setStatus(several
+    ? `${names} ${refused.length > 1 ? 'are' : 'is'} graded “do not load”: confirm below the export buttons to write ${refused.length > 1 ? 'them' : 'it'} into the ${name} file anyway, or leave ${refused.length > 1 ? 'them' : 'it'} out.`
+    : `The ${name} file is graded “do not load”: confirm below the export buttons if you want it written anyway.`, 'error');
   write.focus();
 }
 
@@ -1042,17 +1130,19 @@ function exportWarnings(output) {
   return (output.warnings || []).filter((w) => !shown.has(text(w)));
 }
 
-/** Shows one export's loss and comparison. */
+/** Shows one export's loss and comparison, and with several compasses what the file holds. */
 function showExport(firmware, choice, output) {
   const lossBox = $('#export-loss');
   const warnings = exportWarnings(output);
+  const report = state.outcome && state.outcome.report;
   lossBox.hidden = false;
   delete lossBox.dataset.state;
-  lossBox.dataset.compass = choice;
-  const grade = gradeFor(state.outcome && state.outcome.report);
+  lossBox.dataset.compass = choice.choice;
+  lossBox.dataset.force = choice.force ? '1' : '0';
+  renderLoss(lossBox, firmware, { ...output, warnings });
+  const grade = severalCompasses() ? renderCompassFiles(lossBox, report, output, choice.picked).fileGrade : gradeFor(report);
   if (grade) lossBox.dataset.grade = grade;
   else delete lossBox.dataset.grade;
-  renderLoss(lossBox, firmware, { ...output, warnings });
   renderCalibrationCompare($('#calibration-compare'), firmware, output);
   state.shownExport = firmware;
 }
@@ -1060,19 +1150,23 @@ function showExport(firmware, choice, output) {
 for (const firmware of Object.keys(FIRMWARES)) {
   buttons[firmware].addEventListener('click', () => exportFirmware(firmware, { save: true }));
 }
-// The loss shown is always the chosen compass's: the one already made for it, or none yet.
-compassSelect.addEventListener('change', async () => {
+
+/** The loss shown is always the present choice's: the one already made for it, or none yet. */
+async function showChosenExport() {
   updateButtons();
+  clear($('#confirm-export'));
   const firmware = state.shownExport;
-  const choice = compassSelect.value;
-  const pending = firmware && state.exports.get(`${firmware}:${choice}`);
+  const choice = firmware && exportChoice(firmware, false);
+  const pending = choice && state.exports.get(choice.key);
   $('#export-loss').hidden = true;
   $('#calibration-compare').hidden = true;
   if (!pending) return;
   const outcome = state.outcome;
   const output = await pending.catch(() => null);
-  if (output && state.outcome === outcome && compassSelect.value === choice) showExport(firmware, choice, output);
-});
+  if (output && state.outcome === outcome && exportChoice(firmware, false).key === choice.key) showExport(firmware, choice, output);
+}
+compassSelect.addEventListener('change', showChosenExport);
+compassPicks.addEventListener('change', showChosenExport);
 
 buttons.logDownload.addEventListener('click', () => {
   if (state.log && state.log.simulated) download(state.log.blob, state.log.name);

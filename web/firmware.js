@@ -1,13 +1,17 @@
 // The firmware export on the page: the compass choice, what the ArduPilot or PX4 parameters lose
 // against the full model, and the onboard calibration scored beside the new fit.
 //
-// Every number comes from the crate (`firmware::export::export_bytes`, through the worker's
+// Every number comes from the crate (`firmware::compasses::export_bytes`, through the worker's
 // `export` operation); this module only draws them. An export is made for one fit, one firmware
-// and one compass; the page keeps the results of the current fit so that a download after the
-// automatic export of the log's own firmware needs no second computation.
+// and one compass choice: for a report of one compass the compass select, for a report of several
+// (`report.compasses`) the set of compasses ticked for the file and whether `do_not_load` ones
+// were forced in after the second confirmation. The page keeps the results of the current fit so
+// that a download after the automatic export of the log's own firmware needs no second
+// computation.
 
 import { h, clear, fixed } from './ui.js';
 import { diagnosticGroups, forPage } from './diagnostics.js';
+import { GRADES } from './verdict.js';
 
 export const FIRMWARES = {
   ardupilot: { name: 'ArduPilot', file: '.param' },
@@ -131,4 +135,111 @@ export function buildCompassChoice(select) {
   if (select.options.length) return;
   for (const { value, label } of COMPASS_CHOICES) select.append(h('option', { value }, label));
   select.value = 'auto';
+}
+
+// ---------------------------------------------------------------------------------------------
+// Several compasses in one file (issue 25 item 4).
+
+/** A grade in a few words, for the compass list and the file's own grade. */
+const GRADE_WORDS = { load: 'load', review: 'review', do_not_load: 'do not load' };
+
+/** The order of the grades, best first: a file is as bad as the worst compass in it. */
+const GRADE_ORDER = ['load', 'review', 'do_not_load'];
+
+/**
+ * The compasses a file of this report can hold several of: `report.compasses` when the fit ran on
+ * more than one magnetometer, else none (a single compass is chosen with the compass select).
+ */
+export function fileCompasses(report) {
+  const compasses = (report && Array.isArray(report.compasses) && report.compasses) || [];
+  return compasses.length > 1 ? compasses : [];
+}
+
+function compassName(c) {
+  return c.label || `compass ${c.mag_instance}`;
+}
+
+/** `flown → loadable` vector and heading of a verdict, as the crate measured them. */
+function flownToLoadable(verdict) {
+  const f = verdict && verdict.flown;
+  const l = verdict && verdict.loadable;
+  if (!f || !l) return 'flown → loadable not measured';
+  return `flown → loadable ${fixed(f.vector_rms_nt, 0)} → ${fixed(l.vector_rms_nt, 0)} nT, ${fixed(f.heading_rms_deg, 1)}° → ${fixed(l.heading_rms_deg, 1)}°`;
+}
+
+/**
+ * One checkbox per compass of the report: its name and magnetometer, its verdict's grade and
+ * flown → loadable. Ticked by default unless the crate graded it `do_not_load`.
+ */
+export function renderCompassPicks(container, compasses) {
+  clear(container);
+  for (const c of compasses) {
+    const grade = c.verdict && GRADES[c.verdict.grade] ? c.verdict.grade : null;
+    const instance = String(c.mag_instance);
+    const box = h('input', {
+      type: 'checkbox', value: instance, 'data-testid': 'export-compass-pick', checked: grade !== 'do_not_load', dataset: { instance, grade: grade || '' },
+    });
+    container.append(h('label', { class: 'check compass-pick', dataset: { instance, grade: grade || '' } },
+      box,
+      h('span', {}, h('strong', {}, compassName(c)), ' ',
+        h('span', { class: 'grade-word', dataset: { grade: grade || '' } }, grade ? GRADE_WORDS[grade] : 'no verdict'),
+        ' ', h('span', { class: 'hint' }, flownToLoadable(c.verdict)))));
+  }
+}
+
+/** The magnetometers ticked for the file, in the report's order. */
+export function pickedCompasses(container) {
+  return [...container.querySelectorAll('input[type=checkbox]:checked')].map((box) => box.value);
+}
+
+/**
+ * The compasses of `names` that cannot go into a file unforced, each `{ label, reasons }`: by
+ * the crate's export when there is one (its entry left out with a `do_not_load` verdict), else by
+ * the report's verdict.
+ */
+export function doNotLoadAmong(names, report, output = null) {
+  const entries = (output && output.compasses) || [];
+  return compassesOfNames(names, report).flatMap((c) => {
+    const entry = entries.find((e) => String(e.mag_instance) === String(c.mag_instance));
+    const verdict = entry ? entry.export && entry.export.verdict : c.verdict;
+    const left = entry ? !entry.included : true;
+    return left && verdict && verdict.grade === 'do_not_load' ? [{ label: compassName(c), reasons: verdict.reasons || [] }] : [];
+  });
+}
+
+function compassesOfNames(names, report) {
+  return ((report && report.compasses) || []).filter((c) => names.includes(String(c.mag_instance)));
+}
+
+/**
+ * What the file holds, per compass of the report: in or left out and the crate's reason (a
+ * compass not ticked was not asked for), then the file's grade, the worst of the compasses in it.
+ */
+export function renderCompassFiles(container, report, output, picked) {
+  const entries = output.compasses || [];
+  const inside = entries.filter((e) => e.included);
+  const grades = inside.map((e) => e.export && e.export.verdict && e.export.verdict.grade).filter((g) => GRADE_ORDER.includes(g));
+  const fileGrade = grades.length ? GRADE_ORDER[Math.max(...grades.map((g) => GRADE_ORDER.indexOf(g)))] : null;
+  const forced = inside.filter((e) => e.export && e.export.verdict && e.export.verdict.grade === 'do_not_load');
+  const list = h('ul', { class: 'compass-files' }, ((report && report.compasses) || []).map((c) => {
+    const instance = String(c.mag_instance);
+    const entry = entries.find((e) => String(e.mag_instance) === instance);
+    const grade = entry && entry.export && entry.export.verdict ? entry.export.verdict.grade : '';
+    const slot = entry && entry.export ? ` → ${entry.export.compass}` : '';
+    const state = entry ? (entry.included ? 'in the file' : 'left out') : 'not ticked';
+    const why = entry ? forPage(entry.why) : 'left out: not ticked above; the vehicle keeps its present calibration for it';
+    return h('li', { dataset: { instance, included: entry && entry.included ? '1' : '0', chosen: picked.includes(instance) ? '1' : '0', grade } },
+      h('strong', {}, `${compassName(c)}${slot}: ${state}`), ` (${why})`);
+  }));
+  const box = h('div', { class: 'compass-files-box', 'data-testid': 'export-compass-files', dataset: { fileGrade: fileGrade || '', included: inside.map((e) => e.mag_instance).join(','), forced: forced.length ? '1' : '0' } },
+    h('p', {}, h('strong', {}, `The file holds ${inside.length} of ${(report && report.compasses || []).length} compasses`),
+      fileGrade ? `, graded ${GRADE_WORDS[fileGrade]} (the worst grade of the compasses in it):` : ':'),
+    list);
+  if (forced.length) {
+    box.append(h('p', { class: 'forced', 'data-testid': 'export-forced' },
+      h('strong', {}, 'Forced: '),
+      `${forced.map((e) => e.label).join(' and ')} ${forced.length > 1 ? 'are' : 'is'} graded do not load and ${forced.length > 1 ? 'were' : 'was'} written only because you confirmed it; the file’s header says so. Do not load this file into a vehicle.`));
+  }
+  container.append(box);
+  return { fileGrade, forced: forced.length > 0 };
 }

@@ -69,6 +69,11 @@ export default [
         // The log's own firmware is exported without a click: its loss and the comparison appear.
         await page.waitForSelector(`[data-testid=export-loss][data-firmware=${log.firmware}]:not([hidden])`, { timeout: FIT_TIMEOUT });
         const reportFile = (await download(page, 'report-download', { prefix: `page-${label}-` })).file;
+        // A report of several compasses (ap437) is exported for those ticked in the export panel,
+        // by default every one not graded do_not_load (tests/e2e/specs/export-compasses.mjs).
+        const ticked = await page.$$eval('[data-testid=export-compass-pick]:checked', (boxes) => boxes.map((b) => b.value));
+        const several = (await page.$$('[data-testid=export-compass-pick]')).length > 0;
+        const chosen = several ? ['--mag-instance', ticked.join(',')] : [];
         for (const firmware of ['ardupilot', 'px4']) {
           const parse = firmware === 'px4' ? parseQgcParams : parseArduPilotParams;
           const got = await downloadFirmware(page, `export-${firmware}`);
@@ -76,7 +81,7 @@ export default [
           const grade = await page.getAttribute('[data-testid=verdict]', 'data-grade');
           assert(got.confirmed === (grade === 'do_not_load'), `${label} ${firmware}: graded ${grade}, confirmation ${got.confirmed ? '' : 'not '}asked`);
           assert(got.name.endsWith(firmware === 'px4' ? '-px4.params' : '-ardupilot.param'), `${label}: downloaded ${got.name}`);
-          const cli = run(['export', '--model', reportFile, '--firmware', firmware, log.file], { stdio: ['ignore', 'pipe', 'ignore'] }).toString();
+          const cli = run(['export', '--model', reportFile, '--firmware', firmware, ...chosen, log.file], { stdio: ['ignore', 'pipe', 'ignore'] }).toString();
           assertSameParams(got.text, cli, parse, `${label} ${firmware}`);
           // The loss beside the buttons is this firmware's, with all four numbers.
           const loss = await page.$eval('[data-testid=export-loss]', (el) => ({ ...el.dataset, text: el.textContent }));
@@ -92,26 +97,22 @@ export default [
           numbers.push(`${label} ${firmware}: existing ${rows.existing.vector.toFixed(1)}/${rows.existing.magnitude.toFixed(1)} nT/${rows.existing.heading.toFixed(2)}°, new ${rows.model.vector.toFixed(1)}/${rows.model.magnitude.toFixed(1)}/${rows.model.heading.toFixed(2)}°, firmware ${rows.firmware.vector.toFixed(1)}/${rows.firmware.magnitude.toFixed(1)}/${rows.firmware.heading.toFixed(2)}°; loss ${Number(loss.vectorNt).toFixed(2)}/${Number(loss.magnitudeNt).toFixed(2)} nT/${Number(loss.headingDeg).toFixed(3)}°, rotation ${Number(loss.rotationDeg).toFixed(3)}°`);
         }
         // A file for another compass than the fitted one needs a fit of that compass's data: the
-        // page refuses it in words, as the CLI does, and writes nothing.
-        await page.selectOption('[data-testid=export-compass]', '2');
-        await page.click(`[data-testid=export-${log.firmware}]`);
-        await page.waitForSelector('[data-testid=export-loss][data-state=error]:not([hidden])', { timeout: FIT_TIMEOUT });
-        const refusal = await page.textContent('[data-testid=export-loss]');
-        const secondSlot = log.firmware === 'px4' ? 'CAL_MAG1_' : 'compass 2';
-        // A log of one compass was fitted on it alone; ap437's two compasses were both fitted
-        // (every compass of an autopilot log), and its second is graded do_not_load, so its file
-        // is refused until it is forced.
-        const fittedBoth = log.firmware === 'ardupilot';
-        assert(fittedBoth
-          ? refusal.includes('do_not_load') && refusal.includes(secondSlot)
-          : refusal.includes('was fitted on') && refusal.includes(secondSlot) && refusal.includes('fit again'), `${label}: the second compass's export says ${refusal}`);
-        assert(!refusal.includes('--'), `${label}: the refusal quotes command-line options: ${refusal}`);
-        const cliRefusal = cliError(['export', '--model', reportFile, '--firmware', log.firmware, '--compass', log.firmware === 'px4' ? '1' : '2', log.file]);
-        assert(cliRefusal.includes(secondSlot), `${label}: the CLI's refusal names another compass: ${cliRefusal}`);
-        // Back to the log's own compass: its export, made before, is shown again.
-        await page.selectOption('[data-testid=export-compass]', 'auto');
-        await page.waitForSelector(`[data-testid=export-loss][data-compass=auto][data-firmware=${log.firmware}]:not([hidden])`, { timeout: 5000 });
-        if (log.firmware === 'ardupilot') {
+        // page refuses it in words, as the CLI does, and writes nothing. (ap437's two compasses
+        // were both fitted, and are chosen with their checkboxes, see export-compasses.mjs.)
+        if (!several) {
+          await page.selectOption('[data-testid=export-compass]', '2');
+          await page.click(`[data-testid=export-${log.firmware}]`);
+          await page.waitForSelector('[data-testid=export-loss][data-state=error]:not([hidden])', { timeout: FIT_TIMEOUT });
+          const refusal = await page.textContent('[data-testid=export-loss]');
+          const secondSlot = log.firmware === 'px4' ? 'CAL_MAG1_' : 'compass 2';
+          assert(refusal.includes('was fitted on') && refusal.includes(secondSlot) && refusal.includes('fit again'), `${label}: the second compass's export says ${refusal}`);
+          assert(!refusal.includes('--'), `${label}: the refusal quotes command-line options: ${refusal}`);
+          const cliRefusal = cliError(['export', '--model', reportFile, '--firmware', log.firmware, '--compass', log.firmware === 'px4' ? '1' : '2', log.file]);
+          assert(cliRefusal.includes(secondSlot), `${label}: the CLI's refusal names another compass: ${cliRefusal}`);
+          // Back to the log's own compass: its export, made before, is shown again.
+          await page.selectOption('[data-testid=export-compass]', 'auto');
+          await page.waitForSelector(`[data-testid=export-loss][data-compass=auto][data-firmware=${log.firmware}]:not([hidden])`, { timeout: 5000 });
+          // ArduPilot has three compasses, PX4 four calibration slots.
           await page.selectOption('[data-testid=export-compass]', '4');
           assert(await page.$eval('[data-testid=export-ardupilot]', (b) => b.disabled) && !await page.$eval('[data-testid=export-px4]', (b) => b.disabled), 'a fourth compass does not disable only ArduPilot');
           await page.selectOption('[data-testid=export-compass]', 'auto');
