@@ -123,7 +123,7 @@ const state = {
   outcome: null,
   request: null,
   fitStale: false,
-  exports: new Map(), // `exportKey` (firmware, compass choice, force) → the crate's export of the shown fit (a promise)
+  exports: new Map(), // `exportChoice(…).key` (firmware, compass choice, force) → the crate's export of the shown fit (a promise)
   shownExport: null, // the firmware whose export is shown
 };
 let logCounter = 0;
