@@ -48,7 +48,9 @@ fn simulate(dir: &Path, format: &str) -> (PathBuf, serde_json::Value) {
         "--truth",
         truth.to_str().unwrap(),
     ]);
-    std::fs::write(&file, ok(&out)).unwrap();
+    ok(&out);
+    // The bytes as written (HDF5 is binary).
+    std::fs::write(&file, &out.stdout).unwrap();
     (file, json(&truth))
 }
 
@@ -220,6 +222,86 @@ fn the_cli_fits_every_sensor_on_the_box_and_apply_compensates_the_lines() {
             assert!(std < 1.5 * noise + 0.005, "{s} line {l}: {std} nT");
         }
     }
+}
+
+#[test]
+fn an_hdf5_survey_fits_and_applies_as_its_geosoft_xyz() {
+    // The same simulated flight as MagNav.jl's HDF5 and as Geosoft XYZ: both writers keep every
+    // value's shortest round-trip text or its bits, so the same fit gives the same models to
+    // the last bit, and apply the same compensated values (tolerance: none).
+    let dir = temp_dir("hdf5");
+    let (h5, _) = simulate(&dir, "hdf5");
+    let (xyz, _) = simulate(&dir, "xyz");
+    let fit = |file: &Path, report: &Path| {
+        ok(&magcomp(&[
+            "fit",
+            file.to_str().unwrap(),
+            "--scalar",
+            "mag_4_uc",
+            "--scalar",
+            "mag_5_uc",
+            "--lines",
+            "1001.01",
+            "--reference-ned",
+            MAIN_FIELD,
+            "--out",
+            report.to_str().unwrap(),
+        ]));
+        json(report)
+    };
+    let (from_h5, from_xyz) = (
+        fit(&h5, &dir.join("h5.json")),
+        fit(&xyz, &dir.join("xyz.json")),
+    );
+    assert!(from_h5["model"]["a_sm"].is_array(), "the vector fit ran");
+    assert_eq!(from_h5["model"], from_xyz["model"]);
+    let (a, b) = (&from_h5["tolles_lawson"], &from_xyz["tolles_lawson"]);
+    assert_eq!(a.as_array().unwrap().len(), 2);
+    for (ea, eb) in a.as_array().unwrap().iter().zip(b.as_array().unwrap()) {
+        assert_eq!(ea["coefficients"], eb["coefficients"], "{}", ea["scalar"]);
+        assert_eq!(ea["improvement_ratio"], eb["improvement_ratio"]);
+        assert_eq!(ea["manoeuvres"].as_array().unwrap().len(), 12);
+    }
+    // Apply on the HDF5 file: CSV with every dataset as a column and the compensated columns.
+    let apply = |file: &Path, report: &Path| {
+        ok(&magcomp(&[
+            "apply",
+            "--model",
+            report.to_str().unwrap(),
+            file.to_str().unwrap(),
+        ]))
+    };
+    let csv = apply(&h5, &dir.join("h5.json"));
+    let text = apply(&xyz, &dir.join("xyz.json"));
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.starts_with("line,tt,") && header.ends_with("mag_4_uc_comp_nt,mag_5_uc_comp_nt"),
+        "{header}"
+    );
+    for name in ["mag_4_uc_comp_nt", "mag_5_uc_comp_nt", "comp_f_nt"] {
+        let (x, y) = (column(&csv, name), column(&text, name));
+        assert_eq!(x.len(), 8600);
+        assert!(x.iter().zip(&y).all(|(x, y)| x == y), "{name}");
+    }
+    // Geosoft XYZ output needs Geosoft XYZ input: refused, saying what to do (after the
+    // reader's warnings, so the error is the last line).
+    let out = magcomp(&[
+        "apply",
+        "--model",
+        dir.join("h5.json").to_str().unwrap(),
+        h5.to_str().unwrap(),
+        "--xyz-out",
+        dir.join("out.xyz").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success() && !dir.join("out.xyz").exists());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let e = stderr.trim_end().lines().last().unwrap();
+    assert!(
+        e.starts_with("magcomp: error: --xyz-out")
+            && e.contains("is not Geosoft XYZ")
+            && e.contains("use the CSV"),
+        "{e}"
+    );
 }
 
 fn request(scalars: &[&str]) -> SurveyRequest {

@@ -11,7 +11,9 @@
 //!
 //! ## Procedure
 //! 1. Read the survey side-table ([`crate::log::delimited::survey`]): the scalars named, the
-//!    fluxgates by stem (default: the triple the reader picks), lines, diurnal, total field.
+//!    fluxgates by stem (default: the triple the reader picks), lines, diurnal, total field. An
+//!    HDF5 file's table is read from the CSV its datasets make ([`crate::log::hdf5`]), which is
+//!    also what the log reader reads, so table rows and log samples match as for text.
 //! 2. For each fluxgate, try the vector fit as `magcomp fit` runs it (with
 //!    `mag_instance` = the stem). A file without attitude, or whose vector fit is refused, is
 //!    still compensated by Tolles–Lawson, which needs neither attitude nor reference; the
@@ -45,6 +47,7 @@ use crate::survey::tl::TermSet;
 use crate::survey::{CosineSource, TlSettings, TollesLawson};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 /// What to compensate and how, in the units people type. Every field is optional except the
@@ -220,6 +223,43 @@ fn band_error(text: &str) -> Error {
     ))
 }
 
+/// A survey file as the delimited reader reads it, with the options to read it by.
+struct SurveyText<'a> {
+    bytes: Cow<'a, [u8]>,
+    read: log::ReadOptions,
+}
+
+/// The survey file as delimited text: an HDF5 file's datasets as the CSV MagNav.jl exports
+/// ([`log::hdf5::delimited_text`], with the warnings on datasets left out), any other file as it
+/// is. The HDF5 log reader reads that same CSV, so a log's `source_rows` and the survey table's
+/// rows index the same lines whichever of the two read the file.
+fn survey_text<'a>(
+    bytes: &'a [u8],
+    file_name: &str,
+    read: &log::ReadOptions,
+) -> Result<Parsed<SurveyText<'a>>> {
+    if log::detect_format(bytes, file_name, read) != log::Format::Hdf5 {
+        return Ok(Parsed {
+            value: SurveyText {
+                bytes: Cow::Borrowed(bytes),
+                read: read.clone(),
+            },
+            warnings: Vec::new(),
+        });
+    }
+    let Parsed {
+        value: (_, csv),
+        warnings,
+    } = log::hdf5::delimited_text(bytes, file_name, read)?;
+    Ok(Parsed {
+        value: SurveyText {
+            bytes: Cow::Owned(csv.into_bytes()),
+            read: log::hdf5::csv_options(read),
+        },
+        warnings,
+    })
+}
+
 /// A fitted fluxgate: its log (the samples the vector fit read), reference and model.
 struct VectorFit {
     stem: String,
@@ -387,17 +427,21 @@ pub fn fit_survey(
             "a survey fit needs at least one scalar magnetometer; name it with --scalar NAME",
         ));
     }
+    let Parsed {
+        value: text,
+        warnings: text_warnings,
+    } = survey_text(bytes, file_name, &req.read)?;
     let stems = match survey.vectors.is_empty() {
         false => survey.vectors.clone(),
-        true => default_stem(bytes, file_name, req)?,
+        true => default_stem(&text, file_name)?,
     };
     let Parsed {
         value: table,
         mut warnings,
     } = table_reader::read_survey(
-        bytes,
+        &text.bytes,
         file_name,
-        &req.read,
+        &text.read,
         &SurveyColumns {
             scalars: survey.scalars.clone(),
             vectors: stems,
@@ -432,6 +476,10 @@ pub fn fit_survey(
                 .with("fluxgate", stem.as_str()),
             ),
         }
+    }
+    if fits.is_empty() {
+        // Otherwise the vector fit's own reading of the file already said this.
+        warnings.extend(text_warnings);
     }
     let first = &table.vectors[0];
     let first_fit = fits
@@ -537,8 +585,8 @@ pub fn fit_survey(
 }
 
 /// The fluxgate the reader picks when none is named.
-fn default_stem(bytes: &[u8], file_name: &str, req: &FitRequest) -> Result<Vec<String>> {
-    let layout = log::delimited::layout(bytes, &req.read)?.value;
+fn default_stem(text: &SurveyText<'_>, file_name: &str) -> Result<Vec<String>> {
+    let layout = log::delimited::layout(&text.bytes, &text.read)?.value;
     let group = layout
         .mapping
         .magnetometers
@@ -748,9 +796,15 @@ pub fn compensated_columns(
         cols.vectors.push(e.vector.clone());
     }
     let Parsed {
-        value: table,
+        value: text,
         mut warnings,
-    } = table_reader::read_survey(bytes, file_name, &req.read, &cols)?;
+    } = survey_text(bytes, file_name, &req.read)?;
+    let (bytes, read) = (&text.bytes[..], &text.read);
+    let Parsed {
+        value: table,
+        warnings: w,
+    } = table_reader::read_survey(bytes, file_name, read, &cols)?;
+    warnings.extend(w);
     let mut out = Vec::new();
     for (i, e) in entries.iter().enumerate() {
         let model = model_of(e)?;
@@ -763,7 +817,7 @@ pub fn compensated_columns(
         let b = match source {
             CosineSource::Fluxgate => raw.clone(),
             _ => {
-                let mut read = req.read.clone();
+                let mut read = read.clone();
                 read.mag_instance = Some(reader_stem(&table.vectors[i].columns[0]));
                 let Parsed {
                     value: log,
@@ -833,10 +887,22 @@ pub fn apply_survey(
     req: &FitRequest,
 ) -> Result<pipeline::ApplyOutcome> {
     let entries = entries_from_json(report_json)?;
+    // An HDF5 file is applied as its CSV: the output keeps every dataset as a column.
+    let Parsed {
+        value: text,
+        warnings: mut text_warnings,
+    } = survey_text(bytes, file_name, &req.read)?;
+    let req = &FitRequest {
+        read: text.read.clone(),
+        ..req.clone()
+    };
+    let bytes = &text.bytes[..];
     let Parsed {
         value: (table, columns),
         warnings,
     } = compensated_columns(bytes, file_name, req, &entries)?;
+    text_warnings.extend(warnings);
+    let warnings = text_warnings;
     let by_row: HashMap<usize, usize> = table
         .source_rows
         .iter()
