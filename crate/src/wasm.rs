@@ -11,6 +11,15 @@
 //! The fit result also carries `report_json`: the report written by the same `serde_json` call as
 //! the CLI's `--out`, so a report downloaded from the page is the CLI's file byte for byte.
 //!
+//! A survey fit (Tolles–Lawson per scalar magnetometer, issue 26) is the same `fit`/`fit_file`
+//! call with a `survey` field in the request (a [`SurveyRequest`], as `magcomp fit --scalar …`
+//! builds it), so the page has one fit path: the result has the fit's shape (`report`, `series`
+//! with `series.tolles_lawson`, `warnings`, `report_json`), the report being the vector fit's with
+//! its `tolles_lawson` entries, or the Tolles–Lawson-only report when no vector fit could run.
+//! `apply` likewise applies a report with Tolles–Lawson entries as `magcomp apply` does
+//! ([`pipeline::survey::apply_survey`]), with the `.xyz` in the input's layout when the input is
+//! Geosoft XYZ. [`survey_columns`] lists what a file offers a survey fit.
+//!
 //! Files reach the crate in one of two ways. The functions taking `bytes: &[u8]` copy a
 //! JavaScript `Uint8Array` into wasm memory. The `*_file` functions take a [`FileBytes`] instead:
 //! a buffer inside wasm memory that JavaScript fills in place, chunk by chunk, straight from a
@@ -24,6 +33,7 @@ use wasm_bindgen::JsCast;
 use crate::error::{Error, ErrorKind};
 use crate::log::delimited::piece::Piece;
 use crate::log::ReadOptions;
+use crate::pipeline::survey::SurveyRequest;
 use crate::pipeline::{self, FitRequest, IgrfRequest, SimulateRequest};
 
 /// Turns a crate error into a JS `Error` with the same message and a `kind` property.
@@ -221,7 +231,16 @@ impl LogStream {
     /// request).
     #[wasm_bindgen(constructor)]
     pub fn new(size: usize, file_name: String, request: JsValue) -> Result<LogStream, JsValue> {
-        let request: FitRequest = from_js(request, "fit")?;
+        let PageFitRequest {
+            fit: request,
+            survey,
+        } = from_js(request, "fit")?;
+        if survey.is_some() {
+            return Err(js_error(&Error::invalid(format!(
+                "{file_name}: a survey fit reads the file whole, not as it arrives; fit it with \
+                 fit_file"
+            ))));
+        }
         let stream = crate::log::delimited::stream::Stream::with_total_bytes(
             &file_name,
             &request.read,
@@ -422,13 +441,109 @@ pub fn fit_many(
     fit_files(&refs, request, progress)
 }
 
+/// The page's fit request: the crate's [`FitRequest`] and, for a survey fit, what to
+/// compensate by Tolles–Lawson.
+#[derive(Deserialize, Default)]
+#[serde(default)]
+struct PageFitRequest {
+    #[serde(flatten)]
+    fit: FitRequest,
+    survey: Option<SurveyRequest>,
+}
+
 fn fit_files(
     files: &[(&[u8], &str)],
     request: JsValue,
     progress: Option<js_sys::Function>,
 ) -> Result<JsValue, JsValue> {
-    let request: FitRequest = from_js(request, "fit")?;
-    fit_requested(files, &request, progress)
+    let PageFitRequest { fit, survey } = from_js(request, "fit")?;
+    match (survey, files) {
+        (None, _) => fit_requested(files, &fit, progress),
+        (Some(survey), [(bytes, name)]) => fit_survey(bytes, name, &fit, &survey, progress),
+        (Some(_), _) => Err(js_error(&Error::invalid(
+            "a survey fit takes one file; fit each flight on its own",
+        ))),
+    }
+}
+
+/// What a survey fit without a vector fit returns: the fit's shape with the Tolles–Lawson-only
+/// report and only the Tolles–Lawson series.
+#[derive(Serialize)]
+struct TlOnlyResult<'a> {
+    report: &'a pipeline::survey::TlOnlyReport,
+    series: TlOnlySeries<'a>,
+    warnings: &'a [crate::Warning],
+    report_json: String,
+}
+
+#[derive(Serialize)]
+struct TlOnlySeries<'a> {
+    tolles_lawson: &'a [crate::series::TollesLawsonSeries],
+}
+
+/// The survey fit ([`pipeline::survey::fit_survey`]); `progress` hears when it starts and ends.
+fn fit_survey(
+    bytes: &[u8],
+    file_name: &str,
+    request: &FitRequest,
+    survey: &SurveyRequest,
+    progress: Option<js_sys::Function>,
+) -> Result<JsValue, JsValue> {
+    let mut report_progress = progress_callback(progress);
+    report_progress("fitting", 0.0);
+    let outcome = pipeline::survey::fit_survey(bytes, file_name, request, survey)
+        .map_err(|e| js_error(&e))?;
+    report_progress("done", 1.0);
+    // The CLI's `--out` of a survey fit: `serde_json::to_string_pretty` of `report_json()`.
+    let report_json = outcome
+        .report_json()
+        .and_then(|v| {
+            serde_json::to_string_pretty(&v)
+                .map_err(|e| Error::invalid(format!("the report could not be written: {e}")))
+        })
+        .map_err(|e| js_error(&e))?;
+    match (&outcome.vector, &outcome.tl_only) {
+        (Some(vector), _) => to_js(&FitResult {
+            outcome: vector,
+            report_json,
+        }),
+        (None, Some(report)) => to_js(&TlOnlyResult {
+            report,
+            series: TlOnlySeries {
+                tolles_lawson: &outcome.tolles_lawson_series,
+            },
+            warnings: &outcome.warnings,
+            report_json,
+        }),
+        (None, None) => Err(js_error(&Error::invalid(
+            "the survey fit produced no report",
+        ))),
+    }
+}
+
+/// What a file offers a survey fit (`pipeline::survey_columns`): `{ candidates: { scalars:
+/// [{column, compensated, proposed}], fluxgates, proposed_fluxgate, line_column, lines,
+/// total_field, defaults }, warnings }`; no scalars for a file that is not a survey.
+#[wasm_bindgen]
+pub fn survey_columns(bytes: &[u8], file_name: &str, read: JsValue) -> Result<JsValue, JsValue> {
+    let read: ReadOptions = from_js(read, "read")?;
+    let parsed = pipeline::survey_columns::survey_columns(bytes, file_name, &read)
+        .map_err(|e| js_error(&e))?;
+    #[derive(Serialize)]
+    struct SurveyColumnsResult<'a> {
+        candidates: &'a pipeline::survey_columns::SurveyCandidates,
+        warnings: &'a [crate::Warning],
+    }
+    to_js(&SurveyColumnsResult {
+        candidates: &parsed.value,
+        warnings: &parsed.warnings,
+    })
+}
+
+/// [`survey_columns`] on a file already in wasm memory.
+#[wasm_bindgen]
+pub fn survey_columns_file(file: &FileBytes, read: JsValue) -> Result<JsValue, JsValue> {
+    survey_columns(&file.bytes, &file.name, read)
 }
 
 /// `progress(stage, fraction)` as the pipeline's progress callback (nothing without one).
@@ -470,7 +585,9 @@ fn fit_result(outcome: &pipeline::FitOutcome) -> Result<JsValue, JsValue> {
 }
 
 /// Applies a saved model (a report JSON, or any JSON with `a_sm` and `h_p`) to a file:
-/// `{ csv, file_name, metrics, warnings }`.
+/// `{ csv, file_name, xyz, xyz_file_name, metrics, warnings }` (`xyz`: the compensated data in
+/// a Geosoft XYZ input's own layout, else null). A report with Tolles–Lawson entries adds each
+/// `<scalar>_comp_nt`, as `magcomp apply` does.
 #[wasm_bindgen]
 pub fn apply(
     bytes: &[u8],
@@ -479,14 +596,30 @@ pub fn apply(
     request: JsValue,
 ) -> Result<JsValue, JsValue> {
     let request: FitRequest = from_js(request, "apply")?;
-    let outcome =
-        pipeline::apply_bytes(bytes, file_name, model_json, &request).map_err(|e| js_error(&e))?;
+    let outcome = apply_any(bytes, file_name, model_json, &request).map_err(|e| js_error(&e))?;
     to_js(&outcome)
+}
+
+/// `magcomp apply`'s choice: a report with Tolles–Lawson entries is applied as a survey
+/// ([`pipeline::survey::apply_survey`]: the vector columns when it has a vector model, then each
+/// `<scalar>_comp_nt`, and the `.xyz` in the input's layout), any other model as a vector model.
+fn apply_any(
+    bytes: &[u8],
+    file_name: &str,
+    model_json: &str,
+    request: &FitRequest,
+) -> crate::Result<pipeline::ApplyOutcome> {
+    if pipeline::survey::entries_from_json(model_json).is_ok_and(|e| !e.is_empty()) {
+        pipeline::survey::apply_survey(bytes, file_name, model_json, request)
+    } else {
+        pipeline::apply_bytes(bytes, file_name, model_json, request)
+    }
 }
 
 /// [`apply`] on a file already in wasm memory. The compensated CSV comes back as `csv`, a
 /// [`FileBytes`] (the text as UTF-8 in wasm memory) rather than a string: the page makes a `Blob`
 /// straight from a view of it and frees it, so a long log's output is never a JavaScript string.
+/// `xyz`, when there is one, comes back the same way.
 #[wasm_bindgen]
 pub fn apply_file(
     file: &FileBytes,
@@ -494,17 +627,27 @@ pub fn apply_file(
     request: JsValue,
 ) -> Result<JsValue, JsValue> {
     let request: FitRequest = from_js(request, "apply")?;
-    let mut outcome = pipeline::apply_bytes(&file.bytes, &file.name, model_json, &request)
-        .map_err(|e| js_error(&e))?;
-    let bytes = std::mem::take(&mut outcome.csv).into_bytes();
-    let csv = FileBytes {
-        name: outcome.file_name.clone(),
-        size: bytes.len(),
-        bytes,
+    let mut outcome =
+        apply_any(&file.bytes, &file.name, model_json, &request).map_err(|e| js_error(&e))?;
+    let text_file = |text: String, name: &str| {
+        let bytes = text.into_bytes();
+        FileBytes {
+            name: name.to_string(),
+            size: bytes.len(),
+            bytes,
+        }
     };
+    let csv = text_file(std::mem::take(&mut outcome.csv), &outcome.file_name);
+    let xyz = outcome
+        .xyz
+        .take()
+        .map(|x| text_file(x, outcome.xyz_file_name.as_deref().unwrap_or_default()));
     let result = to_js(&outcome)?;
     // Setting a property on a fresh object cannot fail.
     let _ = js_sys::Reflect::set(&result, &JsValue::from_str("csv"), &JsValue::from(csv));
+    if let Some(xyz) = xyz {
+        let _ = js_sys::Reflect::set(&result, &JsValue::from_str("xyz"), &JsValue::from(xyz));
+    }
     Ok(result)
 }
 

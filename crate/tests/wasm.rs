@@ -582,3 +582,136 @@ fn a_log_parsed_in_pieces_by_a_helper_fits_like_the_whole_file() {
         "{message}"
     );
 }
+
+/// The simulated survey box (seed 26) as Geosoft XYZ, as `magcomp simulate --trajectory survey`
+/// writes it.
+fn survey_box() -> Vec<u8> {
+    use magcomp::simulate_survey::{simulate_survey, SurveyFormat, SurveyScenario};
+    let sim = simulate_survey(&SurveyScenario {
+        seed: 26,
+        ..SurveyScenario::default()
+    });
+    sim.to_text(SurveyFormat::GeosoftXyz).into_bytes()
+}
+
+/// The page's survey request: two sensors on the box line, 16 terms, the simulation's main field
+/// as the reference (the simulated file has no UTC for IGRF).
+const SURVEY_REQUEST: &str = r#"{"reference": {"kind": "constant_ned", "ned_nt": [17600, -3900, 51300]},
+    "survey": {"scalars": ["mag_4_uc", "mag_5_uc"], "lines": [1001.01], "terms": "16"}}"#;
+
+#[wasm_bindgen_test]
+fn a_survey_fit_is_the_fit_call_with_a_survey_request_and_gives_the_cli_report() {
+    let xyz = survey_box();
+    let outcome =
+        value(wasm::fit(&xyz, "box.xyz", js(SURVEY_REQUEST), None).expect("survey fit succeeds"));
+    let entries = outcome["report"]["tolles_lawson"].as_array().unwrap();
+    let scalars: Vec<&str> = entries
+        .iter()
+        .map(|e| e["scalar"].as_str().unwrap())
+        .collect();
+    assert_eq!(scalars, ["mag_4_uc", "mag_5_uc"]);
+    assert!(
+        outcome["report"]["model"]["a_sm"].is_array(),
+        "the vector fit ran"
+    );
+    let series = outcome["series"]["tolles_lawson"].as_array().unwrap();
+    assert_eq!(series.len(), 2);
+    assert!(series[0]["comp_nt"]
+        .as_array()
+        .is_some_and(|v| !v.is_empty()));
+    // The report text is the CLI's `--out` of the same fit (`report_json()` written pretty).
+    let request: pipeline::FitRequest =
+        serde_json::from_value(serde_json::from_str::<Value>(SURVEY_REQUEST).unwrap()).unwrap();
+    let survey: pipeline::survey::SurveyRequest = serde_json::from_value(
+        serde_json::from_str::<Value>(SURVEY_REQUEST).unwrap()["survey"].clone(),
+    )
+    .unwrap();
+    let native = pipeline::survey::fit_survey(&xyz, "box.xyz", &request, &survey).unwrap();
+    let text = outcome["report_json"].as_str().unwrap();
+    assert_eq!(
+        text,
+        serde_json::to_string_pretty(&native.report_json().unwrap()).unwrap()
+    );
+    assert_eq!(
+        outcome["report"]["tolles_lawson"][0]["after"]["fom_nt"],
+        serde_json::to_value(native.tolles_lawson()[0].after.fom_nt).unwrap()
+    );
+
+    // Applied, the report gives `magcomp apply`'s CSV and `--xyz-out` text.
+    let applied =
+        value(wasm::apply(&xyz, "box.xyz", text, js(SURVEY_REQUEST)).expect("apply succeeds"));
+    let cli = pipeline::survey::apply_survey(&xyz, "box.xyz", text, &request).unwrap();
+    assert_eq!(applied["csv"], cli.csv);
+    assert_eq!(applied["xyz"], cli.xyz.clone().unwrap());
+    assert_eq!(applied["xyz_file_name"], "box-compensated.xyz");
+    let header: Vec<&str> = cli.csv.lines().next().unwrap().split_whitespace().collect();
+    assert_eq!(
+        header[header.len() - 2..],
+        ["mag_4_uc_comp_nt", "mag_5_uc_comp_nt"],
+        "{header:?}"
+    );
+}
+
+#[wasm_bindgen_test]
+fn survey_columns_proposes_the_uncompensated_scalars_the_fluxgate_and_the_lines() {
+    let xyz = survey_box();
+    let found = value(wasm::survey_columns(&xyz, "box.xyz", JsValue::UNDEFINED).unwrap());
+    let c = &found["candidates"];
+    let proposed: Vec<&str> = c["scalars"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s["proposed"] == true)
+        .map(|s| s["column"].as_str().unwrap())
+        .collect();
+    assert_eq!(proposed, ["UNCOMPMAG1", "UNCOMPMAG4", "UNCOMPMAG5"]);
+    assert_eq!(c["proposed_fluxgate"], "FLUXB");
+    assert_eq!(c["total_field"], "COMPMAG1");
+    assert_eq!(c["lines"][0], 1001.01);
+    assert_eq!(c["defaults"]["terms"], "18");
+    // A log without scalar columns offers none.
+    let (_, csv) = simulated(r#"{"samples": 100}"#);
+    let none = value(wasm::survey_columns(&csv, "sim.csv", JsValue::UNDEFINED).unwrap());
+    assert_eq!(none["candidates"]["scalars"], serde_json::json!([]));
+}
+
+#[wasm_bindgen_test]
+fn survey_refusals_arrive_as_js_errors_with_the_crate_message() {
+    let xyz = survey_box();
+    let (message, kind) = error_of(wasm::fit(
+        &xyz,
+        "box.xyz",
+        js(r#"{"survey": {"scalars": ["mag_9_uc"]}}"#),
+        None,
+    ));
+    assert_eq!(kind, "invalid_input");
+    assert!(
+        message.contains("mag_9_uc") && message.contains("UNCOMPMAG4"),
+        "{message}"
+    );
+    let (message, kind) = error_of(wasm::fit(
+        &xyz,
+        "box.xyz",
+        js(r#"{"survey": {"scalars": ["mag_4_uc"], "band_hz": "0.1,6"}}"#),
+        None,
+    ));
+    assert_eq!(kind, "invalid_input");
+    assert!(message.contains("Nyquist frequency 5 Hz"), "{message}");
+    let many = js_sys::Array::new();
+    for name in ["a.xyz", "b.xyz"] {
+        let f = js_sys::Object::new();
+        Reflect::set(&f, &"name".into(), &name.into()).unwrap();
+        Reflect::set(
+            &f,
+            &"bytes".into(),
+            &js_sys::Uint8Array::from(&xyz[..]).into(),
+        )
+        .unwrap();
+        many.push(&f);
+    }
+    let (message, _) = error_of(wasm::fit_many(many, js(SURVEY_REQUEST), None));
+    assert!(message.contains("one file"), "{message}");
+    let stream = wasm::LogStream::new(xyz.len(), "box.xyz".into(), js(SURVEY_REQUEST));
+    let (message, _) = error_of(stream.map(|_| JsValue::NULL));
+    assert!(message.contains("fit_file"), "{message}");
+}

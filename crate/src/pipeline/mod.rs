@@ -12,7 +12,8 @@
 //! input's model, sanity verdict and loadable series), `apply` (a saved model applied to a
 //! file), `preview`, `igrf` and `inspect`. Their items are re-exported here, so callers name
 //! them `pipeline::X`. `survey` (the airborne-survey job: vector and Tolles–Lawson fits of one
-//! file, apply's compensated scalar columns) is a public module of its own.
+//! file, apply's compensated scalar columns) is a public module of its own, with `survey_columns`
+//! (what a file offers it: scalar columns, fluxgates, line numbers, the defaults).
 
 mod apply;
 mod assemble;
@@ -27,6 +28,7 @@ mod preview;
 mod settings;
 mod simulate;
 pub mod survey;
+pub mod survey_columns;
 
 pub use crate::reference::fit_reference;
 pub use apply::{apply_bytes, input_layout_xyz, ApplyOutcome, COMPENSATED_COLUMNS};

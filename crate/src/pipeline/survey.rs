@@ -433,7 +433,7 @@ pub fn fit_survey(
     } = survey_text(bytes, file_name, &req.read)?;
     let stems = match survey.vectors.is_empty() {
         false => survey.vectors.clone(),
-        true => default_stem(&text, file_name)?,
+        true => default_stem(&text.bytes, &text.read, file_name)?,
     };
     let Parsed {
         value: table,
@@ -585,8 +585,8 @@ pub fn fit_survey(
 }
 
 /// The fluxgate the reader picks when none is named.
-fn default_stem(text: &SurveyText<'_>, file_name: &str) -> Result<Vec<String>> {
-    let layout = log::delimited::layout(&text.bytes, &text.read)?.value;
+pub fn default_stem(bytes: &[u8], read: &log::ReadOptions, file_name: &str) -> Result<Vec<String>> {
+    let layout = log::delimited::layout(bytes, read)?.value;
     let group = layout
         .mapping
         .magnetometers

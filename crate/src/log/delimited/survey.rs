@@ -145,7 +145,7 @@ fn find_vector(names: &[String], stem: &str) -> Option<[usize; 3]> {
 }
 
 /// The stems of every complete `…_X/_Y/_Z` triple among the names, for messages.
-fn vector_stems(names: &[String]) -> Vec<String> {
+pub fn vector_stems(names: &[String]) -> Vec<String> {
     names
         .iter()
         .filter_map(|n| {
