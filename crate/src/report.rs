@@ -356,8 +356,8 @@ pub struct InputRecord {
     #[serde(default)]
     pub sanity: Option<crate::sanity::Sanity>,
     /// Where the command line read this log (absolute), so that `magcomp export` finds it again
-    /// to measure the file; absent from the page's reports, which have no paths.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// to measure the file; `null` in the page's reports, which have no paths.
+    #[serde(default)]
     pub path: Option<String>,
 }
 

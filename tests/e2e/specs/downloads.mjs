@@ -28,7 +28,11 @@ export default [
       const before = await openFile(page, files.simCsv);
       await waitFit(page, before);
       const report = JSON.parse((await download(page, 'report-download')).text);
-      assert(JSON.stringify(shape(report)) === JSON.stringify(shape(files.cliReport)), 'the page report does not have the CLI report layout');
+      // The CLI's report alone records where it read each log (`inputs[i].path`; the page has
+      // no paths, so it writes null there); every other key and type is the same.
+      const cliLayout = { ...files.cliReport, inputs: files.cliReport.inputs.map((i) => ({ ...i, path: null })) };
+      assert(typeof files.cliReport.inputs[0].path === 'string' && report.inputs[0].path === null, 'inputs[0].path: the CLI writes a string, the page null');
+      assert(JSON.stringify(shape(report)) === JSON.stringify(shape(cliLayout)), 'the page report does not have the CLI report layout');
       assertParamsEqualReport(await params(page), report, 0);
       assert(report.schema === files.cliReport.schema, 'schema differs');
 
