@@ -143,9 +143,6 @@ export function buildCompassChoice(select) {
 /** A grade in a few words, for the compass list and the file's own grade. */
 const GRADE_WORDS = { load: 'load', review: 'review', do_not_load: 'do not load' };
 
-/** The order of the grades, best first: a file is as bad as the worst compass in it. */
-const GRADE_ORDER = ['load', 'review', 'do_not_load'];
-
 /**
  * The compasses a file of this report can hold several of: `report.compasses` when the fit ran on
  * more than one magnetometer, else none (a single compass is chosen with the compass select).
@@ -213,13 +210,14 @@ function compassesOfNames(names, report) {
 
 /**
  * What the file holds, per compass of the report: in or left out and the crate's reason (a
- * compass not ticked was not asked for), then the file's grade, the worst of the compasses in it.
+ * compass not ticked was not asked for), then the file's grade (the crate's `file_grade`: the worst
+ * of the compasses in it).
  */
 export function renderCompassFiles(container, report, output, picked) {
   const entries = output.compasses || [];
   const inside = entries.filter((e) => e.included);
-  const grades = inside.map((e) => e.export && e.export.verdict && e.export.verdict.grade).filter((g) => GRADE_ORDER.includes(g));
-  const fileGrade = grades.length ? GRADE_ORDER[Math.max(...grades.map((g) => GRADE_ORDER.indexOf(g)))] : null;
+  // The crate grades the whole file: the worst of the compasses in it.
+  const fileGrade = GRADE_WORDS[output.file_grade] ? output.file_grade : null;
   const forced = inside.filter((e) => e.export && e.export.verdict && e.export.verdict.grade === 'do_not_load');
   const list = h('ul', { class: 'compass-files' }, ((report && report.compasses) || []).map((c) => {
     const instance = String(c.mag_instance);

@@ -929,6 +929,10 @@ fn the_ap437_flight_gives_one_file_with_both_compasses_and_one_motct() {
         .collect();
     use magcomp::firmware::verdict::Grade;
     assert_eq!(grades, [Grade::Review, Grade::DoNotLoad]);
+    // The file's grade is the worst of the compasses in it: review without compass 2,
+    // do_not_load once it is forced in.
+    assert_eq!(plain.file_grade, Grade::Review);
+    assert_eq!(forced.file_grade, Grade::DoNotLoad);
     let p = parse(&plain.text);
     assert!(p.contains_key("COMPASS_OFS_X") && !p.contains_key("COMPASS_OFS2_X"));
     assert!(plain.text.contains("1 of 2 compasses in this file"));

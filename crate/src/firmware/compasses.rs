@@ -439,11 +439,17 @@ fn combine(
         .map(|(s, _)| s.to_string())
         .unwrap_or_else(|| "magcomp".into());
     let (text, file_name) = render(firmware, &mut header, &params, first.vehicle_id, &stem);
+    let file_grade = inside
+        .iter()
+        .map(|o| o.verdict.grade)
+        .max()
+        .unwrap_or(first.verdict.grade);
     ExportOutput {
         file_name,
         text,
         params,
         header,
+        file_grade,
         compasses: files,
         ..first
     }

@@ -72,8 +72,12 @@ pub struct ExportOutput {
     pub loadable: Option<ScoreRow>,
     /// Whether no loadable form beats the flown calibration (keep it).
     pub keep_flown: bool,
-    /// The grade of the file and its measured reasons.
+    /// The grade of the file and its measured reasons (with several compasses: the first
+    /// compass's in the file; each compass's own is in `compasses[k].export.verdict`).
     pub verdict: verdict::Verdict,
+    /// The grade of the whole file: the verdict's for one compass, the worst of the compasses in
+    /// it for several (a file is as bad as the worst calibration it would load).
+    pub file_grade: verdict::Grade,
     /// The compass as `--compass` takes it: ArduPilot 1–3, PX4 slot 0–3.
     pub compass_number: usize,
     /// The file's header lines (without `# `).
@@ -1056,6 +1060,7 @@ fn export_model(
             flown: flown_row,
             loadable: loadable_row,
             keep_flown,
+            file_grade: verdict.grade,
             verdict,
             compass_number: match target.firmware {
                 Firmware::ArduPilot => target.index + 1,
