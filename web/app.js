@@ -6,14 +6,14 @@ import { ComputeClient } from './client.js';
 import { h, $, clear, download, bytes, baseName, sig, seconds, timed, afterPaint } from './ui.js';
 import { MappingStep, headerKey, recallMapping, rememberMapping } from './mapping.js';
 import { ReferenceStep } from './reference.js';
-import { FitSettingsStep } from './fit-settings.js';
-import { showSelection, RANGE_FILLS } from './plots.js';
+import { FitSettingsStep, SurveySettings } from './fit-settings.js';
+import { showSelection, destroyCharts, RANGE_FILLS } from './plots.js';
 import {
   renderParams, renderCompare, renderSummary, renderDiagnostics, renderReportDiagnostics, renderDecomposition, renderTruth,
   renderModel, renderModelDetails, chosenCandidate, drawWindowPlot, drawPlots,
 } from './results.js';
 import { renderAnswer, statusLevel, gradeFor, GRADES } from './verdict.js';
-import { renderSurvey } from './survey.js';
+import { renderSurvey, renderSurveyAnswer, drawSurveyPlots, surveyEntries, SURVEY_GRADES } from './survey.js';
 import { diagnosticGroups, forPage } from './diagnostics.js';
 import {
   FIRMWARES, buildCompassChoice, compassArgument, compassProblem, logFirmware, renderLoss, renderCalibrationCompare,
@@ -169,6 +169,7 @@ const mapping = new MappingStep($('#mapping-form'), () => {
   scheduleInspect();
 });
 const fitSettings = new FitSettingsStep(() => markStale());
+const surveySettings = new SurveySettings(() => markStale());
 const reference = new ReferenceStep($('#reference-form'), {
   onChange: () => {
     markStale();
@@ -205,6 +206,7 @@ function staleParts() {
   if (!same(readNow, readWas)) parts.push('the mapping of step 2');
   if (!same(now.reference, was.reference)) parts.push('the reference of step 3');
   if (!same(now.fit, was.fit)) parts.push('the model settings of step 4');
+  if (!same(now.survey, was.survey)) parts.push('the scalar magnetometers or their settings in step 4');
   return parts;
 }
 
@@ -397,6 +399,7 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
   $('#window-end').value = '';
   clear($('#window-plot'));
   const recalled = recallMapping(log.headerKey);
+  surveySettings.offer(null);
   mapping.reset(recalled);
   reference.prepareForNewLog();
   updateButtons();
@@ -418,6 +421,7 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
     const result = described || await work('inspect', { log, read: mapping.readOptions() }, `Describing the columns of ${name}`, { quiet: !fitError });
     if (state.log !== log) return;
     showInspection(result, { rebuild: true });
+    await offerSurvey(log, Boolean(fitError));
     if (!fitError) {
       // The fit ran before the file was described; the preview (height, throttle) follows now.
       if (state.overviewStale) loadPreview();
@@ -437,6 +441,28 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
   } catch (error) {
     if (state.log === log) showError(fitError || error, `Opening ${name}`);
   }
+}
+
+/**
+ * Asks the crate what the file offers a survey fit (its scalar magnetometers, fluxgates, line
+ * numbers) and shows the survey controls of step 4 when it has scalars, proposing the
+ * uncompensated ones; the shown fit is then out of date (it compensated none), which the stale
+ * note says. With `quietly` (the fit failed), the status line stays the failure's.
+ */
+async function offerSurvey(log, quietly) {
+  if (state.logs.length > 1) return;
+  let candidates = null;
+  try {
+    candidates = (await work('survey_columns', { log, read: mapping.readOptions() }, `Looking for scalar magnetometers in ${log.name}`, { quiet: true })).candidates;
+  } catch {
+    candidates = null;
+  }
+  if (state.log !== log) return;
+  surveySettings.offer(candidates);
+  if (!surveySettings.candidates) return;
+  markStale();
+  const proposed = surveySettings.ticked();
+  if (!quietly && proposed.length) setStatus(`${log.name} is an airborne survey file: ${proposed.join(', ')} ${proposed.length > 1 ? 'are' : 'is'} proposed for Tolles–Lawson compensation in step 4. Choose the calibration lines there and press “Fit again”.`, 'info');
 }
 
 /** Opens the chosen or dropped files: one log, or several fitted together with one model. */
@@ -691,6 +717,9 @@ function fitRequest() {
   const request = { read, reference: reference.spec(), fit: fitSettings.settings(), plot_buckets: 1000 };
   if (state.logs.length > 1) request.inputs = state.logs.map((_, i) => spansOf(i));
   else Object.assign(read, spansOf(0));
+  // A survey fit (one file): the crate's `SurveyRequest`, as `magcomp fit --scalar … --tl-*`.
+  const survey = state.logs.length > 1 ? null : surveySettings.request();
+  if (survey) request.survey = survey;
   return request;
 }
 
@@ -709,7 +738,7 @@ function excludedBands(i) {
 async function runFit({ note = '', describe = false } = {}) {
   const log = state.log;
   const logs = state.logs;
-  const problem = fitSettings.problem();
+  const problem = fitSettings.problem() || surveySettings.problem();
   if (problem) throw Object.assign(new Error(problem), { kind: 'invalid_input' });
   const request = fitRequest();
   const outcome = logs.length > 1
@@ -731,7 +760,7 @@ async function runFit({ note = '', describe = false } = {}) {
   logs.forEach((l, i) => {
     const series = (outcome.series_by_input && outcome.series_by_input[i]) || (i === 0 ? outcome.series : null);
     const had = state.overviews.get(l.key);
-    if (!series || !whole(i) || (had && had.height_m)) return;
+    if (!series || !series.time_s || !whole(i) || (had && had.height_m)) return;
     setOverview(l, series.time_s, series.raw_body_nt, { draw: false });
     // The preview adds the height and the throttle beside the field, once per log.
     if (i === state.rangeLog && !state.previewed.has(l.key)) {
@@ -742,6 +771,11 @@ async function runFit({ note = '', describe = false } = {}) {
   offerRegressors();
   await showResults(outcome);
   const report = outcome.report;
+  if (tlOnly(report)) {
+    setStatus(`Compensated ${surveyEntries(report).length} scalar magnetometer${surveyEntries(report).length > 1 ? 's' : ''} by Tolles–Lawson (no vector fit: ${forPage(report.vector_fit)}). ${surveyStatus(report)}`, surveyLevel(report));
+    updateButtons();
+    return described;
+  }
   const chosen = chosenCandidate(report);
   const warned = report.warnings.length ? ` ${report.warnings.length} warning${report.warnings.length > 1 ? 's' : ''}: see “Warnings and what to do”.` : '';
   const what = logs.length > 1 ? ` of ${logs.length} logs` : '';
@@ -752,7 +786,8 @@ async function runFit({ note = '', describe = false } = {}) {
   const validated = chosen && chosen.validation;
   const grade = gradeFor(report);
   const answer = grade ? ` ${GRADES[grade].status}: see “The answer”.` : ' Read the answer below before loading anything.';
-  setStatus(`Fitted ${report.samples_used} samples${what}${model}.${answer}${warned}${note ? ` ${note}` : ''}`, statusLevel(report));
+  const survey = surveyEntries(report).length ? ` ${surveyStatus(report)}` : '';
+  setStatus(`Fitted ${report.samples_used} samples${what}${model}.${answer}${survey}${warned}${note ? ` ${note}` : ''}`, worstLevel(statusLevel(report), surveyEntries(report).length ? surveyLevel(report) : 'info'));
   if (state.overviewStale) loadPreview();
   // A log recorded with an onboard calibration gets it scored beside the new fit, and the loss
   // of its own firmware's parameters, without a click.
@@ -809,8 +844,95 @@ buttons.cancel.addEventListener('click', () => {
   if (client.cancel()) setStatus('Cancelled. The file is still open; change something and fit again when you are ready.', 'warning');
 });
 
+/** Whether a report is the Tolles–Lawson-only kind (a survey fit without a vector fit). */
+function tlOnly(report) {
+  return Boolean(report && report.schema === 'magcomp-report-tl/1');
+}
+
+/** The status line's words for the survey grades: each sensor's grade, as the crate gave it. */
+function surveyStatus(report) {
+  return `Tolles–Lawson: ${surveyEntries(report).map((e) => `${e.scalar} ${(SURVEY_GRADES[e.grade] || SURVEY_GRADES.review).title.toLowerCase()}`).join('; ')}; see “The answer”.`;
+}
+
+/** The status line's state for the survey grades: the worst sensor's. */
+function surveyLevel(report) {
+  const grades = surveyEntries(report).map((e) => e.grade);
+  if (grades.includes('do_not_use')) return 'error';
+  if (grades.includes('review')) return 'warning';
+  return 'ok';
+}
+
+const LEVEL_ORDER = ['info', 'ok', 'warning', 'error'];
+function worstLevel(a, b) {
+  return LEVEL_ORDER.indexOf(a) >= LEVEL_ORDER.indexOf(b) ? a : b;
+}
+
+/** The survey downloads under the sensors' cards: the `.xyz` for a Geosoft XYZ input, and the CSV. */
+function surveyDownloads() {
+  const downloads = [];
+  if (/\.xyz$/i.test(state.log.name)) downloads.push({ label: 'Download the compensated data (.xyz, the input’s layout)', testid: 'survey-xyz-download', onClick: () => downloadSurvey('xyz') });
+  downloads.push({ label: 'Download the compensated data (CSV)', testid: 'survey-csv-download', onClick: () => downloadSurvey('csv') });
+  return downloads;
+}
+
+/**
+ * Writes the survey fit's compensated data for the whole flight, as `magcomp apply --model REPORT
+ * [--xyz-out FILE]` does: every input column with each `<scalar>_comp_nt` added, as CSV or as
+ * Geosoft XYZ in the input's own layout.
+ */
+async function downloadSurvey(kind) {
+  if (!state.outcome) return;
+  try {
+    const request = structuredClone(state.request);
+    delete request.read.window_s;
+    delete request.read.ranges_s;
+    delete request.survey;
+    const log = state.log;
+    const outcome = await work('apply', { log, model: state.outcome.report_json, request }, `Writing the compensated data of ${log.name}`);
+    if (kind === 'xyz' && !outcome.xyzBlob) throw Object.assign(new Error(`${log.name} is not Geosoft XYZ (a “/” line naming the columns, whitespace-separated values), so there is no .xyz to write; download the CSV instead.`), { kind: 'invalid_input' });
+    const [blob, name] = kind === 'xyz' ? [outcome.xyzBlob, outcome.xyz_file_name] : [outcome.blob, outcome.file_name];
+    download(blob, name);
+    const columns = surveyEntries(state.outcome.report).map((e) => `${e.scalar}_comp_nt`).join(', ');
+    setStatus(`The compensated data was downloaded as ${name}: every input column, then ${columns}.`, 'ok');
+  } catch (error) {
+    showError(error, 'Writing the compensated data');
+  }
+}
+
+/**
+ * A Tolles–Lawson-only result (no attitude or reference for the vector fit): the sensors'
+ * answer, the warnings and the survey table; the vector model's cards are emptied.
+ */
+async function showSurveyOnly(outcome) {
+  const report = outcome.report;
+  $('#results-empty').hidden = true;
+  $('#results-body').hidden = false;
+  $('#to-results').hidden = false;
+  destroyCharts($('#answer'));
+  const cards = renderSurveyAnswer($('#answer'), report, surveyDownloads());
+  renderReportDiagnostics($('#report-diagnostics'), report);
+  clear($('#summary'));
+  renderSurvey($('#summary'), report);
+  destroyCharts($('#plots'));
+  for (const id of ['#params', '#model', '#diagnostics', '#compare', '#decomposition']) clear($(id));
+  $('#truth-card').hidden = true;
+  $('#input-choice').hidden = true;
+  $('#compass-choice').hidden = true;
+  showStale();
+  $('#answer-card').scrollIntoView({ block: 'start' });
+  await afterPaint();
+  drawSurveyPlots(cards, outcome.series);
+  document.body.dataset.plotsDone = String(performance.now());
+  document.body.dataset.fitted = String(Number(document.body.dataset.fitted || 0) + 1);
+}
+
 async function showResults(outcome) {
   const report = outcome.report;
+  if (tlOnly(report)) {
+    await showSurveyOnly(outcome);
+    return;
+  }
+  let surveyCards = null;
   $('#results-empty').hidden = true;
   $('#results-body').hidden = false;
   $('#to-results').hidden = false;
@@ -820,7 +942,10 @@ async function showResults(outcome) {
   // the plots two frames, about 35 ms), then each plot, and last the excluded segments beyond the
   // first few (a long list, laid out with the rest of the result, made that frame too long).
   timed('summary', () => {
+    destroyCharts($('#answer'));
     renderAnswer($('#answer'), report);
+    // A survey fit's sensors come first, above the fluxgate's verdict.
+    surveyCards = renderSurveyAnswer($('#answer'), report, surveyDownloads());
     renderReportDiagnostics($('#report-diagnostics'), report);
     renderSummary($('#summary'), report);
     renderSurvey($('#summary'), report);
@@ -847,6 +972,7 @@ async function showResults(outcome) {
   });
   // Each chart is drawn in a task of its own, so that no single task blocks the page for long.
   await afterPaint();
+  if (surveyCards) timed('survey plots', () => drawSurveyPlots(surveyCards, outcome.series));
   await drawInputPlots(outcome, 0, {
     onFirst: () => {
       document.body.dataset.firstPlot = String(performance.now());

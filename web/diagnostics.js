@@ -139,6 +139,19 @@ const PAGE_WORDS = [
   [/give --position-unit deg|--position-unit( deg)?/g, 'choose the position unit in step 2'],
   [/;? ?on the command line [^)]*/g, ''],
   [/,? ?--(?:igrf-track|reference-ned [A-Z,]+|reference-enu [A-Z,]+|reference-columns)/g, ''],
+  // The survey fit's options: the survey controls of step 4.
+  [/(?:name (?:it|one) )?with --scalar(?: NAME)?|--scalar(?: NAME)?/g, 'tick it under “Scalar magnetometers” in step 4'],
+  [/(?:name one )?with --tl-vector(?: STEM)?|--tl-vector(?: STEM)?/g, 'choose the fluxgate in step 4'],
+  [/--tl-band LO,HI/g, 'the band LO,HI (Hz) in step 4'],
+  [/--tl-band off/g, 'the band “off” in step 4'],
+  [/--tl-band/g, 'the band in step 4'],
+  [/use --tl-cosines (\w+)/g, 'choose the direction cosines from the $1 in step 4'],
+  [/--tl-cosines/g, 'the direction cosines in step 4'],
+  [/--tl-trim/g, 'the trim in step 4'],
+  [/--tl-window T0,T1|--tl-window/g, 'the calibration windows in step 4'],
+  [/--tl-terms/g, 'the terms in step 4'],
+  [/--tl-lambda/g, 'the ridge λ in step 4'],
+  [/--lines/g, 'the calibration lines in step 4'],
   // Anything else: the option's words, as the name of the setting.
   [/--([a-z][a-z-]*)/g, (_, name) => `the “${name.replace(/-/g, ' ')}” setting`],
 ];

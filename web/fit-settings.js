@@ -98,3 +98,108 @@ export class FitSettingsStep {
     };
   }
 }
+
+/**
+ * The survey controls of step 4 (issue 26), shown when the file has scalar magnetometer columns
+ * (the crate's `survey_columns`): which scalars to compensate by Tolles–Lawson, the fluxgate of
+ * the direction cosines, the term set, λ, the band, the trim, the calibration lines or windows
+ * and the cosine source, the choices of `magcomp fit --scalar … --tl-* --lines`. Left as they
+ * start, they are the CLI's defaults (the crate's, passed with the candidates). They become the
+ * `survey` part of a fit request, with only what differs from those defaults; the crate checks
+ * every value again and refuses a wrong one in words.
+ */
+export class SurveySettings {
+  constructor(onChange) {
+    this.onChange = onChange;
+    this.box = $('#survey-controls');
+    this.scalars = $('#survey-scalars');
+    this.fluxgate = $('#survey-fluxgate');
+    this.terms = $('#survey-terms');
+    this.lambda = $('#survey-lambda');
+    this.band = $('#survey-band');
+    this.trim = $('#survey-trim');
+    this.lines = $('#survey-lines');
+    this.windows = $('#survey-windows');
+    this.cosines = $('#survey-cosines');
+    this.candidates = null;
+    for (const control of [this.fluxgate, this.terms, this.lambda, this.band, this.trim, this.windows, this.cosines]) {
+      control.addEventListener('change', () => this.onChange());
+    }
+    this.offer(null);
+  }
+
+  /** Offers a file's candidates (`survey_columns`), or hides the controls (null, or no scalar). */
+  offer(candidates) {
+    const survey = Boolean(candidates && candidates.scalars && candidates.scalars.length);
+    this.candidates = survey ? candidates : null;
+    this.box.hidden = !survey;
+    clear(this.scalars);
+    clear(this.lines);
+    clear(this.fluxgate);
+    if (!survey) return;
+    for (const s of candidates.scalars) {
+      const id = `survey-scalar-${s.column}`;
+      this.scalars.append(h('label', { class: 'check', for: id },
+        h('input', { type: 'checkbox', id, value: s.column, 'data-testid': id, checked: s.proposed, onchange: () => this.onChange() }),
+        ` ${s.column}${s.compensated ? ' (compensated)' : ''}`));
+    }
+    for (const stem of candidates.fluxgates) this.fluxgate.append(h('option', { value: stem }, stem));
+    if (candidates.proposed_fluxgate) this.fluxgate.value = candidates.proposed_fluxgate;
+    if (!candidates.lines.length) this.lines.append(h('p', { class: 'hint' }, 'The file has no line numbers: the whole file, or the windows below, are the calibration data.'));
+    for (const line of candidates.lines) {
+      const id = `survey-line-${line}`;
+      this.lines.append(h('label', { class: 'check', for: id },
+        h('input', { type: 'checkbox', id, value: String(line), 'data-testid': id, onchange: () => this.onChange() }), ` ${line}`));
+    }
+    const d = candidates.defaults;
+    this.defaults = { terms: d.terms, lambda: d.lambda, band: `${d.band_hz[0]},${d.band_hz[1]}`, trim: String(d.trim), cosines: d.cosines };
+    this.terms.value = d.terms;
+    this.lambda.value = d.lambda;
+    this.band.value = this.defaults.band;
+    this.trim.value = this.defaults.trim;
+    this.windows.value = '';
+    this.cosines.value = d.cosines;
+  }
+
+  /** The calibration windows typed (`T0,T1; T0,T1`), or null when one is not two numbers. */
+  windowList() {
+    const text = this.windows.value.trim();
+    if (!text) return [];
+    const windows = text.split(';').map((w) => w.split(',').map((v) => Number(v.trim())));
+    return windows.every((w) => w.length === 2 && w.every(Number.isFinite)) ? windows : null;
+  }
+
+  /** The problem with the current values, in words, or null. */
+  problem() {
+    if (!this.candidates || !this.ticked().length) return null;
+    if (!/^\d*$/.test(this.trim.value.trim())) return `The trim “${this.trim.value}” is not a whole number of samples; correct it in step 4.`;
+    if (this.windowList() === null) return `The calibration windows “${this.windows.value}” are not T0,T1 pairs in seconds separated by “;”; correct them in step 4.`;
+    return null;
+  }
+
+  ticked() {
+    return [...this.scalars.querySelectorAll('input[type=checkbox]')].filter((b) => b.checked).map((b) => b.value);
+  }
+
+  /** The `survey` part of a fit request, or null when no scalar magnetometer is ticked. */
+  request() {
+    const scalars = this.ticked();
+    if (!this.candidates || !scalars.length) return null;
+    const survey = { scalars };
+    const d = this.defaults;
+    if (this.fluxgate.value && this.fluxgate.value !== this.candidates.proposed_fluxgate) survey.vectors = [this.fluxgate.value];
+    if (this.terms.value !== d.terms) survey.terms = this.terms.value;
+    const lambda = this.lambda.value.trim();
+    if (lambda && lambda !== d.lambda) survey.lambda = lambda;
+    const band = this.band.value.replace(/\s+/g, '');
+    if (band && band !== d.band) survey.band_hz = band;
+    const trim = this.trim.value.trim();
+    if (trim && trim !== d.trim) survey.trim = Number(trim);
+    const lines = [...this.lines.querySelectorAll('input[type=checkbox]')].filter((b) => b.checked).map((b) => Number(b.value));
+    if (lines.length) survey.lines = lines;
+    const windows = this.windowList();
+    if (windows && windows.length) survey.windows_s = windows;
+    if (this.cosines.value !== d.cosines) survey.cosines = this.cosines.value;
+    return survey;
+  }
+}

@@ -4,8 +4,21 @@
 // calibration: {lines, windows_s, samples}, manoeuvres, before: {fom_nt, noise_nt, std_nt},
 // after: {…}, improvement_ratio, per_line: [{line, samples, std_before_nt, std_after_nt}]}`) and
 // derives nothing: every number shown is the crate's, only formatted here.
+//
+// The answer comes first, as for a pilot: one card per sensor with the crate's grade (`use`,
+// `review`, `do_not_use`) and its reasons (`grade_reasons`), FOM and IR, and a raw against
+// compensated time plot of `series.tolles_lawson` (the crate's decimated series, drawn as they
+// are); the table of every figure follows in “The new model’s own figures”.
 
 import { h, sig } from './ui.js';
+import { lineChart, plotBox, COLORS } from './plots.js';
+
+/** The crate's grades of a Tolles–Lawson compensation, with the verdict card colour each takes. */
+export const SURVEY_GRADES = {
+  use: { title: 'Use this compensation', card: 'load' },
+  review: { title: 'Review before using it', card: 'review' },
+  do_not_use: { title: 'Do not use this compensation', card: 'do_not_load' },
+};
 
 /** `a → b` for a before/after pair of numbers (nT), `–` for a missing one. */
 function beforeAfter(before, after, digits = 4) {
@@ -93,7 +106,91 @@ export function renderSurvey(container, report) {
       dataset: { scalar: row.scalar, fomBefore: String(row.fomBefore), fomAfter: String(row.fomAfter) },
     }, SURVEY_COLUMNS.map(([, key]) => h('td', {}, row[key]))))));
   const section = h('section', { class: 'survey', 'data-testid': 'survey' },
-    h('h3', {}, `Scalar magnetometers (Tolles–Lawson): ${rows.length}`), table);
+    h('h3', {}, `Scalar magnetometers (Tolles–Lawson): ${rows.length}`), h('div', { class: 'table-wrap' }, table));
   container.append(section);
   return section;
+}
+
+/** The Tolles–Lawson entries of a report (none for a report without a survey fit). */
+export function surveyEntries(report) {
+  return (report && Array.isArray(report.tolles_lawson) && report.tolles_lawson) || [];
+}
+
+/** One sensor's answer card: the grade and its reasons first, the headline figures, the plot box. */
+function sensorCard(entry) {
+  const grade = SURVEY_GRADES[entry.grade] ? entry.grade : 'review';
+  const fomBefore = entry.before && entry.before.fom_nt;
+  const fomAfter = entry.after && entry.after.fom_nt;
+  const card = h('article', {
+    class: 'verdict-card survey-card',
+    'data-testid': 'survey-sensor',
+    dataset: {
+      scalar: entry.scalar,
+      grade: SURVEY_GRADES[grade].card,
+      surveyGrade: grade,
+      fomBefore: String(fomBefore),
+      fomAfter: String(fomAfter),
+      improvementRatio: String(entry.improvement_ratio),
+    },
+  },
+  h('h3', {}, `${entry.scalar}${entry.column && entry.column !== entry.scalar ? ` (${entry.column})` : ''}`),
+  h('span', { class: 'grade', 'data-testid': 'survey-grade' }, SURVEY_GRADES[grade].title));
+  const reasons = entry.grade_reasons || [];
+  if (reasons.length) card.append(h('ul', { class: 'reasons' }, reasons.map((r) => h('li', {}, r))));
+  card.append(h('p', { 'data-testid': 'survey-headline' },
+    `Figure of merit ${sig(fomBefore, 4)} → ${sig(fomAfter, 4)} nT, improvement ratio ${sig(entry.improvement_ratio, 4)}, `,
+    `4th-difference noise ${sig(entry.before && entry.before.noise_nt, 3)} → ${sig(entry.after && entry.after.noise_nt, 3)} nT.`));
+  return card;
+}
+
+/**
+ * The survey answer, before the vector verdicts in `container`: one card per scalar
+ * magnetometer, side by side where there is room (stacked on a phone), and the download buttons
+ * `downloads` (`[{ label, testid, onClick }]`) under them. Returns the cards by scalar, for the
+ * plots, or null when the report has no Tolles–Lawson entries.
+ */
+export function renderSurveyAnswer(container, report, downloads = []) {
+  const entries = surveyEntries(report);
+  if (!container || !entries.length) return null;
+  const grid = h('div', { class: 'compasses survey-cards' });
+  const cards = new Map();
+  for (const entry of entries) {
+    const card = sensorCard(entry);
+    cards.set(entry.scalar, card);
+    grid.append(card);
+  }
+  const section = h('section', { class: 'survey-answer', 'data-testid': 'survey-answer' },
+    h('h3', {}, `Scalar magnetometers compensated by Tolles–Lawson: ${entries.length}`), grid);
+  if (downloads.length) {
+    section.append(h('div', { class: 'actions' }, downloads.map((d) => h('button', { type: 'button', 'data-testid': d.testid, onclick: d.onClick }, d.label))));
+  }
+  container.prepend(section);
+  return cards;
+}
+
+/**
+ * Draws each sensor's raw and compensated field over time (`series.tolles_lawson`, decimated by
+ * the crate) into its card.
+ */
+export function drawSurveyPlots(cards, series) {
+  if (!cards) return;
+  for (const s of (series && series.tolles_lawson) || []) {
+    const card = cards.get(s.scalar);
+    if (!card) continue;
+    const old = card.querySelector('.plot-box');
+    if (old) old.remove();
+    const { box, plot } = plotBox(`${s.scalar}: measured and compensated`, `Drawn from ${s.t_s.length} points (min/max per column). Drag to zoom, double-click to see all.`, 'survey-plot');
+    box.dataset.scalar = s.scalar;
+    box.dataset.points = String(s.t_s.length);
+    card.append(box);
+    lineChart(plot, {
+      x: s.t_s,
+      lines: [
+        { label: 'measured', values: s.raw_nt, color: COLORS.before },
+        { label: 'compensated', values: s.comp_nt, color: COLORS.after, width: 1.5 },
+      ],
+      yLabel: 'nT',
+      height: 200,
+    });
+  }
 }

@@ -60,6 +60,12 @@ const FIT_STAGES = {
   done: 'Sending the result to the page',
 };
 
+/** The stages of a survey fit (web/fit-settings.js `SurveySettings`). */
+const SURVEY_STAGES = {
+  fitting: 'Fitting the fluxgate’s vector model and Tolles–Lawson for each scalar magnetometer',
+  done: 'Sending the result to the page',
+};
+
 /**
  * A file is read from its Blob in chunks, with `READS_IN_FLIGHT` reads under way at a time, each
  * chunk handed on in order: at most `READS_IN_FLIGHT × wasm.chunk_bytes()` lives in the JavaScript
@@ -383,10 +389,13 @@ const operations = {
   // from a request just before; with `describe`, that fit also returns `described`: the
   // `inspect` result for the file, made from the rows the fit read, so that opening a log parses
   // it once (the page asks `inspect` itself when it is absent). Other files are read whole.
+  // A survey fit (`request.survey`: Tolles–Lawson per scalar magnetometer) is the same call; the
+  // crate reads the file whole for it, so it is never fitted as it arrives.
   async fit(id, { log, request, describe }) {
     // The crate calls back between stages; each message reaches the page while the fit goes on.
-    const report = (stage, fraction) => progress(id, stage, FIT_STAGES[stage] || stage, fraction);
-    if (!(held && held.key === log.key)) {
+    const survey = Boolean(request && request.survey);
+    const report = (stage, fraction) => progress(id, stage, (survey && SURVEY_STAGES[stage]) || FIT_STAGES[stage] || stage, fraction);
+    if (!survey && !(held && held.key === log.key)) {
       dropHeld();
       const outcome = await fitAsItArrives(id, log, request || {}, describe, report);
       if (outcome) return shareFirstSeries(outcome);
@@ -417,19 +426,31 @@ const operations = {
     });
   },
 
-  // The compensated CSV arrives as bytes in wasm memory; the Blob copies them out.
+  // The compensated CSV (and, for a Geosoft XYZ input of a survey report, the `.xyz` in the
+  // input's layout) arrive as bytes in wasm memory; the Blobs copy them out.
   async apply(id, { log, model, request }) {
     return withFile(id, log, (file) => {
       progress(id, 'applying', `Applying the model to ${log.name}`);
       const outcome = wasm.apply_file(file, model, request || {});
-      const csv = outcome.csv;
+      const { csv, xyz } = outcome;
       try {
         outcome.blob = new Blob([new Uint8Array(instance.memory.buffer, csv.ptr(), csv.len)], { type: 'text/csv' });
+        if (xyz) outcome.xyzBlob = new Blob([new Uint8Array(instance.memory.buffer, xyz.ptr(), xyz.len)], { type: 'text/plain' });
       } finally {
         csv.free();
+        if (xyz) xyz.free();
       }
       delete outcome.csv;
+      delete outcome.xyz;
       return outcome;
+    });
+  },
+
+  // What the file offers a survey fit: its scalar magnetometers, fluxgates and line numbers.
+  async survey_columns(id, { log, read }) {
+    return withFile(id, log, (file) => {
+      progress(id, 'parsing', `Looking for scalar magnetometers in ${log.name}`);
+      return wasm.survey_columns_file(file, read || {});
     });
   },
 

@@ -149,6 +149,29 @@ export function modelFiles() {
   return modelFilesMade;
 }
 
+/** The simulated survey's main field, N,E,D nT: the reference of its vector fit (the file has no UTC for IGRF). */
+export const SURVEY_MAIN_FIELD = [17600, -3900, 51300];
+/** The scalars and settings the survey spec fits with, in the page and with the CLI. */
+export const SURVEY_SCALARS = ['UNCOMPMAG1', 'UNCOMPMAG4', 'UNCOMPMAG5'];
+
+let surveyFilesMade = null;
+/**
+ * The simulated survey box (`magcomp simulate --trajectory survey --seed 26`, Geosoft XYZ), the
+ * CLI's survey fit of it (scalars `SURVEY_SCALARS`, calibration line 1001.01, 16 terms, the main
+ * field as reference) and `magcomp apply --xyz-out` of that report; made once.
+ */
+export function surveyFiles() {
+  if (surveyFilesMade) return surveyFilesMade;
+  const boxXyz = simulateFile('box.xyz', ['--trajectory', 'survey', '--seed', '26', '--survey-format', 'xyz']);
+  const flags = [...SURVEY_SCALARS.flatMap((s) => ['--scalar', s]), '--lines', '1001.01', '--tl-terms', '16', '--reference-ned', SURVEY_MAIN_FIELD.join(',')];
+  const reportPath = path.join(work, 'box.report.json');
+  const report = fitReport('box.report.json', [boxXyz], flags);
+  const xyzOut = path.join(work, 'box-cli-compensated.xyz');
+  run(['apply', '--model', reportPath, boxXyz, '--reference-ned', SURVEY_MAIN_FIELD.join(','), '--xyz-out', xyzOut], { stdio: ['ignore', 'ignore', 'ignore'] });
+  surveyFilesMade = { boxXyz, report, reportPath, xyzOut };
+  return surveyFilesMade;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Pages. Each test opens its own browser context; the console messages and requests of every
 // page are collected here, and the runner fails a test whose pages wrote an error or a warning
