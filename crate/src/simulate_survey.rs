@@ -13,7 +13,7 @@
 //! ```text
 //! B_e(t)   = F̂ (|F| + anomaly(x, y, h) + diurnal(t))                     earth, NED, nT
 //! b(t)     = C_bn(t) B_e(t)                                               true body field
-//! fluxgate = A_sm b + H_p + ε_f,              ε_f ~ N(0, σ_f² I)
+//! fluxgate = A_sm b + H_p + ε_f,              ε_f ~ N(0, σ_f² I)   flux_b, and each extra one
 //! scalar_i = |B_e| + Σ_j c_ij a_j(b) + ε_i,   ε_i ~ N(0, σ_i²)            a_j: the TL columns
 //! INS      = C_bn(t) turned by a fixed boresight error, plus white noise σ_att
 //! ```
@@ -23,6 +23,12 @@
 //! interference uses the 18 MagNav.jl columns of the **true** body field with the `z z` induced and
 //! eddy coefficients zero (the 16 identifiable ones: `Σu² = 1` and `u·Ḃ ≈ 0` under rotation make
 //! the other two redundant).
+//!
+//! The main fluxgate `flux_b` (`FLUXB`) sits in the tail, clean; an extra one, `flux_c`
+//! (`FLUXC`), in the cabin beside the engine: larger hard iron (1–1.6 µT), a 1.5° mounting
+//! rotation inside its `A_sm` and 1.5 nT noise. Each extra fluxgate's noise comes from its own
+//! random stream (seeded from the scenario's seed and its index), so adding one leaves every
+//! other series of a seed unchanged.
 
 use crate::attitude;
 use crate::rng::Rng;
@@ -40,6 +46,28 @@ pub struct ScalarTruth {
     pub noise_nt: f64,
 }
 
+/// One extra simulated fluxgate's truth: `reading = A_sm b + H_p + ε`, `ε ~ N(0, σ² I)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FluxgateTruth {
+    /// The stem, MagNav.jl style (`flux_c`); SGL's is its upper case without `_` (`FLUXC`).
+    pub name: String,
+    pub a_sm: Matrix3<f64>,
+    pub h_p_nt: Vector3<f64>,
+    pub noise_nt: f64,
+}
+
+/// An extra fluxgate's readings and truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FluxgateSeries {
+    pub truth: FluxgateTruth,
+    pub values_nt: Vec<Vector3<f64>>,
+}
+
+/// The seed of extra fluxgate `i`'s noise: apart from the scenario's main stream.
+fn fluxgate_seed(seed: u64, i: usize) -> u64 {
+    seed ^ (0xf1_u64 << 32).wrapping_add(i as u64)
+}
+
 /// Everything that determines a simulated survey.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurveyScenario {
@@ -50,6 +78,8 @@ pub struct SurveyScenario {
     pub fluxgate_a_sm: Matrix3<f64>,
     pub fluxgate_h_p_nt: Vector3<f64>,
     pub fluxgate_noise_nt: f64,
+    /// Fluxgates beside `flux_b`, written after it.
+    pub extra_fluxgates: Vec<FluxgateTruth>,
     /// INS attitude: fixed boresight error (scaled axis, rad) and white noise per axis (rad).
     pub ins_boresight_rad: Vector3<f64>,
     pub ins_noise_rad: f64,
@@ -87,6 +117,15 @@ impl Default for SurveyScenario {
             ),
             fluxgate_h_p_nt: Vector3::new(450.0, -320.0, 610.0),
             fluxgate_noise_nt: 0.5,
+            extra_fluxgates: vec![FluxgateTruth {
+                name: "flux_c".into(),
+                // A 1.5° rotation about x and about z with 1–3 % scale and cross terms.
+                a_sm: Matrix3::new(
+                    0.97, -0.021, 0.018, 0.027, 1.03, -0.026, -0.012, 0.025, 0.99,
+                ),
+                h_p_nt: Vector3::new(-1200.0, 850.0, -1600.0),
+                noise_nt: 1.5,
+            }],
             ins_boresight_rad: Vector3::new(0.1 * deg, -0.15 * deg, 0.2 * deg),
             ins_noise_rad: 0.01 * deg,
             scalars: vec![
@@ -139,6 +178,8 @@ pub struct SurveySimulation {
     /// The true body-frame field and the fluxgate's reading, nT.
     pub b_body_true_nt: Vec<Vector3<f64>>,
     pub fluxgate_nt: Vec<Vector3<f64>>,
+    /// The extra fluxgates' readings, in the scenario's order.
+    pub extra_fluxgates: Vec<FluxgateSeries>,
     /// The earth's total field at the aircraft `|B_e|`, with its anomaly and diurnal parts, nT.
     pub earth_total_nt: Vec<f64>,
     pub anomaly_nt: Vec<f64>,
@@ -353,6 +394,7 @@ pub fn simulate_survey(sc: &SurveyScenario) -> SurveySimulation {
         q_ins: Vec::with_capacity(n),
         b_body_true_nt: Vec::with_capacity(n),
         fluxgate_nt: Vec::with_capacity(n),
+        extra_fluxgates: Vec::new(),
         earth_total_nt: Vec::with_capacity(n),
         anomaly_nt: Vec::with_capacity(n),
         diurnal_nt: Vec::with_capacity(n),
@@ -401,6 +443,21 @@ pub fn simulate_survey(sc: &SurveyScenario) -> SurveySimulation {
         out.diurnal_nt.push(diurnal);
     }
     out.box_range = box_start.unwrap_or(0)..box_end;
+    for (i, truth) in sc.extra_fluxgates.iter().enumerate() {
+        let mut noise = Rng::new(fluxgate_seed(sc.seed, i));
+        let values_nt = out
+            .b_body_true_nt
+            .iter()
+            .map(|b| {
+                let e = Vector3::new(noise.normal(), noise.normal(), noise.normal());
+                truth.a_sm * b + truth.h_p_nt + e * truth.noise_nt
+            })
+            .collect();
+        out.extra_fluxgates.push(FluxgateSeries {
+            truth: truth.clone(),
+            values_nt,
+        });
+    }
     let columns =
         tl::columns(&out.b_body_true_nt, None, &TermSet::default(), &[]).unwrap_or_default();
     for truth in &sc.scalars {
@@ -493,18 +550,26 @@ impl SurveySimulation {
                 deg(yaw).into_iter().map(|y| y.rem_euclid(360.0)).collect(),
             ),
         ];
-        for (i, axis) in ["X", "Y", "Z"].iter().enumerate() {
+        let fluxgates = std::iter::once(("flux_b", &self.fluxgate_nt)).chain(
+            self.extra_fluxgates
+                .iter()
+                .map(|f| (f.truth.name.as_str(), &f.values_nt)),
+        );
+        for (stem, values) in fluxgates {
+            let sgl = stem.replace('_', "").to_uppercase();
+            for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+                t.push((
+                    format!("{sgl}_{}", axis.to_uppercase()),
+                    format!("{stem}_{axis}"),
+                    values.iter().map(|b| b[i]).collect(),
+                ));
+            }
             t.push((
-                format!("FLUXB_{axis}"),
-                format!("flux_b_{}", axis.to_lowercase()),
-                self.fluxgate_nt.iter().map(|b| b[i]).collect(),
+                format!("{sgl}_TOT"),
+                format!("{stem}_t"),
+                values.iter().map(|b| b.norm()).collect(),
             ));
         }
-        t.push((
-            "FLUXB_TOT".into(),
-            "flux_b_t".into(),
-            self.fluxgate_nt.iter().map(|b| b.norm()).collect(),
-        ));
         for s in &self.scalars {
             let digits: String = s.truth.name.chars().filter(char::is_ascii_digit).collect();
             t.push((
@@ -576,6 +641,7 @@ impl SurveySimulation {
                 .map(|r| [a[(r, 0)], a[(r, 1)], a[(r, 2)]])
                 .collect::<Vec<_>>()
         };
+        let flux = |name: &str, a: &Matrix3<f64>, h: &Vector3<f64>, noise: f64| serde_json::json!({ "name": name, "a_sm": m(a), "h_p_nt": h.as_slice(), "noise_nt": noise });
         serde_json::json!({
             "scenario": "survey",
             "seed": sc.seed,
@@ -584,7 +650,10 @@ impl SurveySimulation {
             "scalars": sc.scalars.iter().map(|s| serde_json::json!({
                 "name": s.name, "coefficients": s.coefficients, "noise_nt": s.noise_nt,
             })).collect::<Vec<_>>(),
-            "fluxgate": { "name": "flux_b", "a_sm": m(&sc.fluxgate_a_sm), "h_p_nt": sc.fluxgate_h_p_nt.as_slice(), "noise_nt": sc.fluxgate_noise_nt },
+            "fluxgate": flux("flux_b", &sc.fluxgate_a_sm, &sc.fluxgate_h_p_nt, sc.fluxgate_noise_nt),
+            "fluxgates": std::iter::once(flux("flux_b", &sc.fluxgate_a_sm, &sc.fluxgate_h_p_nt, sc.fluxgate_noise_nt))
+                .chain(sc.extra_fluxgates.iter().map(|f| flux(&f.name, &f.a_sm, &f.h_p_nt, f.noise_nt)))
+                .collect::<Vec<_>>(),
             "main_field_ned_nt": sc.main_field_ned_nt.as_slice(),
             "ins_boresight_deg": sc.ins_boresight_rad.iter().map(|v| v.to_degrees()).collect::<Vec<_>>(),
             "ins_noise_deg": sc.ins_noise_rad.to_degrees(),

@@ -486,3 +486,180 @@ fn the_sgl_sample_delivers_its_survey_columns_and_its_nine_rows_are_refused_in_w
     println!("SGL sample fit: {}", e.message);
     assert!(e.message.contains("the longest 9 samples"), "{}", e.message);
 }
+
+/// A survey fit of the simulated flight (CSV, MagNav.jl's names) against the simulation's main
+/// field, through the library.
+fn fit_simulated(
+    sim: &magcomp::simulate_survey::SurveySimulation,
+    survey: &SurveyRequest,
+) -> magcomp::pipeline::survey::SurveyOutcome {
+    use magcomp::reference::{ReferenceChoice, ReferenceSpec};
+    let csv = sim.to_text(magcomp::simulate_survey::SurveyFormat::Csv);
+    let req = FitRequest {
+        reference: ReferenceSpec {
+            choice: ReferenceChoice::ConstantNed {
+                ned_nt: sim.scenario.main_field_ned_nt.into(),
+            },
+            total_field_nt: None,
+        },
+        ..FitRequest::default()
+    };
+    fit_survey(csv.as_bytes(), "sim.csv", &req, survey).unwrap()
+}
+
+#[test]
+fn each_fluxgate_keeps_its_own_model_and_a_scalar_takes_the_fluxgate_it_is_paired_with() {
+    use magcomp::model::ModelJson;
+    use magcomp::simulate_survey::{simulate_survey, SurveyScenario};
+    use nalgebra::{Matrix3, Vector3};
+    let sim = simulate_survey(&SurveyScenario::default());
+    let sixteen = |scalars: &[&str]| SurveyRequest {
+        terms: Some("16".into()),
+        ..request(scalars)
+    };
+    // Unpaired: the first fluxgate (the reader's pick, flux_b) alone. Paired with the cabin's
+    // flux_c: both fluxgates fitted, the scalars' cosines from flux_c.
+    let plain = fit_simulated(&sim, &sixteen(&["mag_4_uc", "mag_5_uc"]));
+    let paired = fit_simulated(&sim, &sixteen(&["mag_4_uc@flux_c", "mag_5_uc@flux_c"]));
+    let report = &paired.vector.as_ref().expect("the vector fits ran").report;
+    let stems: Vec<&str> = report
+        .compasses
+        .iter()
+        .map(|c| c.mag_instance.as_str())
+        .collect();
+    assert_eq!(stems, ["flux_b", "flux_c"]);
+    assert_eq!(
+        report.model, report.compasses[0].model,
+        "the top level is the first's"
+    );
+    // Each fluxgate's model against its truth. The fit sees the field in the INS's body frame,
+    // which the boresight error (0.27°) turns away from the true body frame: the fit cannot tell
+    // that turn from a mounting rotation of the fluxgate, so A_sm absorbs it (4.7e-3 at most per
+    // entry), and the compensated field is compared with the true field turned by the boresight
+    // (without the INS's per-sample noise, which is no error of the model).
+    let truths = std::iter::once((
+        sim.scenario.fluxgate_a_sm,
+        sim.scenario.fluxgate_h_p_nt,
+        sim.scenario.fluxgate_noise_nt,
+        &sim.fluxgate_nt,
+    ))
+    .chain(
+        sim.extra_fluxgates
+            .iter()
+            .map(|f| (f.truth.a_sm, f.truth.h_p_nt, f.truth.noise_nt, &f.values_nt)),
+    );
+    let boresight = nalgebra::UnitQuaternion::from_scaled_axis(sim.scenario.ins_boresight_rad);
+    for (c, (a_sm, h_p, noise, readings)) in report.compasses.iter().zip(truths) {
+        let m: &ModelJson = &c.model;
+        let fitted = Matrix3::from_fn(|r, k| m.a_sm[r][k]);
+        let worst_a = (fitted - a_sm).abs().max();
+        let l = fitted.try_inverse().unwrap();
+        let h = Vector3::from(m.h_p);
+        let sq: f64 = (0..readings.len())
+            .map(|k| {
+                let truth_ins = boresight.inverse_transform_vector(&sim.b_body_true_nt[k]);
+                (l * (readings[k] - h) - truth_ins).norm_squared()
+            })
+            .sum();
+        let rms = (sq / readings.len() as f64).sqrt();
+        println!(
+            "{}: largest A_sm error {worst_a:.2e}, H_p error {:.1?} nT, compensated field {rms:.2} nT RMS from truth (noise {noise} nT per axis)",
+            c.mag_instance,
+            (h - h_p).as_slice()
+        );
+        // The boresight's 4.7e-3 plus the noise's share.
+        assert!(worst_a < 6e-3, "{}: {worst_a}", c.mag_instance);
+        // Three axes of noise (√3 σ) plus 2 nT: H_p_z trades against A_zz on a box flown
+        // near level, which leaves a few nT of H_p error but little in the field.
+        assert!(
+            rms < 3f64.sqrt() * noise + 2.0,
+            "{}: {rms} nT",
+            c.mag_instance
+        );
+    }
+    // The pairing: each entry names its fluxgate and carries that fluxgate's model.
+    let fom = |o: &magcomp::pipeline::survey::SurveyOutcome, i: usize| {
+        let e = &o.tolles_lawson()[i];
+        (e.before.fom_nt.unwrap(), e.after.fom_nt.unwrap())
+    };
+    for (i, name) in ["mag_4_uc", "mag_5_uc"].iter().enumerate() {
+        let (p, q) = (&plain.tolles_lawson()[i], &paired.tolles_lawson()[i]);
+        assert_eq!((p.vector.as_str(), q.vector.as_str()), ("flux_b", "flux_c"));
+        assert_eq!(q.vector_model.as_ref(), Some(&report.compasses[1].model));
+        let ((before, with_b), (_, with_c)) = (fom(&plain, i), fom(&paired, i));
+        println!(
+            "{name}: FOM {before:.2} nT → {with_b:.3} nT with flux_b's cosines, {with_c:.3} nT with flux_c's (IR {:.0} / {:.0})",
+            p.improvement_ratio.unwrap(),
+            q.improvement_ratio.unwrap()
+        );
+        // Both remove at least 95 % of the box's signature; the tail's cleaner fluxgate (0.5
+        // against 1.5 nT noise, which enters the eddy columns' differences) leaves less.
+        assert!(with_c < 0.05 * before, "{name}: {before} → {with_c}");
+        assert!(with_b < with_c, "{name}: {with_b} vs {with_c}");
+    }
+    // Apply rebuilds each entry with its own fluxgate.
+    let csv = sim.to_text(magcomp::simulate_survey::SurveyFormat::Csv);
+    let cols = magcomp::pipeline::survey::compensated_columns(
+        csv.as_bytes(),
+        "sim.csv",
+        &FitRequest::default(),
+        paired.tolles_lawson(),
+    )
+    .unwrap()
+    .value
+    .1;
+    let flux_c_noise = sim.extra_fluxgates[0].truth.noise_nt;
+    for (i, (name, values)) in cols.iter().enumerate() {
+        let truth = &sim.scalars[i + 1].truth;
+        for l in [1002.01, 1003.01] {
+            let std = line_std(values, &sim.earth_total_nt, &sim.line, l);
+            // What is left is the sensor's noise and flux_c's noise through the eddy columns
+            // `u_i Ḃ_j / S` (S = 50 000 nT, Ḃ a central difference: σ_f/√2 per axis): with ū
+            // the line's mean direction, σ² + Σ_j (Σ_i c_ij ū_i)² σ_f² / (2 S²).
+            let on_line: Vec<usize> = (0..sim.line.len()).filter(|&k| sim.line[k] == l).collect();
+            let u = on_line
+                .iter()
+                .map(|&k| sim.b_body_true_nt[k].normalize())
+                .sum::<Vector3<f64>>()
+                .normalize();
+            let eddy: f64 = (0..3)
+                .map(|j| {
+                    (0..3)
+                        .map(|i| truth.coefficients[9 + 3 * i + j] * u[i])
+                        .sum::<f64>()
+                        .powi(2)
+                })
+                .sum();
+            let expected = (truth.noise_nt.powi(2)
+                + eddy * flux_c_noise.powi(2) / (2.0 * 50_000f64.powi(2)))
+            .sqrt();
+            println!(
+                "{name} (flux_c) line {l}: std about the line mean {std:.4} nT (noise expected {expected:.4} nT)"
+            );
+            // Within 20 % of that plus 0.005 nT (the fitted coefficients are not the truth's).
+            assert!(std < 1.2 * expected + 0.005, "{name} line {l}: {std} nT");
+        }
+    }
+    // A pairing that names nothing, or no fluxgate of the file, is refused in words.
+    let csv = sim.to_text(magcomp::simulate_survey::SurveyFormat::Csv);
+    let e = fit_survey(
+        csv.as_bytes(),
+        "sim.csv",
+        &FitRequest::default(),
+        &request(&["mag_4_uc@"]),
+    )
+    .unwrap_err();
+    assert!(e.message.contains("NAME@FLUXGATE"), "{}", e.message);
+    let e = fit_survey(
+        csv.as_bytes(),
+        "sim.csv",
+        &FitRequest::default(),
+        &request(&["mag_4_uc@flux_q"]),
+    )
+    .unwrap_err();
+    assert!(
+        e.message.contains("flux_q") && e.message.contains("stems found: flux_b, flux_c"),
+        "{}",
+        e.message
+    );
+}

@@ -4,10 +4,20 @@
 //!
 //! ## The model set
 //! A survey report's models are exactly: the vector [`crate::model::Model`] of each fluxgate
-//! that could be fitted (the report's `model` for the first, each Tolles–Lawson entry's
-//! `vector_model` for the fluxgate its cosines come from) and one
-//! [`crate::survey::TollesLawson`] per scalar magnetometer (`report.tolles_lawson[i]`). `apply`,
-//! the report, the series and the page consume exactly these; nothing is refitted downstream.
+//! that could be fitted and one [`crate::survey::TollesLawson`] per scalar magnetometer
+//! (`report.tolles_lawson[i]`). The fluxgates' models are where a fit of several compasses
+//! keeps them: `report.compasses[k]` (`mag_instance` = the stem, with its own verdict, scores
+//! and series in `series_by_compass`) when more than one was fitted, the first also in the
+//! top-level fields; each Tolles–Lawson entry names the fluxgate its cosines come from
+//! (`vector`) and carries that fluxgate's model (`vector_model`) when its cosines are the
+//! compensated fluxgate's. `apply`, the report, the series and the page consume exactly these;
+//! nothing is refitted downstream.
+//!
+//! ## Pairing a scalar with a fluxgate
+//! A scalar named `NAME@STEM` (`mag_4_uc@flux_c`, CLI `--scalar mag_4_uc@flux_c`) takes its
+//! direction cosines from fluxgate `STEM`; a plain `NAME` from the first fluxgate. The fluxgates
+//! read are the request's `vectors` (default: the triple the reader picks), then each paired one
+//! not among them.
 //!
 //! ## Procedure
 //! 1. Read the survey side-table ([`crate::log::delimited::survey`]): the scalars named, the
@@ -18,9 +28,10 @@
 //!    `mag_instance` = the stem). A file without attitude, or whose vector fit is refused, is
 //!    still compensated by Tolles–Lawson, which needs neither attitude nor reference; the
 //!    vector fit is then skipped with an info diagnostic (`survey_vector_fit_skipped`).
-//! 3. The direction cosines come from the first fluxgate: compensated by its vector model when
-//!    it was fitted (the source that measured best on simulated truth, `tests/survey_truth.rs`),
-//!    else raw, unless the request names `fluxgate`, `compensated` or `attitude`.
+//! 3. Each scalar's direction cosines come from its fluxgate (see the pairing above):
+//!    compensated by that fluxgate's vector model when it was fitted (the source that measured
+//!    best on simulated truth, `tests/survey_truth.rs`), else raw, unless the request names
+//!    `fluxgate`, `compensated` or `attitude`.
 //! 4. Each scalar is calibrated on the lines or windows asked for
 //!    ([`crate::survey::calibrate`]), applied everywhere and scored; the box's manoeuvres are
 //!    found in the attitude when the file has one.
@@ -55,10 +66,11 @@ use std::collections::HashMap;
 #[derive(Debug, Clone, Default, Deserialize, Serialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct SurveyRequest {
-    /// Scalar magnetometers by name (`mag_4_uc`, `UNCOMPMAG4`).
+    /// Scalar magnetometers by name (`mag_4_uc`, `UNCOMPMAG4`), each optionally paired with
+    /// the fluxgate its cosines come from: `mag_4_uc@flux_c` (default: the first fluxgate).
     pub scalars: Vec<String>,
-    /// Fluxgates by stem (`flux_b`, `FLUXB`); the first gives the cosines. Default: the
-    /// triple the reader picks.
+    /// Fluxgates by stem (`flux_b`, `FLUXB`), each fitted; the first gives the cosines of the
+    /// scalars not paired with another. Default: the triple the reader picks.
     pub vectors: Vec<String>,
     /// A named term set (`18`, `16`, or groups; see [`TermSet::parse`]); default 18.
     pub terms: Option<String>,
@@ -206,6 +218,25 @@ impl SurveyRequest {
                 "unknown cosine source '{other}'; choose fluxgate, compensated or attitude"
             ))),
         }
+    }
+
+    /// Each scalar's name and the fluxgate it is paired with: `NAME@STEM` pairs `NAME` with
+    /// fluxgate `STEM`, a plain `NAME` takes the first fluxgate.
+    fn pairs(&self) -> Result<Vec<(String, Option<String>)>> {
+        self.scalars
+            .iter()
+            .map(|spec| match spec.split_once('@') {
+                None => Ok((spec.trim().to_string(), None)),
+                Some((name, stem)) if !name.trim().is_empty() && !stem.trim().is_empty() => {
+                    Ok((name.trim().to_string(), Some(stem.trim().to_string())))
+                }
+                Some(_) => Err(Error::invalid(format!(
+                    "the scalar '{spec}' is not NAME or NAME@FLUXGATE (e.g. mag_4_uc@flux_c): \
+                     give the scalar's name, then optionally @ and the stem of the fluxgate \
+                     whose direction cosines it takes"
+                ))),
+            })
+            .collect()
     }
 
     fn selection(&self) -> Selection {
@@ -414,6 +445,156 @@ fn attitude_rows(table: &SurveyTable, log: &Log) -> [Vec<f64>; 3] {
     out
 }
 
+/// The fluxgates a survey fit reads: the request's `vectors` (default: the triple the reader
+/// picks), then each fluxgate a scalar is paired with that is not among them.
+fn fluxgate_stems(
+    text: &SurveyText<'_>,
+    file_name: &str,
+    survey: &SurveyRequest,
+    pairs: &[(String, Option<String>)],
+) -> Result<Vec<String>> {
+    let mut stems = match survey.vectors.is_empty() {
+        false => survey.vectors.clone(),
+        true => default_stem(&text.bytes, &text.read, file_name)?,
+    };
+    for stem in pairs.iter().filter_map(|(_, p)| p.as_ref()) {
+        let n = table_reader::normalise(stem);
+        if !stems.iter().any(|s| table_reader::normalise(s) == n) {
+            stems.push(stem.clone());
+        }
+    }
+    Ok(stems)
+}
+
+/// The table's fluxgate a paired stem names (names compared as the table reader compares them;
+/// every paired stem was read, so one matches).
+fn vector_index(table: &SurveyTable, stem: &str) -> usize {
+    let n = table_reader::normalise(stem);
+    table
+        .vectors
+        .iter()
+        .position(|v| table_reader::normalise(&v.stem) == n)
+        .unwrap_or(0)
+}
+
+/// The vector fit of each fluxgate of the table that can have one; each one skipped adds a
+/// `survey_vector_fit_skipped` info saying why.
+fn fit_fluxgates(
+    bytes: &[u8],
+    file_name: &str,
+    req: &FitRequest,
+    table: &SurveyTable,
+    warnings: &mut Vec<Warning>,
+) -> Vec<VectorFit> {
+    let mut fits = Vec::new();
+    for v in &table.vectors {
+        let stem = reader_stem(&v.columns[0]);
+        match vector_fit(bytes, file_name, req, &stem, table) {
+            Ok(f) => fits.push(f),
+            Err(why) => warnings.push(
+                Warning::info(
+                    "survey_vector_fit_skipped",
+                    format!(
+                        "no vector fit of fluxgate {stem}: {why}; the Tolles–Lawson fit needs \
+                         neither attitude nor reference and runs on its own"
+                    ),
+                )
+                .with("fluxgate", stem.as_str()),
+            ),
+        }
+    }
+    fits
+}
+
+/// The direction-cosine vectors of one fluxgate, and where they came from.
+#[derive(Clone)]
+struct Cosines {
+    source: CosineSource,
+    chosen_by: &'static str,
+    b_body_nt: Vec<Vector3<f64>>,
+}
+
+impl Cosines {
+    /// Fluxgate `j`'s cosines: the source asked for, else compensated by its vector fit when
+    /// it has one, else raw.
+    fn of(
+        asked: Option<CosineSource>,
+        table: &SurveyTable,
+        j: usize,
+        fit: Option<&VectorFit>,
+    ) -> Result<Cosines> {
+        let (source, chosen_by) = match (asked, fit) {
+            (Some(s), _) => (s, "given"),
+            (None, Some(_)) => (CosineSource::CompensatedFluxgate, "vector fit available"),
+            (None, None) => (CosineSource::Fluxgate, "no vector fit"),
+        };
+        let context = fit.map(|f| (&f.log, &f.model, &f.field));
+        let b_body_nt = cosine_vectors(source, table, &table.vectors[j].values_nt, context)?;
+        Ok(Cosines {
+            source,
+            chosen_by,
+            b_body_nt,
+        })
+    }
+}
+
+/// The survey report with vector fits: the first fluxgate's fit (`first_stem`, else the first
+/// fitted) in the top-level fields, every fitted fluxgate in `compasses` (and its series in
+/// `series_by_compass`) when there are several, the Tolles–Lawson entries and series, and the
+/// survey's diagnostics.
+fn with_fluxgates(
+    mut fits: Vec<VectorFit>,
+    first_stem: &str,
+    entries: Vec<TollesLawsonJson>,
+    series: Vec<TollesLawsonSeries>,
+    warnings: Vec<Warning>,
+) -> SurveyOutcome {
+    let top = fits.iter().position(|f| f.stem == first_stem).unwrap_or(0);
+    let first = fits.remove(top);
+    fits.insert(0, first);
+    let compasses: Vec<crate::report::CompassJson> = fits
+        .iter()
+        .map(|f| {
+            let label = format!("fluxgate {}", f.stem);
+            crate::report::CompassJson::of(&f.outcome.report, &f.stem, &label)
+        })
+        .collect();
+    let by_compass: Vec<_> = fits
+        .iter()
+        .map(|f| {
+            let mut s = f.outcome.series.clone();
+            s.tolles_lawson = series.clone();
+            s
+        })
+        .collect();
+    let several = fits.len() > 1;
+    let mut outcome = fits.swap_remove(0).outcome;
+    if several {
+        outcome.report.compasses = compasses;
+        outcome.series_by_compass = by_compass;
+    }
+    outcome.report.tolles_lawson = entries;
+    outcome
+        .report
+        .warnings
+        .extend(warnings.iter().map(|w| w.to_string()));
+    outcome
+        .report
+        .diagnostics
+        .extend(warnings.iter().map(DiagnosticJson::from));
+    outcome.series.tolles_lawson = series.clone();
+    if let Some(s) = outcome.series_by_input.first_mut() {
+        s.tolles_lawson = series.clone();
+    }
+    outcome.warnings.extend(warnings.iter().cloned());
+    SurveyOutcome {
+        vector: Some(outcome),
+        tl_only: None,
+        tolles_lawson_series: series,
+        warnings,
+    }
+}
+
 /// Reads a survey file's table, runs the vector fit of each fluxgate it can, and the
 /// Tolles–Lawson fit of each scalar.
 pub fn fit_survey(
@@ -431,10 +612,8 @@ pub fn fit_survey(
         value: text,
         warnings: text_warnings,
     } = survey_text(bytes, file_name, &req.read)?;
-    let stems = match survey.vectors.is_empty() {
-        false => survey.vectors.clone(),
-        true => default_stem(&text.bytes, &text.read, file_name)?,
-    };
+    let pairs = survey.pairs()?;
+    let stems = fluxgate_stems(&text, file_name, survey, &pairs)?;
     let Parsed {
         value: table,
         mut warnings,
@@ -443,7 +622,7 @@ pub fn fit_survey(
         file_name,
         &text.read,
         &SurveyColumns {
-            scalars: survey.scalars.clone(),
+            scalars: pairs.iter().map(|(s, _)| s.clone()).collect(),
             vectors: stems,
             total_field: survey.total_field.clone(),
         },
@@ -460,50 +639,32 @@ pub fn fit_survey(
     }
     let settings = survey.settings(rate_hz)?;
     let asked = survey.cosines()?;
-    let mut fits: Vec<VectorFit> = Vec::new();
-    for v in &table.vectors {
-        let stem = reader_stem(&v.columns[0]);
-        match vector_fit(bytes, file_name, req, &stem, &table) {
-            Ok(f) => fits.push(f),
-            Err(why) => warnings.push(
-                Warning::info(
-                    "survey_vector_fit_skipped",
-                    format!(
-                        "no vector fit of fluxgate {stem}: {why}; the Tolles–Lawson fit needs \
-                         neither attitude nor reference and runs on its own"
-                    ),
-                )
-                .with("fluxgate", stem.as_str()),
-            ),
-        }
-    }
+    let fits = fit_fluxgates(bytes, file_name, req, &table, &mut warnings);
     if fits.is_empty() {
         // Otherwise the vector fit's own reading of the file already said this.
         warnings.extend(text_warnings);
     }
-    let first = &table.vectors[0];
-    let first_fit = fits
-        .iter()
-        .find(|f| f.stem == reader_stem(&first.columns[0]));
-    let (source, chosen_by) = match (asked, first_fit) {
-        (Some(s), _) => (s, "given"),
-        (None, Some(_)) => (CosineSource::CompensatedFluxgate, "vector fit available"),
-        (None, None) => (CosineSource::Fluxgate, "no vector fit"),
+    let fit_of = |j: usize| {
+        let stem = reader_stem(&table.vectors[j].columns[0]);
+        fits.iter().find(|f| f.stem == stem)
     };
-    let context = first_fit.map(|f| (&f.log, &f.model, &f.field));
-    let b = cosine_vectors(source, &table, &first.values_nt, context)?;
-    let attitude = first_fit
-        .or(fits.first())
-        .map(|f| attitude_rows(&table, &f.log));
+    let mut cosines: Vec<Option<Cosines>> = vec![None; table.vectors.len()];
     let truth = table.total_field_nt.as_ref();
     let line = table.line.as_ref().map(|l| l.values.as_slice());
     let mut entries = Vec::new();
     let mut series = Vec::new();
-    for scalar in &table.scalars {
+    for (scalar, (_, paired)) in table.scalars.iter().zip(&pairs) {
+        let j = paired.as_deref().map_or(0, |p| vector_index(&table, p));
+        let fit = fit_of(j);
+        if cosines[j].is_none() {
+            cosines[j] = Some(Cosines::of(asked, &table, j, fit)?);
+        }
+        let c = cosines[j].as_ref().expect("just made");
+        let attitude = fit.or(fits.first()).map(|f| attitude_rows(&table, &f.log));
         let truth_here = truth.filter(|t| t.column != scalar.column);
         let data = SensorData {
             time_s: &table.time_s,
-            b_body_nt: &b,
+            b_body_nt: &c.b_body_nt,
             scalar_nt: &scalar.values,
             line,
             attitude_rad: attitude.as_ref().map(|[r, p, y]| [&r[..], &p[..], &y[..]]),
@@ -523,38 +684,18 @@ pub fn fit_survey(
         entries.push(entry(
             &table,
             scalar,
-            first,
-            (source, chosen_by),
-            first_fit
-                .filter(|_| source == CosineSource::CompensatedFluxgate)
+            &table.vectors[j],
+            (c.source, c.chosen_by),
+            fit.filter(|_| c.source == CosineSource::CompensatedFluxgate)
                 .map(|f| ModelJson::from_model(&f.model)),
             truth_here.map_or("none".to_string(), |t| t.column.clone()),
             survey,
             &cal,
         ));
     }
-    let diagnostics: Vec<DiagnosticJson> = warnings.iter().map(DiagnosticJson::from).collect();
-    let texts: Vec<String> = warnings.iter().map(|w| w.to_string()).collect();
-    let position = fits
-        .iter()
-        .position(|f| f.stem == reader_stem(&first.columns[0]))
-        .or((!fits.is_empty()).then_some(0));
-    if let Some(i) = position {
-        let mut outcome = fits.swap_remove(i).outcome;
-        outcome.report.tolles_lawson = entries;
-        outcome.report.warnings.extend(texts);
-        outcome.report.diagnostics.extend(diagnostics);
-        outcome.series.tolles_lawson = series.clone();
-        if let Some(s) = outcome.series_by_input.first_mut() {
-            s.tolles_lawson = series.clone();
-        }
-        outcome.warnings.extend(warnings.iter().cloned());
-        return Ok(SurveyOutcome {
-            vector: Some(outcome),
-            tl_only: None,
-            tolles_lawson_series: series,
-            warnings,
-        });
+    let first_stem = reader_stem(&table.vectors[0].columns[0]);
+    if !fits.is_empty() {
+        return Ok(with_fluxgates(fits, &first_stem, entries, series, warnings));
     }
     let vector_fit = warnings
         .iter()
@@ -575,8 +716,8 @@ pub fn fit_survey(
                     .zip(table.time_s.last())
                     .map(|(a, b)| [*a, *b]),
             },
-            warnings: texts,
-            diagnostics,
+            warnings: warnings.iter().map(|w| w.to_string()).collect(),
+            diagnostics: warnings.iter().map(DiagnosticJson::from).collect(),
             tolles_lawson: entries,
         }),
         tolles_lawson_series: series,

@@ -15,12 +15,13 @@ use std::fmt::Write as _;
 #[derive(clap::Args, Debug, Default)]
 pub struct SurveyArgs {
     /// A scalar magnetometer to compensate by Tolles–Lawson (repeatable), e.g. mag_4_uc or
-    /// UNCOMPMAG4. Turns on the survey fit.
-    #[arg(long = "scalar", value_name = "NAME")]
+    /// UNCOMPMAG4; NAME@STEM (mag_4_uc@flux_c) takes its direction cosines from fluxgate STEM
+    /// instead of the first. Turns on the survey fit.
+    #[arg(long = "scalar", value_name = "NAME[@STEM]")]
     pub scalars: Vec<String>,
     /// The fluxgate stem the direction cosines come from, e.g. flux_b or FLUXB (repeatable:
-    /// each gets its vector fit; the first gives the cosines). Default: the triple the reader
-    /// picks.
+    /// each gets its vector fit, kept in the report's compasses; the first gives the cosines of
+    /// every scalar not paired with another by NAME@STEM). Default: the triple the reader picks.
     #[arg(long = "tl-vector", value_name = "STEM")]
     pub vectors: Vec<String>,
     /// The Tolles–Lawson terms: 18 (default, MagNav.jl), 16 (deinterf), or groups
