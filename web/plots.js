@@ -121,7 +121,7 @@ export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', hei
     axes: [
       { label: xLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' } },
       narrow
-        ? { label: yLabel, labelSize: 14, labelGap: 0, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8', size: 4 }, size: 38, gap: 3, values: (chart, splits) => splits.map(compactTick) }
+        ? { label: yLabel, labelSize: 14, labelGap: 0, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8', size: 4 }, size: 38, gap: 3, values: (chart, splits) => compactTicks(splits) }
         : { label: yLabel, stroke: '#4a5360', grid: { stroke: '#e3e7ec' }, ticks: { stroke: '#c9d0d8' }, size: 64 },
       // Lines on scales of their own (height, throttle), with an axis on the right when labelled
       // and there is room for it.
@@ -173,12 +173,24 @@ export function lineChart(box, { x, lines, xLabel = 'time (s)', yLabel = '', hei
 /** Below this chart width (px) the axes are made compact (see `lineChart`). */
 const NARROW_PX = 480;
 
-/** A tick value in few characters: thousands as "k" (40 000 → "40k", 2 500 → "2.5k"). */
-function compactTick(v) {
+/**
+ * Tick values in few characters: thousands as "k" (40 000 → "40k", 2 500 → "2.5k"), with as
+ * many significant digits as the ticks need to read apart (54 410 and 54 420 → "54.41k" and
+ * "54.42k", not "54.4k" twice).
+ */
+export function compactTicks(splits) {
+  for (let digits = 3; digits < 8; digits += 1) {
+    const texts = splits.map((v) => compactTick(v, digits));
+    if (new Set(texts.filter((t) => t !== '')).size === texts.filter((t) => t !== '').length) return texts;
+  }
+  return splits.map((v) => compactTick(v, 8));
+}
+
+function compactTick(v, digits) {
   if (v === null || v === undefined) return '';
   const a = Math.abs(v);
-  if (a >= 1000) return `${Number((v / 1000).toPrecision(3))}k`;
-  return String(Number(v.toPrecision(3)));
+  if (a >= 1000) return `${Number((v / 1000).toPrecision(digits))}k`;
+  return String(Number(v.toPrecision(digits)));
 }
 
 /** Draws the brush rectangle for `[x0, x1]` without firing the select hook. */
