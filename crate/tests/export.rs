@@ -69,6 +69,7 @@ fn euler(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
 fn standard(value: i64) -> Matrix3<f64> {
     match value {
         0 => Matrix3::identity(),
+        1 => rz(45f64.to_radians()), // ROTATION_YAW_45: x = (x − y)/√2; y = (x + y)/√2
         2 => Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0), // x = -y; y = x
         4 => Matrix3::new(-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0), // x = -x; y = -y
         8 => Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0), // y = -y; z = -z
@@ -482,6 +483,164 @@ fn px4_external_magnetometer_takes_a_custom_rotation() {
             "sample {k}: {}",
             (fw - want).norm()
         );
+    }
+}
+
+/// PX4 1.10 (offsets and diagonal scales only, applied to the sensor's axes before
+/// `CAL_MAGn_ROT`), external magnetometer mounted at 45° (`CAL_MAG0_ROT = 1`, Yaw45): the truth
+/// is a diagonal in the SENSOR frame, `b = R₄₅ · diag(s) · (m_s − off)`, which in the body frame
+/// has off-diagonals of (s₀ − s₁)/2 = 0.055. The file must hold that diagonal (the export used to
+/// write the body frame's diagonal, with XSCALE = YSCALE, or refuse a fitted one), both when the
+/// model is the truth (projection, exact) and when it is not (turned by a misalignment the
+/// vehicle cannot take without a custom rotation, and off the truth: refit on the log). The
+/// file is applied by `px4_apply` above with `R₄₅` written here, and by the crate's emulation
+/// (`loadable`).
+///
+/// Tolerances: the log has 5 nT per axis of noise and 0.01° of attitude noise over 600
+/// samples, which bound the least-squares error on a scale to about 1e-5 and on an offset to
+/// a few nT; 2e-4 and 20 nT are ten times that, while a body-frame diagonal or a missed
+/// rotation misses the scales by 0.05 and the offsets by hundreds of nT. The exact case holds
+/// float32 values only (EXACT_NT on the field, 1e-6 on a scale).
+#[test]
+fn px4_1_10_external_compass_at_45_degrees_gets_its_sensor_frame_diagonal() {
+    let deg = std::f64::consts::PI / 180.0;
+    let r45 = standard(1);
+    let s_truth = Vector3::new(1.06, 0.95, 1.03);
+    let off_truth_g = Vector3::new(0.04, -0.025, 0.06);
+    // The sensor reads m_s = diag(s)⁻¹ R₄₅ᵀ b + off; the reader's raw body field is R₄₅ m_s.
+    let a_sm = r45 * Matrix3::from_diagonal(&s_truth.map(|v| 1.0 / v)) * r45.transpose();
+    let scenario = Scenario {
+        a_s: a_sm - Matrix3::identity(),
+        misalignment_rad: [0.0; 3],
+        h_p_nt: r45 * off_truth_g * 1e5,
+        trajectory: Trajectory::PaperSweep,
+        samples: 600,
+        rate_hz: 10.0,
+        mag_noise_nt: 5.0,
+        seed: 11,
+        ..Scenario::default()
+    };
+    let mut log = simulate(&scenario).log;
+    let parameters: BTreeMap<String, f64> = [
+        ("CAL_MAG0_ID", 73225.0),
+        ("CAL_MAG0_ROT", 1.0),
+        ("CAL_MAG0_XOFF", 0.0),
+        ("CAL_MAG0_YOFF", 0.0),
+        ("CAL_MAG0_ZOFF", 0.0),
+        ("CAL_MAG0_XSCALE", 1.0),
+        ("CAL_MAG0_YSCALE", 1.0),
+        ("CAL_MAG0_ZSCALE", 1.0),
+        ("SENS_BOARD_ROT", 0.0),
+        ("SENS_BOARD_X_OFF", 0.0),
+        ("SENS_BOARD_Y_OFF", 0.0),
+        ("SENS_BOARD_Z_OFF", 0.0),
+    ]
+    .iter()
+    .map(|(n, v)| (n.to_string(), *v))
+    .collect();
+    let provenance = "sim.ulg: PX4 ULog, PX4 1.10.0, PX4_FMU_V3";
+    log.provenance = vec![provenance.into()];
+    log.onboard_calibration = Some(magcomp::log::OnboardCalibration {
+        firmware: Firmware::Px4,
+        source: "CAL_MAG0_".into(),
+        offsets_nt: [0.0; 3],
+        matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        scale: 1.0,
+        motor_compensation_removed: false,
+        orientation: Some(1),
+        parameters: parameters.clone(),
+        online_bias_nt: None,
+        offsets_in_flight_nt: Vec::new(),
+    });
+    let field = ReferenceField::Constant(scenario.reference_ned_nt);
+    let truth = Model::affine(Rung::Symmetric, a_sm, scenario.h_p_nt).unwrap();
+    // A model that is not the truth (another flight's, say): turned by 2° and 1°, its matrix
+    // off by 0.02 and its offsets by a few hundred nT. Only a fit on the log finds the truth.
+    let other = Matrix3::new(0.02, 0.01, 0.0, 0.01, -0.02, 0.0, 0.0, 0.0, 0.01);
+    let tilted = Model::affine(
+        Rung::Full,
+        (a_sm + other) * rz(2.0 * deg) * rx(-1.0 * deg),
+        scenario.h_p_nt + Vector3::new(300.0, -200.0, 150.0),
+    )
+    .unwrap();
+    let fw_rms = |p: &BTreeMap<String, f64>| {
+        let (mut sum, n) = (0.0, log.len());
+        for k in 0..n {
+            let m_sensor = r45.transpose() * log.mag_body_nt[k];
+            let b = log.q_ned_from_body[k].inverse_transform_vector(&field.at(k));
+            sum += (px4_apply(p, 0, 0, &m_sensor, 0.0, 0.0) - b).norm_squared();
+        }
+        (sum / n as f64).sqrt()
+    };
+    let truth_params: BTreeMap<String, f64> = [
+        ("CAL_MAG0_ROT", 1.0),
+        ("CAL_MAG0_XSCALE", s_truth.x),
+        ("CAL_MAG0_YSCALE", s_truth.y),
+        ("CAL_MAG0_ZSCALE", s_truth.z),
+        ("CAL_MAG0_XOFF", off_truth_g.x),
+        ("CAL_MAG0_YOFF", off_truth_g.y),
+        ("CAL_MAG0_ZOFF", off_truth_g.z),
+    ]
+    .iter()
+    .map(|(n, v)| (n.to_string(), *v))
+    .collect();
+    let truth_rms = fw_rms(&truth_params);
+    for (model, method, scale_tol, off_tol_nt) in [
+        (&truth, "exact", 1e-6, 0.05),
+        (&tilted, "refit", 2e-4, 20.0),
+    ] {
+        let json = report(
+            model,
+            "px4",
+            "CAL_MAG0_",
+            1,
+            serde_json::to_value(&parameters).unwrap(),
+            provenance,
+        );
+        let out = firmware::export(
+            &json,
+            Firmware::Px4,
+            None,
+            Some(ExportData {
+                log: &log,
+                field: &field,
+            }),
+        )
+        .unwrap_or_else(|e| panic!("{method}: the export refused: {}", e.message))
+        .value;
+        let p = parse(&out.text);
+        assert!(
+            p.keys().all(|k| !k.contains("ODIAG") && !k.contains("COMP")),
+            "{method}: {p:?}"
+        );
+        assert_eq!(p["CAL_MAG0_ROT"], 1.0, "{method}");
+        for (axis, i) in [("X", 0), ("Y", 1), ("Z", 2)] {
+            let s = p[&format!("CAL_MAG0_{axis}SCALE")];
+            let off = p[&format!("CAL_MAG0_{axis}OFF")];
+            assert!(
+                (s - s_truth[i]).abs() < scale_tol,
+                "{method}: {axis}SCALE {s} against {}",
+                s_truth[i]
+            );
+            assert!(
+                (off - off_truth_g[i]).abs() * 1e5 < off_tol_nt,
+                "{method}: {axis}OFF {off} G against {} G",
+                off_truth_g[i]
+            );
+        }
+        // Applied as PX4 1.10 applies it, the file is as good as the truth on the log, and the
+        // crate's emulation scores it the same on the same samples.
+        let rms = fw_rms(&p);
+        assert!(
+            rms < truth_rms + 0.5,
+            "{method}: {rms} nT against the truth's {truth_rms} nT"
+        );
+        let loadable = out.loadable.as_ref().unwrap().vector_rms_nt;
+        assert!(
+            (loadable - rms).abs() < 1e-6 * rms,
+            "{method}: emulated {loadable} against {rms}"
+        );
+        assert_eq!(out.method, method);
     }
 }
 

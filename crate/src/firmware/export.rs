@@ -830,6 +830,7 @@ fn export_model(
                 let cand = Candidate {
                     rung: capped,
                     rotation: projection.form.rotation,
+                    diagonal_frame: cap.diagonal_frame(&projection.form.rotation),
                     regressor: kind.zip(values),
                 };
                 let fitted = refit::fit_robust(d.log, d.field, &cand).or_else(|e| {
@@ -1110,11 +1111,24 @@ fn vehicle(target: &Target) -> emulate::Vehicle<'_> {
     }
 }
 
-/// What the vehicle's firmware can hold for the compass: the richest matrix rung and whether it
-/// has an interference term, from the parameters it has.
+/// What the vehicle's firmware can hold for the compass: the richest matrix rung, whether it
+/// has an interference term, from the parameters it has, and where its diagonal scales act.
 struct Capacity {
     rung: Rung,
     regressor: bool,
+    /// The rotation (sensor → body, before a new rotation `Q`) of the frame in which the
+    /// firmware's diagonal scales act: the identity where a `scale` form is diagonal in the body
+    /// frame (ArduPilot, whose correction follows the rotation; PX4 with `ODIAG`, whose symmetric
+    /// matrix holds a body-frame diagonal too); the mounting rotation in use for a PX4 without
+    /// `ODIAG` (up to 1.11), which scales the sensor's axes before `CAL_MAGn_ROT`.
+    scale_frame: Matrix3<f64>,
+}
+
+impl Capacity {
+    /// `F = Q · scale_frame`: the frame of the diagonal of a form with the new rotation `q`.
+    fn diagonal_frame(&self, q: &Matrix3<f64>) -> Matrix3<f64> {
+        q * self.scale_frame
+    }
 }
 
 fn capacity(target: &Target) -> Capacity {
@@ -1129,30 +1143,42 @@ fn capacity(target: &Target) -> Capacity {
                     Rung::Offsets
                 },
                 regressor: v.has(&format!("COMPASS_MOT{sfx}_X")) && v.has("COMPASS_MOTCT"),
+                scale_frame: Matrix3::identity(),
             }
         }
         Firmware::Px4 => {
             let pre = format!("CAL_MAG{}_", target.index);
+            let symmetric = v.has(&format!("{pre}XODIAG"));
             Capacity {
-                rung: if v.has(&format!("{pre}XODIAG")) {
+                rung: if symmetric {
                     Rung::Symmetric
                 } else {
                     Rung::Scale
                 },
                 regressor: v.has(&format!("{pre}XCOMP")) && v.has("CAL_MAG_COMP_TYP"),
+                scale_frame: if symmetric {
+                    Matrix3::identity()
+                } else {
+                    target.orientation_matrix
+                },
             }
         }
     }
 }
 
 /// The projection cut down to what the firmware can hold: the matrix to the identity
-/// (`offsets`) or its diagonal (`scale`), the interference term kept on the output side
-/// (`w = −M K`, so rescaled with the matrix) or dropped.
+/// (`offsets`) or its diagonal in the firmware's scale frame `F` (`scale`: `F diag(Fᵀ M F) Fᵀ`),
+/// the interference term kept on the output side (`w = −M K`, so rescaled with the matrix) or
+/// dropped.
 fn restrict(mut p: super::Projection, cap: &Capacity) -> super::Projection {
     let m_old = p.form.matrix;
     let m_new = match cap.rung {
         Rung::Offsets => Matrix3::identity(),
-        Rung::Scale => Matrix3::from_diagonal(&m_old.diagonal()),
+        Rung::Scale => {
+            let f = cap.diagonal_frame(&p.form.rotation);
+            let d = (f.transpose() * m_old * f).diagonal();
+            super::symmetrize(&(f * Matrix3::from_diagonal(&d) * f.transpose()))
+        }
         _ => m_old,
     };
     if (m_new - m_old).abs().max() > 1e-12 {
@@ -1160,7 +1186,7 @@ fn restrict(mut p: super::Projection, cap: &Capacity) -> super::Projection {
             Rung::Offsets => {
                 "the matrix (this firmware has no DIA/ODI: offsets and MOT only)".to_string()
             }
-            _ => "the off-diagonal part of the matrix (this firmware has diagonal scales only)"
+            _ => "the off-diagonal part of the matrix in the sensor frame (this firmware has diagonal scales only, applied to the sensor's axes before the rotation)"
                 .to_string(),
         });
         if let (Some(reg), Some(inv)) = (p.form.regressor.as_mut(), m_old.try_inverse()) {

@@ -10,7 +10,12 @@
 //!
 //! with `Q` fixed (identity for an internal compass, the model's misalignment for an external one
 //! that gets it as its orientation), `M` identity (`offsets`), diagonal (`scale`) or symmetric
-//! (`symmetric`), and at most one regressor `r`. The unknowns enter linearly; the normal equations
+//! (`symmetric`), and at most one regressor `r`. A diagonal is diagonal in a given frame `F`
+//! (a rotation, sensor → the rotated body frame): `M = F D Fᵀ`, `D` diagonal. `F` is the identity
+//! for a firmware that scales in the body frame (ArduPilot); PX4 up to 1.11 scales each axis in
+//! the sensor frame before `CAL_MAGn_ROT`, so there `F = Q R_fw` with `R_fw` the mounting
+//! rotation in use, and a compass mounted at 45° gets the form its firmware holds. With
+//! `s = Fᵀ Q m`, `M Q m = Σᵢ dᵢ sᵢ Fᵢ` (`Fᵢ` the columns of `F`): still linear in the unknowns. The unknowns enter linearly; the normal equations
 //! are accumulated in one pass (memory independent of N) on centred, scaled columns and solved by
 //! SVD. A candidate whose scaled normal matrix has a condition number above 1e10 is undetermined
 //! and refused with that reason.
@@ -33,13 +38,22 @@ pub struct Candidate<'a> {
     /// `offsets`, `scale` or `symmetric` (`full` is not a firmware form and is refused).
     pub rung: Rung,
     pub rotation: Matrix3<f64>,
+    /// `F`: for the `scale` rung, the frame in which `M` is diagonal (`M = F D Fᵀ`); the
+    /// identity for a diagonal in the (rotated) body frame. Ignored by the other rungs.
+    pub diagonal_frame: Matrix3<f64>,
     /// The regressor and its values (one per log sample).
     pub regressor: Option<(RegressorKind, &'a [f64])>,
 }
 
+/// `F D Fᵀ` with `D = diag(d)`.
+fn diagonal_in(frame: &Matrix3<f64>, d: &Vector3<f64>) -> Matrix3<f64> {
+    symmetrize(&(frame * Matrix3::from_diagonal(d) * frame.transpose()))
+}
+
 /// The design row block of one sample: the 3×p matrix `A_k` with `M Q m + c + w r = A_k θ`
-/// (plus `Q m` for `offsets`, whose `M` is fixed to the identity).
-fn design(rung: Rung, qm: &Vector3<f64>, r: Option<f64>) -> DMatrix<f64> {
+/// (plus `Q m` for `offsets`, whose `M` is fixed to the identity); `frame` is the `scale`
+/// rung's `F`.
+fn design(rung: Rung, qm: &Vector3<f64>, r: Option<f64>, frame: &Matrix3<f64>) -> DMatrix<f64> {
     let n_m = match rung {
         Rung::Offsets => 0,
         Rung::Scale => 3,
@@ -50,8 +64,12 @@ fn design(rung: Rung, qm: &Vector3<f64>, r: Option<f64>) -> DMatrix<f64> {
     match rung {
         Rung::Offsets => {}
         Rung::Scale => {
+            // Column i is sᵢ Fᵢ with s = Fᵀ Q m (for F = I: qmᵢ on the diagonal).
+            let s = frame.transpose() * qm;
             for i in 0..3 {
-                a[(i, i)] = qm[i];
+                for j in 0..3 {
+                    a[(j, i)] = s[i] * frame[(j, i)];
+                }
             }
         }
         _ => {
@@ -128,12 +146,13 @@ pub fn fit(
     // Pass 2: normal equations on centred regressors. θ is in centred coordinates: the offset
     // column absorbs M m̄ + w r̄.
     let r_of = |k: usize| candidate.regressor.map(|(_, v)| v[k] - mean_r);
-    let p = design(candidate.rung, &Vector3::zeros(), r_of(0)).ncols();
+    let frame = candidate.diagonal_frame;
+    let p = design(candidate.rung, &Vector3::zeros(), r_of(0), &frame).ncols();
     let mut ata = DMatrix::<f64>::zeros(p, p);
     let mut atb = DVector::<f64>::zeros(p);
     for k in (0..n).filter(|&k| ok(k)) {
         let qm = q * log.mag_body_nt[k] - mean_m;
-        let a = design(candidate.rung, &qm, r_of(k));
+        let a = design(candidate.rung, &qm, r_of(k), &frame);
         let b_body = log.q_ned_from_body[k].inverse_transform_vector(&field.at(k));
         let mut y = b_body;
         if candidate.rung == Rung::Offsets {
@@ -172,7 +191,7 @@ pub fn fit(
     let (matrix, n_m) = match candidate.rung {
         Rung::Offsets => (Matrix3::identity(), 0),
         Rung::Scale => (
-            Matrix3::from_diagonal(&Vector3::new(theta[0], theta[1], theta[2])),
+            diagonal_in(&frame, &Vector3::new(theta[0], theta[1], theta[2])),
             3,
         ),
         _ => (
@@ -226,13 +245,30 @@ pub fn fit_robust(
         ));
     }
     let q = candidate.rotation;
+    // The estimator fits a diagonal in the frame of its data: for a diagonal in `F`, its data
+    // are `Fᵀ Q m` with the attitude of the `F` frame (`v_ned = q_ned_from_body F v_F`), and the
+    // result is turned back: `M = F L Fᵀ`, `h = F H_p`, `w = −F L K`.
+    let frame = if candidate.rung == Rung::Scale {
+        candidate.diagonal_frame
+    } else {
+        Matrix3::identity()
+    };
     let rotated;
-    let log = if super::is_identity(&q) {
+    let log = if super::is_identity(&q) && super::is_identity(&frame) {
         log
     } else {
+        let to_frame = frame.transpose() * q;
         let mut l = log.clone();
         for m in l.mag_body_nt.iter_mut() {
-            *m = q * *m;
+            *m = to_frame * *m;
+        }
+        if !super::is_identity(&frame) {
+            let f = nalgebra::UnitQuaternion::from_rotation_matrix(
+                &nalgebra::Rotation3::from_matrix(&frame),
+            );
+            for a in l.q_ned_from_body.iter_mut() {
+                *a *= f;
+            }
         }
         rotated = l;
         &rotated
@@ -271,11 +307,11 @@ pub fn fit_robust(
     }
     Ok(FirmwareForm {
         rotation: q,
-        matrix: symmetrize(&m.l),
-        offset_nt: m.h_p_nt,
+        matrix: symmetrize(&(frame * m.l * frame.transpose())),
+        offset_nt: frame * m.h_p_nt,
         regressor: candidate.regressor.map(|(kind, _)| FormRegressor {
             kind,
-            coefficients_nt: -(m.l * Vector3::from(m.regressors[0].coefficients_nt)),
+            coefficients_nt: -(frame * m.l * Vector3::from(m.regressors[0].coefficients_nt)),
         }),
     })
 }
@@ -300,6 +336,7 @@ mod tests {
         let cand = Candidate {
             rung: Rung::Symmetric,
             rotation: Matrix3::identity(),
+            diagonal_frame: Matrix3::identity(),
             regressor: None,
         };
         let form = fit(&sim.log, &field, &|_| true, &cand).unwrap();
@@ -321,5 +358,50 @@ mod tests {
         let robust = fit_robust(&sim.log, &field, &cand).unwrap();
         assert!((robust.matrix - form.matrix).abs().max() < 1e-8);
         assert!((robust.offset_nt - form.offset_nt).abs().max() < 1e-4);
+    }
+
+    /// PX4 up to 1.11 scales the sensor's axes: a diagonal in a frame turned 45° about z is not
+    /// diagonal in the body frame, and both fits recover it given that frame.
+    #[test]
+    fn a_diagonal_in_a_turned_sensor_frame_is_recovered_noise_free() {
+        let (s45, c45) = std::f64::consts::FRAC_PI_4.sin_cos();
+        let frame = Matrix3::new(c45, -s45, 0.0, s45, c45, 0.0, 0.0, 0.0, 1.0);
+        let d = Vector3::new(1.06, 0.95, 1.03);
+        let l = diagonal_in(&frame, &d);
+        let mut s = Scenario {
+            a_s: l.try_inverse().unwrap() - Matrix3::identity(),
+            mag_noise_nt: 0.0,
+            attitude_noise_rad: 0.0,
+            misalignment_rad: [0.0; 3],
+            samples: 400,
+            ..Scenario::default()
+        };
+        s.seed = 5;
+        let sim = simulate(&s);
+        let field = ReferenceField::Constant(s.reference_ned_nt);
+        let cand = Candidate {
+            rung: Rung::Scale,
+            rotation: Matrix3::identity(),
+            diagonal_frame: frame,
+            regressor: None,
+        };
+        let form = fit(&sim.log, &field, &|_| true, &cand).unwrap();
+        assert!((form.matrix - l).abs().max() < 1e-10, "{}", form.matrix);
+        assert!((form.offset_nt - s.h_p_nt).abs().max() < 1e-6);
+        let robust = fit_robust(&sim.log, &field, &cand).unwrap();
+        assert!((robust.matrix - l).abs().max() < 1e-8, "{}", robust.matrix);
+        assert!((robust.offset_nt - s.h_p_nt).abs().max() < 1e-4);
+        // A body-frame diagonal cannot hold it (its x and y entries are equal, (1.06 + 0.95)/2).
+        let body = fit(
+            &sim.log,
+            &field,
+            &|_| true,
+            &Candidate {
+                diagonal_frame: Matrix3::identity(),
+                ..cand
+            },
+        )
+        .unwrap();
+        assert!((body.matrix - l).abs().max() > 0.05);
     }
 }
