@@ -610,7 +610,8 @@ fn px4_1_10_external_compass_at_45_degrees_gets_its_sensor_frame_diagonal() {
         .value;
         let p = parse(&out.text);
         assert!(
-            p.keys().all(|k| !k.contains("ODIAG") && !k.contains("COMP")),
+            p.keys()
+                .all(|k| !k.contains("ODIAG") && !k.contains("COMP")),
             "{method}: {p:?}"
         );
         assert_eq!(p["CAL_MAG0_ROT"], 1.0, "{method}");
@@ -1108,6 +1109,20 @@ fn the_ap437_flight_gives_one_file_with_both_compasses_and_one_motct() {
 
 // ---------- the command line ----------
 
+/// Writes `magcomp simulate`'s 800-sample paper trajectory to `path`.
+fn write_simulated_csv(path: &std::path::Path) {
+    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_magcomp"))
+        .args(["simulate", "--samples", "800", "--trajectory", "paper"])
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    std::fs::write(path, &sim.stdout).unwrap();
+}
+
 #[test]
 fn the_cli_writes_the_file_to_stdout_and_the_summary_to_stderr() {
     let bin = env!("CARGO_BIN_EXE_magcomp");
@@ -1115,11 +1130,7 @@ fn the_cli_writes_the_file_to_stdout_and_the_summary_to_stderr() {
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("sim.csv");
     let report = dir.join("report.json");
-    let sim = std::process::Command::new(bin)
-        .args(["simulate", "--samples", "800", "--trajectory", "paper"])
-        .output()
-        .unwrap();
-    std::fs::write(&csv, &sim.stdout).unwrap();
+    write_simulated_csv(&csv);
     let fit = std::process::Command::new(bin)
         .arg("fit")
         .arg(&csv)
@@ -1177,11 +1188,7 @@ fn export_without_a_log_finds_the_one_the_report_was_fitted_on() {
     }
     let csv = logs.join("sim.csv");
     let report = reports.join("report.json");
-    let sim = std::process::Command::new(bin)
-        .args(["simulate", "--samples", "800", "--trajectory", "paper"])
-        .output()
-        .unwrap();
-    std::fs::write(&csv, &sim.stdout).unwrap();
+    write_simulated_csv(&csv);
     // The log is given relative to its directory, as a user in that directory types it.
     let fit = std::process::Command::new(bin)
         .current_dir(&logs)
