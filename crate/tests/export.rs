@@ -26,29 +26,6 @@ const EXACT_NT: f64 = 0.05;
 
 // ---------- independent pieces, written from FIRMWARE.md and the firmware sources ----------
 
-/// `NAME,value` lines (ArduPilot) or tab-separated `vehicle comp NAME value type` rows (QGC).
-fn parse(text: &str) -> BTreeMap<String, f64> {
-    let mut out = BTreeMap::new();
-    for line in text.lines() {
-        if line.starts_with('#') || line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = if line.contains('\t') {
-            line.split('\t').collect()
-        } else {
-            line.split(',').collect()
-        };
-        let (name, value) = if f.len() == 5 {
-            (f[2], f[3])
-        } else {
-            (f[0], f[1])
-        };
-        // The firmware stores float32: read the printed value as such.
-        out.insert(name.to_string(), value.parse::<f32>().unwrap() as f64);
-    }
-    out
-}
-
 fn rx(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
     Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
@@ -309,7 +286,7 @@ fn ardupilot_internal_compass_reproduces_every_representable_model() {
             "{rung:?} {regs:?}: {:?}",
             out.not_representable
         );
-        let p = parse(&out.text);
+        let p = common::parameter_file(&out.text);
         if let Some(r) = regs.first() {
             let want = if *r == "throttle" { 1.0 } else { 2.0 };
             assert_eq!(p["COMPASS_MOTCT"], want);
@@ -352,7 +329,7 @@ fn ardupilot_external_compass_takes_the_misalignment_as_a_custom_rotation() {
         .unwrap()
         .value;
     assert_eq!(out.method, "exact");
-    let p = parse(&out.text);
+    let p = common::parameter_file(&out.text);
     assert_eq!(p["COMPASS_ORIENT2"], 101.0);
     assert!(p.contains_key("COMPASS_OFS2_X") && !p.contains_key("COMPASS_OFS_X"));
     for k in (0..c.log.len()).step_by(5) {
@@ -394,7 +371,7 @@ fn ardupilot_external_compass_mounted_roll_180_off_gets_the_standard_enum() {
     let out = firmware::export(&json, Firmware::ArduPilot, None, None)
         .unwrap()
         .value;
-    let p = parse(&out.text);
+    let p = common::parameter_file(&out.text);
     assert_eq!(p["COMPASS_ORIENT"], 8.0);
     assert!(!p.contains_key("CUST_ROT_ENABLE"));
     let check = out
@@ -433,7 +410,7 @@ fn px4_internal_magnetometer_with_current_is_exact() {
     assert!(out
         .text
         .contains("# Vehicle-Id Component-Id Name Value Type"));
-    let p = parse(&out.text);
+    let p = common::parameter_file(&out.text);
     assert_eq!(p["CAL_MAG_COMP_TYP"], 2.0);
     assert_eq!(p["CAL_MAG1_ID"], 396809.0);
     assert!(out.text.contains("\tCAL_MAG_COMP_TYP\t2\t6"));
@@ -468,7 +445,7 @@ fn px4_external_magnetometer_takes_a_custom_rotation() {
         .unwrap()
         .value;
     assert_eq!(out.method, "exact");
-    let p = parse(&out.text);
+    let p = common::parameter_file(&out.text);
     assert_eq!(p["CAL_MAG0_ROT"], 100.0);
     assert_eq!(p["CAL_MAG_COMP_TYP"], 1.0);
     for k in (0..c.log.len()).step_by(5) {
@@ -608,7 +585,7 @@ fn px4_1_10_external_compass_at_45_degrees_gets_its_sensor_frame_diagonal() {
         )
         .unwrap_or_else(|e| panic!("{method}: the export refused: {}", e.message))
         .value;
-        let p = parse(&out.text);
+        let p = common::parameter_file(&out.text);
         assert!(
             p.keys()
                 .all(|k| !k.contains("ODIAG") && !k.contains("COMP")),
@@ -670,7 +647,7 @@ fn firmware_body(
 }
 
 fn measured_loss(text: &str, c: &Case, firmware: Firmware) -> (f64, f64, f64) {
-    let p = parse(text);
+    let p = common::parameter_file(text);
     let bound = c.model.bind(&c.log).unwrap();
     let (mut n, mut sv, mut sf, mut nh, mut sh) = (0usize, 0.0, 0.0, 0usize, 0.0);
     for k in 0..c.log.len() {
@@ -705,7 +682,7 @@ fn measured_loss(text: &str, c: &Case, firmware: Firmware) -> (f64, f64, f64) {
 /// The vector RMS of a parameter file's output, rotated to NED with the time stamp's attitude,
 /// against the reference field: how close the firmware brings the log to the reference.
 fn measured_against_reference(text: &str, c: &Case, firmware: Firmware) -> f64 {
-    let p = parse(text);
+    let p = common::parameter_file(text);
     let sum: f64 = (0..c.log.len())
         .map(|k| {
             (c.log.q_ned_from_body[k] * firmware_body(&p, c, firmware, k) - c.field.at(k))
@@ -827,7 +804,10 @@ fn values_beyond_the_firmware_limits_are_warned_and_written_unchanged() {
         "x: ArduPilot DataFlash (ArduCopter V4.5.1 (abc))",
     );
     let out = firmware::export(&json, Firmware::ArduPilot, None, None).unwrap();
-    assert_eq!(parse(&out.value.text)["COMPASS_OFS_X"], 2500.0);
+    assert_eq!(
+        common::parameter_file(&out.value.text)["COMPASS_OFS_X"],
+        2500.0
+    );
     let w: Vec<String> = out.warnings.iter().map(|w| w.to_string()).collect();
     assert!(
         w.iter()
@@ -861,7 +841,7 @@ fn exported_files_read_back_undo_to_the_same_raw_field() {
     let read = params::read(out.text.as_bytes()).unwrap();
     assert!(read.warnings.is_empty(), "{:?}", read.warnings);
     let p = &read.value.values;
-    let ours = parse(&out.text);
+    let ours = common::parameter_file(&out.text);
     let r_new = euler(
         ours["CUST_ROT1_ROLL"],
         ours["CUST_ROT1_PITCH"],
@@ -908,7 +888,7 @@ fn exported_files_read_back_undo_to_the_same_raw_field() {
     // The file leaves the rotation of an internal sensor to the board, as PX4 does.
     read.insert("CAL_MAG0_ROT".into(), -1.0);
     read.insert("SENS_BOARD_ROT".into(), 4.0);
-    let ours = parse(&out.text);
+    let ours = common::parameter_file(&out.text);
     for k in (0..c.log.len()).step_by(11) {
         let m_sensor = standard(4).transpose() * c.log.mag_body_nt[k];
         let calibrated = px4_apply(&ours, 0, 4, &m_sensor, 0.0, 0.0);
@@ -1044,7 +1024,7 @@ fn the_ap437_flight_gives_one_file_with_both_compasses_and_one_motct() {
         .value
     };
     let forced = export(true, Vec::new());
-    let p = parse(&forced.text);
+    let p = common::parameter_file(&forced.text);
     assert_eq!(forced.compasses.len(), 2);
     assert!(forced.compasses.iter().all(|c| c.included));
     assert!(p.contains_key("COMPASS_OFS_X") && p.contains_key("COMPASS_OFS2_X"));
@@ -1093,7 +1073,7 @@ fn the_ap437_flight_gives_one_file_with_both_compasses_and_one_motct() {
     // do_not_load once it is forced in.
     assert_eq!(plain.file_grade, Grade::Review);
     assert_eq!(forced.file_grade, Grade::DoNotLoad);
-    let p = parse(&plain.text);
+    let p = common::parameter_file(&plain.text);
     assert!(p.contains_key("COMPASS_OFS_X") && !p.contains_key("COMPASS_OFS2_X"));
     assert!(plain.text.contains("1 of 2 compasses in this file"));
     assert!(
@@ -1103,7 +1083,7 @@ fn the_ap437_flight_gives_one_file_with_both_compasses_and_one_motct() {
     );
     // `--compass 2 --force` writes compass 2 alone.
     let second = export(true, vec![2]);
-    let p = parse(&second.text);
+    let p = common::parameter_file(&second.text);
     assert!(!p.contains_key("COMPASS_OFS_X") && p.contains_key("COMPASS_OFS2_X"));
 }
 
@@ -1151,7 +1131,7 @@ fn the_cli_writes_the_file_to_stdout_and_the_summary_to_stderr() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
-    let p = parse(&String::from_utf8(out.stdout).unwrap());
+    let p = common::parameter_file(&String::from_utf8(out.stdout).unwrap());
     assert!(p.contains_key("COMPASS_OFS_X") && p.contains_key("COMPASS_DIA_Z"));
     assert!(
         stderr.contains("magcomp export:") && stderr.contains("firmware"),

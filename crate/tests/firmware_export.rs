@@ -5,8 +5,6 @@
 
 mod common;
 
-use std::collections::BTreeMap;
-
 use magcomp::firmware::{self, export::ExportOutput};
 use magcomp::log::{read_log, Firmware, Log, ReadOptions};
 use magcomp::reference::{resolve, ReferenceSpec};
@@ -20,21 +18,6 @@ fn report(provenance: &[String]) -> String {
         "inputs": [{"file_name": "x", "provenance": provenance}],
     })
     .to_string()
-}
-
-/// `NAME,value` and QGroundControl rows of an exported file.
-fn parse(text: &str) -> BTreeMap<String, f64> {
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-        .map(|l| {
-            let f: Vec<&str> = l.split([',', '\t']).collect();
-            if f.len() == 5 {
-                (f[2].to_string(), f[3].parse().unwrap())
-            } else {
-                (f[0].to_string(), f[1].parse().unwrap())
-            }
-        })
-        .collect()
 }
 
 /// The vector RMS of `corrected(k)` against the reference in the body frame, over the samples
@@ -98,7 +81,7 @@ fn the_2014_flight_gets_offsets_only_scored_as_the_firmware_adds_them() {
     ) else {
         return;
     };
-    let p = parse(&out.text);
+    let p = common::parameter_file(&out.text);
     assert!(
         p.keys()
             .all(|k| !k.contains("DIA") && !k.contains("ODI") && !k.contains("SCALE")),
@@ -124,7 +107,7 @@ fn the_px4_1_9_flight_gets_offsets_and_diagonal_scales() {
     else {
         return;
     };
-    let p = parse(&out.text);
+    let p = common::parameter_file(&out.text);
     assert!(
         p.keys()
             .all(|k| !k.contains("ODIAG") && !k.contains("COMP")),
@@ -156,7 +139,7 @@ fn a_report_of_the_second_compass_writes_and_scores_compass_2() {
     let Some((log, field, out)) = exported(file, Firmware::ArduPilot, Some("MAG:1")) else {
         return;
     };
-    let p = parse(&out.text);
+    let p = common::parameter_file(&out.text);
     assert!(
         p.contains_key("COMPASS_OFS2_X") && !p.contains_key("COMPASS_OFS_X"),
         "{p:?}"

@@ -7,6 +7,7 @@
 //! milligauss),
 //! independently of the crate's emulation, and must give that compass's true body field.
 
+mod common;
 mod readers_util;
 
 use magcomp::firmware::compasses::{export_bytes, Choice};
@@ -130,15 +131,6 @@ fn three_compass_log(n: usize) -> (Vec<u8>, Vec<UnitQuaternion<f64>>, Vec<[Vecto
     (w.buf, attitudes, raws)
 }
 
-/// `NAME,VALUE` lines of a Mission Planner file.
-fn parse(text: &str) -> BTreeMap<String, f64> {
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-        .filter_map(|l| l.split_once(','))
-        .map(|(n, v)| (n.to_string(), v.trim().parse().unwrap()))
-        .collect()
-}
-
 /// ArduPilot's correction with compass `sfx`'s parameters, milligauss in and out:
 /// `M·SCALE·(raw + OFS)`, `M` = [[DIA_X, ODI_X, ODI_Y], [ODI_X, DIA_Y, ODI_Z], [ODI_Y, ODI_Z,
 /// DIA_Z]]; a `SCALE` outside 1/1.5…1.5 is not applied.
@@ -209,7 +201,7 @@ fn three_compasses_give_one_file_each_under_its_own_names() {
         "{}",
         out.text
     );
-    let p = parse(&out.text);
+    let p = common::parameter_file(&out.text);
     assert!(
         out.text.matches("\nCOMPASS_MOTCT,").count() <= 1,
         "one COMPASS_MOTCT for the file"

@@ -63,3 +63,25 @@ pub fn temp_dir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
+
+/// The parameters of an exported file, written here independently of the crate's reader:
+/// `NAME,value` lines (ArduPilot) or tab-separated `vehicle component NAME value type` rows
+/// (QGroundControl), comments and blank lines skipped. Each value is read as the float32 the
+/// firmware stores.
+pub fn parameter_file(text: &str) -> std::collections::BTreeMap<String, f64> {
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| {
+            let f: Vec<&str> = l.split([',', '\t']).collect();
+            let (name, value) = if f.len() == 5 {
+                (f[2], f[3])
+            } else {
+                (f[0], f[1])
+            };
+            (
+                name.to_string(),
+                value.trim().parse::<f32>().unwrap() as f64,
+            )
+        })
+        .collect()
+}
