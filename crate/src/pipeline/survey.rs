@@ -255,16 +255,16 @@ fn band_error(text: &str) -> Error {
 }
 
 /// A survey file as the delimited reader reads it, with the options to read it by.
-struct SurveyText<'a> {
-    bytes: Cow<'a, [u8]>,
-    read: log::ReadOptions,
+pub(crate) struct SurveyText<'a> {
+    pub bytes: Cow<'a, [u8]>,
+    pub read: log::ReadOptions,
 }
 
 /// The survey file as delimited text: an HDF5 file's datasets as the CSV MagNav.jl exports
 /// ([`log::hdf5::delimited_text`], with the warnings on datasets left out), any other file as it
 /// is. The HDF5 log reader reads that same CSV, so a log's `source_rows` and the survey table's
 /// rows index the same lines whichever of the two read the file.
-fn survey_text<'a>(
+pub(crate) fn survey_text<'a>(
     bytes: &'a [u8],
     file_name: &str,
     read: &log::ReadOptions,

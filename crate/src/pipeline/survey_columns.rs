@@ -19,7 +19,7 @@
 use crate::error::{Parsed, Result};
 use crate::log::delimited::survey::{self as table_reader, normalise, SurveyColumns};
 use crate::log::{self, Format, ReadOptions};
-use crate::pipeline::survey::default_stem;
+use crate::pipeline::survey::{default_stem, survey_text, SurveyText};
 use crate::survey::ridge::Lambda;
 use crate::survey::TlSettings;
 use serde::Serialize;
@@ -144,24 +144,20 @@ pub fn survey_columns(
     file_name: &str,
     read: &ReadOptions,
 ) -> Result<Parsed<SurveyCandidates>> {
-    let (text, read, mut warnings) = match log::detect_format(bytes, file_name, read) {
-        Format::Delimited => (std::borrow::Cow::Borrowed(bytes), read.clone(), Vec::new()),
-        Format::Hdf5 => {
-            let parsed = log::hdf5::delimited_text(bytes, file_name, read)?;
-            let csv = parsed.value.1.into_bytes();
-            (
-                std::borrow::Cow::Owned(csv),
-                log::hdf5::csv_options(read),
-                parsed.warnings,
-            )
-        }
-        Format::Ulog | Format::Dataflash => {
-            return Ok(Parsed {
-                value: from_names(&[]),
-                warnings: Vec::new(),
-            })
-        }
-    };
+    if matches!(
+        log::detect_format(bytes, file_name, read),
+        Format::Ulog | Format::Dataflash
+    ) {
+        return Ok(Parsed {
+            value: from_names(&[]),
+            warnings: Vec::new(),
+        });
+    }
+    // The text the survey fit reads: an HDF5 file's datasets as CSV, any other file as it is.
+    let Parsed {
+        value: SurveyText { bytes: text, read },
+        mut warnings,
+    } = survey_text(bytes, file_name, read)?;
     let layout = log::delimited::layout(&text, &read)?;
     warnings.extend(layout.warnings);
     let mut found = from_names(&layout.value.dialect.names);
