@@ -65,6 +65,8 @@ const METHODS = {
   exact: 'exact: the model fits the firmware’s form, so the parameters reproduce it to float32',
   refit: 'fitted on the log: the best form the firmware can hold (symmetric at most, one regressor, no lag)',
   projection: 'projected from the model: the firmware’s form nearest to the model, computed from the model alone (not refitted on the log), so its loss is only estimated',
+  // With a log, the crate scored the projection and the refit on it and kept the better one.
+  projection_measured: 'projected from the model: the firmware’s form nearest to the model, which measured better on this log than a refit',
 };
 
 /** Describes one export: what was written, what it loses, and the warnings about limits. */
@@ -81,7 +83,7 @@ export function renderLoss(container, firmware, output) {
   } else {
     for (const key of ['vectorNt', 'magnitudeNt', 'headingDeg']) delete container.dataset[key];
   }
-  const what = `${FIRMWARES[firmware].name}, ${output.compass}: ${output.rung} form${output.regressor ? ` with ${output.regressor}` : ''}, ${METHODS[output.method] || output.method}.`;
+  const what = `${FIRMWARES[firmware].name}, ${output.compass}: ${output.rung} form${output.regressor ? ` with ${output.regressor}` : ''}, ${METHODS[output.method === 'projection' && loss ? 'projection_measured' : output.method] || output.method}.`;
   container.append(h('p', {}, h('strong', {}, 'Written: '), what, ' ', h('code', {}, output.file_name)));
   container.append(h('p', { 'data-testid': 'export-loss-numbers' },
     h('strong', {}, 'Lost against the full model: '),
