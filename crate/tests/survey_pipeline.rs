@@ -449,7 +449,7 @@ fn the_sgl_sample_delivers_its_survey_columns_and_its_nine_rows_are_refused_in_w
         &SurveyColumns {
             scalars: scalars.clone(),
             vectors: vec!["flux_d".into()],
-            total_field: None,
+            ..Default::default()
         },
     )
     .unwrap();

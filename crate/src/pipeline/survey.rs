@@ -158,12 +158,6 @@ impl SurveyRequest {
         if let Some(t) = &self.terms {
             s.terms = TermSet::parse(t)?;
         }
-        if !s.terms.currents.is_empty() {
-            return Err(Error::invalid(
-                "current terms (current:NAME) are not read from survey files yet; use the \
-                 permanent, induced, eddy and bias groups",
-            ));
-        }
         if let Some(l) = &self.lambda {
             s.lambda = Lambda::parse(l)?;
         }
@@ -237,6 +231,14 @@ impl SurveyRequest {
                 ))),
             })
             .collect()
+    }
+
+    /// The current columns the terms name (`current:NAME`), in their order.
+    fn current_names(&self) -> Result<Vec<String>> {
+        Ok(match &self.terms {
+            Some(t) => TermSet::parse(t)?.currents,
+            None => Vec::new(),
+        })
     }
 
     fn selection(&self) -> Selection {
@@ -625,6 +627,7 @@ pub fn fit_survey(
             scalars: pairs.iter().map(|(s, _)| s.clone()).collect(),
             vectors: stems,
             total_field: survey.total_field.clone(),
+            currents: survey.current_names()?,
         },
     )?;
     // The rate to a micro-hertz: the text's time stamps (0.1 s steps summed) leave a rounding
@@ -651,6 +654,7 @@ pub fn fit_survey(
     let mut cosines: Vec<Option<Cosines>> = vec![None; table.vectors.len()];
     let truth = table.total_field_nt.as_ref();
     let line = table.line.as_ref().map(|l| l.values.as_slice());
+    let currents: Vec<&[f64]> = table.currents.iter().map(|c| c.values.as_slice()).collect();
     let mut entries = Vec::new();
     let mut series = Vec::new();
     for (scalar, (_, paired)) in table.scalars.iter().zip(&pairs) {
@@ -669,6 +673,7 @@ pub fn fit_survey(
             line,
             attitude_rad: attitude.as_ref().map(|[r, p, y]| [&r[..], &p[..], &y[..]]),
             truth_nt: truth_here.map(|t| t.values.as_slice()),
+            currents: &currents,
         };
         let cal = calibrate::calibrate(&data, &survey.selection(), &settings)
             .map_err(|e| Error::new(e.kind, format!("{}: {}", scalar.name, e.message)))?;
@@ -915,6 +920,8 @@ fn terms_spec(names: &[String]) -> Result<String> {
     if has("bias") {
         groups.push("bias");
     }
+    let currents = names.iter().filter(|t| t.starts_with("current:"));
+    let groups: Vec<&str> = groups.into_iter().chain(currents.map(String::as_str)).collect();
     if groups.is_empty() {
         return Err(Error::invalid(format!(
             "the Tolles–Lawson terms {names:?} are not ones magcomp writes"
@@ -932,9 +939,15 @@ pub fn compensated_columns(
     entries: &[TollesLawsonJson],
 ) -> Result<Parsed<(SurveyTable, Vec<(String, Vec<f64>)>)>> {
     let mut cols = SurveyColumns::default();
-    for e in entries {
+    let models = entries.iter().map(model_of).collect::<Result<Vec<_>>>()?;
+    for (e, m) in entries.iter().zip(&models) {
         cols.scalars.push(e.scalar.clone());
         cols.vectors.push(e.vector.clone());
+        for c in &m.terms.currents {
+            if !cols.currents.contains(c) {
+                cols.currents.push(c.clone());
+            }
+        }
     }
     let Parsed {
         value: text,
@@ -947,8 +960,7 @@ pub fn compensated_columns(
     } = table_reader::read_survey(bytes, file_name, read, &cols)?;
     warnings.extend(w);
     let mut out = Vec::new();
-    for (i, e) in entries.iter().enumerate() {
-        let model = model_of(e)?;
+    for (i, (e, model)) in entries.iter().zip(&models).enumerate() {
         let source = match e.cosine_source.as_str() {
             "fluxgate" => CosineSource::Fluxgate,
             "compensated_fluxgate" => CosineSource::CompensatedFluxgate,
@@ -992,7 +1004,15 @@ pub fn compensated_columns(
                 cosine_vectors(source, &table, raw, Some((&log, &vector_model, &field)))?
             }
         };
-        let comp = calibrate::compensate_all(&model, &b, &table.scalars[i].values);
+        // The model's current columns in its terms' order (each was read by its name).
+        let currents: Vec<&[f64]> = model
+            .terms
+            .currents
+            .iter()
+            .filter_map(|c| table.currents.iter().find(|t| &t.name == c))
+            .map(|t| t.values.as_slice())
+            .collect();
+        let comp = calibrate::compensate_all(model, &b, &table.scalars[i].values, &currents);
         out.push((format!("{}_comp_nt", e.scalar), comp));
     }
     Ok(Parsed {

@@ -11,6 +11,13 @@
 //! measured, and a compensated column is the truth the per-line figures use, not a sensor to
 //! compensate again. A file with no such column is not offered a survey fit.
 //!
+//! ## Which columns are currents
+//! A column whose name starts with `cur_` or `v_` in any case
+//! ([`crate::log::delimited::survey::is_current_name`]: SGL's `CUR_STRB`, `CUR_ACHi`, `V_BAT1`)
+//! is an aircraft current or voltage, a candidate regressor of a `current:NAME` term
+//! (request `terms: "18,current:CUR_STRB"`). None is proposed: a current term helps only when
+//! that current's switching reaches the sensor, which the fit's figures, not the name, tell.
+//!
 //! ## Conventions
 //! Names as the file writes them; line numbers as the `LINE`/`line` column writes them, in the
 //! order they first appear; band edges in Hz, trim in samples (the units of
@@ -63,6 +70,10 @@ pub struct SurveyCandidates {
     pub lines: Vec<f64>,
     /// The measured total field the per-line figures compare against, when there is one.
     pub total_field: Option<String>,
+    /// Aircraft current and voltage columns (`cur_*`, `v_*` in any case, as SGL's `CUR_STRB`,
+    /// `V_BAT1`), as the file writes them: what a `current:NAME` term may name. None is
+    /// proposed by default.
+    pub currents: Vec<String>,
     pub defaults: SurveyDefaults,
 }
 
@@ -133,6 +144,7 @@ fn from_names(names: &[String]) -> SurveyCandidates {
         line_column: has("line"),
         lines: Vec::new(),
         total_field: has("mag1c").or_else(|| has("compmag1")),
+        currents: table_reader::current_names(names),
         defaults: defaults(),
     }
 }
@@ -237,6 +249,18 @@ mod tests {
         assert_eq!(c.defaults.band_hz, [0.1, 0.9]);
         assert_eq!(c.defaults.trim, 20);
         assert_eq!(c.defaults.lambda, "auto");
+        assert!(c.currents.is_empty());
+    }
+
+    #[test]
+    fn current_and_voltage_columns_are_offered_as_the_file_writes_them() {
+        let xyz = "/ LINE TIME UNCOMPMAG4 FLUXB_X FLUXB_Y FLUXB_Z CUR_STRB CUR_ACHi V_BAT1 \
+            cur_heater VBAT CURSOR\n1001.01 0.0 54000 17000 -3000 51000 1 2 28 0.5 1 1\n\
+            1001.01 0.1 54001 17001 -3001 51001 1 2 28 0.5 1 1\n";
+        let c = survey_columns(xyz.as_bytes(), "box.xyz", &ReadOptions::default())
+            .unwrap()
+            .value;
+        assert_eq!(c.currents, ["CUR_STRB", "CUR_ACHi", "V_BAT1", "cur_heater"]);
     }
 
     #[test]

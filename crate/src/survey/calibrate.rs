@@ -5,7 +5,8 @@
 //! ## Selection
 //! A sample is calibration data when its line number is one of `lines` (when given) and its time
 //! lies in one of `windows_s` (when given, ends included); with neither, every sample is. The
-//! selected samples whose scalar and vector readings are finite form contiguous **segments**;
+//! selected samples whose scalar, vector and current readings are finite form contiguous
+//! **segments** (a NaN in a current column cuts a segment as a NaN scalar does);
 //! segments shorter than [`min_segment_len`] (too short to be filtered and trimmed) are left out
 //! and counted. Each segment is filtered on its own ([`super::fit_segments`]).
 //!
@@ -133,7 +134,7 @@ pub fn segments(
             ErrorKind::TooFewSamples,
             format!(
                 "the calibration data hold no run of at least {min_len} consecutive samples with \
-                 finite scalar and vector readings ({short} shorter runs, the longest \
+                 finite scalar, vector and current readings ({short} shorter runs, the longest \
                  {longest} samples); choose other lines or windows, or lower --tl-trim"
             ),
         ));
@@ -190,34 +191,52 @@ pub struct SensorData<'a> {
     pub attitude_rad: Option<[&'a [f64]; 3]>,
     /// The truth of the per-line figures (a measured total field), when there is one.
     pub truth_nt: Option<&'a [f64]>,
+    /// The columns of the model's `current:NAME` terms, in their order, in their own unit.
+    pub currents: &'a [&'a [f64]],
 }
 
-/// `y − A c` for every sample, NaN where the inputs are not finite.
+/// `y − A c` for every sample, NaN where the inputs (vector, scalar or a current) are not
+/// finite; `currents` as in [`SensorData::currents`].
 pub fn compensate_all(
     model: &TollesLawson,
     b_body_nt: &[Vector3<f64>],
     scalar_nt: &[f64],
+    currents: &[&[f64]],
 ) -> Vec<f64> {
     let mut out = vec![f64::NAN; scalar_nt.len()];
-    for run in finite_runs(b_body_nt, scalar_nt) {
-        if let Ok(c) = model.compensate(&b_body_nt[run.clone()], &scalar_nt[run.clone()], &[]) {
+    for run in finite_runs(b_body_nt, scalar_nt, currents) {
+        let cur: Vec<&[f64]> = currents.iter().map(|c| &c[run.clone()]).collect();
+        if let Ok(c) = model.compensate(&b_body_nt[run.clone()], &scalar_nt[run.clone()], &cur) {
             out[run].copy_from_slice(&c);
         }
     }
     out
 }
 
-fn usable(b: &Vector3<f64>, y: f64) -> bool {
-    y.is_finite() && b.iter().all(|v| v.is_finite()) && b.norm() > 0.0
+/// Whether sample `k` has a finite scalar, a finite non-zero vector and finite currents (a
+/// current column shorter than the scalar leaves its missing samples unusable).
+fn usable(b_body_nt: &[Vector3<f64>], scalar_nt: &[f64], currents: &[&[f64]], k: usize) -> bool {
+    let b = &b_body_nt[k];
+    scalar_nt[k].is_finite()
+        && b.iter().all(|v| v.is_finite())
+        && b.norm() > 0.0
+        && currents
+            .iter()
+            .all(|c| c.get(k).is_some_and(|v| v.is_finite()))
 }
 
 /// Runs of samples with finite readings (each compensated on its own: the eddy terms'
 /// differences must not reach across a gap).
-fn finite_runs(b_body_nt: &[Vector3<f64>], scalar_nt: &[f64]) -> Vec<Range<usize>> {
+fn finite_runs(
+    b_body_nt: &[Vector3<f64>],
+    scalar_nt: &[f64],
+    currents: &[&[f64]],
+) -> Vec<Range<usize>> {
     let mut out = Vec::new();
     let mut start = None;
-    for k in 0..=scalar_nt.len() {
-        let on = k < scalar_nt.len() && usable(&b_body_nt[k], scalar_nt[k]);
+    let n = scalar_nt.len().min(b_body_nt.len());
+    for k in 0..=n {
+        let on = k < n && usable(b_body_nt, scalar_nt, currents, k);
         match (on, start) {
             (true, None) => start = Some(k),
             (false, Some(s)) => {
@@ -236,11 +255,9 @@ pub fn calibrate(
     selection: &Selection,
     settings: &TlSettings,
 ) -> Result<Parsed<SensorCalibration>> {
-    let ok: Vec<bool> = data
-        .b_body_nt
-        .iter()
-        .zip(data.scalar_nt)
-        .map(|(b, y)| usable(b, *y))
+    let n = data.scalar_nt.len().min(data.b_body_nt.len());
+    let ok: Vec<bool> = (0..n)
+        .map(|k| usable(data.b_body_nt, data.scalar_nt, data.currents, k))
         .collect();
     let Parsed {
         value: segs,
@@ -252,10 +269,10 @@ pub fn calibrate(
         &ok,
         min_segment_len(settings),
     )?;
-    let fitted = fit_segments(data.b_body_nt, data.scalar_nt, &[], &segs, settings)?;
+    let fitted = fit_segments(data.b_body_nt, data.scalar_nt, data.currents, &segs, settings)?;
     warnings.extend(fitted.warnings);
     let model = fitted.value;
-    let compensated_nt = compensate_all(&model, data.b_body_nt, data.scalar_nt);
+    let compensated_nt = compensate_all(&model, data.b_body_nt, data.scalar_nt, data.currents);
     let mut manoeuvres = Vec::new();
     let mut local = Vec::new();
     for seg in &segs {

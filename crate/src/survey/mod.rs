@@ -6,7 +6,9 @@
 //!    (as MagNav.jl), our vector-compensated fluxgate `L(H_o − H_p)`, or the reference field
 //!    turned into the body frame by the INS attitude ([`CosineSource`]).
 //! 2. Band-pass every column and the scalar measurement `y` (Butterworth, forward and backward,
-//!    [`filter`]), and drop `trim` samples at each end.
+//!    [`filter`]), and drop `trim` samples at each end. A current column is filtered like the
+//!    others, so its coefficient is set by the current's variation inside the band (switching,
+//!    ramps); a current that stays constant leaves it to the ridge's shrinking.
 //! 3. Ridge-regress the filtered `y` on the filtered `A` ([`ridge`]).
 //! 4. Apply the coefficients **unfiltered** to any samples: `compensated = y − A c`.
 //!
@@ -198,11 +200,14 @@ pub fn fit_segments(
     segments: &[Range<usize>],
     settings: &TlSettings,
 ) -> Result<Parsed<TollesLawson>> {
-    if scalar_nt.len() != b_body_nt.len() {
+    if scalar_nt.len() != b_body_nt.len() || currents.iter().any(|c| c.len() != scalar_nt.len())
+    {
         return Err(Error::invalid(format!(
-            "{} scalar readings but {} vector samples; they must be aligned",
+            "{} scalar readings, {} vector samples and current columns of {:?} samples; they \
+             must be aligned",
             scalar_nt.len(),
-            b_body_nt.len()
+            b_body_nt.len(),
+            currents.iter().map(|c| c.len()).collect::<Vec<_>>()
         )));
     }
     let sos = settings.filter()?;

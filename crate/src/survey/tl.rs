@@ -115,8 +115,15 @@ impl TermSet {
                 "eddy" | "eddy9" | "e" => set.eddy = Eddy::Nine,
                 "eddy8" | "e8" => set.eddy = Eddy::Eight,
                 "bias" | "b" => set.bias = true,
-                t if t.starts_with("current:") && t.len() > 8 => {
-                    set.currents.push(t["current:".len()..].to_string())
+                t if t.starts_with("current:") && !t["current:".len()..].trim().is_empty() => {
+                    let name = t["current:".len()..].trim().to_string();
+                    if set.currents.contains(&name) {
+                        return Err(Error::invalid(format!(
+                            "the current term current:{name} is named twice; name each current \
+                             column once"
+                        )));
+                    }
+                    set.currents.push(name)
                 }
                 other => {
                     return Err(Error::invalid(format!(
@@ -329,6 +336,8 @@ mod tests {
             ]
         );
         assert!(TermSet::parse("wobble").is_err());
+        assert!(TermSet::parse("18,current:").is_err());
+        assert!(TermSet::parse("18,current:cur_strb,current:cur_strb").is_err());
         assert!(TermSet::parse("").is_err());
     }
 

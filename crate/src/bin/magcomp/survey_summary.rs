@@ -25,7 +25,9 @@ pub struct SurveyArgs {
     #[arg(long = "tl-vector", value_name = "STEM")]
     pub vectors: Vec<String>,
     /// The Tolles–Lawson terms: 18 (default, MagNav.jl), 16 (deinterf), or groups
-    /// permanent,induced,induced5,eddy,eddy8,bias.
+    /// permanent,induced,induced5,eddy,eddy8,bias, plus current:NAME for an aircraft current or
+    /// voltage column as a regressor (e.g. 18,current:CUR_STRB; coefficient in nT per the
+    /// column's unit).
     #[arg(long, value_name = "SET")]
     pub tl_terms: Option<String>,
     /// The ridge parameter: auto (default, contiguous-block cross-validation on standardised

@@ -16,9 +16,14 @@
 //! the measured total field `COMPMAG1`/`mag_1_c` unless another column is named; the height is
 //! the column the mapping chose ([`super::super::mapping`]: `INS_HGT`, `MSL-Z`, `ALT`/`alt`,
 //! `BARO`, in that order), reported by a coded info diagnostic (`survey_height_column`).
+//! Aircraft currents and voltages (the regressors of `current:NAME` terms) are found by their
+//! name as written, else under the same rule (`cur_strb` = `CUR_STRB`); an unknown one is an
+//! error that lists the file's `cur_*`/`v_*` columns (any case), or its numeric columns when it
+//! has none.
 //!
 //! ## Units
-//! Fields in nT as the file writes them (survey exports use nT), time in seconds of the time
+//! Fields in nT as the file writes them (survey exports use nT), currents and voltages in the
+//! file's unit (A, V) as written, time in seconds of the time
 //! column plus 86 400 s per day of the `DOY` column after the first row's, heights in m. A `*`
 //! or an empty cell is NaN; a row without a time is dropped.
 
@@ -38,6 +43,9 @@ pub struct SurveyColumns {
     pub vectors: Vec<String>,
     /// The measured total-field column; default `COMPMAG1`/`mag_1_c` when present.
     pub total_field: Option<String>,
+    /// Aircraft currents or voltages by name (`cur_strb`, `CUR_STRB`, `V_BAT1`), the regressors
+    /// of `current:NAME` Tolles–Lawson terms.
+    pub currents: Vec<String>,
 }
 
 /// A named scalar series, nT.
@@ -76,6 +84,8 @@ pub struct SurveyTable {
     /// In the order requested.
     pub scalars: Vec<NamedSeries>,
     pub vectors: Vec<NamedVectors>,
+    /// The currents requested, in the order requested, in the file's unit (A, V).
+    pub currents: Vec<NamedSeries>,
 }
 
 impl SurveyTable {
@@ -137,6 +147,23 @@ fn find(names: &[String], name: &str) -> Option<usize> {
     hit(&want).or_else(|| alias(&want).and_then(|a| hit(&a)))
 }
 
+/// The column named exactly `name`, else the one [`find`] matches.
+fn find_exact(names: &[String], name: &str) -> Option<usize> {
+    names.iter().position(|n| n == name).or_else(|| find(names, name))
+}
+
+/// Whether a header name is an aircraft current or voltage: it starts with `cur_` or `v_`
+/// (any case), as SGL's `CUR_STRB`, `CUR_ACHi`, `V_BAT1`.
+pub fn is_current_name(name: &str) -> bool {
+    let lower = name.to_lowercase();
+    lower.starts_with("cur_") || lower.starts_with("v_")
+}
+
+/// The current and voltage columns among the names ([`is_current_name`]), in file order.
+pub fn current_names(names: &[String]) -> Vec<String> {
+    names.iter().filter(|n| is_current_name(n)).cloned().collect()
+}
+
 /// The x, y, z columns of a fluxgate stem.
 fn find_vector(names: &[String], stem: &str) -> Option<[usize; 3]> {
     let s = normalise(stem);
@@ -161,6 +188,48 @@ fn missing_column(what: &str, name: &str, file_name: &str, names: &[String], hin
          the file has: {}; {hint}",
         names.join(", ")
     ))
+}
+
+/// The error for a current column the file does not have: it lists the file's current and
+/// voltage columns, or, when it has none, every column with a number in its first data rows.
+fn missing_current(
+    name: &str,
+    file_name: &str,
+    names: &[String],
+    bytes: &[u8],
+    layout: &Layout,
+) -> Error {
+    let currents = current_names(names);
+    let (what, listed) = if currents.is_empty() {
+        ("no cur_*/v_* column; its numeric columns are", numeric_names(bytes, layout))
+    } else {
+        ("its current and voltage columns are", currents)
+    };
+    Error::invalid(format!(
+        "{file_name}: no current column '{name}' for the term current:{name} (names are \
+         compared as written, then without case, '_' and '-'); {what}: {}; name one of them \
+         in --tl-terms (e.g. 18,current:{}) or leave the current term out",
+        listed.join(", "),
+        listed.first().map_or("NAME", String::as_str)
+    ))
+}
+
+/// The columns that hold a number in at least one of the first 100 data rows.
+fn numeric_names(bytes: &[u8], layout: &Layout) -> Vec<String> {
+    let dialect = &layout.dialect;
+    let mut numeric = vec![false; dialect.names.len()];
+    for (_, line) in data_lines(bytes, dialect).take(100) {
+        for (n, f) in numeric.iter_mut().zip(split_fields(line, dialect.delimiter)) {
+            *n |= parse_cell(&f, dialect.decimal_comma).is_some();
+        }
+    }
+    dialect
+        .names
+        .iter()
+        .zip(numeric)
+        .filter(|(_, n)| *n)
+        .map(|(name, _)| name.clone())
+        .collect()
 }
 
 /// Reads the survey columns of a delimited file.
@@ -212,6 +281,13 @@ pub fn read_survey(
         })?;
         vector_cols.push((stem.clone(), cols));
     }
+    let mut current_cols = Vec::new();
+    for name in &request.currents {
+        let col = find_exact(names, name).ok_or_else(|| {
+            missing_current(name, file_name, names, bytes, &layout)
+        })?;
+        current_cols.push((name.clone(), col));
+    }
     let total_col = match &request.total_field {
         Some(name) => Some((
             name.clone(),
@@ -261,6 +337,10 @@ pub fn read_survey(
         .iter()
         .filter_map(|(n, c)| single(Some(*c), n))
         .collect();
+    table.currents = current_cols
+        .iter()
+        .filter_map(|(n, c)| single(Some(*c), n))
+        .collect();
     table.vectors = vector_cols
         .iter()
         .map(|(stem, c)| NamedVectors {
@@ -278,6 +358,7 @@ pub fn read_survey(
         total: total_col.map(|(_, c)| c),
         scalars: scalar_cols.iter().map(|(_, c)| *c).collect(),
         vectors: vector_cols.iter().map(|(_, c)| *c).collect(),
+        currents: current_cols.iter().map(|(_, c)| *c).collect(),
     };
     fill_rows(bytes, &layout, &cols, &mut table);
     if table.is_empty() {
@@ -305,6 +386,7 @@ struct Columns {
     total: Option<usize>,
     scalars: Vec<usize>,
     vectors: Vec<[usize; 3]>,
+    currents: Vec<usize>,
 }
 
 /// Parses every data row into the table's columns.
@@ -341,6 +423,9 @@ fn fill_rows(bytes: &[u8], layout: &Layout, cols: &Columns, table: &mut SurveyTa
         for (s, c) in table.scalars.iter_mut().zip(&cols.scalars) {
             s.values.push(num(*c));
         }
+        for (s, c) in table.currents.iter_mut().zip(&cols.currents) {
+            s.values.push(num(*c));
+        }
         for (v, c) in table.vectors.iter_mut().zip(&cols.vectors) {
             v.values_nt
                 .push(Vector3::new(num(c[0]), num(c[1]), num(c[2])));
@@ -364,8 +449,58 @@ mod tests {
         SurveyColumns {
             scalars: vec!["mag_4_uc".into()],
             vectors: vec!["flux_b".into()],
-            total_field: None,
+            ..SurveyColumns::default()
         }
+    }
+
+    const CURRENTS: &str = "/ LINE TIME UNCOMPMAG4 FLUXB_X FLUXB_Y FLUXB_Z CUR_STRB cur_strb V_BAT1\n\
+        1001.01 0.0 54000 17000 -3000 51000 1.5 2.5 28.1\n\
+        1001.01 0.1 54001 17001 -3001 51001 * 2.6 28.2\n";
+
+    #[test]
+    fn currents_are_read_by_exact_name_first_then_without_case() {
+        let mut r = request();
+        r.currents = vec!["cur_strb".into(), "CUR_STRB".into(), "v_bat1".into()];
+        let t = read_survey(CURRENTS.as_bytes(), "t.xyz", &ReadOptions::default(), &r)
+            .unwrap()
+            .value;
+        let got: Vec<(&str, &str)> = t
+            .currents
+            .iter()
+            .map(|c| (c.name.as_str(), c.column.as_str()))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                ("cur_strb", "cur_strb"),
+                ("CUR_STRB", "CUR_STRB"),
+                ("v_bat1", "V_BAT1")
+            ]
+        );
+        assert_eq!(t.currents[0].values, [2.5, 2.6]);
+        assert_eq!(t.currents[1].values[0], 1.5);
+        assert!(t.currents[1].values[1].is_nan(), "a '*' is NaN");
+    }
+
+    #[test]
+    fn an_unknown_current_lists_the_current_columns_or_the_numeric_ones() {
+        let mut r = request();
+        r.currents = vec!["cur_heater".into()];
+        let e = read_survey(CURRENTS.as_bytes(), "t.xyz", &ReadOptions::default(), &r).unwrap_err();
+        assert!(
+            e.message.contains("cur_heater")
+                && e.message.contains("CUR_STRB, cur_strb, V_BAT1")
+                && !e.message.contains("UNCOMPMAG4"),
+            "{}",
+            e.message
+        );
+        // Without any cur_*/v_* column, the numeric columns are the candidates.
+        let e = read_survey(XYZ.as_bytes(), "t.xyz", &ReadOptions::default(), &r).unwrap_err();
+        assert!(
+            e.message.contains("numeric columns are: LINE, TIME, DOY, MSL-Z, UNCOMPMAG4"),
+            "{}",
+            e.message
+        );
     }
 
     #[test]
