@@ -2,7 +2,8 @@
 // side (issue 26 item 5). Reads `report.tolles_lawson` as COMMON.md's contract gives it
 // (`{scalar, vector, cosine_source, terms, coefficients, lambda, lambda_chosen_by, band_hz, trim,
 // calibration: {lines, windows_s, samples}, manoeuvres, before: {fom_nt, noise_nt, std_nt},
-// after: {…}, improvement_ratio, per_line: [{line, samples, std_before_nt, std_after_nt}]}`) and
+// after: {…}, improvement_ratio, diurnal_column, per_line: [{line, samples, std_before_nt, std_after_nt,
+// std_after_dc_nt}]}`) and
 // derives nothing: every number shown is the crate's, only formatted here.
 //
 // The answer comes first, as for a pilot: one card per sensor with the crate's grade (`use`,
@@ -49,10 +50,16 @@ function manoeuvresText(manoeuvres) {
   return [...counts].map(([kind, n]) => `${kind} ${n}`).join(', ');
 }
 
-/** Per-line standard deviations after compensation (`1002.01: 0.05 nT`). */
-function perLineText(perLine) {
+/**
+ * Per-line standard deviations before → after compensation (`1002.01: 1.2 → 0.05 nT`), with the
+ * diurnal-corrected one when the file has a diurnal (`diurnal_column`, `std_after_dc_nt`).
+ */
+function perLineText(perLine, diurnalColumn) {
   if (!Array.isArray(perLine) || !perLine.length) return '–';
-  return perLine.map((l) => `${l.line}: ${sig(l.std_before_nt, 3)} → ${sig(l.std_after_nt, 3)} nT`).join('; ');
+  return perLine.map((l) => {
+    const dc = diurnalColumn && Number.isFinite(l.std_after_dc_nt) ? ` (${sig(l.std_after_dc_nt, 3)} nT less ${diurnalColumn})` : '';
+    return `${l.line}: ${sig(l.std_before_nt, 3)} → ${sig(l.std_after_nt, 3)} nT${dc}`;
+  }).join('; ');
 }
 
 /**
@@ -67,7 +74,7 @@ export function surveyRows(report) {
     fom: beforeAfter(e.before && e.before.fom_nt, e.after && e.after.fom_nt),
     improvement: sig(e.improvement_ratio, 4),
     noise: beforeAfter(e.before && e.before.noise_nt, e.after && e.after.noise_nt, 3),
-    perLine: perLineText(e.per_line),
+    perLine: perLineText(e.per_line, e.diurnal_column),
     lambda: `${sig(e.lambda, 3)} (${e.lambda_chosen_by === 'validation' ? 'by validation' : 'given'})`,
     band: Array.isArray(e.band_hz) ? `${sig(e.band_hz[0], 3)}–${sig(e.band_hz[1], 3)} Hz` : 'none',
     calibration: calibrationText(e.calibration),

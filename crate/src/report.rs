@@ -500,6 +500,10 @@ pub struct TollesLawsonJson {
     pub improvement_ratio: Option<f64>,
     /// What the per-line figures are measured against: a total-field column, or `none`.
     pub per_line_truth: String,
+    /// The diurnal column the diurnal-corrected figures and `apply`'s `<scalar>_dc_nt` subtract
+    /// (`DIURNAL`/`diurnal`); `null` when the file has none.
+    #[serde(default)]
+    pub diurnal_column: Option<String>,
     pub per_line: Vec<TlLineJson>,
     /// `use`, `review` or `do_not_use`, with the reasons in sentences.
     pub grade: String,
@@ -546,6 +550,10 @@ pub struct TlLineJson {
     pub samples: usize,
     pub std_before_nt: Option<f64>,
     pub std_after_nt: Option<f64>,
+    /// The diurnal-corrected compensated reading's spread about the line mean, against the
+    /// truth without its diurnal (`crate::survey::calibrate`); `null` without a diurnal.
+    #[serde(default)]
+    pub std_after_dc_nt: Option<f64>,
 }
 
 /// The whole report.

@@ -275,7 +275,7 @@ fn an_hdf5_survey_fits_and_applies_as_its_geosoft_xyz() {
     let text = apply(&xyz, &dir.join("xyz.json"));
     let header = csv.lines().next().unwrap();
     assert!(
-        header.starts_with("line,tt,") && header.ends_with("mag_4_uc_comp_nt,mag_5_uc_comp_nt"),
+        header.starts_with("line,tt,") && header.ends_with("mag_4_uc_comp_nt,mag_4_uc_dc_nt,mag_5_uc_comp_nt,mag_5_uc_dc_nt"),
         "{header}"
     );
     for name in ["mag_4_uc_comp_nt", "mag_5_uc_comp_nt", "comp_f_nt"] {
@@ -609,7 +609,9 @@ fn each_fluxgate_keeps_its_own_model_and_a_scalar_takes_the_fluxgate_it_is_paire
     .value
     .1;
     let flux_c_noise = sim.extra_fluxgates[0].truth.noise_nt;
-    for (i, (name, values)) in cols.iter().enumerate() {
+    // Each compensated column (the diurnal-corrected ones beside them are survey_diurnal.rs's).
+    let compensated = cols.iter().filter(|(name, _)| name.ends_with("_comp_nt"));
+    for (i, (name, values)) in compensated.enumerate() {
         let truth = &sim.scalars[i + 1].truth;
         for l in [1002.01, 1003.01] {
             let std = line_std(values, &sim.earth_total_nt, &sim.line, l);

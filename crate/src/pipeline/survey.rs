@@ -28,6 +28,12 @@
 //!    `mag_instance` = the stem). A file without attitude, or whose vector fit is refused, is
 //!    still compensated by Tolles–Lawson, which needs neither attitude nor reference; the
 //!    vector fit is then skipped with an info diagnostic (`survey_vector_fit_skipped`).
+//!    The vector fit's reference: a measured total-field column (`COMPMAG1`/`mag_1_c` or the
+//!    one named) along the resolved reference's direction, `F_k R_k / |R_k|`; else, when the
+//!    file has a diurnal column, the resolved reference (IGRF) plus the diurnal along its
+//!    direction, `R_k (1 + d_k / |R_k|)` (info `survey_reference_diurnal`). A measured total
+//!    field already holds the diurnal (see the convention below), so nothing is added to it,
+//!    nor to a total field given as one number (`--total-field-nt`).
 //! 3. Each scalar's direction cosines come from its fluxgate (see the pairing above):
 //!    compensated by that fluxgate's vector model when it was fitted (the source that measured
 //!    best on simulated truth, `tests/survey_truth.rs`), else raw, unless the request names
@@ -35,6 +41,20 @@
 //! 4. Each scalar is calibrated on the lines or windows asked for
 //!    ([`crate::survey::calibrate`]), applied everywhere and scored; the box's manoeuvres are
 //!    found in the attitude when the file has one.
+//!
+//! ## The diurnal
+//! The diurnal column `d` (`DIURNAL`/`diurnal`) is the base station's variation, which the
+//! survey subtracts: the diurnal-corrected field is `x_dc = x − d`. Measured on the SGL sample
+//! (`../shared/data/survey/sgl2020_flt1003_sample.xyz`, nine rows of flight 1003):
+//! `DCMAG1 = LAGMAG1 − DIURNAL` to 0.001 nT (the print's last digit), while
+//! `COMPMAG1 − DIURNAL` differs from `DCMAG1` by the lag correction (1.1–1.8 nT); so the
+//! compensated stinger holds the diurnal, and `IGRFMAG1 = DCMAG1 − |IGRF|` (our IGRF-14 at the
+//! `MSL-Z` height gives a |IGRF| 7.1 nT lower on all nine rows, a constant of the model
+//! version and height datum). `apply` writes `<scalar>_dc_nt = <scalar>_comp_nt − d` beside the
+//! compensated column, and each line's figures gain `std_after_dc_nt`, the spread of
+//! `x_dc − truth_dc` about the line mean (`truth_dc = truth − d` for a measured total field,
+//! which holds the diurnal, so there the two figures agree; zero without a truth, where the
+//! diurnal's share of the line's spread is removed).
 //!
 //! ## Conventions
 //! The request is an edge (Hz, s, names as the user types them); everything inside is nT, s,
@@ -324,6 +344,42 @@ fn reader_stem(x_column: &str) -> String {
         .to_string()
 }
 
+/// A table column per log sample (NaN where the log's sample has no table row).
+fn per_sample(log: &Log, table: &SurveyTable, values: &[f64]) -> Vec<f64> {
+    let row_of: HashMap<usize, usize> = table
+        .source_rows
+        .iter()
+        .enumerate()
+        .map(|(k, r)| (*r, k))
+        .collect();
+    let rows = log.source_rows.as_deref().unwrap_or(&[]);
+    (0..log.len())
+        .map(|i| {
+            rows.get(i)
+                .and_then(|r| row_of.get(r))
+                .map_or(f64::NAN, |k| values[*k])
+        })
+        .collect()
+}
+
+/// A per-sample reference along the resolved reference's direction with the magnitude
+/// `magnitude(k, |R_k|)` (NaN where the direction or the magnitude is missing).
+fn along_reference(
+    field: &ReferenceField,
+    log: &Log,
+    magnitude: impl Fn(usize, f64) -> f64,
+) -> ReferenceField {
+    ReferenceField::PerSample(
+        (0..log.len())
+            .map(|i| {
+                let r = field.at(i);
+                r.try_normalize(0.0)
+                    .map_or(Vector3::repeat(f64::NAN), |d| d * magnitude(i, r.norm()))
+            })
+            .collect(),
+    )
+}
+
 /// The reference of a survey's vector fit: the measured total field `total_nt` of each sample
 /// along the resolved reference's direction, `F_k · R_k / |R_k|` (NaN where either is missing).
 fn total_field_reference(
@@ -332,31 +388,25 @@ fn total_field_reference(
     table: &SurveyTable,
     total_nt: &[f64],
 ) -> ReferenceField {
-    let row_of: HashMap<usize, usize> = table
-        .source_rows
-        .iter()
-        .enumerate()
-        .map(|(k, r)| (*r, k))
-        .collect();
-    let rows = log.source_rows.as_deref().unwrap_or(&[]);
-    ReferenceField::PerSample(
-        (0..log.len())
-            .map(|i| {
-                let f = rows
-                    .get(i)
-                    .and_then(|r| row_of.get(r))
-                    .map_or(f64::NAN, |k| total_nt[*k]);
-                field
-                    .at(i)
-                    .try_normalize(0.0)
-                    .map_or(Vector3::repeat(f64::NAN), |d| d * f)
-            })
-            .collect(),
-    )
+    let f = per_sample(log, table, total_nt);
+    along_reference(field, log, |i, _| f[i])
+}
+
+/// The reference of a survey's vector fit with the diurnal `d_k` added along the resolved
+/// reference's direction: `R_k (1 + d_k / |R_k|)` (NaN where either is missing).
+fn diurnal_reference(
+    field: &ReferenceField,
+    log: &Log,
+    table: &SurveyTable,
+    diurnal_nt: &[f64],
+) -> ReferenceField {
+    let d = per_sample(log, table, diurnal_nt);
+    along_reference(field, log, |i, r| r + d[i])
 }
 
 /// Runs the vector fit of one fluxgate; `Err` holds why it was skipped. With a measured total
-/// field, the reference is that field along the resolved reference's direction.
+/// field, the reference is that field along the resolved reference's direction; without one,
+/// the resolved reference plus the file's diurnal along its direction (see the module docs).
 fn vector_fit(
     bytes: &[u8],
     file_name: &str,
@@ -380,6 +430,24 @@ fn vector_fit(
                 ),
             )
             .with("column", total.column.as_str()),
+        );
+    } else if let Some(diurnal) = table.diurnal_nt.as_ref().filter(|_| {
+        // A measured total field given as one number holds the field at its time, diurnal
+        // included; nothing is added to it either.
+        r.reference.total_field_nt.is_none()
+    }) {
+        let l = &loaded.value;
+        loaded.value.field = diurnal_reference(&l.field, &l.log, table, &diurnal.values);
+        loaded.warnings.push(
+            Warning::info(
+                "survey_reference_diurnal",
+                format!(
+                    "the vector fit's reference is the reference field plus the diurnal \
+                     '{}' along its direction",
+                    diurnal.column
+                ),
+            )
+            .with("column", diurnal.column.as_str()),
         );
     }
     let (log, field) = (loaded.value.log.clone(), loaded.value.field.clone());
@@ -642,6 +710,20 @@ pub fn fit_survey(
     }
     let settings = survey.settings(rate_hz)?;
     let asked = survey.cosines()?;
+    if let Some(d) = &table.diurnal_nt {
+        warnings.push(
+            Warning::info(
+                "survey_diurnal_column",
+                format!(
+                    "the diurnal is taken from the column '{}': the per-line figures gain the \
+                     diurnal-corrected spread, and apply writes <scalar>_dc_nt = \
+                     <scalar>_comp_nt − {}",
+                    d.column, d.column
+                ),
+            )
+            .with("column", d.column.as_str()),
+        );
+    }
     let fits = fit_fluxgates(bytes, file_name, req, &table, &mut warnings);
     if fits.is_empty() {
         // Otherwise the vector fit's own reading of the file already said this.
@@ -674,6 +756,7 @@ pub fn fit_survey(
             attitude_rad: attitude.as_ref().map(|[r, p, y]| [&r[..], &p[..], &y[..]]),
             truth_nt: truth_here.map(|t| t.values.as_slice()),
             currents: &currents,
+            diurnal_nt: table.diurnal_nt.as_ref().map(|d| d.values.as_slice()),
         };
         let cal = calibrate::calibrate(&data, &survey.selection(), &settings)
             .map_err(|e| Error::new(e.kind, format!("{}: {}", scalar.name, e.message)))?;
@@ -854,6 +937,7 @@ fn entry(
         },
         improvement_ratio: finite(m.improvement_ratio),
         per_line_truth,
+        diurnal_column: table.diurnal_nt.as_ref().map(|d| d.column.clone()),
         per_line: cal
             .per_line
             .iter()
@@ -862,6 +946,7 @@ fn entry(
                 samples: l.samples,
                 std_before_nt: finite(l.std_before_nt),
                 std_after_nt: finite(l.std_after_nt),
+                std_after_dc_nt: l.std_after_dc_nt.and_then(finite),
             })
             .collect(),
         grade,
@@ -930,8 +1015,16 @@ fn terms_spec(names: &[String]) -> Result<String> {
     Ok(groups.join(","))
 }
 
+/// `x − d` per table row, the diurnal-corrected value (see the module docs), when the table has
+/// a diurnal.
+fn diurnal_corrected(table: &SurveyTable, x: &[f64]) -> Option<Vec<f64>> {
+    let d = table.diurnal_nt.as_ref()?;
+    Some(x.iter().zip(&d.values).map(|(x, d)| x - d).collect())
+}
+
 /// The compensated columns of each Tolles–Lawson entry: `(<scalar>_comp_nt, table row values)`,
-/// computed by [`TollesLawson::compensate`] on the table the file gives.
+/// computed by [`TollesLawson::compensate`] on the table the file gives, each followed by
+/// `(<scalar>_dc_nt, values)`, the diurnal-corrected one, when the file has a diurnal.
 pub fn compensated_columns(
     bytes: &[u8],
     file_name: &str,
@@ -1013,7 +1106,11 @@ pub fn compensated_columns(
             .map(|t| t.values.as_slice())
             .collect();
         let comp = calibrate::compensate_all(model, &b, &table.scalars[i].values, &currents);
+        let dc = diurnal_corrected(&table, &comp);
         out.push((format!("{}_comp_nt", e.scalar), comp));
+        if let Some(dc) = dc {
+            out.push((format!("{}_dc_nt", e.scalar), dc));
+        }
     }
     Ok(Parsed {
         value: (table, out),
@@ -1152,5 +1249,19 @@ pub fn apply_survey(
         format!("{stem}-compensated.xyz")
     });
     outcome.warnings.extend(warnings);
+    outcome.warnings = distinct(std::mem::take(&mut outcome.warnings));
     Ok(outcome)
+}
+
+/// Each warning once, in the order of first appearance: the same code, message and location
+/// state one fact. Apply reads the file with the table reader, the log reader (once per entry
+/// whose cosines need the log) and the vector apply, and each reports what it finds in the same
+/// text; sharing one parse between them would need the vector apply, which the page calls on
+/// its own, to take a parsed log, so the repeats are dropped here instead.
+fn distinct(warnings: Vec<Warning>) -> Vec<Warning> {
+    let mut seen = std::collections::HashSet::new();
+    warnings
+        .into_iter()
+        .filter(|w| seen.insert((w.code, w.message.clone(), w.location.clone())))
+        .collect()
 }

@@ -15,7 +15,9 @@
 //! manoeuvres are found in each segment's attitude ([`super::boxes::detect`]) when the file has
 //! one. Per line: the standard deviation after removing the line's mean of `x − truth`, where
 //! truth is a measured total field (a compensated stinger) when one is given, else zero (the
-//! signal's own spread about its line mean).
+//! signal's own spread about its line mean). With a diurnal `d`, also the spread of the
+//! diurnal-corrected `x_after − d` against `truth − d` (a measured total field holds the diurnal;
+//! see [`crate::pipeline::survey`]), or against zero without a truth.
 //!
 //! ## Conventions
 //! nT, s, rad; ranges are sample indices of the whole series.
@@ -166,6 +168,9 @@ pub struct LineFigures {
     pub samples: usize,
     pub std_before_nt: f64,
     pub std_after_nt: f64,
+    /// The diurnal-corrected compensated reading's spread (see the module docs); `None` without
+    /// a diurnal.
+    pub std_after_dc_nt: Option<f64>,
 }
 
 /// Everything one scalar magnetometer's calibration produced.
@@ -193,6 +198,8 @@ pub struct SensorData<'a> {
     pub truth_nt: Option<&'a [f64]>,
     /// The columns of the model's `current:NAME` terms, in their order, in their own unit.
     pub currents: &'a [&'a [f64]],
+    /// The diurnal (base-station variation, subtracted to correct), when the file has one.
+    pub diurnal_nt: Option<&'a [f64]>,
 }
 
 /// `y − A c` for every sample, NaN where the inputs (vector, scalar or a current) are not
@@ -294,7 +301,7 @@ pub fn calibrate(
     }
     let metrics = evaluate_segments(&model, data.scalar_nt, &compensated_nt, &segs, &local)?;
     let per_line = match data.line {
-        Some(line) => per_line(data.scalar_nt, &compensated_nt, data.truth_nt, line),
+        Some(line) => per_line(&data, &compensated_nt, line),
         None => Vec::new(),
     };
     Ok(Parsed {
@@ -310,30 +317,41 @@ pub fn calibrate(
     })
 }
 
-/// Per line, the spread of raw and compensated readings about the line mean (against `truth`).
-fn per_line(
-    before: &[f64],
-    after: &[f64],
-    truth: Option<&[f64]>,
-    line: &[f64],
-) -> Vec<LineFigures> {
+/// Per line, the spread of raw and compensated readings about the line mean (against the
+/// truth), and of the diurnal-corrected compensated reading when there is a diurnal.
+fn per_line(data: &SensorData<'_>, after: &[f64], line: &[f64]) -> Vec<LineFigures> {
+    let before = data.scalar_nt;
     let zero = vec![0.0; before.len()];
-    let truth = truth.unwrap_or(&zero);
-    // Only samples where both are finite, so before and after cover the same samples.
+    let truth = data.truth_nt.unwrap_or(&zero);
+    // Only samples where every figure is finite, so they all cover the same samples.
+    let diurnal = data.diurnal_nt.unwrap_or(&zero);
     let keep: Vec<usize> = (0..before.len())
-        .filter(|&k| (before[k] - truth[k]).is_finite() && (after[k] - truth[k]).is_finite())
+        .filter(|&k| {
+            (before[k] - truth[k]).is_finite()
+                && (after[k] - truth[k]).is_finite()
+                && diurnal[k].is_finite()
+        })
         .collect();
-    let pick = |x: &[f64]| keep.iter().map(|&k| x[k]).collect::<Vec<f64>>();
-    let (t, l) = (pick(truth), pick(line));
-    let b = metrics::per_line_std(&pick(before), &t, &l);
-    let a = metrics::per_line_std(&pick(after), &t, &l);
+    let pick = |x: &dyn Fn(usize) -> f64| keep.iter().map(|&k| x(k)).collect::<Vec<f64>>();
+    let (t, l) = (pick(&|k| truth[k]), pick(&|k| line[k]));
+    let b = metrics::per_line_std(&pick(&|k| before[k]), &t, &l);
+    let a = metrics::per_line_std(&pick(&|k| after[k]), &t, &l);
+    let dc = data.diurnal_nt.map(|d| {
+        let truth_dc = match data.truth_nt {
+            Some(truth) => pick(&|k| truth[k] - d[k]),
+            None => vec![0.0; keep.len()],
+        };
+        metrics::per_line_std(&pick(&|k| after[k] - d[k]), &truth_dc, &l)
+    });
     b.into_iter()
         .zip(a)
-        .map(|(b, a)| LineFigures {
+        .enumerate()
+        .map(|(i, (b, a))| LineFigures {
             line: b.line,
             samples: b.samples,
             std_before_nt: b.std_nt,
             std_after_nt: a.std_nt,
+            std_after_dc_nt: dc.as_ref().map(|dc| dc[i].std_nt),
         })
         .collect()
 }

@@ -157,7 +157,7 @@ export default [
       // Every code the crate defines either has advice or is information that needs none; every
       // code with advice is one the crate gives (the verdict's reasons are issue 25's, which the
       // crate's firmware::verdict is bringing).
-      const STANDS_ALONE = new Set(['apply_no_scores', 'compass_offsets_learned', 'hdf5_dataset_skipped', 'tl_short_segments_skipped', 'joint_fit_log_not_fitted_alone', 'survey_height_column', 'survey_reference_total_field', 'survey_vector_fit_skipped', 'duplicate_column_name', 'duplicate_times', 'height_assumed_zero', 'mag_unit_assumed', 'naive_datetime_utc', 'orientation_current_best', 'param_repeated', 'px4_online_bias_recovered', 'tl_lambda_at_grid_floor']);
+      const STANDS_ALONE = new Set(['apply_no_scores', 'compass_offsets_learned', 'hdf5_dataset_skipped', 'tl_short_segments_skipped', 'joint_fit_log_not_fitted_alone', 'survey_diurnal_column', 'survey_height_column', 'survey_reference_diurnal', 'survey_reference_total_field', 'survey_vector_fit_skipped', 'duplicate_column_name', 'duplicate_times', 'height_assumed_zero', 'mag_unit_assumed', 'naive_datetime_utc', 'orientation_current_best', 'param_repeated', 'px4_online_bias_recovered', 'tl_lambda_at_grid_floor']);
       const VERDICT_CODES = new Set(['loadable_worse_than_flown', 'not_better_than_flown', 'no_loadable_file', 'beyond_arming_limit', 'implausible_parameter', 'attitude_not_followed', 'heading_error_high', 'loss_not_measured']);
       const codes = crateCodes();
       assert(codes.length > 50, `only ${codes.length} codes found in crate/src: the search is broken`);

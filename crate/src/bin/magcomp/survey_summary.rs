@@ -228,9 +228,13 @@ pub fn summary(entries: &[TollesLawsonJson], vector_fit: Option<&str>) -> String
             let _ = writeln!(s, "    manoeuvres: {}", list.join(", "));
         }
         for l in &e.per_line {
+            let dc = match (l.std_after_dc_nt, &e.diurnal_column) {
+                (Some(v), Some(col)) => format!(", {} nT less {col}", nt(Some(v))),
+                _ => String::new(),
+            };
             let _ = writeln!(
                 s,
-                "    line {}: std about the line mean {} → {} nT ({} samples, against {})",
+                "    line {}: std about the line mean {} → {} nT{dc} ({} samples, against {})",
                 l.line,
                 nt(l.std_before_nt),
                 nt(l.std_after_nt),
