@@ -7,6 +7,9 @@
 //! `|F| + anomaly + d` and the true body field. Every expected value is computed here from those
 //! series by formulas written in this file, not by the crate's functions. Tolerances and their
 //! reasons are stated at each check; the figures are printed (`--nocapture`) for the report.
+//! The sign convention itself is read off the real SGL sample (`../shared/data/survey`).
+
+mod common;
 
 use magcomp::pipeline::survey::{apply_survey, compensated_columns, fit_survey, SurveyRequest};
 use magcomp::pipeline::FitRequest;
@@ -97,7 +100,10 @@ fn the_vector_fit_reference_adds_the_diurnal_unless_a_total_field_is_measured() 
         ((sq / sim.fluxgate_nt.len() as f64).sqrt(), codes)
     };
     let has = |codes: &[(String, Option<String>)], code: &str| {
-        codes.iter().find(|(c, _)| c == code).map(|(_, col)| col.clone())
+        codes
+            .iter()
+            .find(|(c, _)| c == code)
+            .map(|(_, col)| col.clone())
     };
     let (with, codes_with) = fit(&["mag_1_c"]);
     let (without, codes_without) = fit(&["mag_1_c", "diurnal"]);
@@ -140,7 +146,10 @@ fn the_diurnal_corrected_column_and_line_figures_remove_the_diurnal() {
     let plain = fit_survey(no_truth.as_bytes(), "sim.csv", &req, &survey).unwrap();
     let codes: Vec<&str> = outcome.warnings.iter().map(|w| w.code).collect();
     assert_eq!(
-        codes.iter().filter(|c| **c == "survey_diurnal_column").count(),
+        codes
+            .iter()
+            .filter(|c| **c == "survey_diurnal_column")
+            .count(),
         1,
         "once per fit: {codes:?}"
     );
@@ -173,7 +182,12 @@ fn the_diurnal_corrected_column_and_line_figures_remove_the_diurnal() {
             "mag_5_uc_dc_nt"
         ]
     );
-    for (i, (entry, bare)) in outcome.tolles_lawson().iter().zip(plain.tolles_lawson()).enumerate() {
+    for (i, (entry, bare)) in outcome
+        .tolles_lawson()
+        .iter()
+        .zip(plain.tolles_lawson())
+        .enumerate()
+    {
         let name = scalars[i];
         assert_eq!(entry.diurnal_column.as_deref(), Some("diurnal"));
         let (comp, dc) = (&columns[2 * i].1, &columns[2 * i + 1].1);
@@ -186,7 +200,13 @@ fn the_diurnal_corrected_column_and_line_figures_remove_the_diurnal() {
                 .iter()
                 .map(|&k| sim.scenario.main_field_ned_nt.norm() + sim.anomaly_nt[k])
                 .collect();
-            let err = |x: &[f64]| std(&on.iter().zip(&truth).map(|(&k, t)| x[k] - t).collect::<Vec<_>>());
+            let err = |x: &[f64]| {
+                std(&on
+                    .iter()
+                    .zip(&truth)
+                    .map(|(&k, t)| x[k] - t)
+                    .collect::<Vec<_>>())
+            };
             let (e_dc, e_comp) = (err(dc), err(comp));
             println!(
                 "{name} line {l}: std of (x − (|F| + anomaly)) {e_comp:.3} nT compensated, \
@@ -246,22 +266,100 @@ fn apply_on_a_geosoft_xyz_survey_says_each_reader_note_once_and_adds_the_correct
     println!("apply's warnings: {texts:#?}");
     // The time-unit note is read by the table reader, the log reader of each of the three
     // sensors' fluxgate and the vector apply, and said once.
-    assert!(applied.warnings.iter().any(|w| w.code == "time_unit_guessed"));
+    assert!(applied
+        .warnings
+        .iter()
+        .any(|w| w.code == "time_unit_guessed"));
     for (i, w) in applied.warnings.iter().enumerate() {
         let same = |v: &&magcomp::error::Warning| {
             v.code == w.code && v.message == w.message && v.location == w.location
         };
-        assert_eq!(applied.warnings.iter().filter(same).count(), 1, "warning {i}: {w}");
+        assert_eq!(
+            applied.warnings.iter().filter(same).count(),
+            1,
+            "warning {i}: {w}"
+        );
     }
     // The CSV and the XYZ in the input's layout both carry the corrected columns.
     let header = applied.csv.lines().next().unwrap();
-    let names = applied.xyz.as_ref().unwrap().lines().nth(2).unwrap().to_string();
+    let names = applied
+        .xyz
+        .as_ref()
+        .unwrap()
+        .lines()
+        .nth(2)
+        .unwrap()
+        .to_string();
     for s in ["mag_1_uc", "mag_4_uc", "mag_5_uc"] {
         let (comp, dc) = (format!("{s}_comp_nt"), format!("{s}_dc_nt"));
         for text in [header, names.as_str()] {
             let cols: Vec<&str> = text.split_whitespace().collect();
-            let at = cols.iter().position(|c| *c == comp).expect("the compensated column");
+            let at = cols
+                .iter()
+                .position(|c| *c == comp)
+                .expect("the compensated column");
             assert_eq!(cols.get(at + 1), Some(&dc.as_str()), "{text}");
         }
     }
+}
+
+#[test]
+fn the_sgl_sample_subtracts_the_diurnal_from_the_lag_corrected_stinger() {
+    let Some(bytes) = common::shared_file("survey/sgl2020_flt1003_sample.xyz") else {
+        return;
+    };
+    use magcomp::log::delimited::survey::{read_survey, SurveyColumns};
+    let names = [
+        "LAGMAG1", "DCMAG1", "COMPMAG1", "IGRFMAG1", "LAT", "LONG", "MSL-Z", "YEAR",
+    ];
+    let more = ["DOY", "TIME"];
+    let t = read_survey(
+        &bytes,
+        "sgl2020_flt1003_sample.xyz",
+        &Default::default(),
+        &SurveyColumns {
+            scalars: names.iter().chain(&more).map(|s| s.to_string()).collect(),
+            ..SurveyColumns::default()
+        },
+    )
+    .unwrap()
+    .value;
+    let col = |i: usize| &t.scalars[i].values;
+    let (lag, dc, comp, igrf_anomaly) = (col(0), col(1), col(2), col(3));
+    let d = &t
+        .diurnal_nt
+        .as_ref()
+        .expect("the sample has DIURNAL")
+        .values;
+    let mut igrf_gap = Vec::new();
+    for k in 0..t.len() {
+        // The file prints three decimals: each value is within 0.0005 nT of its print, so a sum
+        // of three is within 0.0015 nT.
+        let residual = dc[k] - (lag[k] - d[k]);
+        assert!(
+            residual.abs() <= 0.0015,
+            "row {k}: DCMAG1 − (LAGMAG1 − DIURNAL) = {residual}"
+        );
+        // COMPMAG1 is before the lag correction (1.1–1.8 nT on these rows), so it is not the
+        // one DCMAG1 comes from.
+        assert!((dc[k] - (comp[k] - d[k])).abs() > 0.5, "row {k}");
+        // IGRFMAG1 = DCMAG1 − |IGRF|: against our IGRF-14 at the MSL-Z height and the row's
+        // decimal year (2020 has 366 days), the gap is one constant of the model version.
+        let (year, doy, time) = (col(7)[k], col(8)[k], col(9)[k]);
+        let decimal_year = year + ((doy - 1.0) * 86_400.0 + time) / (366.0 * 86_400.0);
+        let f =
+            magcomp::igrf::igrf_report(col(4)[k], col(5)[k], col(6)[k], &decimal_year.to_string())
+                .unwrap()
+                .f_nt;
+        igrf_gap.push(dc[k] - igrf_anomaly[k] - f);
+    }
+    println!("SGL sample: DCMAG1 − IGRFMAG1 − |IGRF-14| per row, nT: {igrf_gap:.3?}");
+    // Nine rows over 80 minutes and 60 km: the gap holds to 0.05 nT (the prints' 0.001 nT and the
+    // height datum's change along the track, a few metres at 0.02 nT/m).
+    let (lo, hi) = igrf_gap
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(*v), h.max(*v))
+        });
+    assert!(hi - lo < 0.05, "{igrf_gap:?}");
 }

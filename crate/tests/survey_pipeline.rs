@@ -275,7 +275,8 @@ fn an_hdf5_survey_fits_and_applies_as_its_geosoft_xyz() {
     let text = apply(&xyz, &dir.join("xyz.json"));
     let header = csv.lines().next().unwrap();
     assert!(
-        header.starts_with("line,tt,") && header.ends_with("mag_4_uc_comp_nt,mag_4_uc_dc_nt,mag_5_uc_comp_nt,mag_5_uc_dc_nt"),
+        header.starts_with("line,tt,")
+            && header.ends_with("mag_4_uc_comp_nt,mag_4_uc_dc_nt,mag_5_uc_comp_nt,mag_5_uc_dc_nt"),
         "{header}"
     );
     for name in ["mag_4_uc_comp_nt", "mag_5_uc_comp_nt", "comp_f_nt"] {
