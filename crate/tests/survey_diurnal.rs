@@ -154,22 +154,15 @@ fn the_diurnal_corrected_column_and_line_figures_remove_the_diurnal() {
         "once per fit: {codes:?}"
     );
     // The columns apply writes: each sensor's compensated value, then its diurnal-corrected one.
-    let (_, columns) = compensated_columns(
-        csv.as_bytes(),
-        "sim.csv",
-        &FitRequest::default(),
-        outcome.tolles_lawson(),
-    )
-    .unwrap()
-    .value;
-    let (_, bare_columns) = compensated_columns(
-        no_truth.as_bytes(),
-        "sim.csv",
-        &FitRequest::default(),
-        plain.tolles_lawson(),
-    )
-    .unwrap()
-    .value;
+    let apply = |text: &str, fitted: &magcomp::pipeline::survey::SurveyOutcome| {
+        let entries = fitted.tolles_lawson();
+        let req = FitRequest::default();
+        compensated_columns(text.as_bytes(), "sim.csv", &req, entries)
+            .unwrap()
+            .value
+            .1
+    };
+    let (columns, bare_columns) = (apply(&csv, &outcome), apply(&no_truth, &plain));
     let names: Vec<&str> = columns.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(
         names,

@@ -417,38 +417,40 @@ fn vector_fit(
     let mut r = req.clone();
     r.read.mag_instance = Some(stem.to_string());
     let mut loaded = pipeline::load_log(bytes, file_name, &r).map_err(|e| e.message)?;
-    if let Some(total) = &table.total_field_nt {
-        let l = &loaded.value;
-        loaded.value.field = total_field_reference(&l.field, &l.log, table, &total.values);
-        loaded.warnings.push(
-            Warning::info(
-                "survey_reference_total_field",
-                format!(
-                    "the vector fit's reference is the measured total field '{}' along the \
-                     reference's direction",
-                    total.column
-                ),
-            )
-            .with("column", total.column.as_str()),
-        );
-    } else if let Some(diurnal) = table.diurnal_nt.as_ref().filter(|_| {
-        // A measured total field given as one number holds the field at its time, diurnal
-        // included; nothing is added to it either.
-        r.reference.total_field_nt.is_none()
-    }) {
-        let l = &loaded.value;
-        loaded.value.field = diurnal_reference(&l.field, &l.log, table, &diurnal.values);
-        loaded.warnings.push(
-            Warning::info(
-                "survey_reference_diurnal",
-                format!(
-                    "the vector fit's reference is the reference field plus the diurnal \
-                     '{}' along its direction",
-                    diurnal.column
-                ),
-            )
-            .with("column", diurnal.column.as_str()),
-        );
+    let total = table.total_field_nt.as_ref();
+    // A measured total field holds the diurnal, and so does one given as a number (the field at
+    // its time): nothing is added to either.
+    let diurnal = (table.diurnal_nt.as_ref())
+        .filter(|_| total.is_none() && r.reference.total_field_nt.is_none());
+    let l = &loaded.value;
+    let chosen = match (total, diurnal) {
+        (Some(t), _) => Some((
+            total_field_reference(&l.field, &l.log, table, &t.values),
+            "survey_reference_total_field",
+            format!(
+                "the vector fit's reference is the measured total field '{}' along the \
+                 reference's direction",
+                t.column
+            ),
+            t.column.as_str(),
+        )),
+        (None, Some(d)) => Some((
+            diurnal_reference(&l.field, &l.log, table, &d.values),
+            "survey_reference_diurnal",
+            format!(
+                "the vector fit's reference is the reference field plus the diurnal '{}' along \
+                 its direction",
+                d.column
+            ),
+            d.column.as_str(),
+        )),
+        (None, None) => None,
+    };
+    if let Some((field, code, message, column)) = chosen {
+        loaded.value.field = field;
+        loaded
+            .warnings
+            .push(Warning::info(code, message).with("column", column));
     }
     let (log, field) = (loaded.value.log.clone(), loaded.value.field.clone());
     let outcome = pipeline::fit_loaded(vec![loaded], &r, &mut |_, _| {}).map_err(|e| e.message)?;
