@@ -60,11 +60,18 @@ const FIT_STAGES = {
   done: 'Sending the result to the page',
 };
 
-/** The stages of a survey fit (web/fit-settings.js `SurveySettings`). */
-const SURVEY_STAGES = {
-  fitting: 'Fitting the fluxgate’s vector model and Tolles–Lawson for each scalar magnetometer',
-  done: 'Sending the result to the page',
-};
+/**
+ * What each stage of a survey fit is doing (web/fit-settings.js `SurveySettings`); the crate's
+ * stages are `reading`, `vector_fit:STEM`, `tolles_lawson:NAME` and `done`
+ * (crate/src/pipeline/survey.rs, "Progress").
+ */
+function surveyStage(stage) {
+  const [kind, name] = stage.split(/:(.*)/s);
+  if (kind === 'reading') return 'Reading the survey table';
+  if (kind === 'vector_fit') return `Fitting the vector model of fluxgate ${name}`;
+  if (kind === 'tolles_lawson') return `Calibrating ${name} by Tolles–Lawson`;
+  return FIT_STAGES[stage] || stage;
+}
 
 /**
  * A file is read from its Blob in chunks, with `READS_IN_FLIGHT` reads under way at a time, each
@@ -394,7 +401,7 @@ const operations = {
   async fit(id, { log, request, describe }) {
     // The crate calls back between stages; each message reaches the page while the fit goes on.
     const survey = Boolean(request && request.survey);
-    const report = (stage, fraction) => progress(id, stage, (survey && SURVEY_STAGES[stage]) || FIT_STAGES[stage] || stage, fraction);
+    const report = (stage, fraction) => progress(id, stage, survey ? surveyStage(stage) : FIT_STAGES[stage] || stage, fraction);
     if (!survey && !(held && held.key === log.key)) {
       dropHeld();
       const outcome = await fitAsItArrives(id, log, request || {}, describe, report);

@@ -231,10 +231,7 @@ impl LogStream {
     /// request).
     #[wasm_bindgen(constructor)]
     pub fn new(size: usize, file_name: String, request: JsValue) -> Result<LogStream, JsValue> {
-        let PageFitRequest {
-            fit: request,
-            survey,
-        } = from_js(request, "fit")?;
+        let (request, survey) = page_request(request)?;
         if survey.is_some() {
             return Err(js_error(&Error::invalid(format!(
                 "{file_name}: a survey fit reads the file whole, not as it arrives; fit it with \
@@ -442,7 +439,7 @@ pub fn fit_many(
 }
 
 /// The page's fit request: the crate's [`FitRequest`] and, for a survey fit, what to
-/// compensate by Tolles–Lawson.
+/// compensate by Tolles–Lawson. Read by [`page_request`], which refuses unknown fields.
 #[derive(Deserialize, Default)]
 #[serde(default)]
 struct PageFitRequest {
@@ -451,12 +448,88 @@ struct PageFitRequest {
     survey: Option<SurveyRequest>,
 }
 
+/// The page's fit request, refusing a field it does not know at the top, in `fit` and in
+/// `survey`, naming the field and the known ones. serde-wasm-bindgen reads a struct's known
+/// properties only, so `deny_unknown_fields` never sees a mistyped `lamda` or `surveys`, and
+/// the fit would run without a word with the default instead; the keys are checked here.
+fn page_request(request: JsValue) -> Result<(FitRequest, Option<SurveyRequest>), JsValue> {
+    let mut top = field_names::<FitRequest>().to_vec();
+    top.push("survey");
+    refuse_unknown(&request, &top, "fit request")?;
+    for (key, known) in [
+        ("fit", field_names::<pipeline::FitSettings>()),
+        ("survey", field_names::<SurveyRequest>()),
+    ] {
+        if request.is_object() {
+            let part = js_sys::Reflect::get(&request, &JsValue::from_str(key))?;
+            refuse_unknown(&part, known, &format!("fit request's `{key}`"))?;
+        }
+    }
+    let PageFitRequest { fit, survey } = from_js(request, "fit")?;
+    Ok((fit, survey))
+}
+
+/// An error naming the first property of `value` (an object) that is not among `known` and is
+/// not `undefined` (which serde-wasm-bindgen reads as absent).
+fn refuse_unknown(value: &JsValue, known: &[&str], what: &str) -> Result<(), JsValue> {
+    let Some(object) = value.dyn_ref::<js_sys::Object>() else {
+        return Ok(());
+    };
+    for key in js_sys::Object::keys(object).iter() {
+        let name = key.as_string().unwrap_or_default();
+        if known.contains(&name.as_str()) || js_sys::Reflect::get(value, &key)?.is_undefined() {
+            continue;
+        }
+        return Err(js_error(&Error::invalid(format!(
+            "the {what} has no field `{name}`; the known fields are {}",
+            known
+                .iter()
+                .map(|k| format!("`{k}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))));
+    }
+    Ok(())
+}
+
+/// The field names a struct's derived `Deserialize` knows: serde hands them to
+/// `deserialize_struct`, where this deserializer keeps them and stops.
+fn field_names<T: serde::de::DeserializeOwned>() -> &'static [&'static str] {
+    struct Names<'a>(&'a mut &'static [&'static str]);
+    impl<'de> serde::Deserializer<'de> for Names<'_> {
+        type Error = serde::de::value::Error;
+        fn deserialize_any<V: serde::de::Visitor<'de>>(
+            self,
+            _: V,
+        ) -> Result<V::Value, Self::Error> {
+            Err(serde::de::Error::custom("not a struct"))
+        }
+        fn deserialize_struct<V: serde::de::Visitor<'de>>(
+            self,
+            _: &'static str,
+            fields: &'static [&'static str],
+            _: V,
+        ) -> Result<V::Value, Self::Error> {
+            *self.0 = fields;
+            Err(serde::de::Error::custom("field names read"))
+        }
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf
+            option unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier
+            ignored_any
+        }
+    }
+    let mut fields: &'static [&'static str] = &[];
+    let _ = T::deserialize(Names(&mut fields));
+    fields
+}
+
 fn fit_files(
     files: &[(&[u8], &str)],
     request: JsValue,
     progress: Option<js_sys::Function>,
 ) -> Result<JsValue, JsValue> {
-    let PageFitRequest { fit, survey } = from_js(request, "fit")?;
+    let (fit, survey) = page_request(request)?;
     match (survey, files) {
         (None, _) => fit_requested(files, &fit, progress),
         (Some(survey), [(bytes, name)]) => fit_survey(bytes, name, &fit, &survey, progress),
@@ -481,7 +554,8 @@ struct TlOnlySeries<'a> {
     tolles_lawson: &'a [crate::series::TollesLawsonSeries],
 }
 
-/// The survey fit ([`pipeline::survey::fit_survey`]); `progress` hears when it starts and ends.
+/// The survey fit ([`pipeline::survey::fit_survey`]); `progress` hears each of its stages
+/// (`reading`, `vector_fit:STEM`, `tolles_lawson:NAME`, `done`).
 fn fit_survey(
     bytes: &[u8],
     file_name: &str,
@@ -490,10 +564,9 @@ fn fit_survey(
     progress: Option<js_sys::Function>,
 ) -> Result<JsValue, JsValue> {
     let mut report_progress = progress_callback(progress);
-    report_progress("fitting", 0.0);
-    let outcome = pipeline::survey::fit_survey(bytes, file_name, request, survey)
-        .map_err(|e| js_error(&e))?;
-    report_progress("done", 1.0);
+    let outcome =
+        pipeline::survey::fit_survey(bytes, file_name, request, survey, &mut report_progress)
+            .map_err(|e| js_error(&e))?;
     // The CLI's `--out` of a survey fit: `serde_json::to_string_pretty` of `report_json()`.
     let report_json = outcome
         .report_json()

@@ -31,6 +31,7 @@ fn an_unknown_current_is_refused_with_the_files_candidates() {
         "box.xyz",
         &FitRequest::default(),
         &request(&["mag_4_uc"], "18,current:cur_heater"),
+        &mut |_, _| {},
     )
     .err()
     .expect("an unknown current is refused");

@@ -78,7 +78,7 @@ fn the_vector_fit_reference_adds_the_diurnal_unless_a_total_field_is_measured() 
     let boresight = UnitQuaternion::from_scaled_axis(sim.scenario.ins_boresight_rad);
     let fit = |drop: &[&str]| {
         let csv = csv_without(&sim, drop);
-        let outcome = fit_survey(csv.as_bytes(), "sim.csv", &req, &survey).unwrap();
+        let outcome = fit_survey(csv.as_bytes(), "sim.csv", &req, &survey, &mut |_, _| {}).unwrap();
         let report = outcome.vector.expect("the vector fit ran").report;
         let m = &report.model;
         let l = Matrix3::from_fn(|r, c| m.a_sm[r][c]).try_inverse().unwrap();
@@ -142,8 +142,8 @@ fn the_diurnal_corrected_column_and_line_figures_remove_the_diurnal() {
     // With the measured total field mag_1_c (the per-line truth) and without it (no truth).
     let csv = csv_without(&sim, &[]);
     let no_truth = csv_without(&sim, &["mag_1_c"]);
-    let outcome = fit_survey(csv.as_bytes(), "sim.csv", &req, &survey).unwrap();
-    let plain = fit_survey(no_truth.as_bytes(), "sim.csv", &req, &survey).unwrap();
+    let outcome = fit_survey(csv.as_bytes(), "sim.csv", &req, &survey, &mut |_, _| {}).unwrap();
+    let plain = fit_survey(no_truth.as_bytes(), "sim.csv", &req, &survey, &mut |_, _| {}).unwrap();
     let codes: Vec<&str> = outcome.warnings.iter().map(|w| w.code).collect();
     assert_eq!(
         codes
@@ -252,7 +252,7 @@ fn apply_on_a_geosoft_xyz_survey_says_each_reader_note_once_and_adds_the_correct
     let xyz = sim.to_text(SurveyFormat::GeosoftXyz);
     let survey = box_request(&["mag_1_uc", "mag_4_uc", "mag_5_uc"]);
     let req = against_main_field(&sim);
-    let outcome = fit_survey(xyz.as_bytes(), "sim.xyz", &req, &survey).unwrap();
+    let outcome = fit_survey(xyz.as_bytes(), "sim.xyz", &req, &survey, &mut |_, _| {}).unwrap();
     let report = serde_json::to_string(&outcome.report_json().unwrap()).unwrap();
     let applied = apply_survey(xyz.as_bytes(), "sim.xyz", &report, &FitRequest::default()).unwrap();
     let texts: Vec<String> = applied.warnings.iter().map(|w| w.to_string()).collect();

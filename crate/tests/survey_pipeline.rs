@@ -334,6 +334,7 @@ fn a_file_without_attitude_still_gets_its_tolles_lawson_report() {
         "no-attitude.csv",
         &FitRequest::default(),
         &request(&["mag_4_uc"]),
+        &mut |_, _| {},
     )
     .unwrap();
     assert!(outcome.vector.is_none());
@@ -482,6 +483,7 @@ fn the_sgl_sample_delivers_its_survey_columns_and_its_nine_rows_are_refused_in_w
             vectors: vec!["flux_d".into()],
             ..SurveyRequest::default()
         },
+        &mut |_, _| {},
     )
     .unwrap_err();
     println!("SGL sample fit: {}", e.message);
@@ -505,7 +507,7 @@ fn fit_simulated(
         },
         ..FitRequest::default()
     };
-    fit_survey(csv.as_bytes(), "sim.csv", &req, survey).unwrap()
+    fit_survey(csv.as_bytes(), "sim.csv", &req, survey, &mut |_, _| {}).unwrap()
 }
 
 #[test]
@@ -650,6 +652,7 @@ fn each_fluxgate_keeps_its_own_model_and_a_scalar_takes_the_fluxgate_it_is_paire
         "sim.csv",
         &FitRequest::default(),
         &request(&["mag_4_uc@"]),
+        &mut |_, _| {},
     )
     .unwrap_err();
     assert!(e.message.contains("NAME@FLUXGATE"), "{}", e.message);
@@ -658,6 +661,7 @@ fn each_fluxgate_keeps_its_own_model_and_a_scalar_takes_the_fluxgate_it_is_paire
         "sim.csv",
         &FitRequest::default(),
         &request(&["mag_4_uc@flux_q"]),
+        &mut |_, _| {},
     )
     .unwrap_err();
     assert!(

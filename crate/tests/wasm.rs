@@ -602,8 +602,37 @@ const SURVEY_REQUEST: &str = r#"{"reference": {"kind": "constant_ned", "ned_nt":
 #[wasm_bindgen_test]
 fn a_survey_fit_is_the_fit_call_with_a_survey_request_and_gives_the_cli_report() {
     let xyz = survey_box();
-    let outcome =
-        value(wasm::fit(&xyz, "box.xyz", js(SURVEY_REQUEST), None).expect("survey fit succeeds"));
+    let stages = js_sys::Array::new();
+    let record = js_sys::Function::new_with_args("stage, fraction", "this.push([stage, fraction])");
+    let record: js_sys::Function = record.bind0(&stages);
+    let outcome = value(
+        wasm::fit(&xyz, "box.xyz", js(SURVEY_REQUEST), Some(record)).expect("survey fit succeeds"),
+    );
+    // The progress callback hears every stage of the survey fit, in order, with the fraction
+    // never going back: the table, the fluxgate's vector fit, each scalar's calibration.
+    let seen: Value = serde_wasm_bindgen::from_value(stages.into()).unwrap();
+    let seen = seen.as_array().unwrap();
+    let mut names: Vec<&str> = seen.iter().map(|s| s[0].as_str().unwrap()).collect();
+    names.dedup();
+    assert_eq!(
+        names,
+        [
+            "reading",
+            "vector_fit:FLUXB",
+            "tolles_lawson:mag_4_uc",
+            "tolles_lawson:mag_5_uc",
+            "done"
+        ]
+    );
+    let fractions: Vec<f64> = seen.iter().map(|s| s[1].as_f64().unwrap()).collect();
+    assert!(
+        fractions.windows(2).all(|w| w[0] <= w[1]) && fractions.last() == Some(&1.0),
+        "{fractions:?}"
+    );
+    assert!(
+        fractions.iter().filter(|f| **f > 0.05 && **f < 0.8).count() > 2,
+        "the vector fit's own progress is heard inside its share: {fractions:?}"
+    );
     let entries = outcome["report"]["tolles_lawson"].as_array().unwrap();
     let scalars: Vec<&str> = entries
         .iter()
@@ -626,7 +655,8 @@ fn a_survey_fit_is_the_fit_call_with_a_survey_request_and_gives_the_cli_report()
         serde_json::from_str::<Value>(SURVEY_REQUEST).unwrap()["survey"].clone(),
     )
     .unwrap();
-    let native = pipeline::survey::fit_survey(&xyz, "box.xyz", &request, &survey).unwrap();
+    let native =
+        pipeline::survey::fit_survey(&xyz, "box.xyz", &request, &survey, &mut |_, _| {}).unwrap();
     let text = outcome["report_json"].as_str().unwrap();
     assert_eq!(
         text,
@@ -673,6 +703,62 @@ fn survey_columns_proposes_the_uncompensated_scalars_the_fluxgate_and_the_lines(
     let (_, csv) = simulated(r#"{"samples": 100}"#);
     let none = value(wasm::survey_columns(&csv, "sim.csv", JsValue::UNDEFINED).unwrap());
     assert_eq!(none["candidates"]["scalars"], serde_json::json!([]));
+}
+
+/// A mistyped option from JavaScript is refused by name, at the top of the request, in `fit`
+/// and in `survey`, with the known fields listed, instead of being ignored.
+#[wasm_bindgen_test]
+fn a_mistyped_fit_or_survey_option_is_refused_by_name() {
+    let xyz = survey_box();
+    let refused = |request: &str| {
+        let (message, kind) = error_of(wasm::fit(&xyz, "box.xyz", js(request), None));
+        assert_eq!(kind, "invalid_input", "{message}");
+        message
+    };
+    let m = refused(r#"{"survey": {"scalar": ["mag_4_uc"]}}"#);
+    assert!(
+        m.contains("request's `survey` has no field `scalar`;") && m.contains("`scalars`"),
+        "{m}"
+    );
+    let m = refused(r#"{"survey": {"scalars": ["mag_4_uc"], "lamda": "0.1"}}"#);
+    assert!(m.contains("`lamda`") && m.contains("`lambda`"), "{m}");
+    let m = refused(r#"{"surveys": {"scalars": ["mag_4_uc"]}}"#);
+    assert!(
+        m.contains("request has no field `surveys`;") && m.contains("`survey`"),
+        "{m}"
+    );
+    let (_, csv) = simulated(r#"{"samples": 300}"#);
+    let (m, _) = error_of(wasm::fit(
+        &csv,
+        "sim.csv",
+        js(r#"{"plot_bucket": 64}"#),
+        None,
+    ));
+    assert!(
+        m.contains("`plot_bucket`") && m.contains("`plot_buckets`"),
+        "{m}"
+    );
+    let (m, _) = error_of(wasm::fit(
+        &csv,
+        "sim.csv",
+        js(r#"{"fit": {"robus": false}}"#),
+        None,
+    ));
+    assert!(
+        m.contains("`fit` has no field `robus`") && m.contains("`robust`"),
+        "{m}"
+    );
+    // The fields the page sends are all known.
+    assert!(wasm::fit(
+        &csv,
+        "sim.csv",
+        js(
+            r#"{"read": {}, "reference": {"kind": "constant_ned", "ned_nt": [20000, 0, 45000]},
+            "fit": {}, "plot_buckets": 64, "inputs": []}"#
+        ),
+        None
+    )
+    .is_ok());
 }
 
 #[wasm_bindgen_test]

@@ -56,6 +56,12 @@
 //! which holds the diurnal, so there the two figures agree; zero without a truth, where the
 //! diurnal's share of the line's spread is removed).
 //!
+//! ## Progress
+//! [`fit_survey`] reports `progress(stage, fraction)` with the fraction running 0 → 1:
+//! `reading` (the table) at 0, then `vector_fit:STEM` for each fluxgate across
+//! [`VECTOR_FITS_PROGRESS`] shared equally (the vector fit's own progress scaled into its share),
+//! then `tolles_lawson:NAME` as each scalar's calibration starts, up to `done` at 1.
+//!
 //! ## Conventions
 //! The request is an edge (Hz, s, names as the user types them); everything inside is nT, s,
 //! rad. Grades: `do_not_use` when the improvement ratio is below 1 (the compensation adds
@@ -404,16 +410,23 @@ fn diurnal_reference(
     along_reference(field, log, |i, r| r + d[i])
 }
 
+/// The progress fractions the fluxgates' vector fits run between (reading the table before,
+/// the Tolles–Lawson calibrations after): the vector fits take most of a survey fit's time.
+pub const VECTOR_FITS_PROGRESS: [f64; 2] = [0.05, 0.8];
+
 /// Runs the vector fit of one fluxgate; `Err` holds why it was skipped. With a measured total
 /// field, the reference is that field along the resolved reference's direction; without one,
 /// the resolved reference plus the file's diurnal along its direction (see the module docs).
+/// `progress` hears the fit's own fraction, 0 → 1.
 fn vector_fit(
     bytes: &[u8],
     file_name: &str,
     req: &FitRequest,
     stem: &str,
     table: &SurveyTable,
+    progress: &mut dyn FnMut(f64),
 ) -> std::result::Result<VectorFit, String> {
+    progress(0.0);
     let mut r = req.clone();
     r.read.mag_instance = Some(stem.to_string());
     let mut loaded = pipeline::load_log(bytes, file_name, &r).map_err(|e| e.message)?;
@@ -453,7 +466,8 @@ fn vector_fit(
             .push(Warning::info(code, message).with("column", column));
     }
     let (log, field) = (loaded.value.log.clone(), loaded.value.field.clone());
-    let outcome = pipeline::fit_loaded(vec![loaded], &r, &mut |_, _| {}).map_err(|e| e.message)?;
+    let outcome =
+        pipeline::fit_loaded(vec![loaded], &r, &mut |_, f| progress(f)).map_err(|e| e.message)?;
     let model = outcome.report.model.to_model().map_err(|e| e.message)?;
     Ok(VectorFit {
         stem: stem.to_string(),
@@ -550,18 +564,25 @@ fn vector_index(table: &SurveyTable, stem: &str) -> usize {
 }
 
 /// The vector fit of each fluxgate of the table that can have one; each one skipped adds a
-/// `survey_vector_fit_skipped` info saying why.
+/// `survey_vector_fit_skipped` info saying why. Progress runs as `vector_fit:STEM` across
+/// [`VECTOR_FITS_PROGRESS`], each fluxgate an equal share.
 fn fit_fluxgates(
     bytes: &[u8],
     file_name: &str,
     req: &FitRequest,
     table: &SurveyTable,
     warnings: &mut Vec<Warning>,
+    progress: &mut dyn FnMut(&str, f64),
 ) -> Vec<VectorFit> {
     let mut fits = Vec::new();
-    for v in &table.vectors {
+    let [start, end] = VECTOR_FITS_PROGRESS;
+    let share = (end - start) / table.vectors.len().max(1) as f64;
+    for (k, v) in table.vectors.iter().enumerate() {
         let stem = reader_stem(&v.columns[0]);
-        match vector_fit(bytes, file_name, req, &stem, table) {
+        let stage = format!("vector_fit:{stem}");
+        let base = start + share * k as f64;
+        let mut sub = |f: f64| progress(&stage, base + share * f.clamp(0.0, 1.0));
+        match vector_fit(bytes, file_name, req, &stem, table, &mut sub) {
             Ok(f) => fits.push(f),
             Err(why) => warnings.push(
                 Warning::info(
@@ -668,18 +689,21 @@ fn with_fluxgates(
 }
 
 /// Reads a survey file's table, runs the vector fit of each fluxgate it can, and the
-/// Tolles–Lawson fit of each scalar.
+/// Tolles–Lawson fit of each scalar; `progress(stage, fraction)` hears each stage (see the
+/// module's "Progress").
 pub fn fit_survey(
     bytes: &[u8],
     file_name: &str,
     req: &FitRequest,
     survey: &SurveyRequest,
+    progress: &mut dyn FnMut(&str, f64),
 ) -> Result<SurveyOutcome> {
     if survey.scalars.is_empty() {
         return Err(Error::invalid(
             "a survey fit needs at least one scalar magnetometer; name it with --scalar NAME",
         ));
     }
+    progress("reading", 0.0);
     let Parsed {
         value: text,
         warnings: text_warnings,
@@ -726,7 +750,7 @@ pub fn fit_survey(
             .with("column", d.column.as_str()),
         );
     }
-    let fits = fit_fluxgates(bytes, file_name, req, &table, &mut warnings);
+    let fits = fit_fluxgates(bytes, file_name, req, &table, &mut warnings, progress);
     if fits.is_empty() {
         // Otherwise the vector fit's own reading of the file already said this.
         warnings.extend(text_warnings);
@@ -741,7 +765,12 @@ pub fn fit_survey(
     let currents: Vec<&[f64]> = table.currents.iter().map(|c| c.values.as_slice()).collect();
     let mut entries = Vec::new();
     let mut series = Vec::new();
-    for (scalar, (_, paired)) in table.scalars.iter().zip(&pairs) {
+    let tl_share = (1.0 - VECTOR_FITS_PROGRESS[1]) / table.scalars.len().max(1) as f64;
+    for (i, (scalar, (_, paired))) in table.scalars.iter().zip(&pairs).enumerate() {
+        progress(
+            &format!("tolles_lawson:{}", scalar.name),
+            VECTOR_FITS_PROGRESS[1] + tl_share * i as f64,
+        );
         let j = paired.as_deref().map_or(0, |p| vector_index(&table, p));
         let fit = fit_of(j);
         if cosines[j].is_none() {
@@ -783,6 +812,7 @@ pub fn fit_survey(
             &cal,
         ));
     }
+    progress("done", 1.0);
     let first_stem = reader_stem(&table.vectors[0].columns[0]);
     if !fits.is_empty() {
         return Ok(with_fluxgates(fits, &first_stem, entries, series, warnings));

@@ -304,7 +304,13 @@ fn fit_survey(
         ));
     };
     let bytes = read_file(path)?;
-    let outcome = magcomp::pipeline::survey::fit_survey(&bytes, &file_name(path), req, survey)?;
+    let outcome = magcomp::pipeline::survey::fit_survey(
+        &bytes,
+        &file_name(path),
+        req,
+        survey,
+        &mut |_, _| {},
+    )?;
     if let Some(out) = &a.out {
         write_file(out, &json(&outcome.report_json()?)?)?;
     }
