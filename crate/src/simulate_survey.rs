@@ -29,6 +29,28 @@
 //! rotation inside its `A_sm` and 1.5 nT noise. Each extra fluxgate's noise comes from its own
 //! random stream (seeded from the scenario's seed and its index), so adding one leaves every
 //! other series of a seed unchanged.
+//!
+//! ## Aircraft currents (opt-in)
+//! A scenario may carry aircraft currents ([`SurveyScenario::currents`], empty by default;
+//! `magcomp simulate --trajectory survey --survey-currents` adds [`CurrentTruth::strobe`]). Each
+//! is a logged column in amperes (`cur_strb`, SGL `CUR_STRB`) and a known interference on some
+//! scalars:
+//!
+//! ```text
+//! scalar_i += Σ_c k_ic I_c(t)                          k_ic in nT/A
+//! I_strb(t) = s(t) (0.4 + 3.0 exp(−(t − t_f)/0.25 s)) + ε_I,   ε_I ~ N(0, 0.05² A²)
+//! ```
+//!
+//! The anti-collision strobe flashes every 1.25 s (48 a minute, phase random); after each
+//! flash `t_f` its power supply recharges the flash capacitor, a 3 A pulse that decays in
+//! 0.25 s, over a 0.4 A standing draw. The crew switches it (`s(t)` = 1 on, 0 off): on for
+//! 40–120 s, off for 15–45 s, drawn at random. The flashes put the current's variation at
+//! 0.8 Hz and its harmonics, the switching at its edges, so its coupling is seen inside the
+//! 0.1–0.9 Hz band of the fit. Truth: `k = 0.8 nT/A` on `mag_4_uc` (cabin, 50 cm from the
+//! strobe's supply wiring), `k = −1.5 nT/A` on `mag_5_uc`, none on the stinger `mag_1_uc`.
+//! Each current's pattern and noise come from its own random stream (seeded from the scenario's
+//! seed and its index), so with the currents every other series of a seed is unchanged and
+//! the coupled scalars differ by exactly `k I(t)`.
 
 use crate::attitude;
 use crate::rng::Rng;
@@ -68,6 +90,82 @@ fn fluxgate_seed(seed: u64, i: usize) -> u64 {
     seed ^ (0xf1_u64 << 32).wrapping_add(i as u64)
 }
 
+/// One simulated aircraft current's truth: the logged current and its couplings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurrentTruth {
+    /// The column name, MagNav.jl style (`cur_strb`); SGL's is its upper case (`CUR_STRB`).
+    pub name: String,
+    /// White noise on the logged current, A.
+    pub noise_a: f64,
+    /// `(scalar name, k)`: the scalar reads `k I(t)` more, k in nT/A.
+    pub couplings_nt_per_a: Vec<(String, f64)>,
+}
+
+impl CurrentTruth {
+    /// The anti-collision strobe of the module docs: 0.8 nT/A on `mag_4_uc`, −1.5 nT/A on
+    /// `mag_5_uc`.
+    pub fn strobe() -> CurrentTruth {
+        CurrentTruth {
+            name: "cur_strb".into(),
+            noise_a: 0.05,
+            couplings_nt_per_a: vec![("mag_4_uc".into(), 0.8), ("mag_5_uc".into(), -1.5)],
+        }
+    }
+
+    /// The coupling of `scalar` (0 when it has none), nT/A.
+    pub fn k_nt_per_a(&self, scalar: &str) -> f64 {
+        self.couplings_nt_per_a
+            .iter()
+            .filter(|(s, _)| s == scalar)
+            .fold(0.0, |sum, (_, k)| sum + k)
+    }
+}
+
+/// A simulated current's logged values and truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurrentSeries {
+    pub truth: CurrentTruth,
+    /// The logged current, A (with its noise).
+    pub values_a: Vec<f64>,
+    /// The current without the logging noise, A: what couples into the scalars.
+    pub true_a: Vec<f64>,
+}
+
+/// The seed of current `i`'s pattern and noise: apart from the scenario's main stream and the
+/// fluxgates'.
+fn current_seed(seed: u64, i: usize) -> u64 {
+    seed ^ (0xc5_u64 << 32).wrapping_add(i as u64)
+}
+
+/// The strobe's current at `n` samples of `rate_hz` (see the module docs): `(true, logged)`, A.
+fn strobe_current_a(rng: &mut Rng, n: usize, rate_hz: f64, noise_a: f64) -> (Vec<f64>, Vec<f64>) {
+    const PERIOD_S: f64 = 1.25;
+    let phase_s = rng.uniform() * PERIOD_S;
+    let mut on = true;
+    let mut next_switch_s = 40.0 + 80.0 * rng.uniform();
+    let (mut truth, mut logged) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for k in 0..n {
+        let t = k as f64 / rate_hz;
+        while t >= next_switch_s {
+            on = !on;
+            next_switch_s += if on {
+                40.0 + 80.0 * rng.uniform()
+            } else {
+                15.0 + 30.0 * rng.uniform()
+            };
+        }
+        let since_flash_s = (t - phase_s).rem_euclid(PERIOD_S);
+        let i = if on {
+            0.4 + 3.0 * (-since_flash_s / 0.25).exp()
+        } else {
+            0.0
+        };
+        truth.push(i);
+        logged.push(i + noise_a * rng.normal());
+    }
+    (truth, logged)
+}
+
 /// Everything that determines a simulated survey.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurveyScenario {
@@ -88,6 +186,8 @@ pub struct SurveyScenario {
     pub turbulence_rad: f64,
     pub box_height_m: f64,
     pub line_height_m: f64,
+    /// Aircraft currents and their couplings (default none; see the module docs).
+    pub currents: Vec<CurrentTruth>,
 }
 
 impl Default for SurveyScenario {
@@ -148,6 +248,7 @@ impl Default for SurveyScenario {
             turbulence_rad: 0.3 * deg,
             box_height_m: 3000.0,
             line_height_m: 400.0,
+            currents: Vec::new(),
         }
     }
 }
@@ -157,7 +258,7 @@ impl Default for SurveyScenario {
 pub struct ScalarSeries {
     pub truth: ScalarTruth,
     pub values_nt: Vec<f64>,
-    /// The true interference `Σ c_j a_j(b)`, nT.
+    /// The true interference `Σ c_j a_j(b)` (plus `Σ_c k_c I_c` with currents), nT.
     pub interference_nt: Vec<f64>,
 }
 
@@ -185,6 +286,8 @@ pub struct SurveySimulation {
     pub anomaly_nt: Vec<f64>,
     pub diurnal_nt: Vec<f64>,
     pub scalars: Vec<ScalarSeries>,
+    /// The aircraft currents, in the scenario's order.
+    pub currents: Vec<CurrentSeries>,
     /// The calibration box's samples.
     pub box_range: std::ops::Range<usize>,
 }
@@ -399,6 +502,7 @@ pub fn simulate_survey(sc: &SurveyScenario) -> SurveySimulation {
         anomaly_nt: Vec::with_capacity(n),
         diurnal_nt: Vec::with_capacity(n),
         scalars: Vec::new(),
+        currents: Vec::new(),
         box_range: 0..0,
     };
     let (mut north, mut east) = (0.0, 16_000.0);
@@ -469,6 +573,24 @@ pub fn simulate_survey(sc: &SurveyScenario) -> SurveySimulation {
             truth: truth.clone(),
             values_nt: values,
             interference_nt: interference,
+        });
+    }
+    for (i, truth) in sc.currents.iter().enumerate() {
+        let mut rng = Rng::new(current_seed(sc.seed, i));
+        let (true_a, values_a) = strobe_current_a(&mut rng, n, sc.rate_hz, truth.noise_a);
+        for s in &mut out.scalars {
+            let k = truth.k_nt_per_a(&s.truth.name);
+            if k != 0.0 {
+                for (j, current) in true_a.iter().enumerate() {
+                    s.values_nt[j] += k * current;
+                    s.interference_nt[j] += k * current;
+                }
+            }
+        }
+        out.currents.push(CurrentSeries {
+            truth: truth.clone(),
+            values_a,
+            true_a,
         });
     }
     out
@@ -589,6 +711,13 @@ impl SurveySimulation {
             vec![self.scenario.main_field_ned_nt.norm(); n],
         ));
         t.push(("DIURNAL".into(), "diurnal".into(), self.diurnal_nt.clone()));
+        for c in &self.currents {
+            t.push((
+                c.truth.name.to_uppercase(),
+                c.truth.name.clone(),
+                c.values_a.clone(),
+            ));
+        }
         t
     }
 
@@ -654,6 +783,10 @@ impl SurveySimulation {
             "fluxgates": std::iter::once(flux("flux_b", &sc.fluxgate_a_sm, &sc.fluxgate_h_p_nt, sc.fluxgate_noise_nt))
                 .chain(sc.extra_fluxgates.iter().map(|f| flux(&f.name, &f.a_sm, &f.h_p_nt, f.noise_nt)))
                 .collect::<Vec<_>>(),
+            "currents": sc.currents.iter().map(|c| serde_json::json!({
+                "name": c.name, "unit": "A", "noise_a": c.noise_a,
+                "k_nt_per_a": c.couplings_nt_per_a.iter().map(|(s, k)| (s.clone(), serde_json::json!(k))).collect::<serde_json::Map<_, _>>(),
+            })).collect::<Vec<_>>(),
             "main_field_ned_nt": sc.main_field_ned_nt.as_slice(),
             "ins_boresight_deg": sc.ins_boresight_rad.iter().map(|v| v.to_degrees()).collect::<Vec<_>>(),
             "ins_noise_deg": sc.ins_noise_rad.to_degrees(),
@@ -685,6 +818,39 @@ mod tests {
             |r: std::ops::Range<usize>| a.anomaly_nt[r].iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(max_abs(a.box_range.clone()) < 5.0);
         assert!(max_abs(a.box_range.end..a.time_s.len()) > 20.0);
+    }
+
+    #[test]
+    fn the_strobe_adds_exactly_its_coupling_and_leaves_every_other_series_alone() {
+        let plain = simulate_survey(&SurveyScenario::default());
+        let with = simulate_survey(&SurveyScenario {
+            currents: vec![CurrentTruth::strobe()],
+            ..SurveyScenario::default()
+        });
+        assert!(plain.fluxgate_nt == with.fluxgate_nt && plain.q_ins == with.q_ins);
+        assert_eq!(plain.extra_fluxgates, with.extra_fluxgates);
+        let i = &with.currents[0];
+        for (p, w) in plain.scalars.iter().zip(&with.scalars) {
+            let k = i.truth.k_nt_per_a(&p.truth.name);
+            for j in 0..p.values_nt.len() {
+                // The sum's rounding only: k I is a few nT beside 54 000 nT.
+                let d = w.values_nt[j] - p.values_nt[j] - k * i.true_a[j];
+                assert!(d.abs() < 1e-10, "{} sample {j}: {d}", p.truth.name);
+            }
+        }
+        assert_eq!(with.scalars[0].values_nt, plain.scalars[0].values_nt);
+        // The strobe is switched off and on during the box and flashes when on: at 10 Hz a
+        // sample falls within 0.05 s of every other flash, 0.4 + 3 e^(−0.2) = 2.86 A at least.
+        let box_a = &i.true_a[with.box_range.clone()];
+        let top = box_a.iter().fold(0.0f64, |m, a| m.max(*a));
+        let off = box_a.iter().filter(|a| **a == 0.0).count();
+        assert!(off > 0 && top > 2.8, "off {off} samples, top {top} A");
+        let xyz = with.to_text(SurveyFormat::GeosoftXyz);
+        assert!(xyz.lines().nth(2).unwrap().ends_with("CUR_STRB"));
+        assert_eq!(
+            with.truth_json()["currents"][0]["k_nt_per_a"]["mag_5_uc"],
+            -1.5
+        );
     }
 
     #[test]

@@ -1038,7 +1038,10 @@ fn terms_spec(names: &[String]) -> Result<String> {
         groups.push("bias");
     }
     let currents = names.iter().filter(|t| t.starts_with("current:"));
-    let groups: Vec<&str> = groups.into_iter().chain(currents.map(String::as_str)).collect();
+    let groups: Vec<&str> = groups
+        .into_iter()
+        .chain(currents.map(String::as_str))
+        .collect();
     if groups.is_empty() {
         return Err(Error::invalid(format!(
             "the Tolles–Lawson terms {names:?} are not ones magcomp writes"

@@ -276,7 +276,13 @@ pub fn calibrate(
         &ok,
         min_segment_len(settings),
     )?;
-    let fitted = fit_segments(data.b_body_nt, data.scalar_nt, data.currents, &segs, settings)?;
+    let fitted = fit_segments(
+        data.b_body_nt,
+        data.scalar_nt,
+        data.currents,
+        &segs,
+        settings,
+    )?;
     warnings.extend(fitted.warnings);
     let model = fitted.value;
     let compensated_nt = compensate_all(&model, data.b_body_nt, data.scalar_nt, data.currents);

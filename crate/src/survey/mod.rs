@@ -200,8 +200,7 @@ pub fn fit_segments(
     segments: &[Range<usize>],
     settings: &TlSettings,
 ) -> Result<Parsed<TollesLawson>> {
-    if scalar_nt.len() != b_body_nt.len() || currents.iter().any(|c| c.len() != scalar_nt.len())
-    {
+    if scalar_nt.len() != b_body_nt.len() || currents.iter().any(|c| c.len() != scalar_nt.len()) {
         return Err(Error::invalid(format!(
             "{} scalar readings, {} vector samples and current columns of {:?} samples; they \
              must be aligned",

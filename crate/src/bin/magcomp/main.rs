@@ -55,6 +55,10 @@ struct SimulateArgs {
     /// hdf5 writes binary, so redirect it to a file).
     #[arg(long, default_value = "xyz")]
     survey_format: String,
+    /// For --trajectory survey: add the anti-collision strobe's current (column cur_strb /
+    /// CUR_STRB, A) and its known interference on mag_4_uc and mag_5_uc (truth in --truth).
+    #[arg(long)]
+    survey_currents: bool,
     #[arg(long, default_value_t = 1000)]
     samples: usize,
     #[arg(long, default_value_t = 1)]
@@ -267,7 +271,7 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
 
 /// `magcomp simulate --trajectory survey`: the simulated survey flight and its truth.
 fn simulate_survey(a: &SimulateArgs) -> Result<()> {
-    use magcomp::simulate_survey::{simulate_survey, SurveyFormat, SurveyScenario};
+    use magcomp::simulate_survey::{simulate_survey, CurrentTruth, SurveyFormat, SurveyScenario};
     let format = match a.survey_format.as_str() {
         "xyz" => Some(SurveyFormat::GeosoftXyz),
         "csv" => Some(SurveyFormat::Csv),
@@ -280,6 +284,10 @@ fn simulate_survey(a: &SimulateArgs) -> Result<()> {
     };
     let sim = simulate_survey(&SurveyScenario {
         seed: a.seed,
+        currents: match a.survey_currents {
+            true => vec![CurrentTruth::strobe()],
+            false => Vec::new(),
+        },
         ..SurveyScenario::default()
     });
     if let Some(path) = &a.truth {

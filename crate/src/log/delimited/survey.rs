@@ -149,7 +149,10 @@ fn find(names: &[String], name: &str) -> Option<usize> {
 
 /// The column named exactly `name`, else the one [`find`] matches.
 fn find_exact(names: &[String], name: &str) -> Option<usize> {
-    names.iter().position(|n| n == name).or_else(|| find(names, name))
+    names
+        .iter()
+        .position(|n| n == name)
+        .or_else(|| find(names, name))
 }
 
 /// Whether a header name is an aircraft current or voltage: it starts with `cur_` or `v_`
@@ -161,7 +164,11 @@ pub fn is_current_name(name: &str) -> bool {
 
 /// The current and voltage columns among the names ([`is_current_name`]), in file order.
 pub fn current_names(names: &[String]) -> Vec<String> {
-    names.iter().filter(|n| is_current_name(n)).cloned().collect()
+    names
+        .iter()
+        .filter(|n| is_current_name(n))
+        .cloned()
+        .collect()
 }
 
 /// The x, y, z columns of a fluxgate stem.
@@ -201,7 +208,10 @@ fn missing_current(
 ) -> Error {
     let currents = current_names(names);
     let (what, listed) = if currents.is_empty() {
-        ("no cur_*/v_* column; its numeric columns are", numeric_names(bytes, layout))
+        (
+            "no cur_*/v_* column; its numeric columns are",
+            numeric_names(bytes, layout),
+        )
     } else {
         ("its current and voltage columns are", currents)
     };
@@ -219,7 +229,10 @@ fn numeric_names(bytes: &[u8], layout: &Layout) -> Vec<String> {
     let dialect = &layout.dialect;
     let mut numeric = vec![false; dialect.names.len()];
     for (_, line) in data_lines(bytes, dialect).take(100) {
-        for (n, f) in numeric.iter_mut().zip(split_fields(line, dialect.delimiter)) {
+        for (n, f) in numeric
+            .iter_mut()
+            .zip(split_fields(line, dialect.delimiter))
+        {
             *n |= parse_cell(&f, dialect.decimal_comma).is_some();
         }
     }
@@ -283,9 +296,8 @@ pub fn read_survey(
     }
     let mut current_cols = Vec::new();
     for name in &request.currents {
-        let col = find_exact(names, name).ok_or_else(|| {
-            missing_current(name, file_name, names, bytes, &layout)
-        })?;
+        let col = find_exact(names, name)
+            .ok_or_else(|| missing_current(name, file_name, names, bytes, &layout))?;
         current_cols.push((name.clone(), col));
     }
     let total_col = match &request.total_field {
@@ -453,7 +465,8 @@ mod tests {
         }
     }
 
-    const CURRENTS: &str = "/ LINE TIME UNCOMPMAG4 FLUXB_X FLUXB_Y FLUXB_Z CUR_STRB cur_strb V_BAT1\n\
+    const CURRENTS: &str =
+        "/ LINE TIME UNCOMPMAG4 FLUXB_X FLUXB_Y FLUXB_Z CUR_STRB cur_strb V_BAT1\n\
         1001.01 0.0 54000 17000 -3000 51000 1.5 2.5 28.1\n\
         1001.01 0.1 54001 17001 -3001 51001 * 2.6 28.2\n";
 
@@ -497,7 +510,8 @@ mod tests {
         // Without any cur_*/v_* column, the numeric columns are the candidates.
         let e = read_survey(XYZ.as_bytes(), "t.xyz", &ReadOptions::default(), &r).unwrap_err();
         assert!(
-            e.message.contains("numeric columns are: LINE, TIME, DOY, MSL-Z, UNCOMPMAG4"),
+            e.message
+                .contains("numeric columns are: LINE, TIME, DOY, MSL-Z, UNCOMPMAG4"),
             "{}",
             e.message
         );
