@@ -161,7 +161,10 @@ fn apply_rebuilds_the_current_column_and_reproduces_the_fit_and_a_missing_curren
         ..
     } = compensated_columns(text.as_bytes(), "strobe.xyz", &fit_request(), entries).unwrap();
     assert_eq!(table.currents[0].column, "CUR_STRB");
-    for ((name, applied), series) in columns.iter().zip(&outcome.tolles_lawson_series) {
+    assert_eq!(outcome.tolles_lawson_series.len(), SCALARS.len());
+    for series in &outcome.tolles_lawson_series {
+        let name = format!("{}_comp_nt", series.scalar);
+        let (_, applied) = columns.iter().find(|(n, _)| *n == name).unwrap();
         assert_eq!(series.t_s, table.time_s, "undecimated");
         assert_eq!(applied.len(), 8600);
         for k in 0..applied.len() {
