@@ -51,6 +51,7 @@ fn fit(text: &str, terms: &str) -> SurveyOutcome {
         "strobe.xyz",
         &fit_request(),
         &request(&SCALARS, terms),
+        &mut |_, _| {},
     )
     .unwrap_or_else(|e| panic!("{terms}: {}", e.message))
 }
