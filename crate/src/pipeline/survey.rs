@@ -1088,6 +1088,7 @@ pub fn compensated_columns(
     } = table_reader::read_survey(bytes, file_name, read, &cols)?;
     warnings.extend(w);
     let mut out = Vec::new();
+    let mut logs: HashMap<String, Log> = HashMap::new();
     for (i, (e, model)) in entries.iter().zip(&models).enumerate() {
         let source = match e.cosine_source.as_str() {
             "fluxgate" => CosineSource::Fluxgate,
@@ -1098,13 +1099,17 @@ pub fn compensated_columns(
         let b = match source {
             CosineSource::Fluxgate => raw.clone(),
             _ => {
-                let mut read = read.clone();
-                read.mag_instance = Some(reader_stem(&table.vectors[i].columns[0]));
-                let Parsed {
-                    value: log,
-                    warnings: w,
-                } = log::read_log(bytes, file_name, &read)?;
-                warnings.extend(w);
+                // Each fluxgate's log is read once, however many entries take their cosines
+                // from it.
+                let stem = reader_stem(&table.vectors[i].columns[0]);
+                if !logs.contains_key(&stem) {
+                    let mut read = read.clone();
+                    read.mag_instance = Some(stem.clone());
+                    let Parsed { value, warnings: w } = log::read_log(bytes, file_name, &read)?;
+                    warnings.extend(w);
+                    logs.insert(stem.clone(), value);
+                }
+                let log = &logs[&stem];
                 let (vector_model, field) = match source {
                     CosineSource::CompensatedFluxgate => {
                         let m = e.vector_model.as_ref().ok_or_else(|| {
@@ -1119,7 +1124,7 @@ pub fn compensated_columns(
                     // The attitude source needs the reference the fit used (give the same
                     // reference options) and no vector model; any affine one binds.
                     _ => {
-                        let r = reference::resolve(&log, &req.reference)?;
+                        let r = reference::resolve(log, &req.reference)?;
                         warnings.extend(r.warnings);
                         let identity = Model::affine(
                             crate::model::Rung::Offsets,
@@ -1129,7 +1134,7 @@ pub fn compensated_columns(
                         (identity, r.value.0)
                     }
                 };
-                cosine_vectors(source, &table, raw, Some((&log, &vector_model, &field)))?
+                cosine_vectors(source, &table, raw, Some((log, &vector_model, &field)))?
             }
         };
         // The model's current columns in its terms' order (each was read by its name).
@@ -1289,10 +1294,10 @@ pub fn apply_survey(
 }
 
 /// Each warning once, in the order of first appearance: the same code, message and location
-/// state one fact. Apply reads the file with the table reader, the log reader (once per entry
-/// whose cosines need the log) and the vector apply, and each reports what it finds in the same
-/// text; sharing one parse between them would need the vector apply, which the page calls on
-/// its own, to take a parsed log, so the repeats are dropped here instead.
+/// state one fact. Apply reads the file with the table reader, the log reader (once per
+/// fluxgate whose cosines need the log) and the vector apply, and each reports what it finds in
+/// the same text; sharing one parse between them would need the vector apply, which the page
+/// calls on its own, to take a parsed log, so the repeats are dropped here instead.
 fn distinct(warnings: Vec<Warning>) -> Vec<Warning> {
     let mut seen = std::collections::HashSet::new();
     warnings
