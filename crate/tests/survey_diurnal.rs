@@ -143,7 +143,14 @@ fn the_diurnal_corrected_column_and_line_figures_remove_the_diurnal() {
     let csv = csv_without(&sim, &[]);
     let no_truth = csv_without(&sim, &["mag_1_c"]);
     let outcome = fit_survey(csv.as_bytes(), "sim.csv", &req, &survey, &mut |_, _| {}).unwrap();
-    let plain = fit_survey(no_truth.as_bytes(), "sim.csv", &req, &survey, &mut |_, _| {}).unwrap();
+    let plain = fit_survey(
+        no_truth.as_bytes(),
+        "sim.csv",
+        &req,
+        &survey,
+        &mut |_, _| {},
+    )
+    .unwrap();
     let codes: Vec<&str> = outcome.warnings.iter().map(|w| w.code).collect();
     assert_eq!(
         codes

@@ -187,6 +187,14 @@ pub fn summary(entries: &[TollesLawsonJson], vector_fit: Option<&str>) -> String
             e.cosine_source_chosen_by,
             e.vector,
         );
+        for (term, k) in e.terms.iter().zip(&e.coefficients) {
+            if let Some(name) = term.strip_prefix("current:") {
+                let _ = writeln!(
+                    s,
+                    "    current {name}: {k:.4} nT per unit of {name} (A: nT/A)"
+                );
+            }
+        }
         let c = &e.calibration;
         let chosen = match (&c.lines, &c.windows_s) {
             (None, None) => "every sample".to_string(),
