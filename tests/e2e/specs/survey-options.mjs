@@ -1,0 +1,149 @@
+// The survey fit's other files and options in the page (issue 26), each against the CLI on the
+// same file and flags: a file without attitude (Tolles–Lawson only, the crate saying why there is
+// no vector model), non-default λ, band, trim and calibration window typed into step 4, and
+// MagNav.jl's HDF5 layout.
+
+import { readFileSync, writeFileSync } from 'node:fs';
+import path from 'node:path';
+import {
+  SURVEY_MAIN_FIELD, assert, fitAgain, fitReport, openFile, openPage, simulateFile, work,
+} from '../helpers.mjs';
+
+/** The page's figures equal the CLI's to this relative tolerance; see survey.mjs `RELATIVE`. */
+const RELATIVE = 1e-9;
+
+function same(got, want, what) {
+  assert(Number.isFinite(got) && Number.isFinite(want), `${what}: page ${got}, CLI ${want}`);
+  assert(Math.abs(got - want) <= RELATIVE * Math.max(1, Math.abs(want)), `${what}: page ${got}, CLI ${want}`);
+}
+
+async function surveyOffered(page) {
+  await page.waitForSelector('[data-testid=survey-controls]:not([hidden]) [data-testid^=survey-scalar-]', { timeout: 60_000 });
+}
+
+/** Step 3: a constant NED reference (the simulated box has no UTC for IGRF). */
+async function constantReference(page, ned) {
+  await page.check('#ref-constant');
+  await page.selectOption('#ref-frame', 'ned');
+  for (const [i, value] of ned.entries()) await page.fill(`#ref-c${i + 1}`, String(value));
+  await page.dispatchEvent('#ref-c3', 'change');
+}
+
+/** The scalar magnetometers step 4 ticked. */
+async function ticked(page) {
+  return page.$$eval('[data-testid=survey-scalars] input', (boxes) => boxes.filter((b) => b.checked).map((b) => b.value));
+}
+
+/** The sensor cards' figures: `[{ scalar, fomBefore, fomAfter, improvementRatio }]` as numbers. */
+async function cardFigures(page) {
+  return page.$$eval('[data-testid=survey-sensor]', (list) => list.map((c) => ({
+    scalar: c.dataset.scalar,
+    fomBefore: c.dataset.fomBefore === 'null' ? null : Number(c.dataset.fomBefore),
+    fomAfter: c.dataset.fomAfter === 'null' ? null : Number(c.dataset.fomAfter),
+    improvementRatio: Number(c.dataset.improvementRatio),
+  })));
+}
+
+/** Each card's figures equal the CLI entry's (FOM, when the CLI has one, and IR). */
+function sameAsCli(cards, entries, label) {
+  assert(cards.length === entries.length && entries.length > 0, `${label}: ${cards.length} sensor cards for ${entries.length} CLI entries`);
+  entries.forEach((e, i) => {
+    const c = cards[i];
+    assert(c.scalar === e.scalar, `${label} card ${i}: ${c.scalar}, CLI ${e.scalar}`);
+    if (e.before.fom_nt === null) assert(c.fomBefore === null && c.fomAfter === null, `${label} ${e.scalar}: the page shows a FOM the CLI has not`);
+    else {
+      same(c.fomBefore, e.before.fom_nt, `${label} ${e.scalar} FOM before`);
+      same(c.fomAfter, e.after.fom_nt, `${label} ${e.scalar} FOM after`);
+    }
+    same(c.improvementRatio, e.improvement_ratio, `${label} ${e.scalar} IR`);
+    const fom = e.after.fom_nt === null ? 'no FOM' : `FOM ${e.before.fom_nt.toFixed(2)} → ${e.after.fom_nt.toFixed(3)} nT`;
+    console.log(`    ${label} ${e.scalar}: ${fom}, IR ${e.improvement_ratio.toFixed(1)} (page = CLI)`);
+  });
+}
+
+const BOX = ['--trajectory', 'survey', '--seed', '26'];
+
+export default [
+  {
+    name: 'a file without attitude: Tolles–Lawson only, the cards as the CLI, and why there is no vector model in the crate\'s words',
+    run: async (ctx) => {
+      // The simulated box as CSV without its three INS attitude columns.
+      const full = readFileSync(simulateFile('box-att.csv', [...BOX, '--survey-format', 'csv']), 'utf8');
+      const rows = full.trimEnd().split('\n').map((l) => l.split(','));
+      const drop = new Set(['ins_roll', 'ins_pitch', 'ins_yaw'].map((n) => rows[0].indexOf(n)));
+      assert(!drop.has(-1), `the simulated box has no INS attitude columns: ${rows[0]}`);
+      const file = path.join(work, 'box-no-attitude.csv');
+      writeFileSync(file, `${rows.map((r) => r.filter((_, i) => !drop.has(i)).join(',')).join('\n')}\n`);
+
+      const { page, context } = await openPage(ctx);
+      await openFile(page, file);
+      await surveyOffered(page);
+      // The page asks for a reference before any fit (the file has a position but no UTC); the
+      // Tolles–Lawson fit does not use it, and the CLI gets the same one.
+      await constantReference(page, SURVEY_MAIN_FIELD);
+      await page.check('[data-testid="survey-line-1001.01"]');
+      await fitAgain(page);
+      const scalars = await ticked(page);
+      const report = fitReport('box-no-attitude.json', [file], [
+        ...scalars.flatMap((s) => ['--scalar', s]), '--lines', '1001.01', '--reference-ned', SURVEY_MAIN_FIELD.join(','),
+      ]);
+      assert(!report.model && typeof report.vector_fit === 'string', 'the CLI ran a vector fit on a file without attitude');
+      sameAsCli(await cardFigures(page), report.tolles_lawson, 'no attitude');
+      // The status says why there is no vector model, as the crate words it (up to the flags,
+      // which the page names as its own controls).
+      const status = await page.textContent('[data-testid=status]');
+      const why = report.vector_fit.slice(0, report.vector_fit.indexOf(' (looked for'));
+      assert(why.includes('no attitude columns were found'), `the CLI's reason: ${report.vector_fit}`);
+      assert(status.includes(`no vector fit: ${why}`), `the page does not say why there is no vector model:\n  page: ${status}\n  CLI:  ${report.vector_fit}`);
+      assert(status.includes('the Tolles–Lawson fit needs neither attitude nor reference'), `no word that Tolles–Lawson runs alone: ${status}`);
+      assert(!/--[a-z]/.test(status), `a command-line flag in the page's words: ${status}`);
+      await context.close();
+    },
+  },
+  {
+    name: 'λ, band, trim and a calibration window typed into step 4 give the CLI\'s FOM and IR with the same flags',
+    run: async (ctx) => {
+      const file = simulateFile('box-options.xyz', [...BOX, '--survey-format', 'xyz']);
+      const { page, context } = await openPage(ctx);
+      await openFile(page, file);
+      await surveyOffered(page);
+      await constantReference(page, SURVEY_MAIN_FIELD);
+      await page.fill('[data-testid=survey-lambda]', '0.01');
+      await page.fill('[data-testid=survey-band]', '0.2,0.8');
+      await page.fill('[data-testid=survey-trim]', '30');
+      await page.fill('[data-testid=survey-windows]', '20,380');
+      await fitAgain(page);
+      const scalars = await ticked(page);
+      const report = fitReport('box-options.json', [file], [
+        ...scalars.flatMap((s) => ['--scalar', s]), '--tl-lambda', '0.01', '--tl-band', '0.2,0.8', '--tl-trim', '30', '--tl-window', '20,380',
+        '--reference-ned', SURVEY_MAIN_FIELD.join(','),
+      ]);
+      const e = report.tolles_lawson[0];
+      assert(e.lambda === 0.01 && e.lambda_chosen_by === 'given' && e.trim === 30 && JSON.stringify(e.band_hz) === '[0.2,0.8]', `the CLI did not take the flags: λ ${e.lambda} (${e.lambda_chosen_by}), trim ${e.trim}, band ${e.band_hz}`);
+      assert(JSON.stringify(e.calibration.windows_s) === '[[20,380]]', `the CLI's calibration windows: ${JSON.stringify(e.calibration.windows_s)}`);
+      sameAsCli(await cardFigures(page), report.tolles_lawson, 'options');
+      await context.close();
+    },
+  },
+  {
+    name: 'an HDF5 survey file (MagNav.jl\'s layout) fits in the page with the CLI\'s numbers',
+    run: async (ctx) => {
+      const file = simulateFile('box.h5', [...BOX, '--survey-format', 'hdf5']);
+      const { page, context } = await openPage(ctx);
+      await openFile(page, file);
+      await surveyOffered(page);
+      await constantReference(page, SURVEY_MAIN_FIELD);
+      await page.check('[data-testid="survey-line-1001.01"]');
+      await page.selectOption('[data-testid=survey-terms]', '16');
+      await fitAgain(page);
+      const scalars = await ticked(page);
+      assert(scalars.length >= 2, `step 4 proposes ${scalars} in the HDF5 file`);
+      const report = fitReport('box-h5.json', [file], [
+        ...scalars.flatMap((s) => ['--scalar', s]), '--lines', '1001.01', '--tl-terms', '16', '--reference-ned', SURVEY_MAIN_FIELD.join(','),
+      ]);
+      assert(report.model, 'the CLI ran no vector fit on the HDF5 box');
+      sameAsCli(await cardFigures(page), report.tolles_lawson, 'HDF5');
+      await context.close();
+    },
+  },
+];
