@@ -121,6 +121,8 @@ export class SurveySettings {
     this.lines = $('#survey-lines');
     this.windows = $('#survey-windows');
     this.cosines = $('#survey-cosines');
+    this.currentsBox = $('#survey-currents-box');
+    this.currents = $('#survey-currents');
     this.candidates = null;
     for (const control of [this.fluxgate, this.terms, this.lambda, this.band, this.trim, this.windows, this.cosines]) {
       control.addEventListener('change', () => this.onChange());
@@ -136,7 +138,17 @@ export class SurveySettings {
     clear(this.scalars);
     clear(this.lines);
     clear(this.fluxgate);
+    clear(this.currents);
+    this.currentsBox.hidden = true;
     if (!survey) return;
+    // The file's current and voltage columns (the crate's `currents`), none ticked by default.
+    const currents = candidates.currents || [];
+    this.currentsBox.hidden = !currents.length;
+    for (const name of currents) {
+      const id = `survey-current-${name}`;
+      this.currents.append(h('label', { class: 'check', for: id },
+        h('input', { type: 'checkbox', id, value: name, 'data-testid': id, onchange: () => this.onChange() }), ` ${name}`));
+    }
     for (const s of candidates.scalars) {
       const id = `survey-scalar-${s.column}`;
       this.scalars.append(h('label', { class: 'check', for: id },
@@ -188,7 +200,10 @@ export class SurveySettings {
     const survey = { scalars };
     const d = this.defaults;
     if (this.fluxgate.value && this.fluxgate.value !== this.candidates.proposed_fluxgate) survey.vectors = [this.fluxgate.value];
-    if (this.terms.value !== d.terms) survey.terms = this.terms.value;
+    // Each ticked current adds its term to the set chosen: `18,current:cur_strb`.
+    const currents = [...this.currents.querySelectorAll('input[type=checkbox]')].filter((b) => b.checked).map((b) => `current:${b.value}`);
+    const terms = [this.terms.value, ...currents].join(',');
+    if (terms !== d.terms) survey.terms = terms;
     const lambda = this.lambda.value.trim();
     if (lambda && lambda !== d.lambda) survey.lambda = lambda;
     const band = this.band.value.replace(/\s+/g, '');

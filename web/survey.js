@@ -147,6 +147,14 @@ function sensorCard(entry) {
   card.append(h('p', { 'data-testid': 'survey-headline' },
     `Figure of merit ${sig(fomBefore, 4)} → ${sig(fomAfter, 4)} nT, improvement ratio ${sig(entry.improvement_ratio, 4)}, `,
     `4th-difference noise ${sig(entry.before && entry.before.noise_nt, 3)} → ${sig(entry.after && entry.after.noise_nt, 3)} nT.`));
+  // A current term's coefficient is in nT per unit of its column (nT/A for a current in A).
+  const currents = (entry.terms || []).map((t, i) => [t, (entry.coefficients || [])[i]]).filter(([t]) => String(t).startsWith('current:'));
+  if (currents.length) {
+    card.append(h('ul', { class: 'survey-currents', 'data-testid': 'survey-current-terms' }, currents.map(([t, k]) => {
+      const name = t.slice('current:'.length);
+      return h('li', { dataset: { current: name, coefficient: String(k) } }, `current ${name}: ${sig(k, 4)} nT per unit of ${name} (nT/A for a current in A)`);
+    })));
+  }
   return card;
 }
 

@@ -146,4 +146,34 @@ export default [
       await context.close();
     },
   },
+  {
+    name: 'a current column ticked in step 4 adds its term: the CLI\'s FOM, IR and current coefficient',
+    run: async (ctx) => {
+      const file = simulateFile('box-currents.xyz', [...BOX, '--survey-currents', '--survey-format', 'xyz']);
+      const { page, context } = await openPage(ctx);
+      await openFile(page, file);
+      await surveyOffered(page);
+      const offered = await page.$$eval('[data-testid=survey-currents] input', (boxes) => boxes.map((b) => [b.value, b.checked]));
+      assert(JSON.stringify(offered) === '[["CUR_STRB",false]]', `the currents offered (value, ticked): ${JSON.stringify(offered)}`);
+      await constantReference(page, SURVEY_MAIN_FIELD);
+      await page.check('[data-testid="survey-line-1001.01"]');
+      await page.check('[data-testid=survey-current-CUR_STRB]');
+      await fitAgain(page);
+      const scalars = await ticked(page);
+      const report = fitReport('box-currents.json', [file], [
+        ...scalars.flatMap((s) => ['--scalar', s]), '--lines', '1001.01', '--tl-terms', '18,current:CUR_STRB', '--reference-ned', SURVEY_MAIN_FIELD.join(','),
+      ]);
+      sameAsCli(await cardFigures(page), report.tolles_lawson, 'currents');
+      const shown = await page.$$eval('[data-testid=survey-sensor]', (list) => list.map((c) => [...c.querySelectorAll('[data-testid=survey-current-terms] li')].map((li) => ({ name: li.dataset.current, k: Number(li.dataset.coefficient), text: li.textContent }))));
+      report.tolles_lawson.forEach((e, i) => {
+        const j = e.terms.indexOf('current:CUR_STRB');
+        assert(j >= 0, `${e.scalar}: the CLI's terms lack the current: ${e.terms}`);
+        assert(shown[i].length === 1 && shown[i][0].name === 'CUR_STRB', `${e.scalar}: the card lists ${JSON.stringify(shown[i])}`);
+        same(shown[i][0].k, e.coefficients[j], `${e.scalar} current coefficient`);
+        assert(/nT per unit of CUR_STRB/.test(shown[i][0].text), `${e.scalar}: the coefficient's unit is not shown: ${shown[i][0].text}`);
+        console.log(`    currents ${e.scalar}: k ${e.coefficients[j].toFixed(4)} nT per unit of CUR_STRB (page = CLI)`);
+      });
+      await context.close();
+    },
+  },
 ];
