@@ -172,6 +172,31 @@ export function surveyFiles() {
   return surveyFilesMade;
 }
 
+/**
+ * The survey specs' comparison: wasm and native builds may differ in the last bits of sin, cos
+ * and exp, so the page's figures must equal the CLI's to 1e-9 relative (the fit's own rounding is ~1e-15; 1e-9 leaves room for the
+ * filter's and the ridge's amplification of it, and is far below any figure's meaning).
+ */
+const RELATIVE = 1e-9;
+
+export function same(got, want, what) {
+  assert(Number.isFinite(got) && Number.isFinite(want), `${what}: page ${got}, CLI ${want}`);
+  assert(Math.abs(got - want) <= RELATIVE * Math.max(1, Math.abs(want)), `${what}: page ${got}, CLI ${want}`);
+}
+
+/** Waits for the survey controls of step 4 (the file's scalars proposed). */
+export async function surveyOffered(page) {
+  await page.waitForSelector('[data-testid=survey-controls]:not([hidden]) [data-testid^=survey-scalar-]', { timeout: 60_000 });
+}
+
+/** Step 3: a constant NED reference (the simulated box has no UTC for IGRF). */
+export async function constantReference(page, ned) {
+  await page.check('#ref-constant');
+  await page.selectOption('#ref-frame', 'ned');
+  for (const [i, value] of ned.entries()) await page.fill(`#ref-c${i + 1}`, String(value));
+  await page.dispatchEvent('#ref-c3', 'change');
+}
+
 // ---------------------------------------------------------------------------------------------
 // Pages. Each test opens its own browser context; the console messages and requests of every
 // page are collected here, and the runner fails a test whose pages wrote an error or a warning

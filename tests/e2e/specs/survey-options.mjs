@@ -6,28 +6,8 @@
 import { readFileSync, writeFileSync } from 'node:fs';
 import path from 'node:path';
 import {
-  SURVEY_MAIN_FIELD, assert, fitAgain, fitReport, openFile, openPage, simulateFile, work,
+  SURVEY_MAIN_FIELD, assert, constantReference, fitAgain, fitReport, openFile, openPage, same, simulateFile, surveyOffered, work,
 } from '../helpers.mjs';
-
-/** The page's figures equal the CLI's to this relative tolerance; see survey.mjs `RELATIVE`. */
-const RELATIVE = 1e-9;
-
-function same(got, want, what) {
-  assert(Number.isFinite(got) && Number.isFinite(want), `${what}: page ${got}, CLI ${want}`);
-  assert(Math.abs(got - want) <= RELATIVE * Math.max(1, Math.abs(want)), `${what}: page ${got}, CLI ${want}`);
-}
-
-async function surveyOffered(page) {
-  await page.waitForSelector('[data-testid=survey-controls]:not([hidden]) [data-testid^=survey-scalar-]', { timeout: 60_000 });
-}
-
-/** Step 3: a constant NED reference (the simulated box has no UTC for IGRF). */
-async function constantReference(page, ned) {
-  await page.check('#ref-constant');
-  await page.selectOption('#ref-frame', 'ned');
-  for (const [i, value] of ned.entries()) await page.fill(`#ref-c${i + 1}`, String(value));
-  await page.dispatchEvent('#ref-c3', 'change');
-}
 
 /** The scalar magnetometers step 4 ticked. */
 async function ticked(page) {
