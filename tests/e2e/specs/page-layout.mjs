@@ -30,7 +30,43 @@ async function fitDemo(page) {
   await waitFit(page, before);
 }
 
+/** The words of `selector`'s header cells that the layout split across lines. */
+async function splitWords(page, selector) {
+  return page.$$eval(selector, (cells) => cells.flatMap((cell) => {
+    const split = [];
+    const walker = document.createTreeWalker(cell, NodeFilter.SHOW_TEXT);
+    for (let node = walker.nextNode(); node; node = walker.nextNode()) {
+      for (const m of node.textContent.matchAll(/\S+/g)) {
+        const range = document.createRange();
+        range.setStart(node, m.index);
+        range.setEnd(node, m.index + m[0].length);
+        const lines = new Set([...range.getClientRects()].map((r) => Math.round(r.top)));
+        if (lines.size > 1) split.push(m[0]);
+      }
+    }
+    return split;
+  }));
+}
+
+const ap437 = path.join(shared, 'flights', 'ap437_uob_auto_2023-07-06.bin');
+
 export default [
+  {
+    name: 'at 390 px the calibration comparison keeps its header words whole and the page 390 px wide',
+    run: async (ctx) => {
+      requireFiles([ap437]);
+      const { page, context } = await openPage(ctx, { viewport: { width: 390, height: 844 } });
+      await waitFit(page, await openFile(page, ap437));
+      await page.waitForSelector('[data-testid=calibration-table]', { state: 'visible', timeout: 120_000 });
+      const split = await splitWords(page, '[data-testid=calibration-table] th');
+      assert(split.length === 0, `header words broken across lines at 390 px: ${split.join(', ')}`);
+      const fits = await page.$eval('[data-testid=calibration-table]', (t) => ({ table: Math.round(t.getBoundingClientRect().width), box: t.parentElement.clientWidth }));
+      assert(fits.table <= fits.box, `the calibration table is ${fits.table} px in a ${fits.box} px box: its heading column scrolls out of view`);
+      const o = await overflow(page);
+      assert(o.extra <= 0, `the page is ${o.extra} px wider than 390 px`);
+      await context.close();
+    },
+  },
   {
     name: 'at 390 px nothing scrolls sideways, on the demo and on a real flight, with every fold open',
     run: async (ctx) => {
