@@ -427,10 +427,17 @@ async function openLog(blob, name, { simulated = false, truth = null, others = [
       if (state.overviewStale) loadPreview();
       return;
     }
-    if (!result.inspection.log) {
+    const surveyable = surveySettings.ticked().length > 0;
+    if (!result.inspection.log && surveyable) {
+      // A survey file the vector fit cannot read (no attitude) is still one Tolles–Lawson fits.
+      setStatus(`${name} is an airborne survey file the fluxgate's vector fit cannot read as it is: ${forPage(result.inspection.log_error)}\nPress Fit to compensate the scalar magnetometers ticked in step 4 by Tolles–Lawson, which needs neither attitude nor reference; for the vector fit too, map the attitude in step 2 first.`, 'warning');
+    } else if (!result.inspection.log) {
       const found = result.inspection.layout ? result.inspection.layout.columns.length > 1 : (result.inspection.magnetometers || []).length > 0;
       const advice = found ? 'Correct the mapping in step 2.' : 'Check that this is the log you meant: magcomp reads CSV/TSV text with magnetometer and attitude columns, PX4 .ulg and ArduPilot .bin logs.';
       setStatus(`${name} was opened, but it cannot be fitted as it is: ${forPage(result.inspection.log_error)}\n${advice}`, 'error');
+    } else if (reference.missing() && surveyable) {
+      setStatus(`${name} is an airborne survey file without a reference field, position or UTC time. Press Fit to compensate the scalar magnetometers ticked in step 4 by Tolles–Lawson, which needs no reference; for the fluxgate's vector fit too, enter the site and date in step 3 (or another reference) first.`, 'warning');
+      loadPreview();
     } else if (reference.missing()) {
       setStatus(`${name} is open. The log has no reference field, position or UTC time: enter the site and date in step 3 (or another reference), then press Fit.`, 'warning');
       loadPreview();
@@ -714,11 +721,14 @@ function spansOf(i) {
  */
 function fitRequest() {
   const read = mapping.readOptions();
-  const request = { read, reference: reference.spec(), fit: fitSettings.settings(), plot_buckets: 1000 };
-  if (state.logs.length > 1) request.inputs = state.logs.map((_, i) => spansOf(i));
-  else Object.assign(read, spansOf(0));
   // A survey fit (one file): the crate's `SurveyRequest`, as `magcomp fit --scalar … --tl-*`.
   const survey = state.logs.length > 1 ? null : surveySettings.request();
+  // Without a reference the survey fit asks for the log's own (`auto`, as the CLI without
+  // reference flags), and the crate says why the fluxgate's vector fit was skipped.
+  const spec = survey && reference.optionalForSurvey() ? { kind: 'auto' } : reference.spec();
+  const request = { read, reference: spec, fit: fitSettings.settings(), plot_buckets: 1000 };
+  if (state.logs.length > 1) request.inputs = state.logs.map((_, i) => spansOf(i));
+  else Object.assign(read, spansOf(0));
   if (survey) request.survey = survey;
   return request;
 }
@@ -800,8 +810,11 @@ async function runFit({ note = '', describe = false } = {}) {
 /** The Fit button: fits and reports any failure in the status area. */
 async function fit() {
   if (!state.log) return;
+  // A survey fit's Tolles–Lawson part needs no reference: when the log gives none, the crate
+  // skips the fluxgate's vector fit and says why. Only a reference typed in step 3 and left
+  // unfinished stops it.
   const missing = reference.missing();
-  if (missing) {
+  if (missing && !(surveySettings.request() && reference.optionalForSurvey())) {
     setStatus(missing, 'warning');
     return;
   }

@@ -145,6 +145,14 @@ export class ReferenceStep {
     return spec;
   }
 
+  /**
+   * Whether a survey fit may go without a reference: none is complete and the user chose none
+   * in step 3 (the page's own pick, e.g. a site it pre-filled without a date, is no choice).
+   */
+  optionalForSurvey() {
+    return !this.userChose && !this.complete();
+  }
+
   /** What is missing before a fit can start, as a sentence, or null. */
   missing() {
     if (this.complete()) return null;

@@ -58,14 +58,15 @@ export default [
       const { page, context } = await openPage(ctx);
       await openFile(page, file);
       await surveyOffered(page);
-      // The page asks for a reference before any fit (the file has a position but no UTC); the
-      // Tolles–Lawson fit does not use it, and the CLI gets the same one.
-      await constantReference(page, SURVEY_MAIN_FIELD);
+      // The file has a position but no UTC, so no reference: the page says on opening that the
+      // Tolles–Lawson fit needs none, and fits without one, as the CLI does.
+      const opened = await page.textContent('[data-testid=status]');
+      assert(!/cannot be fitted/.test(opened) && opened.includes('Press Fit to compensate'), `a file Tolles–Lawson can fit is not offered its fit on opening: ${opened}`);
       await page.check('[data-testid="survey-line-1001.01"]');
       await fitAgain(page);
       const scalars = await ticked(page);
       const report = fitReport('box-no-attitude.json', [file], [
-        ...scalars.flatMap((s) => ['--scalar', s]), '--lines', '1001.01', '--reference-ned', SURVEY_MAIN_FIELD.join(','),
+        ...scalars.flatMap((s) => ['--scalar', s]), '--lines', '1001.01',
       ]);
       assert(!report.model && typeof report.vector_fit === 'string', 'the CLI ran a vector fit on a file without attitude');
       sameAsCli(await cardFigures(page), report.tolles_lawson, 'no attitude');
@@ -77,6 +78,26 @@ export default [
       assert(status.includes(`no vector fit: ${why}`), `the page does not say why there is no vector model:\n  page: ${status}\n  CLI:  ${report.vector_fit}`);
       assert(status.includes('the Tolles–Lawson fit needs neither attitude nor reference'), `no word that Tolles–Lawson runs alone: ${status}`);
       assert(!/--[a-z]/.test(status), `a command-line flag in the page's words: ${status}`);
+      await context.close();
+    },
+  },
+  {
+    name: 'a survey file without a reference: Tolles–Lawson fits without one, the cards as the CLI\'s, and the page says why there is no vector model',
+    run: async (ctx) => {
+      const file = simulateFile('box-no-reference.xyz', [...BOX, '--survey-format', 'xyz']);
+      const { page, context } = await openPage(ctx);
+      await openFile(page, file);
+      await surveyOffered(page);
+      const opened = await page.textContent('[data-testid=status]');
+      assert(opened.includes('needs no reference'), `the opening status does not offer the Tolles–Lawson fit without a reference: ${opened}`);
+      await page.check('[data-testid="survey-line-1001.01"]');
+      await fitAgain(page);
+      const scalars = await ticked(page);
+      const report = fitReport('box-no-reference.json', [file], [...scalars.flatMap((s) => ['--scalar', s]), '--lines', '1001.01']);
+      assert(!report.model && typeof report.vector_fit === 'string', 'the CLI ran a vector fit without a reference');
+      sameAsCli(await cardFigures(page), report.tolles_lawson, 'no reference');
+      const status = await page.textContent('[data-testid=status]');
+      assert(status.includes('no vector fit:') && /reference/i.test(status), `the page does not say the vector fit lacked a reference: ${status}`);
       await context.close();
     },
   },
