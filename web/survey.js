@@ -57,7 +57,7 @@ function manoeuvresText(manoeuvres) {
 function perLineText(perLine, diurnalColumn) {
   if (!Array.isArray(perLine) || !perLine.length) return '–';
   return perLine.map((l) => {
-    const dc = diurnalColumn && Number.isFinite(l.std_after_dc_nt) ? ` (${sig(l.std_after_dc_nt, 3)} nT less ${diurnalColumn})` : '';
+    const dc = diurnalColumn && Number.isFinite(l.std_after_dc_nt) ? ` (${sig(l.std_after_dc_nt, 3)} nT with ${diurnalColumn} subtracted)` : '';
     return `${l.line}: ${sig(l.std_before_nt, 3)} → ${sig(l.std_after_nt, 3)} nT${dc}`;
   }).join('; ');
 }

@@ -670,3 +670,38 @@ fn each_fluxgate_keeps_its_own_model_and_a_scalar_takes_the_fluxgate_it_is_paire
         e.message
     );
 }
+
+#[test]
+fn a_box_without_a_reference_still_has_its_manoeuvres_and_figure_of_merit() {
+    use magcomp::simulate_survey::{simulate_survey, SurveyScenario};
+    let sim = simulate_survey(&SurveyScenario::default());
+    let csv = sim.to_text(magcomp::simulate_survey::SurveyFormat::Csv);
+    let raw_cosines = SurveyRequest {
+        cosines: Some("fluxgate".into()),
+        ..request(&["mag_4_uc"])
+    };
+    // No reference: the simulated file has a position but no UTC time, so the vector fit is
+    // skipped, while the attitude is in the file.
+    let alone = fit_survey(
+        csv.as_bytes(),
+        "sim.csv",
+        &FitRequest::default(),
+        &raw_cosines,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    assert!(
+        alone.vector.is_none(),
+        "a vector fit ran without a reference"
+    );
+    let e = &alone.tolles_lawson()[0];
+    assert_eq!(e.manoeuvres.len(), 12, "{:?}", e.manoeuvres);
+    // The same cosines (the raw fluxgate) with a reference give the same figures: the
+    // reference changes neither the manoeuvres found nor the Tolles–Lawson fit.
+    let referenced = fit_simulated(&sim, &raw_cosines);
+    let r = &referenced.tolles_lawson()[0];
+    assert_eq!(r.cosine_source, "fluxgate");
+    assert_eq!(e.before.fom_nt, r.before.fom_nt);
+    assert_eq!(e.after.fom_nt, r.after.fom_nt);
+    assert!(e.after.fom_nt.unwrap() < 5.0, "{:?}", e.after.fom_nt);
+}

@@ -44,7 +44,7 @@ test('a file with a diurnal shows the diurnal-corrected spread of each line besi
   const e = entry('mag_4_uc', 939.74, 1.132);
   e.diurnal_column = 'DIURNAL';
   e.per_line = [{ line: 1002.01, samples: 1500, std_before_nt: 0.91, std_after_nt: 0.91, std_after_dc_nt: 0.231 }];
-  assert.equal(surveyRows({ tolles_lawson: [e] })[0].perLine, '1002.01: 0.91 → 0.91 nT (0.231 nT less DIURNAL)');
+  assert.equal(surveyRows({ tolles_lawson: [e] })[0].perLine, '1002.01: 0.91 → 0.91 nT (0.231 nT with DIURNAL subtracted)');
   // An older report (no diurnal_column) reads as before.
   e.diurnal_column = null;
   assert.equal(surveyRows({ tolles_lawson: [e] })[0].perLine, '1002.01: 0.91 → 0.91 nT');

@@ -763,6 +763,15 @@ pub fn fit_survey(
     let truth = table.total_field_nt.as_ref();
     let line = table.line.as_ref().map(|l| l.values.as_slice());
     let currents: Vec<&[f64]> = table.currents.iter().map(|c| c.values.as_slice()).collect();
+    // Without a vector fit (no reference, or one refused) the box's manoeuvres are still found
+    // in the file's attitude, read as the vector fit would have read it; a file without
+    // attitude has none (its reader's complaint is already the skipped fit's reason).
+    let unfitted_attitude = match fits.is_empty() {
+        true => log::read_log(&text.bytes, file_name, &text.read)
+            .ok()
+            .map(|l| attitude_rows(&table, &l.value)),
+        false => None,
+    };
     let mut entries = Vec::new();
     let mut series = Vec::new();
     let tl_share = (1.0 - VECTOR_FITS_PROGRESS[1]) / table.scalars.len().max(1) as f64;
@@ -777,7 +786,8 @@ pub fn fit_survey(
             cosines[j] = Some(Cosines::of(asked, &table, j, fit)?);
         }
         let c = cosines[j].as_ref().expect("just made");
-        let attitude = fit.or(fits.first()).map(|f| attitude_rows(&table, &f.log));
+        let attitude = (fit.or(fits.first()).map(|f| attitude_rows(&table, &f.log)))
+            .or_else(|| unfitted_attitude.clone());
         let truth_here = truth.filter(|t| t.column != scalar.column);
         let data = SensorData {
             time_s: &table.time_s,

@@ -237,7 +237,7 @@ pub fn summary(entries: &[TollesLawsonJson], vector_fit: Option<&str>) -> String
         }
         for l in &e.per_line {
             let dc = match (l.std_after_dc_nt, &e.diurnal_column) {
-                (Some(v), Some(col)) => format!(", {} nT less {col}", nt(Some(v))),
+                (Some(v), Some(col)) => format!(", {} nT with {col} subtracted", nt(Some(v))),
                 _ => String::new(),
             };
             let _ = writeln!(
