@@ -675,9 +675,15 @@ fn a_survey_fit_is_the_fit_call_with_a_survey_request_and_gives_the_cli_report()
     assert_eq!(applied["xyz"], cli.xyz.clone().unwrap());
     assert_eq!(applied["xyz_file_name"], "box-compensated.xyz");
     let header: Vec<&str> = cli.csv.lines().next().unwrap().split_whitespace().collect();
+    // Each scalar's compensated column, then its diurnal-corrected one (the box has DIURNAL).
     assert_eq!(
-        header[header.len() - 2..],
-        ["mag_4_uc_comp_nt", "mag_5_uc_comp_nt"],
+        header[header.len() - 4..],
+        [
+            "mag_4_uc_comp_nt",
+            "mag_4_uc_dc_nt",
+            "mag_5_uc_comp_nt",
+            "mag_5_uc_dc_nt"
+        ],
         "{header:?}"
     );
 }
