@@ -52,7 +52,9 @@ export default [
       const { page, context } = await openPage(ctx);
       const before = await openFile(page, files.simCsv);
       await waitFit(page, before);
-      await page.waitForSelector('[data-testid=window-plot] .u-over');
+      // The plot is drawn from the fit's series, then again from the crate's preview (height,
+      // throttle): drag on the second, or the handle may be replaced under the mouse.
+      await page.waitForSelector('[data-testid=window-plot][data-overview=preview] .u-over', { timeout: 60_000 });
       const over = await page.$('[data-testid=window-plot] .u-over');
       await over.scrollIntoViewIfNeeded();
       const box = await over.boundingBox();
