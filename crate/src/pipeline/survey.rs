@@ -260,7 +260,7 @@ impl SurveyRequest {
     }
 
     /// The current columns the terms name (`current:NAME`), in their order.
-    fn current_names(&self) -> Result<Vec<String>> {
+    fn current_terms(&self) -> Result<Vec<String>> {
         Ok(match &self.terms {
             Some(t) => TermSet::parse(t)?.currents,
             None => Vec::new(),
@@ -721,7 +721,7 @@ pub fn fit_survey(
             scalars: pairs.iter().map(|(s, _)| s.clone()).collect(),
             vectors: stems,
             total_field: survey.total_field.clone(),
-            currents: survey.current_names()?,
+            currents: survey.current_terms()?,
         },
     )?;
     // The rate to a micro-hertz: the text's time stamps (0.1 s steps summed) leave a rounding
